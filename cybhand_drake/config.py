@@ -1,0 +1,282 @@
+"""Every parameter of a scenario, in one place.
+
+Frozen dataclasses, validated on construction, loadable from and savable to YAML or
+JSON. A scenario is the plant, the grasp, the reference trajectory, the controller
+gains and the simulation settings; the geometry, masses and joint limits are not here:
+they live in the SDF models (``sdf/``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from cybhand_drake.errors import ConfigError
+
+__all__ = [
+    "PlantConfig",
+    "GraspConfig",
+    "GainsConfig",
+    "TrajectoryConfig",
+    "SimulationConfig",
+    "ScenarioConfig",
+    "PAPER_AMPLITUDE",
+    "load_scenario",
+]
+
+#: The paper's case (section 6.1): 10 mm along y and 5 mm along z [m, m, m, rad, rad, rad].
+PAPER_AMPLITUDE = (0.0, 0.010, 0.005, 0.0, 0.0, 0.0)
+
+CONTACT_APPROXIMATIONS = ("sap", "lagged", "similar")
+CONTROLLERS = ("analytic", "dls")
+
+
+def _finite(name: str, values, *, positive: bool = False, nonnegative: bool = False, size=None):
+    values = tuple(float(v) for v in (values if hasattr(values, "__iter__") else (values,)))
+    if size is not None and len(values) != size:
+        raise ConfigError(f"{name} needs {size} values, got {len(values)}")
+    for v in values:
+        if not math.isfinite(v):
+            raise ConfigError(f"{name} must be finite, got {v}")
+        if positive and v <= 0:
+            raise ConfigError(f"{name} must be positive, got {v}")
+        if nonnegative and v < 0:
+            raise ConfigError(f"{name} must not be negative, got {v}")
+    return values
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """The simulated plant.
+
+    Attributes:
+        time_step: discrete plant period [s].
+        contact_approximation: Drake's discrete contact solver ("sap", "lagged", "similar").
+        stiction_tolerance: regularised-friction slip speed below which friction is static [m/s].
+    """
+
+    time_step: float = 1e-3
+    contact_approximation: str = "sap"
+    stiction_tolerance: float = 1e-4
+
+    def __post_init__(self):
+        _finite("plant.time_step", self.time_step, positive=True)
+        _finite("plant.stiction_tolerance", self.stiction_tolerance, positive=True)
+        if self.time_step > 0.01:
+            raise ConfigError(f"plant.time_step {self.time_step} s is too coarse for contact (at most 0.01 s)")
+        if self.contact_approximation not in CONTACT_APPROXIMATIONS:
+            raise ConfigError(
+                f"plant.contact_approximation must be one of {CONTACT_APPROXIMATIONS}, "
+                f"got {self.contact_approximation!r}"
+            )
+
+
+@dataclass(frozen=True)
+class GraspConfig:
+    """The grasp the hand starts in.
+
+    Attributes:
+        object: an object name (an SDF in ``sdf/objects/``) or a path to an SDF file.
+        object_position: p_WO, the object's centre of mass at rest in the world (palm) frame [m].
+        contact_elevation: angle of each contact normal above the object's horizontal
+            mid-plane [rad]; negative puts the fingertips below the equator, so that the
+            squeeze helps carry the weight.
+        squeeze_force: commanded internal (grasp) force per finger along its contact
+            normal [N]; this is φ_cd of Eq. 11.
+        joint_guess: (abduction, proximal, distal) joint angles that seed the grasp
+            inverse kinematics of every finger [rad].
+    """
+
+    object: str = "sphere"
+    object_position: tuple[float, float, float] = (0.0, 0.0, 0.11)
+    contact_elevation: float = -0.35
+    squeeze_force: float = 2.0
+    joint_guess: tuple[float, float, float] = (0.0, 0.0, 1.0)
+
+    def __post_init__(self):
+        if not isinstance(self.object, str) or not self.object:
+            raise ConfigError("grasp.object must be an object name or an SDF path")
+        object.__setattr__(self, "object_position", _finite("grasp.object_position", self.object_position, size=3))
+        object.__setattr__(self, "joint_guess", _finite("grasp.joint_guess", self.joint_guess, size=3))
+        _finite("grasp.contact_elevation", self.contact_elevation)
+        if abs(self.contact_elevation) >= math.pi / 2:
+            raise ConfigError("grasp.contact_elevation must lie strictly between -pi/2 and pi/2")
+        _finite("grasp.squeeze_force", self.squeeze_force, positive=True)
+
+
+@dataclass(frozen=True)
+class GainsConfig:
+    """Gains of the Cartesian PID computed-torque law (Eq. 11).
+
+    The object-space PID acts at the acceleration level on u = (p_WO, θ) where θ is
+    the object's rotation error vector, so the six-axis gains are
+
+    Attributes:
+        kp: proportional gain per axis (x, y, z, roll, pitch, yaw) [s⁻²].
+        kd: derivative gain per axis [s⁻¹].
+        ki: integral gain per axis [s⁻³].
+        force_integral_gain: Z_i, the integral gain on the internal-force error [s⁻¹].
+        dls_singular_threshold: ε, smallest singular value of a finger Jacobian below
+            which the damped least-squares inverse starts damping [m/rad].
+        dls_max_damping: λ_max, the damping reached at a singular finger [m/rad].
+    """
+
+    kp: tuple[float, ...] = (1.0e4,) * 6
+    kd: tuple[float, ...] = (200.0,) * 6
+    ki: tuple[float, ...] = (2.0e4,) * 6
+    force_integral_gain: float = 20.0
+    dls_singular_threshold: float = 0.01
+    dls_max_damping: float = 0.005
+
+    def __post_init__(self):
+        for name in ("kp", "kd", "ki"):
+            value = getattr(self, name)
+            if not hasattr(value, "__iter__"):
+                value = (value,) * 6
+            object.__setattr__(self, name, _finite(f"gains.{name}", value, nonnegative=True, size=6))
+        _finite("gains.force_integral_gain", self.force_integral_gain, nonnegative=True)
+        _finite("gains.dls_singular_threshold", self.dls_singular_threshold, positive=True)
+        _finite("gains.dls_max_damping", self.dls_max_damping, positive=True)
+
+
+@dataclass(frozen=True)
+class TrajectoryConfig:
+    """A sinusoidal object trajectory about the initial grasp pose.
+
+    u(t) = u_0 + amplitude · sin(2π t / period + phase), with u = (x, y, z, roll,
+    pitch, yaw) and u_0 the pose at rest.
+
+    Attributes:
+        amplitude: per-axis amplitude (x, y, z [m], roll, pitch, yaw [rad]).
+        period: period of the sinusoid [s].
+        phase: phase at t = 0 [rad].
+    """
+
+    amplitude: tuple[float, ...] = PAPER_AMPLITUDE
+    period: float = 5.0
+    phase: float = 0.0
+
+    def __post_init__(self):
+        object.__setattr__(self, "amplitude", _finite("trajectory.amplitude", self.amplitude, size=6))
+        _finite("trajectory.period", self.period, positive=True)
+        _finite("trajectory.phase", self.phase)
+
+
+@dataclass(frozen=True)
+class SimulationConfig:
+    """How long to simulate, what to log and when to give up.
+
+    Attributes:
+        duration: simulated time [s].
+        settle_s: start-up time left out of the error metrics [s].
+        log_period: sampling period of the logs [s].
+        drop_distance: object position error beyond which the object counts as
+            dropped and the run stops [m].
+        min_contacts: fewer active fingertip contacts than this also count as a drop.
+    """
+
+    duration: float = 5.0
+    settle_s: float = 0.5
+    log_period: float = 0.005
+    drop_distance: float = 0.005
+    min_contacts: int = 3
+
+    def __post_init__(self):
+        _finite("simulation.duration", self.duration, positive=True)
+        _finite("simulation.settle_s", self.settle_s, nonnegative=True)
+        _finite("simulation.log_period", self.log_period, positive=True)
+        _finite("simulation.drop_distance", self.drop_distance, positive=True)
+        if not 1 <= int(self.min_contacts) <= 4:
+            raise ConfigError(f"simulation.min_contacts must be 1..4, got {self.min_contacts}")
+
+
+@dataclass(frozen=True)
+class ScenarioConfig:
+    """A complete, reproducible scenario.
+
+    Attributes:
+        controller: which inverse-Jacobian mapper drives Eq. 11 ("analytic": exact
+            κ_h⁻¹; "dls": singularity-robust damped least squares).
+        seed: seed for every random draw the scenario makes.
+    """
+
+    controller: str = "analytic"
+    plant: PlantConfig = field(default_factory=PlantConfig)
+    grasp: GraspConfig = field(default_factory=GraspConfig)
+    gains: GainsConfig = field(default_factory=GainsConfig)
+    trajectory: TrajectoryConfig = field(default_factory=TrajectoryConfig)
+    simulation: SimulationConfig = field(default_factory=SimulationConfig)
+    seed: int = 0
+
+    def __post_init__(self):
+        if self.controller not in CONTROLLERS:
+            raise ConfigError(f"controller must be one of {CONTROLLERS}, got {self.controller!r}")
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain nested dict (lists for tuples), suitable for JSON or YAML."""
+        return json.loads(json.dumps(dataclasses.asdict(self)))
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "ScenarioConfig":
+        """Build from a nested dict; unknown keys are an error."""
+        if not isinstance(data, dict):
+            raise ConfigError("a scenario must be a mapping of sections")
+        sections = {f.name: f.type for f in dataclasses.fields(cls)}
+        kwargs = {}
+        for key, value in data.items():
+            if key not in sections:
+                raise ConfigError(f"unknown scenario key {key!r}; expected one of {sorted(sections)}")
+            sub = _SECTIONS.get(key)
+            if sub is None:
+                kwargs[key] = value
+                continue
+            if not isinstance(value, dict):
+                raise ConfigError(f"section {key!r} must be a mapping")
+            known = {f.name for f in dataclasses.fields(sub)}
+            unknown = set(value) - known
+            if unknown:
+                raise ConfigError(f"unknown key(s) {sorted(unknown)} in section {key!r}; expected {sorted(known)}")
+            try:
+                kwargs[key] = sub(**value)
+            except (TypeError, ValueError) as err:
+                raise ConfigError(f"section {key!r}: {err}") from None
+        return cls(**kwargs)
+
+    def save(self, path: str | Path) -> None:
+        """Write as YAML (``.yaml``/``.yml``) or JSON (anything else)."""
+        path = Path(path)
+        text = yaml.safe_dump(self.to_dict(), sort_keys=False) if path.suffix in (".yaml", ".yml") else json.dumps(
+            self.to_dict(), indent=2
+        )
+        path.write_text(text)
+
+
+_SECTIONS = {
+    "plant": PlantConfig,
+    "grasp": GraspConfig,
+    "gains": GainsConfig,
+    "trajectory": TrajectoryConfig,
+    "simulation": SimulationConfig,
+}
+
+
+def load_scenario(path: str | Path) -> ScenarioConfig:
+    """Read a scenario from a YAML or JSON file.
+
+    Raises:
+        ConfigError: the file is missing, unparsable, or holds invalid values.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"config file not found: {path}")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as err:
+        raise ConfigError(f"config file {path} is not valid YAML/JSON: {str(err).splitlines()[0]}") from None
+    return ScenarioConfig.from_dict(data or {})

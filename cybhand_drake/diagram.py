@@ -1,0 +1,160 @@
+"""Wiring of the closed loop: plant, trajectory source, mapper, controller, sensor, loggers.
+
+    ObjectTrajectorySource ──pose/twist/accel desired──────────────┐
+    plant ──state──> mapper ──N, b──> ComputedTorqueController ──τ──> plant
+      │ └──state──────────────────────────────┘           ^
+      └──contact_results──> FingertipForceSensor ──φ_m────┘
+
+:func:`build_closed_loop` returns the diagram with handles to every part, so a
+script can add its own systems (a disturbance, another logger) before building, or
+use the finished diagram as it is.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.math import RollPitchYaw
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import MatrixGain, VectorLogSink, LogVectorOutput
+
+from cybhand_drake.config import ScenarioConfig
+from cybhand_drake.grasp import Grasp, plan_grasp
+from cybhand_drake.hand import ContactGeometry, HandModel
+from cybhand_drake.models import make_model_plant, make_plant
+from cybhand_drake.systems.contact_sensor import FingertipForceSensor
+from cybhand_drake.systems.controller import ComputedTorqueController
+from cybhand_drake.systems.mapper import AnalyticMapper
+from cybhand_drake.systems.trajectory import ObjectTrajectorySource, SinusoidReference
+
+__all__ = ["ClosedLoop", "build_closed_loop", "make_mapper", "LOGGED_SIGNALS"]
+
+#: Logged signals: name → (system attribute, output port name).
+LOGGED_SIGNALS = {
+    "state": ("plant", "state"),
+    "pose_desired": ("source", "object_pose_desired"),
+    "velocity_desired": ("source", "object_velocity_desired"),
+    "torque": ("controller", "joint_torque"),
+    "forces": ("sensor", "fingertip_forces"),
+    "force_components": ("sensor", "contact_force_components"),
+}
+
+
+@dataclass
+class ClosedLoop:
+    """A built (or, before :meth:`build`, buildable) closed loop and its parts.
+
+    Attributes:
+        config: the scenario it was made from.
+        builder: the DiagramBuilder (None once built).
+        diagram: the Diagram (None until built).
+        plant, scene_graph: the simulated plant and its SceneGraph.
+        hand: HandModel on the controller's model plant (float).
+        grasp: the initial grasp.
+        source, mapper, controller, sensor: the LeafSystems.
+        loggers: name → VectorLogSink, see LOGGED_SIGNALS.
+    """
+
+    config: ScenarioConfig
+    builder: DiagramBuilder | None
+    plant: MultibodyPlant
+    scene_graph: object
+    hand: HandModel
+    grasp: Grasp
+    source: object
+    mapper: object
+    controller: object
+    sensor: object
+    loggers: dict[str, VectorLogSink] = field(default_factory=dict)
+    diagram: Diagram | None = None
+
+    def build(self) -> "ClosedLoop":
+        """Finish the diagram (after any additions a script made to ``builder``)."""
+        self.diagram = self.builder.Build()
+        self.builder = None
+        return self
+
+    def initial_state(self) -> np.ndarray:
+        """Plant state (nq + nv,) of the grasp at rest."""
+        return np.concatenate([self.grasp.q, np.zeros(self.plant.num_velocities())])
+
+    def set_initial_conditions(self, context) -> None:
+        """Put the plant of a diagram context into the initial grasp at rest."""
+        plant_context = self.plant.GetMyMutableContextFromRoot(context)
+        self.plant.SetPositionsAndVelocities(plant_context, self.initial_state())
+
+
+def make_mapper(name: str, hand: HandModel, config: ScenarioConfig):
+    """The inverse-Jacobian mapper called ``name`` ("analytic" or "dls")."""
+    if name == "dls":
+        return AnalyticMapper(hand, (config.gains.dls_singular_threshold, config.gains.dls_max_damping))
+    return AnalyticMapper(hand)
+
+
+def build_closed_loop(config: ScenarioConfig, *, reference=None, mapper=None, build: bool = True) -> ClosedLoop:
+    """Assemble the closed loop of a scenario.
+
+    Args:
+        config: the scenario.
+        reference: a callable t ↦ (u, u̇, ü) for the trajectory source (see
+            :mod:`cybhand_drake.systems.trajectory`); default: the configured sinusoid
+            about the initial pose.
+        mapper: an inverse-Jacobian mapper system; default: ``make_mapper(config.controller)``.
+        build: build the diagram now; pass False to add systems to ``loop.builder``
+            first and call ``loop.build()`` afterwards.
+
+    Raises:
+        ModelError, GraspError: the models cannot be loaded or the grasp is unreachable.
+    """
+    builder = DiagramBuilder()
+    plant, scene_graph = make_plant(config.plant, config.grasp.object, builder)
+    geometry = ContactGeometry.from_scene(plant, scene_graph)
+    model_plant = make_model_plant(config.grasp.object)
+    hand = HandModel(model_plant, geometry)
+    grasp = plan_grasp(hand, model_plant.CreateDefaultContext(), config.grasp)
+
+    if reference is None:
+        rest = np.r_[grasp.X_WO.translation(), RollPitchYaw(grasp.X_WO.rotation()).vector()]
+        reference = SinusoidReference.from_config(config.trajectory, rest)
+    source = builder.AddNamedSystem("trajectory_source", ObjectTrajectorySource(reference))
+    mapper = builder.AddNamedSystem("mapper", mapper if mapper is not None else make_mapper(config.controller, hand, config))
+    controller = builder.AddNamedSystem(
+        "controller",
+        ComputedTorqueController(hand, config.gains, config.grasp.squeeze_force, config.plant.time_step),
+    )
+    sensor = builder.AddNamedSystem("fingertip_sensor", FingertipForceSensor(hand))
+    # Joint torques are in velocity order; the plant's actuators are in declaration order.
+    B = plant.MakeActuationMatrix()[hand.hand_v, :]
+    to_actuation = builder.AddNamedSystem("joint_torque_to_actuation", MatrixGain(B.T))
+
+    state = plant.get_state_output_port()
+    builder.Connect(state, mapper.GetInputPort("plant_state"))
+    builder.Connect(state, controller.GetInputPort("plant_state"))
+    for port in ("object_pose_desired", "object_velocity_desired", "object_acceleration_desired"):
+        builder.Connect(source.GetOutputPort(port), controller.GetInputPort(port))
+    for port in ("object_to_joint_map", "joint_acceleration_bias"):
+        builder.Connect(mapper.GetOutputPort(port), controller.GetInputPort(port))
+    builder.Connect(plant.get_contact_results_output_port(), sensor.GetInputPort("contact_results"))
+    builder.Connect(sensor.GetOutputPort("fingertip_forces"), controller.GetInputPort("fingertip_forces"))
+    builder.Connect(controller.GetOutputPort("joint_torque"), to_actuation.get_input_port())
+    builder.Connect(to_actuation.get_output_port(), plant.get_actuation_input_port())
+
+    loop = ClosedLoop(
+        config=config,
+        builder=builder,
+        plant=plant,
+        scene_graph=scene_graph,
+        hand=hand,
+        grasp=grasp,
+        source=source,
+        mapper=mapper,
+        controller=controller,
+        sensor=sensor,
+    )
+    for name, (owner, port) in LOGGED_SIGNALS.items():
+        system = plant if owner == "plant" else getattr(loop, owner)
+        output = state if owner == "plant" else system.GetOutputPort(port)
+        loop.loggers[name] = LogVectorOutput(output, builder, config.simulation.log_period)
+    return loop.build() if build else loop

@@ -1,0 +1,19 @@
+"""Errors a user can cause and fix: each carries a one-line message naming the problem."""
+
+__all__ = ["CybhandError", "ConfigError", "ModelError", "GraspError"]
+
+
+class CybhandError(Exception):
+    """Base of every error the command line reports as one line and a non-zero exit."""
+
+
+class ConfigError(CybhandError):
+    """A scenario parameter is missing, malformed or out of range."""
+
+
+class ModelError(CybhandError):
+    """A model file is missing, malformed, or not a model this library can use."""
+
+
+class GraspError(CybhandError):
+    """The fingers cannot reach a requested grasp or trajectory."""

@@ -1,0 +1,166 @@
+"""Placing the grasp: fingertip targets on the object, finger inverse kinematics, reach checks.
+
+The grasp puts fingertip i on the object surface where the ray from the object's
+centre towards finger i's knuckle (azimuth of the knuckle, elevation from the
+config) leaves it, pressed in by the penetration that carries the commanded
+squeeze at the pair's contact stiffness. Contacts are fixed in the object frame, so
+moving the object moves the targets rigidly with it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.multibody.tree import JacobianWrtVariable
+
+from cybhand_drake.config import GraspConfig
+from cybhand_drake.errors import GraspError
+from cybhand_drake.hand import FINGERS, HandModel
+
+__all__ = ["Grasp", "plan_grasp", "solve_fingers", "check_reachable"]
+
+#: A finger Jacobian whose smallest singular value falls below this is called singular [m/rad].
+SINGULAR_SIGMA = 2e-3
+
+
+@dataclass(frozen=True)
+class Grasp:
+    """An initial grasp at rest.
+
+    Attributes:
+        X_WO: object pose in the world.
+        p_OS: (4, 3) fingertip sphere centres in the object frame O [m].
+        q_hand: (12,) hand joint angles [rad].
+        q: (nq,) full plant positions (hand, object quaternion, object position).
+    """
+
+    X_WO: RigidTransform
+    p_OS: np.ndarray
+    q_hand: np.ndarray
+    q: np.ndarray
+
+
+def plan_grasp(hand: HandModel, context, config: GraspConfig, rpy=(0.0, 0.0, 0.0)) -> Grasp:
+    """Joint angles that put every fingertip on the object at ``config.object_position``.
+
+    Args:
+        hand: a float HandModel.
+        context: a context of ``hand.plant`` (its positions are overwritten).
+        config: the grasp parameters.
+        rpy: object roll, pitch, yaw at rest [rad].
+
+    Raises:
+        GraspError: a finger cannot reach its contact within its joint limits.
+    """
+    plant = hand.plant
+    geometry = hand.geometry
+    X_WO = RigidTransform(RollPitchYaw(rpy), np.asarray(config.object_position, float))
+    penetration = config.squeeze_force / geometry.stiffness
+    p_OS = []
+    for joint_index in range(0, 12, 3):
+        knuckle = hand.joints[joint_index].child_body()
+        p_WK = plant.EvalBodyPoseInWorld(context, knuckle).translation()
+        azimuth = np.arctan2(p_WK[1] - X_WO.translation()[1], p_WK[0] - X_WO.translation()[0])
+        el = config.contact_elevation
+        d_W = np.array([np.cos(azimuth) * np.cos(el), np.sin(azimuth) * np.cos(el), np.sin(el)])
+        p_OC, n_O = geometry.surface_point_towards(X_WO.rotation().inverse().multiply(d_W))
+        p_OS.append(p_OC + (geometry.tip_radius - penetration) * n_O)
+    p_OS = np.array(p_OS)
+    q_hand = solve_fingers(hand, context, X_WO, p_OS, np.tile(config.joint_guess, 4))
+    return Grasp(X_WO=X_WO, p_OS=p_OS, q_hand=q_hand, q=full_positions(hand, q_hand, X_WO))
+
+
+def full_positions(hand: HandModel, q_hand, X_WO: RigidTransform) -> np.ndarray:
+    """Plant positions (nq,) from hand joint angles and the object pose."""
+    q = np.zeros(hand.nq)
+    q[hand.hand_q] = q_hand
+    q[hand.object_quaternion_q] = X_WO.rotation().ToQuaternion().wxyz()
+    q[hand.object_position_q] = X_WO.translation()
+    return q
+
+
+def solve_fingers(hand: HandModel, context, X_WO: RigidTransform, p_OS, q_guess, tol=1e-9, max_iter=50):
+    """Inverse kinematics of the four fingers: fingertip centres S_i at X_WO · p_OS_i.
+
+    Newton's method on each finger's 3×3 Jacobian (the fingers are independent).
+
+    Args:
+        X_WO: object pose.
+        p_OS: (4, 3) target sphere centres in O [m].
+        q_guess: (12,) starting joint angles [rad].
+
+    Returns:
+        (12,) joint angles [rad].
+
+    Raises:
+        GraspError: a finger does not converge, leaves its joint limits, or ends singular.
+    """
+    plant = hand.plant
+    q = np.array(q_guess, float)
+    targets = np.array([X_WO.multiply(p) for p in p_OS])
+    positions = plant.GetPositions(context).copy()
+    for i, (frame, cols, target) in enumerate(zip(hand.tip_frames, hand.finger_v, targets)):
+        for _ in range(max_iter):
+            positions[hand.hand_q] = q
+            plant.SetPositions(context, positions)
+            err = target - plant.CalcPointsPositions(context, frame, hand.geometry.p_TipS, hand.world_frame)[:, 0]
+            if np.linalg.norm(err) < tol:
+                break
+            J = plant.CalcJacobianTranslationalVelocity(
+                context, JacobianWrtVariable.kV, frame, hand.geometry.p_TipS, hand.world_frame, hand.world_frame
+            )[:, cols]
+            step = np.linalg.lstsq(J, err, rcond=None)[0]
+            q[cols] += np.clip(step, -0.3, 0.3)
+        else:
+            raise GraspError(
+                f"{FINGERS[i]} cannot reach its contact at {np.round(target, 4).tolist()} m "
+                f"(residual {np.linalg.norm(err) * 1e3:.2f} mm)"
+            )
+        lo, hi = hand.joint_lower[cols], hand.joint_upper[cols]
+        if np.any(q[cols] < lo) or np.any(q[cols] > hi):
+            bad = [hand.joint_names[c] for c in cols if not lo[c % 3] <= q[c] <= hi[c % 3]]
+            raise GraspError(f"{FINGERS[i]} needs {bad} beyond the joint limits to reach its contact")
+    positions[hand.hand_q] = q
+    plant.SetPositions(context, positions)
+    for finger, sigma in zip(FINGERS, min_singular_values(hand, context)):
+        if sigma < SINGULAR_SIGMA:
+            raise GraspError(f"{finger} reaches its contact only in a singular posture (σ_min {sigma:.1e} m/rad)")
+    return q
+
+
+def check_reachable(hand: HandModel, context, grasp: Grasp, poses, times) -> np.ndarray:
+    """Check that the fingers can follow the object through a sequence of poses.
+
+    Args:
+        grasp: the initial grasp (its fingertip placement is kept fixed in O).
+        poses: iterable of RigidTransform X_WO along the trajectory.
+        times: matching times [s], for the message.
+
+    Returns:
+        (len(poses), 4) smallest singular value of each finger Jacobian [m/rad].
+
+    Raises:
+        GraspError: naming the first time at which a finger cannot follow.
+    """
+    q = grasp.q_hand
+    sigmas = []
+    for t, X_WO in zip(times, poses):
+        try:
+            q = solve_fingers(hand, context, X_WO, grasp.p_OS, q)
+        except GraspError as err:
+            raise GraspError(f"trajectory unreachable at t = {t:.2f} s: {err}") from None
+        sigmas.append(min_singular_values(hand, context))
+    return np.array(sigmas)
+
+
+def min_singular_values(hand: HandModel, context) -> np.ndarray:
+    """(4,) smallest singular value of each fingertip-centre Jacobian at ``context`` [m/rad]."""
+    out = []
+    for frame, cols in zip(hand.tip_frames, hand.finger_v):
+        J = hand.plant.CalcJacobianTranslationalVelocity(
+            context, JacobianWrtVariable.kV, frame, hand.geometry.p_TipS, hand.world_frame, hand.world_frame
+        )[:, cols]
+        out.append(np.linalg.svd(J, compute_uv=False)[-1])
+    return np.array(out)

@@ -1,0 +1,225 @@
+"""Grasp mathematics of section 2 of the CYBHAND paper, free of Drake systems.
+
+Every function takes numpy arrays of any scalar type: float64, or ``object`` arrays of
+Drake's AutoDiffXd, so the controller's math gives exact derivatives when the closed
+loop is linearised. Conventions:
+
+- Forces φ are the forces the fingertips apply *to the object*, stacked finger by
+  finger: φ = (φ_1, …, φ_4), each (3,) in the world frame W [N].
+- The object twist is u̇ = (v_WO, ω_WO): the velocity of the object's centre of mass
+  O and its angular velocity, both in W [m/s, rad/s]. (Drake's SpatialVelocity orders
+  them the other way round.)
+- r_i = p_WC_i − p_WO, contact point C_i relative to O, in W [m].
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = [
+    "skew",
+    "cross",
+    "grasp_map",
+    "solve",
+    "right_pseudoinverse",
+    "null_space_projector",
+    "internal_force",
+    "block_diag_solve",
+    "dls_damping",
+    "friction_ratio",
+    "quaternion_error",
+]
+
+
+def skew(r):
+    """The matrix [r]× with [r]× a = r × a.
+
+    Args:
+        r: array of shape (3,), or (n, 3) for a stack.
+
+    Returns:
+        array of shape (3, 3), or (n, 3, 3).
+    """
+    r = np.asarray(r)
+    out = np.zeros(r.shape + (3,), dtype=r.dtype)
+    out[..., 0, 1], out[..., 0, 2] = -r[..., 2], r[..., 1]
+    out[..., 1, 0], out[..., 1, 2] = r[..., 2], -r[..., 0]
+    out[..., 2, 0], out[..., 2, 1] = -r[..., 1], r[..., 0]
+    return out
+
+
+def cross(a, b):
+    """a × b for (3,) arrays of any scalar type (numpy's cross is slow on small arrays)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+def grasp_map(r):
+    """The grasp map G = [G_1 … G_4] of Eq. 2, with G_i = [I₃; [r_i]×].
+
+    G maps the stacked contact forces φ to the net wrench on the object about O,
+    F = (Σ φ_i, Σ r_i × φ_i); its transpose maps the object twist u̇ to the velocities
+    of the object's material points at the contacts, v_C_i = v_WO + ω_WO × r_i.
+
+    Args:
+        r: array of shape (n, 3), contact points relative to O in W [m].
+
+    Returns:
+        array of shape (6, 3n).
+    """
+    n = r.shape[0]
+    g = np.zeros((6, 3 * n), dtype=r.dtype)
+    g[:3] = np.tile(np.eye(3), n)
+    g[3:] = skew(r).transpose(1, 0, 2).reshape(3, 3 * n)
+    return g
+
+
+def solve(a, b):
+    """Solve a x = b for square, well-conditioned a, in any scalar type.
+
+    Floats go to LAPACK (stacks of systems at once); object arrays (AutoDiffXd) go
+    through Gaussian elimination with partial pivoting, which propagates derivatives
+    exactly.
+
+    Args:
+        a: array of shape (n, n), or (k, n, n) for a stack.
+        b: array of shape (n,) or (n, m), or (k, n, m) for a stack.
+    """
+    if a.dtype != object and b.dtype != object:
+        return np.linalg.solve(a, b)
+    if a.ndim == 3:
+        return np.array([solve(ai, bi) for ai, bi in zip(a, b)])
+    a = np.array(a, dtype=object)
+    x = np.array(b, dtype=object)
+    vector = x.ndim == 1
+    if vector:
+        x = x[:, None]
+    n = a.shape[0]
+    for k in range(n):
+        p = k + max(range(n - k), key=lambda i: abs(_value(a[k + i, k])))
+        if p != k:
+            a[[k, p]] = a[[p, k]]
+            x[[k, p]] = x[[p, k]]
+        for i in range(k + 1, n):
+            f = a[i, k] / a[k, k]
+            a[i, k:] = a[i, k:] - f * a[k, k:]
+            x[i] = x[i] - f * x[k]
+    for k in range(n - 1, -1, -1):
+        x[k] = (x[k] - a[k, k + 1 :] @ x[k + 1 :]) / a[k, k]
+    return x[:, 0] if vector else x
+
+
+def _value(s):
+    return s.value() if hasattr(s, "value") else s
+
+
+def right_pseudoinverse(g):
+    """G⁺ = Gᵀ (G Gᵀ)⁻¹, the minimum-norm right inverse of a full-row-rank G.
+
+    Args:
+        g: array of shape (m, n), m ≤ n, rank m.
+
+    Returns:
+        array of shape (n, m).
+    """
+    return solve(g @ g.T, g).T
+
+
+def null_space_projector(g, g_pinv=None):
+    """P = I − G⁺G, the orthogonal projector onto the null space η of G.
+
+    Forces in its range squeeze the object without moving it: G P = 0.
+
+    Returns:
+        array of shape (n, n).
+    """
+    g_pinv = right_pseudoinverse(g) if g_pinv is None else g_pinv
+    return np.eye(g.shape[1]) - g_pinv @ g
+
+
+def internal_force(normals, magnitude, projector):
+    """The commanded internal force φ_cd of Eq. 11.
+
+    Each fingertip pushes along the inward contact normal with the given magnitude;
+    the projection onto the null space of G removes any net wrench that the contact
+    geometry would otherwise leave.
+
+    Args:
+        normals: array of shape (n, 3), outward unit normals of the object at the
+            contacts, in W.
+        magnitude: normal force per finger [N].
+        projector: array of shape (3n, 3n), the null-space projector of G.
+
+    Returns:
+        array of shape (3n,) [N].
+    """
+    return projector @ (-magnitude * normals.reshape(-1))
+
+
+def block_diag_solve(blocks, b):
+    """Solve blockdiag(blocks) x = b for square blocks of equal size.
+
+    The hand Jacobian κ_h is block diagonal, one 3×3 block per finger, so κ_h⁻¹ is
+    four 3×3 inverses.
+
+    Args:
+        blocks: array of shape (n, k, k).
+        b: array of shape (n·k,) or (n·k, m).
+    """
+    n, k, _ = blocks.shape
+    parts = [solve(blocks[i], b[i * k : (i + 1) * k]) for i in range(n)]
+    return np.concatenate(parts, axis=0)
+
+
+def dls_damping(sigma_min: float, threshold: float, max_damping: float) -> float:
+    """Damping λ of the singularity-robust inverse J⁺_λ = Jᵀ (J Jᵀ + λ² I)⁻¹.
+
+    The rule of Maciejewski & Klein (1988) and Nakamura & Hanafusa (1986): no damping
+    while the smallest singular value σ_min stays above the threshold ε, then
+    λ² = λ_max² (1 − (σ_min/ε)²), reaching λ_max at the singularity. It is evaluated
+    on float values: the derivative of λ with respect to the configuration is left
+    out, and is zero wherever σ_min ≥ ε.
+
+    Args:
+        sigma_min: smallest singular value of the finger Jacobian [m/rad].
+        threshold: ε [m/rad].
+        max_damping: λ_max [m/rad].
+    """
+    if sigma_min >= threshold:
+        return 0.0
+    return max_damping * np.sqrt(1.0 - (sigma_min / threshold) ** 2)
+
+
+def friction_ratio(force, normal, mu):
+    """Tangential over μ times normal force: inside the friction cone while ≤ 1.
+
+    Args:
+        force: array of shape (3,), contact force on the object [N].
+        normal: array of shape (3,), outward unit normal of the object.
+        mu: Coulomb friction coefficient.
+
+    Returns:
+        the ratio; ``inf`` for a contact that pulls (non-positive pressing force).
+    """
+    f_n = -float(np.dot(force, normal))
+    f_t = np.linalg.norm(np.asarray(force, float) + f_n * np.asarray(normal, float))
+    return f_t / (mu * f_n) if f_n > 0 else np.inf
+
+
+def quaternion_error(q_desired, q_actual):
+    """Rotation error vector e_R, in W, of the attitude (w, x, y, z) quaternions.
+
+    e_R = 2 sgn(w_e) v_e with (w_e, v_e) = q_d ⊗ q_a⁻¹: the smooth quaternion-feedback
+    error (Yuan 1988), equal to the rotation vector of R_d R_aᵀ to second order and
+    well defined in any scalar type.
+
+    Args:
+        q_desired, q_actual: arrays of shape (4,), unit quaternions.
+
+    Returns:
+        array of shape (3,) [rad].
+    """
+    wd, vd = q_desired[0], np.asarray(q_desired[1:])
+    wa, va = q_actual[0], np.asarray(q_actual[1:])
+    w = wd * wa + vd @ va
+    v = wa * vd - wd * va - cross(vd, va)
+    return 2 * v if _value(w) >= 0 else -2 * v

@@ -1,0 +1,305 @@
+"""The hand and object as the controller sees them: indices, contact geometry, kinematics.
+
+Everything here is derived from a MultibodyPlant built from the SDF (no link length,
+radius or mass is repeated in Python). ``ContactGeometry`` is read once from the
+simulated plant's SceneGraph; ``HandModel`` evaluates kinematics on any plant built
+from the same scene, in float or AutoDiffXd.
+
+Frames: W world (the palm frame: palm top face at z = 0, fingers along ±x, ±y);
+O the object's body frame, at its centre of mass; Tip_i the distal link of finger i;
+S_i the centre of its fingertip sphere; C_i the contact point.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.geometry import Box, Sphere
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import JacobianWrtVariable
+
+from cybhand_drake.errors import ModelError
+from cybhand_drake.models import OBJECT_INSTANCE
+
+__all__ = ["FINGERS", "ContactGeometry", "Contacts", "HandModel", "quaternion_to_rotation"]
+
+#: Model-instance names of the four fingers, in the order used for every stacked vector.
+FINGERS = tuple(f"cybhand::finger_{i}" for i in range(1, 5))
+TIP_BODY = "distal"
+
+
+@dataclass(frozen=True)
+class ContactGeometry:
+    """Contact-relevant geometry of the scene, read from the SDF via SceneGraph.
+
+    Attributes:
+        tip_radius: ρ, radius of every fingertip sphere [m].
+        p_TipS: (3,) centre of the fingertip sphere in its distal-link frame [m].
+        object_shape: "sphere" or "box".
+        object_half_size: (3,) half extents of the object (its radius thrice for a sphere) [m].
+        mu: Coulomb friction coefficient of a fingertip–object pair, combined as Drake does.
+        stiffness: point-contact stiffness of a fingertip–object pair, in series [N/m].
+    """
+
+    tip_radius: float
+    p_TipS: np.ndarray
+    object_shape: str
+    object_half_size: np.ndarray
+    mu: float
+    stiffness: float
+
+    @classmethod
+    def from_scene(cls, plant: MultibodyPlant, scene_graph) -> "ContactGeometry":
+        """Read the fingertip spheres and the object's collision shape.
+
+        Raises:
+            ModelError: the object has no single sphere or box collision geometry, or
+                the fingertips are not identical spheres.
+        """
+        inspector = scene_graph.model_inspector()
+
+        def only_geometry(body, what):
+            ids = plant.GetCollisionGeometriesForBody(body)
+            if len(ids) != 1:
+                raise ModelError(f"{what} must have exactly one collision geometry, found {len(ids)}")
+            return ids[0]
+
+        tips = []
+        for finger in FINGERS:
+            body = plant.GetBodyByName(TIP_BODY, plant.GetModelInstanceByName(finger))
+            gid = only_geometry(body, f"fingertip of {finger}")
+            shape = inspector.GetShape(gid)
+            if not isinstance(shape, Sphere):
+                raise ModelError(f"fingertip of {finger} must be a sphere, got {type(shape).__name__}")
+            tips.append((shape.radius(), inspector.GetPoseInFrame(gid).translation(), gid))
+        radius, p_TipS, tip_gid = tips[0]
+        if any(abs(r - radius) > 1e-12 or np.linalg.norm(p - p_TipS) > 1e-12 for r, p, _ in tips):
+            raise ModelError("the four fingertip spheres must be identical")
+
+        obj_body = object_body(plant)
+        obj_gid = only_geometry(obj_body, "the object")
+        shape = inspector.GetShape(obj_gid)
+        X_OG = inspector.GetPoseInFrame(obj_gid)
+        if not X_OG.IsNearlyIdentity(1e-9):
+            raise ModelError("the object's collision geometry must sit at its body frame (centre of mass)")
+        if isinstance(shape, Sphere):
+            kind, half = "sphere", np.full(3, shape.radius())
+        elif isinstance(shape, Box):
+            kind, half = "box", 0.5 * np.array([shape.width(), shape.depth(), shape.height()])
+        else:
+            raise ModelError(f"object collision shape must be a sphere or a box, got {type(shape).__name__}")
+
+        mu = []
+        k = []
+        for gid in (tip_gid, obj_gid):
+            props = inspector.GetProximityProperties(gid)
+            if props is None or not props.HasProperty("material", "coulomb_friction"):
+                raise ModelError("fingertips and object need drake:mu_dynamic in drake:proximity_properties")
+            mu.append(props.GetProperty("material", "coulomb_friction").dynamic_friction())
+            if not props.HasProperty("material", "point_contact_stiffness"):
+                raise ModelError("fingertips and object need drake:point_contact_stiffness")
+            k.append(props.GetProperty("material", "point_contact_stiffness"))
+        return cls(
+            tip_radius=radius,
+            p_TipS=np.asarray(p_TipS),
+            object_shape=kind,
+            object_half_size=half,
+            mu=2 * mu[0] * mu[1] / (mu[0] + mu[1]),
+            stiffness=k[0] * k[1] / (k[0] + k[1]),
+        )
+
+    def surface_point(self, p_OS):
+        """Closest points of the object surface to points S outside it, and the outward normals.
+
+        Args:
+            p_OS: (n, 3) the points in the object frame O [m], any scalar type.
+
+        Returns:
+            (p_OC, n_O): (n, 3) surface points and outward unit normals, both in O.
+        """
+        if self.object_shape == "sphere":
+            n = p_OS / np.sqrt((p_OS * p_OS).sum(axis=1))[:, None]
+            return self.object_half_size[0] * n, n
+        h = self.object_half_size
+        p_OC = np.where(p_OS > h, h, np.where(p_OS < -h, -h, p_OS))
+        d = p_OS - p_OC
+        return p_OC, d / np.sqrt((d * d).sum(axis=1))[:, None]
+
+    def surface_point_towards(self, direction):
+        """Where the ray from O along a direction leaves the object, and the normal there.
+
+        Used to place the grasp. Args: direction (3,) in O (float).
+        """
+        d = np.asarray(direction, float) / np.linalg.norm(direction)
+        if self.object_shape == "sphere":
+            return self.object_half_size[0] * d, d
+        h = self.object_half_size
+        scale = np.min(h / np.maximum(np.abs(d), 1e-12))
+        face = int(np.argmin(h / np.maximum(np.abs(d), 1e-12)))
+        n = np.zeros(3)
+        n[face] = np.sign(d[face])
+        return scale * d, n
+
+
+def _clamp(x, lo, hi):
+    return lo if x < lo else hi if x > hi else x
+
+
+def _prefixed_name(plant, joint) -> str:
+    finger = plant.GetModelInstanceName(joint.model_instance()).split("::")[-1]
+    return joint.name() if joint.name().startswith(finger) else f"{finger}_{joint.name()}"
+
+
+def object_body(plant: MultibodyPlant):
+    """The object's single body (the free body of the ``object`` model instance)."""
+    bodies = plant.GetBodyIndices(plant.GetModelInstanceByName(OBJECT_INSTANCE))
+    if len(bodies) != 1:
+        raise ModelError(f"the object model must have exactly one link, found {len(bodies)}")
+    return plant.get_body(bodies[0])
+
+
+def quaternion_to_rotation(q):
+    """R_WO of a (w, x, y, z) quaternion, normalised first; any scalar type. Returns (3, 3)."""
+    q = q / np.sqrt(q @ q)
+    w, x, y, z = q
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+@dataclass
+class Contacts:
+    """The four fingertip contacts at one configuration, all (4, 3), in W unless noted.
+
+    Attributes:
+        p_WC: contact points, on the object surface [m].
+        n_W: outward unit normals of the object.
+        r: p_WC − p_WO, the lever arms of the grasp map [m].
+        p_TipC: contact points in each distal-link frame (the fingertip material point) [m].
+        p_WS: fingertip sphere centres [m].
+    """
+
+    p_WC: np.ndarray
+    n_W: np.ndarray
+    r: np.ndarray
+    p_TipC: np.ndarray
+    p_WS: np.ndarray
+
+
+class HandModel:
+    """Indices and kinematics of hand and object on one plant (float or AutoDiffXd).
+
+    The state x = (q, v) of every plant built by :func:`cybhand_drake.models.make_plant`
+    or ``make_model_plant`` has the same layout: hand joint angles, then the object's
+    quaternion (w, x, y, z) and position p_WO; hand joint rates, then ω_WO, v_WO.
+    """
+
+    def __init__(self, plant: MultibodyPlant, geometry: ContactGeometry):
+        self.plant = plant
+        self.geometry = geometry
+        self.world_frame = plant.world_frame()
+        self.tip_frames = [plant.GetBodyByName(TIP_BODY, plant.GetModelInstanceByName(f)).body_frame() for f in FINGERS]
+        self.tip_bodies = [f.body() for f in self.tip_frames]
+        self.joints = []
+        for finger in FINGERS:
+            joints = [plant.get_joint(j) for j in plant.GetJointIndices(plant.GetModelInstanceByName(finger))]
+            joints = sorted((j for j in joints if j.num_velocities() == 1), key=lambda j: j.velocity_start())
+            if len(joints) != 3:
+                raise ModelError(f"{finger} must have 3 revolute joints, found {len(joints)}")
+            self.joints.extend(joints)
+        #: (12,) velocity indices of the hand joints, finger by finger: (abduction, proximal, distal).
+        self.hand_v = np.array([j.velocity_start() for j in self.joints])
+        self.hand_q = np.array([j.position_start() for j in self.joints])
+        self.finger_v = self.hand_v.reshape(4, 3)
+        body = object_body(plant)
+        self.object_body = body
+        start = body.floating_positions_start()
+        self.object_quaternion_q = np.arange(start, start + 4)
+        self.object_position_q = np.arange(start + 4, start + 7)
+        vstart = body.floating_velocities_start_in_v()
+        self.object_angular_v = np.arange(vstart, vstart + 3)
+        self.object_linear_v = np.arange(vstart + 3, vstart + 6)
+        self.nq = plant.num_positions()
+        self.nv = plant.num_velocities()
+        expected = np.r_[np.arange(12), np.arange(12, 18)]
+        if not (np.array_equal(self.hand_v, expected[:12]) and vstart == 12 and start == 12):
+            raise ModelError("unexpected state layout: hand joints must come before the object")
+        inertia = body.default_spatial_inertia()
+        #: object mass [kg] and rotational inertia about O in O [kg m²], from the SDF.
+        self.object_mass = inertia.get_mass()
+        self.I_O = inertia.Shift(inertia.get_com()).CalcRotationalInertia().CopyToFullMatrix3()
+        self.joint_lower = np.array([j.position_lower_limits()[0] for j in self.joints])
+        self.joint_upper = np.array([j.position_upper_limits()[0] for j in self.joints])
+        self.joint_damping = np.array([j.default_damping() for j in self.joints])
+        #: (12,) joint names, each prefixed by its finger: "finger_1_abduction", ….
+        self.joint_names = [_prefixed_name(plant, j) for j in self.joints]
+        self.gravity = plant.gravity_field().gravity_vector()
+        self._converted = {}
+
+    def converted(self, T) -> "HandModel":
+        """This model on a copy of its plant in scalar type T (float: itself)."""
+        if T is float:
+            return self
+        if T not in self._converted:
+            self._converted[T] = HandModel(self.plant.ToAutoDiffXd(), self.geometry)
+        return self._converted[T]
+
+    # -- state access ------------------------------------------------------------------
+    def object_pose(self, x):
+        """(quaternion (4,), p_WO (3,)) of a state vector x."""
+        return x[self.object_quaternion_q], x[self.object_position_q]
+
+    def object_twist(self, x):
+        """u̇ = (v_WO, ω_WO), the object twist in W, of a state vector x. Returns (6,)."""
+        v = x[self.nq :]
+        return np.concatenate([v[self.object_linear_v], v[self.object_angular_v]])
+
+    # -- kinematics ----------------------------------------------------------------------
+    def contacts(self, context, x) -> Contacts:
+        """Contact points and normals for the configuration in ``context`` (state x)."""
+        X_WO = self.plant.EvalBodyPoseInWorld(context, self.object_body)
+        R_WO, p_WO = X_WO.rotation().matrix(), X_WO.translation()
+        poses = np.array([self.plant.EvalBodyPoseInWorld(context, body).GetAsMatrix4() for body in self.tip_bodies])
+        R_WTip, p_WTip = poses[:, :3, :3], poses[:, :3, 3]
+        p_WS = p_WTip + R_WTip @ self.geometry.p_TipS
+        p_OC, n_O = self.geometry.surface_point((p_WS - p_WO) @ R_WO)
+        p_WC = p_WO + p_OC @ R_WO.T
+        p_TipC = (R_WTip.transpose(0, 2, 1) @ (p_WC - p_WTip)[:, :, None])[:, :, 0]
+        return Contacts(p_WC=p_WC, n_W=n_O @ R_WO.T, r=p_WC - p_WO, p_TipC=p_TipC, p_WS=p_WS)
+
+    def finger_jacobians(self, context, p_TipC):
+        """κ_i, the 3×3 translational Jacobians of the fingertip points C_i, in W.
+
+        Block i maps finger i's joint rates (abduction, proximal, distal) to the
+        velocity of its material point at C_i; κ_h is their block diagonal.
+
+        Returns:
+            array of shape (4, 3, 3) [m/rad].
+        """
+        blocks = []
+        for frame, p, cols in zip(self.tip_frames, p_TipC, self.finger_v):
+            J = self.plant.CalcJacobianTranslationalVelocity(
+                context, JacobianWrtVariable.kV, frame, p, self.world_frame, self.world_frame
+            )
+            blocks.append(J[:, cols])
+        return np.array(blocks)
+
+    def jacobian_bias(self, context, p_TipC):
+        """κ̇_h Θ̇_h, the acceleration of each point C_i at zero joint acceleration, in W.
+
+        Returns:
+            array of shape (4, 3) [m/s²].
+        """
+        return np.array(
+            [
+                self.plant.CalcBiasTranslationalAcceleration(
+                    context, JacobianWrtVariable.kV, frame, p, self.world_frame, self.world_frame
+                )[:, 0]
+                for frame, p in zip(self.tip_frames, p_TipC)
+            ]
+        )

@@ -1,0 +1,1 @@
+"""The closed loop's LeafSystems, each convertible to AutoDiffXd."""

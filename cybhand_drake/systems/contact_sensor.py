@@ -1,0 +1,78 @@
+"""Fingertip force sensing from the plant's contact results."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.multibody.plant import ContactResults_
+from pydrake.systems.framework import BasicVector_, LeafSystem_
+from pydrake.systems.scalar_conversion import TemplateSystem
+
+from cybhand_drake.hand import HandModel
+from cybhand_drake.systems._scalar import SCALARS, as_scalar
+
+__all__ = ["FingertipForceSensor", "FingertipForceSensor_"]
+
+
+@TemplateSystem.define("FingertipForceSensor_", T_list=SCALARS)
+def FingertipForceSensor_(T):
+    class Impl(LeafSystem_[T]):
+        """Per-finger contact forces on the object, as a six-axis fingertip sensor would give.
+
+        Input port:
+            contact_results: the plant's ``ContactResults``.
+        Output ports:
+            fingertip_forces: (12,) force each fingertip applies to the object, in W [N]
+                (zero for a finger out of contact).
+            contact_force_components: (8,) pressing (normal) force of fingers 1–4, then
+                the magnitude of their tangential (friction) force [N].
+        """
+
+        def _construct(self, hand: HandModel, converter=None):
+            LeafSystem_[T].__init__(self, converter)
+            self._hand = hand
+            self._finger_of_body = {body.index(): i for i, body in enumerate(hand.tip_bodies)}
+            self._object = hand.object_body.index()
+            self._results_port = self.DeclareAbstractInputPort("contact_results", AbstractValue.Make(ContactResults_[T]()))
+            self.DeclareVectorOutputPort("fingertip_forces", 12, self._calc_forces, {self._results_port.ticket()})
+            self.DeclareVectorOutputPort(
+                "contact_force_components", 8, self._calc_components, {self._results_port.ticket()}
+            )
+
+        def _construct_copy(self, other, converter=None):
+            Impl._construct(self, other._hand, converter=converter)
+
+        def finger_forces(self, context):
+            """(forces (4, 3), outward object normals (4, 3)) of the current contacts."""
+            results = self._results_port.Eval(context)
+            forces = np.zeros((4, 3), dtype=object if T is not float else float)
+            normals = np.zeros((4, 3))
+            for k in range(results.num_point_pair_contacts()):
+                info = results.point_pair_contact_info(k)
+                a, b = info.bodyA_index(), info.bodyB_index()
+                # contact_force() acts on body B; nhat_BA_W points from B into A.
+                if b == self._object and a in self._finger_of_body:
+                    i, sign = self._finger_of_body[a], 1.0
+                elif a == self._object and b in self._finger_of_body:
+                    i, sign = self._finger_of_body[b], -1.0
+                else:
+                    continue
+                forces[i] = forces[i] + sign * info.contact_force()
+                nhat = info.point_pair().nhat_BA_W
+                normals[i] = sign * np.array([n.value() if hasattr(n, "value") else n for n in nhat])
+            return forces, normals
+
+        def _calc_forces(self, context, output: BasicVector_[T]):
+            output.SetFromVector(as_scalar(self.finger_forces(context)[0].reshape(-1), T))
+
+        def _calc_components(self, context, output: BasicVector_[T]):
+            forces, normals = self.finger_forces(context)
+            pressing = np.array([-(f @ n) for f, n in zip(forces, normals)])
+            tangential = [f + p * n for f, p, n in zip(forces, pressing, normals)]
+            magnitude = np.array([np.sqrt(t @ t) if p != 0 else 0 * p for t, p in zip(tangential, pressing)])
+            output.SetFromVector(as_scalar(np.r_[pressing, magnitude], T))
+
+    return Impl
+
+
+FingertipForceSensor = FingertipForceSensor_[None]

@@ -1,0 +1,199 @@
+"""The Cartesian PID computed-torque controller of Eq. 11.
+
+With e = u_d − u_a the object pose error (position, and the quaternion rotation
+error e_R in W) and ė the twist error, the commanded object acceleration is
+
+    ü_c = ü_d + K_p e + K_d ė + K_i ∫ e dt                       (Θ̈_a of Eq. 11)
+
+and the joint torques are
+
+    τ_h = M_h (N ü_c + b) + N_h + C_h + D Θ̇_h + κ_hᵀ φ
+    φ   = G⁺ F_b + φ_cd + Z_i ∫ (φ_cd − P_η φ_m) dt
+    F_b = (m (a_c − g), I_W α_c + ω × I_W ω)                     (M_o ü + N_o u̇ + C_o)
+
+where N and b come from an inverse-Jacobian mapper (κ_h⁻¹Gᵀ and its bias), M_h,
+N_h (Coriolis), C_h (gravity) and the joint damping D from the controller's model
+plant, φ_cd is the commanded squeeze projected onto the null space η of G, φ_m the
+measured fingertip forces and P_η = I − G⁺G. φ is the force the fingertips apply to
+the object (the paper's φ_tip is its reaction, hence its opposite signs). The
+internal-force integral only reads φ_m in its update, so the torque output does not
+depend on the measured forces and the loop has no algebraic cycle.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.math import RollPitchYaw_
+from pydrake.systems.framework import BasicVector_, LeafSystem_, ValueProducer
+from pydrake.systems.scalar_conversion import TemplateSystem
+
+from cybhand_drake.config import GainsConfig
+from cybhand_drake.grasp_math import cross, grasp_map, internal_force, quaternion_error, right_pseudoinverse
+from cybhand_drake.hand import HandModel, quaternion_to_rotation
+from cybhand_drake.systems._scalar import SCALARS, as_scalar
+
+__all__ = ["ComputedTorqueController", "ComputedTorqueController_", "ControlTerms"]
+
+
+class ControlTerms:
+    """Intermediate quantities of one evaluation of Eq. 11 (for tests and analysis).
+
+    Attributes:
+        pose_error: e (6,) [m, rad]; twist_error: ė (6,) [m/s, rad/s].
+        object_acceleration: ü_c (6,) [m/s², rad/s²].
+        joint_acceleration: Θ̈_h = N ü_c + b (12,) [rad/s²].
+        object_wrench: F_b (6,) [N, N m]; grasp_map: G (6, 12); null_projector: P_η (12, 12).
+        internal_force: φ_cd (12,) [N]; fingertip_force: φ (12,) [N].
+        finger_jacobians: κ_i (4, 3, 3); torque: τ_h (12,) [N m].
+    """
+
+    def __init__(self, **values):
+        self.__dict__.update(values)
+
+
+@TemplateSystem.define("ComputedTorqueController_", T_list=SCALARS)
+def ComputedTorqueController_(T):
+    class Impl(LeafSystem_[T]):
+        """Eq. 11 as a LeafSystem.
+
+        Args:
+            hand: float HandModel on the controller's model plant.
+            gains: the PID and internal-force gains.
+            squeeze_force: commanded normal force per finger [N].
+            period: update period of the integral states [s] (the plant's time step).
+
+        Input ports: ``plant_state`` (nq + nv), ``object_pose_desired`` (6),
+        ``object_velocity_desired`` (6), ``object_acceleration_desired`` (6),
+        ``object_to_joint_map`` (72), ``joint_acceleration_bias`` (12),
+        ``fingertip_forces`` (12, measured, force on the object in W [N]).
+
+        Output port: ``joint_torque`` (12) [N m], in the hand's joint order.
+
+        Discrete state: ∫e dt (6) [m s, rad s], then ∫(φ_cd − P_η φ_m) dt (12) [N s].
+        """
+
+        def _construct(self, hand: HandModel, gains: GainsConfig, squeeze_force: float, period: float, converter=None):
+            LeafSystem_[T].__init__(self, converter)
+            self._args = (hand, gains, squeeze_force, period)
+            self._hand = hand.converted(T)
+            self._context = self._hand.plant.CreateDefaultContext()
+            self._kp = np.asarray(gains.kp)
+            self._kd = np.asarray(gains.kd)
+            self._ki = np.asarray(gains.ki)
+            self._zi = gains.force_integral_gain
+            self._squeeze = squeeze_force
+            self._period = period
+            nx = hand.nq + hand.nv
+            self._state_port = self.DeclareVectorInputPort("plant_state", nx)
+            self._pose_port = self.DeclareVectorInputPort("object_pose_desired", 6)
+            self._velocity_port = self.DeclareVectorInputPort("object_velocity_desired", 6)
+            self._acceleration_port = self.DeclareVectorInputPort("object_acceleration_desired", 6)
+            self._map_port = self.DeclareVectorInputPort("object_to_joint_map", 72)
+            self._bias_port = self.DeclareVectorInputPort("joint_acceleration_bias", 12)
+            self._force_port = self.DeclareVectorInputPort("fingertip_forces", 12)
+            self._integral = self.DeclareDiscreteState(18)
+            self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+            inputs = [self._state_port, self._pose_port, self._velocity_port, self._acceleration_port]
+            self._grasp_cache = self.DeclareCacheEntry(
+                "grasp_terms",
+                ValueProducer(allocate=lambda: AbstractValue.Make(None), calc=self._calc_grasp),
+                {self._state_port.ticket()},
+            )
+            prerequisites = {p.ticket() for p in inputs + [self._map_port, self._bias_port]}
+            prerequisites |= {self.xd_ticket(), self._grasp_cache.ticket()}
+            self.DeclareVectorOutputPort("joint_torque", 12, self._calc_torque, prerequisites)
+
+        def _construct_copy(self, other, converter=None):
+            Impl._construct(self, *other._args, converter=converter)
+
+        # -- shared pieces -------------------------------------------------------------
+        def _calc_grasp(self, context, value):
+            """Model-plant kinematics and dynamics at the measured state."""
+            x = self._state_port.Eval(context)
+            hand, plant, ctx = self._hand, self._hand.plant, self._context
+            plant.SetPositionsAndVelocities(ctx, x)
+            contacts = hand.contacts(ctx, x)
+            G = grasp_map(contacts.r)
+            G_pinv = right_pseudoinverse(G)
+            P = np.eye(12) - G_pinv @ G
+            value.set_value(
+                dict(
+                    x=x,
+                    G=G,
+                    G_pinv=G_pinv,
+                    P=P,
+                    phi_cd=internal_force(contacts.n_W, self._squeeze, P),
+                    kappa=hand.finger_jacobians(ctx, contacts.p_TipC),
+                )
+            )
+
+        def pose_errors(self, context):
+            """(e (6,), ė (6,)) of the actual object pose against the desired one."""
+            hand = self._hand
+            x = self._state_port.Eval(context)
+            u_d = self._pose_port.Eval(context)
+            quat, p = hand.object_pose(x)
+            q_d = RollPitchYaw_[T](u_d[3:]).ToQuaternion().wxyz()
+            e = np.concatenate([u_d[:3] - p, quaternion_error(q_d, quat / np.sqrt(quat @ quat))])
+            e_dot = self._velocity_port.Eval(context) - hand.object_twist(x)
+            return e, e_dot
+
+        def terms(self, context) -> ControlTerms:
+            """Evaluate Eq. 11 at ``context`` and return every intermediate term."""
+            hand, plant, ctx = self._hand, self._hand.plant, self._context
+            grasp = self._grasp_cache.Eval(context)
+            x = grasp["x"]
+            plant.SetPositionsAndVelocities(ctx, x)
+            integral = context.get_discrete_state(self._integral).value()
+            e, e_dot = self.pose_errors(context)
+            u_ddot = self._acceleration_port.Eval(context) + self._kp * e + self._kd * e_dot + self._ki * integral[:6]
+            N = self._map_port.Eval(context).reshape(12, 6)
+            q_ddot = N @ u_ddot + self._bias_port.Eval(context)
+
+            quat, _ = hand.object_pose(x)
+            R = quaternion_to_rotation(quat)
+            I_W = R @ hand.I_O @ R.T
+            omega = hand.object_twist(x)[3:]
+            wrench = np.concatenate(
+                [hand.object_mass * (u_ddot[:3] - hand.gravity), I_W @ u_ddot[3:] + cross(omega, I_W @ omega)]
+            )
+            phi = grasp["G_pinv"] @ wrench + grasp["phi_cd"] + self._zi * integral[6:]
+
+            M = plant.CalcMassMatrix(ctx)[:12, :12]
+            coriolis = plant.CalcBiasTerm(ctx)[:12]
+            gravity = plant.CalcGravityGeneralizedForces(ctx)[:12]
+            kappa = grasp["kappa"]
+            v_hand = x[hand.nq :][hand.hand_v]
+            contact_torque = np.concatenate([kappa[i].T @ phi[3 * i : 3 * i + 3] for i in range(4)])
+            tau = M @ q_ddot + coriolis - gravity + hand.joint_damping * v_hand + contact_torque
+            return ControlTerms(
+                pose_error=e,
+                twist_error=e_dot,
+                object_acceleration=u_ddot,
+                joint_acceleration=q_ddot,
+                object_wrench=wrench,
+                grasp_map=grasp["G"],
+                null_projector=grasp["P"],
+                internal_force=grasp["phi_cd"],
+                fingertip_force=phi,
+                finger_jacobians=kappa,
+                torque=tau,
+            )
+
+        # -- callbacks -------------------------------------------------------------------
+        def _calc_torque(self, context, output: BasicVector_[T]):
+            output.SetFromVector(as_scalar(self.terms(context).torque, T))
+
+        def _update(self, context, discrete_state):
+            grasp = self._grasp_cache.Eval(context)
+            e, _ = self.pose_errors(context)
+            measured = self._force_port.Eval(context)
+            force_error = grasp["phi_cd"] - grasp["P"] @ measured
+            integral = context.get_discrete_state(self._integral).value()
+            discrete_state.set_value(self._integral, as_scalar(integral + self._period * np.concatenate([e, force_error]), T))
+
+    return Impl
+
+
+ComputedTorqueController = ComputedTorqueController_[None]

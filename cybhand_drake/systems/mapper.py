@@ -1,0 +1,112 @@
+"""Inverse-Jacobian mappers: object motion to joint motion, the role of κ_h⁻¹ in Eq. 11.
+
+Every mapper has the same ports, so one replaces another in the diagram:
+
+- input ``plant_state`` x = (q, v) of the plant (hand and object);
+- output ``object_to_joint_map``: N(x), (12, 6) row-major, the joint rates that
+  carry the object with twist u̇ while the fingertips roll without slipping,
+  Θ̇_h = N u̇ (analytically N = κ_h⁻¹ Gᵀ, Eq. 4) [rad/m, rad/rad];
+- output ``joint_acceleration_bias``: b(x), (12,), the joint acceleration at zero
+  object acceleration, so that Θ̈_h = N ü + b [rad/s²].
+
+Both outputs depend on the state only, never on the controller's command, so the
+controller can apply N to its commanded object acceleration without an algebraic
+loop.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector_, LeafSystem_, ValueProducer
+from pydrake.systems.scalar_conversion import TemplateSystem
+
+from cybhand_drake.grasp_math import dls_damping, grasp_map, solve
+from cybhand_drake.hand import HandModel
+from cybhand_drake.systems._scalar import SCALARS, as_scalar
+
+__all__ = ["AnalyticMapper", "AnalyticMapper_", "analytic_joint_motion"]
+
+
+def analytic_joint_motion(hand: HandModel, context, x, damping=None):
+    """N = κ_h⁻¹ Gᵀ and b = κ_h⁻¹ (Ġᵀ u̇ − κ̇_h Θ̇_h), finger by finger.
+
+    For finger i with contact lever arm r_i, Ġ_iᵀ u̇ = ω × (ω × r_i) is the
+    centripetal acceleration of the object's material point at C_i, and κ̇_i Θ̇_i the
+    bias acceleration of the fingertip's material point there (Eq. 5).
+
+    Args:
+        hand: HandModel on a plant of the state's scalar type.
+        context: that plant's context, already holding x.
+        x: (nq + nv,) plant state.
+        damping: None for the exact inverse, or (ε, λ_max) for the damped
+            least-squares inverse κ_iᵀ (κ_i κ_iᵀ + λ_i² I)⁻¹ with λ_i from
+            :func:`cybhand_drake.grasp_math.dls_damping`.
+
+    Returns:
+        (N (12, 6), b (12,)).
+    """
+    contacts = hand.contacts(context, x)
+    blocks = hand.finger_jacobians(context, contacts.p_TipC)
+    bias = hand.jacobian_bias(context, contacts.p_TipC)
+    omega = hand.object_twist(x)[3:]
+    r = contacts.r
+    centripetal = omega * (r @ omega)[:, None] - r * (omega @ omega)
+    # Per finger, the right-hand sides [G_iᵀ | ω × (ω × r_i) − κ̇_i Θ̇_i], (4, 3, 7).
+    rhs = np.concatenate([grasp_map(r).reshape(6, 4, 3).transpose(1, 2, 0), (centripetal - bias)[:, :, None]], axis=2)
+    if damping is None:
+        sol = solve(blocks, rhs)
+    else:
+        values = np.vectorize(lambda s: s.value() if hasattr(s, "value") else s, otypes=[float])(blocks)
+        sigma_min = np.linalg.svd(values, compute_uv=False)[:, -1]
+        lam2 = np.array([dls_damping(s, *damping) ** 2 for s in sigma_min])
+        kt = blocks.transpose(0, 2, 1)
+        sol = kt @ solve(blocks @ kt + lam2[:, None, None] * np.eye(3), rhs)
+    return sol[:, :, :6].reshape(12, 6), sol[:, :, 6].reshape(12)
+
+
+@TemplateSystem.define("AnalyticMapper_", T_list=SCALARS)
+def AnalyticMapper_(T):
+    class Impl(LeafSystem_[T]):
+        """κ_h⁻¹ computed from the model plant's kinematics, exact or damped least squares.
+
+        Args:
+            hand: a float HandModel on the controller's model plant.
+            damping: None (exact inverse) or (ε [m/rad], λ_max [m/rad]).
+        """
+
+        def _construct(self, hand: HandModel, damping=None, converter=None):
+            LeafSystem_[T].__init__(self, converter)
+            self._hand_float = hand
+            self._damping = damping
+            self._hand = hand.converted(T)
+            self._context = self._hand.plant.CreateDefaultContext()
+            nx = hand.nq + hand.nv
+            self._state_port = self.DeclareVectorInputPort("plant_state", nx)
+            cache = self.DeclareCacheEntry(
+                "joint_motion",
+                ValueProducer(allocate=lambda: AbstractValue.Make((None, None)), calc=self._calc_motion),
+                {self._state_port.ticket()},
+            )
+            self._cache = cache
+            self.DeclareVectorOutputPort("object_to_joint_map", 72, self._calc_map, {cache.ticket()})
+            self.DeclareVectorOutputPort("joint_acceleration_bias", 12, self._calc_bias, {cache.ticket()})
+
+        def _construct_copy(self, other, converter=None):
+            Impl._construct(self, other._hand_float, other._damping, converter=converter)
+
+        def _calc_motion(self, context, value):
+            x = self._state_port.Eval(context)
+            self._hand.plant.SetPositionsAndVelocities(self._context, x)
+            value.set_value(analytic_joint_motion(self._hand, self._context, x, self._damping))
+
+        def _calc_map(self, context, output: BasicVector_[T]):
+            output.SetFromVector(as_scalar(self._cache.Eval(context)[0].reshape(-1), T))
+
+        def _calc_bias(self, context, output: BasicVector_[T]):
+            output.SetFromVector(as_scalar(self._cache.Eval(context)[1], T))
+
+    return Impl
+
+
+AnalyticMapper = AnalyticMapper_[None]

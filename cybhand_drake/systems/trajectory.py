@@ -1,0 +1,138 @@
+"""The object trajectory source: desired pose, twist and acceleration of the object.
+
+Orientation is represented by Drake's roll-pitch-yaw angles (the paper's
+u = (p_x, p_y, p_z, p_θ, p_φ, p_ψ)): R_WO = R_z(yaw) R_y(pitch) R_x(roll). The twist
+and acceleration ports carry the world-frame angular velocity ω_WO and acceleration
+α_WO obtained from the angle rates exactly, not the angle rates themselves.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.systems.framework import BasicVector_, LeafSystem_
+from pydrake.systems.scalar_conversion import TemplateSystem
+from pydrake.trajectories import Trajectory
+
+from cybhand_drake.config import TrajectoryConfig
+from cybhand_drake.errors import ConfigError
+from cybhand_drake.systems._scalar import SCALARS, as_scalar
+
+__all__ = ["SinusoidReference", "TrajectoryReference", "ObjectTrajectorySource", "ObjectTrajectorySource_", "rpy_to_angular"]
+
+
+def rpy_to_angular(rpy, rpy_dot, rpy_ddot):
+    """World-frame angular velocity and acceleration from roll-pitch-yaw rates.
+
+    ω_W = E(rpy) rpẏ with E = [[cψ cθ, −sψ, 0], [sψ cθ, cψ, 0], [−sθ, 0, 1]] for
+    rpy = (φ, θ, ψ), and α_W = E rpÿ + Ė rpẏ.
+
+    Args:
+        rpy, rpy_dot, rpy_ddot: (3,) angles [rad], rates [rad/s], accelerations [rad/s²].
+
+    Returns:
+        (ω_W (3,) [rad/s], α_W (3,) [rad/s²]).
+    """
+    _, p, y = rpy
+    _, pd, yd = rpy_dot
+    cp, sp, cy, sy = np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+    E = np.array([[cy * cp, -sy, 0.0], [sy * cp, cy, 0.0], [-sp, 0.0, 1.0]])
+    E_dot = np.array(
+        [
+            [-sy * yd * cp - cy * sp * pd, -cy * yd, 0.0],
+            [cy * yd * cp - sy * sp * pd, -sy * yd, 0.0],
+            [-cp * pd, 0.0, 0.0],
+        ]
+    )
+    return E @ rpy_dot, E @ rpy_ddot + E_dot @ rpy_dot
+
+
+@dataclass(frozen=True)
+class SinusoidReference:
+    """u(t) = u_0 + a sin(2π t / T + φ) on each of the six pose coordinates.
+
+    Attributes:
+        offset: u_0 (6,), the pose at rest: position [m], roll-pitch-yaw [rad].
+        amplitude: a (6,) [m, rad].
+        period: T [s].
+        phase: φ [rad].
+    """
+
+    offset: tuple
+    amplitude: tuple
+    period: float
+    phase: float = 0.0
+
+    @classmethod
+    def from_config(cls, config: TrajectoryConfig, offset) -> "SinusoidReference":
+        """The configured sinusoid about the rest pose ``offset`` (6,)."""
+        return cls(tuple(offset), tuple(config.amplitude), config.period, config.phase)
+
+    def __call__(self, t: float):
+        """(u, u̇, ü), each (6,), at time t [s]."""
+        w = 2 * np.pi / self.period
+        a = np.asarray(self.amplitude)
+        s, c = np.sin(w * t + self.phase), np.cos(w * t + self.phase)
+        return np.asarray(self.offset) + a * s, a * w * c, -a * w * w * s
+
+
+class TrajectoryReference:
+    """Any Drake ``Trajectory`` with 6 rows (x, y, z [m], roll, pitch, yaw [rad]) as a reference."""
+
+    def __init__(self, trajectory: Trajectory):
+        if trajectory.rows() != 6 or trajectory.cols() != 1:
+            raise ConfigError(f"a pose trajectory needs 6×1 values, got {trajectory.rows()}×{trajectory.cols()}")
+        self.trajectory = trajectory
+        self._dot = trajectory.MakeDerivative(1)
+        self._ddot = trajectory.MakeDerivative(2)
+
+    def __call__(self, t: float):
+        """(u, u̇, ü), each (6,), at time t [s]."""
+        return self.trajectory.value(t)[:, 0], self._dot.value(t)[:, 0], self._ddot.value(t)[:, 0]
+
+
+@TemplateSystem.define("ObjectTrajectorySource_", T_list=SCALARS)
+def ObjectTrajectorySource_(T):
+    class Impl(LeafSystem_[T]):
+        """Desired object motion from a reference u(t).
+
+        Output ports:
+            object_pose_desired: (p_WO [m], roll-pitch-yaw [rad]), (6,).
+            object_velocity_desired: (v_WO [m/s], ω_WO [rad/s]) in W, (6,).
+            object_acceleration_desired: (a_WO [m/s²], α_WO [rad/s²]) in W, (6,).
+        """
+
+        def _construct(self, reference, converter=None):
+            LeafSystem_[T].__init__(self, converter)
+            self._reference = reference
+            self.DeclareVectorOutputPort("object_pose_desired", 6, self._calc_pose, {self.time_ticket()})
+            self.DeclareVectorOutputPort("object_velocity_desired", 6, self._calc_velocity, {self.time_ticket()})
+            self.DeclareVectorOutputPort("object_acceleration_desired", 6, self._calc_acceleration, {self.time_ticket()})
+
+        def _construct_copy(self, other, converter=None):
+            Impl._construct(self, other._reference, converter=converter)
+
+        def evaluate(self, t: float):
+            """(pose, twist, acceleration), each (6,) float, at time t [s]."""
+            u, u_dot, u_ddot = self._reference(t)
+            omega, alpha = rpy_to_angular(u[3:], u_dot[3:], u_ddot[3:])
+            return u, np.r_[u_dot[:3], omega], np.r_[u_ddot[:3], alpha]
+
+        def _time(self, context):
+            t = context.get_time()
+            return t.value() if hasattr(t, "value") else t
+
+        def _calc_pose(self, context, output: BasicVector_[T]):
+            output.SetFromVector(as_scalar(self.evaluate(self._time(context))[0], T))
+
+        def _calc_velocity(self, context, output: BasicVector_[T]):
+            output.SetFromVector(as_scalar(self.evaluate(self._time(context))[1], T))
+
+        def _calc_acceleration(self, context, output: BasicVector_[T]):
+            output.SetFromVector(as_scalar(self.evaluate(self._time(context))[2], T))
+
+    return Impl
+
+
+ObjectTrajectorySource = ObjectTrajectorySource_[None]
