@@ -94,10 +94,10 @@ class GraspConfig:
     """
 
     object: str = "sphere"
-    object_position: tuple[float, float, float] = (0.0, 0.0, 0.11)
+    object_position: tuple[float, float, float] = (0.0, 0.0, 0.085)
     contact_elevation: float = -0.35
     squeeze_force: float = 2.0
-    joint_guess: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    joint_guess: tuple[float, float, float] = (0.0, -0.4, 1.6)
 
     def __post_init__(self):
         if not isinstance(self.object, str) or not self.object:

@@ -1,0 +1,264 @@
+"""Running a closed loop: reach check, simulation with drop detection, logs, metrics, files.
+
+A run that fails (object dropped, solver failure) still returns, and writes, the
+logs it made up to the failure, with ``status`` saying why it stopped.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import time
+from dataclasses import dataclass
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from pydrake.common.eigen_geometry import Quaternion
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.systems.analysis import Simulator
+
+from cybhand_drake.diagram import ClosedLoop
+from cybhand_drake.errors import GraspError
+from cybhand_drake.grasp import check_reachable
+from cybhand_drake.hand import FINGERS
+
+__all__ = ["SimulationResult", "check_trajectory", "simulate", "logs_frame", "compute_metrics", "write_results", "environment"]
+
+#: Simulated time between drop checks [s].
+CHECK_INTERVAL = 0.01
+#: A fingertip pressing with less than this counts as out of contact [N].
+CONTACT_THRESHOLD = 1e-3
+
+
+@dataclass
+class SimulationResult:
+    """What a run produced.
+
+    Attributes:
+        status: "ok", "object_dropped", or "simulation_failed".
+        message: a one-line explanation when status is not "ok".
+        logs: one row per log sample, columns named with units (see :func:`logs_frame`).
+        metrics: the figures of merit (see :func:`compute_metrics`).
+    """
+
+    status: str
+    message: str
+    logs: pd.DataFrame
+    metrics: dict
+
+
+def check_trajectory(loop: ClosedLoop, duration: float, samples: int = 100) -> np.ndarray:
+    """Check, before simulating, that the fingers can follow the desired trajectory.
+
+    Solves the finger inverse kinematics at ``samples`` times over ``duration`` with
+    the contacts fixed on the object.
+
+    Returns:
+        (samples, 4) smallest singular value of each finger Jacobian [m/rad].
+
+    Raises:
+        GraspError: naming the first time a finger cannot follow.
+    """
+    times = np.linspace(0.0, duration, samples)
+    poses = []
+    for t in times:
+        pose = loop.source.evaluate(t)[0]
+        if not np.all(np.isfinite(pose)):
+            raise GraspError(f"desired trajectory is not finite at t = {t:.2f} s")
+        poses.append(RigidTransform(RollPitchYaw(pose[3:]), pose[:3]))
+    context = loop.hand.plant.CreateDefaultContext()
+    loop.hand.plant.SetPositions(context, loop.grasp.q)
+    return check_reachable(loop.hand, context, loop.grasp, poses, times)
+
+
+def simulate(loop: ClosedLoop, duration: float | None = None, progress=None) -> SimulationResult:
+    """Simulate the closed loop from its initial grasp.
+
+    Every CHECK_INTERVAL of simulated time the run is checked: it stops with status
+    "object_dropped" when the object is further than ``drop_distance`` from where it
+    should be or fewer than ``min_contacts`` fingertips press on it.
+
+    Args:
+        loop: a built ClosedLoop.
+        duration: simulated time [s]; default from the scenario.
+        progress: optional callable(t_now, t_end), called at every check.
+    """
+    config = loop.config.simulation
+    duration = config.duration if duration is None else duration
+    context = loop.diagram.CreateDefaultContext()
+    loop.set_initial_conditions(context)
+    simulator = Simulator(loop.diagram, context)
+    simulator.Initialize()
+    plant_context = loop.plant.GetMyContextFromRoot(context)
+    sensor_context = loop.sensor.GetMyContextFromRoot(context)
+    source_context = loop.source.GetMyContextFromRoot(context)
+    status, message = "ok", ""
+    start = time.perf_counter()
+    t = 0.0
+    while t < duration - 1e-12:
+        t = min(t + CHECK_INTERVAL, duration)
+        try:
+            simulator.AdvanceTo(t)
+        except RuntimeError as err:
+            status, message = "simulation_failed", f"at t = {context.get_time():.3f} s: {str(err).splitlines()[0]}"
+            break
+        p_WO = loop.plant.GetFreeBodyPose(plant_context, loop.hand.object_body).translation()
+        error = np.linalg.norm(loop.source.GetOutputPort("object_pose_desired").Eval(source_context)[:3] - p_WO)
+        pressing = loop.sensor.GetOutputPort("contact_force_components").Eval(sensor_context)[:4]
+        active = int(np.sum(pressing > CONTACT_THRESHOLD))
+        if not np.isfinite(error) or error > config.drop_distance or active < config.min_contacts:
+            status = "object_dropped"
+            message = (
+                f"at t = {t:.3f} s the object was {error * 1e3:.2f} mm from its reference "
+                f"with {active} fingertip(s) in contact"
+            )
+            break
+        if progress is not None:
+            progress(t, duration)
+    wall = time.perf_counter() - start
+    logs = logs_frame(loop, context)
+    metrics = compute_metrics(logs, loop, wall_time=wall, status=status)
+    if message:
+        metrics["message"] = message
+    return SimulationResult(status=status, message=message, logs=logs, metrics=metrics)
+
+
+def logs_frame(loop: ClosedLoop, context) -> pd.DataFrame:
+    """The loggers' records as one table, one column per signal, named "name [unit]".
+
+    Columns: time; object position, quaternion and roll-pitch-yaw; desired pose;
+    position and orientation errors; object twist; joint angles, rates and torques;
+    per-finger contact force (in W), pressing and tangential force, friction ratio.
+    """
+    logs = {name: logger.FindLog(context) for name, logger in loop.loggers.items()}
+    t = logs["state"].sample_times()
+    x = logs["state"].data()
+    hand = loop.hand
+    nq = hand.nq
+    columns = {"t [s]": t}
+    p = x[hand.object_position_q]
+    quat = x[hand.object_quaternion_q]
+    rpy = np.array([RollPitchYaw(_rotation(qk)).vector() for qk in quat.T]).T if len(t) else np.zeros((3, 0))
+    desired = logs["pose_desired"].data()
+    for i, axis in enumerate("xyz"):
+        columns[f"p_WO_{axis} [m]"] = p[i]
+    for i, axis in enumerate("wxyz"):
+        columns[f"quat_WO_{axis} [-]"] = quat[i]
+    for i, axis in enumerate(("roll", "pitch", "yaw")):
+        columns[f"{axis} [rad]"] = rpy[i]
+    for i, axis in enumerate("xyz"):
+        columns[f"p_WO_{axis}_desired [m]"] = desired[i]
+    for i, axis in enumerate(("roll", "pitch", "yaw")):
+        columns[f"{axis}_desired [rad]"] = desired[3 + i]
+    for i, axis in enumerate("xyz"):
+        columns[f"position_error_{axis} [m]"] = desired[i] - p[i]
+    columns["position_error [m]"] = np.linalg.norm(desired[:3] - p, axis=0)
+    columns["orientation_error [rad]"] = np.array(
+        [_angle_between(_rotation(qk), RollPitchYaw(dk).ToRotationMatrix()) for qk, dk in zip(quat.T, desired[3:].T)]
+    )
+    v = x[nq:]
+    velocity_desired = logs["velocity_desired"].data()
+    for i, axis in enumerate("xyz"):
+        columns[f"v_WO_{axis} [m/s]"] = v[hand.object_linear_v[i]]
+        columns[f"v_WO_{axis}_desired [m/s]"] = velocity_desired[i]
+    for i, axis in enumerate("xyz"):
+        columns[f"w_WO_{axis} [rad/s]"] = v[hand.object_angular_v[i]]
+        columns[f"w_WO_{axis}_desired [rad/s]"] = velocity_desired[3 + i]
+    torque = logs["torque"].data()
+    for k, name in enumerate(hand.joint_names):
+        columns[f"q_{name} [rad]"] = x[hand.hand_q[k]]
+        columns[f"qdot_{name} [rad/s]"] = v[hand.hand_v[k]]
+        columns[f"tau_{name} [N*m]"] = torque[k]
+    forces = logs["forces"].data()
+    components = logs["force_components"].data()
+    mu = hand.geometry.mu
+    for i, finger in enumerate(FINGERS):
+        name = finger.split("::")[-1]
+        for j, axis in enumerate("xyz"):
+            columns[f"f_{name}_{axis} [N]"] = forces[3 * i + j]
+        normal, tangential = components[i], components[4 + i]
+        columns[f"f_{name}_normal [N]"] = normal
+        columns[f"f_{name}_tangential [N]"] = tangential
+        with np.errstate(divide="ignore", invalid="ignore"):
+            columns[f"friction_ratio_{name} [-]"] = np.where(normal > CONTACT_THRESHOLD, tangential / (mu * normal), np.nan)
+    return pd.DataFrame(columns)
+
+
+def _rotation(quat):
+    return RotationMatrix(Quaternion(quat / np.linalg.norm(quat)))
+
+
+def _angle_between(R_a, R_b) -> float:
+    """Angle of the rotation R_a R_bᵀ [rad]."""
+    c = (np.trace((R_a @ R_b.inverse()).matrix()) - 1) / 2
+    return float(np.arccos(np.clip(c, -1.0, 1.0)))
+
+
+def compute_metrics(logs: pd.DataFrame, loop: ClosedLoop, wall_time: float, status: str) -> dict:
+    """Figures of merit of a run.
+
+    Errors count from ``settle_s`` on (the start-up transient is left out); contact
+    and friction figures count over the whole run.
+
+    Returns:
+        dict with status, rms_position_error_m, max_position_error_m,
+        rms_orientation_error_rad, max_orientation_error_rad, min_active_contacts,
+        max_friction_ratio, max_joint_torque_Nm, settle_s, sim_time_s, wall_time_s,
+        real_time_factor.
+    """
+    settle = loop.config.simulation.settle_s
+    t = logs["t [s]"].to_numpy()
+    after = t >= settle
+    position = logs["position_error [m]"].to_numpy()[after]
+    orientation = logs["orientation_error [rad]"].to_numpy()[after]
+    normal = logs[[c for c in logs.columns if c.endswith("_normal [N]")]].to_numpy()
+    ratio = logs[[c for c in logs.columns if c.startswith("friction_ratio_")]].to_numpy()
+    torque = logs[[c for c in logs.columns if c.startswith("tau_")]].to_numpy()
+    sim_time = float(t[-1]) if len(t) else 0.0
+
+    def stat(f, values):
+        return float(f(values)) if len(values) else None
+
+    return {
+        "status": status,
+        "rms_position_error_m": stat(lambda v: np.sqrt(np.mean(v**2)), position),
+        "max_position_error_m": stat(np.max, position),
+        "rms_orientation_error_rad": stat(lambda v: np.sqrt(np.mean(v**2)), orientation),
+        "max_orientation_error_rad": stat(np.max, orientation),
+        "min_active_contacts": int(np.min(np.sum(normal > CONTACT_THRESHOLD, axis=1))) if len(t) else 0,
+        "max_friction_ratio": float(np.nanmax(ratio)) if np.any(np.isfinite(ratio)) else None,
+        "max_joint_torque_Nm": float(np.max(np.abs(torque))) if len(t) else None,
+        "settle_s": settle,
+        "sim_time_s": sim_time,
+        "wall_time_s": wall_time,
+        "real_time_factor": sim_time / wall_time if wall_time > 0 else None,
+    }
+
+
+def environment() -> dict:
+    """Package versions and machine, recorded next to every result."""
+    versions = {}
+    for package in ("cybhand-drake", "drake", "numpy", "scipy", "pandas", "torch", "control", "matplotlib"):
+        try:
+            versions[package] = metadata.version(package)
+        except metadata.PackageNotFoundError:
+            versions[package] = None
+    return {"python": platform.python_version(), "platform": platform.platform(), "packages": versions}
+
+
+def write_results(result: SimulationResult, loop: ClosedLoop, out_dir: str | Path) -> Path:
+    """Write logs.csv, logs.parquet, config.yaml, metrics.json and environment.json.
+
+    Returns:
+        the output folder.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    result.logs.to_csv(out / "logs.csv", index=False)
+    result.logs.to_parquet(out / "logs.parquet", index=False)
+    loop.config.save(out / "config.yaml")
+    (out / "metrics.json").write_text(json.dumps(result.metrics, indent=2))
+    (out / "environment.json").write_text(json.dumps({**environment(), "seed": loop.config.seed}, indent=2))
+    return out
