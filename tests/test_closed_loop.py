@@ -1,0 +1,94 @@
+"""Closed-loop simulations: the paper's case, other sinusoids, holding still, drops.
+
+Each case checks the requirements on the nonlinear simulation itself: tracking
+errors after the start-up transient, all four contacts kept, forces inside the
+friction cones.
+"""
+
+import numpy as np
+import pytest
+
+from cybhand_drake.config import GainsConfig, GraspConfig, ScenarioConfig, SimulationConfig, TrajectoryConfig
+from cybhand_drake.diagram import build_closed_loop
+from cybhand_drake.simulation import simulate
+
+MM, DEG = 1e-3, np.pi / 180
+
+
+def _run(duration, **sections):
+    return simulate(build_closed_loop(ScenarioConfig(**sections)), duration=duration)
+
+
+def _assert_tracks(metrics, rms=0.1 * MM, peak=0.3 * MM, rms_angle=0.1 * DEG):
+    assert metrics["status"] == "ok"
+    assert metrics["rms_position_error_m"] <= rms
+    assert metrics["max_position_error_m"] <= peak
+    assert metrics["rms_orientation_error_rad"] <= rms_angle
+    assert metrics["min_active_contacts"] == 4
+    assert metrics["max_friction_ratio"] <= 1.0
+
+
+@pytest.mark.slow
+def test_paper_trajectory_is_tracked(loop):
+    result = simulate(loop)
+    _assert_tracks(result.metrics)
+    logs = result.logs
+    # The object really travelled the paper's path: ±10 mm in y, ±5 mm in z.
+    y = logs["p_WO_y [m]"] - logs["p_WO_y [m]"].iloc[0]
+    z = logs["p_WO_z [m]"] - logs["p_WO_z [m]"].iloc[0]
+    assert y.max() == pytest.approx(0.010, abs=0.1 * MM) and y.min() == pytest.approx(-0.010, abs=0.1 * MM)
+    assert z.max() == pytest.approx(0.005, abs=0.1 * MM) and z.min() == pytest.approx(-0.005, abs=0.1 * MM)
+    assert result.metrics["sim_time_s"] == pytest.approx(5.0, abs=0.01)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "amplitude, period",
+    [
+        ((0.015, 0, 0, 0, 0, 0), 2.0),
+        ((0, -0.015, 0, 0, 0, 0), 10.0),
+        ((0, 0, 0.015, 0, 0, 0), 3.0),
+        ((0, 0, 0, 0.1, 0, 0), 2.0),
+        ((0, 0, 0, 0, 0.1, 0), 5.0),
+        ((0, 0, 0, 0, 0, 0.1), 4.0),
+        ((0.008, 0.008, -0.008, 0.05, -0.05, 0.05), 3.0),
+    ],
+    ids=["x15mm-2s", "y15mm-10s", "z15mm-3s", "roll0.1-2s", "pitch0.1-5s", "yaw0.1-4s", "all-axes-3s"],
+)
+def test_other_sinusoids_are_tracked(amplitude, period):
+    result = _run(2.5, trajectory=TrajectoryConfig(amplitude=amplitude, period=period))
+    _assert_tracks(result.metrics)
+
+
+@pytest.mark.slow
+def test_holding_still_does_not_drift():
+    result = _run(5.0, trajectory=TrajectoryConfig(amplitude=(0,) * 6))
+    _assert_tracks(result.metrics)
+    start = result.logs[["p_WO_x [m]", "p_WO_y [m]", "p_WO_z [m]"]].iloc[0].to_numpy()
+    drift = np.linalg.norm(result.logs[["p_WO_x [m]", "p_WO_y [m]", "p_WO_z [m]"]].to_numpy() - start, axis=1)
+    assert drift.max() <= 0.05 * MM
+
+
+@pytest.mark.slow
+def test_damped_least_squares_controller_tracks():
+    _assert_tracks(_run(2.0, controller="dls").metrics)
+
+
+@pytest.mark.slow
+def test_box_is_tracked():
+    _assert_tracks(_run(2.0, grasp=GraspConfig(object="box")).metrics)
+
+
+def test_unstable_gains_drop_the_object_and_keep_the_logs():
+    gains = GainsConfig(kp=(1e6,) * 6, kd=(0,) * 6, ki=(0,) * 6)
+    result = _run(2.0, gains=gains, simulation=SimulationConfig(duration=2.0))
+    assert result.status == "object_dropped"
+    assert result.metrics["status"] == "object_dropped" and "mm from its reference" in result.message
+    stopped = result.logs["t [s]"].iloc[-1]
+    assert 0.0 < stopped < 2.0
+    assert len(result.logs) == pytest.approx(stopped / 0.005 + 1, abs=2)
+
+
+def test_too_weak_a_squeeze_drops_the_object():
+    result = _run(0.5, grasp=GraspConfig(squeeze_force=0.02))
+    assert result.status == "object_dropped"
