@@ -1,0 +1,101 @@
+"""The command line: files it writes, and one-line errors for bad input."""
+
+import json
+import subprocess
+import sys
+
+import pandas as pd
+import pytest
+
+from cybhand_drake.cli import EXIT_FAILED_RUN, EXIT_USAGE, main
+
+
+def _fails(capsys, argv, *needles):
+    """Run the CLI, expect the usage exit code and a single 'cybhand: error:' line."""
+    assert main(argv) == EXIT_USAGE
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("cybhand: error:"), err
+    assert len(err.splitlines()) == 1 and "Traceback" not in err
+    for needle in needles:
+        assert needle in err, err
+    return err
+
+
+@pytest.fixture
+def malformed_sdf(tmp_path):
+    path = tmp_path / "broken.sdf"
+    path.write_text("<?xml version='1.0'?><sdf version='1.9'><model name='broken'><link name='object'>")
+    return path
+
+
+@pytest.mark.parametrize(
+    "extra, needles",
+    [
+        (["--object", "teapot"], ["unknown object 'teapot'", "sphere"]),
+        (["--object", "/nonexistent/obj.sdf"], ["not found", "/nonexistent/obj.sdf"]),
+        (["--kp", "nan"], ["gains.kp", "finite"]),
+        (["--kd", "-5"], ["gains.kd", "negative"]),
+        (["--ki", "1,2,3"], ["gains.ki", "6 values"]),
+        (["--period", "0"], ["trajectory.period", "positive"]),
+        (["--time-step", "0.1"], ["plant.time_step"]),
+        (["--amplitude", "0", "0.05", "0", "0", "0", "0"], ["trajectory unreachable", "finger"]),
+        (["--config", "/nonexistent/scenario.yaml"], ["config file not found"]),
+    ],
+)
+def test_bad_input_is_one_line(capsys, tmp_path, extra, needles):
+    _fails(capsys, ["simulate", "--quiet", "--out", str(tmp_path / "out"), *extra], *needles)
+
+
+def test_malformed_model_file_is_one_line(capsys, tmp_path, malformed_sdf):
+    _fails(capsys, ["simulate", "--quiet", "--out", str(tmp_path), "--object", str(malformed_sdf)], "cannot load")
+
+
+@pytest.mark.parametrize(
+    "text, needle",
+    [("plant: [1, 2", "not valid YAML"), ("gains:\n  kq: 3\n", "unknown key(s) ['kq']"), ("speed: 3\n", "unknown scenario key")],
+)
+def test_malformed_config_is_one_line(capsys, tmp_path, text, needle):
+    path = tmp_path / "scenario.yaml"
+    path.write_text(text)
+    _fails(capsys, ["simulate", "--quiet", "--config", str(path), "--out", str(tmp_path)], needle)
+
+
+def test_dropping_gains_exit_nonzero_and_keep_the_logs(capsys, tmp_path):
+    out = tmp_path / "drop"
+    code = main(["simulate", "--quiet", "--kp", "1e6", "--kd", "0", "--ki", "0", "--duration", "2", "--out", str(out)])
+    assert code == EXIT_FAILED_RUN
+    assert "object_dropped" in capsys.readouterr().err
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["status"] == "object_dropped"
+    logs = pd.read_csv(out / "logs.csv")
+    assert 0 < logs["t [s]"].iloc[-1] < 2.0
+
+
+def test_simulate_writes_logs_config_and_metrics(tmp_path):
+    """The installed console script, end to end, on a short run."""
+    out = tmp_path / "run"
+    proc = subprocess.run(
+        [sys.executable, "-m", "cybhand_drake.cli", "simulate", "--quiet", "--duration", "0.3", "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr
+    metrics = json.loads((out / "metrics.json").read_text())
+    required = {
+        "status", "rms_position_error_m", "max_position_error_m", "rms_orientation_error_rad",
+        "min_active_contacts", "max_friction_ratio", "settle_s", "sim_time_s", "wall_time_s", "real_time_factor",
+    }  # fmt: skip
+    assert required <= set(metrics) and metrics["status"] == "ok"
+    assert json.loads(proc.stdout) == metrics
+    csv = pd.read_csv(out / "logs.csv")
+    parquet = pd.read_parquet(out / "logs.parquet")
+    assert list(csv.columns) == list(parquet.columns)
+    assert all(col.endswith("]") and " [" in col for col in csv.columns)
+    assert {"t [s]", "p_WO_y [m]", "tau_finger_1_abduction [N*m]", "f_finger_3_normal [N]"} <= set(csv.columns)
+    pd.testing.assert_frame_equal(csv, parquet, check_exact=False, rtol=1e-12)
+    assert len(csv) == 61  # 0.3 s logged every 5 ms
+    config = (out / "config.yaml").read_text()
+    assert "amplitude" in config and "seed" in config
+    env = json.loads((out / "environment.json").read_text())
+    assert env["packages"]["drake"] and "seed" in env
