@@ -145,7 +145,7 @@ def ComputedTorqueController_(T):
             grasp = self._grasp_cache.Eval(context)
             x = grasp["x"]
             plant.SetPositionsAndVelocities(ctx, x)
-            integral = context.get_discrete_state(self._integral).value()
+            integral = context.get_discrete_state(self._integral).CopyToVector()
             e, e_dot = self.pose_errors(context)
             u_ddot = self._acceleration_port.Eval(context) + self._kp * e + self._kd * e_dot + self._ki * integral[:6]
             N = self._map_port.Eval(context).reshape(12, 6)
@@ -190,7 +190,7 @@ def ComputedTorqueController_(T):
             e, _ = self.pose_errors(context)
             measured = self._force_port.Eval(context)
             force_error = grasp["phi_cd"] - grasp["P"] @ measured
-            integral = context.get_discrete_state(self._integral).value()
+            integral = context.get_discrete_state(self._integral).CopyToVector()
             discrete_state.set_value(self._integral, as_scalar(integral + self._period * np.concatenate([e, force_error]), T))
 
     return Impl

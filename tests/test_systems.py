@@ -1,0 +1,88 @@
+"""The LeafSystems: trajectory source outputs, AutoDiffXd conversion of the whole loop."""
+
+import numpy as np
+import pytest
+from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
+from pydrake.math import RollPitchYaw
+from pydrake.trajectories import PiecewisePolynomial
+
+from cybhand_drake.config import TrajectoryConfig
+from cybhand_drake.errors import ConfigError
+from cybhand_drake.systems.trajectory import ObjectTrajectorySource, SinusoidReference, TrajectoryReference
+
+
+def _angular_velocity_by_differences(source, t, h=1e-6):
+    """ω from R(t+h) R(t−h)ᵀ ≈ exp(2h [ω]×), an oracle independent of the RPY rate formula."""
+    R = [RollPitchYaw(source.evaluate(t + s)[0][3:]).ToRotationMatrix().matrix() for s in (h, -h)]
+    W = (R[0] @ R[1].T - R[1] @ R[0].T) / (4 * h)  # skew part ≈ [ω]×
+    return np.array([W[2, 1], W[0, 2], W[1, 0]])
+
+
+def test_sinusoid_source_gives_consistent_pose_twist_and_acceleration():
+    rest = np.array([0.0, 0.0, 0.085, 0.1, -0.2, 0.3])
+    config = TrajectoryConfig(amplitude=(0.01, 0.02, 0.005, 0.1, 0.05, -0.08), period=2.0, phase=0.4)
+    source = ObjectTrajectorySource(SinusoidReference.from_config(config, rest))
+    t, h = 0.37, 1e-5
+    pose, twist, accel = source.evaluate(t)
+    w = 2 * np.pi / 2.0
+    np.testing.assert_allclose(pose, rest + np.array(config.amplitude) * np.sin(w * t + 0.4), atol=1e-15)
+    np.testing.assert_allclose(twist[:3], (source.evaluate(t + h)[0][:3] - source.evaluate(t - h)[0][:3]) / (2 * h), atol=1e-9)
+    np.testing.assert_allclose(twist[3:], _angular_velocity_by_differences(source, t), atol=1e-8)
+    np.testing.assert_allclose(accel, (source.evaluate(t + h)[1] - source.evaluate(t - h)[1]) / (2 * h), atol=1e-7)
+    context = source.CreateDefaultContext()
+    context.SetTime(t)
+    np.testing.assert_allclose(source.GetOutputPort("object_velocity_desired").Eval(context), twist, atol=0)
+
+
+def test_any_drake_trajectory_drives_the_source():
+    times = np.linspace(0.0, 2.0, 9)
+    knots = np.vstack([0.01 * np.sin(times), 0.02 * times, 0.085 + 0 * times, 0.1 * times, 0 * times, -0.05 * times])
+    trajectory = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(times, knots)
+    source = ObjectTrajectorySource(TrajectoryReference(trajectory))
+    t, h = 0.83, 1e-5
+    pose, twist, _ = source.evaluate(t)
+    np.testing.assert_allclose(pose, trajectory.value(t)[:, 0], atol=1e-15)
+    np.testing.assert_allclose(twist[3:], _angular_velocity_by_differences(source, t), atol=1e-8)
+    with pytest.raises(ConfigError, match="6×1"):
+        TrajectoryReference(PiecewisePolynomial.FirstOrderHold([0.0, 1.0], np.ones((3, 2))))
+
+
+def _discrete_state(context):
+    return np.concatenate(
+        [context.get_discrete_state().get_vector(i).CopyToVector() for i in range(context.num_discrete_state_groups())]
+    )
+
+
+def _step(diagram, context, x):
+    """One period of the closed loop from discrete state x (plant, then controller integrals)."""
+    k = 0
+    for i in range(context.num_discrete_state_groups()):
+        n = context.get_discrete_state().get_vector(i).size()
+        context.get_mutable_discrete_state(i).SetFromVector(x[k : k + n])
+        k += n
+    values = diagram.AllocateDiscreteVariables()
+    diagram.CalcForcedDiscreteVariableUpdate(context, values)
+    return np.concatenate([values.get_vector(i).CopyToVector() for i in range(values.num_groups())])
+
+
+def test_whole_loop_converts_to_autodiff_with_exact_step_derivatives(loop):
+    """The AutoDiffXd one-step map equals the float step and its finite differences."""
+    float_context = loop.diagram.CreateDefaultContext()
+    loop.set_initial_conditions(float_context)
+    float_context.SetTime(0.2)
+    x0 = _discrete_state(float_context)
+    diagram_ad = loop.diagram.ToAutoDiffXd()
+    context_ad = diagram_ad.CreateDefaultContext()
+    context_ad.SetTime(0.2)
+    x1 = _step(diagram_ad, context_ad, InitializeAutoDiff(x0)[:, 0])
+    np.testing.assert_allclose(ExtractValue(x1)[:, 0], _step(loop.diagram, float_context, x0), atol=1e-14)
+    A = ExtractGradient(x1)
+    assert A.shape == (len(x0), len(x0))
+    hand = loop.hand
+    # Columns for a finger joint angle, the object's height and a controller integral.
+    for column, h in [(hand.hand_q[4], 1e-7), (hand.object_position_q[2], 1e-8), (len(x0) - 10, 1e-5)]:
+        up, down = x0.copy(), x0.copy()
+        up[column] += h
+        down[column] -= h
+        fd = (_step(loop.diagram, float_context, up) - _step(loop.diagram, float_context, down)) / (2 * h)
+        np.testing.assert_allclose(A[:, column], fd, rtol=1e-4, atol=1e-5 * max(1.0, np.abs(fd).max()))
