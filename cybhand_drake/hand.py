@@ -37,7 +37,7 @@ class ContactGeometry:
         tip_radius: ρ, radius of every fingertip sphere [m].
         p_TipS: (3,) centre of the fingertip sphere in its distal-link frame [m].
         object_shape: "sphere" or "box".
-        object_half_size: (3,) half extents of the object (its radius thrice for a sphere) [m].
+        object_half_size: (3,) half extents of the object (for a sphere, its radius on each axis) [m].
         mu: Coulomb friction coefficient of a fingertip–object pair, combined as Drake does.
         stiffness: point-contact stiffness of a fingertip–object pair, in series [N/m].
     """
@@ -78,6 +78,8 @@ class ContactGeometry:
             raise ModelError("the four fingertip spheres must be identical")
 
         obj_body = object_body(plant)
+        if np.linalg.norm(obj_body.default_spatial_inertia().get_com()) > 1e-9:
+            raise ModelError("the object's centre of mass must be at its body frame origin")
         obj_gid = only_geometry(obj_body, "the object")
         shape = inspector.GetShape(obj_gid)
         X_OG = inspector.GetPoseInFrame(obj_gid)

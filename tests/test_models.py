@@ -31,18 +31,7 @@ OBJECT_DENSITY = {"sphere": 442.0, "box": 480.0}
 
 #: (scene object, model instance, link, documented density) of every link checked.
 LINKS = (
-    [
-        pytest.param(
-            "sphere",
-            "cybhand",
-            "palm",
-            HAND_DENSITY,
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="cybhand.sdf rounds the palm inertia (0.0017, 0.0033 vs 0.001664, 0.0032768 kg m²)",
-            ),
-        )
-    ]
+    [("sphere", "cybhand", "palm", HAND_DENSITY)]
     + [("sphere", finger, link, HAND_DENSITY) for finger in FINGERS for link in ("knuckle", "proximal", "distal")]
     + [(name, OBJECT_INSTANCE, "object", density) for name, density in OBJECT_DENSITY.items()]
 )
