@@ -27,3 +27,4 @@ clean:
 ## Benchmarks (not part of the tests): writes bench-results/.
 bench: $(STAMP)
 	$(BIN)/python benchmarks/closed_loop.py --out bench-results
+	$(BIN)/python benchmarks/tracking_sweep.py --out bench-results
