@@ -13,7 +13,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw
-from pydrake.multibody.tree import JacobianWrtVariable
 
 from cybhand_drake.config import GraspConfig
 from cybhand_drake.errors import GraspError
@@ -108,9 +107,7 @@ def solve_fingers(hand: HandModel, context, X_WO: RigidTransform, p_OS, q_guess,
             err = target - plant.CalcPointsPositions(context, frame, hand.geometry.p_TipS, hand.world_frame)[:, 0]
             if np.linalg.norm(err) < tol:
                 break
-            J = plant.CalcJacobianTranslationalVelocity(
-                context, JacobianWrtVariable.kV, frame, hand.geometry.p_TipS, hand.world_frame, hand.world_frame
-            )[:, cols]
+            J = hand.finger_jacobians(context, _sphere_centres(hand))[i]
             step = np.linalg.lstsq(J, err, rcond=None)[0]
             q[cols] += np.clip(step, -0.3, 0.3)
         else:
@@ -157,10 +154,9 @@ def check_reachable(hand: HandModel, context, grasp: Grasp, poses, times) -> np.
 
 def min_singular_values(hand: HandModel, context) -> np.ndarray:
     """(4,) smallest singular value of each fingertip-centre Jacobian at ``context`` [m/rad]."""
-    out = []
-    for frame, cols in zip(hand.tip_frames, hand.finger_v):
-        J = hand.plant.CalcJacobianTranslationalVelocity(
-            context, JacobianWrtVariable.kV, frame, hand.geometry.p_TipS, hand.world_frame, hand.world_frame
-        )[:, cols]
-        out.append(np.linalg.svd(J, compute_uv=False)[-1])
-    return np.array(out)
+    return np.linalg.svd(hand.finger_jacobians(context, _sphere_centres(hand)), compute_uv=False)[:, -1]
+
+
+def _sphere_centres(hand: HandModel) -> np.ndarray:
+    """(4, 3) fingertip sphere centres S_i in their distal-link frames [m]."""
+    return np.tile(hand.geometry.p_TipS, (4, 1))
