@@ -1,6 +1,6 @@
 """Errors a user can cause and fix: each carries a one-line message naming the problem."""
 
-__all__ = ["CybhandError", "ConfigError", "ModelError", "GraspError"]
+__all__ = ["CybhandError", "ConfigError", "ModelError", "GraspError", "ResultsError"]
 
 
 class CybhandError(Exception):
@@ -17,3 +17,7 @@ class ModelError(CybhandError):
 
 class GraspError(CybhandError):
     """The fingers cannot reach a requested grasp or trajectory."""
+
+
+class ResultsError(CybhandError):
+    """Logs lack the columns a figure needs, or an output cannot be written where asked."""
