@@ -24,7 +24,7 @@ from cybhand_drake.errors import GraspError
 from cybhand_drake.grasp import check_reachable
 from cybhand_drake.hand import FINGERS
 
-__all__ = ["SimulationResult", "check_trajectory", "simulate", "logs_frame", "compute_metrics", "write_results", "environment"]
+__all__ = ["SimulationResult", "check_trajectory", "simulate", "logs_frame", "settled_errors", "rms", "compute_metrics", "write_results", "environment"]
 
 #: Simulated time between drop checks [s].
 CHECK_INTERVAL = 0.01
@@ -196,6 +196,22 @@ def _angle_between(R_a, R_b) -> float:
     return float(np.arccos(np.clip(c, -1.0, 1.0)))
 
 
+def settled_errors(logs: pd.DataFrame, settle_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """The object's pose errors from ``settle_s`` [s] on, leaving out the start-up transient.
+
+    Returns:
+        (position, orientation): (n,) position error norm [m] and orientation error
+        angle [rad] of the n log samples with t ≥ settle_s.
+    """
+    after = logs["t [s]"].to_numpy() >= settle_s
+    return logs["position_error [m]"].to_numpy()[after], logs["orientation_error [rad]"].to_numpy()[after]
+
+
+def rms(values: np.ndarray) -> float:
+    """Root mean square of an array (NaN for an empty one)."""
+    return float(np.sqrt(np.mean(np.square(values)))) if len(values) else float("nan")
+
+
 def compute_metrics(logs: pd.DataFrame, loop: ClosedLoop, wall_time: float, status: str) -> dict:
     """Figures of merit of a run.
 
@@ -210,9 +226,7 @@ def compute_metrics(logs: pd.DataFrame, loop: ClosedLoop, wall_time: float, stat
     """
     settle = loop.config.simulation.settle_s
     t = logs["t [s]"].to_numpy()
-    after = t >= settle
-    position = logs["position_error [m]"].to_numpy()[after]
-    orientation = logs["orientation_error [rad]"].to_numpy()[after]
+    position, orientation = settled_errors(logs, settle)
     normal = logs[[c for c in logs.columns if c.endswith("_normal [N]")]].to_numpy()
     ratio = logs[[c for c in logs.columns if c.startswith("friction_ratio_")]].to_numpy()
     torque = logs[[c for c in logs.columns if c.startswith("tau_")]].to_numpy()
@@ -223,9 +237,9 @@ def compute_metrics(logs: pd.DataFrame, loop: ClosedLoop, wall_time: float, stat
 
     return {
         "status": status,
-        "rms_position_error_m": stat(lambda v: np.sqrt(np.mean(v**2)), position),
+        "rms_position_error_m": stat(rms, position),
         "max_position_error_m": stat(np.max, position),
-        "rms_orientation_error_rad": stat(lambda v: np.sqrt(np.mean(v**2)), orientation),
+        "rms_orientation_error_rad": stat(rms, orientation),
         "max_orientation_error_rad": stat(np.max, orientation),
         "min_active_contacts": int(np.min(np.sum(normal > CONTACT_THRESHOLD, axis=1))) if len(t) else 0,
         "max_friction_ratio": float(np.nanmax(ratio)) if np.any(np.isfinite(ratio)) else None,
