@@ -26,6 +26,8 @@ __all__ = [
     "TrajectoryConfig",
     "SimulationConfig",
     "ScenarioConfig",
+    "PatternConfig",
+    "TrainingConfig",
     "PAPER_AMPLITUDE",
     "load_scenario",
 ]
@@ -34,7 +36,10 @@ __all__ = [
 PAPER_AMPLITUDE = (0.0, 0.010, 0.005, 0.0, 0.0, 0.0)
 
 CONTACT_APPROXIMATIONS = ("sap", "lagged", "similar")
-CONTROLLERS = ("analytic", "dls")
+CONTROLLERS = ("analytic", "dls", "neural")
+FEATURE_SETS = ("joint", "eq14")
+ARCHITECTURES = ("bilinear", "mlp")
+OPTIMISERS = ("adam", "sgd")
 
 
 def _finite(name: str, values, *, positive: bool = False, nonnegative: bool = False, size=None):
@@ -202,11 +207,15 @@ class ScenarioConfig:
 
     Attributes:
         controller: which inverse-Jacobian mapper drives Eq. 11 ("analytic": exact
-            κ_h⁻¹; "dls": singularity-robust damped least squares).
+            κ_h⁻¹; "dls": singularity-robust damped least squares; "neural": a
+            trained network, see :mod:`cybhand_drake.network`).
+        checkpoint: the network checkpoint of the "neural" controller; None for the
+            one the package ships.
         seed: seed for every random draw the scenario makes.
     """
 
     controller: str = "analytic"
+    checkpoint: str | None = None
     plant: PlantConfig = field(default_factory=PlantConfig)
     grasp: GraspConfig = field(default_factory=GraspConfig)
     gains: GainsConfig = field(default_factory=GainsConfig)
@@ -255,6 +264,115 @@ class ScenarioConfig:
             self.to_dict(), indent=2
         )
         path.write_text(text)
+
+
+@dataclass(frozen=True)
+class PatternConfig:
+    """Training patterns for the neural mapper (:mod:`cybhand_drake.patterns`).
+
+    The object moves about the grasp at rest along random trajectories inside a
+    range; a pose offset δu = (δp [m], δr [rad]) is inside the range when
+    ‖(δp / max_translation, δr / max_rotation)‖ ≤ 1.
+
+    Attributes:
+        trajectories: number of object trajectories the conventional inverse
+            Jacobian drives the hand along.
+        sinusoid_fraction: share of them that are sinusoids on a random axis; the
+            rest are smooth displacements to a random pose and back.
+        configurations: grasp configurations sampled directly (random pose in the
+            range, finger inverse kinematics, random small motion), a second source.
+        time_step: Δt between patterns along a trajectory [s] (the paper: 500
+            patterns over 5 s, 0.01 s).
+        max_translation: translation range [m]; max_rotation: rotation range [rad].
+        period_range: (shortest, longest) trajectory period [s].
+    """
+
+    trajectories: int = 160
+    sinusoid_fraction: float = 0.7
+    configurations: int = 20000
+    time_step: float = 0.01
+    max_translation: float = 0.015
+    max_rotation: float = 0.1
+    period_range: tuple[float, float] = (2.0, 10.0)
+
+    def __post_init__(self):
+        if int(self.trajectories) < 0 or int(self.configurations) < 0 or self.trajectories + self.configurations == 0:
+            raise ConfigError("patterns need trajectories or configurations (counts ≥ 0, not both zero)")
+        if not 0.0 <= self.sinusoid_fraction <= 1.0:
+            raise ConfigError(f"patterns.sinusoid_fraction must be in [0, 1], got {self.sinusoid_fraction}")
+        _finite("patterns.time_step", self.time_step, positive=True)
+        _finite("patterns.max_translation", self.max_translation, positive=True)
+        _finite("patterns.max_rotation", self.max_rotation, positive=True)
+        lo, hi = _finite("patterns.period_range", self.period_range, positive=True, size=2)
+        if lo > hi or lo < 10 * self.time_step:
+            raise ConfigError(f"patterns.period_range must be increasing and ≥ 10 time steps, got {(lo, hi)}")
+        object.__setattr__(self, "period_range", (lo, hi))
+
+
+@dataclass(frozen=True)
+class TrainingConfig:
+    """A network and how it is trained (:mod:`cybhand_drake.training`).
+
+    Two presets: :meth:`paper` (the paper's network: 18 inputs, two hidden layers
+    of 50, 12 outputs, back-propagation with momentum 0.75 on the MSE of Eq. 15)
+    and the default (a bilinear network ΔΘ = N(Θ) Δu, Adam, early stopping).
+
+    Attributes:
+        features: "joint" (Θ, Δu: 18 inputs) or "eq14" (u, Δu, ΔΘ_{k−1}: 24 inputs).
+        architecture: "mlp" (ΔΘ = f(features)) or "bilinear" (ΔΘ = g(state features) Δu).
+        hidden: widths of the hidden (tanh) layers.
+        optimiser: "adam" or "sgd" (with momentum).
+        learning_rate, momentum: optimiser parameters (momentum for "sgd" only).
+        batch_size: patterns per gradient step.
+        max_epochs: epochs at most; patience: epochs without a better validation
+            error before stopping (0: never stop early).
+        validation_fraction: share of trajectories held out for validation.
+        time_limit_s: wall-clock budget of training [s] (0: none).
+    """
+
+    features: str = "joint"
+    architecture: str = "bilinear"
+    hidden: tuple[int, ...] = (64, 64)
+    optimiser: str = "adam"
+    learning_rate: float = 3e-3
+    momentum: float = 0.0
+    batch_size: int = 256
+    max_epochs: int = 400
+    patience: int = 30
+    validation_fraction: float = 0.1
+    time_limit_s: float = 240.0
+
+    @classmethod
+    def paper(cls) -> "TrainingConfig":
+        """The paper's network and learning rule (Eq. 32–33, momentum α = 0.75)."""
+        return cls(
+            architecture="mlp", hidden=(50, 50), optimiser="sgd", learning_rate=0.02, momentum=0.75,
+            batch_size=32, max_epochs=150, patience=0,
+        )
+
+    def __post_init__(self):
+        for name, value, allowed in [
+            ("features", self.features, FEATURE_SETS),
+            ("architecture", self.architecture, ARCHITECTURES),
+            ("optimiser", self.optimiser, OPTIMISERS),
+        ]:
+            if value not in allowed:
+                raise ConfigError(f"training.{name} must be one of {allowed}, got {value!r}")
+        hidden = tuple(int(h) for h in (self.hidden if hasattr(self.hidden, "__iter__") else (self.hidden,)))
+        if not hidden or min(hidden) < 1:
+            raise ConfigError(f"training.hidden needs at least one positive layer width, got {self.hidden}")
+        object.__setattr__(self, "hidden", hidden)
+        _finite("training.learning_rate", self.learning_rate, positive=True)
+        _finite("training.momentum", self.momentum, nonnegative=True)
+        _finite("training.time_limit_s", self.time_limit_s, nonnegative=True)
+        if int(self.batch_size) < 1 or int(self.max_epochs) < 1 or int(self.patience) < 0:
+            raise ConfigError("training.batch_size and max_epochs must be ≥ 1, patience ≥ 0")
+        if not 0.0 < self.validation_fraction < 0.5:
+            raise ConfigError(f"training.validation_fraction must be in (0, 0.5), got {self.validation_fraction}")
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dict (lists for tuples)."""
+        return json.loads(json.dumps(dataclasses.asdict(self)))
 
 
 _SECTIONS = {

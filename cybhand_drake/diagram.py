@@ -29,7 +29,7 @@ from cybhand_drake.systems.controller import ComputedTorqueController
 from cybhand_drake.systems.mapper import AnalyticMapper
 from cybhand_drake.systems.trajectory import ObjectTrajectorySource, SinusoidReference
 
-__all__ = ["ClosedLoop", "build_closed_loop", "make_mapper", "LOGGED_SIGNALS"]
+__all__ = ["ClosedLoop", "build_closed_loop", "make_hand", "make_mapper", "LOGGED_SIGNALS"]
 
 #: Logged signals: name → (system attribute, output port name).
 LOGGED_SIGNALS = {
@@ -86,8 +86,34 @@ class ClosedLoop:
         self.plant.SetPositionsAndVelocities(plant_context, self.initial_state())
 
 
+def make_hand(config: ScenarioConfig, plant=None, scene_graph=None) -> tuple[HandModel, Grasp]:
+    """The controller's hand model and the initial grasp of a scenario.
+
+    Args:
+        plant, scene_graph: the simulated plant whose SceneGraph holds the contact
+            geometry; default: a plant made for this purpose alone.
+
+    Raises:
+        ModelError, GraspError: the models cannot be loaded or the grasp is unreachable.
+    """
+    if plant is None:
+        plant, scene_graph = make_plant(config.plant, config.grasp.object, DiagramBuilder())
+    geometry = ContactGeometry.from_scene(plant, scene_graph)
+    model_plant = make_model_plant(config.grasp.object)
+    hand = HandModel(model_plant, geometry)
+    return hand, plan_grasp(hand, model_plant.CreateDefaultContext(), config.grasp)
+
+
 def make_mapper(name: str, hand: HandModel, config: ScenarioConfig):
-    """The inverse-Jacobian mapper called ``name`` ("analytic" or "dls")."""
+    """The inverse-Jacobian mapper called ``name`` ("analytic", "dls" or "neural").
+
+    Raises:
+        ConfigError: the "neural" mapper's checkpoint is missing, unreadable or for another hand.
+    """
+    if name == "neural":
+        from cybhand_drake.systems.neural import NeuralMapper, load_mapper_network
+
+        return NeuralMapper(hand, load_mapper_network(config.checkpoint, config.grasp.object))
     if name == "dls":
         return AnalyticMapper(hand, (config.gains.dls_singular_threshold, config.gains.dls_max_damping))
     return AnalyticMapper(hand)
@@ -110,10 +136,7 @@ def build_closed_loop(config: ScenarioConfig, *, reference=None, mapper=None, bu
     """
     builder = DiagramBuilder()
     plant, scene_graph = make_plant(config.plant, config.grasp.object, builder)
-    geometry = ContactGeometry.from_scene(plant, scene_graph)
-    model_plant = make_model_plant(config.grasp.object)
-    hand = HandModel(model_plant, geometry)
-    grasp = plan_grasp(hand, model_plant.CreateDefaultContext(), config.grasp)
+    hand, grasp = make_hand(config, plant, scene_graph)
 
     if reference is None:
         rest = np.r_[grasp.X_WO.translation(), RollPitchYaw(grasp.X_WO.rotation()).vector()]

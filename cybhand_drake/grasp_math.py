@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from cybhand_drake.systems._scalar import values_of
+
 __all__ = [
     "skew",
     "cross",
@@ -95,7 +97,7 @@ def solve(a, b):
         x = x[:, None]
     n = a.shape[0]
     for k in range(n):
-        p = k + max(range(n - k), key=lambda i: abs(_value(a[k + i, k])))
+        p = k + max(range(n - k), key=lambda i: abs(values_of(a[k + i, k])))
         if p != k:
             a[[k, p]] = a[[p, k]]
             x[[k, p]] = x[[p, k]]
@@ -106,10 +108,6 @@ def solve(a, b):
     for k in range(n - 1, -1, -1):
         x[k] = (x[k] - a[k, k + 1 :] @ x[k + 1 :]) / a[k, k]
     return x[:, 0] if vector else x
-
-
-def _value(s):
-    return s.value() if hasattr(s, "value") else s
 
 
 def right_pseudoinverse(g):
@@ -222,4 +220,4 @@ def quaternion_error(q_desired, q_actual):
     wa, va = q_actual[0], np.asarray(q_actual[1:])
     w = wd * wa + vd @ va
     v = wa * vd - wd * va - cross(vd, va)
-    return 2 * v if _value(w) >= 0 else -2 * v
+    return 2 * v if values_of(w) >= 0 else -2 * v

@@ -6,6 +6,7 @@ the ``sdf/`` folder of a checkout or its copy inside an installed wheel.
 
 from __future__ import annotations
 
+import hashlib
 from pathlib import Path
 
 from pydrake.geometry import SceneGraph
@@ -16,7 +17,7 @@ from pydrake.systems.framework import DiagramBuilder
 from cybhand_drake.config import PlantConfig
 from cybhand_drake.errors import ModelError
 
-__all__ = ["models_dir", "object_names", "resolve_object", "add_scene", "make_plant", "make_model_plant"]
+__all__ = ["model_digest", "models_dir", "object_names", "resolve_object", "add_scene", "make_plant", "make_model_plant"]
 
 PACKAGE = "cybhand_drake"
 HAND_DIRECTIVES = f"package://{PACKAGE}/scenes/hand.dmd.yaml"
@@ -49,6 +50,19 @@ def resolve_object(name_or_path: str) -> str:
     if not shipped.is_file():
         raise ModelError(f"unknown object {name_or_path!r}; choose one of {object_names()} or give an .sdf path")
     return str(shipped)
+
+
+def model_digest(object_name: str) -> dict[str, str]:
+    """SHA-256 digests of the hand's model files and of the object's, to tie results to a model.
+
+    Returns:
+        {"hand": hex digest of the hand, finger and scene files, "object": hex digest of the object file}.
+    """
+    root = models_dir()
+    hand = hashlib.sha256()
+    for name in ("cybhand.sdf", "cybhand_finger.sdf", "scenes/hand.dmd.yaml"):
+        hand.update((root / name).read_bytes())
+    return {"hand": hand.hexdigest(), "object": hashlib.sha256(Path(resolve_object(object_name)).read_bytes()).hexdigest()}
 
 
 def add_scene(plant: MultibodyPlant, object_name: str) -> None:

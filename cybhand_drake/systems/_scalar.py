@@ -7,6 +7,15 @@ from pydrake.autodiffutils import AutoDiffXd
 SCALARS = [float, AutoDiffXd]
 
 
+def values_of(x):
+    """The float values of a scalar or array of any scalar type (AutoDiffXd derivatives dropped)."""
+    if isinstance(x, AutoDiffXd):
+        return x.value()
+    if np.ndim(x) == 0:
+        return float(x)
+    return np.vectorize(lambda s: s.value() if isinstance(s, AutoDiffXd) else s, otypes=[float])(x)
+
+
 def as_scalar(values, T):
     """``values`` as an array of scalar type T (float64, or object array of AutoDiffXd)."""
     if T is float:

@@ -23,7 +23,7 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 
 from cybhand_drake.grasp_math import dls_damping, grasp_map, solve
 from cybhand_drake.hand import HandModel
-from cybhand_drake.systems._scalar import SCALARS, as_scalar
+from cybhand_drake.systems._scalar import SCALARS, as_scalar, values_of
 
 __all__ = ["AnalyticMapper", "AnalyticMapper_", "analytic_joint_motion"]
 
@@ -57,8 +57,7 @@ def analytic_joint_motion(hand: HandModel, context, x, damping=None):
     if damping is None:
         sol = solve(blocks, rhs)
     else:
-        values = np.vectorize(lambda s: s.value() if hasattr(s, "value") else s, otypes=[float])(blocks)
-        sigma_min = np.linalg.svd(values, compute_uv=False)[:, -1]
+        sigma_min = np.linalg.svd(values_of(blocks), compute_uv=False)[:, -1]
         lam2 = np.array([dls_damping(s, *damping) ** 2 for s in sigma_min])
         kt = blocks.transpose(0, 2, 1)
         sol = kt @ solve(blocks @ kt + lam2[:, None, None] * np.eye(3), rhs)

@@ -17,7 +17,7 @@ from pydrake.trajectories import Trajectory
 
 from cybhand_drake.config import TrajectoryConfig
 from cybhand_drake.errors import ConfigError
-from cybhand_drake.systems._scalar import SCALARS, as_scalar
+from cybhand_drake.systems._scalar import SCALARS, as_scalar, values_of
 
 __all__ = ["SinusoidReference", "TrajectoryReference", "ObjectTrajectorySource", "ObjectTrajectorySource_", "rpy_to_angular"]
 
@@ -120,8 +120,7 @@ def ObjectTrajectorySource_(T):
             return u, np.r_[u_dot[:3], omega], np.r_[u_ddot[:3], alpha]
 
         def _time(self, context):
-            t = context.get_time()
-            return t.value() if hasattr(t, "value") else t
+            return values_of(context.get_time())
 
         def _calc_pose(self, context, output: BasicVector_[T]):
             output.SetFromVector(as_scalar(self.evaluate(self._time(context))[0], T))

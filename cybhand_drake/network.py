@@ -1,0 +1,253 @@
+"""The neural inverse Jacobian: feature sets, the network in numpy, and its checkpoint file.
+
+The network maps object motion to joint motion in place of κ_h⁻¹Gᵀ. Its inputs are
+*state features* s, which say where the hand is, and the object displacement Δu
+(see :mod:`cybhand_drake.patterns` for the quantities):
+
+- ``"joint"`` (18 inputs): s = Θ. The rigid-contact kinematics ΔΘ = κ_h⁻¹(Θ)Gᵀ Δu
+  depend on the joint angles and Δu alone (the object pose follows from Θ through
+  the contacts), so these inputs carry exactly what the map needs. This is the
+  paper's input count (section 6: "18 inputs characterizing the object Cartesian
+  position and hand joint positions").
+- ``"eq14"`` (24 inputs): s = (u, ΔΘ_{k−1}), the variables of the paper's Eq. 14.
+  The pose u fixes Θ only for one grasp and no rolling, and ΔΘ_{k−1} lets a network
+  predict ΔΘ_k ≈ ΔΘ_{k−1} without learning the Jacobian at all; it is kept for
+  comparison.
+
+Two architectures (tanh hidden layers, linear output):
+
+- ``"mlp"``: ΔΘ = f(s, Δu), the paper's network; N = ∂f/∂Δu at Δu = 0.
+- ``"bilinear"``: ΔΘ = g(s) Δu with g a network of 72 outputs, which builds in that
+  the map is linear in Δu; N = g(s) exactly.
+
+Either way the mapper needs N(x) and the bias b = Ṅ u̇ = (∂N/∂s ṡ) u̇ (so that
+Θ̈ = N ü + b when Θ̇ = N u̇); :meth:`Network.joint_map` computes both with forward-mode
+derivatives of the network, for float or AutoDiffXd inputs.
+
+Inputs and outputs are normalised with statistics fitted on the training patterns
+and stored with the weights in a ``.npz`` checkpoint (no pickled objects).
+"""
+
+from __future__ import annotations
+
+import json
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from cybhand_drake.errors import ConfigError
+
+__all__ = ["Network", "load_checkpoint", "state_features", "FEATURE_NAMES", "FORMAT"]
+
+FORMAT = "cybhand-network/1"
+JOINT_NAMES = [f"theta_{f}{j}" for f in range(1, 5) for j in range(1, 4)]
+#: Names of the state features of each feature set (the order of s).
+FEATURE_NAMES = {
+    "joint": JOINT_NAMES,
+    "eq14": ["x", "y", "z", "roll", "pitch", "yaw"] + [f"d{n}_prev" for n in JOINT_NAMES],
+}
+#: A state feature further than this share of its training span outside the span is out of distribution.
+RANGE_MARGIN = 0.1
+
+
+def state_features(features: str, arrays: dict) -> np.ndarray:
+    """State features s (P, n) of a set of patterns (the arrays of a PatternSet)."""
+    if features == "joint":
+        return arrays["theta"]
+    return np.concatenate([arrays["u"], arrays["dtheta_prev"]], axis=1)
+
+
+def _jet(layers, z, V, a=None, b=None):
+    """A tanh network's value f(z), derivatives f'(z)·V (columns), and f''(z)[a, b] if a, b are given.
+
+    Any scalar type (float or AutoDiffXd object arrays).
+    """
+    second = a is not None
+    h, hV = z, V
+    if second:
+        ha, hb, hab = a, b, np.zeros_like(a)
+    for i, (W, c) in enumerate(layers):
+        s, sV = W @ h + c, W @ hV
+        if second:
+            sa, sb, sab = W @ ha, W @ hb, W @ hab
+        if i == len(layers) - 1:
+            return s, sV, (sab if second else None)
+        t = np.tanh(s)
+        d1 = 1 - t * t
+        h, hV = t, d1[:, None] * sV
+        if second:
+            ha, hb, hab = d1 * sa, d1 * sb, -2 * t * d1 * sa * sb + d1 * sab
+
+
+@dataclass
+class Network:
+    """A trained inverse-Jacobian network (see the module docstring).
+
+    Attributes:
+        features: "joint" or "eq14"; architecture: "mlp" or "bilinear".
+        layers: [(W (n_out, n_in), c (n_out,))], in normalised units.
+        state_mean, state_scale: normalisation of s [its units].
+        motion_mean, motion_scale: normalisation of Δu [m, rad] (mean 0 for "bilinear").
+        output_mean, output_scale: normalisation of ΔΘ [rad] (mean 0 for "bilinear").
+        state_low, state_high: the range of s over the training patterns.
+        time_step: Δt of the training patterns [s] (ΔΘ_{k−1} ≈ Θ̇ Δt for "eq14").
+        metadata: how it was trained, on what, and how well it did.
+    """
+
+    features: str
+    architecture: str
+    layers: list
+    state_mean: np.ndarray
+    state_scale: np.ndarray
+    motion_mean: np.ndarray
+    motion_scale: np.ndarray
+    output_mean: np.ndarray
+    output_scale: np.ndarray
+    state_low: np.ndarray
+    state_high: np.ndarray
+    time_step: float
+    metadata: dict = field(default_factory=dict)
+
+    @property
+    def num_state_features(self) -> int:
+        return len(FEATURE_NAMES[self.features])
+
+    # -- batched float evaluation ------------------------------------------------------
+    def predict(self, s: np.ndarray, du: np.ndarray) -> np.ndarray:
+        """ΔΘ (P, 12) [rad] for state features s (P, n) and displacements Δu (P, 6)."""
+        zs = (s - self.state_mean) / self.state_scale
+        zm = (du - self.motion_mean) / self.motion_scale
+        if self.architecture == "mlp":
+            out = self._forward(np.concatenate([zs, zm], axis=1))
+            return self.output_mean + self.output_scale * out
+        g = self._forward(zs).reshape(-1, 12, 6)
+        return self.output_scale * np.einsum("pij,pj->pi", g, zm)
+
+    def joint_maps(self, s: np.ndarray) -> np.ndarray:
+        """N (P, 12, 6) at state features s (P, n), batched, float."""
+        zs = (s - self.state_mean) / self.state_scale
+        if self.architecture == "bilinear":
+            g = self._forward(zs).reshape(-1, 12, 6)
+            return self.output_scale[:, None] * g / self.motion_scale
+        # ∂f/∂Δu at Δu = 0 by forward-mode derivatives, sample by sample.
+        zm = -self.motion_mean / self.motion_scale
+        V = np.vstack([np.zeros((len(self.state_mean), 6)), np.diag(1 / self.motion_scale)])
+        return np.array(
+            [self.output_scale[:, None] * _jet(self.layers, np.r_[z, zm], V)[1] for z in zs]
+        )
+
+    def _forward(self, z: np.ndarray) -> np.ndarray:
+        for i, (W, c) in enumerate(self.layers):
+            z = z @ W.T + c
+            if i < len(self.layers) - 1:
+                z = np.tanh(z)
+        return z
+
+    # -- one sample, any scalar ----------------------------------------------------------
+    def joint_map(self, s, s_dot, twist):
+        """N (12, 6) and bias b = (∂N/∂s ṡ) u̇ (12,) at one state; any scalar type.
+
+        Args:
+            s: state features (n,); s_dot: their time derivative (n,) [units/s].
+            twist: the object twist u̇ = (v_WO, ω_WO) (6,) [m/s, rad/s].
+        """
+        zs = (s - self.state_mean) / self.state_scale
+        zs_dot = s_dot / self.state_scale
+        if self.architecture == "bilinear":
+            g, g_dot, _ = _jet(self.layers, zs, zs_dot[:, None])
+            N = self.output_scale[:, None] * g.reshape(12, 6) / self.motion_scale
+            N_dot = self.output_scale[:, None] * g_dot[:, 0].reshape(12, 6) / self.motion_scale
+            return N, N_dot @ twist
+        n = len(zs)
+        z = np.concatenate([zs, -self.motion_mean / self.motion_scale])
+        V = np.vstack([np.zeros((n, 6)), np.diag(1 / self.motion_scale)])
+        a = np.concatenate([np.zeros(n), twist / self.motion_scale])
+        b = np.concatenate([zs_dot, np.zeros(6)])
+        _, J, H = _jet(self.layers, z, V, a, b)
+        return self.output_scale[:, None] * J, self.output_scale * H
+
+    def out_of_range(self, s) -> list[str]:
+        """Names of the state features in s (n,) outside the training range (with a margin)."""
+        margin = RANGE_MARGIN * (self.state_high - self.state_low)
+        bad = (s < self.state_low - margin) | (s > self.state_high + margin)
+        return [name for name, b in zip(FEATURE_NAMES[self.features], bad) if b]
+
+    # -- files ---------------------------------------------------------------------------
+    def save(self, path: str | Path) -> Path:
+        """Write the checkpoint (weights, normalisation, features, architecture, metadata)."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        arrays = {f"W{i}": W for i, (W, _) in enumerate(self.layers)} | {f"c{i}": c for i, (_, c) in enumerate(self.layers)}
+        arrays |= {name: getattr(self, name) for name in _VECTORS}
+        header = {
+            "format": FORMAT,
+            "features": self.features,
+            "architecture": self.architecture,
+            "num_layers": len(self.layers),
+            "time_step": self.time_step,
+            "metadata": self.metadata,
+        }
+        np.savez_compressed(path, header=np.array(json.dumps(header)), **arrays)
+        return path
+
+
+_VECTORS = ("state_mean", "state_scale", "motion_mean", "motion_scale", "output_mean", "output_scale", "state_low", "state_high")
+
+
+def load_checkpoint(path: str | Path) -> Network:
+    """Read and check a checkpoint written by :meth:`Network.save`.
+
+    Raises:
+        ConfigError: the file is missing or corrupted, or holds a network of an unknown
+            feature set or architecture or of inconsistent shapes.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"checkpoint not found: {path}")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            header = json.loads(str(data["header"]))
+            arrays = {k: data[k].astype(float) for k in data.files if k != "header"}
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, json.JSONDecodeError) as err:
+        raise ConfigError(f"{path} is not a readable network checkpoint ({type(err).__name__}: {err})") from None
+    if not isinstance(header, dict) or header.get("format") != FORMAT:
+        raise ConfigError(f"{path} is not a cybhand network checkpoint")
+    features, architecture = header.get("features"), header.get("architecture")
+    if features not in FEATURE_NAMES:
+        raise ConfigError(f"{path}: unknown feature set {features!r}; expected one of {sorted(FEATURE_NAMES)}")
+    if architecture not in ("mlp", "bilinear"):
+        raise ConfigError(f"{path}: unknown architecture {architecture!r}")
+    try:
+        layers = [(arrays[f"W{i}"], arrays[f"c{i}"]) for i in range(int(header["num_layers"]))]
+        vectors = {name: arrays[name] for name in _VECTORS}
+    except KeyError as err:
+        raise ConfigError(f"{path}: missing array {err}") from None
+    n = len(FEATURE_NAMES[features])
+    inputs, outputs = (n + 6, 12) if architecture == "mlp" else (n, 72)
+    expected = {"state": n, "motion": 6, "output": 12}
+    for name, value in vectors.items():
+        size = expected[name.split("_")[0]]
+        if value.shape != (size,):
+            raise ConfigError(f"{path}: {name} has shape {value.shape}, expected ({size},) for feature set {features!r}")
+    width = inputs
+    for i, (W, c) in enumerate(layers):
+        if W.ndim != 2 or W.shape[1] != width or c.shape != (W.shape[0],):
+            raise ConfigError(
+                f"{path}: layer {i} has weights {W.shape} and bias {c.shape}, expected {width} inputs "
+                f"for a {architecture} network on feature set {features!r}"
+            )
+        width = W.shape[0]
+    if not layers or width != outputs:
+        raise ConfigError(f"{path}: the network has {width} outputs, a {architecture} network needs {outputs}")
+    if not all(np.all(np.isfinite(v)) for v in arrays.values()) or np.any(vectors["state_scale"] <= 0):
+        raise ConfigError(f"{path}: non-finite weights or non-positive scales")
+    return Network(
+        features=features,
+        architecture=architecture,
+        layers=layers,
+        time_step=float(header.get("time_step", 0.0)),
+        metadata=header.get("metadata", {}),
+        **vectors,
+    )

@@ -1,0 +1,138 @@
+"""The neural inverse-Jacobian mapper: a trained network in place of κ_h⁻¹ in Eq. 11.
+
+Same ports as :class:`cybhand_drake.systems.mapper.AnalyticMapper` (input
+``plant_state``; outputs ``object_to_joint_map`` N (72, row-major 12×6) and
+``joint_acceleration_bias`` b (12,)). The network is evaluated in numpy, so the
+system converts to AutoDiffXd and the closed loop linearises through it.
+
+It needs no contact geometry and no Drake kinematics: the state features come
+straight from the state (:mod:`cybhand_drake.network`).
+"""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.math import RollPitchYaw_, RotationMatrix_
+from pydrake.systems.framework import BasicVector_, LeafSystem_, ValueProducer
+from pydrake.systems.scalar_conversion import TemplateSystem
+
+from cybhand_drake.errors import ConfigError
+from cybhand_drake.hand import HandModel, quaternion_to_rotation
+from cybhand_drake.models import model_digest
+from cybhand_drake.network import Network, load_checkpoint
+from cybhand_drake.systems._scalar import SCALARS, as_scalar, values_of
+
+__all__ = ["NeuralMapper", "NeuralMapper_", "OutOfDistributionWarning", "default_checkpoint", "load_mapper_network"]
+
+
+class OutOfDistributionWarning(UserWarning):
+    """The network is asked about configurations unlike its training patterns."""
+
+
+def default_checkpoint() -> Path:
+    """The checkpoint shipped with the package (see ``cybhand_drake/data/README.md``)."""
+    return Path(__file__).resolve().parent.parent / "data" / "network.npz"
+
+
+def load_mapper_network(path, object_name: str) -> Network:
+    """Load a checkpoint for a scenario's hand, or fail clearly.
+
+    Raises:
+        ConfigError: unreadable checkpoint, or trained on another hand model.
+
+    Warns:
+        OutOfDistributionWarning: trained with another object.
+    """
+    path = Path(path) if path is not None else default_checkpoint()
+    network = load_checkpoint(path)
+    trained = network.metadata.get("patterns", {}).get("model_digest") or {}
+    digest = model_digest(object_name)
+    if trained.get("hand") not in (None, digest["hand"]):
+        raise ConfigError(f"{path} was trained on another hand model (SDF digest differs); retrain with cybhand train")
+    if trained.get("object") not in (None, digest["object"]):
+        warnings.warn(
+            f"{path} was trained with another object than {object_name!r}; its map is probably wrong here",
+            OutOfDistributionWarning,
+            stacklevel=2,
+        )
+    return network
+
+
+@TemplateSystem.define("NeuralMapper_", T_list=SCALARS)
+def NeuralMapper_(T):
+    class Impl(LeafSystem_[T]):
+        """N and b from a trained network.
+
+        Args:
+            hand: a float HandModel (for the state layout).
+            network: the trained network.
+        """
+
+        def _construct(self, hand: HandModel, network: Network, converter=None):
+            LeafSystem_[T].__init__(self, converter)
+            self._hand = hand
+            self._network = network
+            self._warned = False
+            nx = hand.nq + hand.nv
+            self._state_port = self.DeclareVectorInputPort("plant_state", nx)
+            cache = self.DeclareCacheEntry(
+                "joint_motion",
+                ValueProducer(allocate=lambda: AbstractValue.Make((None, None)), calc=self._calc_motion),
+                {self._state_port.ticket()},
+            )
+            self._cache = cache
+            self.DeclareVectorOutputPort("object_to_joint_map", 72, self._calc_map, {cache.ticket()})
+            self.DeclareVectorOutputPort("joint_acceleration_bias", 12, self._calc_bias, {cache.ticket()})
+
+        def _construct_copy(self, other, converter=None):
+            Impl._construct(self, other._hand, other._network, converter=converter)
+
+        @property
+        def network(self) -> Network:
+            return self._network
+
+        def state_features(self, x):
+            """(s, ṡ) of the network at plant state x (any scalar)."""
+            hand, net = self._hand, self._network
+            v = x[hand.nq :]
+            if net.features == "joint":
+                return x[hand.hand_q], v[hand.hand_v]
+            quaternion, p = hand.object_pose(x)
+            R = RotationMatrix_[T](quaternion_to_rotation(quaternion))
+            rpy = RollPitchYaw_[T](R)
+            rpy_dot = rpy.CalcRpyDtFromAngularVelocityInParent(v[hand.object_angular_v])
+            s = np.concatenate([p, rpy.vector(), net.time_step * v[hand.hand_v]])
+            # The rate of ΔΘ_{k−1} ≈ Θ̇ Δt needs Θ̈, which the state does not hold: taken as zero.
+            s_dot = np.concatenate([v[hand.object_linear_v], rpy_dot, np.zeros(12)])
+            return s, s_dot
+
+        def _calc_motion(self, context, value):
+            x = self._state_port.Eval(context)
+            s, s_dot = self.state_features(x)
+            if not self._warned:
+                outside = self._network.out_of_range(values_of(s))
+                if outside:
+                    self._warned = True
+                    warnings.warn(
+                        f"at t = {values_of(context.get_time()):.3f} s "
+                        f"the network's inputs {outside[:4]}{'…' if len(outside) > 4 else ''} are outside its "
+                        "training range; its inverse Jacobian is an extrapolation",
+                        OutOfDistributionWarning,
+                        stacklevel=2,
+                    )
+            value.set_value(self._network.joint_map(s, s_dot, self._hand.object_twist(x)))
+
+        def _calc_map(self, context, output: BasicVector_[T]):
+            output.SetFromVector(as_scalar(self._cache.Eval(context)[0].reshape(-1), T))
+
+        def _calc_bias(self, context, output: BasicVector_[T]):
+            output.SetFromVector(as_scalar(self._cache.Eval(context)[1], T))
+
+    return Impl
+
+
+NeuralMapper = NeuralMapper_[None]

@@ -1,0 +1,273 @@
+"""Training the inverse-Jacobian network with PyTorch, and measuring it.
+
+The loss is the mean squared error of Eq. 15, E = (1/NP) Σ_p Σ_i (t_pi − y_pi)²,
+over the joint displacements ΔΘ, computed in units of one common scale σ_ΔΘ (so
+it is E/σ_ΔΘ², the same minimiser). Patterns are split for validation by
+trajectory (whole trajectories are held out, so validation measures motion the
+network has not seen); sampled configurations are split at random. The weights of
+the epoch with the lowest validation error are kept.
+
+Training is deterministic for a seed on a given machine and thread count.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import torch
+from tqdm import tqdm
+
+from cybhand_drake.config import PatternConfig, TrainingConfig
+from cybhand_drake.errors import ConfigError
+from cybhand_drake.network import Network, state_features
+from cybhand_drake.patterns import PatternSet
+
+__all__ = ["train", "evaluate", "run_training", "held_out_config", "relative_error", "split_patterns", "TorchNetwork"]
+
+
+class TorchNetwork(torch.nn.Module):
+    """The torch twin of :class:`cybhand_drake.network.Network` (normalised units)."""
+
+    def __init__(self, architecture: str, num_state: int, hidden):
+        super().__init__()
+        self.architecture = architecture
+        inputs, outputs = (num_state + 6, 12) if architecture == "mlp" else (num_state, 72)
+        widths = [inputs, *hidden, outputs]
+        self.linears = torch.nn.ModuleList(torch.nn.Linear(a, b) for a, b in zip(widths[:-1], widths[1:]))
+
+    def body(self, z):
+        for i, layer in enumerate(self.linears):
+            z = layer(z)
+            if i < len(self.linears) - 1:
+                z = torch.tanh(z)
+        return z
+
+    def forward(self, zs, zm):
+        """Normalised ΔΘ from normalised state features zs (P, n) and displacements zm (P, 6)."""
+        if self.architecture == "mlp":
+            return self.body(torch.cat([zs, zm], dim=1))
+        return torch.einsum("pij,pj->pi", self.body(zs).view(-1, 12, 6), zm)
+
+    def layers(self):
+        """[(W, c)] as float64 numpy arrays."""
+        return [(l.weight.detach().double().numpy().copy(), l.bias.detach().double().numpy().copy()) for l in self.linears]
+
+
+def split_patterns(patterns: PatternSet, fraction: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """Boolean masks (train, validation): whole trajectories held out, configurations at random."""
+    rng = np.random.default_rng([seed, 2])
+    group = patterns.arrays["group"]
+    ids = np.unique(group[group >= 0])
+    held = rng.choice(ids, size=max(1, int(round(fraction * len(ids)))), replace=False) if len(ids) > 1 else []
+    validation = np.isin(group, held)
+    sampled = group < 0
+    validation[sampled] = rng.uniform(size=sampled.sum()) < fraction
+    if validation.all() or not validation.any():
+        raise ConfigError(f"cannot split {len(patterns)} patterns into training and validation; make more patterns")
+    return ~validation, validation
+
+
+def _normalisation(config: TrainingConfig, s, du, dtheta) -> dict:
+    """Statistics of the training patterns: mean/scale of s, Δu and ΔΘ, and the range of s."""
+    floor = 1e-12
+    common = max(float(np.sqrt(np.mean(dtheta**2))), floor)  # one scale: the loss stays Eq. 15
+    bilinear = config.architecture == "bilinear"
+    return {
+        "state_mean": s.mean(axis=0),
+        "state_scale": np.maximum(s.std(axis=0), floor),
+        "motion_mean": np.zeros(6) if bilinear else du.mean(axis=0),
+        "motion_scale": np.maximum(np.sqrt(np.mean(du**2, axis=0)) if bilinear else du.std(axis=0), floor),
+        "output_mean": np.zeros(12) if bilinear else dtheta.mean(axis=0),
+        "output_scale": np.full(12, common),
+        "state_low": s.min(axis=0),
+        "state_high": s.max(axis=0),
+    }
+
+
+def relative_error(predicted: np.ndarray, actual: np.ndarray) -> float:
+    """‖ΔΘ_pred − ΔΘ_true‖ / ‖ΔΘ_true‖ over a whole set (Frobenius norms)."""
+    return float(np.linalg.norm(predicted - actual) / np.linalg.norm(actual))
+
+
+def evaluate(network: Network, patterns: PatternSet) -> dict:
+    """Accuracy of a network on patterns.
+
+    Returns:
+        relative_error (whole set), median and 95th percentile of the per-pattern
+        relative error (patterns with ‖ΔΘ‖ above a tenth of the median norm), RMS
+        error per joint [rad], and the pattern count.
+    """
+    a = patterns.arrays
+    predicted = network.predict(state_features(network.features, a), a["du"])
+    err = np.linalg.norm(predicted - a["dtheta"], axis=1)
+    norm = np.linalg.norm(a["dtheta"], axis=1)
+    moving = norm > 0.1 * np.median(norm)
+    per = err[moving] / norm[moving]
+    return {
+        "relative_error": relative_error(predicted, a["dtheta"]),
+        "median_relative_error": float(np.median(per)),
+        "p95_relative_error": float(np.percentile(per, 95)),
+        "rms_error_per_joint_rad": np.sqrt(np.mean((predicted - a["dtheta"]) ** 2, axis=0)).tolist(),
+        "patterns": len(patterns),
+    }
+
+
+def train(patterns: PatternSet, config: TrainingConfig, seed: int = 0, progress: bool = True) -> Network:
+    """Train a network on patterns; returns it with its training history in ``metadata``.
+
+    Raises:
+        ConfigError: too few patterns to train and validate on.
+    """
+    if len(patterns) < 10:
+        raise ConfigError(f"cannot train on {len(patterns)} patterns; make more patterns")
+    torch.manual_seed(seed)
+    torch.use_deterministic_algorithms(True)
+    train_mask, val_mask = split_patterns(patterns, config.validation_fraction, seed)
+    a = patterns.arrays
+    s = state_features(config.features, a)
+    norm = _normalisation(config, s[train_mask], a["du"][train_mask], a["dtheta"][train_mask])
+
+    def tensors(mask):
+        zs = (s[mask] - norm["state_mean"]) / norm["state_scale"]
+        zm = (a["du"][mask] - norm["motion_mean"]) / norm["motion_scale"]
+        y = (a["dtheta"][mask] - norm["output_mean"]) / norm["output_scale"]
+        return [torch.tensor(v, dtype=torch.float32) for v in (zs, zm, y)]
+
+    train_set, val_set = tensors(train_mask), tensors(val_mask)
+    model = TorchNetwork(config.architecture, s.shape[1], config.hidden)
+    if config.optimiser == "sgd":
+        optimiser = torch.optim.SGD(model.parameters(), lr=config.learning_rate, momentum=config.momentum)
+        schedule = None
+    else:
+        optimiser = torch.optim.Adam(model.parameters(), lr=config.learning_rate)
+        schedule = torch.optim.lr_scheduler.ReduceLROnPlateau(optimiser, factor=0.5, patience=max(1, config.patience // 3))
+    generator = torch.Generator().manual_seed(seed)
+    scale2 = float(norm["output_scale"][0]) ** 2
+    val_target_norm2 = float((val_set[2] ** 2).sum())
+    history, best = [], (np.inf, None, 0)
+    start = time.perf_counter()
+    bar = tqdm(range(config.max_epochs), desc=f"training {config.architecture}", disable=not progress, unit="epoch")
+    for epoch in bar:
+        model.train()
+        order = torch.randperm(len(train_set[0]), generator=generator)
+        total = 0.0
+        for batch in order.split(config.batch_size):
+            optimiser.zero_grad()
+            loss = torch.mean((model(train_set[0][batch], train_set[1][batch]) - train_set[2][batch]) ** 2)
+            loss.backward()
+            optimiser.step()
+            total += loss.item() * len(batch)
+        model.eval()
+        with torch.no_grad():
+            val_sq = float(((model(val_set[0], val_set[1]) - val_set[2]) ** 2).sum())
+        row = {
+            "epoch": epoch + 1,
+            "train_mse_rad2": total / len(order) * scale2,
+            "validation_mse_rad2": val_sq / val_set[2].numel() * scale2,
+            "validation_relative_error": float(np.sqrt(val_sq / val_target_norm2)),
+            "seconds": time.perf_counter() - start,
+        }
+        history.append(row)
+        bar.set_postfix(train=f"{row['train_mse_rad2']:.2e}", val=f"{row['validation_mse_rad2']:.2e}", rel=f"{row['validation_relative_error']:.4f}")
+        if schedule is not None:
+            schedule.step(val_sq)
+        if val_sq < best[0]:
+            best = (val_sq, [p.detach().clone() for p in model.parameters()], epoch + 1)
+        if config.patience and epoch + 1 - best[2] >= config.patience:
+            break
+        if config.time_limit_s and row["seconds"] > config.time_limit_s:
+            break
+    bar.close()
+    with torch.no_grad():
+        for p, kept in zip(model.parameters(), best[1]):
+            p.copy_(kept)
+    pattern_meta = patterns.metadata
+    network = Network(
+        features=config.features,
+        architecture=config.architecture,
+        layers=model.layers(),
+        time_step=float(pattern_meta.get("patterns", {}).get("time_step", 0.0)),
+        **norm,
+    )
+    network.metadata = {
+        "training": config.to_dict(),
+        "seed": seed,
+        "best_epoch": best[2],
+        "epochs_run": len(history),
+        "train_seconds": history[-1]["seconds"],
+        "train_patterns": int(train_mask.sum()),
+        "validation_patterns": int(val_mask.sum()),
+        "history": history,
+        "patterns": {k: pattern_meta.get(k) for k in ("patterns", "seed", "model_digest", "rest_pose", "scenario")},
+    }
+    return network
+
+
+def held_out_config(config: PatternConfig) -> PatternConfig:
+    """The held-out set made next to a training set: a fifth as many trajectories, no sampled configurations."""
+    return dataclasses.replace(config, trajectories=max(10, config.trajectories // 5), configurations=0)
+
+
+def run_training(
+    config: TrainingConfig,
+    out_dir,
+    *,
+    data=None,
+    test_data=None,
+    patterns: PatternConfig | None = None,
+    seed: int = 0,
+    workers: int = 1,
+    save_patterns: bool = False,
+    progress: bool = True,
+) -> dict:
+    """Make or load patterns, train, evaluate on held-out trajectories, and write the results.
+
+    Writes into ``out_dir``: ``network.npz`` (the checkpoint, its evaluation in the
+    metadata), ``history.csv`` (loss per epoch), ``evaluation.json`` and, with
+    ``save_patterns``, the pattern files it made.
+
+    Args:
+        data, test_data: pattern files; None: make them with ``patterns`` (seeds
+            ``seed`` and ``seed + 1``; the held-out set from :func:`held_out_config`).
+
+    Returns:
+        The summary written to ``evaluation.json``.
+    """
+    from cybhand_drake.patterns import generate_patterns, load_patterns
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    patterns = patterns or PatternConfig()
+    made = {}
+    if data is None:
+        made["patterns_train.npz"] = generate_patterns(patterns, seed=seed, progress=progress, workers=workers)
+    if test_data is None:
+        made["patterns_test.npz"] = generate_patterns(held_out_config(patterns), seed=seed + 1, progress=progress, workers=workers)
+    train_set = load_patterns(data) if data is not None else made["patterns_train.npz"]
+    test_set = load_patterns(test_data) if test_data is not None else made["patterns_test.npz"]
+    if save_patterns:
+        for name, pattern_set in made.items():
+            pattern_set.save(out / name)
+    network = train(train_set, config, seed=seed, progress=progress)
+    evaluation = evaluate(network, test_set)
+    summary = {
+        "held_out": evaluation,
+        "train_seconds": network.metadata["train_seconds"],
+        "best_epoch": network.metadata["best_epoch"],
+        "epochs_run": network.metadata["epochs_run"],
+        "train_patterns": network.metadata["train_patterns"],
+        "validation_patterns": network.metadata["validation_patterns"],
+        "training": config.to_dict(),
+        "seed": seed,
+        "checkpoint": str(out / "network.npz"),
+    }
+    network.metadata["held_out"] = evaluation
+    network.save(out / "network.npz")
+    pd.DataFrame(network.metadata["history"]).to_csv(out / "history.csv", index=False)
+    (out / "evaluation.json").write_text(json.dumps(summary, indent=2))
+    return summary
