@@ -14,6 +14,19 @@ from cybhand_drake.systems._scalar import SCALARS, as_scalar
 __all__ = ["FingertipForceSensor", "FingertipForceSensor_"]
 
 
+def _normal_BA_W(pair) -> np.ndarray:
+    """Float unit normal from geometry B into A of a point pair, in W.
+
+    pydrake cannot hand out ``nhat_BA_W`` of an AutoDiffXd pair (it is bound by
+    reference), so that case rebuilds it from the witness points, which are copied:
+    p_WCb − p_WCa = depth · nhat_BA_W.
+    """
+    if isinstance(pair.depth, float):
+        return np.asarray(pair.nhat_BA_W, float)
+    d = np.array([a.value() - b.value() for a, b in zip(pair.p_WCb, pair.p_WCa)])
+    return d / np.linalg.norm(d)
+
+
 @TemplateSystem.define("FingertipForceSensor_", T_list=SCALARS)
 def FingertipForceSensor_(T):
     class Impl(LeafSystem_[T]):
@@ -58,8 +71,7 @@ def FingertipForceSensor_(T):
                 else:
                     continue
                 forces[i] = forces[i] + sign * info.contact_force()
-                nhat = info.point_pair().nhat_BA_W
-                normals[i] = sign * np.array([n.value() if hasattr(n, "value") else n for n in nhat])
+                normals[i] = sign * _normal_BA_W(info.point_pair())
             return forces, normals
 
         def _calc_forces(self, context, output: BasicVector_[T]):
