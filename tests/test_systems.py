@@ -8,6 +8,7 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from cybhand_drake.config import TrajectoryConfig
 from cybhand_drake.errors import ConfigError
+from cybhand_drake.linearize import closed_loop_step, discrete_state
 from cybhand_drake.systems.trajectory import ObjectTrajectorySource, SinusoidReference, TrajectoryReference
 
 
@@ -47,42 +48,30 @@ def test_any_drake_trajectory_drives_the_source():
         TrajectoryReference(PiecewisePolynomial.FirstOrderHold([0.0, 1.0], np.ones((3, 2))))
 
 
-def _discrete_state(context):
-    return np.concatenate(
-        [context.get_discrete_state().get_vector(i).CopyToVector() for i in range(context.num_discrete_state_groups())]
-    )
-
-
-def _step(diagram, context, x):
-    """One period of the closed loop from discrete state x (plant, then controller integrals)."""
-    k = 0
-    for i in range(context.num_discrete_state_groups()):
-        n = context.get_discrete_state().get_vector(i).size()
-        context.get_mutable_discrete_state(i).SetFromVector(x[k : k + n])
-        k += n
-    values = diagram.AllocateDiscreteVariables()
-    diagram.CalcForcedDiscreteVariableUpdate(context, values)
-    return np.concatenate([values.get_vector(i).CopyToVector() for i in range(values.num_groups())])
-
-
 def test_whole_loop_converts_to_autodiff_with_exact_step_derivatives(loop):
-    """The AutoDiffXd one-step map equals the float step and its finite differences."""
+    """The AutoDiffXd one-step map equals the float step and its finite differences.
+
+    The step includes the controller's integral update (it reads the fingertip force
+    sensor), so this also exercises the sensor under AutoDiffXd.
+    """
     float_context = loop.diagram.CreateDefaultContext()
     loop.set_initial_conditions(float_context)
     float_context.SetTime(0.2)
-    x0 = _discrete_state(float_context)
+    x0 = discrete_state(float_context)
     diagram_ad = loop.diagram.ToAutoDiffXd()
     context_ad = diagram_ad.CreateDefaultContext()
     context_ad.SetTime(0.2)
-    x1 = _step(diagram_ad, context_ad, InitializeAutoDiff(x0)[:, 0])
-    np.testing.assert_allclose(ExtractValue(x1)[:, 0], _step(loop.diagram, float_context, x0), atol=1e-14)
+    x1 = closed_loop_step(diagram_ad, context_ad, InitializeAutoDiff(x0)[:, 0])
+    np.testing.assert_allclose(ExtractValue(x1)[:, 0], closed_loop_step(loop.diagram, float_context, x0), atol=1e-14)
     A = ExtractGradient(x1)
     assert A.shape == (len(x0), len(x0))
     hand = loop.hand
+    n_plant = hand.nq + hand.nv
+    assert np.abs(A[n_plant:, :n_plant]).max() > 1.0, "the integrals must depend on the plant state"
     # Columns for a finger joint angle, the object's height and a controller integral.
     for column, h in [(hand.hand_q[4], 1e-7), (hand.object_position_q[2], 1e-8), (len(x0) - 10, 1e-5)]:
         up, down = x0.copy(), x0.copy()
         up[column] += h
         down[column] -= h
-        fd = (_step(loop.diagram, float_context, up) - _step(loop.diagram, float_context, down)) / (2 * h)
+        fd = (closed_loop_step(loop.diagram, float_context, up) - closed_loop_step(loop.diagram, float_context, down)) / (2 * h)
         np.testing.assert_allclose(A[:, column], fd, rtol=1e-4, atol=1e-5 * max(1.0, np.abs(fd).max()))

@@ -1,0 +1,523 @@
+"""Linearisation of the complete closed loop about a grasp at rest, with exact derivatives.
+
+The loop is a discrete-time system. The plant (MultibodyPlant, time step h) and the
+controller's integrals are two discrete state groups updated by periodic events of
+the same period h and offset 0, so one period of the whole loop is one map
+
+    x_{k+1} = f(x_k, w_k),    x = (q (19), v (18), ∫e (6), ∫(φ_cd − P_η φ_m) (12)),
+
+evaluated by :meth:`System.EvalUniquePeriodicDiscreteUpdate` exactly as the Simulator
+does it. Drake's ``Linearize`` refuses this loop (it wants a single discrete state
+group), so :func:`linearize` differentiates ``f`` itself: the diagram is converted to
+AutoDiffXd and the derivatives of one step with respect to the state and the chosen
+input are read off (forward mode, exact to round-off, through contact, mapper and
+controller). The model is **per time step** (discrete time, dt = h); nothing is
+converted to continuous time, except that :func:`continuous_eigenvalues` reports
+s = ln(λ)/h for reading time constants.
+
+Tangent coordinates. The object's orientation is a unit quaternion, four numbers for
+three degrees of freedom. Differentiating in the raw quaternion adds a direction (its
+norm) that the dynamics never use, with a spurious eigenvalue at 1. The linear model
+therefore uses the minimal coordinates
+
+    ξ = (Θ_h (12) [rad], δθ_WO (3) [rad], p_WO (3) [m], v (18), ∫e (6), ∫φ (12)),  54 in all,
+
+where δθ_WO is the world-frame rotation perturbation, R_WO = exp([δθ]×) R_WO*, mapped
+to the quaternion by q = normalise(1, δθ/2) ⊗ q* (first-order exact) and back by
+δθ = 2 v_e / w_e with (w_e, v_e) = q ⊗ q*⁻¹. Everything else is as in the plant state.
+
+Inputs. The desired pose comes from the trajectory source, a function of time. To
+differentiate with respect to it, :func:`build_linearization_loop` builds the loop
+with a constant reference at the rest pose and puts an adder between the source and
+the controller; its second operand is the diagram input ``object_pose_offset``
+(Δx, Δy, Δz [m], Δroll, Δpitch, Δyaw [rad]), zero at the operating point. A second
+exported input, ``joint_torque_disturbance`` (12) [N m], is added to the controller's
+torque before the plant and serves the loop-at-a-time margins at the actuators.
+
+Operating point. Regularised friction cannot hold a load without slip, so a grasp
+"at rest" creeps: the fingertips roll slowly over the object (≈ 1e-3 rad/s in the
+joints for the default scenario) while the object stays put. The operating point is
+the state reached after ``settle_s`` of simulation with the desired pose held; its
+residual c = f(x*) − x* (in tangent coordinates) is reported, and a
+:class:`LinearizationWarning` is issued when ‖c‖∞ exceeds the tolerance. The model is
+then the first-order Taylor expansion ξ_{k+1} ≈ c + A ξ_k + B w_k; (A, B, C, D)
+describe perturbations about the nominal (creeping) motion, which is what they are
+checked against.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue, InitializeAutoDiff
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.primitives import Adder
+
+from cybhand_drake.config import ScenarioConfig
+from cybhand_drake.diagram import ClosedLoop, build_closed_loop
+from cybhand_drake.errors import ConfigError
+from cybhand_drake.grasp_math import cross
+from cybhand_drake.systems.mapper import analytic_joint_motion
+
+__all__ = [
+    "LinearizationWarning",
+    "INPUTS",
+    "OUTPUTS",
+    "OperatingPoint",
+    "LinearModel",
+    "discrete_state",
+    "set_discrete_state",
+    "closed_loop_step",
+    "build_linearization_loop",
+    "find_operating_point",
+    "operating_point_at",
+    "tangent_to_state",
+    "state_to_tangent",
+    "grasp_perturbation",
+    "TANGENT",
+    "tangent_names",
+    "linearize",
+    "continuous_eigenvalues",
+]
+
+#: Exported inputs of a linearisation loop: name → (source system, port, destination system, port, size).
+INPUTS = {
+    "object_pose_offset": ("source", "object_pose_desired", "controller", "object_pose_desired", 6),
+    "joint_torque_disturbance": ("controller", "joint_torque", "to_actuation", "u0", 12),
+}
+#: Outputs a linear model can be asked for. State selections are tangent indices;
+#: "joint_torque" is the controller's torque output [N m].
+OUTPUTS = ("object_pose", "object_twist", "joint_angles", "joint_torque", "state")
+
+#: Blocks of the tangent coordinates ξ (54,); the plant's state layout is checked by HandModel.
+TANGENT = {
+    "joint_angles": slice(0, 12),  # Θ_h [rad]
+    "object_rotation": slice(12, 15),  # δθ_WO [rad]
+    "object_position": slice(15, 18),  # p_WO [m]
+    "joint_rates": slice(18, 30),  # Θ̇_h [rad/s]
+    "object_angular_velocity": slice(30, 33),  # ω_WO [rad/s]
+    "object_velocity": slice(33, 36),  # v_WO [m/s]
+    "pose_integral": slice(36, 42),  # ∫e dt [m s, rad s]
+    "force_integral": slice(42, 54),  # ∫(φ_cd − P_η φ_m) dt [N s]
+}
+
+#: Default bound on ‖f(x*) − x*‖∞ per step (mixed units: rad, m, rad/s, m/s, integrals).
+#: Drake's Linearize uses 1e-6; the friction creep of a held grasp sits right at that.
+EQUILIBRIUM_TOLERANCE = 1e-5
+
+
+class LinearizationWarning(UserWarning):
+    """The operating point is not an equilibrium: the model is a first-order Taylor expansion."""
+
+
+# -- the one-step map ------------------------------------------------------------------
+def discrete_state(context) -> np.ndarray:
+    """All discrete state groups of a diagram context, concatenated (float or AutoDiffXd)."""
+    return np.concatenate(
+        [context.get_discrete_state().get_vector(i).CopyToVector() for i in range(context.num_discrete_state_groups())]
+    )
+
+
+def set_discrete_state(context, x) -> None:
+    """Write a concatenated discrete state (as from :func:`discrete_state`) into a context."""
+    k = 0
+    for i in range(context.num_discrete_state_groups()):
+        n = context.get_discrete_state().get_vector(i).size()
+        context.get_mutable_discrete_state(i).SetFromVector(x[k : k + n])
+        k += n
+
+
+def closed_loop_step(diagram, context, x) -> np.ndarray:
+    """One period of the closed loop from the concatenated discrete state x.
+
+    Plant and controller integrals update together from the same x, as the Simulator
+    updates them; float or AutoDiffXd, following the diagram's scalar type.
+
+    Returns:
+        x_{k+1}, same layout as x: plant (q, v), then the controller integrals.
+    """
+    set_discrete_state(context, x)
+    values = diagram.EvalUniquePeriodicDiscreteUpdate(context)
+    return np.concatenate([values.get_vector(i).CopyToVector() for i in range(values.num_groups())])
+
+
+# -- the loop to linearise -------------------------------------------------------------------
+def build_linearization_loop(config: ScenarioConfig, mapper=None) -> ClosedLoop:
+    """The closed loop of ``config`` held at its rest pose, with the inputs of :data:`INPUTS`.
+
+    The trajectory is replaced by the constant rest pose (zero amplitude); each entry
+    of INPUTS inserts an adder on one connection and exports its second operand as a
+    diagram input port of that name, to be fixed at zero for simulation.
+
+    Args:
+        config: the scenario (gains, mapper choice, plant, grasp).
+        mapper: an inverse-Jacobian mapper system, as for ``build_closed_loop``.
+    """
+    still = dataclasses.replace(config, trajectory=dataclasses.replace(config.trajectory, amplitude=(0.0,) * 6))
+    loop = build_closed_loop(still, mapper=mapper, build=False)
+    builder = loop.builder
+    systems = {"source": loop.source, "controller": loop.controller,
+               "to_actuation": builder.GetSubsystemByName("joint_torque_to_actuation")}
+    for name, (src, src_port, dst, dst_port, size) in INPUTS.items():
+        out = systems[src].GetOutputPort(src_port)
+        inp = systems[dst].GetInputPort(dst_port)
+        builder.Disconnect(out, inp)
+        adder = builder.AddNamedSystem(f"{name}_adder", Adder(2, size))
+        builder.Connect(out, adder.get_input_port(0))
+        builder.ExportInput(adder.get_input_port(1), name)
+        builder.Connect(adder.get_output_port(), inp)
+    builder.ExportOutput(loop.controller.GetOutputPort("joint_torque"), "joint_torque")
+    return loop.build()
+
+
+def _fix_inputs(diagram, context, values: dict | None = None) -> None:
+    """Fix every exported input at zero, or at ``values[name]`` where given."""
+    values = values or {}
+    for name, (*_, size) in INPUTS.items():
+        diagram.GetInputPort(name).FixValue(context, values.get(name, np.zeros(size)))
+
+
+@dataclass
+class OperatingPoint:
+    """The state a loop is linearised about.
+
+    Attributes:
+        t: time of the operating point [s] (the reference is constant, so only for the record).
+        x: (55,) concatenated discrete state (plant q (19), v (18), then the integrals (18)).
+        residual: (54,) c = f(x*) − x* in tangent coordinates, one step.
+        settle_s: simulated time spent reaching x from the planned grasp [s].
+    """
+
+    t: float
+    x: np.ndarray
+    residual: np.ndarray
+    settle_s: float
+
+    @property
+    def residual_norm(self) -> float:
+        """‖f(x*) − x*‖∞ per step (tangent coordinates, mixed units)."""
+        return float(np.max(np.abs(self.residual)))
+
+
+def find_operating_point(loop: ClosedLoop, settle_s: float = 0.3) -> OperatingPoint:
+    """Hold the rest pose for ``settle_s`` from the planned grasp, and take the state reached.
+
+    Args:
+        loop: a loop from :func:`build_linearization_loop`.
+        settle_s: settling time [s]; 0 takes the planned grasp itself (contact forces
+            not yet balanced: a clear non-equilibrium).
+
+    Raises:
+        ConfigError: the settling simulation fails or the state stops being finite.
+    """
+    if settle_s < 0:
+        raise ConfigError(f"settle time must not be negative, got {settle_s}")
+    diagram = loop.diagram
+    context = diagram.CreateDefaultContext()
+    _fix_inputs(diagram, context)
+    loop.set_initial_conditions(context)
+    if settle_s > 0:
+        try:
+            Simulator(diagram, context).AdvanceTo(settle_s)
+        except RuntimeError as err:
+            raise ConfigError(f"the grasp does not settle at these gains: {str(err).splitlines()[0]}") from None
+    x = discrete_state(context)
+    if not np.all(np.isfinite(x)):
+        raise ConfigError("the grasp does not settle at these gains: the state is not finite")
+    return operating_point_at(loop, x, float(context.get_time()), settle_s)
+
+
+def operating_point_at(loop: ClosedLoop, x, t: float = 0.0, settle_s: float = 0.0) -> OperatingPoint:
+    """An OperatingPoint at discrete state x of ``loop`` (a linearisation loop), with its residual.
+
+    Args:
+        x: (55,) concatenated discrete state.
+        t: time [s]; settle_s: how x was reached [s] (for the record).
+    """
+    diagram = loop.diagram
+    context = diagram.CreateDefaultContext()
+    _fix_inputs(diagram, context)
+    context.SetTime(t)
+    x = np.asarray(x, float)
+    return OperatingPoint(t=t, x=x, residual=state_to_tangent(loop, x, closed_loop_step(diagram, context, x)),
+                          settle_s=float(settle_s))
+
+
+# -- tangent coordinates -------------------------------------------------------------------------
+def _quaternion_product(a, b):
+    """a ⊗ b of (w, x, y, z) quaternions, any scalar type."""
+    wa, va = a[0], np.asarray(a[1:])
+    wb, vb = b[0], np.asarray(b[1:])
+    return np.concatenate([[wa * wb - va @ vb], wa * vb + wb * va + cross(va, vb)])
+
+
+def _conjugate(q):
+    return np.concatenate([[q[0]], -np.asarray(q[1:])])
+
+
+def _layout(loop: ClosedLoop, nx: int):
+    """(quaternion indices in x, indices of the other blocks in x, the same blocks' indices in ξ)."""
+    hand = loop.hand
+    quat = hand.object_quaternion_q
+    in_x = np.r_[hand.hand_q, hand.object_position_q, hand.nq + np.arange(nx - hand.nq)]
+    theta = np.arange(nx - 1)[TANGENT["object_rotation"]]
+    in_xi = np.delete(np.arange(nx - 1), theta)
+    return quat, in_x, in_xi, theta
+
+
+def tangent_to_state(loop: ClosedLoop, x_star, xi) -> np.ndarray:
+    """x = φ(ξ): the discrete state at tangent coordinates ξ (a displacement from x*).
+
+    Args:
+        x_star: (55,) the operating point's discrete state (float).
+        xi: (54,) tangent displacement (float or AutoDiffXd), laid out as in the module
+            docstring; ξ = 0 gives x*.
+
+    Returns:
+        (55,) discrete state, in ξ's scalar type.
+    """
+    x_star = np.asarray(x_star, float)
+    quat, in_x, in_xi, theta = _layout(loop, len(x_star))
+    x = np.array(x_star, dtype=np.asarray(xi).dtype)
+    x[in_x] = x_star[in_x] + xi[in_xi]
+    half = xi[theta] / 2
+    dq = np.concatenate([[1.0 + 0.0 * half[0]], half])
+    x[quat] = _quaternion_product(dq / np.sqrt(dq @ dq), x_star[quat])
+    return x
+
+
+def state_to_tangent(loop: ClosedLoop, x_star, x) -> np.ndarray:
+    """ξ = φ⁻¹(x): tangent coordinates of a discrete state x about x* (inverse of :func:`tangent_to_state`).
+
+    The quaternion's norm drops out, so unnormalised quaternions map consistently.
+
+    Returns:
+        (54,) in x's scalar type.
+    """
+    x_star = np.asarray(x_star, float)
+    quat, in_x, in_xi, theta = _layout(loop, len(x_star))
+    xi = np.zeros(len(x_star) - 1, dtype=np.asarray(x).dtype)
+    xi[in_xi] = x[in_x] - x_star[in_x]
+    e = _quaternion_product(x[quat], _conjugate(x_star[quat]))
+    xi[theta] = 2 * e[1:] / e[0]
+    return xi
+
+
+def grasp_perturbation(loop: ClosedLoop, x_star, dp_WO, dtheta_WO) -> np.ndarray:
+    """Tangent displacement that moves the held object, fingers following without slip.
+
+    The object is displaced by δp, δθ and the hand joints by Θ_h = N δu with
+    N = κ_h⁻¹ Gᵀ at x* (Eq. 4), so the contacts keep their penetration to first
+    order; displacing the object alone would push it through the fingertips (the
+    penetration at rest is tens of µm) and leave the linear regime at once.
+
+    Args:
+        x_star: (55,) operating point.
+        dp_WO: (3,) object position change in W [m].
+        dtheta_WO: (3,) object rotation change in W [rad].
+
+    Returns:
+        (54,) tangent displacement ξ.
+    """
+    hand = loop.hand
+    x_plant = np.asarray(x_star, float)[: hand.nq + hand.nv]
+    context = hand.plant.CreateDefaultContext()
+    hand.plant.SetPositionsAndVelocities(context, x_plant)
+    N, _ = analytic_joint_motion(hand, context, x_plant)
+    xi = np.zeros(len(x_star) - 1)
+    xi[TANGENT["joint_angles"]] = N @ np.r_[dp_WO, dtheta_WO]
+    xi[TANGENT["object_rotation"]] = dtheta_WO
+    xi[TANGENT["object_position"]] = dp_WO
+    return xi
+
+
+def tangent_names(loop: ClosedLoop) -> list[str]:
+    """(54,) names with units of the tangent coordinates, for tables and mode reports."""
+    joints = loop.hand.joint_names
+    fingers = [f"finger_{i}" for i in range(1, 5)]
+    return (
+        [f"q_{n} [rad]" for n in joints]
+        + [f"dtheta_WO_{a} [rad]" for a in "xyz"]
+        + [f"p_WO_{a} [m]" for a in "xyz"]
+        + [f"qdot_{n} [rad/s]" for n in joints]
+        + [f"w_WO_{a} [rad/s]" for a in "xyz"]
+        + [f"v_WO_{a} [m/s]" for a in "xyz"]
+        + [f"int_e_{a} [m*s]" for a in "xyz"]
+        + [f"int_e_{a} [rad*s]" for a in ("roll", "pitch", "yaw")]
+        + [f"int_phi_{f}_{a} [N*s]" for f in fingers for a in "xyz"]
+    )
+
+
+# -- the linear model ---------------------------------------------------------------------------
+@dataclass
+class LinearModel:
+    """ξ_{k+1} = A ξ_k + B w_k,  y_k = C ξ_k + D w_k, per time step dt, about an operating point.
+
+    Attributes:
+        A: (54, 54) state matrix in tangent coordinates (see the module docstring).
+        B: (54, m) input matrix of the chosen input.
+        C: (p, 54), D: (p, m): the chosen output.
+        dt: time step [s]; the model is discrete-time.
+        input_name, output_name: what w and y are (see INPUTS, OUTPUTS).
+        input_labels, output_labels: per-channel names with units.
+        state_labels: (54,) tangent coordinate names with units.
+        operating_point: the OperatingPoint.
+        is_equilibrium: ‖f(x*) − x*‖∞ ≤ tolerance.
+        wall_time_s: time to differentiate the loop (building and settling excluded) [s].
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    dt: float
+    input_name: str
+    output_name: str
+    input_labels: list
+    output_labels: list
+    state_labels: list
+    operating_point: OperatingPoint
+    is_equilibrium: bool
+    wall_time_s: float
+
+    time_domain = "discrete"
+
+    @property
+    def num_states(self) -> int:
+        return self.A.shape[0]
+
+    def eigenvalues(self) -> np.ndarray:
+        """Eigenvalues λ of A (per step), largest modulus first."""
+        lam = np.linalg.eigvals(self.A)
+        return lam[np.argsort(-np.abs(lam), kind="stable")]
+
+    def to_control(self):
+        """The model as a python-control discrete ``StateSpace`` with dt."""
+        import control
+
+        return control.ss(self.A, self.B, self.C, self.D, self.dt,
+                          inputs=self.input_labels, outputs=self.output_labels, states=self.state_labels)
+
+    def predict(self, xi0, steps: int) -> np.ndarray:
+        """Free response y_k = C A^k ξ_0 for k = 0 … steps, shape (steps + 1, p)."""
+        out, xi = [], np.asarray(xi0, float)
+        for _ in range(steps + 1):
+            out.append(self.C @ xi)
+            xi = self.A @ xi
+        return np.array(out)
+
+
+def _output_rows(loop: ClosedLoop, output: str):
+    """(C selection for a state output (rows of ξ), labels) or (None, labels) for joint_torque."""
+    names = tangent_names(loop)
+    if output == "object_pose":
+        idx = np.r_[np.arange(54)[TANGENT["object_position"]], np.arange(54)[TANGENT["object_rotation"]]]
+    elif output == "object_twist":
+        idx = np.r_[np.arange(54)[TANGENT["object_velocity"]], np.arange(54)[TANGENT["object_angular_velocity"]]]
+    elif output == "joint_angles":
+        idx = np.arange(54)[TANGENT["joint_angles"]]
+    elif output == "state":
+        idx = np.arange(54)
+    elif output == "joint_torque":
+        return None, [f"tau_{n} [N*m]" for n in loop.hand.joint_names]
+    else:
+        raise ConfigError(f"unknown output {output!r}; choose one of {OUTPUTS}")
+    return idx, [names[i] for i in idx]
+
+
+def _input_labels(loop: ClosedLoop, name: str) -> list[str]:
+    if name == "object_pose_offset":
+        return [f"{a}_desired_offset [m]" for a in "xyz"] + [f"{a}_desired_offset [rad]" for a in ("roll", "pitch", "yaw")]
+    return [f"tau_disturbance_{n} [N*m]" for n in loop.hand.joint_names]
+
+
+def linearize(
+    loop: ClosedLoop | ScenarioConfig,
+    *,
+    input: str = "object_pose_offset",
+    output: str = "object_pose",
+    operating_point: OperatingPoint | None = None,
+    settle_s: float = 0.3,
+    tolerance: float = EQUILIBRIUM_TOLERANCE,
+) -> LinearModel:
+    """Linearise the whole closed loop (plant, mapper, controller with its integrals).
+
+    One step of the AutoDiffXd loop is evaluated with derivatives seeded on the 54
+    tangent coordinates and the chosen input, so A and B are exact Jacobians of the
+    nonlinear one-step map; C and D likewise for the chosen output.
+
+    Args:
+        loop: a loop from :func:`build_linearization_loop`, or a scenario to build one
+            from (its ``controller`` names the mapper).
+        input: a name from :data:`INPUTS`.
+        output: a name from :data:`OUTPUTS`.
+        operating_point: where to linearise; default :func:`find_operating_point`.
+        settle_s: settling time for the default operating point [s].
+        tolerance: bound on ‖f(x*) − x*‖∞ per step beyond which the point is called
+            a non-equilibrium (the model is still returned, with a warning).
+
+    Raises:
+        ConfigError: unknown input or output, or a loop without the linearisation inputs.
+    """
+    if isinstance(loop, ScenarioConfig):
+        loop = build_linearization_loop(loop)
+    if input not in INPUTS:
+        raise ConfigError(f"unknown input {input!r}; choose one of {tuple(INPUTS)}")
+    rows, output_labels = _output_rows(loop, output)
+    diagram = loop.diagram
+    if not diagram.HasInputPort(input):
+        raise ConfigError("this loop has no linearisation inputs; build it with build_linearization_loop")
+    op = operating_point if operating_point is not None else find_operating_point(loop, settle_s)
+
+    start = time.perf_counter()
+    diagram_ad = diagram.ToAutoDiffXd()
+    context = diagram_ad.CreateDefaultContext()
+    context.SetTime(op.t)
+    n, m = len(op.x) - 1, INPUTS[input][-1]
+    seeded = InitializeAutoDiff(np.zeros(n + m))[:, 0]
+    xi, w = seeded[:n], seeded[n:]
+    _fix_inputs(diagram_ad, context, {input: w})
+    x_next = closed_loop_step(diagram_ad, context, tangent_to_state(loop, op.x, xi))
+    AB = ExtractGradient(state_to_tangent(loop, op.x, x_next))
+    A, B = AB[:, :n], AB[:, n:]
+    if rows is None:
+        CD = ExtractGradient(diagram_ad.GetOutputPort("joint_torque").Eval(context))
+        C, D = CD[:, :n], CD[:, n:]
+    else:
+        C, D = np.eye(n)[rows], np.zeros((len(rows), m))
+    wall = time.perf_counter() - start
+
+    is_equilibrium = op.residual_norm <= tolerance
+    if not is_equilibrium:
+        worst = tangent_names(loop)[int(np.argmax(np.abs(op.residual)))]
+        warnings.warn(
+            f"operating point is not an equilibrium: ‖f(x*) − x*‖∞ = {op.residual_norm:.2e} per step "
+            f"(tolerance {tolerance:.0e}, largest in {worst}); the model is a first-order Taylor "
+            "expansion about a moving state",
+            LinearizationWarning,
+            stacklevel=2,
+        )
+    return LinearModel(
+        A=A,
+        B=B,
+        C=C,
+        D=D,
+        dt=loop.config.plant.time_step,
+        input_name=input,
+        output_name=output,
+        input_labels=_input_labels(loop, input),
+        output_labels=output_labels,
+        state_labels=tangent_names(loop),
+        operating_point=op,
+        is_equilibrium=is_equilibrium,
+        wall_time_s=wall,
+    )
+
+
+def continuous_eigenvalues(model: LinearModel) -> np.ndarray:
+    """s = ln(λ)/dt [1/s] of the per-step eigenvalues λ, for time constants and frequencies."""
+    return np.log(model.eigenvalues().astype(complex)) / model.dt
