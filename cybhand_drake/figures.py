@@ -13,7 +13,7 @@ and then :func:`friction_cone_figure` (contact forces against their Coulomb cone
 
 Every function takes the logs table (as returned by ``logs_frame`` or read back from
 ``logs.csv``) and returns a :class:`matplotlib.figure.Figure`. All quantities are in
-the world (palm) frame W. Figures are made with the Agg backend, never shown.
+the world (palm) frame W. Figures are drawn without pyplot, on the Agg canvas, and never shown.
 """
 
 from __future__ import annotations
