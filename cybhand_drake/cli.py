@@ -10,7 +10,7 @@ import argparse
 import json
 import sys
 
-from cybhand_drake.config import PAPER_AMPLITUDE, ScenarioConfig, load_scenario
+from cybhand_drake.config import CONTROLLERS, PAPER_AMPLITUDE, PatternConfig, ScenarioConfig, TrainingConfig, load_scenario
 from cybhand_drake.errors import CybhandError
 
 __all__ = ["main"]
@@ -24,6 +24,8 @@ def _scenario(args) -> ScenarioConfig:
     base = load_scenario(args.config).to_dict() if args.config else ScenarioConfig().to_dict()
     if args.controller is not None:
         base["controller"] = args.controller
+    if args.checkpoint is not None:
+        base["checkpoint"] = args.checkpoint
     overrides = {
         ("trajectory", "amplitude"): args.amplitude,
         ("trajectory", "period"): args.period,
@@ -47,10 +49,13 @@ def _gains(text: str):
 
 def _simulate(args) -> int:
     from cybhand_drake.diagram import build_closed_loop
+    from cybhand_drake.replay import attach_replay
     from cybhand_drake.simulation import check_trajectory, simulate, write_results
 
     config = _scenario(args)
-    loop = build_closed_loop(config)
+    loop = build_closed_loop(config, build=False)
+    replay = attach_replay(loop) if args.replay else None
+    loop.build()
     check_trajectory(loop, config.simulation.duration)
 
     def progress(t, end):
@@ -60,11 +65,96 @@ def _simulate(args) -> int:
     result = simulate(loop, progress=progress)
     if not args.quiet:
         print(file=sys.stderr)
-    write_results(result, loop, args.out)
+    out = write_results(result, loop, args.out)
+    if replay is not None:
+        replay.write_html(out / "replay.html")
     print(json.dumps(result.metrics, indent=2))
     if result.status != "ok":
         print(f"cybhand: {result.status}: {result.message} (logs so far in {args.out})", file=sys.stderr)
         return EXIT_FAILED_RUN
+    return 0
+
+
+def _pattern_config(args) -> PatternConfig:
+    defaults = PatternConfig()
+    return PatternConfig(
+        trajectories=defaults.trajectories if args.trajectories is None else args.trajectories,
+        configurations=defaults.configurations if args.configurations is None else args.configurations,
+        time_step=args.pattern_time_step or defaults.time_step,
+        max_translation=args.max_translation or defaults.max_translation,
+        max_rotation=args.max_rotation or defaults.max_rotation,
+        period_range=tuple(args.periods) if args.periods else defaults.period_range,
+    )
+
+
+def _add_pattern_options(parser) -> None:
+    group = parser.add_argument_group("training patterns")
+    group.add_argument("--trajectories", type=int, help=f"object trajectories (default {PatternConfig().trajectories})")
+    group.add_argument("--configurations", type=int, help=f"sampled configurations (default {PatternConfig().configurations})")
+    group.add_argument("--pattern-time-step", type=float, help="time between patterns [s] (default 0.01)")
+    group.add_argument("--max-translation", type=float, help="translation range [m] (default 0.015)")
+    group.add_argument("--max-rotation", type=float, help="rotation range [rad] (default 0.1)")
+    group.add_argument("--periods", type=float, nargs=2, metavar=("MIN", "MAX"), help="period range [s] (default 2 10)")
+    group.add_argument("--workers", type=int, default=2, help="processes making patterns (default 2)")
+
+
+def _generate_data(args) -> int:
+    from cybhand_drake.patterns import generate_patterns
+
+    patterns = generate_patterns(_pattern_config(args), seed=args.seed, progress=not args.quiet, workers=args.workers)
+    path = patterns.save(args.out)
+    print(json.dumps({"patterns": len(patterns), "file": str(path), "rejected": patterns.metadata["rejected"]}))
+    return 0
+
+
+def _train(args) -> int:
+    from cybhand_drake.training import run_training
+
+    config = TrainingConfig.paper() if args.preset == "paper" else TrainingConfig()
+    overrides = {"max_epochs": args.epochs, "time_limit_s": args.time_limit, "features": args.features}
+    config = TrainingConfig(**(config.to_dict() | {k: v for k, v in overrides.items() if v is not None}))
+    summary = run_training(
+        config,
+        args.out,
+        data=args.data,
+        test_data=args.test_data,
+        patterns=_pattern_config(args),
+        seed=args.seed,
+        workers=args.workers,
+        save_patterns=args.save_patterns,
+        progress=not args.quiet,
+    )
+    print(json.dumps(summary, indent=2))
+    return 0
+
+
+def _grid(text: str) -> list[float]:
+    return [float(v) for v in text.split(",")]
+
+
+def _linearize(args) -> int:
+    from cybhand_drake.analysis_report import analyse_scenario
+
+    config = _scenario(args)
+    summary = analyse_scenario(config, settle_s=args.settle, sweep_kp=args.sweep_kp, sweep_kd=args.sweep_kd,
+                               out_dir=args.out, margins=not args.no_margins)
+    if args.json:
+        print(json.dumps(summary, indent=2))
+        return 0
+    radius = summary["spectral_radius_regulated"]
+    print(f"{summary['controller']} loop, {summary['num_states']} states, discrete (dt {summary['dt_s']:g} s): "
+          f"{'stable' if summary['stable'] else 'UNSTABLE'}, spectral radius {radius:.6f} "
+          f"({summary['num_neutral_modes']} neutral modes left out, all modes {summary['spectral_radius']:.6f})")
+    if summary["operating_point"]["warning"]:
+        print(f"warning: {summary['operating_point']['warning']}")
+    for mode in summary["dominant_modes"][:3]:
+        states = ", ".join(name for name, _ in mode["states"][:2])
+        print(f"  mode |λ| {mode['modulus']:.5f}, {mode['rate_per_s']:+.2f} 1/s, {mode['frequency_hz']:.2f} Hz: {states}")
+    if "gain_sweep" in summary:
+        print(f"unstable (Kp, Kd): {summary['gain_sweep']['unstable_gains']}")
+    print(f"linearised in {summary['linearization_wall_time_s']:.3f} s ({summary['wall_time_s']:.2f} s with building and settling)")
+    if args.out:
+        print(f"wrote {args.out}")
     return 0
 
 
@@ -73,7 +163,8 @@ def _parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command", required=True)
     sim = commands.add_parser("simulate", help="simulate the closed loop and write logs and metrics")
     sim.add_argument("--config", help="scenario YAML/JSON file (command-line options override it)")
-    sim.add_argument("--controller", choices=("analytic", "dls"), help="inverse-Jacobian mapper (default analytic)")
+    sim.add_argument("--controller", choices=CONTROLLERS, help="inverse-Jacobian mapper (default analytic)")
+    sim.add_argument("--checkpoint", help="network checkpoint of the neural controller (default: the shipped one)")
     sim.add_argument(
         "--amplitude",
         nargs=6,
@@ -90,7 +181,46 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--ki", type=_gains, help="Ki [1/s^3], one value or six comma-separated")
     sim.add_argument("--out", default="results/simulate", help="output folder (default results/simulate)")
     sim.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    sim.add_argument("--replay", action="store_true", help="also write replay.html, a 3-D replay that opens offline")
     sim.set_defaults(run=_simulate)
+
+    data = commands.add_parser("generate-data", help="make training patterns for the neural mapper")
+    _add_pattern_options(data)
+    data.add_argument("--seed", type=int, default=0, help="seed of every random draw (default 0)")
+    data.add_argument("--out", default="results/patterns.npz", help="pattern file (default results/patterns.npz)")
+    data.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    data.set_defaults(run=_generate_data)
+
+    train = commands.add_parser("train", help="train the neural mapper (making its patterns unless --data is given)")
+    train.add_argument("--preset", choices=("default", "paper"), default="default", help="network and learning rule")
+    train.add_argument("--data", help="training pattern file (default: make them, with --seed)")
+    train.add_argument("--test-data", help="held-out pattern file (default: make them, with --seed + 1)")
+    train.add_argument("--features", choices=("joint", "eq14"), help="feature set (default joint)")
+    train.add_argument("--epochs", type=int, help="maximum epochs")
+    train.add_argument("--time-limit", type=float, help="training time budget [s]")
+    train.add_argument("--seed", type=int, default=0, help="seed of patterns, split and weights (default 0)")
+    train.add_argument("--save-patterns", action="store_true", help="also write the patterns it made")
+    train.add_argument("--out", default="results/train", help="output folder (default results/train)")
+    train.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    _add_pattern_options(train)
+    train.set_defaults(run=_train)
+
+    lin = commands.add_parser("linearize", help="linearise the closed loop at rest and analyse its stability")
+    lin.add_argument("--config", help="scenario YAML/JSON file (command-line options override it)")
+    lin.add_argument("--controller", choices=CONTROLLERS, help="inverse-Jacobian mapper (default analytic)")
+    lin.add_argument("--checkpoint", help="network checkpoint of the neural controller (default: the shipped one)")
+    lin.add_argument("--object", help="object name (sphere, box) or an SDF path")
+    lin.add_argument("--time-step", type=float, help="plant time step [s] (default 0.001)")
+    lin.add_argument("--kp", type=_gains, help="Kp [1/s^2], one value or six comma-separated")
+    lin.add_argument("--kd", type=_gains, help="Kd [1/s], one value or six comma-separated")
+    lin.add_argument("--ki", type=_gains, help="Ki [1/s^3], one value or six comma-separated")
+    lin.add_argument("--settle", type=float, default=0.3, help="settling time of the operating point [s] (default 0.3)")
+    lin.add_argument("--sweep-kp", type=_grid, help="Kp grid of a stability map, comma-separated [1/s^2]")
+    lin.add_argument("--sweep-kd", type=_grid, help="Kd grid of a stability map, comma-separated [1/s]")
+    lin.add_argument("--no-margins", action="store_true", help="skip the actuator margins")
+    lin.add_argument("--json", action="store_true", help="print the whole summary as JSON")
+    lin.add_argument("--out", help="folder for A, B, C, D (linear_model.npz), summary.json and the figures")
+    lin.set_defaults(run=_linearize, amplitude=None, period=None, duration=None)
     return parser
 
 

@@ -134,3 +134,31 @@ def test_bad_checkpoints_are_refused_with_a_clear_message(tmp_path):
         load_checkpoint(unknown)
     with pytest.raises(ConfigError, match="non-finite"):
         load_checkpoint(_rewrite(good, tmp_path / "nan.npz", c1=np.full(7, np.nan)))
+
+
+def test_mapper_system_outputs_the_networks_map_and_warns_out_of_range(loop):
+    from cybhand_drake.systems.neural import NeuralMapper, OutOfDistributionWarning
+
+    net, _ = _random_network("mlp", hidden=(8,))
+    hand = loop.hand
+    x = loop.initial_state()
+    x[hand.nq + hand.hand_v] = np.linspace(-0.1, 0.1, 12)
+    x[hand.nq + hand.object_linear_v] = [0.01, 0.0, -0.02]
+    net.state_low, net.state_high = x[hand.hand_q] - 0.05, x[hand.hand_q] + 0.05
+    mapper = NeuralMapper(hand, net)
+    context = mapper.CreateDefaultContext()
+    mapper.GetInputPort("plant_state").FixValue(context, x)
+    N, b = net.joint_map(x[hand.hand_q], x[hand.nq + hand.hand_v], hand.object_twist(x))
+    np.testing.assert_array_equal(mapper.GetOutputPort("object_to_joint_map").Eval(context), N.reshape(-1))
+    np.testing.assert_array_equal(mapper.GetOutputPort("joint_acceleration_bias").Eval(context), b)
+    far = x.copy()
+    far[hand.hand_q[4]] += 0.2
+    mapper.GetInputPort("plant_state").FixValue(context, far)
+    with pytest.warns(OutOfDistributionWarning, match=r"theta_22.*outside its training range"):
+        mapper.GetOutputPort("object_to_joint_map").Eval(context)
+    # The AutoDiffXd copy carries the same network.
+    mapper_ad = mapper.ToAutoDiffXd()
+    context_ad = mapper_ad.CreateDefaultContext()
+    mapper_ad.GetInputPort("plant_state").FixValue(context_ad, InitializeAutoDiff(x)[:, 0])
+    value = ExtractValue(mapper_ad.GetOutputPort("object_to_joint_map").Eval(context_ad))[:, 0]
+    np.testing.assert_allclose(value, N.reshape(-1), rtol=1e-12, atol=1e-15)

@@ -5,6 +5,7 @@ import re
 
 import pytest
 
+from cybhand_drake.cli import main
 from cybhand_drake.config import ScenarioConfig
 from cybhand_drake.diagram import build_closed_loop
 from cybhand_drake.errors import ResultsError
@@ -63,3 +64,10 @@ def test_replay_needs_an_unbuilt_loop_and_an_existing_folder(tmp_path):
     with pytest.raises(ResultsError, match="does not exist"):
         record_replay(ScenarioConfig(), tmp_path / "missing" / "replay.html", duration=DURATION)
 
+
+def test_cli_writes_the_replay_next_to_the_logs(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["simulate", "--quiet", "--duration", "0.1", "--replay", "--out", str(out)]) == 0
+    capsys.readouterr()
+    assert (out / "logs.csv").is_file()
+    assert b"/drake/visualizer/object/object" in _animation((out / "replay.html").read_text())
