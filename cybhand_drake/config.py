@@ -287,9 +287,9 @@ class PatternConfig:
         period_range: (shortest, longest) trajectory period [s].
     """
 
-    trajectories: int = 160
+    trajectories: int = 120
     sinusoid_fraction: float = 0.7
-    configurations: int = 20000
+    configurations: int = 10000
     time_step: float = 0.01
     max_translation: float = 0.015
     max_rotation: float = 0.1
@@ -327,7 +327,8 @@ class TrainingConfig:
         max_epochs: epochs at most; patience: epochs without a better validation
             error before stopping (0: never stop early).
         validation_fraction: share of trajectories held out for validation.
-        time_limit_s: wall-clock budget of training [s] (0: none).
+        time_limit_s: wall-clock budget of training [s] (0: none; a budget makes the
+            result depend on the machine's speed, so the presets have none).
     """
 
     features: str = "joint"
@@ -337,17 +338,17 @@ class TrainingConfig:
     learning_rate: float = 3e-3
     momentum: float = 0.0
     batch_size: int = 256
-    max_epochs: int = 400
+    max_epochs: int = 200
     patience: int = 30
     validation_fraction: float = 0.1
-    time_limit_s: float = 240.0
+    time_limit_s: float = 0.0
 
     @classmethod
     def paper(cls) -> "TrainingConfig":
         """The paper's network and learning rule (Eq. 32–33, momentum α = 0.75)."""
         return cls(
             architecture="mlp", hidden=(50, 50), optimiser="sgd", learning_rate=0.02, momentum=0.75,
-            batch_size=32, max_epochs=150, patience=0,
+            batch_size=32, max_epochs=60, patience=0,
         )
 
     def __post_init__(self):

@@ -194,7 +194,7 @@ def _rollout(kin: _Kinematics, offset, period: float, dt: float):
     du = []
     for k in range(steps):
         step = _displacement(u[2 * k], u[2 * k + 2])
-        half = theta[-1] + 0.5 * kin.joint_map(theta[-1], u[2 * k]) @ _displacement(u[2 * k], u[2 * k + 1])
+        half = theta[-1] + kin.joint_map(theta[-1], u[2 * k]) @ _displacement(u[2 * k], u[2 * k + 1])
         theta.append(theta[-1] + kin.joint_map(half, u[2 * k + 1]) @ step)
         du.append(step)
         if not kin.admissible(theta[-1], u[2 * k + 2]):
@@ -266,7 +266,8 @@ def generate_patterns(
     bar = tqdm(total=len(tasks), desc="patterns", disable=not progress, unit="task")
     if workers > 1:
         pool = multiprocessing.get_context("spawn").Pool(workers, _init_worker, (scenario.to_dict(),))
-        results = pool.imap(_make, tasks, chunksize=max(1, len(tasks) // (20 * workers)))
+        # Trajectories cost a few hundred configurations each: hand them out one by one.
+        results = pool.imap(_make, tasks, chunksize=1)
     else:
         pool = None
         _init_worker(scenario.to_dict())

@@ -149,7 +149,23 @@ def train(patterns: PatternSet, config: TrainingConfig, seed: int = 0, progress:
     generator = torch.Generator().manual_seed(seed)
     scale2 = float(norm["output_scale"][0]) ** 2
     val_target_norm2 = float((val_set[2] ** 2).sum())
-    history, best = [], (np.inf, None, 0)
+    def mse(tensors) -> float:
+        model.eval()
+        with torch.no_grad():
+            return float(((model(tensors[0], tensors[1]) - tensors[2]) ** 2).sum())
+
+    # Epoch 0 is the untrained network.
+    val0 = mse(val_set)
+    history = [
+        {
+            "epoch": 0,
+            "train_mse_rad2": mse(train_set) / train_set[2].numel() * scale2,
+            "validation_mse_rad2": val0 / val_set[2].numel() * scale2,
+            "validation_relative_error": float(np.sqrt(val0 / val_target_norm2)),
+            "seconds": 0.0,
+        }
+    ]
+    best = (np.inf, None, 0)
     start = time.perf_counter()
     bar = tqdm(range(config.max_epochs), desc=f"training {config.architecture}", disable=not progress, unit="epoch")
     for epoch in bar:
@@ -162,9 +178,7 @@ def train(patterns: PatternSet, config: TrainingConfig, seed: int = 0, progress:
             loss.backward()
             optimiser.step()
             total += loss.item() * len(batch)
-        model.eval()
-        with torch.no_grad():
-            val_sq = float(((model(val_set[0], val_set[1]) - val_set[2]) ** 2).sum())
+        val_sq = mse(val_set)
         row = {
             "epoch": epoch + 1,
             "train_mse_rad2": total / len(order) * scale2,
@@ -198,7 +212,7 @@ def train(patterns: PatternSet, config: TrainingConfig, seed: int = 0, progress:
         "training": config.to_dict(),
         "seed": seed,
         "best_epoch": best[2],
-        "epochs_run": len(history),
+        "epochs_run": len(history) - 1,
         "train_seconds": history[-1]["seconds"],
         "train_patterns": int(train_mask.sum()),
         "validation_patterns": int(val_mask.sum()),

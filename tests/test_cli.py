@@ -4,10 +4,12 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pandas as pd
 import pytest
 
 from cybhand_drake.cli import EXIT_FAILED_RUN, EXIT_USAGE, main
+from cybhand_drake.network import load_checkpoint
 
 
 def _fails(capsys, argv, *needles):
@@ -99,3 +101,51 @@ def test_simulate_writes_logs_config_and_metrics(tmp_path):
     assert "amplitude" in config and "seed" in config
     env = json.loads((out / "environment.json").read_text())
     assert env["packages"]["drake"] and "seed" in env
+
+
+def test_neural_controller_writes_the_same_metrics_as_the_analytic_one(tmp_path):
+    keys = {}
+    for controller in ("analytic", "neural"):
+        out = tmp_path / controller
+        assert main(["simulate", "--quiet", "--controller", controller, "--duration", "0.2", "--out", str(out)]) == 0
+        keys[controller] = set(json.loads((out / "metrics.json").read_text()))
+    assert keys["neural"] == keys["analytic"]
+
+
+@pytest.mark.parametrize(
+    "content, needles",
+    [
+        (None, ["checkpoint not found"]),
+        (b"garbage, not a zip archive", ["not a readable network checkpoint"]),
+    ],
+    ids=["missing", "corrupted"],
+)
+def test_bad_checkpoint_is_one_line(capsys, tmp_path, content, needles):
+    path = tmp_path / "network.npz"
+    if content is not None:
+        path.write_bytes(content)
+    argv = ["simulate", "--quiet", "--controller", "neural", "--checkpoint", str(path), "--out", str(tmp_path / "o")]
+    _fails(capsys, argv, str(path), *needles)
+
+
+def test_training_on_an_empty_or_missing_pattern_file_is_one_line(capsys, tmp_path):
+    from cybhand_drake.patterns import ARRAYS, PatternSet
+
+    empty = PatternSet({k: np.zeros((0, c) if c else 0) for k, (c, _) in ARRAYS.items()}).save(tmp_path / "empty.npz")
+    _fails(capsys, ["train", "--quiet", "--data", str(empty), "--test-data", str(empty), "--out", str(tmp_path)], "holds no patterns")
+    _fails(capsys, ["train", "--quiet", "--data", str(tmp_path / "none.npz"), "--out", str(tmp_path)], "pattern file not found")
+    _fails(capsys, ["generate-data", "--quiet", "--trajectories", "0", "--configurations", "0"], "patterns need")
+
+
+def test_generate_data_and_train_write_their_files(capsys, tmp_path):
+    data = tmp_path / "patterns.npz"
+    argv = ["--quiet", "--trajectories", "2", "--configurations", "30", "--periods", "2", "2.5", "--workers", "1"]
+    assert main(["generate-data", *argv, "--out", str(data)]) == 0
+    assert json.loads(capsys.readouterr().out)["patterns"] == len(np.load(data)["dtheta"])
+    out = tmp_path / "train"
+    assert main(["train", "--quiet", "--data", str(data), "--test-data", str(data), "--epochs", "3", "--out", str(out)]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["epochs_run"] == 3 and summary == json.loads((out / "evaluation.json").read_text())
+    assert len(pd.read_csv(out / "history.csv")) == 4  # epoch 0 (untrained) and 3 epochs
+    network = load_checkpoint(out / "network.npz")
+    assert network.metadata["held_out"] == summary["held_out"] and network.metadata["epochs_run"] == 3

@@ -92,3 +92,39 @@ def test_unstable_gains_drop_the_object_and_keep_the_logs():
 def test_too_weak_a_squeeze_drops_the_object():
     result = _run(0.5, grasp=GraspConfig(squeeze_force=0.02))
     assert result.status == "object_dropped"
+
+
+@pytest.mark.slow
+def test_neural_controller_tracks_the_paper_trajectory_as_well_as_the_analytic_one(loop):
+    analytic = simulate(loop).metrics
+    neural = _run(5.0, controller="neural").metrics
+    _assert_tracks(neural, rms=0.2 * MM)
+    assert neural["rms_position_error_m"] <= 2 * analytic["rms_position_error_m"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "amplitude, period",
+    [
+        ((0.004, -0.009, 0.006, 0.03, -0.02, 0.05), 3.3),
+        ((0, 0, -0.012, 0, 0.06, 0), 7.1),
+        ((-0.007, 0.003, 0, -0.05, 0, -0.04), 2.4),
+    ],
+    ids=["mixed-3.3s", "z-pitch-7.1s", "x-roll-yaw-2.4s"],
+)
+def test_neural_controller_tracks_untrained_sinusoids(amplitude, period):
+    """Axes, amplitudes and periods no training trajectory had, inside the trained range."""
+    trajectory = TrajectoryConfig(amplitude=amplitude, period=period)
+    neural = _run(2.5, controller="neural", trajectory=trajectory).metrics
+    analytic = _run(2.5, trajectory=trajectory).metrics
+    _assert_tracks(neural, rms=0.2 * MM)
+    assert neural["rms_position_error_m"] <= 2 * analytic["rms_position_error_m"]
+
+
+def test_neural_controller_warns_outside_its_training_range():
+    from cybhand_drake.systems.neural import OutOfDistributionWarning
+
+    # 30 mm along x, twice the trained translation range, but reachable.
+    trajectory = TrajectoryConfig(amplitude=(0.0, 0.0, 0.03, 0, 0, 0), period=4.0)
+    with pytest.warns(OutOfDistributionWarning, match="outside its training range"):
+        _run(1.0, controller="neural", trajectory=trajectory)
