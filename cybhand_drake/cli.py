@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 
 from cybhand_drake.config import CONTROLLERS, PAPER_AMPLITUDE, PatternConfig, ScenarioConfig, TrainingConfig, load_scenario
 from cybhand_drake.errors import CybhandError
@@ -158,6 +159,21 @@ def _linearize(args) -> int:
     return 0
 
 
+def _reproduce(args) -> int:
+    from cybhand_drake.reproduce import reproduce
+
+    summary = reproduce(args.out, seed=args.seed, quick=args.quick, workers=args.workers, progress=not args.quiet)
+    brief = {
+        "report": str(Path(args.out) / "report.md"),
+        "held_out_relative_error": {n: e["held_out"]["relative_error"] for n, e in summary["training"].items()},
+        "rms_position_error_m": {n: m["rms_position_error_m"] for n, m in summary["runs"].items()},
+        "stable": {n: s["stable"] for n, s in summary["linearization"].items()},
+        "total_s": summary["timings"]["total_s"],
+    }
+    print(json.dumps(brief, indent=2))
+    return 0
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="cybhand", description=__doc__.splitlines()[0])
     commands = parser.add_subparsers(dest="command", required=True)
@@ -183,6 +199,14 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--quiet", action="store_true", help="no progress on stderr")
     sim.add_argument("--replay", action="store_true", help="also write replay.html, a 3-D replay that opens offline")
     sim.set_defaults(run=_simulate)
+
+    rep = commands.add_parser("reproduce", help="the paper's experiment end to end: patterns, training, runs, linearisation, report")
+    rep.add_argument("--out", default="results", help="output folder (default results)")
+    rep.add_argument("--seed", type=int, default=0, help="seed of every random draw (default 0)")
+    rep.add_argument("--quick", action="store_true", help="a smoke run of every step (not the experiment)")
+    rep.add_argument("--workers", type=int, default=2, help="processes making patterns (default 2)")
+    rep.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    rep.set_defaults(run=_reproduce)
 
     data = commands.add_parser("generate-data", help="make training patterns for the neural mapper")
     _add_pattern_options(data)

@@ -7,7 +7,9 @@ trajectory (whole trajectories are held out, so validation measures motion the
 network has not seen); sampled configurations are split at random. The weights of
 the epoch with the lowest validation error are kept.
 
-Training is deterministic for a seed on a given machine and thread count.
+Training runs on one CPU thread: the networks are small, so a second thread gains
+less than it loses whenever another process shares the cores, and one thread makes
+the result the same for a seed whatever the machine's core count.
 """
 
 from __future__ import annotations
@@ -125,6 +127,15 @@ def train(patterns: PatternSet, config: TrainingConfig, seed: int = 0, progress:
     """
     if len(patterns) < 10:
         raise ConfigError(f"cannot train on {len(patterns)} patterns; make more patterns")
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        return _train(patterns, config, seed, progress)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _train(patterns: PatternSet, config: TrainingConfig, seed: int, progress: bool) -> Network:
     torch.manual_seed(seed)
     torch.use_deterministic_algorithms(True)
     train_mask, val_mask = split_patterns(patterns, config.validation_fraction, seed)

@@ -3,7 +3,7 @@
 - (a) training patterns: the object displacement Δu and joint displacement ΔΘ of a
   few training trajectories, pattern by pattern;
 - (b) the error histogram of an output joint on held-out trajectories;
-- (c, d) predicted against actual displacement of θ_11 and θ_33 on a held-out
+- (c, d) predicted against actual displacement of θ_22 and θ_13 on a held-out
   trajectory;
 - the training and validation error per epoch.
 
@@ -24,8 +24,8 @@ __all__ = ["patterns_figure", "error_histogram_figure", "prediction_figure", "le
 
 DPI = 120
 MICRO = 1e6
-#: The output joints the paper shows: θ_11 and θ_33 (finger, joint).
-SHOWN_JOINTS = ("theta_11", "theta_33")
+#: The output joints of the paper's Fig. 3-c, d (its caption; the text names θ_11 and θ_33).
+SHOWN_JOINTS = ("theta_22", "theta_13")
 POSE_LABELS = ("x", "y", "z", "roll", "pitch", "yaw")
 
 
@@ -88,7 +88,7 @@ def error_histogram_figure(networks: dict[str, Network], patterns: PatternSet, j
 
 
 def prediction_figure(networks: dict[str, Network], patterns: PatternSet, trajectory: int = 0) -> Figure:
-    """Fig. 3-c, d: predicted and actual ΔΘ of θ_11 and θ_33 [µrad] along one held-out trajectory."""
+    """Fig. 3-c, d: predicted and actual ΔΘ of θ_22 and θ_13 [µrad] along one held-out trajectory."""
     rows = np.flatnonzero(patterns.arrays["group"] == trajectory)
     subset = patterns.subset(rows)
     dt = patterns.metadata.get("patterns", {}).get("time_step", 1.0)

@@ -1,0 +1,258 @@
+"""The paper's experiment end to end: patterns, training, both controllers, linearisation, report.
+
+:func:`reproduce` writes into one folder::
+
+    config.json, environment.json     what was run, with which packages and seed
+    patterns/train.npz, held_out.npz  training patterns and untrained trajectories
+    networks/{default,paper}/         checkpoint, history.csv, evaluation.json
+    runs/{analytic,neural,neural_paper}/  logs (CSV, Parquet), metrics.json, Fig. 4 figures
+    linearization/{analytic,neural}/  A, B, C, D, summary.json, eigenvalues, Bode, stability map
+    figures/                          Fig. 3 analogues, learning curves, error comparison
+    replay.html                       3-D replay of the neural run, opens offline
+    report.md                         the tables, read back from the files above
+
+"neural" is the default network in the loop, "neural_paper" the paper's network.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from cybhand_drake.config import PatternConfig, ScenarioConfig, SimulationConfig, TrainingConfig
+from cybhand_drake.diagram import build_closed_loop
+from cybhand_drake.simulation import environment, simulate, write_results
+
+__all__ = ["reproduce", "QUICK"]
+
+#: --quick: a smoke run of every step, minutes shorter (not the experiment).
+QUICK = {
+    "patterns": {"trajectories": 6, "configurations": 300},
+    "epochs": {"default": 6, "paper": 3},
+    "duration": 0.6,
+    "sweep": 2,
+}
+#: Kp × Kd gain grid of the stability map, as multiples of the default gains.
+SWEEP_FACTORS = (0.1, 0.3, 1.0, 3.0, 10.0, 30.0)
+
+
+def _say(message: str, progress: bool) -> None:
+    if progress:
+        print(f"[reproduce] {message}", file=sys.stderr, flush=True)
+
+
+def _experiment(seed: int, quick: bool):
+    patterns = PatternConfig(**QUICK["patterns"]) if quick else PatternConfig()
+    networks = {"default": TrainingConfig(), "paper": TrainingConfig.paper()}
+    if quick:
+        networks = {name: dataclasses.replace(c, max_epochs=QUICK["epochs"][name]) for name, c in networks.items()}
+    scenario = ScenarioConfig(seed=seed)
+    if quick:
+        scenario = dataclasses.replace(scenario, simulation=SimulationConfig(duration=QUICK["duration"], settle_s=0.2))
+    return patterns, networks, scenario
+
+
+def reproduce(out_dir, *, seed: int = 0, quick: bool = False, workers: int = 2, progress: bool = True) -> dict:
+    """Run the whole experiment into ``out_dir`` (see the module docstring); returns the summary.
+
+    Raises:
+        CybhandError: bad configuration or an unreachable grasp; a run that drops the
+            object is not an error here, the report says so.
+    """
+    from cybhand_drake.analysis_report import analyse_scenario
+    from cybhand_drake.figures import position_error_comparison_figure, save_figures
+    from cybhand_drake.patterns import generate_patterns, load_patterns
+    from cybhand_drake.replay import attach_replay
+    from cybhand_drake.training import held_out_config, run_training
+    from cybhand_drake.training_figures import save_training_figures
+    from cybhand_drake.network import load_checkpoint
+
+    start = time.perf_counter()
+    out = Path(out_dir)
+    for sub in ("patterns", "networks", "runs", "linearization", "figures"):
+        (out / sub).mkdir(parents=True, exist_ok=True)
+    pattern_config, training_configs, scenario = _experiment(seed, quick)
+    (out / "config.json").write_text(
+        json.dumps(
+            {
+                "seed": seed,
+                "quick": quick,
+                "patterns": pattern_config.__dict__ | {"period_range": list(pattern_config.period_range)},
+                "held_out_patterns": held_out_config(pattern_config).__dict__ | {"period_range": list(pattern_config.period_range)},
+                "training": {name: c.to_dict() for name, c in training_configs.items()},
+                "scenario": scenario.to_dict(),
+            },
+            indent=2,
+        )
+    )
+    (out / "environment.json").write_text(json.dumps(environment(), indent=2))
+    timings = {}
+
+    _say("1/5 training patterns (the conventional inverse Jacobian along random trajectories)", progress)
+    t = time.perf_counter()
+    train_path = generate_patterns(pattern_config, scenario, seed=seed, progress=progress, workers=workers).save(out / "patterns/train.npz")
+    held_path = generate_patterns(held_out_config(pattern_config), scenario, seed=seed + 1, progress=progress, workers=workers).save(
+        out / "patterns/held_out.npz"
+    )
+    timings["patterns_s"] = time.perf_counter() - t
+
+    _say("2/5 training the default and the paper's network", progress)
+    for name, config in training_configs.items():
+        run_training(config, out / "networks" / name, data=train_path, test_data=held_path, seed=seed, progress=progress)
+    networks = {name: load_checkpoint(out / "networks" / name / "network.npz") for name in training_configs}
+    save_training_figures(networks, load_patterns(train_path), load_patterns(held_path), out / "figures")
+
+    _say("3/5 simulating the paper's trajectory with each mapper", progress)
+    t = time.perf_counter()
+    runs = {
+        "analytic": scenario,
+        "neural": dataclasses.replace(scenario, controller="neural", checkpoint=str(out / "networks/default/network.npz")),
+        "neural_paper": dataclasses.replace(scenario, controller="neural", checkpoint=str(out / "networks/paper/network.npz")),
+    }
+    logs = {}
+    for name, config in runs.items():
+        loop = build_closed_loop(config, build=False)
+        replay = attach_replay(loop) if name == "neural" else None
+        loop.build()
+        result = simulate(loop)
+        run_dir = write_results(result, loop, out / "runs" / name)
+        save_figures(result.logs, run_dir, mu=loop.hand.geometry.mu, settle_s=config.simulation.settle_s)
+        if replay is not None:
+            replay.write_html(out / "replay.html")
+        logs[name] = result.logs
+        _say(f"    {name}: {result.status}, RMS position error {result.metrics['rms_position_error_m'] * 1e6:.3g} µm", progress)
+    fig = position_error_comparison_figure(logs, settle_s=scenario.simulation.settle_s)
+    fig.savefig(out / "figures/position_error_comparison.png")
+    timings["simulations_s"] = time.perf_counter() - t
+
+    _say("4/5 linearising both loops", progress)
+    t = time.perf_counter()
+    steps = QUICK["sweep"] if quick else len(SWEEP_FACTORS)
+    factors = np.array(SWEEP_FACTORS)[np.linspace(0, len(SWEEP_FACTORS) - 1, steps).astype(int)]
+    kp, kd = scenario.gains.kp[0], scenario.gains.kd[0]
+    for name in ("analytic", "neural"):
+        sweep = {"sweep_kp": kp * factors, "sweep_kd": kd * factors} if name == "analytic" else {}
+        analyse_scenario(runs[name], out_dir=out / "linearization" / name, **sweep)
+    timings["linearization_s"] = time.perf_counter() - t
+
+    _say("5/5 report", progress)
+    timings["total_s"] = time.perf_counter() - start
+    (out / "timings.json").write_text(json.dumps(timings, indent=2))
+    summary = write_report(out)
+    _say(f"done in {timings['total_s']:.0f} s: {out / 'report.md'}", progress)
+    return summary
+
+
+def _read(path: Path) -> dict:
+    return json.loads(path.read_text())
+
+
+def _table(header, rows) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def write_report(out_dir) -> dict:
+    """Write ``report.md`` from the files of a reproduce folder; returns the numbers it shows."""
+    out = Path(out_dir)
+    config = _read(out / "config.json")
+    evaluations = {n: _read(out / "networks" / n / "evaluation.json") for n in ("default", "paper")}
+    metrics = {n: _read(out / "runs" / n / "metrics.json") for n in ("analytic", "neural", "neural_paper")}
+    linear = {n: _read(out / "linearization" / n / "summary.json") for n in ("analytic", "neural")}
+    timings = _read(out / "timings.json")
+    patterns = len(np.load(out / "patterns/train.npz")["dtheta"])
+    held_out = len(np.load(out / "patterns/held_out.npz")["dtheta"])
+
+    def pct(v):
+        return f"{100 * v:.2f} %"
+
+    training_rows = [
+        [
+            name,
+            f"{e['training']['architecture']} {list(e['training']['hidden'])}, {e['training']['optimiser']}"
+            + (f" (momentum {e['training']['momentum']})" if e["training"]["optimiser"] == "sgd" else ""),
+            e["epochs_run"],
+            f"{e['train_seconds']:.0f} s",
+            pct(e["held_out"]["relative_error"]),
+            pct(e["held_out"]["median_relative_error"]),
+            pct(e["held_out"]["p95_relative_error"]),
+        ]
+        for name, e in evaluations.items()
+    ]
+    run_rows = [
+        [
+            name,
+            m["status"],
+            f"{m['rms_position_error_m'] * 1e6:.3g}",
+            f"{m['max_position_error_m'] * 1e6:.3g}",
+            f"{m['rms_orientation_error_rad'] * 1e6:.3g}",
+            m["min_active_contacts"],
+            f"{m['max_friction_ratio']:.3f}",
+            f"{m.get('max_joint_torque_Nm', float('nan')):.3f}",
+            f"{m['real_time_factor']:.2f}",
+        ]
+        for name, m in metrics.items()
+    ]
+    linear_rows = [
+        [
+            name,
+            s["stable"],
+            s["time_domain"],
+            f"{s['spectral_radius_regulated']:.5f}",
+            f"{s['spectral_radius']:.7f}",
+            s["num_neutral_modes"],
+            s["num_states"],
+            f"{s['wall_time_s']:.2f} s",
+        ]
+        for name, s in linear.items()
+    ]
+    ratio = metrics["neural"]["rms_position_error_m"] / metrics["analytic"]["rms_position_error_m"]
+    text = f"""# Reproduction of the CYBHAND neural hand controller
+
+Seed {config['seed']}{' (quick smoke run: not the experiment)' if config['quick'] else ''}; configuration in
+`config.json`, package versions in `environment.json`. Every number below is read from the
+JSON files of this folder. Total time {timings['total_s']:.0f} s.
+
+## Training (paper section 6.1, Fig. 3)
+
+{patterns} training patterns from {config['patterns']['trajectories']} trajectories and
+{config['patterns']['configurations']} sampled configurations; {held_out} held-out patterns
+from {config['held_out_patterns']['trajectories']} untrained trajectories. Relative error is
+‖ΔΘ_pred − ΔΘ_true‖ / ‖ΔΘ_true‖ over the held-out set (median and 95th percentile: per pattern).
+
+{_table(["network", "architecture, optimiser", "epochs", "training time", "held-out error", "median", "95th pct"], training_rows)}
+
+The paper trained for "nearly up to three hours" and reports no error figure.
+Figures: `figures/fig3a_patterns.png`, `figures/fig3b_error_histogram.png`,
+`figures/fig3cd_predictions.png`, `figures/learning_curves.png`.
+
+## The paper's trajectory (section 6.2, Fig. 4): 10 mm along y, 5 mm along z, 5 s
+
+Errors after {config['scenario']['simulation']['settle_s']} s of start-up.
+
+{_table(["mapper", "status", "RMS position error [µm]", "max [µm]", "RMS orientation error [µrad]", "min contacts", "max friction ratio", "max torque [N·m]", "× real time"], run_rows)}
+
+The neural controller's RMS error is {ratio:.2f}× the analytic one's. The paper shows its
+Fig. 4 without numbers. Figures per run in `runs/<mapper>/` (`fig4a_joint_displacements.png`,
+`fig4b_object_error.png`, `fig4c_joint_torques.png`, `fig4d_object_velocity.png`,
+`friction_cones.png`); the comparison in `figures/position_error_comparison.png`; a 3-D replay
+of the neural run in `replay.html`.
+
+## Linearisation of the closed loop at rest
+
+{_table(["mapper", "stable", "model (per 1 ms step)", "spectral radius, regulated modes", "all modes", "neutral modes", "states", "wall time"], linear_rows)}
+
+Neutral modes (|λ| within a few 1e-6 of 1) move the state along the set of resting grasps:
+fingertips rolling over the object and force-integral directions the update never reaches.
+"Stable" means every other mode is inside the unit circle and no neutral mode grows
+faster than 0.01 s⁻¹ (see `cybhand_drake/stability.py`). Eigenvalues, Bode plot and (analytic) the Kp × Kd stability map in `linearization/<mapper>/`.
+"""
+    (out / "report.md").write_text(text)
+    return {"training": evaluations, "runs": metrics, "linearization": linear, "timings": timings}
