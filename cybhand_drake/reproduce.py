@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -29,7 +30,7 @@ from cybhand_drake.config import PatternConfig, ScenarioConfig, SimulationConfig
 from cybhand_drake.diagram import build_closed_loop
 from cybhand_drake.simulation import environment, simulate, write_results
 
-__all__ = ["reproduce", "QUICK"]
+__all__ = ["reproduce", "experiment", "quick_requested", "QUICK", "QUICK_ENVIRONMENT"]
 
 #: --quick: a smoke run of every step, minutes shorter (not the experiment).
 QUICK = {
@@ -38,6 +39,8 @@ QUICK = {
     "duration": 0.6,
     "sweep": 2,
 }
+#: Environment variable that asks for the quick settings (the notebooks read it; their test sets it to 1).
+QUICK_ENVIRONMENT = "CYBHAND_QUICK"
 #: Kp × Kd gain grid of the stability map, as multiples of the default gains.
 SWEEP_FACTORS = (0.1, 0.3, 1.0, 3.0, 10.0, 30.0)
 
@@ -47,7 +50,18 @@ def _say(message: str, progress: bool) -> None:
         print(f"[reproduce] {message}", file=sys.stderr, flush=True)
 
 
-def _experiment(seed: int, quick: bool):
+def quick_requested() -> bool:
+    """Whether the environment asks for the quick settings: ``CYBHAND_QUICK=1``."""
+    return os.environ.get(QUICK_ENVIRONMENT, "") == "1"
+
+
+def experiment(seed: int = 0, quick: bool = False):
+    """The experiment's configurations.
+
+    Returns:
+        (PatternConfig, {"default": TrainingConfig, "paper": TrainingConfig},
+        ScenarioConfig of the paper's case), shortened as in :data:`QUICK` when ``quick``.
+    """
     patterns = PatternConfig(**QUICK["patterns"]) if quick else PatternConfig()
     networks = {"default": TrainingConfig(), "paper": TrainingConfig.paper()}
     if quick:
@@ -77,7 +91,7 @@ def reproduce(out_dir, *, seed: int = 0, quick: bool = False, workers: int = 2, 
     out = Path(out_dir)
     for sub in ("patterns", "networks", "runs", "linearization", "figures"):
         (out / sub).mkdir(parents=True, exist_ok=True)
-    pattern_config, training_configs, scenario = _experiment(seed, quick)
+    pattern_config, training_configs, scenario = experiment(seed, quick)
     (out / "config.json").write_text(
         json.dumps(
             {
