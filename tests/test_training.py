@@ -6,8 +6,8 @@ from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
 from cybhand_drake.config import PatternConfig, TrainingConfig
-from cybhand_drake.errors import ConfigError
-from cybhand_drake.grasp import solve_fingers
+from cybhand_drake.errors import ConfigError, GraspError
+from cybhand_drake.grasp import full_positions, solve_fingers
 from cybhand_drake.models import model_digest
 from cybhand_drake.network import load_checkpoint, state_features
 from cybhand_drake.patterns import PatternSet, generate_patterns, load_patterns, rotation_vector
@@ -148,9 +148,10 @@ def test_shipped_network_matches_the_analytic_inverse_jacobian_on_held_out_confi
         X = RigidTransform(RollPitchYaw(u[3:]), u[:3])
         try:
             theta = solve_fingers(hand, context, X, grasp.p_OS, grasp.q_hand)
-        except Exception:  # noqa: BLE001 - unreachable draws are skipped, as in the training range
+        except GraspError:  # unreachable draws are skipped, as in the training range
             continue
-        x = np.r_[hand.plant.GetPositions(context), np.zeros(hand.nv)]
+        x = np.r_[full_positions(hand, theta, X), np.zeros(hand.nv)]
+        hand.plant.SetPositionsAndVelocities(context, x)
         N = analytic_joint_motion(hand, context, x)[0]
         N_net = shipped.joint_maps(theta[None])[0]
         errors.append(np.linalg.norm(N_net - N) / np.linalg.norm(N))
