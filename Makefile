@@ -14,9 +14,9 @@ $(STAMP): pyproject.toml constraints.txt
 
 install: $(STAMP)
 
-## The paper's experiment on defaults: the analytic closed loop on the paper's trajectory.
+## The paper's experiment on defaults: patterns, training, both controllers, linearisation, report.
 run: $(STAMP)
-	$(BIN)/cybhand simulate --out results/simulate
+	$(BIN)/cybhand reproduce --out results
 
 test: $(STAMP)
 	$(BIN)/pytest -q
