@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import warnings
 from pathlib import Path
 
 from cybhand_drake.config import CONTROLLERS, PAPER_AMPLITUDE, PatternConfig, ScenarioConfig, TrainingConfig, load_scenario
@@ -123,6 +124,7 @@ def _train(args) -> int:
         seed=args.seed,
         workers=args.workers,
         save_patterns=args.save_patterns,
+        figures=args.figures,
         progress=not args.quiet,
     )
     print(json.dumps(summary, indent=2))
@@ -224,6 +226,7 @@ def _parser() -> argparse.ArgumentParser:
     train.add_argument("--time-limit", type=float, help="training time budget [s]")
     train.add_argument("--seed", type=int, default=0, help="seed of patterns, split and weights (default 0)")
     train.add_argument("--save-patterns", action="store_true", help="also write the patterns it made")
+    train.add_argument("--figures", action="store_true", help="also draw the Fig. 3 analogues and the learning curve")
     train.add_argument("--out", default="results/train", help="output folder (default results/train)")
     train.add_argument("--quiet", action="store_true", help="no progress on stderr")
     _add_pattern_options(train)
@@ -252,11 +255,18 @@ def main(argv=None) -> int:
     """Entry point of the ``cybhand`` console script."""
     parser = _parser()
     args = parser.parse_args(argv)
-    try:
-        return args.run(args)
-    except CybhandError as err:
-        print(f"cybhand: error: {err}", file=sys.stderr)
-        return EXIT_USAGE
+    with warnings.catch_warnings():
+        warnings.showwarning = _show_warning
+        try:
+            return args.run(args)
+        except CybhandError as err:
+            print(f"cybhand: error: {err}", file=sys.stderr)
+            return EXIT_USAGE
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """Warnings as one line each: ``cybhand: warning: …``."""
+    print(f"cybhand: warning: {message}", file=sys.stderr)
 
 
 if __name__ == "__main__":

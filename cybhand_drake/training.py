@@ -248,13 +248,15 @@ def run_training(
     seed: int = 0,
     workers: int = 1,
     save_patterns: bool = False,
+    figures: bool = False,
     progress: bool = True,
 ) -> dict:
     """Make or load patterns, train, evaluate on held-out trajectories, and write the results.
 
     Writes into ``out_dir``: ``network.npz`` (the checkpoint, its evaluation in the
-    metadata), ``history.csv`` (loss per epoch), ``evaluation.json`` and, with
-    ``save_patterns``, the pattern files it made.
+    metadata), ``history.csv`` (loss per epoch), ``evaluation.json``, with
+    ``save_patterns`` the pattern files it made, and with ``figures`` the Fig. 3
+    analogues (:func:`cybhand_drake.training_figures.save_training_figures`).
 
     Args:
         data, test_data: pattern files; None: make them with ``patterns`` (seeds
@@ -295,4 +297,8 @@ def run_training(
     network.save(out / "network.npz")
     pd.DataFrame(network.metadata["history"]).to_csv(out / "history.csv", index=False)
     (out / "evaluation.json").write_text(json.dumps(summary, indent=2))
+    if figures:
+        from cybhand_drake.training_figures import save_training_figures
+
+        save_training_figures({config.architecture: network}, train_set, test_set, out)
     return summary

@@ -143,9 +143,19 @@ def test_generate_data_and_train_write_their_files(capsys, tmp_path):
     assert main(["generate-data", *argv, "--out", str(data)]) == 0
     assert json.loads(capsys.readouterr().out)["patterns"] == len(np.load(data)["dtheta"])
     out = tmp_path / "train"
-    assert main(["train", "--quiet", "--data", str(data), "--test-data", str(data), "--epochs", "3", "--out", str(out)]) == 0
+    argv = ["train", "--quiet", "--data", str(data), "--test-data", str(data), "--epochs", "3", "--figures"]
+    assert main([*argv, "--out", str(out)]) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["epochs_run"] == 3 and summary == json.loads((out / "evaluation.json").read_text())
     assert len(pd.read_csv(out / "history.csv")) == 4  # epoch 0 (untrained) and 3 epochs
+    assert all((out / name).stat().st_size > 10_000 for name in ("fig3a_patterns.png", "fig3b_error_histogram.png", "fig3cd_predictions.png"))
     network = load_checkpoint(out / "network.npz")
     assert network.metadata["held_out"] == summary["held_out"] and network.metadata["epochs_run"] == 3
+
+
+def test_out_of_range_inputs_warn_in_one_line(capsys, tmp_path):
+    argv = ["simulate", "--quiet", "--controller", "neural", "--amplitude", "0", "0", "0.03", "0", "0", "0"]
+    assert main([*argv, "--period", "4", "--duration", "1", "--out", str(tmp_path)]) == 0
+    warnings = [line for line in capsys.readouterr().err.splitlines() if "warning" in line]
+    assert len(warnings) == 1 and warnings[0].startswith("cybhand: warning: at t = ")
+    assert "outside its training range" in warnings[0]
