@@ -11,7 +11,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.systems.framework import BasicVector_, LeafSystem_
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector_, LeafSystem_, ValueProducer
 from pydrake.systems.scalar_conversion import TemplateSystem
 from pydrake.trajectories import Trajectory
 
@@ -106,9 +107,14 @@ def ObjectTrajectorySource_(T):
         def _construct(self, reference, converter=None):
             LeafSystem_[T].__init__(self, converter)
             self._reference = reference
-            self.DeclareVectorOutputPort("object_pose_desired", 6, self._calc_pose, {self.time_ticket()})
-            self.DeclareVectorOutputPort("object_velocity_desired", 6, self._calc_velocity, {self.time_ticket()})
-            self.DeclareVectorOutputPort("object_acceleration_desired", 6, self._calc_acceleration, {self.time_ticket()})
+            # One evaluation of the reference per time serves all three ports.
+            self._motion = self.DeclareCacheEntry(
+                "desired_motion",
+                ValueProducer(allocate=lambda: AbstractValue.Make(None), calc=self._calc_motion),
+                {self.time_ticket()},
+            )
+            for i, name in enumerate(("object_pose_desired", "object_velocity_desired", "object_acceleration_desired")):
+                self.DeclareVectorOutputPort(name, 6, self._output(i), {self._motion.ticket()})
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other._reference, converter=converter)
@@ -117,19 +123,16 @@ def ObjectTrajectorySource_(T):
             """(pose, twist, acceleration), each (6,) float, at time t [s]."""
             u, u_dot, u_ddot = self._reference(t)
             omega, alpha = rpy_to_angular(u[3:], u_dot[3:], u_ddot[3:])
-            return u, np.r_[u_dot[:3], omega], np.r_[u_ddot[:3], alpha]
+            return u, np.concatenate([u_dot[:3], omega]), np.concatenate([u_ddot[:3], alpha])
 
-        def _time(self, context):
-            return values_of(context.get_time())
+        def _calc_motion(self, context, value):
+            value.set_value([as_scalar(v, T) for v in self.evaluate(values_of(context.get_time()))])
 
-        def _calc_pose(self, context, output: BasicVector_[T]):
-            output.SetFromVector(as_scalar(self.evaluate(self._time(context))[0], T))
+        def _output(self, i):
+            def calc(context, output: BasicVector_[T]):
+                output.SetFromVector(self._motion.Eval(context)[i])
 
-        def _calc_velocity(self, context, output: BasicVector_[T]):
-            output.SetFromVector(as_scalar(self.evaluate(self._time(context))[1], T))
-
-        def _calc_acceleration(self, context, output: BasicVector_[T]):
-            output.SetFromVector(as_scalar(self.evaluate(self._time(context))[2], T))
+            return calc
 
     return Impl
 
