@@ -44,8 +44,9 @@ def FingertipForceSensor_(T):
         def _construct(self, hand: HandModel, converter=None):
             LeafSystem_[T].__init__(self, converter)
             self._hand = hand
-            self._finger_of_body = {body.index(): i for i, body in enumerate(hand.tip_bodies)}
-            self._object = hand.object_body.index()
+            # Plain ints: comparing and hashing BodyIndex objects costs more than the forces.
+            self._finger_of_body = {int(body.index()): i for i, body in enumerate(hand.tip_bodies)}
+            self._object = int(hand.object_body.index())
             self._results_port = self.DeclareAbstractInputPort("contact_results", AbstractValue.Make(ContactResults_[T]()))
             self.DeclareVectorOutputPort("fingertip_forces", 12, self._calc_forces, {self._results_port.ticket()})
             self.DeclareVectorOutputPort(
@@ -55,34 +56,40 @@ def FingertipForceSensor_(T):
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other._hand, converter=converter)
 
-        def finger_forces(self, context):
-            """(forces (4, 3), outward object normals (4, 3)) of the current contacts."""
+        def _finger_contacts(self, context):
+            """(finger i, sign, PointPairContactInfo) of each fingertip–object contact.
+
+            contact_force() acts on body B and nhat_BA_W points from B into A; ``sign``
+            turns both into the force on the object and its outward normal.
+            """
             results = self._results_port.Eval(context)
-            forces = np.zeros((4, 3), dtype=object if T is not float else float)
-            normals = np.zeros((4, 3))
             for k in range(results.num_point_pair_contacts()):
                 info = results.point_pair_contact_info(k)
-                a, b = info.bodyA_index(), info.bodyB_index()
-                # contact_force() acts on body B; nhat_BA_W points from B into A.
+                a, b = int(info.bodyA_index()), int(info.bodyB_index())
                 if b == self._object and a in self._finger_of_body:
-                    i, sign = self._finger_of_body[a], 1.0
+                    yield self._finger_of_body[a], 1.0, info
                 elif a == self._object and b in self._finger_of_body:
-                    i, sign = self._finger_of_body[b], -1.0
-                else:
-                    continue
-                forces[i] = forces[i] + sign * info.contact_force()
-                normals[i] = sign * _normal_BA_W(info.point_pair())
+                    yield self._finger_of_body[b], -1.0, info
+
+        def finger_forces(self, context, with_normals: bool = True):
+            """(forces (4, 3), outward object normals (4, 3) or None) of the current contacts."""
+            forces = np.zeros((4, 3), dtype=object if T is not float else float)
+            normals = np.zeros((4, 3)) if with_normals else None
+            for i, sign, info in self._finger_contacts(context):
+                forces[i] += sign * info.contact_force()
+                if with_normals:
+                    normals[i] = sign * _normal_BA_W(info.point_pair())
             return forces, normals
 
         def _calc_forces(self, context, output: BasicVector_[T]):
-            output.SetFromVector(as_scalar(self.finger_forces(context)[0].reshape(-1), T))
+            output.SetFromVector(as_scalar(self.finger_forces(context, with_normals=False)[0].reshape(-1), T))
 
         def _calc_components(self, context, output: BasicVector_[T]):
             forces, normals = self.finger_forces(context)
             pressing = np.array([-(f @ n) for f, n in zip(forces, normals)])
             tangential = [f + p * n for f, p, n in zip(forces, pressing, normals)]
             magnitude = np.array([np.sqrt(t @ t) if p != 0 else 0 * p for t, p in zip(tangential, pressing)])
-            output.SetFromVector(as_scalar(np.r_[pressing, magnitude], T))
+            output.SetFromVector(as_scalar(np.concatenate([pressing, magnitude]), T))
 
     return Impl
 
