@@ -14,6 +14,8 @@ loop is linearised. Conventions:
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from cybhand_drake.systems._scalar import values_of
@@ -43,11 +45,13 @@ def skew(r):
         array of shape (3, 3), or (n, 3, 3).
     """
     r = np.asarray(r)
-    out = np.zeros(r.shape + (3,), dtype=r.dtype)
-    out[..., 0, 1], out[..., 0, 2] = -r[..., 2], r[..., 1]
-    out[..., 1, 0], out[..., 1, 2] = r[..., 2], -r[..., 0]
-    out[..., 2, 0], out[..., 2, 1] = -r[..., 1], r[..., 0]
-    return out
+    return (r @ _SKEW).reshape(r.shape + (3,))
+
+
+#: [r]× = (r @ _SKEW) reshaped to 3 × 3: one product instead of six element copies.
+_SKEW = np.array(
+    [[0, 0, 0, 0, 0, -1, 0, 1, 0], [0, 0, 1, 0, 0, 0, -1, 0, 0], [0, -1, 0, 1, 0, 0, 0, 0, 0]], dtype=float
+)
 
 
 def cross(a, b):
@@ -69,10 +73,15 @@ def grasp_map(r):
         array of shape (6, 3n).
     """
     n = r.shape[0]
-    g = np.zeros((6, 3 * n), dtype=r.dtype)
-    g[:3] = np.tile(np.eye(3), n)
-    g[3:] = skew(r).transpose(1, 0, 2).reshape(3, 3 * n)
-    return g
+    return np.concatenate([_identities(n), skew(r).transpose(1, 0, 2).reshape(3, 3 * n)])
+
+
+@functools.cache
+def _identities(n: int) -> np.ndarray:
+    """[I₃ … I₃], (3, 3n), read-only."""
+    out = np.tile(np.eye(3), n)
+    out.flags.writeable = False
+    return out
 
 
 def solve(a, b):

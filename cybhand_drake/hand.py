@@ -22,7 +22,7 @@ from pydrake.multibody.tree import JacobianWrtVariable
 from cybhand_drake.errors import ModelError
 from cybhand_drake.models import OBJECT_INSTANCE
 
-__all__ = ["FINGERS", "ContactGeometry", "Contacts", "HandModel", "quaternion_to_rotation"]
+__all__ = ["FINGERS", "ContactGeometry", "Contacts", "GraspKinematics", "HandModel", "quaternion_to_rotation"]
 
 #: Model-instance names of the four fingers, in the order used for every stacked vector.
 FINGERS = tuple(f"cybhand::finger_{i}" for i in range(1, 5))
@@ -193,6 +193,21 @@ class Contacts:
     p_WS: np.ndarray
 
 
+@dataclass
+class GraspKinematics:
+    """Contacts and fingertip Jacobians at one plant state (see :meth:`HandModel.kinematics`).
+
+    Attributes:
+        context: the model plant's context, holding that state.
+        contacts: the four fingertip contacts.
+        kappa: κ_i (4, 3, 3), the translational Jacobians of the points C_i in W [m/rad].
+    """
+
+    context: object
+    contacts: Contacts
+    kappa: np.ndarray
+
+
 class HandModel:
     """Indices and kinematics of hand and object on one plant (float or AutoDiffXd).
 
@@ -242,6 +257,9 @@ class HandModel:
         self.joint_names = [_prefixed_name(plant, j) for j in self.joints]
         self.gravity = plant.gravity_field().gravity_vector()
         self._converted = {}
+        self._context = plant.CreateDefaultContext()
+        self._memoise = isinstance(plant, MultibodyPlant)
+        self._last = None
 
     def converted(self, T) -> "HandModel":
         """This model on a copy of its plant in scalar type T (float: itself)."""
@@ -262,6 +280,25 @@ class HandModel:
         return np.concatenate([v[self.object_linear_v], v[self.object_angular_v]])
 
     # -- kinematics ----------------------------------------------------------------------
+    def kinematics(self, x) -> GraspKinematics:
+        """Contacts and κ_i at plant state x (nq + nv,), on this model's own plant context.
+
+        In float the result for the last state is kept, so the systems of a diagram
+        that need it at the same state (mapper and controller) share one evaluation,
+        and with it the plant context's caches (body poses for the mass matrix and
+        bias terms). The returned context holds x until a call with another state.
+        """
+        last = self._last
+        if last is not None and np.array_equal(last[0], x):
+            return last[1]
+        context = self._context
+        self.plant.SetPositionsAndVelocities(context, x)
+        contacts = self.contacts(context, x)
+        result = GraspKinematics(context, contacts, self.finger_jacobians(context, contacts.p_TipC))
+        if self._memoise:
+            self._last = (np.array(x, dtype=float), result)
+        return result
+
     def contacts(self, context, x) -> Contacts:
         """Contact points and normals for the configuration in ``context`` (state x)."""
         X_WO = self.plant.EvalBodyPoseInWorld(context, self.object_body)

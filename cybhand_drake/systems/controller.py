@@ -35,6 +35,8 @@ from cybhand_drake.systems._scalar import SCALARS, as_scalar
 
 __all__ = ["ComputedTorqueController", "ComputedTorqueController_", "ControlTerms"]
 
+_IDENTITY_12 = np.eye(12)
+
 
 class ControlTerms:
     """Intermediate quantities of one evaluation of Eq. 11 (for tests and analysis).
@@ -77,7 +79,7 @@ def ComputedTorqueController_(T):
             LeafSystem_[T].__init__(self, converter)
             self._args = (hand, gains, squeeze_force, period)
             self._hand = hand.converted(T)
-            self._context = self._hand.plant.CreateDefaultContext()
+            self._rpy = RollPitchYaw_[T]  # looked up once: the template lookup costs more than the conversion
             self._kp = np.asarray(gains.kp)
             self._kd = np.asarray(gains.kd)
             self._ki = np.asarray(gains.ki)
@@ -100,8 +102,14 @@ def ComputedTorqueController_(T):
                 ValueProducer(allocate=lambda: AbstractValue.Make(None), calc=self._calc_grasp),
                 {self._state_port.ticket()},
             )
+            # The torque output and the integral update both need the pose errors.
+            self._error_cache = self.DeclareCacheEntry(
+                "pose_errors",
+                ValueProducer(allocate=lambda: AbstractValue.Make(None), calc=self._calc_errors),
+                {p.ticket() for p in inputs[:3]},
+            )
             prerequisites = {p.ticket() for p in inputs + [self._map_port, self._bias_port]}
-            prerequisites |= {self.xd_ticket(), self._grasp_cache.ticket()}
+            prerequisites |= {self.xd_ticket(), self._grasp_cache.ticket(), self._error_cache.ticket()}
             self.DeclareVectorOutputPort("joint_torque", 12, self._calc_torque, prerequisites)
 
         def _construct_copy(self, other, converter=None):
@@ -109,52 +117,52 @@ def ComputedTorqueController_(T):
 
         # -- shared pieces -------------------------------------------------------------
         def _calc_grasp(self, context, value):
-            """Model-plant kinematics and dynamics at the measured state."""
+            """Grasp map, its pseudo-inverse, null-space projector and commanded squeeze at the measured state."""
             x = self._state_port.Eval(context)
-            hand, plant, ctx = self._hand, self._hand.plant, self._context
-            plant.SetPositionsAndVelocities(ctx, x)
-            contacts = hand.contacts(ctx, x)
+            contacts = self._hand.kinematics(x).contacts
             G = grasp_map(contacts.r)
             G_pinv = right_pseudoinverse(G)
-            P = np.eye(12) - G_pinv @ G
+            P = _IDENTITY_12 - G_pinv @ G
             value.set_value(
-                dict(
-                    x=x,
-                    G=G,
-                    G_pinv=G_pinv,
-                    P=P,
-                    phi_cd=internal_force(contacts.n_W, self._squeeze, P),
-                    kappa=hand.finger_jacobians(ctx, contacts.p_TipC),
-                )
+                dict(G=G, G_pinv=G_pinv, P=P, phi_cd=internal_force(contacts.n_W, self._squeeze, P))
             )
 
-        def pose_errors(self, context):
-            """(e (6,), ė (6,)) of the actual object pose against the desired one."""
+        def _calc_errors(self, context, value):
+            value.set_value(self._pose_errors(context))
+
+        def _pose_errors(self, context):
             hand = self._hand
             x = self._state_port.Eval(context)
             u_d = self._pose_port.Eval(context)
             quat, p = hand.object_pose(x)
-            q_d = RollPitchYaw_[T](u_d[3:]).ToQuaternion().wxyz()
+            q_d = self._rpy(u_d[3:]).ToQuaternion().wxyz()
             e = np.concatenate([u_d[:3] - p, quaternion_error(q_d, quat / np.sqrt(quat @ quat))])
             e_dot = self._velocity_port.Eval(context) - hand.object_twist(x)
             return e, e_dot
 
+        def pose_errors(self, context):
+            """(e (6,), ė (6,)) of the actual object pose against the desired one."""
+            return self._error_cache.Eval(context)
+
         def terms(self, context) -> ControlTerms:
             """Evaluate Eq. 11 at ``context`` and return every intermediate term."""
-            hand, plant, ctx = self._hand, self._hand.plant, self._context
+            hand = self._hand
+            # Inputs first: evaluating them may run the mapper, which shares the hand's context.
             grasp = self._grasp_cache.Eval(context)
-            x = grasp["x"]
-            plant.SetPositionsAndVelocities(ctx, x)
-            integral = context.get_discrete_state(self._integral).CopyToVector()
             e, e_dot = self.pose_errors(context)
-            u_ddot = self._acceleration_port.Eval(context) + self._kp * e + self._kd * e_dot + self._ki * integral[:6]
+            x = self._state_port.Eval(context)
             N = self._map_port.Eval(context).reshape(12, 6)
-            q_ddot = N @ u_ddot + self._bias_port.Eval(context)
+            b = self._bias_port.Eval(context)
+            u_ddot_d = self._acceleration_port.Eval(context)
+            integral = context.get_discrete_state(self._integral).CopyToVector()
+            kinematics = hand.kinematics(x)
+            plant, ctx = hand.plant, kinematics.context
 
-            quat, _ = hand.object_pose(x)
-            R = quaternion_to_rotation(quat)
+            u_ddot = u_ddot_d + self._kp * e + self._kd * e_dot + self._ki * integral[:6]
+            q_ddot = N @ u_ddot + b
+            R = quaternion_to_rotation(x[hand.object_quaternion_q])
             I_W = R @ hand.I_O @ R.T
-            omega = hand.object_twist(x)[3:]
+            omega = x[hand.nq :][hand.object_angular_v]
             wrench = np.concatenate(
                 [hand.object_mass * (u_ddot[:3] - hand.gravity), I_W @ u_ddot[3:] + cross(omega, I_W @ omega)]
             )
@@ -163,9 +171,10 @@ def ComputedTorqueController_(T):
             M = plant.CalcMassMatrix(ctx)[:12, :12]
             coriolis = plant.CalcBiasTerm(ctx)[:12]
             gravity = plant.CalcGravityGeneralizedForces(ctx)[:12]
-            kappa = grasp["kappa"]
+            kappa = kinematics.kappa
             v_hand = x[hand.nq :][hand.hand_v]
-            contact_torque = np.concatenate([kappa[i].T @ phi[3 * i : 3 * i + 3] for i in range(4)])
+            # κ_hᵀ φ, finger by finger.
+            contact_torque = (kappa.transpose(0, 2, 1) @ phi.reshape(4, 3, 1)).reshape(12)
             tau = M @ q_ddot + coriolis - gravity + hand.joint_damping * v_hand + contact_torque
             return ControlTerms(
                 pose_error=e,

@@ -21,11 +21,11 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector_, LeafSystem_, ValueProducer
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from cybhand_drake.grasp_math import dls_damping, grasp_map, solve
-from cybhand_drake.hand import HandModel
+from cybhand_drake.grasp_math import dls_damping, skew, solve
+from cybhand_drake.hand import GraspKinematics, HandModel
 from cybhand_drake.systems._scalar import SCALARS, as_scalar, values_of
 
-__all__ = ["AnalyticMapper", "AnalyticMapper_", "analytic_joint_motion"]
+__all__ = ["AnalyticMapper", "AnalyticMapper_", "analytic_joint_motion", "joint_motion"]
 
 
 def analytic_joint_motion(hand: HandModel, context, x, damping=None):
@@ -47,13 +47,18 @@ def analytic_joint_motion(hand: HandModel, context, x, damping=None):
         (N (12, 6), b (12,)).
     """
     contacts = hand.contacts(context, x)
-    blocks = hand.finger_jacobians(context, contacts.p_TipC)
-    bias = hand.jacobian_bias(context, contacts.p_TipC)
-    omega = hand.object_twist(x)[3:]
-    r = contacts.r
+    return joint_motion(hand, GraspKinematics(context, contacts, hand.finger_jacobians(context, contacts.p_TipC)), x, damping)
+
+
+def joint_motion(hand: HandModel, kinematics: GraspKinematics, x, damping=None):
+    """:func:`analytic_joint_motion` from contacts and Jacobians already evaluated at x."""
+    blocks = kinematics.kappa
+    r = kinematics.contacts.r
+    bias = hand.jacobian_bias(kinematics.context, kinematics.contacts.p_TipC)
+    omega = x[hand.nq :][hand.object_angular_v]
     centripetal = omega * (r @ omega)[:, None] - r * (omega @ omega)
-    # Per finger, the right-hand sides [G_iᵀ | ω × (ω × r_i) − κ̇_i Θ̇_i], (4, 3, 7).
-    rhs = np.concatenate([grasp_map(r).reshape(6, 4, 3).transpose(1, 2, 0), (centripetal - bias)[:, :, None]], axis=2)
+    # Per finger, the right-hand sides [G_iᵀ | ω × (ω × r_i) − κ̇_i Θ̇_i] = [I | −[r_i]× | …], (4, 3, 7).
+    rhs = np.concatenate([_IDENTITIES, -skew(r), (centripetal - bias)[:, :, None]], axis=2)
     if damping is None:
         sol = solve(blocks, rhs)
     else:
@@ -62,6 +67,9 @@ def analytic_joint_motion(hand: HandModel, context, x, damping=None):
         kt = blocks.transpose(0, 2, 1)
         sol = kt @ solve(blocks @ kt + lam2[:, None, None] * np.eye(3), rhs)
     return sol[:, :, :6].reshape(12, 6), sol[:, :, 6].reshape(12)
+
+
+_IDENTITIES = np.broadcast_to(np.eye(3), (4, 3, 3))
 
 
 @TemplateSystem.define("AnalyticMapper_", T_list=SCALARS)
@@ -79,7 +87,6 @@ def AnalyticMapper_(T):
             self._hand_float = hand
             self._damping = damping
             self._hand = hand.converted(T)
-            self._context = self._hand.plant.CreateDefaultContext()
             nx = hand.nq + hand.nv
             self._state_port = self.DeclareVectorInputPort("plant_state", nx)
             cache = self.DeclareCacheEntry(
@@ -96,8 +103,7 @@ def AnalyticMapper_(T):
 
         def _calc_motion(self, context, value):
             x = self._state_port.Eval(context)
-            self._hand.plant.SetPositionsAndVelocities(self._context, x)
-            value.set_value(analytic_joint_motion(self._hand, self._context, x, self._damping))
+            value.set_value(joint_motion(self._hand, self._hand.kinematics(x), x, self._damping))
 
         def _calc_map(self, context, output: BasicVector_[T]):
             output.SetFromVector(as_scalar(self._cache.Eval(context)[0].reshape(-1), T))
