@@ -7,7 +7,7 @@
 
 :func:`build_closed_loop` returns the diagram with handles to every part, so a
 script can add its own systems (a disturbance, another logger) before building, or
-use the finished diagram as it is.
+use the finished diagram as it is; :func:`add_object_push` is such an addition.
 """
 
 from __future__ import annotations
@@ -21,15 +21,17 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import MatrixGain, VectorLogSink, LogVectorOutput
 
 from cybhand_drake.config import ScenarioConfig
+from cybhand_drake.errors import ConfigError
 from cybhand_drake.grasp import Grasp, plan_grasp
 from cybhand_drake.hand import ContactGeometry, HandModel
 from cybhand_drake.models import make_model_plant, make_plant
 from cybhand_drake.systems.contact_sensor import FingertipForceSensor
 from cybhand_drake.systems.controller import ComputedTorqueController
+from cybhand_drake.systems.disturbance import ObjectPush
 from cybhand_drake.systems.mapper import AnalyticMapper
 from cybhand_drake.systems.trajectory import ObjectTrajectorySource, SinusoidReference
 
-__all__ = ["ClosedLoop", "build_closed_loop", "make_hand", "make_mapper", "LOGGED_SIGNALS"]
+__all__ = ["ClosedLoop", "build_closed_loop", "add_object_push", "make_hand", "make_mapper", "LOGGED_SIGNALS"]
 
 #: Logged signals: name → (system attribute, output port name).
 LOGGED_SIGNALS = {
@@ -181,3 +183,26 @@ def build_closed_loop(config: ScenarioConfig, *, reference=None, mapper=None, bu
         output = state if owner == "plant" else system.GetOutputPort(port)
         loop.loggers[name] = LogVectorOutput(output, builder, config.simulation.log_period)
     return loop.build() if build else loop
+
+
+def add_object_push(loop: ClosedLoop, f_W, start: float, duration: float) -> ObjectPush:
+    """Push the object with force f_W [N] (in W, at its centre of mass) from ``start`` for ``duration`` [s].
+
+    Adds an :class:`~cybhand_drake.systems.disturbance.ObjectPush` to a loop not yet
+    built (``build_closed_loop(config, build=False)``) and connects it to the plant's
+    ``applied_spatial_force`` input, which the loop leaves free. The controller does
+    not know of the push: it sees it only through the object's motion and the
+    fingertip forces.
+
+    Returns:
+        the push system.
+
+    Raises:
+        ConfigError: the loop is already built, or the push is malformed.
+    """
+    if loop.builder is None:
+        raise ConfigError("the loop is already built: make it with build_closed_loop(config, build=False)")
+    body = loop.plant.get_body(loop.hand.object_body.index())
+    push = loop.builder.AddNamedSystem("object_push", ObjectPush(body, f_W, start, duration))
+    loop.builder.Connect(push.get_output_port(), loop.plant.get_applied_spatial_force_input_port())
+    return push
