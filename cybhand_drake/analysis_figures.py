@@ -1,4 +1,5 @@
-"""Figures of the linear analysis: eigenvalues, gain-sweep stability map, Bode plot.
+"""Figures of the linear analysis: eigenvalues, gain-sweep stability map, Bode plot, step
+response, and the linear prediction against the nonlinear loop.
 
 Each function draws on a new matplotlib figure (Agg backend), saves it when given a
 path, and returns the figure.
@@ -17,15 +18,23 @@ import numpy as np  # noqa: E402
 from cybhand_drake.linearize import LinearModel  # noqa: E402
 from cybhand_drake.stability import GainSweep, StabilityReport  # noqa: E402
 
-__all__ = ["plot_eigenvalues", "plot_stability_map", "plot_bode"]
+__all__ = ["plot_eigenvalues", "plot_stability_map", "plot_bode", "plot_step_response", "plot_linear_check"]
 
 AXES = ("x", "y", "z", "roll", "pitch", "yaw")
+#: Scale factors from SI to the plotted units.
+UM_PER_M = 1e6
+URAD_PER_RAD = 1e6
 
 
 def _save(fig, path):
     if path is not None:
         fig.savefig(Path(path), dpi=130, bbox_inches="tight")
     return fig
+
+
+def _require_pose_model(model: LinearModel, name: str) -> None:
+    if model.input_name != "object_pose_offset" or model.output_name != "object_pose":
+        raise ValueError(f"{name} needs a model from object_pose_offset to object_pose")
 
 
 def plot_eigenvalues(report: StabilityReport, dt: float, path=None):
@@ -95,8 +104,7 @@ def plot_stability_map(sweep: GainSweep, dt: float, *, default=None, path=None):
 
 def plot_bode(model: LinearModel, *, path=None, num: int = 500):
     """Bode plot of desired pose → actual pose, the six diagonal channels."""
-    if model.input_name != "object_pose_offset" or model.output_name != "object_pose":
-        raise ValueError("plot_bode needs a model from object_pose_offset to object_pose")
+    _require_pose_model(model, "plot_bode")
     system = model.to_control()
     omega = np.logspace(-1, np.log10(np.pi / model.dt) - 1e-3, num)
     response = system(np.exp(1j * omega * model.dt))
@@ -115,5 +123,61 @@ def plot_bode(model: LinearModel, *, path=None, num: int = 500):
     ax_phase.set_xlabel("frequency [Hz]")
     for ax in (ax_mag, ax_phase):
         ax.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def plot_step_response(model: LinearModel, *, duration: float = 0.3, path=None):
+    """Unit step of each desired pose axis → the same actual axis, from the linear model (python-control).
+
+    The response is per unit of the step ([m/m] for x, y, z and [rad/rad] for the
+    rotations), so 1 is the commanded value.
+
+    Args:
+        duration: length of the response [s].
+    """
+    import control
+
+    _require_pose_model(model, "plot_step_response")
+    system = model.to_control()
+    t = np.arange(0.0, duration + model.dt / 2, model.dt)
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for j, axis in enumerate(AXES):
+        response = control.step_response(system[j, j], T=t)
+        ax.plot(response.time * 1e3, np.ravel(response.outputs), "-" if j < 3 else "--", label=f"{axis}_desired → {axis}")
+    ax.axhline(1.0, color="k", lw=0.6, ls=":")
+    ax.set_xlabel("time [ms]")
+    ax.set_ylabel("response per unit step [-]")
+    ax.set_title(f"step response of the object pose (linear model, dt = {model.dt * 1e3:g} ms)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8, ncol=2)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def plot_linear_check(model: LinearModel, predicted, nonlinear, *, path=None):
+    """The object pose after a perturbation: linear prediction (dashed) against the nonlinear loop (solid).
+
+    Args:
+        model: the linear model (output ``object_pose``: p_WO [m], then δθ_WO [rad]).
+        predicted: (k, 6) from :meth:`~cybhand_drake.linearize.LinearModel.predict`.
+        nonlinear: (k, 6), :func:`~cybhand_drake.linearize.nonlinear_response` times Cᵀ.
+    """
+    if model.output_name != "object_pose":
+        raise ValueError("plot_linear_check needs a model whose output is object_pose")
+    predicted, nonlinear = np.asarray(predicted, float), np.asarray(nonlinear, float)
+    t = np.arange(len(predicted)) * model.dt * 1e3
+    fig, (ax_p, ax_r) = plt.subplots(1, 2, figsize=(11, 4))
+    for ax, block, scale, unit, name in ((ax_p, slice(0, 3), UM_PER_M, "µm", "δp_WO"), (ax_r, slice(3, 6), URAD_PER_RAD, "µrad", "δθ_WO")):
+        for k, axis in zip(range(6)[block], "xyz"):
+            line = ax.plot(t, scale * nonlinear[:, k], label=f"{axis} nonlinear")[0]
+            ax.plot(t, scale * predicted[:, k], "--", color=line.get_color(), label=f"{axis} linear")
+        ax.set_xlabel("time [ms]")
+        ax.set_ylabel(f"{name} [{unit}]")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8, ncol=2)
+    worst = np.abs(predicted - nonlinear).max(axis=0)
+    fig.suptitle(f"linear prediction against the nonlinear loop: largest gap {UM_PER_M * worst[:3].max():.3g} µm, "
+                 f"{URAD_PER_RAD * worst[3:].max():.3g} µrad")
     fig.tight_layout()
     return _save(fig, path)

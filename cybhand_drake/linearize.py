@@ -82,6 +82,7 @@ __all__ = [
     "tangent_names",
     "linearize",
     "continuous_eigenvalues",
+    "nonlinear_response",
 ]
 
 #: Exported inputs of a linearisation loop: name → (source system, port, destination system, port, size).
@@ -521,3 +522,32 @@ def linearize(
 def continuous_eigenvalues(model: LinearModel) -> np.ndarray:
     """s = ln(λ)/dt [1/s] of the per-step eigenvalues λ, for time constants and frequencies."""
     return np.log(model.eigenvalues().astype(complex)) / model.dt
+
+
+def nonlinear_response(loop: ClosedLoop, operating_point: OperatingPoint, xi0, steps: int) -> np.ndarray:
+    """What the nonlinear loop does with a perturbation ξ_0, to compare with :meth:`LinearModel.predict`.
+
+    The loop is stepped from x* and from φ(ξ_0) side by side, inputs at zero; the
+    difference of the two, in tangent coordinates, is the response the linear model
+    describes (the nominal run takes the operating point's creep out).
+
+    Args:
+        loop: a loop from :func:`build_linearization_loop`.
+        operating_point: x* and its time.
+        xi0: (54,) tangent perturbation (for example from :func:`grasp_perturbation`).
+        steps: number of time steps.
+
+    Returns:
+        (steps + 1, 54) ξ_k of the perturbed run minus ξ_k of the nominal one, k = 0 … steps.
+    """
+    diagram = loop.diagram
+    context = diagram.CreateDefaultContext()
+    _fix_inputs(diagram, context)
+    context.SetTime(operating_point.t)
+    x_star = operating_point.x
+    nominal, perturbed, difference = x_star.copy(), tangent_to_state(loop, x_star, np.asarray(xi0, float)), []
+    for _ in range(steps + 1):
+        difference.append(state_to_tangent(loop, x_star, perturbed) - state_to_tangent(loop, x_star, nominal))
+        nominal = closed_loop_step(diagram, context, nominal)
+        perturbed = closed_loop_step(diagram, context, perturbed)
+    return np.array(difference)

@@ -5,6 +5,7 @@ import json
 import numpy as np
 import pytest
 
+from cybhand_drake.analysis_figures import plot_linear_check, plot_step_response
 from cybhand_drake.cli import EXIT_USAGE, main
 from cybhand_drake.config import CONTROLLERS, ScenarioConfig, TrajectoryConfig
 from cybhand_drake.diagram import build_closed_loop
@@ -16,6 +17,7 @@ from cybhand_drake.linearize import (
     find_operating_point,
     grasp_perturbation,
     linearize,
+    nonlinear_response,
     state_to_tangent,
     tangent_to_state,
 )
@@ -85,16 +87,7 @@ def test_linear_prediction_matches_the_nonlinear_loop(controller):
     dp = 1e-4 * np.array([0.6, -0.5, 0.62]) / np.linalg.norm([0.6, -0.5, 0.62])  # 0.1 mm [m]
     dtheta = 5e-4 * np.array([0.3, 0.25, -0.33]) / np.linalg.norm([0.3, 0.25, -0.33])  # 0.5 mrad [rad]
     xi0 = grasp_perturbation(loop, op.x, dp, dtheta)
-    context = loop.diagram.CreateDefaultContext()
-    for name, size in (("object_pose_offset", 6), ("joint_torque_disturbance", 12)):
-        loop.diagram.GetInputPort(name).FixValue(context, np.zeros(size))
-    context.SetTime(op.t)
-    nominal, perturbed, difference = op.x.copy(), tangent_to_state(loop, op.x, xi0), []
-    for _ in range(STEPS + 1):
-        difference.append(state_to_tangent(loop, op.x, perturbed) - state_to_tangent(loop, op.x, nominal))
-        nominal = closed_loop_step(loop.diagram, context, nominal)
-        perturbed = closed_loop_step(loop.diagram, context, perturbed)
-    nonlinear = np.array(difference) @ model.C.T
+    nonlinear = nonlinear_response(loop, op, xi0, STEPS) @ model.C.T
     predicted = model.predict(xi0, STEPS)
     # The perturbation must actually be corrected over the window, not merely sit still.
     assert np.abs(nonlinear[-1, :3]).max() < 0.5 * np.abs(dp).max()
@@ -129,6 +122,25 @@ def test_pose_response_has_unit_dc_gain_and_the_actuators_have_margin(linear):
     torque = linearize(loop, operating_point=op, input="joint_torque_disturbance", output="joint_torque")
     margins = actuator_margins(torque)
     assert len(margins) == 12 and all(0.5 < m["modulus_margin"] <= 1.0 + 1e-9 for m in margins)
+
+
+def test_step_response_figure_settles_at_the_dc_gain_and_the_check_draws_both_runs(linear):
+    loop, op, model = linear
+    lines = plot_step_response(model, duration=0.3).axes[0].get_lines()[:6]
+    for line in lines:
+        assert line.get_ydata()[0] == pytest.approx(0.0, abs=1e-9)
+        assert line.get_ydata()[-1] == pytest.approx(1.0, abs=0.05)  # dc gain 1, overshoot a few %
+    xi0 = grasp_perturbation(loop, op.x, np.array([1e-4, 0.0, 0.0]), np.zeros(3))
+    predicted, nonlinear = model.predict(xi0, 10), nonlinear_response(loop, op, xi0, 10) @ model.C.T
+    fig = plot_linear_check(model, predicted, nonlinear)
+    x_nonlinear, x_linear = fig.axes[0].get_lines()[:2]
+    np.testing.assert_allclose(x_nonlinear.get_ydata(), 1e6 * nonlinear[:, 0], rtol=1e-12)  # [µm]
+    np.testing.assert_allclose(x_linear.get_ydata(), 1e6 * predicted[:, 0], rtol=1e-12)
+    torque = linearize(loop, operating_point=op, input="joint_torque_disturbance", output="joint_torque")
+    with pytest.raises(ValueError, match="object_pose"):
+        plot_step_response(torque)
+    with pytest.raises(ValueError, match="object_pose"):
+        plot_linear_check(torque, predicted, nonlinear)
 
 
 def test_a_non_equilibrium_operating_point_warns_and_still_linearises():
