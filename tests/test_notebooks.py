@@ -1,11 +1,13 @@
-"""Every notebook runs, shortened by CYBHAND_QUICK=1."""
+"""Every notebook runs, shortened by CYBHAND_QUICK=1, and is committed without outputs."""
 
-import os
 from pathlib import Path
 
 import nbformat
 import pytest
 from nbclient import NotebookClient
+
+from cybhand_drake.config import PatternConfig
+from cybhand_drake.reproduce import QUICK, experiment, quick_requested
 
 NOTEBOOKS = sorted((Path(__file__).resolve().parent.parent / "notebooks").glob("*.ipynb"))
 
@@ -17,4 +19,22 @@ def test_notebook_runs(path, monkeypatch, tmp_path):
     NotebookClient(notebook, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}}).execute()
     outputs = [o for cell in notebook.cells if cell.cell_type == "code" for o in cell.get("outputs", [])]
     assert not [o for o in outputs if o.get("output_type") == "error"]
-    assert any(o.get("output_type") == "display_data" for o in outputs), "the notebook drew no figure"
+    assert any("image/png" in o.get("data", {}) for o in outputs if o.get("output_type") == "display_data"), "the notebook drew no figure"
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
+def test_notebook_is_committed_without_outputs(path):
+    cells = [c for c in nbformat.read(path, as_version=4).cells if c.cell_type == "code"]
+    assert cells and all(c.outputs == [] and c.execution_count is None for c in cells)
+
+
+@pytest.mark.parametrize("value, quick", [("1", True), ("0", False), ("", False)])
+def test_the_quick_flag_shortens_the_experiment(monkeypatch, value, quick):
+    monkeypatch.setenv("CYBHAND_QUICK", value)
+    assert quick_requested() is quick
+    patterns, networks, scenario = experiment(quick=quick_requested())
+    if quick:
+        assert patterns.trajectories == QUICK["patterns"]["trajectories"] and scenario.simulation.duration == QUICK["duration"]
+        assert {name: c.max_epochs for name, c in networks.items()} == QUICK["epochs"]
+    else:
+        assert patterns == PatternConfig() and scenario.simulation.duration == 5.0
