@@ -48,6 +48,9 @@ TRIAD_SCALE = 1.6
 #: Opacity of the desired-pose triad.
 TRIAD_ALPHA = 0.5
 DESIRED_POSE_PATH = "object_pose_desired"
+#: Where the viewer's camera starts, relative to the object at rest [m], in W: a
+#: three-quarter view from above, close enough that the 10 cm hand fills the view.
+CAMERA_OFFSET = (0.16, -0.22, 0.12)
 
 
 class DesiredPoseTriad(LeafSystem):
@@ -145,6 +148,10 @@ def attach_replay(loop: ClosedLoop, meshcat: Meshcat | None = None) -> Replay:
         ),
     )
     builder.Connect(loop.source.GetOutputPort("object_pose_desired"), triad.GetInputPort("object_pose_desired"))
+    target = loop.grasp.X_WO.translation()
+    meshcat.SetCameraPose(target + np.asarray(CAMERA_OFFSET), target)
+    for clutter in ("/Grid", "/Axes"):
+        meshcat.SetProperty(clutter, "visible", False)
     meshcat.StartRecording(frames_per_second=1 / PUBLISH_PERIOD, set_visualizations_while_recording=False)
     return Replay(meshcat)
 
