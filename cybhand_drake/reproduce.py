@@ -24,7 +24,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
 from cybhand_drake.config import PatternConfig, ScenarioConfig, SimulationConfig, TrainingConfig
 from cybhand_drake.diagram import build_closed_loop

@@ -40,7 +40,7 @@ def test_any_drake_trajectory_drives_the_source():
     knots = np.vstack([0.01 * np.sin(times), 0.02 * times, 0.085 + 0 * times, 0.1 * times, 0 * times, -0.05 * times])
     trajectory = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(times, knots)
     source = ObjectTrajectorySource(TrajectoryReference(trajectory))
-    t, h = 0.83, 1e-5
+    t = 0.83
     pose, twist, _ = source.evaluate(t)
     np.testing.assert_allclose(pose, trajectory.value(t)[:, 0], atol=1e-15)
     np.testing.assert_allclose(twist[3:], _angular_velocity_by_differences(source, t), atol=1e-8)
