@@ -30,14 +30,13 @@ and stored with the weights in a ``.npz`` checkpoint (no pickled objects).
 
 from __future__ import annotations
 
-import json
-import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from cybhand_drake.errors import ConfigError
+from cybhand_drake.npz import read_npz, write_npz
 
 __all__ = ["Network", "load_checkpoint", "state_features", "FEATURE_NAMES", "FORMAT"]
 
@@ -177,8 +176,6 @@ class Network:
     # -- files ---------------------------------------------------------------------------
     def save(self, path: str | Path) -> Path:
         """Write the checkpoint (weights, normalisation, features, architecture, metadata)."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
         arrays = {f"W{i}": W for i, (W, _) in enumerate(self.layers)} | {f"c{i}": c for i, (_, c) in enumerate(self.layers)}
         arrays |= {name: getattr(self, name) for name in _VECTORS}
         header = {
@@ -189,8 +186,7 @@ class Network:
             "time_step": self.time_step,
             "metadata": self.metadata,
         }
-        np.savez_compressed(path, header=np.array(json.dumps(header)), **arrays)
-        return path
+        return write_npz(path, header, arrays)
 
 
 _VECTORS = ("state_mean", "state_scale", "motion_mean", "motion_scale", "output_mean", "output_scale", "state_low", "state_high")
@@ -203,17 +199,8 @@ def load_checkpoint(path: str | Path) -> Network:
         ConfigError: the file is missing or corrupted, or holds a network of an unknown
             feature set or architecture or of inconsistent shapes.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"checkpoint not found: {path}")
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            header = json.loads(str(data["header"]))
-            arrays = {k: data[k].astype(float) for k in data.files if k != "header"}
-    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, json.JSONDecodeError) as err:
-        raise ConfigError(f"{path} is not a readable network checkpoint ({type(err).__name__}: {err})") from None
-    if not isinstance(header, dict) or header.get("format") != FORMAT:
-        raise ConfigError(f"{path} is not a cybhand network checkpoint")
+    header, arrays = read_npz(path, "network checkpoint", FORMAT)
+    arrays = {k: v.astype(float) for k, v in arrays.items()}
     features, architecture = header.get("features"), header.get("architecture")
     if features not in FEATURE_NAMES:
         raise ConfigError(f"{path}: unknown feature set {features!r}; expected one of {sorted(FEATURE_NAMES)}")

@@ -24,9 +24,7 @@ A pose offset δu from rest is in the range when ‖(δp / max_translation,
 
 from __future__ import annotations
 
-import json
 import multiprocessing
-import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -39,6 +37,7 @@ from cybhand_drake.diagram import make_hand
 from cybhand_drake.errors import ConfigError, GraspError
 from cybhand_drake.grasp import SINGULAR_SIGMA, min_singular_values, solve_fingers
 from cybhand_drake.models import model_digest
+from cybhand_drake.npz import read_npz, write_npz
 from cybhand_drake.systems.mapper import analytic_joint_motion
 
 __all__ = ["PatternSet", "generate_patterns", "load_patterns", "rotation_vector", "ARRAYS"]
@@ -96,11 +95,8 @@ class PatternSet:
 
     def save(self, path: str | Path) -> Path:
         """Write a compressed ``.npz`` (the arrays as float32, metadata as JSON)."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
         stored = {k: (v.astype(np.int32) if k == "group" else v.astype(np.float32)) for k, v in self.arrays.items()}
-        np.savez_compressed(path, metadata=np.array(json.dumps({"format": FORMAT, **self.metadata})), **stored)
-        return path
+        return write_npz(path, {"format": FORMAT, **self.metadata}, stored)
 
 
 def load_patterns(path: str | Path) -> PatternSet:
@@ -109,17 +105,11 @@ def load_patterns(path: str | Path) -> PatternSet:
     Raises:
         ConfigError: the file is missing, not a pattern set, incomplete or empty.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"pattern file not found: {path}")
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            metadata = json.loads(str(data["metadata"]))
-            arrays = {k: data[k].astype(np.int64 if k == "group" else np.float64) for k in ARRAYS}
-    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, json.JSONDecodeError) as err:
-        raise ConfigError(f"{path} is not a cybhand pattern file ({type(err).__name__}: {err})") from None
-    if metadata.get("format") != FORMAT:
-        raise ConfigError(f"{path} is not a cybhand pattern file (format {metadata.get('format')!r})")
+    metadata, stored = read_npz(path, "pattern file", FORMAT)
+    missing = sorted(set(ARRAYS) - set(stored))
+    if missing:
+        raise ConfigError(f"{path}: missing arrays {missing}")
+    arrays = {k: stored[k].astype(np.int64 if k == "group" else np.float64) for k in ARRAYS}
     rows = {len(v) for v in arrays.values()}
     if len(rows) != 1 or any(v.shape[1:] != ((c,) if c else ()) for v, (c, _) in zip(arrays.values(), ARRAYS.values())):
         raise ConfigError(f"{path}: arrays of inconsistent shapes")
