@@ -24,7 +24,7 @@ test: $(STAMP)
 clean:
 	rm -rf $(VENV) results bench-results
 
-## Benchmarks (not part of the tests): writes bench-results/.
+## Benchmarks (not part of the tests, about 8 min): bench-results/bench.json, bench.md, tracking_sweep.json.
 bench: $(STAMP)
-	$(BIN)/python benchmarks/closed_loop.py --out bench-results
+	$(BIN)/python benchmarks/bench.py --out bench-results
 	$(BIN)/python benchmarks/tracking_sweep.py --out bench-results

@@ -1,18 +1,18 @@
 """Closed-loop wall time against the plant alone, side by side in one run.
 
-The 5 s paper scenario with each inverse-Jacobian mapper, against the same plant
-started in the same grasp and driven by (a) a zero-torque source, as the issue
-asks, and (b) a constant torque that keeps squeezing the object (the same contact
-work as the closed loop, without a controller). Medians of several repeats.
+The 5 s paper scenario with each inverse-Jacobian mapper (analytic, damped least
+squares, neural with the shipped checkpoint), against the same plant started in the
+same grasp and driven by (a) a zero-torque source and (b) a constant torque that
+keeps squeezing the object (the same contact work as the closed loop, without a
+controller). Medians of several repeats, with their interquartile range.
 
-    python benchmarks/closed_loop.py [--repeats 3] [--duration 5] [--out bench-results]
+    python benchmarks/closed_loop.py [--repeats 3] [--duration 5] [--json bench-results/closed_loop.json]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import statistics
 import time
 from pathlib import Path
 
@@ -21,13 +21,14 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
-from cybhand_drake.config import ScenarioConfig
+from common import spread
+from cybhand_drake.config import CONTROLLERS, ScenarioConfig
 from cybhand_drake.diagram import build_closed_loop
 from cybhand_drake.models import make_plant
-from cybhand_drake.simulation import environment
 
 
 def _time_simulation(diagram, set_state, duration) -> float:
+    """Wall time [s] of simulating ``duration`` [s] from the state ``set_state`` puts in."""
     context = diagram.CreateDefaultContext()
     set_state(context)
     simulator = Simulator(diagram, context)
@@ -53,13 +54,13 @@ def plant_alone(config: ScenarioConfig, torque: np.ndarray):
     return diagram, set_state
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--duration", type=float, default=5.0)
-    parser.add_argument("--out", default="bench-results")
-    args = parser.parse_args()
+def measure(repeats: int = 3, duration: float = 5.0) -> dict:
+    """Wall times of every case, interleaved so that machine load affects each alike.
 
+    Returns:
+        dict: per case the spread of the wall time [s], real-time factor and cost per
+        1 ms step [µs] (of the medians), and the closed-loop / plant-alone ratios.
+    """
     base = ScenarioConfig()
     reference = build_closed_loop(base)
     context = reference.diagram.CreateDefaultContext()
@@ -67,33 +68,43 @@ def main() -> None:
     holding = reference.controller.GetOutputPort("joint_torque").Eval(reference.controller.GetMyContextFromRoot(context))
 
     cases = {"plant_zero_torque": plant_alone(base, np.zeros(12)), "plant_holding_torque": plant_alone(base, holding)}
-    for controller in ("analytic", "dls"):
+    for controller in CONTROLLERS:
         loop = build_closed_loop(ScenarioConfig(controller=controller))
         cases[f"closed_loop_{controller}"] = (loop.diagram, loop.set_initial_conditions)
     times = {name: [] for name in cases}
-    for _ in range(args.repeats):  # interleaved, so machine load affects every case alike
+    for _ in range(repeats):
         for name, (diagram, set_state) in cases.items():
-            times[name].append(_time_simulation(diagram, set_state, args.duration))
-    median = {name: statistics.median(v) for name, v in times.items()}
+            times[name].append(_time_simulation(diagram, set_state, duration))
+    wall = {name: spread(v) for name, v in times.items()}
+    median = {name: w["median"] for name, w in wall.items()}
+    steps = duration / base.plant.time_step
     result = {
-        "duration_s": args.duration,
-        "repeats": args.repeats,
-        "wall_time_s_median": median,
-        "real_time_factor": {name: args.duration / t for name, t in median.items()},
-        "step_us": {name: t / args.duration * 1e3 * base.plant.time_step * 1e3 for name, t in median.items()},
-        "closed_loop_over_plant_only_analytic": median["closed_loop_analytic"] / median["plant_zero_torque"],
-        "closed_loop_over_plant_only_dls": median["closed_loop_dls"] / median["plant_zero_torque"],
-        "closed_loop_over_holding_plant_analytic": median["closed_loop_analytic"] / median["plant_holding_torque"],
-        "environment": environment(),
+        "duration_s": duration,
+        "repeats": repeats,
+        "wall_time_s": wall,
+        "real_time_factor": {name: duration / t for name, t in median.items()},
+        "step_us": {name: t / steps * 1e6 for name, t in median.items()},
     }
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "closed_loop.json").write_text(json.dumps(result, indent=2))
+    for controller in CONTROLLERS:
+        closed = median[f"closed_loop_{controller}"]
+        result[f"closed_loop_over_plant_only_{controller}"] = closed / median["plant_zero_torque"]
+        result[f"closed_loop_over_holding_plant_{controller}"] = closed / median["plant_holding_torque"]
+    return result
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--duration", type=float, default=5.0)
+    parser.add_argument("--json", default="bench-results/closed_loop.json")
+    args = parser.parse_args()
+    result = measure(args.repeats, args.duration)
+    out = Path(args.json)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(result, indent=2))
     print(f"{'case':28s} {'wall [s]':>9s} {'× real time':>12s} {'µs/step':>9s}")
-    for name in cases:
-        print(f"{name:28s} {median[name]:9.3f} {result['real_time_factor'][name]:12.2f} {result['step_us'][name]:9.1f}")
-    print(f"closed loop / plant alone (zero torque): analytic {result['closed_loop_over_plant_only_analytic']:.1f}×, "
-          f"dls {result['closed_loop_over_plant_only_dls']:.1f}×")
+    for name, w in result["wall_time_s"].items():
+        print(f"{name:28s} {w['median']:9.3f} {result['real_time_factor'][name]:12.2f} {result['step_us'][name]:9.1f}")
 
 
 if __name__ == "__main__":

@@ -1,0 +1,31 @@
+"""The benchmark code runs end to end at tiny sizes and reports what it promises."""
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+BENCHMARKS = Path(__file__).resolve().parent.parent / "benchmarks"
+
+#: Keys every bench.json holds (see benchmarks/bench.py).
+REQUIRED = [
+    "analytic_step_us", "neural_step_us", "neural_torch_step_us", "dls_step_us",
+    "controller_step_us_analytic", "controller_step_us_neural",
+    "closed_loop_over_plant_only_analytic", "closed_loop_over_plant_only_neural",
+    "train_seconds", "peak_rss_mb_simulation",
+]  # fmt: skip
+
+
+def test_quick_benchmark_writes_positive_finite_figures(tmp_path):
+    subprocess.run([sys.executable, str(BENCHMARKS / "bench.py"), "--quick", "--out", str(tmp_path)], check=True, timeout=120)
+    result = json.loads((tmp_path / "bench.json").read_text())
+    for key in REQUIRED:
+        assert isinstance(result[key], float) and math.isfinite(result[key]) and result[key] > 0, key
+    assert result["environment"]["packages"]["drake"]
+    steps = result["details"]["step_costs"]
+    # The torch twin is the same network, and the shipped network approximates the vectorised κ_h⁻¹Gᵀ.
+    assert steps["numpy_torch_max_difference"] < 1e-9
+    assert steps["batched"]["neural_vs_analytic_max_relative_difference"] < 0.05
+    table = (tmp_path / "bench.md").read_text()
+    assert "controller step, neural mapper" in table and "plant zero torque" in table
