@@ -18,9 +18,11 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import multiprocessing
 import os
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -116,8 +118,25 @@ def reproduce(out_dir, *, seed: int = 0, quick: bool = False, workers: int = 2, 
     timings["patterns_s"] = time.perf_counter() - t
 
     _say("2/5 training the default and the paper's network", progress)
-    for name, config in training_configs.items():
-        run_training(config, out / "networks" / name, data=train_path, test_data=held_path, seed=seed, progress=progress)
+    t = time.perf_counter()
+    jobs = {name: (config, out / "networks" / name) for name, config in training_configs.items()}
+    if workers > 1:
+        # One thread each (see cybhand_drake.training): the two trainings share the cores.
+        context = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context) as pool:
+            futures = {
+                name: pool.submit(run_training, config, folder, data=train_path, test_data=held_path, seed=seed, progress=False)
+                for name, (config, folder) in jobs.items()
+            }
+            results = {name: future.result() for name, future in futures.items()}
+    else:
+        results = {
+            name: run_training(config, folder, data=train_path, test_data=held_path, seed=seed, progress=progress)
+            for name, (config, folder) in jobs.items()
+        }
+    for name, result in results.items():
+        _say(f"    {name}: held-out relative error {100 * result['held_out']['relative_error']:.2f} %, {result['train_seconds']:.0f} s", progress)
+    timings["training_s"] = time.perf_counter() - t
     networks = {name: load_checkpoint(out / "networks" / name / "network.npz") for name in training_configs}
     save_training_figures(networks, load_patterns(train_path), load_patterns(held_path), out / "figures")
 
