@@ -25,7 +25,7 @@ from cybhand_drake.grasp_math import dls_damping, skew, solve
 from cybhand_drake.hand import GraspKinematics, HandModel
 from cybhand_drake.systems._scalar import SCALARS, as_scalar, values_of
 
-__all__ = ["AnalyticMapper", "AnalyticMapper_", "analytic_joint_motion", "joint_motion"]
+__all__ = ["AnalyticMapper", "AnalyticMapper_", "analytic_joint_motion", "declare_mapper_ports", "joint_motion"]
 
 
 def analytic_joint_motion(hand: HandModel, context, x, damping=None):
@@ -72,6 +72,35 @@ def joint_motion(hand: HandModel, kinematics: GraspKinematics, x, damping=None):
 _IDENTITIES = np.broadcast_to(np.eye(3), (4, 3, 3))
 
 
+def declare_mapper_ports(system, T, nx: int, calc_motion):
+    """Declare the ports every mapper has, on a LeafSystem_[T] under construction.
+
+    Args:
+        nx: size of the plant state.
+        calc_motion: ``(context, value)`` that sets value to (N (12, 6), b (12,)) for
+            the state on the ``plant_state`` port.
+
+    Returns:
+        the ``plant_state`` input port.
+    """
+    state_port = system.DeclareVectorInputPort("plant_state", nx)
+    cache = system.DeclareCacheEntry(
+        "joint_motion",
+        ValueProducer(allocate=lambda: AbstractValue.Make((None, None)), calc=calc_motion),
+        {state_port.ticket()},
+    )
+
+    def output(index: int, size: int):
+        def calc(context, value: BasicVector_[T]):
+            value.SetFromVector(as_scalar(cache.Eval(context)[index].reshape(size), T))
+
+        return calc
+
+    system.DeclareVectorOutputPort("object_to_joint_map", 72, output(0, 72), {cache.ticket()})
+    system.DeclareVectorOutputPort("joint_acceleration_bias", 12, output(1, 12), {cache.ticket()})
+    return state_port
+
+
 @TemplateSystem.define("AnalyticMapper_", T_list=SCALARS)
 def AnalyticMapper_(T):
     class Impl(LeafSystem_[T]):
@@ -87,16 +116,7 @@ def AnalyticMapper_(T):
             self._hand_float = hand
             self._damping = damping
             self._hand = hand.converted(T)
-            nx = hand.nq + hand.nv
-            self._state_port = self.DeclareVectorInputPort("plant_state", nx)
-            cache = self.DeclareCacheEntry(
-                "joint_motion",
-                ValueProducer(allocate=lambda: AbstractValue.Make((None, None)), calc=self._calc_motion),
-                {self._state_port.ticket()},
-            )
-            self._cache = cache
-            self.DeclareVectorOutputPort("object_to_joint_map", 72, self._calc_map, {cache.ticket()})
-            self.DeclareVectorOutputPort("joint_acceleration_bias", 12, self._calc_bias, {cache.ticket()})
+            self._state_port = declare_mapper_ports(self, T, hand.nq + hand.nv, self._calc_motion)
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other._hand_float, other._damping, converter=converter)
@@ -104,12 +124,6 @@ def AnalyticMapper_(T):
         def _calc_motion(self, context, value):
             x = self._state_port.Eval(context)
             value.set_value(joint_motion(self._hand, self._hand.kinematics(x), x, self._damping))
-
-        def _calc_map(self, context, output: BasicVector_[T]):
-            output.SetFromVector(as_scalar(self._cache.Eval(context)[0].reshape(-1), T))
-
-        def _calc_bias(self, context, output: BasicVector_[T]):
-            output.SetFromVector(as_scalar(self._cache.Eval(context)[1], T))
 
     return Impl
 

@@ -15,16 +15,16 @@ import warnings
 from pathlib import Path
 
 import numpy as np
-from pydrake.common.value import AbstractValue
 from pydrake.math import RollPitchYaw_, RotationMatrix_
-from pydrake.systems.framework import BasicVector_, LeafSystem_, ValueProducer
+from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from cybhand_drake.errors import ConfigError
 from cybhand_drake.hand import HandModel, quaternion_to_rotation
 from cybhand_drake.models import model_digest
 from cybhand_drake.network import Network, load_checkpoint
-from cybhand_drake.systems._scalar import SCALARS, as_scalar, values_of
+from cybhand_drake.systems._scalar import SCALARS, values_of
+from cybhand_drake.systems.mapper import declare_mapper_ports
 
 __all__ = ["NeuralMapper", "NeuralMapper_", "OutOfDistributionWarning", "default_checkpoint", "load_mapper_network"]
 
@@ -77,16 +77,7 @@ def NeuralMapper_(T):
             self._hand = hand
             self._network = network
             self._warned = False
-            nx = hand.nq + hand.nv
-            self._state_port = self.DeclareVectorInputPort("plant_state", nx)
-            cache = self.DeclareCacheEntry(
-                "joint_motion",
-                ValueProducer(allocate=lambda: AbstractValue.Make((None, None)), calc=self._calc_motion),
-                {self._state_port.ticket()},
-            )
-            self._cache = cache
-            self.DeclareVectorOutputPort("object_to_joint_map", 72, self._calc_map, {cache.ticket()})
-            self.DeclareVectorOutputPort("joint_acceleration_bias", 12, self._calc_bias, {cache.ticket()})
+            self._state_port = declare_mapper_ports(self, T, hand.nq + hand.nv, self._calc_motion)
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other._hand, other._network, converter=converter)
@@ -125,12 +116,6 @@ def NeuralMapper_(T):
                         stacklevel=2,
                     )
             value.set_value(self._network.joint_map(s, s_dot, self._hand.object_twist(x)))
-
-        def _calc_map(self, context, output: BasicVector_[T]):
-            output.SetFromVector(as_scalar(self._cache.Eval(context)[0].reshape(-1), T))
-
-        def _calc_bias(self, context, output: BasicVector_[T]):
-            output.SetFromVector(as_scalar(self._cache.Eval(context)[1], T))
 
     return Impl
 
