@@ -60,7 +60,7 @@ def test_report_quotes_the_runs_metrics_files(quick_run):
     rows = {}
     for line in report.splitlines():
         cells = [c.strip() for c in line.strip("|").split("|")]
-        if line.startswith("|") and cells[0] in RUNS:
+        if line.startswith("|") and cells[0] in RUNS and len(cells) == 9:  # the tracking table
             rows[cells[0]] = cells
     assert set(rows) == set(RUNS)
     for run in RUNS:

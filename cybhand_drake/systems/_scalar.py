@@ -11,6 +11,8 @@ def values_of(x):
     """The float values of a scalar or array of any scalar type (AutoDiffXd derivatives dropped)."""
     if isinstance(x, AutoDiffXd):
         return x.value()
+    if isinstance(x, np.ndarray) and x.dtype != object:
+        return x
     if np.ndim(x) == 0:
         return float(x)
     return np.vectorize(lambda s: s.value() if isinstance(s, AutoDiffXd) else s, otypes=[float])(x)
