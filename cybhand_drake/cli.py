@@ -103,7 +103,9 @@ def _add_pattern_options(parser) -> None:
 def _generate_data(args) -> int:
     from cybhand_drake.patterns import generate_patterns
 
-    patterns = generate_patterns(_pattern_config(args), seed=args.seed, progress=not args.quiet, workers=args.workers)
+    config = _pattern_config(args)
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)  # fail before the work, not after it
+    patterns = generate_patterns(config, seed=args.seed, progress=not args.quiet, workers=args.workers)
     path = patterns.save(args.out)
     print(json.dumps({"patterns": len(patterns), "file": str(path), "rejected": patterns.metadata["rejected"]}))
     return 0
@@ -261,6 +263,9 @@ def main(argv=None) -> int:
             return args.run(args)
         except CybhandError as err:
             print(f"cybhand: error: {err}", file=sys.stderr)
+            return EXIT_USAGE
+        except OSError as err:  # an output that cannot be written
+            print(f"cybhand: error: cannot write {err.filename}: {err.strerror}", file=sys.stderr)
             return EXIT_USAGE
 
 

@@ -135,6 +135,9 @@ def test_training_on_an_empty_or_missing_pattern_file_is_one_line(capsys, tmp_pa
     _fails(capsys, ["train", "--quiet", "--data", str(empty), "--test-data", str(empty), "--out", str(tmp_path)], "holds no patterns")
     _fails(capsys, ["train", "--quiet", "--data", str(tmp_path / "none.npz"), "--out", str(tmp_path)], "pattern file not found")
     _fails(capsys, ["generate-data", "--quiet", "--trajectories", "0", "--configurations", "0"], "patterns need")
+    blocked = tmp_path / "a_file"
+    blocked.write_text("")
+    _fails(capsys, ["generate-data", "--quiet", "--out", str(blocked / "patterns.npz")], "cannot write", str(blocked))
 
 
 def test_generate_data_and_train_write_their_files(capsys, tmp_path):
