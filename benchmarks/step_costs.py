@@ -43,8 +43,8 @@ from common import per_call_us
 from cybhand_drake.config import ScenarioConfig
 from cybhand_drake.diagram import build_closed_loop, make_mapper
 from cybhand_drake.grasp_math import skew
-from cybhand_drake.network import Network
-from cybhand_drake.training import TorchNetwork
+from cybhand_drake.learning.network import Network
+from cybhand_drake.learning.training import TorchNetwork
 
 __all__ = ["logged_states", "torch_twin", "measure"]
 

@@ -7,7 +7,7 @@ Two steps, each meant for its own process (so that its peak memory is its own):
     python benchmarks/training_cost.py train --dir D --json T.json [--epochs-default 40 --epochs-paper 6]
 
 ``patterns`` makes the training set (``PatternConfig()`` unless the counts are given)
-and its held-out set (:func:`cybhand_drake.training.held_out_config`) and writes
+and its held-out set (:func:`cybhand_drake.learning.training.held_out_config`) and writes
 them to D. ``train`` trains ``TrainingConfig()`` (the default, bilinear, Adam) and
 ``TrainingConfig.paper()`` (the paper's 18-50-50-12 MLP, SGD with momentum) on the
 same set, each for at most the given number of epochs (the whole benchmark has a
@@ -25,8 +25,8 @@ import time
 from pathlib import Path
 
 from cybhand_drake.config import PatternConfig, TrainingConfig
-from cybhand_drake.patterns import generate_patterns, load_patterns
-from cybhand_drake.training import evaluate, held_out_config, train
+from cybhand_drake.learning.patterns import generate_patterns, load_patterns
+from cybhand_drake.learning.training import evaluate, held_out_config, train
 
 __all__ = ["make_patterns", "train_presets", "PAPER_TRAIN_SECONDS"]
 

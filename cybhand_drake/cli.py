@@ -101,7 +101,7 @@ def _add_pattern_options(parser) -> None:
 
 
 def _generate_data(args) -> int:
-    from cybhand_drake.patterns import generate_patterns
+    from cybhand_drake.learning.patterns import generate_patterns
 
     config = _pattern_config(args)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)  # fail before the work, not after it
@@ -112,7 +112,7 @@ def _generate_data(args) -> int:
 
 
 def _train(args) -> int:
-    from cybhand_drake.training import run_training
+    from cybhand_drake.learning.training import run_training
 
     config = TrainingConfig.paper() if args.preset == "paper" else TrainingConfig()
     overrides = {"max_epochs": args.epochs, "time_limit_s": args.time_limit, "features": args.features}
@@ -138,7 +138,7 @@ def _grid(text: str) -> list[float]:
 
 
 def _linearize(args) -> int:
-    from cybhand_drake.analysis_report import analyse_scenario
+    from cybhand_drake.analysis.report import analyse_scenario
 
     config = _scenario(args)
     summary = analyse_scenario(config, settle_s=args.settle, sweep_kp=args.sweep_kp, sweep_kd=args.sweep_kd,

@@ -208,7 +208,7 @@ class ScenarioConfig:
     Attributes:
         controller: which inverse-Jacobian mapper drives Eq. 11 ("analytic": exact
             κ_h⁻¹; "dls": singularity-robust damped least squares; "neural": a
-            trained network, see :mod:`cybhand_drake.network`).
+            trained network, see :mod:`cybhand_drake.learning.network`).
         checkpoint: the network checkpoint of the "neural" controller; None for the
             one the package ships.
         seed: seed for every random draw the scenario makes.
@@ -268,7 +268,7 @@ class ScenarioConfig:
 
 @dataclass(frozen=True)
 class PatternConfig:
-    """Training patterns for the neural mapper (:mod:`cybhand_drake.patterns`).
+    """Training patterns for the neural mapper (:mod:`cybhand_drake.learning.patterns`).
 
     The object moves about the grasp at rest along random trajectories inside a
     range; a pose offset δu = (δp [m], δr [rad]) is inside the range when
@@ -311,7 +311,7 @@ class PatternConfig:
 
 @dataclass(frozen=True)
 class TrainingConfig:
-    """A network and how it is trained (:mod:`cybhand_drake.training`).
+    """A network and how it is trained (:mod:`cybhand_drake.learning.training`).
 
     Two presets: :meth:`paper` (the paper's network: 18 inputs, two hidden layers
     of 50, 12 outputs, back-propagation with momentum 0.75 on the MSE of Eq. 15)

@@ -80,13 +80,13 @@ def reproduce(out_dir, *, seed: int = 0, quick: bool = False, workers: int = 2, 
         CybhandError: bad configuration or an unreachable grasp; a run that drops the
             object is not an error here, the report says so.
     """
-    from cybhand_drake.analysis_report import analyse_scenario
+    from cybhand_drake.analysis.report import analyse_scenario
     from cybhand_drake.figures import position_error_comparison_figure, save_figures
-    from cybhand_drake.patterns import generate_patterns, load_patterns
+    from cybhand_drake.learning.patterns import generate_patterns, load_patterns
     from cybhand_drake.replay import attach_replay
-    from cybhand_drake.training import held_out_config, run_training
-    from cybhand_drake.training_figures import save_training_figures
-    from cybhand_drake.network import load_checkpoint
+    from cybhand_drake.learning.training import held_out_config, run_training
+    from cybhand_drake.learning.figures import save_training_figures
+    from cybhand_drake.learning.network import load_checkpoint
 
     start = time.perf_counter()
     out = Path(out_dir)
@@ -121,7 +121,7 @@ def reproduce(out_dir, *, seed: int = 0, quick: bool = False, workers: int = 2, 
     t = time.perf_counter()
     jobs = {name: (config, out / "networks" / name) for name, config in training_configs.items()}
     if workers > 1:
-        # One thread each (see cybhand_drake.training): the two trainings share the cores.
+        # One thread each (see cybhand_drake.learning.training): the two trainings share the cores.
         context = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context) as pool:
             futures = {
@@ -284,7 +284,7 @@ of the neural run in `replay.html`.
 Neutral modes (|λ| within a few 1e-6 of 1) move the state along the set of resting grasps:
 fingertips rolling over the object and force-integral directions the update never reaches.
 "Stable" means every other mode is inside the unit circle and no neutral mode grows
-faster than 0.01 s⁻¹ (see `cybhand_drake/stability.py`). Eigenvalues, Bode plot and (analytic) the Kp × Kd stability map in `linearization/<mapper>/`.
+faster than 0.01 s⁻¹ (see `cybhand_drake/analysis/stability.py`). Eigenvalues, Bode plot and (analytic) the Kp × Kd stability map in `linearization/<mapper>/`.
 """
     (out / "report.md").write_text(text)
     return {"training": evaluations, "runs": metrics, "linearization": linear, "timings": timings}

@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 
 from cybhand_drake.cli import EXIT_FAILED_RUN, EXIT_USAGE, main
-from cybhand_drake.network import load_checkpoint
+from cybhand_drake.learning.network import load_checkpoint
 
 
 def _fails(capsys, argv, *needles):
@@ -129,7 +129,7 @@ def test_bad_checkpoint_is_one_line(capsys, tmp_path, content, needles):
 
 
 def test_training_on_an_empty_or_missing_pattern_file_is_one_line(capsys, tmp_path):
-    from cybhand_drake.patterns import ARRAYS, PatternSet
+    from cybhand_drake.learning.patterns import ARRAYS, PatternSet
 
     empty = PatternSet({k: np.zeros((0, c) if c else 0) for k, (c, _) in ARRAYS.items()}).save(tmp_path / "empty.npz")
     _fails(capsys, ["train", "--quiet", "--data", str(empty), "--test-data", str(empty), "--out", str(tmp_path)], "holds no patterns")

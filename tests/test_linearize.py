@@ -5,12 +5,12 @@ import json
 import numpy as np
 import pytest
 
-from cybhand_drake.analysis_figures import plot_linear_check, plot_step_response
+from cybhand_drake.analysis.figures import plot_linear_check, plot_step_response
 from cybhand_drake.cli import EXIT_USAGE, main
 from cybhand_drake.config import CONTROLLERS, ScenarioConfig, TrajectoryConfig
 from cybhand_drake.diagram import build_closed_loop
 from cybhand_drake.errors import ConfigError
-from cybhand_drake.linearize import (
+from cybhand_drake.analysis.linearize import (
     LinearizationWarning,
     build_linearization_loop,
     closed_loop_step,
@@ -22,7 +22,7 @@ from cybhand_drake.linearize import (
     tangent_to_state,
 )
 from cybhand_drake.simulation import simulate
-from cybhand_drake.stability import actuator_margins, analyse_stability, gain_sweep, pose_response, with_gains
+from cybhand_drake.analysis.stability import actuator_margins, analyse_stability, gain_sweep, pose_response, with_gains
 
 STEPS = 200  # 0.2 s at the default 1 ms step
 

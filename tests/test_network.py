@@ -8,8 +8,8 @@ import torch
 from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 
 from cybhand_drake.errors import ConfigError
-from cybhand_drake.network import FEATURE_NAMES, Network, load_checkpoint
-from cybhand_drake.training import TorchNetwork
+from cybhand_drake.learning.network import FEATURE_NAMES, Network, load_checkpoint
+from cybhand_drake.learning.training import TorchNetwork
 
 
 def _random_network(architecture, features="joint", seed=0, hidden=(9, 7)):

@@ -8,7 +8,7 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from cybhand_drake.config import TrajectoryConfig
 from cybhand_drake.errors import ConfigError
-from cybhand_drake.linearize import closed_loop_step, discrete_state
+from cybhand_drake.analysis.linearize import closed_loop_step, discrete_state
 from cybhand_drake.systems.trajectory import ObjectTrajectorySource, SinusoidReference, TrajectoryReference
 
 

@@ -9,11 +9,11 @@ from cybhand_drake.config import PatternConfig, TrainingConfig
 from cybhand_drake.errors import ConfigError, GraspError
 from cybhand_drake.grasp import full_positions, solve_fingers
 from cybhand_drake.models import model_digest
-from cybhand_drake.network import load_checkpoint, state_features
-from cybhand_drake.patterns import PatternSet, generate_patterns, load_patterns, rotation_vector
+from cybhand_drake.learning.network import load_checkpoint, state_features
+from cybhand_drake.learning.patterns import PatternSet, generate_patterns, load_patterns, rotation_vector
 from cybhand_drake.systems.mapper import analytic_joint_motion
 from cybhand_drake.systems.neural import default_checkpoint
-from cybhand_drake.training import evaluate, train
+from cybhand_drake.learning.training import evaluate, train
 
 SMALL = PatternConfig(trajectories=3, configurations=60, period_range=(2.0, 3.0))
 

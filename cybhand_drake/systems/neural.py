@@ -6,7 +6,7 @@ Same ports as :class:`cybhand_drake.systems.mapper.AnalyticMapper` (input
 system converts to AutoDiffXd and the closed loop linearises through it.
 
 It needs no contact geometry and no Drake kinematics: the state features come
-straight from the state (:mod:`cybhand_drake.network`).
+straight from the state (:mod:`cybhand_drake.learning.network`).
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 from cybhand_drake.errors import ConfigError
 from cybhand_drake.hand import HandModel, quaternion_to_rotation
 from cybhand_drake.models import model_digest
-from cybhand_drake.network import Network, load_checkpoint
+from cybhand_drake.learning.network import Network, load_checkpoint
 from cybhand_drake.systems._scalar import SCALARS, values_of
 from cybhand_drake.systems.mapper import declare_mapper_ports
 

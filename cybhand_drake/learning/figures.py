@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from cybhand_drake.network import JOINT_NAMES, Network, state_features
-from cybhand_drake.patterns import PatternSet
+from cybhand_drake.learning.network import JOINT_NAMES, Network, state_features
+from cybhand_drake.learning.patterns import PatternSet
 
 __all__ = ["patterns_figure", "error_histogram_figure", "prediction_figure", "learning_curve_figure", "save_training_figures"]
 

@@ -2,7 +2,7 @@
 
 The network maps object motion to joint motion in place of κ_h⁻¹Gᵀ. Its inputs are
 *state features* s, which say where the hand is, and the object displacement Δu
-(see :mod:`cybhand_drake.patterns` for the quantities):
+(see :mod:`cybhand_drake.learning.patterns` for the quantities):
 
 - ``"joint"`` (18 inputs): s = Θ. The rigid-contact kinematics ΔΘ = κ_h⁻¹(Θ)Gᵀ Δu
   depend on the joint angles and Δu alone (the object pose follows from Θ through

@@ -1,8 +1,8 @@
 """The complete linear analysis of a scenario, as one summary and a folder of files.
 
 Used by ``cybhand linearize``; everything it reports comes from
-:mod:`cybhand_drake.linearize`, :mod:`cybhand_drake.stability` and
-:mod:`cybhand_drake.grasp_analysis`.
+:mod:`cybhand_drake.analysis.linearize`, :mod:`cybhand_drake.analysis.stability` and
+:mod:`cybhand_drake.analysis.grasp_quality`.
 """
 
 from __future__ import annotations
@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 
 from cybhand_drake.config import ScenarioConfig
-from cybhand_drake.grasp_analysis import analyse_grasp
-from cybhand_drake.linearize import LinearizationWarning, build_linearization_loop, find_operating_point, linearize
-from cybhand_drake.stability import actuator_margins, analyse_stability, gain_sweep, pose_response
+from cybhand_drake.analysis.grasp_quality import analyse_grasp
+from cybhand_drake.analysis.linearize import LinearizationWarning, build_linearization_loop, find_operating_point, linearize
+from cybhand_drake.analysis.stability import actuator_margins, analyse_stability, gain_sweep, pose_response
 
 __all__ = ["analyse_scenario"]
 
@@ -87,7 +87,7 @@ def analyse_scenario(config: ScenarioConfig, *, settle_s: float = 0.3, sweep_kp=
             "unstable_gains": sweep.unstable_gains(),
         }
     if out_dir is not None:
-        from cybhand_drake.analysis_figures import plot_bode, plot_eigenvalues, plot_stability_map
+        from cybhand_drake.analysis.figures import plot_bode, plot_eigenvalues, plot_stability_map
 
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)

@@ -26,14 +26,14 @@ from tqdm import tqdm
 
 from cybhand_drake.config import PatternConfig, TrainingConfig
 from cybhand_drake.errors import ConfigError
-from cybhand_drake.network import Network, state_features
-from cybhand_drake.patterns import PatternSet
+from cybhand_drake.learning.network import Network, state_features
+from cybhand_drake.learning.patterns import PatternSet
 
 __all__ = ["train", "evaluate", "run_training", "held_out_config", "relative_error", "split_patterns", "TorchNetwork"]
 
 
 class TorchNetwork(torch.nn.Module):
-    """The torch twin of :class:`cybhand_drake.network.Network` (normalised units)."""
+    """The torch twin of :class:`cybhand_drake.learning.network.Network` (normalised units)."""
 
     def __init__(self, architecture: str, num_state: int, hidden):
         super().__init__()
@@ -256,7 +256,7 @@ def run_training(
     Writes into ``out_dir``: ``network.npz`` (the checkpoint, its evaluation in the
     metadata), ``history.csv`` (loss per epoch), ``evaluation.json``, with
     ``save_patterns`` the pattern files it made, and with ``figures`` the Fig. 3
-    analogues (:func:`cybhand_drake.training_figures.save_training_figures`).
+    analogues (:func:`cybhand_drake.learning.figures.save_training_figures`).
 
     Args:
         data, test_data: pattern files; None: make them with ``patterns`` (seeds
@@ -265,7 +265,7 @@ def run_training(
     Returns:
         The summary written to ``evaluation.json``.
     """
-    from cybhand_drake.patterns import generate_patterns, load_patterns
+    from cybhand_drake.learning.patterns import generate_patterns, load_patterns
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -298,7 +298,7 @@ def run_training(
     pd.DataFrame(network.metadata["history"]).to_csv(out / "history.csv", index=False)
     (out / "evaluation.json").write_text(json.dumps(summary, indent=2))
     if figures:
-        from cybhand_drake.training_figures import save_training_figures
+        from cybhand_drake.learning.figures import save_training_figures
 
         save_training_figures({config.architecture: network}, train_set, test_set, out)
     return summary

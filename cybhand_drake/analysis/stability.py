@@ -1,6 +1,6 @@
 """Stability and frequency analysis of the linearised closed loop.
 
-Every function takes a :class:`cybhand_drake.linearize.LinearModel`, which is
+Every function takes a :class:`cybhand_drake.analysis.linearize.LinearModel`, which is
 discrete-time (one step of dt). Stability is read from the per-step eigenvalues λ:
 inside the unit circle is stable; s = ln(λ)/dt gives the continuous-time rate.
 
@@ -26,7 +26,7 @@ import numpy as np
 
 from cybhand_drake.config import ScenarioConfig
 from cybhand_drake.errors import ConfigError
-from cybhand_drake.linearize import (
+from cybhand_drake.analysis.linearize import (
     LinearizationWarning,
     LinearModel,
     OperatingPoint,

@@ -15,8 +15,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from cybhand_drake.linearize import LinearModel  # noqa: E402
-from cybhand_drake.stability import GainSweep, StabilityReport  # noqa: E402
+from cybhand_drake.analysis.linearize import LinearModel  # noqa: E402
+from cybhand_drake.analysis.stability import GainSweep, StabilityReport  # noqa: E402
 
 __all__ = ["plot_eigenvalues", "plot_stability_map", "plot_bode", "plot_step_response", "plot_linear_check"]
 
@@ -160,8 +160,8 @@ def plot_linear_check(model: LinearModel, predicted, nonlinear, *, path=None):
 
     Args:
         model: the linear model (output ``object_pose``: p_WO [m], then δθ_WO [rad]).
-        predicted: (k, 6) from :meth:`~cybhand_drake.linearize.LinearModel.predict`.
-        nonlinear: (k, 6), :func:`~cybhand_drake.linearize.nonlinear_response` times Cᵀ.
+        predicted: (k, 6) from :meth:`~cybhand_drake.analysis.linearize.LinearModel.predict`.
+        nonlinear: (k, 6), :func:`~cybhand_drake.analysis.linearize.nonlinear_response` times Cᵀ.
     """
     if model.output_name != "object_pose":
         raise ValueError("plot_linear_check needs a model whose output is object_pose")

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from cybhand_drake.grasp_analysis import analyse_grasp, force_closure, friction_margins, trajectory_singularity
+from cybhand_drake.analysis.grasp_quality import analyse_grasp, force_closure, friction_margins, trajectory_singularity
 from cybhand_drake.grasp_math import grasp_map
 
 

@@ -1,0 +1,1 @@
+"""Learning the inverse Jacobian: training patterns, the network, its training and figures."""
