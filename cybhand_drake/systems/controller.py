@@ -25,6 +25,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RollPitchYaw_
+from pydrake.multibody.tree import MultibodyForces_
 from pydrake.systems.framework import BasicVector_, LeafSystem_, ValueProducer
 from pydrake.systems.scalar_conversion import TemplateSystem
 
@@ -45,7 +46,8 @@ class ControlTerms:
         pose_error: e (6,) [m, rad]; twist_error: ė (6,) [m/s, rad/s].
         object_acceleration: ü_c (6,) [m/s², rad/s²].
         joint_acceleration: Θ̈_h = N ü_c + b (12,) [rad/s²].
-        object_wrench: F_b (6,) [N, N m]; grasp_map: G (6, 12); null_projector: P_η (12, 12).
+        object_wrench: F_b (6,) [N, N m]; grasp_map: G (6, 12); pseudoinverse: G⁺ (12, 6);
+        null_projector: P_η (12, 12).
         internal_force: φ_cd (12,) [N]; fingertip_force: φ (12,) [N].
         finger_jacobians: κ_i (4, 3, 3); torque: τ_h (12,) [N m].
     """
@@ -86,6 +88,9 @@ def ComputedTorqueController_(T):
             self._zi = gains.force_integral_gain
             self._squeeze = squeeze_force
             self._period = period
+            # Inverse-dynamics arguments: v̇ (hand rows set per call, object rows zero), no forces.
+            self._vdot = as_scalar(np.zeros(hand.nv), T)
+            self._no_forces = MultibodyForces_[T](self._hand.plant)
             nx = hand.nq + hand.nv
             self._state_port = self.DeclareVectorInputPort("plant_state", nx)
             self._pose_port = self.DeclareVectorInputPort("object_pose_desired", 6)
@@ -96,111 +101,105 @@ def ComputedTorqueController_(T):
             self._force_port = self.DeclareVectorInputPort("fingertip_forces", 12)
             self._integral = self.DeclareDiscreteState(18)
             self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+            # One cache entry holds every term of Eq. 11 at the current inputs: the torque
+            # output and the integral update both read it, so each input port is evaluated
+            # once per step. The measured forces enter the update only.
             inputs = [self._state_port, self._pose_port, self._velocity_port, self._acceleration_port]
-            self._grasp_cache = self.DeclareCacheEntry(
-                "grasp_terms",
-                ValueProducer(allocate=lambda: AbstractValue.Make(None), calc=self._calc_grasp),
-                {self._state_port.ticket()},
-            )
-            # The torque output and the integral update both need the pose errors.
-            self._error_cache = self.DeclareCacheEntry(
-                "pose_errors",
-                ValueProducer(allocate=lambda: AbstractValue.Make(None), calc=self._calc_errors),
-                {p.ticket() for p in inputs[:3]},
-            )
             prerequisites = {p.ticket() for p in inputs + [self._map_port, self._bias_port]}
-            prerequisites |= {self.xd_ticket(), self._grasp_cache.ticket(), self._error_cache.ticket()}
-            self.DeclareVectorOutputPort("joint_torque", 12, self._calc_torque, prerequisites)
+            self._terms_cache = self.DeclareCacheEntry(
+                "control_terms",
+                ValueProducer(allocate=lambda: AbstractValue.Make(None), calc=self._calc_terms),
+                prerequisites | {self.xd_ticket()},
+            )
+            self.DeclareVectorOutputPort("joint_torque", 12, self._calc_torque, {self._terms_cache.ticket()})
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, *other._args, converter=converter)
 
-        # -- shared pieces -------------------------------------------------------------
-        def _calc_grasp(self, context, value):
-            """Grasp map, its pseudo-inverse, null-space projector and commanded squeeze at the measured state."""
-            x = self._state_port.Eval(context)
-            contacts = self._hand.kinematics(x).contacts
-            G = grasp_map(contacts.r)
-            G_pinv = right_pseudoinverse(G)
-            P = _IDENTITY_12 - G_pinv @ G
-            value.set_value(
-                dict(G=G, G_pinv=G_pinv, P=P, phi_cd=internal_force(contacts.n_W, self._squeeze, P))
-            )
-
-        def _calc_errors(self, context, value):
-            value.set_value(self._pose_errors(context))
-
-        def _pose_errors(self, context):
-            hand = self._hand
-            x = self._state_port.Eval(context)
-            u_d = self._pose_port.Eval(context)
-            quat, p = hand.object_pose(x)
-            q_d = self._rpy(u_d[3:]).ToQuaternion().wxyz()
-            e = np.concatenate([u_d[:3] - p, quaternion_error(q_d, quat / np.sqrt(quat @ quat))])
-            e_dot = self._velocity_port.Eval(context) - hand.object_twist(x)
-            return e, e_dot
-
+        # -- Eq. 11 ----------------------------------------------------------------------
         def pose_errors(self, context):
             """(e (6,), ė (6,)) of the actual object pose against the desired one."""
-            return self._error_cache.Eval(context)
+            terms = self.terms(context)
+            return terms.pose_error, terms.twist_error
 
         def terms(self, context) -> ControlTerms:
             """Evaluate Eq. 11 at ``context`` and return every intermediate term."""
+            return self._terms_cache.Eval(context)
+
+        def _calc_terms(self, context, value):
+            value.set_value(self._compute_terms(context))
+
+        def _compute_terms(self, context) -> ControlTerms:
             hand = self._hand
             # Inputs first: evaluating them may run the mapper, which shares the hand's context.
-            grasp = self._grasp_cache.Eval(context)
-            e, e_dot = self.pose_errors(context)
-            x = self._state_port.Eval(context)
             N = self._map_port.Eval(context).reshape(12, 6)
             b = self._bias_port.Eval(context)
+            x = self._state_port.Eval(context)
+            u_d = self._pose_port.Eval(context)
+            u_dot_d = self._velocity_port.Eval(context)
             u_ddot_d = self._acceleration_port.Eval(context)
             integral = context.get_discrete_state(self._integral).CopyToVector()
             kinematics = hand.kinematics(x)
-            plant, ctx = hand.plant, kinematics.context
+            plant, ctx, contacts = hand.plant, kinematics.context, kinematics.contacts
+
+            # Grasp map, its pseudo-inverse, null-space projector and commanded squeeze.
+            G = grasp_map(contacts.r)
+            G_pinv = right_pseudoinverse(G)
+            P = _IDENTITY_12 - G_pinv @ G
+            phi_cd = internal_force(contacts.n_W, self._squeeze, P)
+
+            # Pose and twist errors.
+            quat, p = hand.object_pose(x)
+            q_d = self._rpy(u_d[3:]).ToQuaternion().wxyz()
+            e = np.concatenate([u_d[:3] - p, quaternion_error(q_d, quat / np.sqrt(quat @ quat))])
+            e_dot = u_dot_d - hand.object_twist(x)
 
             u_ddot = u_ddot_d + self._kp * e + self._kd * e_dot + self._ki * integral[:6]
             q_ddot = N @ u_ddot + b
-            R = quaternion_to_rotation(x[hand.object_quaternion_q])
+            R = quaternion_to_rotation(quat)
             I_W = R @ hand.I_O @ R.T
             omega = x[hand.nq :][hand.object_angular_v]
             wrench = np.concatenate(
                 [hand.object_mass * (u_ddot[:3] - hand.gravity), I_W @ u_ddot[3:] + cross(omega, I_W @ omega)]
             )
-            phi = grasp["G_pinv"] @ wrench + grasp["phi_cd"] + self._zi * integral[6:]
+            phi = G_pinv @ wrench + phi_cd + self._zi * integral[6:]
 
-            M = plant.CalcMassMatrix(ctx)[:12, :12]
-            coriolis = plant.CalcBiasTerm(ctx)[:12]
+            # M_h Θ̈_h + N_h in one inverse-dynamics pass at zero object acceleration
+            # (= M[:12, :12] Θ̈_h + C(q, v) v, without forming M; no applied forces).
+            self._vdot[:12] = q_ddot
+            inertial = plant.CalcInverseDynamics(ctx, self._vdot, self._no_forces)[:12]
             gravity = plant.CalcGravityGeneralizedForces(ctx)[:12]
             kappa = kinematics.kappa
             v_hand = x[hand.nq :][hand.hand_v]
             # κ_hᵀ φ, finger by finger.
             contact_torque = (kappa.transpose(0, 2, 1) @ phi.reshape(4, 3, 1)).reshape(12)
-            tau = M @ q_ddot + coriolis - gravity + hand.joint_damping * v_hand + contact_torque
+            tau = inertial - gravity + hand.joint_damping * v_hand + contact_torque
             return ControlTerms(
                 pose_error=e,
                 twist_error=e_dot,
                 object_acceleration=u_ddot,
                 joint_acceleration=q_ddot,
                 object_wrench=wrench,
-                grasp_map=grasp["G"],
-                null_projector=grasp["P"],
-                internal_force=grasp["phi_cd"],
+                grasp_map=G,
+                pseudoinverse=G_pinv,
+                null_projector=P,
+                internal_force=phi_cd,
                 fingertip_force=phi,
                 finger_jacobians=kappa,
-                torque=tau,
+                torque=as_scalar(tau, T),
             )
 
         # -- callbacks -------------------------------------------------------------------
         def _calc_torque(self, context, output: BasicVector_[T]):
-            output.SetFromVector(as_scalar(self.terms(context).torque, T))
+            output.SetFromVector(self.terms(context).torque)
 
         def _update(self, context, discrete_state):
-            grasp = self._grasp_cache.Eval(context)
-            e, _ = self.pose_errors(context)
+            terms = self.terms(context)
             measured = self._force_port.Eval(context)
-            force_error = grasp["phi_cd"] - grasp["P"] @ measured
+            force_error = terms.internal_force - terms.null_projector @ measured
             integral = context.get_discrete_state(self._integral).CopyToVector()
-            discrete_state.set_value(self._integral, as_scalar(integral + self._period * np.concatenate([e, force_error]), T))
+            step = np.concatenate([terms.pose_error, force_error])
+            discrete_state.set_value(self._integral, as_scalar(integral + self._period * step, T))
 
     return Impl
 
