@@ -18,7 +18,7 @@ import functools
 
 import numpy as np
 
-from cybhand_drake.systems._scalar import values_of
+from cybhand_drake.systems._scalar import elements, values_of
 
 __all__ = [
     "skew",
@@ -56,7 +56,9 @@ _SKEW = np.array(
 
 def cross(a, b):
     """a × b for (3,) arrays of any scalar type (numpy's cross is slow on small arrays)."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+    a0, a1, a2 = elements(a)
+    b0, b1, b2 = elements(b)
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
 def grasp_map(r):
@@ -225,8 +227,15 @@ def quaternion_error(q_desired, q_actual):
     Returns:
         array of shape (3,) [rad].
     """
-    wd, vd = q_desired[0], np.asarray(q_desired[1:])
-    wa, va = q_actual[0], np.asarray(q_actual[1:])
-    w = wd * wa + vd @ va
-    v = wa * vd - wd * va - cross(vd, va)
-    return 2 * v if values_of(w) >= 0 else -2 * v
+    wd, xd, yd, zd = elements(q_desired)
+    wa, xa, ya, za = elements(q_actual)
+    w = wd * wa + (xd * xa + yd * ya + zd * za)
+    # v = w_a v_d − w_d v_a − v_d × v_a, and e_R = ±2 v.
+    s = 2.0 if values_of(w) >= 0 else -2.0
+    return np.array(
+        [
+            s * (wa * xd - wd * xa - (yd * za - zd * ya)),
+            s * (wa * yd - wd * ya - (zd * xa - xd * za)),
+            s * (wa * zd - wd * za - (xd * ya - yd * xa)),
+        ]
+    )

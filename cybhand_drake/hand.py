@@ -21,6 +21,7 @@ from pydrake.multibody.tree import JacobianWrtVariable
 
 from cybhand_drake.errors import ModelError
 from cybhand_drake.models import OBJECT_INSTANCE
+from cybhand_drake.systems._scalar import elements, sqrt
 
 __all__ = ["FINGERS", "ContactGeometry", "Contacts", "GraspKinematics", "HandModel", "quaternion_to_rotation"]
 
@@ -163,8 +164,9 @@ def object_body(plant: MultibodyPlant):
 
 def quaternion_to_rotation(q):
     """R_WO of a (w, x, y, z) quaternion, normalised first; any scalar type. Returns (3, 3)."""
-    q = q / np.sqrt(q @ q)
-    w, x, y, z = q
+    w, x, y, z = elements(q)
+    norm = sqrt(w * w + x * x + y * y + z * z)
+    w, x, y, z = w / norm, x / norm, y / norm, z / norm
     return np.array(
         [
             [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
@@ -235,6 +237,7 @@ class HandModel:
         self.finger_v = self.hand_v.reshape(4, 3)
         body = object_body(plant)
         self.object_body = body
+        self._pose_bodies = [body] + self.tip_bodies
         start = body.floating_positions_start()
         self.object_quaternion_q = np.arange(start, start + 4)
         self.object_position_q = np.arange(start + 4, start + 7)
@@ -288,23 +291,25 @@ class HandModel:
         and with it the plant context's caches (body poses for the mass matrix and
         bias terms). The returned context holds x until a call with another state.
         """
+        # The state's bytes are the key: comparing them costs far less than np.array_equal.
+        key = x.tobytes() if self._memoise else None
         last = self._last
-        if last is not None and np.array_equal(last[0], x):
+        if last is not None and last[0] == key:
             return last[1]
         context = self._context
         self.plant.SetPositionsAndVelocities(context, x)
         contacts = self.contacts(context, x)
         result = GraspKinematics(context, contacts, self.finger_jacobians(context, contacts.p_TipC))
         if self._memoise:
-            self._last = (np.array(x, dtype=float), result)
+            self._last = (key, result)
         return result
 
     def contacts(self, context, x) -> Contacts:
         """Contact points and normals for the configuration in ``context`` (state x)."""
-        X_WO = self.plant.EvalBodyPoseInWorld(context, self.object_body)
-        R_WO, p_WO = X_WO.rotation().matrix(), X_WO.translation()
-        poses = np.array([self.plant.EvalBodyPoseInWorld(context, body).GetAsMatrix4() for body in self.tip_bodies])
-        R_WTip, p_WTip = poses[:, :3, :3], poses[:, :3, 3]
+        # One array of the object's and the four distal links' poses: fewer small copies.
+        poses = np.array([self.plant.EvalBodyPoseInWorld(context, body).GetAsMatrix4() for body in self._pose_bodies])
+        R_WO, p_WO = poses[0, :3, :3], poses[0, :3, 3]
+        R_WTip, p_WTip = poses[1:, :3, :3], poses[1:, :3, 3]
         p_WS = p_WTip + R_WTip @ self.geometry.p_TipS
         p_OC, n_O = self.geometry.surface_point((p_WS - p_WO) @ R_WO)
         p_WC = p_WO + p_OC @ R_WO.T

@@ -1,5 +1,7 @@
 """Scalar types the systems convert between, and casting of float data into them."""
 
+import math
+
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
 
@@ -23,3 +25,27 @@ def as_scalar(values, T):
     if T is float:
         return np.asarray(values, dtype=float)
     return np.array([v if isinstance(v, AutoDiffXd) else AutoDiffXd(float(v)) for v in np.ravel(values)], dtype=object).reshape(np.shape(values))
+
+
+def elements(a) -> list:
+    """The entries of a 1-D array as a list of scalars: Python floats for a float array.
+
+    Arithmetic on Python floats costs a fraction of that on numpy scalars, and the same
+    expression then serves AutoDiffXd entries unchanged.
+    """
+    return a.tolist() if isinstance(a, np.ndarray) else list(a)
+
+
+def sqrt(s):
+    """√s of a float or an AutoDiffXd."""
+    return math.sqrt(s) if isinstance(s, float) else np.sqrt(s)
+
+
+def sin(s):
+    """sin s of a float or an AutoDiffXd."""
+    return math.sin(s) if isinstance(s, float) else np.sin(s)
+
+
+def cos(s):
+    """cos s of a float or an AutoDiffXd."""
+    return math.cos(s) if isinstance(s, float) else np.cos(s)

@@ -8,6 +8,7 @@ and acceleration ports carry the world-frame angular velocity ω_WO and accelera
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -18,7 +19,7 @@ from pydrake.trajectories import Trajectory
 
 from cybhand_drake.config import TrajectoryConfig
 from cybhand_drake.errors import ConfigError
-from cybhand_drake.systems._scalar import SCALARS, as_scalar, values_of
+from cybhand_drake.systems._scalar import SCALARS, as_scalar, cos, elements, sin, values_of
 
 __all__ = ["SinusoidReference", "TrajectoryReference", "ObjectTrajectorySource", "ObjectTrajectorySource_", "rpy_to_angular"]
 
@@ -35,18 +36,20 @@ def rpy_to_angular(rpy, rpy_dot, rpy_ddot):
     Returns:
         (ω_W (3,) [rad/s], α_W (3,) [rad/s²]).
     """
-    _, p, y = rpy
-    _, pd, yd = rpy_dot
-    cp, sp, cy, sy = np.cos(p), np.sin(p), np.cos(y), np.sin(y)
-    E = np.array([[cy * cp, -sy, 0.0], [sy * cp, cy, 0.0], [-sp, 0.0, 1.0]])
-    E_dot = np.array(
+    _, p, y = elements(rpy)
+    rd, pd, yd = elements(rpy_dot)
+    rdd, pdd, ydd = elements(rpy_ddot)
+    cp, sp, cy, sy = cos(p), sin(p), cos(y), sin(y)
+    # E and Ė written out row by row (Ė's last column is zero).
+    omega = np.array([cy * cp * rd - sy * pd, sy * cp * rd + cy * pd, -sp * rd + yd])
+    alpha = np.array(
         [
-            [-sy * yd * cp - cy * sp * pd, -cy * yd, 0.0],
-            [cy * yd * cp - sy * sp * pd, -sy * yd, 0.0],
-            [-cp * pd, 0.0, 0.0],
+            cy * cp * rdd - sy * pdd + (-sy * yd * cp - cy * sp * pd) * rd - cy * yd * pd,
+            sy * cp * rdd + cy * pdd + (cy * yd * cp - sy * sp * pd) * rd - sy * yd * pd,
+            -sp * rdd + ydd - cp * pd * rd,
         ]
     )
-    return E @ rpy_dot, E @ rpy_ddot + E_dot @ rpy_dot
+    return omega, alpha
 
 
 @dataclass(frozen=True)
@@ -65,6 +68,11 @@ class SinusoidReference:
     period: float
     phase: float = 0.0
 
+    def __post_init__(self):
+        # Arrays made once: the source calls the reference at every step.
+        object.__setattr__(self, "_offset", np.asarray(self.offset, float))
+        object.__setattr__(self, "_amplitude", np.asarray(self.amplitude, float))
+
     @classmethod
     def from_config(cls, config: TrajectoryConfig, offset) -> "SinusoidReference":
         """The configured sinusoid about the rest pose ``offset`` (6,)."""
@@ -72,10 +80,11 @@ class SinusoidReference:
 
     def __call__(self, t: float):
         """(u, u̇, ü), each (6,), at time t [s]."""
-        w = 2 * np.pi / self.period
-        a = np.asarray(self.amplitude)
-        s, c = np.sin(w * t + self.phase), np.cos(w * t + self.phase)
-        return np.asarray(self.offset) + a * s, a * w * c, -a * w * w * s
+        w = 2 * math.pi / self.period
+        a = self._amplitude
+        angle = w * t + self.phase
+        s, c = math.sin(angle), math.cos(angle)
+        return self._offset + a * s, a * w * c, -a * w * w * s
 
 
 class TrajectoryReference:
