@@ -86,6 +86,12 @@ def _identities(n: int) -> np.ndarray:
     return out
 
 
+try:
+    from numpy.linalg._umath_linalg import solve as _lapack_solve
+except ImportError:  # another numpy layout: always go through np.linalg.solve
+    _lapack_solve = None
+
+
 def solve(a, b):
     """Solve a x = b for square, well-conditioned a, in any scalar type.
 
@@ -98,6 +104,13 @@ def solve(a, b):
         b: array of shape (n,) or (n, m), or (k, n, m) for a stack.
     """
     if a.dtype != object and b.dtype != object:
+        if _lapack_solve is not None and a.dtype == b.dtype == np.float64 and b.ndim == a.ndim:
+            # The LAPACK kernel np.linalg.solve calls, without its checks and error-state
+            # set-up (10 µs of a 15 µs call): same result, bit for bit. A singular system
+            # gives non-finite values, and np.linalg.solve then raises as it would.
+            x = _lapack_solve(a, b, signature="dd->d")
+            if np.isfinite(x).all():
+                return x
         return np.linalg.solve(a, b)
     if a.ndim == 3:
         return np.array([solve(ai, bi) for ai, bi in zip(a, b)])

@@ -81,6 +81,16 @@ def test_generic_solve_matches_lapack_and_differentiates():
     np.testing.assert_allclose(solve(stacked, rhs), np.linalg.solve(stacked, rhs), rtol=1e-12)
 
 
+def test_float_solve_is_numpy_bit_for_bit_and_raises_on_singular_systems():
+    a = RNG.normal(size=(4, 3, 3)) + 3 * np.eye(3)
+    b = RNG.normal(size=(4, 3, 7))
+    np.testing.assert_array_equal(solve(a, b), np.linalg.solve(a, b))
+    g = grasp_map(R_CONTACTS)
+    np.testing.assert_array_equal(solve(g @ g.T, g), np.linalg.solve(g @ g.T, g))
+    with pytest.warns(RuntimeWarning), pytest.raises(np.linalg.LinAlgError):
+        solve(np.zeros((3, 3)), np.ones((3, 2)))
+
+
 def test_quaternion_error_is_the_rotation_vector_to_second_order():
     R_a = RotationMatrix(RollPitchYaw(0.2, -0.1, 0.4))
     for angle in (1e-3, 1e-2):
