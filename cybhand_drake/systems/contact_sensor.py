@@ -63,20 +63,28 @@ def FingertipForceSensor_(T):
             turns both into the force on the object and its outward normal.
             """
             results = self._results_port.Eval(context)
+            finger_of_body, obj = self._finger_of_body, self._object
             for k in range(results.num_point_pair_contacts()):
                 info = results.point_pair_contact_info(k)
-                a, b = int(info.bodyA_index()), int(info.bodyB_index())
-                if b == self._object and a in self._finger_of_body:
-                    yield self._finger_of_body[a], 1.0, info
-                elif a == self._object and b in self._finger_of_body:
-                    yield self._finger_of_body[b], -1.0, info
+                a = int(info.bodyA_index())
+                if a == obj:
+                    i = finger_of_body.get(int(info.bodyB_index()))
+                    if i is not None:
+                        yield i, -1.0, info
+                else:
+                    i = finger_of_body.get(a)
+                    if i is not None and int(info.bodyB_index()) == obj:
+                        yield i, 1.0, info
 
         def finger_forces(self, context, with_normals: bool = True):
             """(forces (4, 3), outward object normals (4, 3) or None) of the current contacts."""
             forces = np.zeros((4, 3), dtype=object if T is not float else float)
             normals = np.zeros((4, 3)) if with_normals else None
             for i, sign, info in self._finger_contacts(context):
-                forces[i] += sign * info.contact_force()
+                if sign > 0:
+                    forces[i] += info.contact_force()
+                else:
+                    forces[i] -= info.contact_force()
                 if with_normals:
                     normals[i] = sign * _normal_BA_W(info.point_pair())
             return forces, normals
