@@ -62,6 +62,9 @@ def load_mapper_network(path, object_name: str) -> Network:
     return network
 
 
+_ZEROS_12 = np.zeros(12)
+
+
 @TemplateSystem.define("NeuralMapper_", T_list=SCALARS)
 def NeuralMapper_(T):
     class Impl(LeafSystem_[T]):
@@ -77,6 +80,8 @@ def NeuralMapper_(T):
             self._hand = hand
             self._network = network
             self._warned = False
+            # Looked up once: the template lookups cost more than the conversions.
+            self._rotation, self._rpy = RotationMatrix_[T], RollPitchYaw_[T]
             self._state_port = declare_mapper_ports(self, T, hand.nq + hand.nv, self._calc_motion)
 
         def _construct_copy(self, other, converter=None):
@@ -93,12 +98,12 @@ def NeuralMapper_(T):
             if net.features == "joint":
                 return x[hand.hand_q], v[hand.hand_v]
             quaternion, p = hand.object_pose(x)
-            R = RotationMatrix_[T](quaternion_to_rotation(quaternion))
-            rpy = RollPitchYaw_[T](R)
+            R = self._rotation(quaternion_to_rotation(quaternion))
+            rpy = self._rpy(R)
             rpy_dot = rpy.CalcRpyDtFromAngularVelocityInParent(v[hand.object_angular_v])
             s = np.concatenate([p, rpy.vector(), net.time_step * v[hand.hand_v]])
             # The rate of ΔΘ_{k−1} ≈ Θ̇ Δt needs Θ̈, which the state does not hold: taken as zero.
-            s_dot = np.concatenate([v[hand.object_linear_v], rpy_dot, np.zeros(12)])
+            s_dot = np.concatenate([v[hand.object_linear_v], rpy_dot, _ZEROS_12])
             return s, s_dot
 
         def _calc_motion(self, context, value):
