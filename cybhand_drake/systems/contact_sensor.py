@@ -9,7 +9,7 @@ from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from cybhand_drake.hand import HandModel
-from cybhand_drake.systems._scalar import SCALARS, as_scalar
+from cybhand_drake.systems._scalar import SCALARS, as_scalar, elements, sqrt
 
 __all__ = ["FingertipForceSensor", "FingertipForceSensor_"]
 
@@ -94,10 +94,16 @@ def FingertipForceSensor_(T):
 
         def _calc_components(self, context, output: BasicVector_[T]):
             forces, normals = self.finger_forces(context)
-            pressing = np.array([-(f @ n) for f, n in zip(forces, normals)])
-            tangential = [f + p * n for f, p, n in zip(forces, pressing, normals)]
-            magnitude = np.array([np.sqrt(t @ t) if p != 0 else 0 * p for t, p in zip(tangential, pressing)])
-            output.SetFromVector(as_scalar(np.concatenate([pressing, magnitude]), T))
+            pressing, magnitude = [], []
+            # Finger by finger on Python scalars: f_n = −f·n, f_t = f + f_n n.
+            for f, n in zip(forces, normals):
+                fx, fy, fz = elements(f)
+                nx, ny, nz = elements(n)
+                p = -(fx * nx + fy * ny + fz * nz)
+                tx, ty, tz = fx + p * nx, fy + p * ny, fz + p * nz
+                pressing.append(p)
+                magnitude.append(sqrt(tx * tx + ty * ty + tz * tz) if p != 0 else 0 * p)
+            output.SetFromVector(as_scalar(np.array(pressing + magnitude), T))
 
     return Impl
 
