@@ -78,15 +78,15 @@ def _simulate(args) -> int:
 
 
 def _pattern_config(args) -> PatternConfig:
-    defaults = PatternConfig()
-    return PatternConfig(
-        trajectories=defaults.trajectories if args.trajectories is None else args.trajectories,
-        configurations=defaults.configurations if args.configurations is None else args.configurations,
-        time_step=args.pattern_time_step or defaults.time_step,
-        max_translation=args.max_translation or defaults.max_translation,
-        max_rotation=args.max_rotation or defaults.max_rotation,
-        period_range=tuple(args.periods) if args.periods else defaults.period_range,
-    )
+    options = {
+        "trajectories": args.trajectories,
+        "configurations": args.configurations,
+        "time_step": args.pattern_time_step,
+        "max_translation": args.max_translation,
+        "max_rotation": args.max_rotation,
+        "period_range": tuple(args.periods) if args.periods else None,
+    }
+    return PatternConfig(**{k: v for k, v in options.items() if v is not None})
 
 
 def _add_pattern_options(parser) -> None:

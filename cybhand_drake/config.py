@@ -56,6 +56,14 @@ def _finite(name: str, values, *, positive: bool = False, nonnegative: bool = Fa
     return values
 
 
+class _Serialisable:
+    """Mixin of the top-level configurations: conversion to plain data."""
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain nested dict (lists for tuples), suitable for JSON or YAML."""
+        return json.loads(json.dumps(dataclasses.asdict(self)))
+
+
 @dataclass(frozen=True)
 class PlantConfig:
     """The simulated plant.
@@ -202,7 +210,7 @@ class SimulationConfig:
 
 
 @dataclass(frozen=True)
-class ScenarioConfig:
+class ScenarioConfig(_Serialisable):
     """A complete, reproducible scenario.
 
     Attributes:
@@ -226,10 +234,6 @@ class ScenarioConfig:
     def __post_init__(self):
         if self.controller not in CONTROLLERS:
             raise ConfigError(f"controller must be one of {CONTROLLERS}, got {self.controller!r}")
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain nested dict (lists for tuples), suitable for JSON or YAML."""
-        return json.loads(json.dumps(dataclasses.asdict(self)))
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "ScenarioConfig":
@@ -267,7 +271,7 @@ class ScenarioConfig:
 
 
 @dataclass(frozen=True)
-class PatternConfig:
+class PatternConfig(_Serialisable):
     """Training patterns for the neural mapper (:mod:`cybhand_drake.learning.patterns`).
 
     The object moves about the grasp at rest along random trajectories inside a
@@ -310,7 +314,7 @@ class PatternConfig:
 
 
 @dataclass(frozen=True)
-class TrainingConfig:
+class TrainingConfig(_Serialisable):
     """A network and how it is trained (:mod:`cybhand_drake.learning.training`).
 
     Two presets: :meth:`paper` (the paper's network: 18 inputs, two hidden layers
@@ -370,10 +374,6 @@ class TrainingConfig:
             raise ConfigError("training.batch_size and max_epochs must be ≥ 1, patience ≥ 0")
         if not 0.0 < self.validation_fraction < 0.5:
             raise ConfigError(f"training.validation_fraction must be in (0, 0.5), got {self.validation_fraction}")
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain dict (lists for tuples)."""
-        return json.loads(json.dumps(dataclasses.asdict(self)))
 
 
 _SECTIONS = {

@@ -115,7 +115,7 @@ def make_mapper(name: str, hand: HandModel, config: ScenarioConfig):
     if name == "neural":
         from cybhand_drake.systems.neural import NeuralMapper, load_mapper_network
 
-        return NeuralMapper(hand, load_mapper_network(config.checkpoint, config.grasp.object))
+        return NeuralMapper(hand, load_mapper_network(config.checkpoint, config.grasp))
     if name == "dls":
         return AnalyticMapper(hand, (config.gains.dls_singular_threshold, config.gains.dls_max_damping))
     return AnalyticMapper(hand)

@@ -288,8 +288,8 @@ class HandModel:
 
         In float the result for the last state is kept, so the systems of a diagram
         that need it at the same state (mapper and controller) share one evaluation,
-        and with it the plant context's caches (body poses for the mass matrix and
-        bias terms). The returned context holds x until a call with another state.
+        and with it the plant context's caches (the body poses that the controller's
+        inverse dynamics and gravity terms reuse). The returned context holds x until a call with another state.
         """
         # The state's bytes are the key: comparing them costs far less than np.array_equal.
         key = x.tobytes() if self._memoise else None

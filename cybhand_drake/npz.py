@@ -16,8 +16,14 @@ HEADER = "header"
 
 
 def write_npz(path: str | Path, header: dict, arrays: dict[str, np.ndarray]) -> Path:
-    """Write arrays and a JSON-serialisable header, compressed; makes the folder."""
+    """Write arrays and a JSON-serialisable header, compressed; makes the folder.
+
+    Returns:
+        the file written (numpy adds ``.npz`` to a name without it).
+    """
     path = Path(path)
+    if path.suffix != ".npz":
+        path = path.with_name(path.name + ".npz")
     path.parent.mkdir(parents=True, exist_ok=True)
     np.savez_compressed(path, **{HEADER: np.array(json.dumps(header))}, **arrays)
     return path

@@ -98,8 +98,8 @@ def reproduce(out_dir, *, seed: int = 0, quick: bool = False, workers: int = 2, 
             {
                 "seed": seed,
                 "quick": quick,
-                "patterns": pattern_config.__dict__ | {"period_range": list(pattern_config.period_range)},
-                "held_out_patterns": held_out_config(pattern_config).__dict__ | {"period_range": list(pattern_config.period_range)},
+                "patterns": pattern_config.to_dict(),
+                "held_out_patterns": held_out_config(pattern_config).to_dict(),
                 "training": {name: c.to_dict() for name, c in training_configs.items()},
                 "scenario": scenario.to_dict(),
             },
@@ -199,8 +199,12 @@ def write_report(out_dir) -> dict:
     metrics = {n: _read(out / "runs" / n / "metrics.json") for n in ("analytic", "neural", "neural_paper")}
     linear = {n: _read(out / "linearization" / n / "summary.json") for n in ("analytic", "neural")}
     timings = _read(out / "timings.json")
-    patterns = len(np.load(out / "patterns/train.npz")["dtheta"])
-    held_out = len(np.load(out / "patterns/held_out.npz")["dtheta"])
+    default = evaluations["default"]
+    patterns = default["train_patterns"] + default["validation_patterns"]
+    held_out = default["held_out"]["patterns"]
+    scenario = config["scenario"]
+    duration = scenario["simulation"]["duration"]
+    step_ms = 1e3 * scenario["plant"]["time_step"]
 
     def pct(v):
         return f"{100 * v:.2f} %"
@@ -265,7 +269,7 @@ The paper trained for "nearly up to three hours" and reports no error figure.
 Figures: `figures/fig3a_patterns.png`, `figures/fig3b_error_histogram.png`,
 `figures/fig3cd_predictions.png`, `figures/learning_curves.png`.
 
-## The paper's trajectory (section 6.2, Fig. 4): 10 mm along y, 5 mm along z, 5 s
+## The paper's trajectory (section 6.2, Fig. 4): 10 mm along y, 5 mm along z, {duration:g} s
 
 Errors after {config['scenario']['simulation']['settle_s']} s of start-up.
 
@@ -279,7 +283,7 @@ of the neural run in `replay.html`.
 
 ## Linearisation of the closed loop at rest
 
-{_table(["mapper", "stable", "model (per 1 ms step)", "spectral radius, regulated modes", "all modes", "neutral modes", "states", "wall time"], linear_rows)}
+{_table(["mapper", "stable", f"model (per {step_ms:g} ms step)", "spectral radius, regulated modes", "all modes", "neutral modes", "states", "wall time"], linear_rows)}
 
 Neutral modes (|λ| within a few 1e-6 of 1) move the state along the set of resting grasps:
 fingertips rolling over the object and force-integral directions the update never reaches.

@@ -1,6 +1,7 @@
 """The network in numpy: derivatives, the torch twin, checkpoints and their errors."""
 
 import json
+import warnings
 
 import numpy as np
 import pytest
@@ -162,3 +163,14 @@ def test_mapper_system_outputs_the_networks_map_and_warns_out_of_range(loop):
     mapper_ad.GetInputPort("plant_state").FixValue(context_ad, InitializeAutoDiff(x)[:, 0])
     value = ExtractValue(mapper_ad.GetOutputPort("object_to_joint_map").Eval(context_ad))[:, 0]
     np.testing.assert_allclose(value, N.reshape(-1), rtol=1e-12, atol=1e-15)
+
+
+def test_a_checkpoint_for_another_grasp_warns(tmp_path):
+    from cybhand_drake.config import GraspConfig
+    from cybhand_drake.systems.neural import OutOfDistributionWarning, default_checkpoint, load_mapper_network
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the shipped one, for the default grasp: no warning
+        load_mapper_network(None, GraspConfig())
+    with pytest.warns(OutOfDistributionWarning, match="another grasp"):
+        load_mapper_network(default_checkpoint(), GraspConfig(squeeze_force=3.0))

@@ -13,7 +13,7 @@ from cybhand_drake.learning.network import load_checkpoint, state_features
 from cybhand_drake.learning.patterns import PatternSet, generate_patterns, load_patterns, rotation_vector
 from cybhand_drake.systems.mapper import analytic_joint_motion
 from cybhand_drake.systems.neural import default_checkpoint
-from cybhand_drake.learning.training import evaluate, train
+from cybhand_drake.learning.training import evaluate, relative_error, split_patterns, train
 
 SMALL = PatternConfig(trajectories=3, configurations=60, period_range=(2.0, 3.0))
 
@@ -118,6 +118,13 @@ def test_training_reduces_the_loss_and_is_deterministic(small_patterns):
     # The kept weights are the best epoch's: evaluating them reproduces its validation error.
     best = history[first.metadata["best_epoch"]]
     assert best["validation_mse_rad2"] == min(h["validation_mse_rad2"] for h in history[1:])
+    _, validation = split_patterns(small_patterns, config.validation_fraction, seed=1)
+    a = small_patterns.subset(validation).arrays
+    mse = np.mean((first.predict(state_features(first.features, a), a["du"]) - a["dtheta"]) ** 2)
+    assert mse == pytest.approx(best["validation_mse_rad2"], rel=1e-4)  # float32 in torch
+    assert best["validation_relative_error"] == pytest.approx(relative_error(first.predict(a["theta"], a["du"]), a["dtheta"]), rel=1e-4)
+    with pytest.raises(ConfigError, match="training diverged"):
+        train(small_patterns, TrainingConfig(hidden=(16,), max_epochs=2, learning_rate=1e30, time_limit_s=0), progress=False)
     with pytest.raises(ConfigError, match="cannot train on 3 patterns"):
         train(small_patterns.subset(np.arange(3)), config, progress=False)
 

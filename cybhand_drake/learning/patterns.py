@@ -35,7 +35,7 @@ from tqdm import tqdm
 from cybhand_drake.config import PatternConfig, ScenarioConfig
 from cybhand_drake.diagram import make_hand
 from cybhand_drake.errors import ConfigError, GraspError
-from cybhand_drake.grasp import SINGULAR_SIGMA, min_singular_values, solve_fingers
+from cybhand_drake.grasp import SINGULAR_SIGMA, full_positions, min_singular_values, solve_fingers
 from cybhand_drake.models import model_digest
 from cybhand_drake.npz import read_npz, write_npz
 from cybhand_drake.systems.mapper import analytic_joint_motion
@@ -130,12 +130,8 @@ class _Kinematics:
         self._x = np.zeros(self.hand.nq + self.hand.nv)
 
     def set(self, theta, u) -> None:
-        hand, x = self.hand, self._x
-        X = _pose(u)
-        x[hand.hand_q] = theta
-        x[hand.object_quaternion_q] = X.rotation().ToQuaternion().wxyz()
-        x[hand.object_position_q] = X.translation()
-        hand.plant.SetPositionsAndVelocities(self.context, x)
+        self._x[: self.hand.nq] = full_positions(self.hand, theta, _pose(u))
+        self.hand.plant.SetPositionsAndVelocities(self.context, self._x)
 
     def joint_map(self, theta, u) -> np.ndarray:
         """N (12, 6) at joint angles Θ and object pose u."""
@@ -284,9 +280,9 @@ def generate_patterns(
     if not rows:
         raise ConfigError("no pattern could be made: every trajectory and configuration was unreachable")
     arrays = {k: np.concatenate([r[k] for r in rows]) for k in ARRAYS}
-    kin = _WORKER.get("kin") or _Kinematics(scenario)
+    kin = _WORKER["kin"] if workers <= 1 else _Kinematics(scenario)  # this scenario's, not a stale one
     metadata = {
-        "patterns": config.__dict__ | {"period_range": list(config.period_range)},
+        "patterns": config.to_dict(),
         "scenario": scenario.to_dict(),
         "seed": seed,
         "model_digest": model_digest(scenario.grasp.object),

@@ -127,17 +127,18 @@ def train(patterns: PatternSet, config: TrainingConfig, seed: int = 0, progress:
     """
     if len(patterns) < 10:
         raise ConfigError(f"cannot train on {len(patterns)} patterns; make more patterns")
-    threads = torch.get_num_threads()
+    threads, deterministic = torch.get_num_threads(), torch.are_deterministic_algorithms_enabled()
     torch.set_num_threads(1)
+    torch.use_deterministic_algorithms(True)
     try:
         return _train(patterns, config, seed, progress)
     finally:
         torch.set_num_threads(threads)
+        torch.use_deterministic_algorithms(deterministic)
 
 
 def _train(patterns: PatternSet, config: TrainingConfig, seed: int, progress: bool) -> Network:
     torch.manual_seed(seed)
-    torch.use_deterministic_algorithms(True)
     train_mask, val_mask = split_patterns(patterns, config.validation_fraction, seed)
     a = patterns.arrays
     s = state_features(config.features, a)
@@ -159,7 +160,8 @@ def _train(patterns: PatternSet, config: TrainingConfig, seed: int, progress: bo
         schedule = torch.optim.lr_scheduler.ReduceLROnPlateau(optimiser, factor=0.5, patience=max(1, config.patience // 3))
     generator = torch.Generator().manual_seed(seed)
     scale2 = float(norm["output_scale"][0]) ** 2
-    val_target_norm2 = float((val_set[2] ** 2).sum())
+    # ‖ΔΘ‖² of the validation targets in units of the output scale (uncentred, as in relative_error).
+    val_target_norm2 = float(np.sum(a["dtheta"][val_mask] ** 2)) / scale2
     def mse(tensors) -> float:
         model.eval()
         with torch.no_grad():
@@ -208,6 +210,10 @@ def _train(patterns: PatternSet, config: TrainingConfig, seed: int, progress: bo
         if config.time_limit_s and row["seconds"] > config.time_limit_s:
             break
     bar.close()
+    if best[1] is None:
+        raise ConfigError(
+            f"training diverged: the validation loss was never finite (learning rate {config.learning_rate})"
+        )
     with torch.no_grad():
         for p, kept in zip(model.parameters(), best[1]):
             p.copy_(kept)
@@ -270,13 +276,16 @@ def run_training(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     patterns = patterns or PatternConfig()
+    # Given files are read first, so a bad one fails before minutes of pattern making.
+    train_set = load_patterns(data) if data is not None else None
+    test_set = load_patterns(test_data) if test_data is not None else None
     made = {}
-    if data is None:
-        made["patterns_train.npz"] = generate_patterns(patterns, seed=seed, progress=progress, workers=workers)
-    if test_data is None:
-        made["patterns_test.npz"] = generate_patterns(held_out_config(patterns), seed=seed + 1, progress=progress, workers=workers)
-    train_set = load_patterns(data) if data is not None else made["patterns_train.npz"]
-    test_set = load_patterns(test_data) if test_data is not None else made["patterns_test.npz"]
+    if train_set is None:
+        train_set = made["patterns_train.npz"] = generate_patterns(patterns, seed=seed, progress=progress, workers=workers)
+    if test_set is None:
+        test_set = made["patterns_test.npz"] = generate_patterns(
+            held_out_config(patterns), seed=seed + 1, progress=progress, workers=workers
+        )
     if save_patterns:
         for name, pattern_set in made.items():
             pattern_set.save(out / name)

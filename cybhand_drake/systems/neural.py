@@ -19,6 +19,7 @@ from pydrake.math import RollPitchYaw_, RotationMatrix_
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from cybhand_drake.config import GraspConfig, ScenarioConfig
 from cybhand_drake.errors import ConfigError
 from cybhand_drake.hand import HandModel, quaternion_to_rotation
 from cybhand_drake.models import model_digest
@@ -38,24 +39,37 @@ def default_checkpoint() -> Path:
     return Path(__file__).resolve().parent.parent / "data" / "network.npz"
 
 
-def load_mapper_network(path, object_name: str) -> Network:
-    """Load a checkpoint for a scenario's hand, or fail clearly.
+def load_mapper_network(path, grasp: GraspConfig) -> Network:
+    """Load a checkpoint for a scenario's hand and grasp, or fail clearly.
+
+    Args:
+        path: the checkpoint; None for the shipped one.
+        grasp: the scenario's grasp (object, its position, contact placement, squeeze).
 
     Raises:
         ConfigError: unreadable checkpoint, or trained on another hand model.
 
     Warns:
-        OutOfDistributionWarning: trained with another object.
+        OutOfDistributionWarning: trained with another object or another grasp.
     """
     path = Path(path) if path is not None else default_checkpoint()
     network = load_checkpoint(path)
-    trained = network.metadata.get("patterns", {}).get("model_digest") or {}
+    provenance = network.metadata.get("patterns", {})
+    trained = provenance.get("model_digest") or {}
+    object_name = grasp.object
     digest = model_digest(object_name)
     if trained.get("hand") not in (None, digest["hand"]):
         raise ConfigError(f"{path} was trained on another hand model (SDF digest differs); retrain with cybhand train")
     if trained.get("object") not in (None, digest["object"]):
         warnings.warn(
             f"{path} was trained with another object than {object_name!r}; its map is probably wrong here",
+            OutOfDistributionWarning,
+            stacklevel=2,
+        )
+    trained_grasp = (provenance.get("scenario") or {}).get("grasp")
+    if trained_grasp is not None and trained_grasp != ScenarioConfig(grasp=grasp).to_dict()["grasp"]:
+        warnings.warn(
+            f"{path} was trained for another grasp ({trained_grasp}); its map is an extrapolation here",
             OutOfDistributionWarning,
             stacklevel=2,
         )
