@@ -30,13 +30,19 @@ from pydrake.systems.framework import BasicVector_, LeafSystem_, ValueProducer
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from cybhand_drake.config import GainsConfig
-from cybhand_drake.grasp_math import cross, grasp_map, internal_force, quaternion_error, right_pseudoinverse
+from cybhand_drake.grasp_math import (
+    cross,
+    grasp_map,
+    internal_force,
+    null_space_projector,
+    quaternion_error,
+    right_pseudoinverse,
+)
 from cybhand_drake.hand import HandModel, quaternion_to_rotation
 from cybhand_drake.systems._scalar import SCALARS, as_scalar
 
 __all__ = ["ComputedTorqueController", "ComputedTorqueController_", "ControlTerms"]
 
-_IDENTITY_12 = np.eye(12)
 
 
 class ControlTerms:
@@ -145,7 +151,7 @@ def ComputedTorqueController_(T):
             # Grasp map, its pseudo-inverse, null-space projector and commanded squeeze.
             G = grasp_map(contacts.r)
             G_pinv = right_pseudoinverse(G)
-            P = _IDENTITY_12 - G_pinv @ G
+            P = null_space_projector(G, G_pinv)
             phi_cd = internal_force(contacts.n_W, self._squeeze, P)
 
             # Pose and twist errors.
