@@ -4,7 +4,9 @@ The 5 s paper scenario with each inverse-Jacobian mapper (analytic, damped least
 squares, neural with the shipped checkpoint), against the same plant started in the
 same grasp and driven by (a) a zero-torque source and (b) a constant torque that
 keeps squeezing the object (the same contact work as the closed loop, without a
-controller). Medians of several repeats, with their interquartile range.
+controller), and (c) the closed loop's wiring with do-nothing Python systems
+(:func:`python_floor`): what the framework charges for four Python LeafSystems
+before any arithmetic. Medians of several repeats, with their interquartile range.
 
     python benchmarks/closed_loop.py [--repeats 3] [--duration 5] [--json bench-results/closed_loop.json]
 """
@@ -18,8 +20,10 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import ConstantVectorSource
+from pydrake.common.value import AbstractValue
+from pydrake.multibody.plant import ContactResults
+from pydrake.systems.framework import DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, MatrixGain
 
 from common import spread
 from cybhand_drake.config import CONTROLLERS, ScenarioConfig
@@ -54,6 +58,102 @@ def plant_alone(config: ScenarioConfig, torque: np.ndarray):
     return diagram, set_state
 
 
+def python_floor(config: ScenarioConfig, torque: np.ndarray):
+    """The closed loop's wiring with do-nothing Python systems, and a state setter.
+
+    A source, mapper, controller (with its discrete integral update) and fingertip
+    sensor with the same ports and connections as :func:`build_closed_loop` makes, whose
+    callbacks only read their inputs and write constant outputs (the controller: the
+    torque that holds the grasp, so the contacts do the same work). Its cost over the
+    plant is what Python LeafSystems cost through the framework before any arithmetic.
+    """
+    loop = build_closed_loop(config)
+    builder = DiagramBuilder()
+    plant, _ = make_plant(config.plant, config.grasp.object, builder)
+    nx = plant.num_multibody_states()
+    source, mapper = builder.AddSystem(_ConstantSource()), builder.AddSystem(_ConstantMapper(nx))
+    controller, sensor = builder.AddSystem(_ConstantController(nx, torque, config.plant.time_step)), builder.AddSystem(_Sensor())
+    B = plant.MakeActuationMatrix()[loop.hand.hand_v, :]
+    to_actuation = builder.AddSystem(MatrixGain(B.T))
+    state = plant.get_state_output_port()
+    builder.Connect(state, mapper.get_input_port(0))
+    builder.Connect(state, controller.get_input_port(0))
+    for i in range(3):
+        builder.Connect(source.get_output_port(i), controller.get_input_port(1 + i))
+    for i in range(2):
+        builder.Connect(mapper.get_output_port(i), controller.get_input_port(4 + i))
+    builder.Connect(plant.get_contact_results_output_port(), sensor.get_input_port(0))
+    builder.Connect(sensor.get_output_port(0), controller.get_input_port(6))
+    builder.Connect(controller.get_output_port(0), to_actuation.get_input_port())
+    builder.Connect(to_actuation.get_output_port(), plant.get_actuation_input_port())
+    for port in (state, source.get_output_port(0), controller.get_output_port(0), sensor.get_output_port(0)):
+        LogVectorOutput(port, builder, config.simulation.log_period)
+    diagram = builder.Build()
+
+    def set_state(context):
+        plant.SetPositionsAndVelocities(plant.GetMyMutableContextFromRoot(context), loop.initial_state())
+
+    return diagram, set_state
+
+
+class _ConstantSource(LeafSystem):
+    def __init__(self):
+        super().__init__()
+        for name in ("pose", "velocity", "acceleration"):
+            self.DeclareVectorOutputPort(name, 6, lambda context, out: out.SetFromVector(np.zeros(6)))
+
+
+class _ConstantMapper(LeafSystem):
+    def __init__(self, nx):
+        super().__init__()
+        self._state = self.DeclareVectorInputPort("plant_state", nx)
+        for name, size in (("map", 72), ("bias", 12)):
+            self.DeclareVectorOutputPort(name, size, self._output(size), {self._state.ticket()})
+
+    def _output(self, size):
+        def calc(context, out):
+            self._state.Eval(context)
+            out.SetFromVector(np.zeros(size))
+
+        return calc
+
+
+class _ConstantController(LeafSystem):
+    def __init__(self, nx, torque, period):
+        super().__init__()
+        sizes = (("plant_state", nx), ("pose", 6), ("velocity", 6), ("acceleration", 6), ("map", 72), ("bias", 12))
+        self._inputs = [self.DeclareVectorInputPort(name, size) for name, size in sizes]
+        self._forces = self.DeclareVectorInputPort("forces", 12)
+        self._torque = torque
+        self.DeclareDiscreteState(18)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+        tickets = {port.ticket() for port in self._inputs} | {self.xd_ticket()}
+        self.DeclareVectorOutputPort("torque", 12, self._output, tickets)
+
+    def _output(self, context, out):
+        for port in self._inputs:
+            port.Eval(context)
+        out.SetFromVector(self._torque)
+
+    def _update(self, context, state):
+        self._forces.Eval(context)
+        state.set_value(0, context.get_discrete_state(0).CopyToVector())
+
+
+class _Sensor(LeafSystem):
+    def __init__(self):
+        super().__init__()
+        self._results = self.DeclareAbstractInputPort("contact_results", AbstractValue.Make(ContactResults()))
+        self.DeclareVectorOutputPort("forces", 12, self._output, {self._results.ticket()})
+
+    def _output(self, context, out):
+        results = self._results.Eval(context)
+        forces = np.zeros(12)
+        for k in range(results.num_point_pair_contacts()):
+            forces[:3] += results.point_pair_contact_info(k).contact_force()
+        out.SetFromVector(forces)
+
+
 def measure(repeats: int = 3, duration: float = 5.0) -> dict:
     """Wall times of every case, interleaved so that machine load affects each alike.
 
@@ -67,7 +167,11 @@ def measure(repeats: int = 3, duration: float = 5.0) -> dict:
     reference.set_initial_conditions(context)
     holding = reference.controller.GetOutputPort("joint_torque").Eval(reference.controller.GetMyContextFromRoot(context))
 
-    cases = {"plant_zero_torque": plant_alone(base, np.zeros(12)), "plant_holding_torque": plant_alone(base, holding)}
+    cases = {
+        "plant_zero_torque": plant_alone(base, np.zeros(12)),
+        "plant_holding_torque": plant_alone(base, holding),
+        "python_floor": python_floor(base, holding),
+    }
     for controller in CONTROLLERS:
         loop = build_closed_loop(ScenarioConfig(controller=controller))
         cases[f"closed_loop_{controller}"] = (loop.diagram, loop.set_initial_conditions)
@@ -85,6 +189,7 @@ def measure(repeats: int = 3, duration: float = 5.0) -> dict:
         "real_time_factor": {name: duration / t for name, t in median.items()},
         "step_us": {name: t / steps * 1e6 for name, t in median.items()},
     }
+    result["python_floor_over_plant_only"] = median["python_floor"] / median["plant_zero_torque"]
     for controller in CONTROLLERS:
         closed = median[f"closed_loop_{controller}"]
         result[f"closed_loop_over_plant_only_{controller}"] = closed / median["plant_zero_torque"]

@@ -6,12 +6,17 @@ repeated timings with their interquartile range.
 
 Per control step (batch 1):
 
-- ``analytic``: what AnalyticMapper does when the state changes: contact geometry,
-  four Drake fingertip Jacobians and bias accelerations, and the exact 3×3 solves
-  of N = κ_h⁻¹Gᵀ and b; timed through the system (fix its input, evaluate N and b).
-- ``dls``: the same with the damped least-squares inverse (one SVD per finger).
+- ``analytic``: what AnalyticMapper does when the state changes: finger kinematics,
+  contact geometry, fingertip Jacobians and bias accelerations, and the exact 3×3
+  solves of N = κ_h⁻¹Gᵀ and b, in the compiled kernel
+  (:func:`cybhand_drake.kernels.mapper_motion`); timed through the system (fix its
+  input, evaluate N and b).
+- ``analytic_drake``: the same N and b through Drake's kinematics from Python (four
+  Jacobians, four bias accelerations, body poses) and the numpy solves: the
+  AutoDiffXd-capable path, which the float mapper used before the kernel.
+- ``dls``: the compiled mapper with the damped least-squares inverse (σ_min per finger).
 - ``neural``: what NeuralMapper does: state features, the network and its
-  forward-mode derivative (numpy, float64), through the system.
+  forward-mode derivative (compiled float64 layers), through the system.
 - ``neural_torch``: the same N and b from the same weights in torch (float64,
   ``torch.inference_mode``, batch 1, the forward-mode derivative carried through
   the layers as numpy does it), from the state vector to numpy arrays; ``neural_torch_forward`` is the bare
@@ -42,6 +47,7 @@ from pydrake.systems.analysis import Simulator
 from common import per_call_us
 from cybhand_drake.config import ScenarioConfig
 from cybhand_drake.diagram import build_closed_loop, make_mapper
+from cybhand_drake.systems.mapper import analytic_joint_motion
 from cybhand_drake.grasp_math import skew
 from cybhand_drake.learning.network import Network
 from cybhand_drake.learning.training import TorchNetwork
@@ -119,6 +125,12 @@ def _mapper_step(mapper, states):
             output.Eval(context)
 
     return [lambda x=x: step(x) for x in states]
+
+
+def _drake_joint_motion(hand, context, x):
+    """N and b at x through Drake's kinematics, on a context of the hand's plant."""
+    hand.plant.SetPositionsAndVelocities(context, x)
+    return analytic_joint_motion(hand, context, x)
 
 
 def _controller_step(name: str, times, states):
@@ -207,6 +219,10 @@ def measure(duration: float = 0.5, repeats: int = 15, number: int = 200, batch: 
     model = torch_twin(network)
     torch_map, torch_forward = _torch_joint_map(model, network, hand)
     steps = {name: per_call_us(_mapper_step(mapper, states), repeats, number) for name, mapper in mappers.items()}
+    drake_context = hand.plant.CreateDefaultContext()
+    steps["analytic_drake"] = per_call_us(
+        [lambda x=x: _drake_joint_motion(hand, drake_context, x) for x in states], repeats, number
+    )
     steps["neural_torch"] = per_call_us([lambda x=x: torch_map(x) for x in states], repeats, number)
     steps["neural_torch_forward"] = per_call_us([lambda x=x: torch_forward(x) for x in states], repeats, number)
     for name in MAPPERS:

@@ -12,6 +12,7 @@ S_i the centre of its fingertip sphere; C_i the contact point.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,6 +21,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable
 
 from cybhand_drake.errors import ModelError
+from cybhand_drake.kernels import HandParameters
 from cybhand_drake.models import OBJECT_INSTANCE
 from cybhand_drake.systems._scalar import elements, sqrt
 
@@ -263,6 +265,11 @@ class HandModel:
         self._context = plant.CreateDefaultContext()
         self._memoise = isinstance(plant, MultibodyPlant)
         self._last = None
+
+    @functools.cached_property
+    def parameters(self):
+        """The :class:`~cybhand_drake.kernels.HandParameters` of this (float) model, for the compiled kernels."""
+        return HandParameters.from_hand(self)
 
     def converted(self, T) -> "HandModel":
         """This model on a copy of its plant in scalar type T (float: itself)."""

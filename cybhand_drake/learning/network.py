@@ -30,10 +30,12 @@ and stored with the weights in a ``.npz`` checkpoint (no pickled objects).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from numba import njit
 
 from cybhand_drake.errors import ConfigError
 from cybhand_drake.npz import read_npz, write_npz
@@ -58,26 +60,66 @@ def state_features(features: str, arrays: dict) -> np.ndarray:
     return np.concatenate([arrays["u"], arrays["dtheta_prev"]], axis=1)
 
 
-def _jet(layers, z, V, a=None, b=None):
-    """A tanh network's value f(z), derivatives f'(z)·V (columns), and f''(z)[a, b] if a, b are given.
+@njit(cache=True)
+def _jet(layers, z, V, a, b, second):
+    """A tanh network's value f(z), derivatives f'(z)·V (columns), and f''(z)[a, b] if ``second``.
 
-    Any scalar type (float or AutoDiffXd object arrays).
+    Compiled for float; :func:`jet` runs the same code on AutoDiffXd object arrays.
+    Without ``second`` the last value returned is zero.
     """
-    second = a is not None
-    h, hV = z, V
-    if second:
-        ha, hb, hab = a, b, np.zeros_like(a)
-    for i, (W, c) in enumerate(layers):
-        s, sV = W @ h + c, W @ hV
-        if second:
-            sa, sb, sab = W @ ha, W @ hb, W @ hab
-        if i == len(layers) - 1:
-            return s, sV, (sab if second else None)
+    h, hV, ha, hb, hab = z, V, a, b, np.zeros_like(a)
+    for i in range(len(layers) - 1):
+        W, c = layers[i]
+        s = W @ h + c
         t = np.tanh(s)
         d1 = 1 - t * t
-        h, hV = t, d1[:, None] * sV
         if second:
+            sa, sb, sab = W @ ha, W @ hb, W @ hab
             ha, hb, hab = d1 * sa, d1 * sb, -2 * t * d1 * sa * sb + d1 * sab
+        h, hV = t, np.expand_dims(d1, 1) * (W @ hV)
+    W, c = layers[-1]
+    return W @ h + c, W @ hV, (W @ hab if second else np.zeros_like(c))
+
+
+def jet(layers, z, V, a=None, b=None):
+    """f(z), f'(z)·V and f''(z)[a, b] (None without a, b) of a tanh network; any scalar type.
+
+    Args:
+        layers: [(W (n_out, n_in), c (n_out,))]; z: (n,) input; V: (n, k) directions;
+        a, b: (n,) directions of the second derivative, or None.
+    """
+    second = a is not None
+    if not second:
+        a = b = np.zeros(len(z))
+    arrays = (z, V, a, b)
+    if any(x.dtype == object for x in arrays):
+        value, first, hessian = _jet.py_func(tuple(layers), *arrays, second)
+    else:
+        value, first, hessian = _jet(tuple(layers), z, np.ascontiguousarray(V), a, b, second)
+    return value, first, (hessian if second else None)
+
+
+@njit(cache=True)
+def _joint_map(jet_fn, layers, bilinear, zs, zs_dot, twist, motion_mean, motion_scale, output_scale):
+    """N (12, 6) and b (12,) from normalised state features zs and their rate zs_dot.
+
+    ``jet_fn`` is :func:`_jet` when compiled and its ``py_func`` on AutoDiffXd, so one
+    text serves both.
+    """
+    n = len(zs)
+    if bilinear:
+        none = np.zeros_like(zs)
+        g, g_dot, _ = jet_fn(layers, zs, np.expand_dims(zs_dot, 1), none, none, False)
+        scale = np.expand_dims(output_scale, 1) / np.expand_dims(motion_scale, 0)
+        return scale * g.reshape(12, 6), (scale * g_dot.reshape(12, 6)) @ twist
+    V = np.zeros((n + 6, 6))
+    for k in range(6):
+        V[n + k, k] = 1.0 / motion_scale[k]
+    z = np.concatenate((zs, -motion_mean / motion_scale))
+    a = np.concatenate((np.zeros_like(zs), twist / motion_scale))
+    b = np.concatenate((zs_dot, np.zeros_like(twist)))
+    _, J, H = jet_fn(layers, z, V, a, b, True)
+    return np.expand_dims(output_scale, 1) * J, output_scale * H
 
 
 @dataclass
@@ -134,7 +176,7 @@ class Network:
         zm = -self.motion_mean / self.motion_scale
         V = np.vstack([np.zeros((len(self.state_mean), 6)), np.diag(1 / self.motion_scale)])
         return np.array(
-            [self.output_scale[:, None] * _jet(self.layers, np.r_[z, zm], V)[1] for z in zs]
+            [self.output_scale[:, None] * jet(self.layers, np.r_[z, zm], V)[1] for z in zs]
         )
 
     def _forward(self, z: np.ndarray) -> np.ndarray:
@@ -154,23 +196,24 @@ class Network:
         """
         zs = (s - self.state_mean) / self.state_scale
         zs_dot = s_dot / self.state_scale
-        if self.architecture == "bilinear":
-            g, g_dot, _ = _jet(self.layers, zs, zs_dot[:, None])
-            N = self.output_scale[:, None] * g.reshape(12, 6) / self.motion_scale
-            N_dot = self.output_scale[:, None] * g_dot[:, 0].reshape(12, 6) / self.motion_scale
-            return N, N_dot @ twist
-        n = len(zs)
-        z = np.concatenate([zs, -self.motion_mean / self.motion_scale])
-        V = np.vstack([np.zeros((n, 6)), np.diag(1 / self.motion_scale)])
-        a = np.concatenate([np.zeros(n), twist / self.motion_scale])
-        b = np.concatenate([zs_dot, np.zeros(6)])
-        _, J, H = _jet(self.layers, z, V, a, b)
-        return self.output_scale[:, None] * J, self.output_scale * H
+        args = (self.architecture == "bilinear", zs, zs_dot, twist, self.motion_mean, self.motion_scale, self.output_scale)
+        if any(x.dtype == object for x in (zs, zs_dot, twist)):
+            return _joint_map.py_func(_jet.py_func, tuple(self.layers), *args)
+        return _joint_map(_jet, self._compiled_layers, *args)
+
+    @functools.cached_property
+    def _compiled_layers(self) -> tuple:
+        return tuple((np.ascontiguousarray(W, float), np.ascontiguousarray(c, float)) for W, c in self.layers)
+
+    @functools.cached_property
+    def _range(self) -> tuple:
+        margin = RANGE_MARGIN * (self.state_high - self.state_low)
+        return self.state_low - margin, self.state_high + margin
 
     def out_of_range(self, s) -> list[str]:
         """Names of the state features in s (n,) outside the training range (with a margin)."""
-        margin = RANGE_MARGIN * (self.state_high - self.state_low)
-        bad = (s < self.state_low - margin) | (s > self.state_high + margin)
+        low, high = self._range
+        bad = (s < low) | (s > high)
         if not bad.any():
             return []
         return [name for name, b in zip(FEATURE_NAMES[self.features], bad) if b]

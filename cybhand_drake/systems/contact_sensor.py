@@ -44,9 +44,13 @@ def FingertipForceSensor_(T):
         def _construct(self, hand: HandModel, converter=None):
             LeafSystem_[T].__init__(self, converter)
             self._hand = hand
-            # Plain ints: comparing and hashing BodyIndex objects costs more than the forces.
-            self._finger_of_body = {int(body.index()): i for i, body in enumerate(hand.tip_bodies)}
-            self._object = int(hand.object_body.index())
+            # (body A, body B) as plain ints → (finger, sign): comparing and hashing BodyIndex
+            # objects costs more than the forces.
+            obj = int(hand.object_body.index())
+            self._pairs = {}
+            for i, body in enumerate(hand.tip_bodies):
+                self._pairs[(int(body.index()), obj)] = (i, 1.0)
+                self._pairs[(obj, int(body.index()))] = (i, -1.0)
             self._results_port = self.DeclareAbstractInputPort("contact_results", AbstractValue.Make(ContactResults_[T]()))
             self.DeclareVectorOutputPort("fingertip_forces", 12, self._calc_forces, {self._results_port.ticket()})
             self.DeclareVectorOutputPort(
@@ -63,28 +67,19 @@ def FingertipForceSensor_(T):
             turns both into the force on the object and its outward normal.
             """
             results = self._results_port.Eval(context)
-            finger_of_body, obj = self._finger_of_body, self._object
+            pairs = self._pairs
             for k in range(results.num_point_pair_contacts()):
                 info = results.point_pair_contact_info(k)
-                a = int(info.bodyA_index())
-                if a == obj:
-                    i = finger_of_body.get(int(info.bodyB_index()))
-                    if i is not None:
-                        yield i, -1.0, info
-                else:
-                    i = finger_of_body.get(a)
-                    if i is not None and int(info.bodyB_index()) == obj:
-                        yield i, 1.0, info
+                hit = pairs.get((int(info.bodyA_index()), int(info.bodyB_index())))
+                if hit is not None:
+                    yield hit[0], hit[1], info
 
         def finger_forces(self, context, with_normals: bool = True):
             """(forces (4, 3), outward object normals (4, 3) or None) of the current contacts."""
             forces = np.zeros((4, 3), dtype=object if T is not float else float)
             normals = np.zeros((4, 3)) if with_normals else None
             for i, sign, info in self._finger_contacts(context):
-                if sign > 0:
-                    forces[i] += info.contact_force()
-                else:
-                    forces[i] -= info.contact_force()
+                forces[i] += sign * info.contact_force()
                 if with_normals:
                     normals[i] = sign * _normal_BA_W(info.point_pair())
             return forces, normals

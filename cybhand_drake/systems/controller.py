@@ -39,10 +39,10 @@ from cybhand_drake.grasp_math import (
     right_pseudoinverse,
 )
 from cybhand_drake.hand import HandModel, quaternion_to_rotation
+from cybhand_drake.kernels import TERM_SLICES, eq11
 from cybhand_drake.systems._scalar import SCALARS, as_scalar
 
 __all__ = ["ComputedTorqueController", "ComputedTorqueController_", "ControlTerms"]
-
 
 
 class ControlTerms:
@@ -60,6 +60,25 @@ class ControlTerms:
 
     def __init__(self, **values):
         self.__dict__.update(values)
+
+    @classmethod
+    def from_stacked(cls, stacked: np.ndarray) -> "ControlTerms":
+        """The terms of the flat output of :func:`cybhand_drake.kernels.eq11`, each read on first use (a view)."""
+        terms = cls()
+        terms._stacked = stacked
+        return terms
+
+    def __getattr__(self, name):
+        # Only reached for a term not yet read from the stacked kernel output.
+        stacked = self.__dict__.get("_stacked")
+        if stacked is None or name not in _TERM_SLICES:
+            raise AttributeError(name)
+        shape, start, end = _TERM_SLICES[name]
+        value = self.__dict__[name] = stacked[start:end].reshape(shape)
+        return value
+
+
+_TERM_SLICES = {name: (shape, start, end) for name, shape, start, end in TERM_SLICES}
 
 
 @TemplateSystem.define("ComputedTorqueController_", T_list=SCALARS)
@@ -97,6 +116,11 @@ def ComputedTorqueController_(T):
             # Inverse-dynamics arguments: v̇ (hand rows set per call, object rows zero), no forces.
             self._vdot = as_scalar(np.zeros(hand.nv), T)
             self._no_forces = MultibodyForces_[T](self._hand.plant)
+            # The compiled kernel's gain and damping arguments (float only).
+            self._kernel_gains = (
+                np.r_[self._kp, self._kd, self._ki, self._zi, squeeze_force].astype(float),
+                np.asarray(hand.joint_damping, float),
+            )
             nx = hand.nq + hand.nv
             self._state_port = self.DeclareVectorInputPort("plant_state", nx)
             self._pose_port = self.DeclareVectorInputPort("object_pose_desired", 6)
@@ -136,15 +160,23 @@ def ComputedTorqueController_(T):
             value.set_value(self._compute_terms(context))
 
         def _compute_terms(self, context) -> ControlTerms:
-            hand = self._hand
             # Inputs first: evaluating them may run the mapper, which shares the hand's context.
-            N = self._map_port.Eval(context).reshape(12, 6)
+            N = self._map_port.Eval(context)
             b = self._bias_port.Eval(context)
             x = self._state_port.Eval(context)
             u_d = self._pose_port.Eval(context)
             u_dot_d = self._velocity_port.Eval(context)
             u_ddot_d = self._acceleration_port.Eval(context)
             integral = context.get_discrete_state(self._integral).CopyToVector()
+            if T is float:
+                hand = self._hand.parameters
+                stacked = eq11(x, u_d, u_dot_d, u_ddot_d, N, b, integral, *hand.geometric, *hand.inertial, *self._kernel_gains)
+                return ControlTerms.from_stacked(stacked)
+            return self._eq11_terms(x, u_d, u_dot_d, u_ddot_d, N.reshape(12, 6), b, integral)
+
+        def _eq11_terms(self, x, u_d, u_dot_d, u_ddot_d, N, b, integral) -> ControlTerms:
+            """Eq. 11 in any scalar type, through Drake's kinematics (the compiled kernel's reference)."""
+            hand = self._hand
             kinematics = hand.kinematics(x)
             plant, ctx, contacts = hand.plant, kinematics.context, kinematics.contacts
 

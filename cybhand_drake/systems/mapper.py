@@ -23,6 +23,7 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 
 from cybhand_drake.grasp_math import dls_damping, skew, solve
 from cybhand_drake.hand import GraspKinematics, HandModel
+from cybhand_drake.kernels import mapper_motion
 from cybhand_drake.systems._scalar import SCALARS, as_scalar, values_of
 
 __all__ = ["AnalyticMapper", "AnalyticMapper_", "analytic_joint_motion", "declare_mapper_ports", "joint_motion"]
@@ -106,6 +107,9 @@ def AnalyticMapper_(T):
     class Impl(LeafSystem_[T]):
         """κ_h⁻¹ computed from the model plant's kinematics, exact or damped least squares.
 
+        In float the compiled :func:`cybhand_drake.kernels.mapper_motion` evaluates it;
+        in AutoDiffXd, :func:`joint_motion` through Drake's kinematics.
+
         Args:
             hand: a float HandModel on the controller's model plant.
             damping: None (exact inverse) or (ε [m/rad], λ_max [m/rad]).
@@ -123,7 +127,12 @@ def AnalyticMapper_(T):
 
         def _calc_motion(self, context, value):
             x = self._state_port.Eval(context)
-            value.set_value(joint_motion(self._hand, self._hand.kinematics(x), x, self._damping))
+            if T is float:
+                threshold, max_damping = self._damping if self._damping is not None else (1.0, 0.0)
+                stacked = mapper_motion(x, *self._hand.parameters.geometric, threshold, max_damping)
+                value.set_value((stacked[:72].reshape(12, 6), stacked[72:]))
+            else:
+                value.set_value(joint_motion(self._hand, self._hand.kinematics(x), x, self._damping))
 
     return Impl
 

@@ -12,6 +12,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector_, LeafSystem_, ValueProducer
 from pydrake.systems.scalar_conversion import TemplateSystem
@@ -19,16 +20,17 @@ from pydrake.trajectories import Trajectory
 
 from cybhand_drake.config import TrajectoryConfig
 from cybhand_drake.errors import ConfigError
-from cybhand_drake.systems._scalar import SCALARS, as_scalar, cos, elements, sin, values_of
+from cybhand_drake.systems._scalar import SCALARS, as_scalar, values_of
 
 __all__ = ["SinusoidReference", "TrajectoryReference", "ObjectTrajectorySource", "ObjectTrajectorySource_", "rpy_to_angular"]
 
 
+@njit(cache=True)
 def rpy_to_angular(rpy, rpy_dot, rpy_ddot):
     """World-frame angular velocity and acceleration from roll-pitch-yaw rates.
 
     ω_W = E(rpy) rpẏ with E = [[cψ cθ, −sψ, 0], [sψ cθ, cψ, 0], [−sθ, 0, 1]] for
-    rpy = (φ, θ, ψ), and α_W = E rpÿ + Ė rpẏ.
+    rpy = (φ, θ, ψ), and α_W = E rpÿ + Ė rpẏ. Compiled (float only).
 
     Args:
         rpy, rpy_dot, rpy_ddot: (3,) angles [rad], rates [rad/s], accelerations [rad/s²].
@@ -36,10 +38,10 @@ def rpy_to_angular(rpy, rpy_dot, rpy_ddot):
     Returns:
         (ω_W (3,) [rad/s], α_W (3,) [rad/s²]).
     """
-    _, p, y = elements(rpy)
-    rd, pd, yd = elements(rpy_dot)
-    rdd, pdd, ydd = elements(rpy_ddot)
-    cp, sp, cy, sy = cos(p), sin(p), cos(y), sin(y)
+    p, y = rpy[1], rpy[2]
+    rd, pd, yd = rpy_dot[0], rpy_dot[1], rpy_dot[2]
+    rdd, pdd, ydd = rpy_ddot[0], rpy_ddot[1], rpy_ddot[2]
+    cp, sp, cy, sy = np.cos(p), np.sin(p), np.cos(y), np.sin(y)
     # E and Ė written out row by row (Ė's last column is zero).
     omega = np.array([cy * cp * rd - sy * pd, sy * cp * rd + cy * pd, -sp * rd + yd])
     alpha = np.array(
@@ -50,6 +52,19 @@ def rpy_to_angular(rpy, rpy_dot, rpy_ddot):
         ]
     )
     return omega, alpha
+
+
+@njit(cache=True)
+def _desired_motion(u, u_dot, u_ddot):
+    """(pose, twist, acceleration) stacked (18,), the angular parts as ω_W and α_W."""
+    omega, alpha = rpy_to_angular(u[3:], u_dot[3:], u_ddot[3:])
+    out = np.empty(18)
+    out[:6] = u
+    out[6:9] = u_dot[:3]
+    out[9:12] = omega
+    out[12:15] = u_ddot[:3]
+    out[15:] = alpha
+    return out
 
 
 @dataclass(frozen=True)
@@ -70,8 +85,10 @@ class SinusoidReference:
 
     def __post_init__(self):
         # Arrays made once: the source calls the reference at every step.
+        w = 2 * math.pi / self.period
         object.__setattr__(self, "_offset", np.asarray(self.offset, float))
         object.__setattr__(self, "_amplitude", np.asarray(self.amplitude, float))
+        object.__setattr__(self, "_rates", (w, w * self._amplitude, -w * w * self._amplitude))
 
     @classmethod
     def from_config(cls, config: TrajectoryConfig, offset) -> "SinusoidReference":
@@ -80,11 +97,10 @@ class SinusoidReference:
 
     def __call__(self, t: float):
         """(u, u̇, ü), each (6,), at time t [s]."""
-        w = 2 * math.pi / self.period
-        a = self._amplitude
+        w, velocity, acceleration = self._rates
         angle = w * t + self.phase
-        s, c = math.sin(angle), math.cos(angle)
-        return self._offset + a * s, a * w * c, -a * w * w * s
+        s = math.sin(angle)
+        return self._offset + s * self._amplitude, math.cos(angle) * velocity, s * acceleration
 
 
 class TrajectoryReference:
@@ -130,16 +146,20 @@ def ObjectTrajectorySource_(T):
 
         def evaluate(self, t: float):
             """(pose, twist, acceleration), each (6,) float, at time t [s]."""
+            stacked = self._stacked(t)
+            return stacked[:6], stacked[6:12], stacked[12:]
+
+        def _stacked(self, t: float):
             u, u_dot, u_ddot = self._reference(t)
-            omega, alpha = rpy_to_angular(u[3:], u_dot[3:], u_ddot[3:])
-            return u, np.concatenate([u_dot[:3], omega]), np.concatenate([u_ddot[:3], alpha])
+            return _desired_motion(np.asarray(u, float), np.asarray(u_dot, float), np.asarray(u_ddot, float))
 
         def _calc_motion(self, context, value):
-            value.set_value([as_scalar(v, T) for v in self.evaluate(values_of(context.get_time()))])
+            stacked = self._stacked(values_of(context.get_time()))
+            value.set_value(stacked if T is float else as_scalar(stacked, T))
 
         def _output(self, i):
             def calc(context, output: BasicVector_[T]):
-                output.SetFromVector(self._motion.Eval(context)[i])
+                output.SetFromVector(self._motion.Eval(context)[6 * i : 6 * i + 6])
 
             return calc
 

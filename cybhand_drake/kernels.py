@@ -1,0 +1,658 @@
+"""Compiled float kernels of the per-step computations of the closed loop.
+
+The systems of :mod:`cybhand_drake.systems` exist in float and AutoDiffXd. In
+AutoDiffXd (linearisation) they evaluate through Drake's kinematics and the numpy
+grasp mathematics of :mod:`cybhand_drake.grasp_math`. In float, at every 1 ms step of
+a simulation, the same quantities come from the numba kernels here, which cost a few
+microseconds where a chain of Python and pybind calls costs hundreds:
+
+- :func:`finger_kinematics`: each finger's body poses, joint axes and joint origins;
+- :func:`grasp_contacts`: contact points, normals, lever arms and the Jacobians κ_i;
+- :func:`contact_bias`: κ̇_i Θ̇_i, the bias acceleration of each contact point;
+- :func:`joint_motion`: N = κ_h⁻¹ Gᵀ and b, exact or damped least squares;
+- :func:`hand_inverse_dynamics`: M_h Θ̈ + N_h and the gravity torques C_h;
+- :func:`eq11`: every term of the controller's Eq. 11.
+
+Nothing geometric or inertial is written here: :class:`HandParameters` reads the joint
+frames, axes and spatial inertias from the MultibodyPlant built from the SDF. Tests
+check each kernel against Drake (Jacobians, bias accelerations,
+``CalcInverseDynamics``, gravity forces) and the controller against its AutoDiffXd
+evaluation.
+
+Frames as in :mod:`cybhand_drake.hand`: W world, O object, B_ij the j-th link of
+finger i (knuckle, proximal, distal), F_ij / M_ij the joint frames on parent and child.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from cybhand_drake.errors import ModelError
+
+__all__ = [
+    "HandParameters",
+    "TERMS",
+    "TERM_SLICES",
+    "contact_bias",
+    "eq11",
+    "finger_kinematics",
+    "mapper_motion",
+    "grasp_contacts",
+    "hand_inverse_dynamics",
+    "joint_motion",
+]
+
+#: State layout the kernels read (checked by :class:`cybhand_drake.hand.HandModel`):
+#: q = (Θ_h (12), quaternion w x y z, p_WO), v = (Θ̇_h (12), ω_WO, v_WO).
+_QUAT, _POS, _NQ, _OMEGA, _VEL = 12, 16, 19, 12, 15
+
+
+@dataclass(frozen=True)
+class HandParameters:
+    """Kinematic, inertial and contact parameters of hand and object, from a float plant.
+
+    Attributes:
+        X_PF: (4, 3, 4, 4) pose of each joint's parent frame F: in W for the first joint
+            (the palm is welded to the world), in the previous link's frame after it [m].
+        axis: (4, 3, 3) joint axes, in F (= in M) [-].
+        X_MB: (4, 3, 4, 4) pose of each link's body frame in its joint's child frame M [m].
+        p_TipS: (3,) fingertip sphere centre in the distal-link frame [m].
+        box: whether the object is a box (else a sphere); half_size: (3,) its half extents [m].
+        mass: (4, 3) link masses [kg]; com: (4, 3, 3) centres of mass in B [m];
+        inertia: (4, 3, 3, 3) rotational inertias about the centre of mass, in B [kg m²].
+        reflected_inertia: (4, 3) actuator rotor inertias reflected to the joints [kg m²].
+        gravity: (3,) gravity acceleration in W [m/s²].
+        object_inertia: (10,) object mass [kg], then its rotational inertia about O in O,
+            row-major [kg m²].
+    """
+
+    X_PF: np.ndarray
+    axis: np.ndarray
+    X_MB: np.ndarray
+    p_TipS: np.ndarray
+    box: bool
+    half_size: np.ndarray
+    mass: np.ndarray
+    com: np.ndarray
+    inertia: np.ndarray
+    reflected_inertia: np.ndarray
+    gravity: np.ndarray
+    object_inertia: np.ndarray
+
+    @classmethod
+    def from_hand(cls, hand) -> "HandParameters":
+        """Read the parameters of a float :class:`~cybhand_drake.hand.HandModel`'s plant.
+
+        Raises:
+            ModelError: a finger is not a serial chain from a link welded to the world
+                to its distal link.
+        """
+        plant = hand.plant
+        context = plant.CreateDefaultContext()
+        welded = {int(b.index()) for b in plant.GetBodiesWeldedTo(plant.world_body())}
+        reflected = {}
+        for index in plant.GetJointActuatorIndices():
+            actuator = plant.get_joint_actuator(index)
+            reflected[int(actuator.joint().index())] = actuator.default_reflected_inertia()
+        X_PF, axis, X_MB, mass, com, inertia, rotor = [], [], [], [], [], [], []
+        for finger, joints in enumerate(np.reshape(hand.joints, (4, 3))):
+            parent = joints[0].parent_body()
+            if int(parent.index()) not in welded:
+                raise ModelError(f"finger {finger + 1}'s first joint must hang from a link welded to the world")
+            X_WP = plant.EvalBodyPoseInWorld(context, parent)
+            for j, joint in enumerate(joints):
+                if j > 0 and joint.parent_body().index() != joints[j - 1].child_body().index():
+                    raise ModelError(f"finger {finger + 1}'s joints must form a serial chain")
+                X_P = joint.frame_on_parent().GetFixedPoseInBodyFrame()
+                X_PF.append((X_WP @ X_P if j == 0 else X_P).GetAsMatrix4())
+                axis.append(joint.revolute_axis())
+                X_MB.append(joint.frame_on_child().GetFixedPoseInBodyFrame().inverse().GetAsMatrix4())
+                spatial = joint.child_body().default_spatial_inertia()
+                mass.append(spatial.get_mass())
+                com.append(spatial.get_com())
+                inertia.append(spatial.Shift(spatial.get_com()).CalcRotationalInertia().CopyToFullMatrix3())
+                rotor.append(reflected.get(int(joint.index()), 0.0))
+            if joints[2].child_body().index() != hand.tip_bodies[finger].index():
+                raise ModelError(f"finger {finger + 1}'s third joint must carry its distal link")
+
+        def stack(values, shape):
+            return np.ascontiguousarray(np.reshape(values, shape), dtype=float)
+
+        geometry = hand.geometry
+        return cls(
+            X_PF=stack(X_PF, (4, 3, 4, 4)),
+            axis=stack(axis, (4, 3, 3)),
+            X_MB=stack(X_MB, (4, 3, 4, 4)),
+            p_TipS=stack(geometry.p_TipS, (3,)),
+            box=geometry.object_shape == "box",
+            half_size=stack(geometry.object_half_size, (3,)),
+            mass=stack(mass, (4, 3)),
+            com=stack(com, (4, 3, 3)),
+            inertia=stack(inertia, (4, 3, 3, 3)),
+            reflected_inertia=stack(rotor, (4, 3)),
+            gravity=stack(hand.gravity, (3,)),
+            object_inertia=stack(np.r_[hand.object_mass, np.ravel(hand.I_O)], (10,)),
+        )
+
+    @property
+    def geometric(self) -> tuple:
+        """The arguments of :func:`mapper_motion` and :func:`eq11` after the state: X_PF … half_size."""
+        return self.X_PF, self.axis, self.X_MB, self.p_TipS, self.box, self.half_size
+
+    @property
+    def inertial(self) -> tuple:
+        """The arguments of :func:`eq11` after the geometric ones: mass … object_inertia."""
+        return self.mass, self.com, self.inertia, self.reflected_inertia, self.gravity, self.object_inertia
+
+
+# -- 3-vectors as tuples (no allocation), 3×3 matrices as arrays ------------------------
+@njit(cache=True, inline="always")
+def _t(a):
+    return (a[0], a[1], a[2])
+
+
+@njit(cache=True, inline="always")
+def _store(out, a):
+    out[0], out[1], out[2] = a[0], a[1], a[2]
+
+
+@njit(cache=True, inline="always")
+def _add(a, b):
+    return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
+
+
+@njit(cache=True, inline="always")
+def _sub(a, b):
+    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
+
+
+@njit(cache=True, inline="always")
+def _scale(a, s):
+    return (a[0] * s, a[1] * s, a[2] * s)
+
+
+@njit(cache=True, inline="always")
+def _cross(a, b):
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+@njit(cache=True, inline="always")
+def _dot(a, b):
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+@njit(cache=True, inline="always")
+def _mv(A, v):
+    return (
+        A[0, 0] * v[0] + A[0, 1] * v[1] + A[0, 2] * v[2],
+        A[1, 0] * v[0] + A[1, 1] * v[1] + A[1, 2] * v[2],
+        A[2, 0] * v[0] + A[2, 1] * v[1] + A[2, 2] * v[2],
+    )
+
+
+@njit(cache=True, inline="always")
+def _mtv(A, v):
+    """Aᵀ v."""
+    return (
+        A[0, 0] * v[0] + A[1, 0] * v[1] + A[2, 0] * v[2],
+        A[0, 1] * v[0] + A[1, 1] * v[1] + A[2, 1] * v[2],
+        A[0, 2] * v[0] + A[1, 2] * v[1] + A[2, 2] * v[2],
+    )
+
+
+@njit(cache=True, inline="always")
+def _mm(A, B, out):
+    """out = A B."""
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = A[i, 0] * B[0, j] + A[i, 1] * B[1, j] + A[i, 2] * B[2, j]
+
+
+@njit(cache=True, inline="always")
+def _translation(X):
+    return (X[0, 3], X[1, 3], X[2, 3])
+
+
+@njit(cache=True)
+def _solve(A, B):
+    """X with A X = B, Gaussian elimination with partial pivoting (A (n, n), B (n, m)); A, B kept."""
+    n, m = B.shape
+    a = A.copy()
+    x = B.copy()
+    for k in range(n):
+        p = k
+        for i in range(k + 1, n):
+            if abs(a[i, k]) > abs(a[p, k]):
+                p = i
+        if p != k:
+            for j in range(n):
+                a[k, j], a[p, j] = a[p, j], a[k, j]
+            for j in range(m):
+                x[k, j], x[p, j] = x[p, j], x[k, j]
+        for i in range(k + 1, n):
+            f = a[i, k] / a[k, k]
+            for j in range(k, n):
+                a[i, j] -= f * a[k, j]
+            for j in range(m):
+                x[i, j] -= f * x[k, j]
+    for k in range(n - 1, -1, -1):
+        for j in range(m):
+            s = x[k, j]
+            for i in range(k + 1, n):
+                s -= a[k, i] * x[i, j]
+            x[k, j] = s / a[k, k]
+    return x
+
+
+@njit(cache=True)
+def _smallest_singular_value(K):
+    """σ_min of a 3×3 matrix: √ of the smallest eigenvalue of K Kᵀ, in closed form."""
+    S = K @ K.T
+    p1 = S[0, 1] ** 2 + S[0, 2] ** 2 + S[1, 2] ** 2
+    q = (S[0, 0] + S[1, 1] + S[2, 2]) / 3.0
+    p2 = (S[0, 0] - q) ** 2 + (S[1, 1] - q) ** 2 + (S[2, 2] - q) ** 2 + 2.0 * p1
+    if p2 <= 0.0:
+        return np.sqrt(max(q, 0.0))
+    p = np.sqrt(p2 / 6.0)
+    B = (S - q * np.eye(3)) / p
+    det = (
+        B[0, 0] * (B[1, 1] * B[2, 2] - B[1, 2] * B[2, 1])
+        - B[0, 1] * (B[1, 0] * B[2, 2] - B[1, 2] * B[2, 0])
+        + B[0, 2] * (B[1, 0] * B[2, 1] - B[1, 1] * B[2, 0])
+    )
+    phi = np.arccos(min(max(det / 2.0, -1.0), 1.0)) / 3.0
+    return np.sqrt(max(q + 2.0 * p * np.cos(phi + 2.0 * np.pi / 3.0), 0.0))
+
+
+@njit(cache=True)
+def quaternion_rotation(q, out):
+    """out = R_WO of a (w, x, y, z) quaternion, normalised first (as :func:`cybhand_drake.hand.quaternion_to_rotation`)."""
+    n = np.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    w, x, y, z = q[0] / n, q[1] / n, q[2] / n, q[3] / n
+    out[0, 0], out[0, 1], out[0, 2] = 1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)
+    out[1, 0], out[1, 1], out[1, 2] = 2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)
+    out[2, 0], out[2, 1], out[2, 2] = 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
+
+
+# -- kinematics ---------------------------------------------------------------------------
+@njit(cache=True)
+def finger_kinematics(q, X_PF, axis, X_MB):
+    """Forward kinematics of the four fingers.
+
+    Args:
+        q: plant positions (the 12 hand joint angles first) [rad].
+        X_PF, axis, X_MB: the :class:`HandParameters` arrays.
+
+    Returns:
+        (R_WB (4, 3, 3, 3), p_WB (4, 3, 3) [m], a_W (4, 3, 3) joint axes in W,
+        o_W (4, 3, 3) joint origins in W [m]), link by link.
+    """
+    R_WB = np.empty((4, 3, 3, 3))
+    p_WB = np.empty((4, 3, 3))
+    a_W = np.empty((4, 3, 3))
+    o_W = np.empty((4, 3, 3))
+    R_WF = np.empty((3, 3))
+    R_FM = np.empty((3, 3))
+    R_WM = np.empty((3, 3))
+    for i in range(4):
+        for j in range(3):
+            X = X_PF[i, j]
+            if j == 0:
+                R_WF[:] = X[:3, :3]
+                p_WF = _translation(X)
+            else:
+                _mm(R_WB[i, j - 1], X[:3, :3], R_WF)
+                p_WF = _add(_t(p_WB[i, j - 1]), _mv(R_WB[i, j - 1], _translation(X)))
+            k = _t(axis[i, j])
+            _store(a_W[i, j], _mv(R_WF, k))
+            _store(o_W[i, j], p_WF)
+            # Drake's revolute joint: X_FM is a rotation by q about the axis (Rodrigues).
+            c, s = np.cos(q[3 * i + j]), np.sin(q[3 * i + j])
+            t = 1.0 - c
+            x, y, z = k
+            R_FM[0, 0], R_FM[0, 1], R_FM[0, 2] = c + x * x * t, x * y * t - z * s, x * z * t + y * s
+            R_FM[1, 0], R_FM[1, 1], R_FM[1, 2] = y * x * t + z * s, c + y * y * t, y * z * t - x * s
+            R_FM[2, 0], R_FM[2, 1], R_FM[2, 2] = z * x * t - y * s, z * y * t + x * s, c + z * z * t
+            _mm(R_WF, R_FM, R_WM)
+            Y = X_MB[i, j]
+            _mm(R_WM, Y[:3, :3], R_WB[i, j])
+            _store(p_WB[i, j], _add(p_WF, _mv(R_WM, _translation(Y))))
+    return R_WB, p_WB, a_W, o_W
+
+
+@njit(cache=True)
+def grasp_contacts(q, R_WB, p_WB, a_W, o_W, p_TipS, box, half_size):
+    """Contact points of the fingertip spheres on the object, and the finger Jacobians.
+
+    As :meth:`cybhand_drake.hand.HandModel.contacts`: C_i is the point of the object
+    surface closest to the centre S_i of fingertip sphere i.
+
+    Args:
+        q: plant positions; the object's quaternion and position are read from them.
+        R_WB, p_WB, a_W, o_W: :func:`finger_kinematics` of q.
+        p_TipS: (3,) sphere centre in the distal-link frame [m].
+        box: False for a spherical object (radius half_size[0]), True for a box.
+        half_size: (3,) the object's half extents [m].
+
+    Returns:
+        (p_WC, n_W, r (4, 3) contact points, outward normals and lever arms p_WC − p_WO,
+        κ (4, 3, 3) translational Jacobians of the fingertip material points at C_i [m/rad]).
+    """
+    R_WO = np.empty((3, 3))
+    quaternion_rotation(q[_QUAT : _QUAT + 4], R_WO)
+    p_WO = _t(q[_POS : _POS + 3])
+    p_WC = np.empty((4, 3))
+    n_W = np.empty((4, 3))
+    r = np.empty((4, 3))
+    kappa = np.empty((4, 3, 3))
+    for i in range(4):
+        p_WS = _add(_t(p_WB[i, 2]), _mv(R_WB[i, 2], p_TipS))
+        p_OS = _mtv(R_WO, _sub(p_WS, p_WO))
+        if box:
+            p_OC = (
+                min(max(p_OS[0], -half_size[0]), half_size[0]),
+                min(max(p_OS[1], -half_size[1]), half_size[1]),
+                min(max(p_OS[2], -half_size[2]), half_size[2]),
+            )
+            d = _sub(p_OS, p_OC)
+            n_O = _scale(d, 1.0 / np.sqrt(_dot(d, d)))
+        else:
+            n_O = _scale(p_OS, 1.0 / np.sqrt(_dot(p_OS, p_OS)))
+            p_OC = _scale(n_O, half_size[0])
+        ri = _mv(R_WO, p_OC)
+        p_C = _add(p_WO, ri)
+        _store(r[i], ri)
+        _store(p_WC[i], p_C)
+        _store(n_W[i], _mv(R_WO, n_O))
+        for j in range(3):
+            col = _cross(_t(a_W[i, j]), _sub(p_C, _t(o_W[i, j])))
+            kappa[i, 0, j], kappa[i, 1, j], kappa[i, 2, j] = col
+    return p_WC, n_W, r, kappa
+
+
+@njit(cache=True)
+def contact_bias(v, a_W, o_W, p_WC):
+    """κ̇_i Θ̇_i: acceleration of the fingertip material point at C_i at zero joint acceleration.
+
+    For the chain of finger i with joint rates θ̇_j, axes a_j and origins o_j (in W),
+    column j of κ_i is a_j × (p_C − o_j), whose rate is
+    (ω_{j−1} × a_j) × (p_C − o_j) + a_j × (v_C − v_{o_j}).
+
+    Args:
+        v: plant velocities (the 12 hand joint rates first) [rad/s].
+
+    Returns:
+        (4, 3) [m/s²] in W.
+    """
+    out = np.empty((4, 3))
+    for i in range(4):
+        p_C = _t(p_WC[i])
+        s0 = _scale(_t(a_W[i, 0]), v[3 * i])  # a_j θ̇_j: joint j's share of the angular velocity
+        s1 = _scale(_t(a_W[i, 1]), v[3 * i + 1])
+        s2 = _scale(_t(a_W[i, 2]), v[3 * i + 2])
+        o0, o1, o2 = _t(o_W[i, 0]), _t(o_W[i, 1]), _t(o_W[i, 2])
+        v_C = _add(_add(_cross(s0, _sub(p_C, o0)), _cross(s1, _sub(p_C, o1))), _cross(s2, _sub(p_C, o2)))
+        v_o1 = _cross(s0, _sub(o1, o0))
+        v_o2 = _add(_cross(s0, _sub(o2, o0)), _cross(s1, _sub(o2, o1)))
+        # Joint 0 hangs from the fixed palm: its axis and origin do not move.
+        acc = _cross(s0, v_C)
+        acc = _add(acc, _add(_cross(_cross(s0, s1), _sub(p_C, o1)), _cross(s1, _sub(v_C, v_o1))))
+        acc = _add(acc, _add(_cross(_cross(_add(s0, s1), s2), _sub(p_C, o2)), _cross(s2, _sub(v_C, v_o2))))
+        _store(out[i], acc)
+    return out
+
+
+@njit(cache=True)
+def joint_motion(v, kappa, r, bias, threshold, max_damping):
+    """N = κ_h⁻¹ Gᵀ and b = κ_h⁻¹ (Ġᵀ u̇ − κ̇_h Θ̇_h), finger by finger.
+
+    As :func:`cybhand_drake.systems.mapper.joint_motion`: with ``max_damping`` > 0 each
+    finger uses κ_iᵀ (κ_i κ_iᵀ + λ_i² I)⁻¹, λ_i from
+    :func:`cybhand_drake.grasp_math.dls_damping` of κ_i's smallest singular value.
+
+    Args:
+        v: plant velocities (ω_WO read from them) [rad/s].
+        kappa, r: from :func:`grasp_contacts`; bias: from :func:`contact_bias`.
+        threshold: ε [m/rad]; max_damping: λ_max [m/rad], 0 for the exact inverse.
+
+    Returns:
+        (N (12, 6), b (12,)).
+    """
+    omega = _t(v[_OMEGA : _OMEGA + 3])
+    w2 = _dot(omega, omega)
+    N = np.empty((12, 6))
+    b = np.empty(12)
+    rhs = np.zeros((3, 7))
+    for k in range(3):
+        rhs[k, k] = 1.0
+    for i in range(4):
+        x, y, z = r[i, 0], r[i, 1], r[i, 2]
+        # [G_iᵀ | ω × (ω × r_i) − κ̇_i Θ̇_i] = [I | −[r_i]× | …]
+        rhs[0, 4], rhs[0, 5] = z, -y
+        rhs[1, 3], rhs[1, 5] = -z, x
+        rhs[2, 3], rhs[2, 4] = y, -x
+        wr = omega[0] * x + omega[1] * y + omega[2] * z
+        for k in range(3):
+            rhs[k, 6] = omega[k] * wr - r[i, k] * w2 - bias[i, k]
+        K = kappa[i]
+        if max_damping > 0.0:
+            sigma_min = _smallest_singular_value(K)
+            lam2 = 0.0 if sigma_min >= threshold else max_damping**2 * (1.0 - (sigma_min / threshold) ** 2)
+            sol = K.T @ _solve(K @ K.T + lam2 * np.eye(3), rhs)
+        else:
+            sol = _solve(K, rhs)
+        N[3 * i : 3 * i + 3] = sol[:, :6]
+        b[3 * i : 3 * i + 3] = sol[:, 6]
+    return N, b
+
+
+@njit(cache=True)
+def mapper_motion(x, X_PF, axis, X_MB, p_TipS, box, half_size, threshold, max_damping):
+    """The analytic mapper's outputs at plant state x in one call: (N row-major (72,), b (12,)) stacked, (84,)."""
+    q, v = x[:_NQ], x[_NQ:]
+    R_WB, p_WB, a_W, o_W = finger_kinematics(q, X_PF, axis, X_MB)
+    p_WC, _, r, kappa = grasp_contacts(q, R_WB, p_WB, a_W, o_W, p_TipS, box, half_size)
+    N, b = joint_motion(v, kappa, r, contact_bias(v, a_W, o_W, p_WC), threshold, max_damping)
+    out = np.empty(84)
+    out[:72] = N.ravel()
+    out[72:] = b
+    return out
+
+
+# -- dynamics ----------------------------------------------------------------------------
+@njit(cache=True)
+def hand_inverse_dynamics(R_WB, p_WB, a_W, o_W, v, vdot, mass, com, inertia, reflected_inertia, gravity):
+    """M_h Θ̈_h + N_h(Θ, Θ̇) and the gravity torques, by recursive Newton–Euler.
+
+    Each finger is a chain from the fixed palm; the object is a separate free body,
+    so the hand rows of the plant's inverse dynamics at zero object acceleration are
+    those of the hand alone. As Drake's ``CalcInverseDynamics`` (no gravity, no joint
+    damping) and ``CalcGravityGeneralizedForces``.
+
+    Args:
+        R_WB, p_WB, a_W, o_W: :func:`finger_kinematics`.
+        v: plant velocities (hand joint rates first) [rad/s]; vdot: (12,) Θ̈_h [rad/s²].
+        mass, com, inertia, reflected_inertia, gravity: the :class:`HandParameters` arrays.
+
+    Returns:
+        (inertial (12,), gravity_torque (12,)) [N m].
+    """
+    inertial = np.empty(12)
+    gravity_torque = np.empty(12)
+    g = _t(gravity)
+    I_W = np.empty((3, 3))
+    tmp = np.empty((3, 3))
+    c = np.empty((3, 3))
+    f = np.empty((3, 3))
+    n = np.empty((3, 3))
+    for i in range(4):
+        omega = (0.0, 0.0, 0.0)
+        omega_dot = (0.0, 0.0, 0.0)
+        a_o = (0.0, 0.0, 0.0)  # acceleration of joint origin o_j (fixed on the palm for j = 0)
+        for j in range(3):
+            o = _t(o_W[i, j])
+            if j > 0:
+                d = _sub(o, _t(o_W[i, j - 1]))
+                a_o = _add(a_o, _add(_cross(omega_dot, d), _cross(omega, _cross(omega, d))))
+            a = _t(a_W[i, j])
+            s = _scale(a, v[3 * i + j])
+            omega_dot = _add(_add(omega_dot, _scale(a, vdot[3 * i + j])), _cross(omega, s))
+            omega = _add(omega, s)
+            R = R_WB[i, j]
+            cj = _add(_t(p_WB[i, j]), _mv(R, _t(com[i, j])))
+            _store(c[j], cj)
+            dc = _sub(cj, o)
+            a_c = _add(a_o, _add(_cross(omega_dot, dc), _cross(omega, _cross(omega, dc))))
+            _mm(R, inertia[i, j], tmp)
+            _mm(tmp, R.T, I_W)
+            _store(f[j], _scale(a_c, mass[i, j]))
+            _store(n[j], _add(_mv(I_W, omega_dot), _cross(omega, _mv(I_W, omega))))
+        force = (0.0, 0.0, 0.0)  # on the links beyond joint j
+        moment = (0.0, 0.0, 0.0)  # of those forces about o_j
+        for j in range(2, -1, -1):
+            o = _t(o_W[i, j])
+            if j < 2:
+                moment = _add(moment, _cross(_sub(_t(o_W[i, j + 1]), o), force))
+            moment = _add(moment, _add(_t(n[j]), _cross(_sub(_t(c[j]), o), _t(f[j]))))
+            force = _add(force, _t(f[j]))
+            weight = (0.0, 0.0, 0.0)
+            for k in range(j, 3):
+                weight = _add(weight, _cross(_sub(_t(c[k]), o), _scale(g, mass[i, k])))
+            a = _t(a_W[i, j])
+            inertial[3 * i + j] = _dot(a, moment) + reflected_inertia[i, j] * vdot[3 * i + j]
+            gravity_torque[3 * i + j] = _dot(a, weight)
+    return inertial, gravity_torque
+
+
+# -- Eq. 11 ------------------------------------------------------------------------------
+#: The terms :func:`eq11` returns, in order, with their shapes (see
+#: :class:`cybhand_drake.systems.controller.ControlTerms`).
+TERMS = (
+    ("pose_error", (6,)),
+    ("twist_error", (6,)),
+    ("object_acceleration", (6,)),
+    ("joint_acceleration", (12,)),
+    ("object_wrench", (6,)),
+    ("grasp_map", (6, 12)),
+    ("pseudoinverse", (12, 6)),
+    ("null_projector", (12, 12)),
+    ("internal_force", (12,)),
+    ("fingertip_force", (12,)),
+    ("finger_jacobians", (4, 3, 3)),
+    ("torque", (12,)),
+)
+_OFFSETS = np.cumsum([0] + [int(np.prod(shape)) for _, shape in TERMS])
+#: (name, shape, start, end) of each term in :func:`eq11`'s output.
+TERM_SLICES = tuple((name, shape, int(a), int(b)) for (name, shape), a, b in zip(TERMS, _OFFSETS[:-1], _OFFSETS[1:]))
+(_E, _EDOT, _UDDOT, _QDDOT, _WRENCH, _G, _GPINV, _P, _PHICD, _PHI, _KAPPA, _TAU, _SIZE) = (int(o) for o in _OFFSETS)
+
+
+@njit(cache=True)
+def _rpy_quaternion(rpy):
+    """(w, x, y, z) of R = R_z(yaw) R_y(pitch) R_x(roll), as Drake's ``RollPitchYaw.ToQuaternion``."""
+    cr, sr = np.cos(0.5 * rpy[0]), np.sin(0.5 * rpy[0])
+    cp, sp = np.cos(0.5 * rpy[1]), np.sin(0.5 * rpy[1])
+    cy, sy = np.cos(0.5 * rpy[2]), np.sin(0.5 * rpy[2])
+    return (
+        cr * cp * cy + sr * sp * sy,
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+    )
+
+
+@njit(cache=True)
+def eq11(
+    x, u_d, u_dot_d, u_ddot_d, N, b, integral,
+    X_PF, axis, X_MB, p_TipS, box, half_size,
+    mass, com, inertia, reflected_inertia, gravity,
+    object_inertia, gains, joint_damping,
+):  # fmt: skip
+    """Every term of the controller's Eq. 11 at one set of inputs, stacked as :data:`TERMS`.
+
+    The float twin of :func:`cybhand_drake.systems.controller.eq11_terms`, which states
+    the equations; a test checks that the two agree.
+
+    Args:
+        x: plant state (nq + nv,); u_d, u_dot_d, u_ddot_d: (6,) desired pose
+            (position [m], roll-pitch-yaw [rad]), twist and acceleration in W.
+        N: (72,) row-major N; b: (12,) joint acceleration bias; integral: (18,) the
+            controller's integral states.
+        X_PF … half_size: :attr:`HandParameters.geometric`; mass … object_inertia:
+            :attr:`HandParameters.inertial`.
+        gains: (20,) K_p, K_d, K_i (6 each), Z_i, squeeze force per finger [N].
+        joint_damping: (12,) [N m s/rad].
+
+    Returns:
+        (396,) the terms of :data:`TERMS`, each flattened row-major.
+    """
+    out = np.empty(_SIZE)
+    q, v = x[:_NQ], x[_NQ:]
+    R_WB, p_WB, a_W, o_W = finger_kinematics(q, X_PF, axis, X_MB)
+    _, n_W, r, kappa = grasp_contacts(q, R_WB, p_WB, a_W, o_W, p_TipS, box, half_size)
+
+    # Grasp map, pseudo-inverse G⁺ = Gᵀ (G Gᵀ)⁻¹, null-space projector, commanded squeeze.
+    G = np.zeros((6, 12))
+    for i in range(4):
+        rx, ry, rz = r[i, 0], r[i, 1], r[i, 2]
+        for k in range(3):
+            G[k, 3 * i + k] = 1.0
+        G[3, 3 * i + 1], G[3, 3 * i + 2] = -rz, ry
+        G[4, 3 * i + 0], G[4, 3 * i + 2] = rz, -rx
+        G[5, 3 * i + 0], G[5, 3 * i + 1] = -ry, rx
+    G_pinv = _solve(G @ G.T, G).T.copy()
+    P = np.eye(12) - G_pinv @ G
+    squeeze = gains[19]
+    phi_cd = P @ (-squeeze * n_W.ravel())
+
+    # Pose and twist errors; the rotation error is the quaternion error of grasp_math.
+    quat = q[_QUAT : _QUAT + 4]
+    norm = np.sqrt(quat[0] ** 2 + quat[1] ** 2 + quat[2] ** 2 + quat[3] ** 2)
+    wa, xa, ya, za = quat[0] / norm, quat[1] / norm, quat[2] / norm, quat[3] / norm
+    wd, xd, yd, zd = _rpy_quaternion(u_d[3:])
+    s = 2.0 if wd * wa + (xd * xa + yd * ya + zd * za) >= 0.0 else -2.0
+    e = np.empty(6)
+    e[:3] = u_d[:3] - q[_POS : _POS + 3]
+    e[3] = s * (wa * xd - wd * xa - (yd * za - zd * ya))
+    e[4] = s * (wa * yd - wd * ya - (zd * xa - xd * za))
+    e[5] = s * (wa * zd - wd * za - (xd * ya - yd * xa))
+    e_dot = np.empty(6)
+    e_dot[:3] = u_dot_d[:3] - v[_VEL : _VEL + 3]
+    e_dot[3:] = u_dot_d[3:] - v[_OMEGA : _OMEGA + 3]
+
+    u_ddot = u_ddot_d + gains[:6] * e + gains[6:12] * e_dot + gains[12:18] * integral[:6]
+    q_ddot = N.reshape(12, 6) @ u_ddot + b
+    R = np.empty((3, 3))
+    quaternion_rotation(quat, R)
+    I_W = R @ object_inertia[1:].reshape(3, 3) @ R.T
+    omega = _t(v[_OMEGA : _OMEGA + 3])
+    wrench = np.empty(6)
+    for k in range(3):
+        wrench[k] = object_inertia[0] * (u_ddot[k] - gravity[k])
+    _store(wrench[3:], _add(_mv(I_W, _t(u_ddot[3:])), _cross(omega, _mv(I_W, omega))))
+    phi = G_pinv @ wrench + phi_cd + gains[18] * integral[6:]
+
+    inertial, gravity_torque = hand_inverse_dynamics(
+        R_WB, p_WB, a_W, o_W, v, q_ddot, mass, com, inertia, reflected_inertia, gravity
+    )
+    tau = inertial - gravity_torque + joint_damping * v[:12]
+    for i in range(4):  # κ_iᵀ φ_i, finger by finger
+        for j in range(3):
+            tau[3 * i + j] += kappa[i, 0, j] * phi[3 * i] + kappa[i, 1, j] * phi[3 * i + 1] + kappa[i, 2, j] * phi[3 * i + 2]
+
+    out[_E:_EDOT] = e
+    out[_EDOT:_UDDOT] = e_dot
+    out[_UDDOT:_QDDOT] = u_ddot
+    out[_QDDOT:_WRENCH] = q_ddot
+    out[_WRENCH:_G] = wrench
+    out[_G:_GPINV] = G.ravel()
+    out[_GPINV:_P] = G_pinv.ravel()
+    out[_P:_PHICD] = P.ravel()
+    out[_PHICD:_PHI] = phi_cd
+    out[_PHI:_KAPPA] = phi
+    out[_KAPPA:_TAU] = kappa.ravel()
+    out[_TAU:_SIZE] = tau
+    return out

@@ -1,0 +1,106 @@
+"""The compiled float kernels against Drake and against the AutoDiffXd-capable numpy path."""
+
+import numpy as np
+import pytest
+from pydrake.multibody.tree import MultibodyForces
+
+from cybhand_drake import kernels
+from cybhand_drake.config import GraspConfig, ScenarioConfig
+from cybhand_drake.diagram import make_hand
+from cybhand_drake.kernels import TERMS, eq11
+from cybhand_drake.systems.controller import ComputedTorqueController, ControlTerms
+from cybhand_drake.systems.mapper import joint_motion
+
+
+@pytest.fixture(scope="module", params=["sphere", "box"])
+def hand_and_states(request):
+    """A hand model grasping each object, and random moving states near its grasp."""
+    config = ScenarioConfig(grasp=GraspConfig(object=request.param))
+    hand, grasp = make_hand(config)
+    rng = np.random.default_rng(7)
+    states = []
+    for _ in range(5):
+        q = grasp.q.copy()
+        q[:12] += rng.normal(0.0, 0.05, 12)
+        states.append(np.concatenate([q, rng.normal(0.0, 1.0, hand.nv)]))
+    return hand, states
+
+
+def _kinematics(hand, x):
+    p = hand.parameters
+    q = x[: hand.nq]
+    R_WB, p_WB, a_W, o_W = kernels.finger_kinematics(q, p.X_PF, p.axis, p.X_MB)
+    contacts = kernels.grasp_contacts(q, R_WB, p_WB, a_W, o_W, p.p_TipS, p.box, p.half_size)
+    return (R_WB, p_WB, a_W, o_W), contacts
+
+
+def test_kinematics_contacts_and_jacobians_match_drake(hand_and_states):
+    hand, states = hand_and_states
+    for x in states:
+        (R_WB, p_WB, a_W, o_W), (p_WC, n_W, r, kappa) = _kinematics(hand, x)
+        drake = hand.kinematics(x)
+        for i, body in enumerate(hand.tip_bodies):
+            X = hand.plant.EvalBodyPoseInWorld(drake.context, body)
+            np.testing.assert_allclose(R_WB[i, 2], X.rotation().matrix(), atol=1e-14)
+            np.testing.assert_allclose(p_WB[i, 2], X.translation(), atol=1e-15)
+        np.testing.assert_allclose(p_WC, drake.contacts.p_WC, atol=1e-15)
+        np.testing.assert_allclose(n_W, drake.contacts.n_W, atol=1e-13)
+        np.testing.assert_allclose(r, drake.contacts.r, atol=1e-15)
+        np.testing.assert_allclose(kappa, drake.kappa, atol=1e-15)
+        bias = kernels.contact_bias(x[hand.nq :], a_W, o_W, p_WC)
+        expected = hand.jacobian_bias(drake.context, drake.contacts.p_TipC)
+        np.testing.assert_allclose(bias, expected, atol=1e-13)
+        assert np.abs(expected).max() > 0.05  # the rates are not negligible
+
+
+def test_inverse_dynamics_and_gravity_match_drake(hand_and_states):
+    hand, states = hand_and_states
+    p = hand.parameters
+    rng = np.random.default_rng(3)
+    for x in states:
+        (R_WB, p_WB, a_W, o_W), _ = _kinematics(hand, x)
+        q_ddot = rng.normal(0.0, 20.0, 12)
+        inertial, gravity = kernels.hand_inverse_dynamics(
+            R_WB, p_WB, a_W, o_W, x[hand.nq :], q_ddot, p.mass, p.com, p.inertia, p.reflected_inertia, p.gravity
+        )
+        context = hand.kinematics(x).context
+        v_dot = np.zeros(hand.nv)
+        v_dot[:12] = q_ddot
+        expected = hand.plant.CalcInverseDynamics(context, v_dot, MultibodyForces(hand.plant))[:12]
+        np.testing.assert_allclose(inertial, expected, atol=1e-15, rtol=1e-12)
+        np.testing.assert_allclose(gravity, hand.plant.CalcGravityGeneralizedForces(context)[:12], atol=1e-16, rtol=1e-12)
+        assert np.abs(expected).max() > 1e-4
+
+
+@pytest.mark.parametrize("damping", [None, (0.05, 0.02), (1.0, 0.05)])
+def test_joint_motion_matches_the_drake_path(hand_and_states, damping):
+    """Exact, lightly damped (inactive at these grasps) and forced damping (threshold above every σ)."""
+    hand, states = hand_and_states
+    threshold, max_damping = damping if damping is not None else (1.0, 0.0)
+    for x in states:
+        stacked = kernels.mapper_motion(x, *hand.parameters.geometric, threshold, max_damping)
+        N, b = joint_motion(hand, hand.kinematics(x), x, damping)
+        np.testing.assert_allclose(stacked[:72].reshape(12, 6), N, atol=1e-12, rtol=1e-10)
+        np.testing.assert_allclose(stacked[72:], b, atol=1e-11, rtol=1e-10)
+
+
+def test_eq11_kernel_equals_the_drake_path_term_by_term(hand_and_states):
+    hand, states = hand_and_states
+    gains = ScenarioConfig().gains
+    controller = ComputedTorqueController(hand, gains, 0.5, 1e-3)
+    rng = np.random.default_rng(11)
+    for x in states:
+        u_d = np.r_[x[16:19] + rng.normal(0.0, 1e-3, 3), rng.normal(0.0, 0.05, 3)]
+        u_dot_d, u_ddot_d = rng.normal(0.0, 0.01, 6), rng.normal(0.0, 0.1, 6)
+        N, b = joint_motion(hand, hand.kinematics(x), x)
+        integral = rng.normal(0.0, 1e-4, 18)
+        compiled = ControlTerms.from_stacked(
+            eq11(x, u_d, u_dot_d, u_ddot_d, N.ravel(), b, integral, *hand.parameters.geometric,
+                 *hand.parameters.inertial, *controller._kernel_gains)
+        )  # fmt: skip
+        reference = controller._eq11_terms(x, u_d, u_dot_d, u_ddot_d, N, b, integral)
+        for name, shape in TERMS:
+            value = getattr(compiled, name)
+            assert value.shape == shape
+            np.testing.assert_allclose(value, getattr(reference, name), atol=1e-10, rtol=1e-9, err_msg=name)
+        assert np.abs(reference.torque).max() > 1e-3
