@@ -3,8 +3,9 @@
 The 5 s paper scenario with each inverse-Jacobian mapper (analytic, damped least
 squares, neural with the shipped checkpoint), against the same plant started in the
 same grasp and driven by (a) a zero-torque source and (b) a constant torque that
-keeps squeezing the object (the same contact work as the closed loop, without a
-controller), and (c) the closed loop's wiring with do-nothing Python systems
+keeps squeezing the object (static contacts, without a controller), (c) the joint
+torques the analytic closed loop applied, recorded at every step and replayed open
+loop (the same moving contacts and solver work, without a controller), and (d) the closed loop's wiring with do-nothing Python systems
 (:func:`python_floor`): what the framework charges for four Python LeafSystems
 before any arithmetic. Medians of several repeats, with their interquartile range.
 
@@ -23,7 +24,8 @@ from pydrake.systems.analysis import Simulator
 from pydrake.common.value import AbstractValue
 from pydrake.multibody.plant import ContactResults
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
-from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, MatrixGain
+from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, MatrixGain, TrajectorySource
+from pydrake.trajectories import PiecewisePolynomial
 
 from common import spread
 from cybhand_drake.config import CONTROLLERS, ScenarioConfig
@@ -42,13 +44,23 @@ def _time_simulation(diagram, set_state, duration) -> float:
     return time.perf_counter() - start
 
 
-def plant_alone(config: ScenarioConfig, torque: np.ndarray):
-    """The simulated plant with a constant actuation input, and a state setter."""
+def plant_alone(config: ScenarioConfig, torque: np.ndarray, times: np.ndarray | None = None):
+    """The simulated plant driven open loop by joint torques [N m], and a state setter.
+
+    Args:
+        torque: (12,) a constant torque, or (n, 12) one per sample time.
+        times: None for a constant torque, else (n,) sample times [s]; each torque is
+            held until the next (a zero-order hold, as the discrete plant samples it).
+    """
     loop = build_closed_loop(config)
     builder = DiagramBuilder()
     plant, _ = make_plant(config.plant, config.grasp.object, builder)
     B = plant.MakeActuationMatrix()[loop.hand.hand_v, :]
-    source = builder.AddSystem(ConstantVectorSource(B.T @ torque))
+    if times is None:
+        source = ConstantVectorSource(B.T @ torque)
+    else:
+        source = TrajectorySource(PiecewisePolynomial.ZeroOrderHold(times, B.T @ torque.T))
+    source = builder.AddSystem(source)
     builder.Connect(source.get_output_port(), plant.get_actuation_input_port())
     diagram = builder.Build()
 
@@ -154,6 +166,19 @@ class _Sensor(LeafSystem):
         out.SetFromVector(forces)
 
 
+def recorded_torques(config: ScenarioConfig, duration: float):
+    """The joint torques [N m] of a closed-loop run at every plant step, their times [s] and the final state."""
+    loop = build_closed_loop(config, build=False)
+    logger = LogVectorOutput(loop.controller.GetOutputPort("joint_torque"), loop.builder, config.plant.time_step)
+    loop.build()
+    context = loop.diagram.CreateDefaultContext()
+    loop.set_initial_conditions(context)
+    Simulator(loop.diagram, context).AdvanceTo(duration)
+    log = logger.FindLog(context)
+    times, keep = np.unique(log.sample_times(), return_index=True)
+    return times, log.data().T[keep], loop.plant.GetPositions(loop.plant.GetMyContextFromRoot(context))
+
+
 def measure(repeats: int = 3, duration: float = 5.0) -> dict:
     """Wall times of every case, interleaved so that machine load affects each alike.
 
@@ -167,11 +192,21 @@ def measure(repeats: int = 3, duration: float = 5.0) -> dict:
     reference.set_initial_conditions(context)
     holding = reference.controller.GetOutputPort("joint_torque").Eval(reference.controller.GetMyContextFromRoot(context))
 
+    times, torques, closed_q = recorded_torques(base, duration)
     cases = {
         "plant_zero_torque": plant_alone(base, np.zeros(12)),
         "plant_holding_torque": plant_alone(base, holding),
+        "plant_replayed_torque": plant_alone(base, torques, times),
         "python_floor": python_floor(base, holding),
     }
+    # How closely the open-loop replay retraces the closed loop (same contacts, same work).
+    replay, set_replay = cases["plant_replayed_torque"]
+    replay_context = replay.CreateDefaultContext()
+    set_replay(replay_context)
+    Simulator(replay, replay_context).AdvanceTo(duration)
+    replay_plant = replay.GetSystems()[0]
+    replay_q = replay_plant.GetPositions(replay_plant.GetMyContextFromRoot(replay_context))
+    hand = reference.hand
     for controller in CONTROLLERS:
         loop = build_closed_loop(ScenarioConfig(controller=controller))
         cases[f"closed_loop_{controller}"] = (loop.diagram, loop.set_initial_conditions)
@@ -190,10 +225,14 @@ def measure(repeats: int = 3, duration: float = 5.0) -> dict:
         "step_us": {name: t / steps * 1e6 for name, t in median.items()},
     }
     result["python_floor_over_plant_only"] = median["python_floor"] / median["plant_zero_torque"]
+    result["replay_final_object_offset_m"] = float(
+        np.linalg.norm(replay_q[hand.object_position_q] - closed_q[hand.object_position_q])
+    )
     for controller in CONTROLLERS:
         closed = median[f"closed_loop_{controller}"]
         result[f"closed_loop_over_plant_only_{controller}"] = closed / median["plant_zero_torque"]
         result[f"closed_loop_over_holding_plant_{controller}"] = closed / median["plant_holding_torque"]
+        result[f"closed_loop_over_replayed_plant_{controller}"] = closed / median["plant_replayed_torque"]
     return result
 
 

@@ -31,6 +31,7 @@ and stored with the weights in a ``.npz`` checkpoint (no pickled objects).
 from __future__ import annotations
 
 import functools
+import types
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -100,16 +101,17 @@ def jet(layers, z, V, a=None, b=None):
 
 
 @njit(cache=True)
-def _joint_map(jet_fn, layers, bilinear, zs, zs_dot, twist, motion_mean, motion_scale, output_scale):
-    """N (12, 6) and b (12,) from normalised state features zs and their rate zs_dot.
+def _joint_map(layers, bilinear, s, s_dot, twist, state_mean, state_scale, motion_mean, motion_scale, output_scale):
+    """N (12, 6) and b (12,) at state features s with rate s_dot (see :meth:`Network.joint_map`).
 
-    ``jet_fn`` is :func:`_jet` when compiled and its ``py_func`` on AutoDiffXd, so one
-    text serves both.
+    Compiled for float; :data:`_joint_map_python` is the same text for AutoDiffXd.
     """
+    zs = (s - state_mean) / state_scale
+    zs_dot = s_dot / state_scale
     n = len(zs)
     if bilinear:
         none = np.zeros_like(zs)
-        g, g_dot, _ = jet_fn(layers, zs, np.expand_dims(zs_dot, 1), none, none, False)
+        g, g_dot, _ = _jet(layers, zs, np.expand_dims(zs_dot, 1), none, none, False)
         scale = np.expand_dims(output_scale, 1) / np.expand_dims(motion_scale, 0)
         return scale * g.reshape(12, 6), (scale * g_dot.reshape(12, 6)) @ twist
     V = np.zeros((n + 6, 6))
@@ -118,8 +120,18 @@ def _joint_map(jet_fn, layers, bilinear, zs, zs_dot, twist, motion_mean, motion_
     z = np.concatenate((zs, -motion_mean / motion_scale))
     a = np.concatenate((np.zeros_like(zs), twist / motion_scale))
     b = np.concatenate((zs_dot, np.zeros_like(twist)))
-    _, J, H = jet_fn(layers, z, V, a, b, True)
+    _, J, H = _jet(layers, z, V, a, b, True)
     return np.expand_dims(output_scale, 1) * J, output_scale * H
+
+
+def _python_twin(compiled, **callees):
+    """The Python function behind a compiled one, its compiled callees replaced (for object arrays)."""
+    f = compiled.py_func
+    return types.FunctionType(f.__code__, {**f.__globals__, **callees}, f.__name__, f.__defaults__, f.__closure__)
+
+
+#: :func:`_joint_map` on AutoDiffXd object arrays: the same text, calling the Python ``_jet``.
+_joint_map_python = _python_twin(_joint_map, _jet=_jet.py_func)
 
 
 @dataclass
@@ -194,12 +206,10 @@ class Network:
             s: state features (n,); s_dot: their time derivative (n,) [units/s].
             twist: the object twist u̇ = (v_WO, ω_WO) (6,) [m/s, rad/s].
         """
-        zs = (s - self.state_mean) / self.state_scale
-        zs_dot = s_dot / self.state_scale
-        args = (self.architecture == "bilinear", zs, zs_dot, twist, self.motion_mean, self.motion_scale, self.output_scale)
-        if any(x.dtype == object for x in (zs, zs_dot, twist)):
-            return _joint_map.py_func(_jet.py_func, tuple(self.layers), *args)
-        return _joint_map(_jet, self._compiled_layers, *args)
+        args = (s, s_dot, twist, self.state_mean, self.state_scale, self.motion_mean, self.motion_scale, self.output_scale)
+        if s.dtype == object or s_dot.dtype == object or twist.dtype == object:
+            return _joint_map_python(tuple(self.layers), self.architecture == "bilinear", *args)
+        return _joint_map(self._compiled_layers, self.architecture == "bilinear", *args)
 
     @functools.cached_property
     def _compiled_layers(self) -> tuple:

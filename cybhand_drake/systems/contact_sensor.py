@@ -60,32 +60,33 @@ def FingertipForceSensor_(T):
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other._hand, converter=converter)
 
-        def _finger_contacts(self, context):
-            """(finger i, sign, PointPairContactInfo) of each fingertip–object contact.
+        def finger_forces(self, context, with_normals: bool = True):
+            """(forces (4, 3), outward object normals (4, 3) or None) of the current contacts.
 
-            contact_force() acts on body B and nhat_BA_W points from B into A; ``sign``
-            turns both into the force on the object and its outward normal.
+            contact_force() acts on body B and nhat_BA_W points from B into A; the sign
+            of the pair turns both into the force on the object and its outward normal.
             """
             results = self._results_port.Eval(context)
             pairs = self._pairs
+            # Python scalars: element arithmetic on them costs a fraction of numpy's.
+            forces = [0.0] * 12
+            normals = np.zeros((4, 3)) if with_normals else None
             for k in range(results.num_point_pair_contacts()):
                 info = results.point_pair_contact_info(k)
                 hit = pairs.get((int(info.bodyA_index()), int(info.bodyB_index())))
-                if hit is not None:
-                    yield hit[0], hit[1], info
-
-        def finger_forces(self, context, with_normals: bool = True):
-            """(forces (4, 3), outward object normals (4, 3) or None) of the current contacts."""
-            forces = np.zeros((4, 3), dtype=object if T is not float else float)
-            normals = np.zeros((4, 3)) if with_normals else None
-            for i, sign, info in self._finger_contacts(context):
-                forces[i] += sign * info.contact_force()
+                if hit is None:
+                    continue
+                i, sign = hit
+                fx, fy, fz = info.contact_force().tolist()
+                forces[3 * i] += sign * fx
+                forces[3 * i + 1] += sign * fy
+                forces[3 * i + 2] += sign * fz
                 if with_normals:
                     normals[i] = sign * _normal_BA_W(info.point_pair())
-            return forces, normals
+            return as_scalar(forces, T).reshape(4, 3), normals
 
         def _calc_forces(self, context, output: BasicVector_[T]):
-            output.SetFromVector(as_scalar(self.finger_forces(context, with_normals=False)[0].reshape(-1), T))
+            output.SetFromVector(self.finger_forces(context, with_normals=False)[0].reshape(12))
 
         def _calc_components(self, context, output: BasicVector_[T]):
             forces, normals = self.finger_forces(context)
