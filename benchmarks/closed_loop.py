@@ -204,7 +204,7 @@ def measure(repeats: int = 3, duration: float = 5.0) -> dict:
     replay_context = replay.CreateDefaultContext()
     set_replay(replay_context)
     Simulator(replay, replay_context).AdvanceTo(duration)
-    replay_plant = replay.GetSystems()[0]
+    replay_plant = replay.GetSubsystemByName("plant")
     replay_q = replay_plant.GetPositions(replay_plant.GetMyContextFromRoot(replay_context))
     hand = reference.hand
     for controller in CONTROLLERS:

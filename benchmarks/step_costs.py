@@ -17,6 +17,11 @@ Per control step (batch 1):
 - ``dls``: the compiled mapper with the damped least-squares inverse (σ_min per finger).
 - ``neural``: what NeuralMapper does: state features, the network and its
   forward-mode derivative (compiled float64 layers), through the system.
+- ``analytic_kernel``, ``neural_kernel``, ``neural_kernel_paper_mlp``: the bare
+  computations behind those systems, without the system's ports: the compiled
+  kernel from the state vector, and ``Network.joint_map`` from the joint angles and
+  rates, for the shipped bilinear network and for an untrained network of the
+  paper's size (18-50-50-12 tanh, same cost as a trained one).
 - ``neural_torch``: the same N and b from the same weights in torch (float64,
   ``torch.inference_mode``, batch 1, the forward-mode derivative carried through
   the layers as numpy does it), from the state vector to numpy arrays; ``neural_torch_forward`` is the bare
@@ -38,6 +43,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -47,10 +53,11 @@ from pydrake.systems.analysis import Simulator
 from common import per_call_us
 from cybhand_drake.config import ScenarioConfig
 from cybhand_drake.diagram import build_closed_loop, make_mapper
-from cybhand_drake.systems.mapper import analytic_joint_motion
 from cybhand_drake.grasp_math import skew
+from cybhand_drake.kernels import mapper_motion
 from cybhand_drake.learning.network import Network
 from cybhand_drake.learning.training import TorchNetwork
+from cybhand_drake.systems.mapper import analytic_joint_motion
 
 __all__ = ["logged_states", "torch_twin", "measure"]
 
@@ -111,6 +118,14 @@ def _torch_joint_map(model: TorchNetwork, network: Network, hand):
             return (out * model.body(zs).view(12, 6)).numpy()
 
     return joint_map, forward
+
+
+def paper_sized_network(like: Network, seed: int = 0) -> Network:
+    """An untrained 18-50-50-12 tanh MLP on joint features, normalised as ``like`` (for timing only)."""
+    rng = np.random.default_rng(seed)
+    sizes = (18, 50, 50, 12)
+    layers = [(rng.normal(0.0, 1.0 / np.sqrt(a), (b, a)), np.zeros(b)) for a, b in zip(sizes[:-1], sizes[1:])]
+    return replace(like, architecture="mlp", layers=layers, output_mean=np.zeros(12), motion_mean=np.zeros(6))
 
 
 def _mapper_step(mapper, states):
@@ -219,6 +234,14 @@ def measure(duration: float = 0.5, repeats: int = 15, number: int = 200, batch: 
     model = torch_twin(network)
     torch_map, torch_forward = _torch_joint_map(model, network, hand)
     steps = {name: per_call_us(_mapper_step(mapper, states), repeats, number) for name, mapper in mappers.items()}
+    geometric = hand.parameters.geometric
+    steps["analytic_kernel"] = per_call_us(
+        [lambda x=x: mapper_motion(x, *geometric, 1.0, 0.0) for x in states], repeats, number
+    )
+    for name, net in (("neural_kernel", network), ("neural_kernel_paper_mlp", paper_sized_network(network))):
+        steps[name] = per_call_us(
+            [lambda x=x, net=net: net.joint_map(x[:12], x[hand.nq : hand.nq + 12], x[-6:]) for x in states], repeats, number
+        )
     drake_context = hand.plant.CreateDefaultContext()
     steps["analytic_drake"] = per_call_us(
         [lambda x=x: _drake_joint_motion(hand, drake_context, x) for x in states], repeats, number

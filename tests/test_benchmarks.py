@@ -14,6 +14,8 @@ REQUIRED = [
     "controller_step_us_analytic", "controller_step_us_neural",
     "closed_loop_over_plant_only_analytic", "closed_loop_over_plant_only_neural",
     "train_seconds", "peak_rss_mb_simulation",
+    "analytic_kernel_us", "neural_kernel_us", "python_floor_over_plant_only",
+    "closed_loop_over_replayed_plant_analytic", "closed_loop_over_replayed_plant_neural",
 ]  # fmt: skip
 
 
@@ -27,5 +29,7 @@ def test_quick_benchmark_writes_positive_finite_figures(tmp_path):
     # The torch twin is the same network, and the shipped network approximates the vectorised κ_h⁻¹Gᵀ.
     assert steps["numpy_torch_max_difference"] < 1e-9
     assert steps["batched"]["neural_vs_analytic_max_relative_difference"] < 0.05
+    # The replayed torques retrace the closed loop, so that baseline does the same contact work.
+    assert result["details"]["simulation"]["replay_final_object_offset_m"] < 1e-9
     table = (tmp_path / "bench.md").read_text()
     assert "controller step, neural mapper" in table and "plant zero torque" in table
