@@ -11,7 +11,8 @@ microseconds where a chain of Python and pybind calls costs hundreds:
 - :func:`contact_bias`: κ̇_i Θ̇_i, the bias acceleration of each contact point;
 - :func:`joint_motion`: N = κ_h⁻¹ Gᵀ and b, exact or damped least squares;
 - :func:`hand_inverse_dynamics`: M_h Θ̈ + N_h and the gravity torques C_h;
-- :func:`eq11`: every term of the controller's Eq. 11.
+- :func:`eq11`: every term of the controller's Eq. 11, and :func:`integral_update` its
+  integral states' update.
 
 Nothing geometric or inertial is written here: :class:`HandParameters` reads the joint
 frames, axes and spatial inertias from the MultibodyPlant built from the SDF. Tests
@@ -42,6 +43,7 @@ __all__ = [
     "mapper_motion",
     "grasp_contacts",
     "hand_inverse_dynamics",
+    "integral_update",
     "joint_motion",
 ]
 
@@ -655,4 +657,26 @@ def eq11(
     out[_PHI:_KAPPA] = phi
     out[_KAPPA:_TAU] = kappa.ravel()
     out[_TAU:_SIZE] = tau
+    return out
+
+
+@njit(cache=True)
+def integral_update(integral, stacked, measured, period):
+    """The controller's integral states after one period: ∫e dt and ∫(φ_cd − P_η φ_m) dt.
+
+    Args:
+        integral: (18,) the states now [m s, rad s, N s]; stacked: :func:`eq11`'s output;
+        measured: (12,) measured fingertip forces φ_m [N]; period: [s].
+
+    Returns:
+        (18,) the states one period later.
+    """
+    out = integral.copy()
+    for k in range(6):
+        out[k] += period * stacked[_E + k]
+    for i in range(12):
+        s = stacked[_PHICD + i]
+        for j in range(12):
+            s -= stacked[_P + 12 * i + j] * measured[j]
+        out[6 + i] += period * s
     return out

@@ -7,7 +7,7 @@ from pydrake.multibody.tree import MultibodyForces
 from cybhand_drake import kernels
 from cybhand_drake.config import GraspConfig, ScenarioConfig
 from cybhand_drake.diagram import make_hand
-from cybhand_drake.kernels import TERMS, eq11
+from cybhand_drake.kernels import TERMS, eq11, integral_update
 from cybhand_drake.systems.controller import ComputedTorqueController, ControlTerms
 from cybhand_drake.systems.mapper import joint_motion
 
@@ -94,13 +94,13 @@ def test_eq11_kernel_equals_the_drake_path_term_by_term(hand_and_states):
         u_dot_d, u_ddot_d = rng.normal(0.0, 0.01, 6), rng.normal(0.0, 0.1, 6)
         N, b = joint_motion(hand, hand.kinematics(x), x)
         integral = rng.normal(0.0, 1e-4, 18)
-        compiled = ControlTerms.from_stacked(
-            eq11(x, u_d, u_dot_d, u_ddot_d, N.ravel(), b, integral, *hand.parameters.geometric,
-                 *hand.parameters.inertial, *controller._kernel_gains)
-        )  # fmt: skip
+        compiled = ControlTerms.from_stacked(eq11(x, u_d, u_dot_d, u_ddot_d, N.ravel(), b, integral, *controller._kernel_args))
         reference = controller._eq11_terms(x, u_d, u_dot_d, u_ddot_d, N, b, integral)
         for name, shape in TERMS:
             value = getattr(compiled, name)
             assert value.shape == shape
             np.testing.assert_allclose(value, getattr(reference, name), atol=1e-10, rtol=1e-9, err_msg=name)
         assert np.abs(reference.torque).max() > 1e-3
+        measured = rng.normal(0.0, 0.5, 12)
+        expected = integral + 1e-3 * np.r_[reference.pose_error, reference.internal_force - reference.null_projector @ measured]
+        np.testing.assert_allclose(integral_update(integral, compiled._stacked, measured, 1e-3), expected, rtol=1e-12, atol=1e-16)

@@ -33,6 +33,10 @@ def test_sinusoid_source_gives_consistent_pose_twist_and_acceleration():
     context = source.CreateDefaultContext()
     context.SetTime(t)
     np.testing.assert_allclose(source.GetOutputPort("object_velocity_desired").Eval(context), twist, atol=0)
+    # The compiled stacked motion equals the generic path from the callable's (u, u̇, ü).
+    reference = SinusoidReference.from_config(config, rest)
+    generic = ObjectTrajectorySource(lambda time: reference(time))
+    np.testing.assert_allclose(np.concatenate(generic.evaluate(t)), np.concatenate([pose, twist, accel]), atol=1e-15)
 
 
 def test_any_drake_trajectory_drives_the_source():

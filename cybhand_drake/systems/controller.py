@@ -39,7 +39,7 @@ from cybhand_drake.grasp_math import (
     right_pseudoinverse,
 )
 from cybhand_drake.hand import HandModel, quaternion_to_rotation
-from cybhand_drake.kernels import TERM_SLICES, eq11
+from cybhand_drake.kernels import TERM_SLICES, eq11, integral_update
 from cybhand_drake.systems._scalar import SCALARS, as_scalar
 
 __all__ = ["ComputedTorqueController", "ComputedTorqueController_", "ControlTerms"]
@@ -116,11 +116,10 @@ def ComputedTorqueController_(T):
             # Inverse-dynamics arguments: v̇ (hand rows set per call, object rows zero), no forces.
             self._vdot = as_scalar(np.zeros(hand.nv), T)
             self._no_forces = MultibodyForces_[T](self._hand.plant)
-            # The compiled kernel's gain and damping arguments (float only).
-            self._kernel_gains = (
-                np.r_[self._kp, self._kd, self._ki, self._zi, squeeze_force].astype(float),
-                np.asarray(hand.joint_damping, float),
-            )
+            if T is float:  # the compiled kernel's arguments after the inputs
+                gains_vector = np.r_[self._kp, self._kd, self._ki, self._zi, squeeze_force].astype(float)
+                damping = np.asarray(hand.joint_damping, float)
+                self._kernel_args = (*hand.parameters.geometric, *hand.parameters.inertial, gains_vector, damping)
             nx = hand.nq + hand.nv
             self._state_port = self.DeclareVectorInputPort("plant_state", nx)
             self._pose_port = self.DeclareVectorInputPort("object_pose_desired", 6)
@@ -167,11 +166,10 @@ def ComputedTorqueController_(T):
             u_d = self._pose_port.Eval(context)
             u_dot_d = self._velocity_port.Eval(context)
             u_ddot_d = self._acceleration_port.Eval(context)
-            integral = context.get_discrete_state(self._integral).CopyToVector()
             if T is float:
-                hand = self._hand.parameters
-                stacked = eq11(x, u_d, u_dot_d, u_ddot_d, N, b, integral, *hand.geometric, *hand.inertial, *self._kernel_gains)
-                return ControlTerms.from_stacked(stacked)
+                integral = context.get_discrete_state(self._integral).get_value()
+                return ControlTerms.from_stacked(eq11(x, u_d, u_dot_d, u_ddot_d, N, b, integral, *self._kernel_args))
+            integral = context.get_discrete_state(self._integral).CopyToVector()
             return self._eq11_terms(x, u_d, u_dot_d, u_ddot_d, N.reshape(12, 6), b, integral)
 
         def _eq11_terms(self, x, u_d, u_dot_d, u_ddot_d, N, b, integral) -> ControlTerms:
@@ -234,6 +232,10 @@ def ComputedTorqueController_(T):
         def _update(self, context, discrete_state):
             terms = self.terms(context)
             measured = self._force_port.Eval(context)
+            if T is float:
+                integral = context.get_discrete_state(self._integral).get_value()
+                discrete_state.set_value(self._integral, integral_update(integral, terms._stacked, measured, self._period))
+                return
             force_error = terms.internal_force - terms.null_projector @ measured
             integral = context.get_discrete_state(self._integral).CopyToVector()
             step = np.concatenate([terms.pose_error, force_error])

@@ -4,6 +4,10 @@ Orientation is represented by Drake's roll-pitch-yaw angles (the paper's
 u = (p_x, p_y, p_z, p_θ, p_φ, p_ψ)): R_WO = R_z(yaw) R_y(pitch) R_x(roll). The twist
 and acceleration ports carry the world-frame angular velocity ω_WO and acceleration
 α_WO obtained from the angle rates exactly, not the angle rates themselves.
+
+A reference is any callable t ↦ (u, u̇, ü) in those coordinates and their rates. It
+may also have a method ``motion(t)`` that gives the three ports' values stacked (18,)
+at once, as :class:`SinusoidReference` does in one compiled call.
 """
 
 from __future__ import annotations
@@ -55,6 +59,23 @@ def rpy_to_angular(rpy, rpy_dot, rpy_ddot):
 
 
 @njit(cache=True)
+def _sinusoid(offset, amplitude, w, phase, t):
+    """(3, 6): u, u̇, ü of u(t) = u_0 + a sin(w t + φ)."""
+    s, c = np.sin(w * t + phase), np.cos(w * t + phase)
+    out = np.empty((3, 6))
+    out[0] = offset + s * amplitude
+    out[1] = (c * w) * amplitude
+    out[2] = (-s * w * w) * amplitude
+    return out
+
+
+@njit(cache=True)
+def _sinusoid_motion(offset, amplitude, w, phase, t):
+    u = _sinusoid(offset, amplitude, w, phase, t)
+    return _desired_motion(u[0], u[1], u[2])
+
+
+@njit(cache=True)
 def _desired_motion(u, u_dot, u_ddot):
     """(pose, twist, acceleration) stacked (18,), the angular parts as ω_W and α_W."""
     omega, alpha = rpy_to_angular(u[3:], u_dot[3:], u_ddot[3:])
@@ -84,11 +105,9 @@ class SinusoidReference:
     phase: float = 0.0
 
     def __post_init__(self):
-        # Arrays made once: the source calls the reference at every step.
-        w = 2 * math.pi / self.period
-        object.__setattr__(self, "_offset", np.asarray(self.offset, float))
-        object.__setattr__(self, "_amplitude", np.asarray(self.amplitude, float))
-        object.__setattr__(self, "_rates", (w, w * self._amplitude, -w * w * self._amplitude))
+        # Made once: the source calls the reference at every step.
+        arguments = (np.asarray(self.offset, float), np.asarray(self.amplitude, float), 2 * math.pi / self.period, self.phase)
+        object.__setattr__(self, "_arguments", arguments)
 
     @classmethod
     def from_config(cls, config: TrajectoryConfig, offset) -> "SinusoidReference":
@@ -97,10 +116,11 @@ class SinusoidReference:
 
     def __call__(self, t: float):
         """(u, u̇, ü), each (6,), at time t [s]."""
-        w, velocity, acceleration = self._rates
-        angle = w * t + self.phase
-        s = math.sin(angle)
-        return self._offset + s * self._amplitude, math.cos(angle) * velocity, s * acceleration
+        return tuple(_sinusoid(*self._arguments, t))
+
+    def motion(self, t: float) -> np.ndarray:
+        """(u, (v_WO, ω_WO), (a_WO, α_WO)) stacked (18,) at time t [s], in one compiled call."""
+        return _sinusoid_motion(*self._arguments, t)
 
 
 class TrajectoryReference:
@@ -132,6 +152,8 @@ def ObjectTrajectorySource_(T):
         def _construct(self, reference, converter=None):
             LeafSystem_[T].__init__(self, converter)
             self._reference = reference
+            # A reference may give the stacked motion in one call (SinusoidReference.motion).
+            self._motion_of = getattr(reference, "motion", None)
             # One evaluation of the reference per time serves all three ports.
             self._motion = self.DeclareCacheEntry(
                 "desired_motion",
@@ -150,6 +172,8 @@ def ObjectTrajectorySource_(T):
             return stacked[:6], stacked[6:12], stacked[12:]
 
         def _stacked(self, t: float):
+            if self._motion_of is not None:
+                return self._motion_of(t)
             u, u_dot, u_ddot = self._reference(t)
             return _desired_motion(np.asarray(u, float), np.asarray(u_dot, float), np.asarray(u_ddot, float))
 
