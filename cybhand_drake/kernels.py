@@ -197,12 +197,8 @@ def _mv(A, v):
 
 @njit(cache=True, inline="always")
 def _mtv(A, v):
-    """Aᵀ v."""
-    return (
-        A[0, 0] * v[0] + A[1, 0] * v[1] + A[2, 0] * v[2],
-        A[0, 1] * v[0] + A[1, 1] * v[1] + A[2, 1] * v[2],
-        A[0, 2] * v[0] + A[1, 2] * v[1] + A[2, 2] * v[2],
-    )
+    """Aᵀ v (the transpose is a view)."""
+    return _mv(A.T, v)
 
 
 @njit(cache=True, inline="always")

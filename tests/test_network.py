@@ -1,4 +1,4 @@
-"""The network in numpy: derivatives, the torch twin, checkpoints and their errors."""
+"""The network outside torch: derivatives, the torch twin, checkpoints and their errors."""
 
 import json
 import warnings

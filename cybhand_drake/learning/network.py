@@ -1,4 +1,4 @@
-"""The neural inverse Jacobian: feature sets, the network in numpy, and its checkpoint file.
+"""The neural inverse Jacobian: feature sets, the network outside torch, and its checkpoint file.
 
 The network maps object motion to joint motion in place of κ_h⁻¹Gᵀ. Its inputs are
 *state features* s, which say where the hand is, and the object displacement Δu
@@ -22,7 +22,8 @@ Two architectures (tanh hidden layers, linear output):
 
 Either way the mapper needs N(x) and the bias b = Ṅ u̇ = (∂N/∂s ṡ) u̇ (so that
 Θ̈ = N ü + b when Θ̇ = N u̇); :meth:`Network.joint_map` computes both with forward-mode
-derivatives of the network, for float or AutoDiffXd inputs.
+derivatives of the network, for float or AutoDiffXd inputs: the per-sample code is
+compiled by numba for float and run as plain Python on AutoDiffXd object arrays.
 
 Inputs and outputs are normalised with statistics fitted on the training patterns
 and stored with the weights in a ``.npz`` checkpoint (no pickled objects).

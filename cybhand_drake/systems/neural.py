@@ -2,8 +2,9 @@
 
 Same ports as :class:`cybhand_drake.systems.mapper.AnalyticMapper` (input
 ``plant_state``; outputs ``object_to_joint_map`` N (72, row-major 12×6) and
-``joint_acceleration_bias`` b (12,)). The network is evaluated in numpy, so the
-system converts to AutoDiffXd and the closed loop linearises through it.
+``joint_acceleration_bias`` b (12,)). The network is evaluated from its own
+weights, compiled by numba in float and by numpy on AutoDiffXd (the same text), so
+the system converts to AutoDiffXd and the closed loop linearises through it.
 
 It needs no contact geometry and no Drake kinematics: the state features come
 straight from the state (:mod:`cybhand_drake.learning.network`).
