@@ -135,6 +135,8 @@ def test_bad_checkpoints_are_refused_with_a_clear_message(tmp_path):
         load_checkpoint(unknown)
     with pytest.raises(ConfigError, match="non-finite"):
         load_checkpoint(_rewrite(good, tmp_path / "nan.npz", c1=np.full(7, np.nan)))
+    with pytest.raises(ConfigError, match="motion_scale must be positive, got 0"):
+        load_checkpoint(_rewrite(good, tmp_path / "scale.npz", motion_scale=np.r_[np.ones(5), 0.0]))
 
 
 def test_mapper_system_outputs_the_networks_map_and_warns_out_of_range(loop):

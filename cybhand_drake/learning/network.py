@@ -284,8 +284,11 @@ def load_checkpoint(path: str | Path) -> Network:
         width = W.shape[0]
     if not layers or width != outputs:
         raise ConfigError(f"{path}: the network has {width} outputs, a {architecture} network needs {outputs}")
-    if not all(np.all(np.isfinite(v)) for v in arrays.values()) or np.any(vectors["state_scale"] <= 0):
-        raise ConfigError(f"{path}: non-finite weights or non-positive scales")
+    if not all(np.all(np.isfinite(v)) for v in arrays.values()):
+        raise ConfigError(f"{path}: non-finite weights or normalisation")
+    for name in ("state_scale", "motion_scale", "output_scale"):
+        if np.any(vectors[name] <= 0):
+            raise ConfigError(f"{path}: {name} must be positive, got {vectors[name].min():g}")
     return Network(
         features=features,
         architecture=architecture,
