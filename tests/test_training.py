@@ -13,7 +13,7 @@ from cybhand_drake.learning.network import load_checkpoint, state_features
 from cybhand_drake.learning.patterns import PatternSet, generate_patterns, load_patterns, rotation_vector
 from cybhand_drake.systems.mapper import analytic_joint_motion
 from cybhand_drake.systems.neural import default_checkpoint
-from cybhand_drake.learning.training import evaluate, relative_error, split_patterns, train
+from cybhand_drake.learning.training import evaluate, held_out_config, relative_error, run_training, split_patterns, train
 
 SMALL = PatternConfig(trajectories=3, configurations=60, period_range=(2.0, 3.0))
 
@@ -127,6 +127,18 @@ def test_training_reduces_the_loss_and_is_deterministic(small_patterns):
         train(small_patterns, TrainingConfig(hidden=(16,), max_epochs=2, learning_rate=1e30, time_limit_s=0), progress=False)
     with pytest.raises(ConfigError, match="cannot train on 3 patterns"):
         train(small_patterns.subset(np.arange(3)), config, progress=False)
+
+
+def test_held_out_set_for_a_training_file_follows_that_files_configuration(tmp_path, small_patterns):
+    """Given only --data, the held-out trajectories come from the file's ranges and seed, not the options'."""
+    path = small_patterns.save(tmp_path / "train.npz")
+    config = TrainingConfig(hidden=(8,), max_epochs=1, patience=0, batch_size=64, time_limit_s=0)
+    options = PatternConfig(trajectories=50, max_translation=0.004, period_range=(5.0, 9.0))
+    run_training(config, tmp_path / "out", data=path, patterns=options, seed=0, save_patterns=True, progress=False)
+    held = load_patterns(tmp_path / "out" / "patterns_test.npz")
+    assert held.metadata["seed"] == small_patterns.metadata["seed"] + 1
+    assert held.metadata["patterns"] == held_out_config(SMALL).to_dict()
+    assert held.metadata["scenario"] == small_patterns.metadata["scenario"]
 
 
 @pytest.fixture(scope="module")

@@ -24,7 +24,7 @@ import pandas as pd
 import torch
 from tqdm import tqdm
 
-from cybhand_drake.config import PatternConfig, TrainingConfig
+from cybhand_drake.config import PatternConfig, ScenarioConfig, TrainingConfig
 from cybhand_drake.errors import ConfigError
 from cybhand_drake.learning.network import Network, state_features
 from cybhand_drake.learning.patterns import PatternSet
@@ -267,6 +267,8 @@ def run_training(
     Args:
         data, test_data: pattern files; None: make them with ``patterns`` (seeds
             ``seed`` and ``seed + 1``; the held-out set from :func:`held_out_config`).
+            A held-out set made for a given training file follows that file's own
+            pattern configuration, scenario and seed (+ 1), not ``patterns``.
 
     Returns:
         The summary written to ``evaluation.json``.
@@ -283,8 +285,16 @@ def run_training(
     if train_set is None:
         train_set = made["patterns_train.npz"] = generate_patterns(patterns, seed=seed, progress=progress, workers=workers)
     if test_set is None:
+        source, scenario, source_seed = patterns, None, seed
+        if data is not None:  # the training file's own configuration, where it records one
+            meta = train_set.metadata
+            if "patterns" in meta:
+                source = PatternConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in meta["patterns"].items()})
+            if "scenario" in meta:
+                scenario = ScenarioConfig.from_dict(meta["scenario"])
+            source_seed = int(meta.get("seed", seed))
         test_set = made["patterns_test.npz"] = generate_patterns(
-            held_out_config(patterns), seed=seed + 1, progress=progress, workers=workers
+            held_out_config(source), scenario=scenario, seed=source_seed + 1, progress=progress, workers=workers
         )
     if save_patterns:
         for name, pattern_set in made.items():
