@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 import torch
 from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
+from pydrake.systems.analysis import Simulator
 
 from cybhand_drake.errors import ConfigError
 from cybhand_drake.learning.network import FEATURE_NAMES, Network, load_checkpoint
@@ -158,6 +159,17 @@ def test_mapper_system_outputs_the_networks_map_and_warns_out_of_range(loop):
     far[hand.hand_q[4]] += 0.2
     mapper.GetInputPort("plant_state").FixValue(context, far)
     with pytest.warns(OutOfDistributionWarning, match=r"theta_22.*outside its training range"):
+        mapper.GetOutputPort("object_to_joint_map").Eval(context)
+    # Once per simulation: a new state in the same run is quiet, a new run warns again.
+    further = far.copy()
+    further[hand.hand_q[4]] += 0.01
+    mapper.GetInputPort("plant_state").FixValue(context, further)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", OutOfDistributionWarning)
+        mapper.GetOutputPort("object_to_joint_map").Eval(context)
+    Simulator(mapper, context).Initialize()
+    mapper.GetInputPort("plant_state").FixValue(context, far)
+    with pytest.warns(OutOfDistributionWarning, match="theta_22"):
         mapper.GetOutputPort("object_to_joint_map").Eval(context)
     # The AutoDiffXd copy carries the same network.
     mapper_ad = mapper.ToAutoDiffXd()

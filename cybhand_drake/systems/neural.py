@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.math import RollPitchYaw_, RotationMatrix_
-from pydrake.systems.framework import LeafSystem_
+from pydrake.systems.framework import EventStatus, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from cybhand_drake.config import GraspConfig, ScenarioConfig
@@ -94,13 +94,18 @@ def NeuralMapper_(T):
             LeafSystem_[T].__init__(self, converter)
             self._hand = hand
             self._network = network
-            self._warned = False
+            self._warned = False  # once per simulation: Simulator.Initialize() clears it
+            self.DeclareInitializationPublishEvent(self._rearm_warning)
             # Looked up once: the template lookups cost more than the conversions.
             self._rotation, self._rpy = RotationMatrix_[T], RollPitchYaw_[T]
             self._state_port = declare_mapper_ports(self, T, hand.nq + hand.nv, self._calc_motion)
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other._hand, other._network, converter=converter)
+
+        def _rearm_warning(self, context):
+            self._warned = False
+            return EventStatus.Succeeded()
 
         @property
         def network(self) -> Network:
