@@ -158,6 +158,11 @@ def object_error_figure(logs: pd.DataFrame, settle_s: float = 0.0) -> Figure:
     R_WO_desired R_WOᵀ [µrad]; and the angular-velocity error ω_WO_desired − ω_WO
     [µrad/s], the rate of the orientation error vector for small errors.
 
+    The discrete plant's velocity is the mean over the step that ends at the sample
+    (q_{k+1} = q_k + h v_{k+1}), half a step h behind the desired velocity sampled at
+    the same time: the rate panels carry an offset of about a·h/2 for a desired
+    acceleration a (some 8 µm/s on the paper's trajectory) that is not tracking error.
+
     Args:
         settle_s: start-up time [s] (the scenario's ``simulation.settle_s``); it is
             shaded, and the y-limits fit the data after it, so that the start-up
@@ -172,7 +177,7 @@ def object_error_figure(logs: pd.DataFrame, settle_s: float = 0.0) -> Figure:
 
     panels = {
         (0, 0): ("Position error p_d − p", "e_p [µm]", [(a, UM_PER_M * _column(logs, f"position_error_{a} [m]")) for a in AXES]),
-        (0, 1): ("Position error rate v_d − v", "ė_p [µm/s]", twist_error("v_WO", "[m/s]", UM_PER_M)),
+        (0, 1): ("Position error rate v_d − v (v: mean over the last step)", "ė_p [µm/s]", twist_error("v_WO", "[m/s]", UM_PER_M)),
         (1, 0): ("Orientation error angle", "angle [µrad]", [("angle", URAD_PER_RAD * _column(logs, "orientation_error [rad]"))]),
         (1, 1): ("Angular velocity error ω_d − ω", "ω_d − ω [µrad/s]", twist_error("w_WO", "[rad/s]", URAD_PER_RAD)),
     }
