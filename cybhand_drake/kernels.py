@@ -9,7 +9,8 @@ microseconds where a chain of Python and pybind calls costs hundreds:
 - :func:`finger_kinematics`: each finger's body poses, joint axes and joint origins;
 - :func:`grasp_contacts`: contact points, normals, lever arms and the Jacobians κ_i;
 - :func:`contact_bias`: κ̇_i Θ̇_i, the bias acceleration of each contact point;
-- :func:`joint_motion`: N = κ_h⁻¹ Gᵀ and b, exact or damped least squares;
+- :func:`joint_motion`: N = κ_h⁻¹ Gᵀ and b, exact or damped least squares, and
+  :func:`mapper_motion` the analytic mapper's whole evaluation from the state;
 - :func:`hand_inverse_dynamics`: M_h Θ̈ + N_h and the gravity torques C_h;
 - :func:`eq11`: every term of the controller's Eq. 11, and :func:`integral_update` its
   integral states' update.
@@ -40,11 +41,11 @@ __all__ = [
     "contact_bias",
     "eq11",
     "finger_kinematics",
-    "mapper_motion",
     "grasp_contacts",
     "hand_inverse_dynamics",
     "integral_update",
     "joint_motion",
+    "mapper_motion",
 ]
 
 #: State layout the kernels read (checked by :class:`cybhand_drake.hand.HandModel`):
@@ -89,9 +90,11 @@ class HandParameters:
         """Read the parameters of a float :class:`~cybhand_drake.hand.HandModel`'s plant.
 
         Raises:
-            ModelError: a finger is not a serial chain from a link welded to the world
-                to its distal link.
+            ModelError: the plant is not 12 hand joints and one free object, or a finger
+                is not a serial chain from a link welded to the world to its distal link.
         """
+        if (hand.nq, hand.nv) != (_NQ, _NQ - 1):
+            raise ModelError(f"the kernels need 12 hand joints and one free object, got nq = {hand.nq}, nv = {hand.nv}")
         plant = hand.plant
         context = plant.CreateDefaultContext()
         welded = {int(b.index()) for b in plant.GetBodiesWeldedTo(plant.world_body())}
