@@ -192,11 +192,11 @@ def measure(repeats: int = 3, duration: float = 5.0) -> dict:
     reference.set_initial_conditions(context)
     holding = reference.controller.GetOutputPort("joint_torque").Eval(reference.controller.GetMyContextFromRoot(context))
 
-    times, torques, closed_q = recorded_torques(base, duration)
+    sample_times, torques, closed_q = recorded_torques(base, duration)
     cases = {
         "plant_zero_torque": plant_alone(base, np.zeros(12)),
         "plant_holding_torque": plant_alone(base, holding),
-        "plant_replayed_torque": plant_alone(base, torques, times),
+        "plant_replayed_torque": plant_alone(base, torques, sample_times),
         "python_floor": python_floor(base, holding),
     }
     # How closely the open-loop replay retraces the closed loop (same contacts, same work).

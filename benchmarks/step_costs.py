@@ -240,7 +240,9 @@ def measure(duration: float = 0.5, repeats: int = 15, number: int = 200, batch: 
     )
     for name, net in (("neural_kernel", network), ("neural_kernel_paper_mlp", paper_sized_network(network))):
         steps[name] = per_call_us(
-            [lambda x=x, net=net: net.joint_map(x[:12], x[hand.nq : hand.nq + 12], x[-6:]) for x in states], repeats, number
+            [lambda x=x, net=net: net.joint_map(x[hand.hand_q], x[hand.nq + hand.hand_v], hand.object_twist(x)) for x in states],
+            repeats,
+            number,
         )
     drake_context = hand.plant.CreateDefaultContext()
     steps["analytic_drake"] = per_call_us(

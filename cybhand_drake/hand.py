@@ -293,10 +293,12 @@ class HandModel:
     def kinematics(self, x) -> GraspKinematics:
         """Contacts and κ_i at plant state x (nq + nv,), on this model's own plant context.
 
-        In float the result for the last state is kept, so the systems of a diagram
-        that need it at the same state (mapper and controller) share one evaluation,
-        and with it the plant context's caches (the body poses that the controller's
-        inverse dynamics and gravity terms reuse). The returned context holds x until a call with another state.
+        In float the result for the last state is kept, so callers that need it at the
+        same state (the Drake path of mapper and controller, the analyses) share one
+        evaluation and with it the plant context's caches (the body poses that the
+        inverse dynamics and gravity terms reuse). The returned context holds x until a
+        call with another state. (The float systems evaluate through
+        :mod:`cybhand_drake.kernels` instead.)
         """
         # The state's bytes are the key: comparing them costs far less than np.array_equal.
         key = x.tobytes() if self._memoise else None

@@ -15,11 +15,16 @@ microseconds where a chain of Python and pybind calls costs hundreds:
 - :func:`eq11`: every term of the controller's Eq. 11, and :func:`integral_update` its
   integral states' update.
 
+They follow numpy's error model: a division by zero (a fingertip centre inside a box,
+a singular finger Jacobian) gives inf or NaN, which the simulation reports as a failed
+or dropped run, as the numpy path did, rather than raising from inside a callback.
+
 Nothing geometric or inertial is written here: :class:`HandParameters` reads the joint
 frames, axes and spatial inertias from the MultibodyPlant built from the SDF. Tests
 check each kernel against Drake (Jacobians, bias accelerations,
-``CalcInverseDynamics``, gravity forces) and the controller against its AutoDiffXd
-evaluation.
+``CalcInverseDynamics``, gravity forces) and Eq. 11 against the Drake path that the
+AutoDiffXd systems use, evaluated in float. The parameters are copied when read: a
+later change to a HandModel's attributes reaches the Drake path only.
 
 Frames as in :mod:`cybhand_drake.hand`: W world, O object, B_ij the j-th link of
 finger i (knuckle, proximal, distal), F_ij / M_ij the joint frames on parent and child.
@@ -46,6 +51,7 @@ __all__ = [
     "integral_update",
     "joint_motion",
     "mapper_motion",
+    "quaternion_rotation",
 ]
 
 #: State layout the kernels read (checked by :class:`cybhand_drake.hand.HandModel`):
@@ -154,42 +160,42 @@ class HandParameters:
 
 
 # -- 3-vectors as tuples (no allocation), 3×3 matrices as arrays ------------------------
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _t(a):
     return (a[0], a[1], a[2])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _store(out, a):
     out[0], out[1], out[2] = a[0], a[1], a[2]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _add(a, b):
     return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _sub(a, b):
     return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _scale(a, s):
     return (a[0] * s, a[1] * s, a[2] * s)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _cross(a, b):
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _dot(a, b):
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _mv(A, v):
     return (
         A[0, 0] * v[0] + A[0, 1] * v[1] + A[0, 2] * v[2],
@@ -198,13 +204,13 @@ def _mv(A, v):
     )
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _mtv(A, v):
     """Aᵀ v (the transpose is a view)."""
     return _mv(A.T, v)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _mm(A, B, out):
     """out = A B."""
     for i in range(3):
@@ -212,12 +218,12 @@ def _mm(A, B, out):
             out[i, j] = A[i, 0] * B[0, j] + A[i, 1] * B[1, j] + A[i, 2] * B[2, j]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _translation(X):
     return (X[0, 3], X[1, 3], X[2, 3])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _solve(A, B):
     """X with A X = B, Gaussian elimination with partial pivoting (A (n, n), B (n, m)); A, B kept."""
     n, m = B.shape
@@ -248,7 +254,7 @@ def _solve(A, B):
     return x
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _smallest_singular_value(K):
     """σ_min of a 3×3 matrix: √ of the smallest eigenvalue of K Kᵀ, in closed form."""
     S = K @ K.T
@@ -268,9 +274,12 @@ def _smallest_singular_value(K):
     return np.sqrt(max(q + 2.0 * p * np.cos(phi + 2.0 * np.pi / 3.0), 0.0))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def quaternion_rotation(q, out):
-    """out = R_WO of a (w, x, y, z) quaternion, normalised first (as :func:`cybhand_drake.hand.quaternion_to_rotation`)."""
+    """out = R_WO of a (w, x, y, z) quaternion, normalised first.
+
+    The float twin of :func:`cybhand_drake.hand.quaternion_to_rotation`, which the Drake path uses.
+    """
     n = np.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
     w, x, y, z = q[0] / n, q[1] / n, q[2] / n, q[3] / n
     out[0, 0], out[0, 1], out[0, 2] = 1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)
@@ -279,7 +288,7 @@ def quaternion_rotation(q, out):
 
 
 # -- kinematics ---------------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def finger_kinematics(q, X_PF, axis, X_MB):
     """Forward kinematics of the four fingers.
 
@@ -324,7 +333,7 @@ def finger_kinematics(q, X_PF, axis, X_MB):
     return R_WB, p_WB, a_W, o_W
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def grasp_contacts(q, R_WB, p_WB, a_W, o_W, p_TipS, box, half_size):
     """Contact points of the fingertip spheres on the object, and the finger Jacobians.
 
@@ -374,7 +383,7 @@ def grasp_contacts(q, R_WB, p_WB, a_W, o_W, p_TipS, box, half_size):
     return p_WC, n_W, r, kappa
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def contact_bias(v, a_W, o_W, p_WC):
     """κ̇_i Θ̇_i: acceleration of the fingertip material point at C_i at zero joint acceleration.
 
@@ -406,7 +415,7 @@ def contact_bias(v, a_W, o_W, p_WC):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def joint_motion(v, kappa, r, bias, threshold, max_damping):
     """N = κ_h⁻¹ Gᵀ and b = κ_h⁻¹ (Ġᵀ u̇ − κ̇_h Θ̇_h), finger by finger.
 
@@ -450,7 +459,7 @@ def joint_motion(v, kappa, r, bias, threshold, max_damping):
     return N, b
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def mapper_motion(x, X_PF, axis, X_MB, p_TipS, box, half_size, threshold, max_damping):
     """The analytic mapper's outputs at plant state x in one call: (N row-major (72,), b (12,)) stacked, (84,)."""
     q, v = x[:_NQ], x[_NQ:]
@@ -464,7 +473,7 @@ def mapper_motion(x, X_PF, axis, X_MB, p_TipS, box, half_size, threshold, max_da
 
 
 # -- dynamics ----------------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def hand_inverse_dynamics(R_WB, p_WB, a_W, o_W, v, vdot, mass, com, inertia, reflected_inertia, gravity):
     """M_h Θ̈_h + N_h(Θ, Θ̇) and the gravity torques, by recursive Newton–Euler.
 
@@ -551,7 +560,7 @@ TERM_SLICES = tuple((name, shape, int(a), int(b)) for (name, shape), a, b in zip
 (_E, _EDOT, _UDDOT, _QDDOT, _WRENCH, _G, _GPINV, _P, _PHICD, _PHI, _KAPPA, _TAU, _SIZE) = (int(o) for o in _OFFSETS)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _rpy_quaternion(rpy):
     """(w, x, y, z) of R = R_z(yaw) R_y(pitch) R_x(roll), as Drake's ``RollPitchYaw.ToQuaternion``."""
     cr, sr = np.cos(0.5 * rpy[0]), np.sin(0.5 * rpy[0])
@@ -565,7 +574,7 @@ def _rpy_quaternion(rpy):
     )
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def eq11(
     x, u_d, u_dot_d, u_ddot_d, N, b, integral,
     X_PF, axis, X_MB, p_TipS, box, half_size,
@@ -659,7 +668,7 @@ def eq11(
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def integral_update(integral, stacked, measured, period):
     """The controller's integral states after one period: ∫e dt and ∫(φ_cd − P_η φ_m) dt.
 

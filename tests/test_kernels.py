@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from pydrake.math import RollPitchYaw, RotationMatrix
 from pydrake.multibody.tree import MultibodyForces
 
 from cybhand_drake import kernels
@@ -14,14 +15,23 @@ from cybhand_drake.systems.mapper import joint_motion
 
 @pytest.fixture(scope="module", params=["sphere", "box"])
 def hand_and_states(request):
-    """A hand model grasping each object, and random moving states near its grasp."""
+    """A hand model grasping each object, and random moving states near its grasp.
+
+    The object is turned by up to 0.3 rad and its quaternion left unnormalised (×1.2),
+    and its inertia made anisotropic and off-diagonal in both paths, so that a swapped
+    rotation or inertia transform cannot pass.
+    """
     config = ScenarioConfig(grasp=GraspConfig(object=request.param))
     hand, grasp = make_hand(config)
+    A = np.array([[1.0, 0.2, -0.1], [0.2, 2.0, 0.3], [-0.1, 0.3, 3.0]])
+    hand.I_O = hand.I_O @ A  # before hand.parameters first reads it; symmetric since I_O is isotropic
     rng = np.random.default_rng(7)
     states = []
     for _ in range(5):
         q = grasp.q.copy()
         q[:12] += rng.normal(0.0, 0.05, 12)
+        turn = RotationMatrix(RollPitchYaw(rng.uniform(-0.3, 0.3, 3)))
+        q[12:16] = 1.2 * turn.ToQuaternion().wxyz()
         states.append(np.concatenate([q, rng.normal(0.0, 1.0, hand.nv)]))
     return hand, states
 
@@ -47,6 +57,7 @@ def test_kinematics_contacts_and_jacobians_match_drake(hand_and_states):
         np.testing.assert_allclose(n_W, drake.contacts.n_W, atol=1e-13)
         np.testing.assert_allclose(r, drake.contacts.r, atol=1e-15)
         np.testing.assert_allclose(kappa, drake.kappa, atol=1e-15)
+        assert np.isfinite(kappa).all() and np.isfinite(p_WC).all()  # assert_allclose lets NaN equal NaN
         bias = kernels.contact_bias(x[hand.nq :], a_W, o_W, p_WC)
         expected = hand.jacobian_bias(drake.context, drake.contacts.p_TipC)
         np.testing.assert_allclose(bias, expected, atol=1e-13)
@@ -72,9 +83,9 @@ def test_inverse_dynamics_and_gravity_match_drake(hand_and_states):
         assert np.abs(expected).max() > 1e-4
 
 
-@pytest.mark.parametrize("damping", [None, (0.05, 0.02), (1.0, 0.05)])
+@pytest.mark.parametrize("damping", [None, (0.01, 0.005), (0.05, 0.02), (1.0, 0.05)])
 def test_joint_motion_matches_the_drake_path(hand_and_states, damping):
-    """Exact, lightly damped (inactive at these grasps) and forced damping (threshold above every σ)."""
+    """Exact; damping inactive (ε below every σ_min, 0.029–0.034 m/rad here); partly damped; forced (ε above every σ)."""
     hand, states = hand_and_states
     threshold, max_damping = damping if damping is not None else (1.0, 0.0)
     for x in states:
@@ -96,11 +107,26 @@ def test_eq11_kernel_equals_the_drake_path_term_by_term(hand_and_states):
         integral = rng.normal(0.0, 1e-4, 18)
         compiled = ControlTerms.from_stacked(eq11(x, u_d, u_dot_d, u_ddot_d, N.ravel(), b, integral, *controller._kernel_args))
         reference = controller._eq11_terms(x, u_d, u_dot_d, u_ddot_d, N, b, integral)
+        assert np.isfinite(compiled._stacked).all()
         for name, shape in TERMS:
             value = getattr(compiled, name)
             assert value.shape == shape
-            np.testing.assert_allclose(value, getattr(reference, name), atol=1e-10, rtol=1e-9, err_msg=name)
+            np.testing.assert_allclose(value, getattr(reference, name), atol=1e-12, rtol=1e-10, err_msg=name)
         assert np.abs(reference.torque).max() > 1e-3
         measured = rng.normal(0.0, 0.5, 12)
         expected = integral + 1e-3 * np.r_[reference.pose_error, reference.internal_force - reference.null_projector @ measured]
         np.testing.assert_allclose(integral_update(integral, compiled._stacked, measured, 1e-3), expected, rtol=1e-12, atol=1e-16)
+
+
+def test_degenerate_inputs_give_non_finite_values_not_exceptions():
+    """numpy's error model: the simulation then reports a failed run instead of a traceback."""
+    zeros = np.zeros((4, 3))
+    N, b = kernels.joint_motion(np.zeros(18), np.zeros((4, 3, 3)), zeros, zeros, 1.0, 0.0)
+    assert not np.isfinite(N).all() and not np.isfinite(b).all()
+    # A fingertip centre at the object's centre has no closest surface point.
+    q = np.zeros(19)
+    q[12] = 1.0
+    R = np.broadcast_to(np.eye(3), (4, 3, 3, 3)).copy()
+    p = np.zeros((4, 3, 3))
+    _, n_W, _, _ = kernels.grasp_contacts(q, R, p, np.zeros((4, 3, 3)), p, np.zeros(3), False, np.full(3, 0.03))
+    assert not np.isfinite(n_W).all()

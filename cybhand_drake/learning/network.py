@@ -31,7 +31,6 @@ and stored with the weights in a ``.npz`` checkpoint (no pickled objects).
 
 from __future__ import annotations
 
-import functools
 import types
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -132,6 +131,8 @@ def _python_twin(compiled, **callees):
 
 
 #: :func:`_joint_map` on AutoDiffXd object arrays: the same text, calling the Python ``_jet``.
+#: Every compiled function it calls must be rebound here (the AutoDiffXd test in
+#: tests/test_network.py fails otherwise).
 _joint_map_python = _python_twin(_joint_map, _jet=_jet.py_func)
 
 
@@ -210,21 +211,13 @@ class Network:
         args = (s, s_dot, twist, self.state_mean, self.state_scale, self.motion_mean, self.motion_scale, self.output_scale)
         if s.dtype == object or s_dot.dtype == object or twist.dtype == object:
             return _joint_map_python(tuple(self.layers), self.architecture == "bilinear", *args)
-        return _joint_map(self._compiled_layers, self.architecture == "bilinear", *args)
-
-    @functools.cached_property
-    def _compiled_layers(self) -> tuple:
-        return tuple((np.ascontiguousarray(W, float), np.ascontiguousarray(c, float)) for W, c in self.layers)
-
-    @functools.cached_property
-    def _range(self) -> tuple:
-        margin = RANGE_MARGIN * (self.state_high - self.state_low)
-        return self.state_low - margin, self.state_high + margin
+        layers = tuple((np.ascontiguousarray(W, float), np.ascontiguousarray(c, float)) for W, c in self.layers)
+        return _joint_map(layers, self.architecture == "bilinear", *args)
 
     def out_of_range(self, s) -> list[str]:
         """Names of the state features in s (n,) outside the training range (with a margin)."""
-        low, high = self._range
-        bad = (s < low) | (s > high)
+        margin = RANGE_MARGIN * (self.state_high - self.state_low)
+        bad = (s < self.state_low - margin) | (s > self.state_high + margin)
         if not bad.any():
             return []
         return [name for name, b in zip(FEATURE_NAMES[self.features], bad) if b]

@@ -289,7 +289,10 @@ def run_training(
         if data is not None:  # the training file's own configuration, where it records one
             meta = train_set.metadata
             if "patterns" in meta:
-                source = PatternConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in meta["patterns"].items()})
+                try:
+                    source = PatternConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in meta["patterns"].items()})
+                except TypeError as err:
+                    raise ConfigError(f"{data}: its pattern configuration is not one this version reads ({err})") from None
             if "scenario" in meta:
                 scenario = ScenarioConfig.from_dict(meta["scenario"])
             source_seed = int(meta.get("seed", seed))

@@ -39,13 +39,3 @@ def elements(a) -> list:
 def sqrt(s):
     """√s of a float or an AutoDiffXd."""
     return math.sqrt(s) if isinstance(s, float) else np.sqrt(s)
-
-
-def sin(s):
-    """sin s of a float or an AutoDiffXd."""
-    return math.sin(s) if isinstance(s, float) else np.sin(s)
-
-
-def cos(s):
-    """cos s of a float or an AutoDiffXd."""
-    return math.cos(s) if isinstance(s, float) else np.cos(s)

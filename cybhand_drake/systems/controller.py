@@ -113,7 +113,8 @@ def ComputedTorqueController_(T):
             self._zi = gains.force_integral_gain
             self._squeeze = squeeze_force
             self._period = period
-            # Inverse-dynamics arguments: v̇ (hand rows set per call, object rows zero), no forces.
+            # For the Drake path (AutoDiffXd, and the float reference tests compare the kernel
+            # with): inverse-dynamics arguments v̇ (hand rows set per call, object rows zero), no forces.
             self._vdot = as_scalar(np.zeros(hand.nv), T)
             self._no_forces = MultibodyForces_[T](self._hand.plant)
             if T is float:  # the compiled kernel's arguments after the inputs
