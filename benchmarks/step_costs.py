@@ -19,8 +19,8 @@ Per control step (batch 1):
   forward-mode derivative (compiled float64 layers), through the system.
 - ``analytic_kernel``, ``neural_kernel``, ``neural_kernel_paper_mlp``: the bare
   computations behind those systems, without the system's ports: the compiled
-  kernel from the state vector, and ``Network.joint_map`` from the joint angles and
-  rates, for the shipped bilinear network and for an untrained network of the
+  kernel from the state vector, and ``Network.joint_map`` from the joint angles,
+  rates and object twist (taken from the state before timing), for the shipped bilinear network and for an untrained network of the
   paper's size (18-50-50-12 tanh, same cost as a trained one).
 - ``neural_torch``: the same N and b from the same weights in torch (float64,
   ``torch.inference_mode``, batch 1, the forward-mode derivative carried through
@@ -238,12 +238,10 @@ def measure(duration: float = 0.5, repeats: int = 15, number: int = 200, batch: 
     steps["analytic_kernel"] = per_call_us(
         [lambda x=x: mapper_motion(x, *geometric, 1.0, 0.0) for x in states], repeats, number
     )
+    # The network's inputs (Θ, Θ̇, u̇) are taken from each state before timing, as the kernel's x is.
+    inputs = [(x[hand.hand_q], x[hand.nq + hand.hand_v], hand.object_twist(x)) for x in states]
     for name, net in (("neural_kernel", network), ("neural_kernel_paper_mlp", paper_sized_network(network))):
-        steps[name] = per_call_us(
-            [lambda x=x, net=net: net.joint_map(x[hand.hand_q], x[hand.nq + hand.hand_v], hand.object_twist(x)) for x in states],
-            repeats,
-            number,
-        )
+        steps[name] = per_call_us([lambda a=a, net=net: net.joint_map(*a) for a in inputs], repeats, number)
     drake_context = hand.plant.CreateDefaultContext()
     steps["analytic_drake"] = per_call_us(
         [lambda x=x: _drake_joint_motion(hand, drake_context, x) for x in states], repeats, number
