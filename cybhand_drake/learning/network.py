@@ -65,8 +65,8 @@ def state_features(features: str, arrays: dict) -> np.ndarray:
 def _jet(layers, z, V, a, b, second):
     """A tanh network's value f(z), derivatives f'(z)·V (columns), and f''(z)[a, b] if ``second``.
 
-    Compiled for float; :func:`jet` runs the same code on AutoDiffXd object arrays.
-    Without ``second`` the last value returned is zero.
+    Compiled for float; :data:`_joint_map_python` runs the same code on AutoDiffXd
+    object arrays. Without ``second`` the last value returned is zero.
     """
     h, hV, ha, hb, hab = z, V, a, b, np.zeros_like(a)
     for i in range(len(layers) - 1):
@@ -80,24 +80,6 @@ def _jet(layers, z, V, a, b, second):
         h, hV = t, np.expand_dims(d1, 1) * (W @ hV)
     W, c = layers[-1]
     return W @ h + c, W @ hV, (W @ hab if second else np.zeros_like(c))
-
-
-def jet(layers, z, V, a=None, b=None):
-    """f(z), f'(z)·V and f''(z)[a, b] (None without a, b) of a tanh network; any scalar type.
-
-    Args:
-        layers: [(W (n_out, n_in), c (n_out,))]; z: (n,) input; V: (n, k) directions;
-        a, b: (n,) directions of the second derivative, or None.
-    """
-    second = a is not None
-    if not second:
-        a = b = np.zeros(len(z))
-    arrays = (z, V, a, b)
-    if any(x.dtype == object for x in arrays):
-        value, first, hessian = _jet.py_func(tuple(layers), *arrays, second)
-    else:
-        value, first, hessian = _jet(tuple(layers), z, np.ascontiguousarray(V), a, b, second)
-    return value, first, (hessian if second else None)
 
 
 @njit(cache=True)
@@ -182,16 +164,12 @@ class Network:
 
     def joint_maps(self, s: np.ndarray) -> np.ndarray:
         """N (P, 12, 6) at state features s (P, n), batched, float."""
-        zs = (s - self.state_mean) / self.state_scale
         if self.architecture == "bilinear":
-            g = self._forward(zs).reshape(-1, 12, 6)
+            g = self._forward((s - self.state_mean) / self.state_scale).reshape(-1, 12, 6)
             return self.output_scale[:, None] * g / self.motion_scale
-        # ∂f/∂Δu at Δu = 0 by forward-mode derivatives, sample by sample.
-        zm = -self.motion_mean / self.motion_scale
-        V = np.vstack([np.zeros((len(self.state_mean), 6)), np.diag(1 / self.motion_scale)])
-        return np.array(
-            [self.output_scale[:, None] * jet(self.layers, np.r_[z, zm], V)[1] for z in zs]
-        )
+        # ∂f/∂Δu at Δu = 0 by forward-mode derivatives, sample by sample (N of joint_map).
+        rest = np.zeros(s.shape[1]), np.zeros(6)
+        return np.array([self.joint_map(si, *rest)[0] for si in s])
 
     def _forward(self, z: np.ndarray) -> np.ndarray:
         for i, (W, c) in enumerate(self.layers):

@@ -120,6 +120,8 @@ def AnalyticMapper_(T):
             self._hand_float = hand
             self._damping = damping
             self._hand = hand.converted(T)
+            if T is float:  # the compiled kernel's arguments after the state (λ_max = 0: exact inverse)
+                self._kernel_args = (*hand.parameters.geometric, *(damping if damping is not None else (1.0, 0.0)))
             self._state_port = declare_mapper_ports(self, T, hand.nq + hand.nv, self._calc_motion)
 
         def _construct_copy(self, other, converter=None):
@@ -128,8 +130,7 @@ def AnalyticMapper_(T):
         def _calc_motion(self, context, value):
             x = self._state_port.Eval(context)
             if T is float:
-                threshold, max_damping = self._damping if self._damping is not None else (1.0, 0.0)
-                stacked = mapper_motion(x, *self._hand.parameters.geometric, threshold, max_damping)
+                stacked = mapper_motion(x, *self._kernel_args)
                 value.set_value((stacked[:72].reshape(12, 6), stacked[72:]))
             else:
                 value.set_value(joint_motion(self._hand, self._hand.kinematics(x), x, self._damping))
