@@ -12,8 +12,9 @@ import sys
 import warnings
 from pathlib import Path
 
-from cybhand_drake.config import CONTROLLERS, PAPER_AMPLITUDE, PatternConfig, ScenarioConfig, TrainingConfig, load_scenario
-from cybhand_drake.errors import CybhandError
+from cybhand_drake.config import CONTROLLERS, PAPER_AMPLITUDE, PatternConfig, ScenarioConfig, TrainingConfig
+from cybhand_drake.errors import ConfigError, CybhandError
+from cybhand_drake.scenarios import resolve_scenario, shipped_scenarios
 
 __all__ = ["main"]
 
@@ -23,7 +24,9 @@ EXIT_FAILED_RUN = 3
 
 def _scenario(args) -> ScenarioConfig:
     """The scenario: a config file if given, with command-line options on top."""
-    base = load_scenario(args.config).to_dict() if args.config else ScenarioConfig().to_dict()
+    if args.config and args.scenario:
+        raise ConfigError("give --scenario or --config, not both")
+    base = resolve_scenario(args.scenario or args.config).to_dict()
     if args.controller is not None:
         base["controller"] = args.controller
     if args.checkpoint is not None:
@@ -182,6 +185,7 @@ def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="cybhand", description=__doc__.splitlines()[0])
     commands = parser.add_subparsers(dest="command", required=True)
     sim = commands.add_parser("simulate", help="simulate the closed loop and write logs and metrics")
+    sim.add_argument("--scenario", help="a shipped scenario (cybhand scenarios) or a scenario file")
     sim.add_argument("--config", help="scenario YAML/JSON file (command-line options override it)")
     sim.add_argument("--controller", choices=CONTROLLERS, help="inverse-Jacobian mapper (default analytic)")
     sim.add_argument("--checkpoint", help="network checkpoint of the neural controller (default: the shipped one)")
@@ -235,6 +239,7 @@ def _parser() -> argparse.ArgumentParser:
     train.set_defaults(run=_train)
 
     lin = commands.add_parser("linearize", help="linearise the closed loop at rest and analyse its stability")
+    lin.add_argument("--scenario", help="a shipped scenario (cybhand scenarios) or a scenario file")
     lin.add_argument("--config", help="scenario YAML/JSON file (command-line options override it)")
     lin.add_argument("--controller", choices=CONTROLLERS, help="inverse-Jacobian mapper (default analytic)")
     lin.add_argument("--checkpoint", help="network checkpoint of the neural controller (default: the shipped one)")
@@ -250,7 +255,16 @@ def _parser() -> argparse.ArgumentParser:
     lin.add_argument("--json", action="store_true", help="print the whole summary as JSON")
     lin.add_argument("--out", help="folder for A, B, C, D (linear_model.npz), summary.json and the figures")
     lin.set_defaults(run=_linearize, amplitude=None, period=None, duration=None)
+
+    scen = commands.add_parser("scenarios", help="list the shipped scenarios")
+    scen.set_defaults(run=_scenarios)
     return parser
+
+
+def _scenarios(args) -> int:
+    for name, description in shipped_scenarios().items():
+        print(f"{name:12s} {description}")
+    return 0
 
 
 def main(argv=None) -> int:

@@ -1,0 +1,52 @@
+"""Shipped scenarios: named YAML files next to this module, and how a name or a path becomes a scenario.
+
+``cybhand simulate --scenario NAME_OR_FILE`` and the studies' ``scenario:`` key take a
+shipped name (``cybhand scenarios`` lists them) or a path to a scenario file.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from cybhand_drake.config import ScenarioConfig, load_scenario
+from cybhand_drake.errors import ConfigError
+
+__all__ = ["shipped_scenarios", "scenario_path", "resolve_scenario"]
+
+_HERE = Path(__file__).resolve().parent
+
+
+def shipped_scenarios() -> dict[str, str]:
+    """Name → one-line description (the file's first comment line) of every shipped scenario."""
+    names = {}
+    for path in sorted(_HERE.glob("*.yaml")):
+        first = path.read_text().splitlines()[0] if path.stat().st_size else ""
+        names[path.stem] = first.lstrip("# ").strip()
+    return names
+
+
+def scenario_path(name_or_path: str) -> Path:
+    """The file of a shipped scenario name, or the given path.
+
+    Raises:
+        ConfigError: neither a shipped name nor an existing file.
+    """
+    shipped = _HERE / f"{name_or_path}.yaml"
+    if "/" not in str(name_or_path) and shipped.is_file():
+        return shipped
+    path = Path(name_or_path)
+    if path.is_file():
+        return path
+    raise ConfigError(f"unknown scenario {str(name_or_path)!r}: not a file, nor one of {sorted(shipped_scenarios())}")
+
+
+def resolve_scenario(name_or_path: str | None) -> ScenarioConfig:
+    """The scenario of a shipped name or a file; None gives the paper's ideal case.
+
+    Raises:
+        ConfigError: an unknown name, a missing file, or invalid contents.
+    """
+    if name_or_path is None:
+        return ScenarioConfig()
+    return load_scenario(scenario_path(name_or_path))
+
