@@ -12,7 +12,7 @@ import sys
 import warnings
 from pathlib import Path
 
-from cybhand_drake.config import CONTROLLERS, PAPER_AMPLITUDE, PatternConfig, ScenarioConfig, TrainingConfig
+from cybhand_drake.config import CONTROLLERS, PAPER_AMPLITUDE, PatternConfig, ScenarioConfig, TrainingConfig, load_scenario
 from cybhand_drake.errors import ConfigError, CybhandError
 from cybhand_drake.scenarios import resolve_scenario, shipped_scenarios
 
@@ -26,7 +26,7 @@ def _scenario(args) -> ScenarioConfig:
     """The scenario: a config file if given, with command-line options on top."""
     if args.config and args.scenario:
         raise ConfigError("give --scenario or --config, not both")
-    base = resolve_scenario(args.scenario or args.config).to_dict()
+    base = (load_scenario(args.config) if args.config else resolve_scenario(args.scenario)).to_dict()
     if args.controller is not None:
         base["controller"] = args.controller
     if args.checkpoint is not None:

@@ -1,9 +1,15 @@
 """Wiring of the closed loop: plant, trajectory source, mapper, controller, sensor, loggers.
 
-    ObjectTrajectorySource ──pose/twist/accel desired──────────────┐
+    trajectory source ──u_d, u̇_d, ü_d──────────────────────────────┐
     plant ──state──> mapper ──N, b──> ComputedTorqueController ──τ──> plant
       │ └──state──────────────────────────────┘           ^
-      └──contact_results──> FingertipForceSensor ──φ_m────┘
+      └──generalized contact forces of the hand (τ_c)────┘
+      └──contact_results──> FingertipForceSensor ──> loggers (at the log period only)
+
+Per step the framework calls two Python systems, the mapper and the controller; the
+sinusoidal source is Drake's C++ ``Sine`` and the measured fingertip forces come from
+the plant's vector port of contact torques. The fingertip sensor reads the contact
+results for the logs and the drop check only.
 
 :func:`build_closed_loop` returns the diagram with handles to every part, so a
 script can add its own systems (a disturbance, another logger) before building, or
@@ -18,18 +24,18 @@ import numpy as np
 from pydrake.math import RollPitchYaw
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import MatrixGain, VectorLogSink, LogVectorOutput
+from pydrake.systems.primitives import LogVectorOutput, MatrixGain, Multiplexer, VectorLogSink
 
 from cybhand_drake.config import ScenarioConfig
 from cybhand_drake.errors import ConfigError
 from cybhand_drake.grasp import Grasp, plan_grasp
-from cybhand_drake.hand import ContactGeometry, HandModel
+from cybhand_drake.hand import FINGERS, ContactGeometry, HandModel
 from cybhand_drake.models import make_model_plant, make_plant
 from cybhand_drake.systems.contact_sensor import FingertipForceSensor
 from cybhand_drake.systems.controller import ComputedTorqueController
 from cybhand_drake.systems.disturbance import ObjectPush
 from cybhand_drake.systems.mapper import AnalyticMapper
-from cybhand_drake.systems.trajectory import ObjectTrajectorySource, SinusoidReference
+from cybhand_drake.systems.trajectory import SinusoidReference, trajectory_source
 
 __all__ = ["ClosedLoop", "build_closed_loop", "add_object_push", "make_hand", "make_mapper", "LOGGED_SIGNALS"]
 
@@ -37,7 +43,8 @@ __all__ = ["ClosedLoop", "build_closed_loop", "add_object_push", "make_hand", "m
 LOGGED_SIGNALS = {
     "state": ("plant", "state"),
     "pose_desired": ("source", "object_pose_desired"),
-    "velocity_desired": ("source", "object_velocity_desired"),
+    "pose_rate_desired": ("source", "object_pose_rate_desired"),
+    "pose_acceleration_desired": ("source", "object_pose_acceleration_desired"),
     "torque": ("controller", "joint_torque"),
     "forces": ("sensor", "fingertip_forces"),
     "force_components": ("sensor", "contact_force_components"),
@@ -55,7 +62,10 @@ class ClosedLoop:
         plant, scene_graph: the simulated plant and its SceneGraph.
         hand: HandModel on the controller's model plant (float).
         grasp: the initial grasp.
-        source, mapper, controller, sensor: the LeafSystems.
+        reference: the callable t ↦ (u, u̇, ü) the source follows.
+        source: the trajectory source (a C++ diagram for a sinusoid, see
+            :func:`~cybhand_drake.systems.trajectory.trajectory_source`).
+        mapper, controller, sensor: the LeafSystems.
         loggers: name → VectorLogSink, see LOGGED_SIGNALS.
     """
 
@@ -65,6 +75,7 @@ class ClosedLoop:
     scene_graph: object
     hand: HandModel
     grasp: Grasp
+    reference: object
     source: object
     mapper: object
     controller: object
@@ -143,7 +154,7 @@ def build_closed_loop(config: ScenarioConfig, *, reference=None, mapper=None, bu
     if reference is None:
         rest = np.r_[grasp.X_WO.translation(), RollPitchYaw(grasp.X_WO.rotation()).vector()]
         reference = SinusoidReference.from_config(config.trajectory, rest)
-    source = builder.AddNamedSystem("trajectory_source", ObjectTrajectorySource(reference))
+    source = builder.AddNamedSystem("trajectory_source", trajectory_source(reference))
     mapper = builder.AddNamedSystem("mapper", mapper if mapper is not None else make_mapper(config.controller, hand, config))
     controller = builder.AddNamedSystem(
         "controller",
@@ -157,12 +168,17 @@ def build_closed_loop(config: ScenarioConfig, *, reference=None, mapper=None, bu
     state = plant.get_state_output_port()
     builder.Connect(state, mapper.GetInputPort("plant_state"))
     builder.Connect(state, controller.GetInputPort("plant_state"))
-    for port in ("object_pose_desired", "object_velocity_desired", "object_acceleration_desired"):
+    for port in ("object_pose_desired", "object_pose_rate_desired", "object_pose_acceleration_desired"):
         builder.Connect(source.GetOutputPort(port), controller.GetInputPort(port))
     for port in ("object_to_joint_map", "joint_acceleration_bias"):
         builder.Connect(mapper.GetOutputPort(port), controller.GetInputPort(port))
     builder.Connect(plant.get_contact_results_output_port(), sensor.GetInputPort("contact_results"))
-    builder.Connect(sensor.GetOutputPort("fingertip_forces"), controller.GetInputPort("fingertip_forces"))
+    # τ_c finger by finger (one model instance each, joints in the hand's order).
+    contact_torques = builder.AddNamedSystem("joint_contact_torques", Multiplexer([3] * len(FINGERS)))
+    for i, finger in enumerate(FINGERS):
+        port = plant.get_generalized_contact_forces_output_port(plant.GetModelInstanceByName(finger))
+        builder.Connect(port, contact_torques.get_input_port(i))
+    builder.Connect(contact_torques.get_output_port(), controller.GetInputPort("joint_contact_torques"))
     builder.Connect(controller.GetOutputPort("joint_torque"), to_actuation.get_input_port())
     builder.Connect(to_actuation.get_output_port(), plant.get_actuation_input_port())
 
@@ -173,6 +189,7 @@ def build_closed_loop(config: ScenarioConfig, *, reference=None, mapper=None, bu
         scene_graph=scene_graph,
         hand=hand,
         grasp=grasp,
+        reference=reference,
         source=source,
         mapper=mapper,
         controller=controller,

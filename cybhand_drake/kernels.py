@@ -12,8 +12,10 @@ microseconds where a chain of Python and pybind calls costs hundreds:
 - :func:`joint_motion`: N = κ_h⁻¹ Gᵀ and b, exact or damped least squares, and
   :func:`mapper_motion` the analytic mapper's whole evaluation from the state;
 - :func:`hand_inverse_dynamics`: M_h Θ̈ + N_h and the gravity torques C_h;
+- :func:`rpy_to_angular`: the desired twist and acceleration from roll-pitch-yaw rates;
 - :func:`eq11`: every term of the controller's Eq. 11, and :func:`integral_update` its
-  integral states' update.
+  integral states' update, with the fingertip forces estimated from the joint
+  torques the contacts cause.
 
 They follow numpy's error model: a division by zero (a fingertip centre inside a box,
 a singular finger Jacobian) gives inf or NaN, which the simulation reports as a failed
@@ -44,6 +46,7 @@ __all__ = [
     "TERMS",
     "TERM_SLICES",
     "contact_bias",
+    "contact_forces",
     "eq11",
     "finger_kinematics",
     "grasp_contacts",
@@ -52,6 +55,7 @@ __all__ = [
     "joint_motion",
     "mapper_motion",
     "quaternion_rotation",
+    "rpy_to_angular",
 ]
 
 #: State layout the kernels read (checked by :class:`cybhand_drake.hand.HandModel`):
@@ -574,6 +578,36 @@ def _rpy_quaternion(rpy):
     )
 
 
+@njit(cache=True)
+def rpy_to_angular(rpy, rpy_dot, rpy_ddot):
+    """World-frame angular velocity and acceleration from roll-pitch-yaw rates.
+
+    ω_W = E(rpy) rpẏ with E = [[cψ cθ, −sψ, 0], [sψ cθ, cψ, 0], [−sθ, 0, 1]] for
+    rpy = (φ, θ, ψ), and α_W = E rpÿ + Ė rpẏ. Compiled for float; ``rpy_to_angular.py_func``
+    is the same text for AutoDiffXd object arrays.
+
+    Args:
+        rpy, rpy_dot, rpy_ddot: (3,) angles [rad], rates [rad/s], accelerations [rad/s²].
+
+    Returns:
+        (ω_W (3,) [rad/s], α_W (3,) [rad/s²]).
+    """
+    p, y = rpy[1], rpy[2]
+    rd, pd, yd = rpy_dot[0], rpy_dot[1], rpy_dot[2]
+    rdd, pdd, ydd = rpy_ddot[0], rpy_ddot[1], rpy_ddot[2]
+    cp, sp, cy, sy = np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+    # E and Ė written out row by row (Ė's last column is zero).
+    omega = np.array([cy * cp * rd - sy * pd, sy * cp * rd + cy * pd, -sp * rd + yd])
+    alpha = np.array(
+        [
+            cy * cp * rdd - sy * pdd + (-sy * yd * cp - cy * sp * pd) * rd - cy * yd * pd,
+            sy * cp * rdd + cy * pdd + (cy * yd * cp - sy * sp * pd) * rd - sy * yd * pd,
+            -sp * rdd + ydd - cp * pd * rd,
+        ]
+    )
+    return omega, alpha
+
+
 @njit(cache=True, error_model="numpy")
 def eq11(
     x, u_d, u_dot_d, u_ddot_d, N, b, integral,
@@ -588,7 +622,8 @@ def eq11(
 
     Args:
         x: plant state (nq + nv,); u_d, u_dot_d, u_ddot_d: (6,) desired pose
-            (position [m], roll-pitch-yaw [rad]), twist and acceleration in W.
+            (position [m], roll-pitch-yaw [rad]) and its first and second time
+            derivatives; the angular rates become ω_WO and α_WO here (:func:`rpy_to_angular`).
         N: (72,) row-major N; b: (12,) joint acceleration bias; integral: (18,) the
             controller's integral states.
         X_PF … half_size: :attr:`HandParameters.geometric`; mass … object_inertia:
@@ -629,11 +664,15 @@ def eq11(
     e[3] = s * (wa * xd - wd * xa - (yd * za - zd * ya))
     e[4] = s * (wa * yd - wd * ya - (zd * xa - xd * za))
     e[5] = s * (wa * zd - wd * za - (xd * ya - yd * xa))
+    omega_d, alpha_d = rpy_to_angular(u_d[3:], u_dot_d[3:], u_ddot_d[3:])
     e_dot = np.empty(6)
     e_dot[:3] = u_dot_d[:3] - v[_VEL : _VEL + 3]
-    e_dot[3:] = u_dot_d[3:] - v[_OMEGA : _OMEGA + 3]
+    e_dot[3:] = omega_d - v[_OMEGA : _OMEGA + 3]
 
-    u_ddot = u_ddot_d + gains[:6] * e + gains[6:12] * e_dot + gains[12:18] * integral[:6]
+    u_ddot = np.empty(6)
+    u_ddot[:3] = u_ddot_d[:3]
+    u_ddot[3:] = alpha_d
+    u_ddot += gains[:6] * e + gains[6:12] * e_dot + gains[12:18] * integral[:6]
     q_ddot = N.reshape(12, 6) @ u_ddot + b
     R = np.empty((3, 3))
     quaternion_rotation(quat, R)
@@ -669,16 +708,19 @@ def eq11(
 
 
 @njit(cache=True, error_model="numpy")
-def integral_update(integral, stacked, measured, period):
+def integral_update(integral, stacked, contact_torque, period):
     """The controller's integral states after one period: ∫e dt and ∫(φ_cd − P_η φ_m) dt.
+
+    The measured fingertip forces are φ_m,i = −κ_i⁻ᵀ τ_c,i (:func:`contact_forces`).
 
     Args:
         integral: (18,) the states now [m s, rad s, N s]; stacked: :func:`eq11`'s output;
-        measured: (12,) measured fingertip forces φ_m [N]; period: [s].
+        contact_torque: (12,) joint torques τ_c the contacts cause [N m]; period: [s].
 
     Returns:
         (18,) the states one period later.
     """
+    measured = contact_forces(stacked[_KAPPA:_TAU].reshape(4, 3, 3), contact_torque)
     out = integral.copy()
     for k in range(6):
         out[k] += period * stacked[_E + k]
@@ -687,4 +729,27 @@ def integral_update(integral, stacked, measured, period):
         for j in range(12):
             s -= stacked[_P + 12 * i + j] * measured[j]
         out[6 + i] += period * s
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def contact_forces(kappa, contact_torque):
+    """The force each fingertip applies to the object, from the joint torques its contact causes.
+
+    With one contact per fingertip, the torque the contact force f_i on fingertip i
+    causes is τ_c,i = κ_iᵀ f_i (κ_i at the contact point), so the force on the object
+    is φ_i = −f_i = −κ_i⁻ᵀ τ_c,i: what a hand with joint torque sensing measures.
+
+    Args:
+        kappa: (4, 3, 3) finger Jacobians κ_i [m/rad]; contact_torque: (12,) τ_c [N m].
+
+    Returns:
+        (12,) φ, the fingertips' forces on the object in W [N].
+    """
+    out = np.empty(12)
+    tau = np.empty((3, 1))
+    for i in range(4):
+        for j in range(3):
+            tau[j, 0] = -contact_torque[3 * i + j]
+        out[3 * i : 3 * i + 3] = _solve(kappa[i].T.copy(), tau)[:, 0]
     return out

@@ -23,6 +23,7 @@ from cybhand_drake.diagram import ClosedLoop
 from cybhand_drake.errors import GraspError
 from cybhand_drake.grasp import check_reachable
 from cybhand_drake.hand import FINGERS
+from cybhand_drake.systems.trajectory import desired_twist
 
 __all__ = ["SimulationResult", "check_trajectory", "simulate", "logs_frame", "settled_errors", "rms", "compute_metrics", "write_results", "environment"]
 
@@ -64,7 +65,7 @@ def check_trajectory(loop: ClosedLoop, duration: float, samples: int = 100) -> n
     times = np.linspace(0.0, duration, samples)
     poses = []
     for t in times:
-        pose = loop.source.evaluate(t)[0]
+        pose = np.asarray(loop.reference(t)[0], float)
         if not np.all(np.isfinite(pose)):
             raise GraspError(f"desired trajectory is not finite at t = {t:.2f} s")
         poses.append(RigidTransform(RollPitchYaw(pose[3:]), pose[:3]))
@@ -159,7 +160,10 @@ def logs_frame(loop: ClosedLoop, context) -> pd.DataFrame:
         [_angle_between(_rotation(qk), RollPitchYaw(dk).ToRotationMatrix()) for qk, dk in zip(quat.T, desired[3:].T)]
     )
     v = x[nq:]
-    velocity_desired = logs["velocity_desired"].data()
+    velocity_desired = np.array(
+        [desired_twist(u, u_dot, u_ddot)[0] for u, u_dot, u_ddot in
+         zip(desired.T, logs["pose_rate_desired"].data().T, logs["pose_acceleration_desired"].data().T)]
+    ).T.reshape(6, len(t))
     for i, axis in enumerate("xyz"):
         columns[f"v_WO_{axis} [m/s]"] = v[hand.object_linear_v[i]]
         columns[f"v_WO_{axis}_desired [m/s]"] = velocity_desired[i]

@@ -17,7 +17,7 @@ from cybhand_drake.grasp_math import (
     skew,
     solve,
 )
-from cybhand_drake.systems.trajectory import rpy_to_angular
+from cybhand_drake.kernels import rpy_to_angular
 
 RNG = np.random.default_rng(7)
 #: Contact lever arms of a generic (asymmetric) four-finger grasp [m].
@@ -120,3 +120,8 @@ def test_rpy_to_angular_matches_drake_and_finite_differences():
         return rpy_to_angular(rpy + rate * t + 0.5 * accel * t * t, rate + accel * t, accel)[0]
 
     np.testing.assert_allclose(alpha, (omega_at(h) - omega_at(-h)) / (2 * h), atol=1e-8)
+    # The same text on AutoDiffXd object arrays (the controller's linearisation path).
+    ad = [np.array([AutoDiffXd(v) for v in a], dtype=object) for a in (rpy, rate, accel)]
+    omega_ad, alpha_ad = rpy_to_angular.py_func(*ad)
+    np.testing.assert_allclose([w.value() for w in omega_ad], omega, atol=1e-15)
+    np.testing.assert_allclose([a.value() for a in alpha_ad], alpha, atol=1e-15)

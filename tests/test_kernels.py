@@ -113,9 +113,13 @@ def test_eq11_kernel_equals_the_drake_path_term_by_term(hand_and_states):
             assert value.shape == shape
             np.testing.assert_allclose(value, getattr(reference, name), atol=1e-12, rtol=1e-10, err_msg=name)
         assert np.abs(reference.torque).max() > 1e-3
+        # The measured forces from contact torques: τ_c,i = κ_iᵀ f_i for the force f_i = −φ_i on fingertip i.
         measured = rng.normal(0.0, 0.5, 12)
+        contact_torque = -(reference.finger_jacobians.transpose(0, 2, 1) @ measured.reshape(4, 3, 1)).ravel()
+        np.testing.assert_allclose(kernels.contact_forces(compiled.finger_jacobians, contact_torque), measured, rtol=1e-10, atol=1e-12)
         expected = integral + 1e-3 * np.r_[reference.pose_error, reference.internal_force - reference.null_projector @ measured]
-        np.testing.assert_allclose(integral_update(integral, compiled._stacked, measured, 1e-3), expected, rtol=1e-12, atol=1e-16)
+        updated = integral_update(integral, compiled._stacked, contact_torque, 1e-3)
+        np.testing.assert_allclose(updated, expected, rtol=1e-10, atol=1e-15)
 
 
 def test_degenerate_inputs_give_non_finite_values_not_exceptions():

@@ -9,45 +9,63 @@ from pydrake.trajectories import PiecewisePolynomial
 from cybhand_drake.config import TrajectoryConfig
 from cybhand_drake.errors import ConfigError
 from cybhand_drake.analysis.linearize import closed_loop_step, discrete_state
-from cybhand_drake.systems.trajectory import ObjectTrajectorySource, SinusoidReference, TrajectoryReference
+from cybhand_drake.systems.trajectory import (
+    PORTS,
+    ObjectTrajectorySource,
+    SinusoidReference,
+    TrajectoryReference,
+    desired_twist,
+    sinusoid_source,
+    trajectory_source,
+)
 
 
-def _angular_velocity_by_differences(source, t, h=1e-6):
+def _angular_velocity_by_differences(reference, t, h=1e-6):
     """ω from R(t+h) R(t−h)ᵀ ≈ exp(2h [ω]×), an oracle independent of the RPY rate formula."""
-    R = [RollPitchYaw(source.evaluate(t + s)[0][3:]).ToRotationMatrix().matrix() for s in (h, -h)]
+    R = [RollPitchYaw(reference(t + s)[0][3:]).ToRotationMatrix().matrix() for s in (h, -h)]
     W = (R[0] @ R[1].T - R[1] @ R[0].T) / (4 * h)  # skew part ≈ [ω]×
     return np.array([W[2, 1], W[0, 2], W[1, 0]])
 
 
-def test_sinusoid_source_gives_consistent_pose_twist_and_acceleration():
-    rest = np.array([0.0, 0.0, 0.085, 0.1, -0.2, 0.3])
-    config = TrajectoryConfig(amplitude=(0.01, 0.02, 0.005, 0.1, 0.05, -0.08), period=2.0, phase=0.4)
-    source = ObjectTrajectorySource(SinusoidReference.from_config(config, rest))
-    t, h = 0.37, 1e-5
-    pose, twist, accel = source.evaluate(t)
-    w = 2 * np.pi / 2.0
-    np.testing.assert_allclose(pose, rest + np.array(config.amplitude) * np.sin(w * t + 0.4), atol=1e-15)
-    np.testing.assert_allclose(twist[:3], (source.evaluate(t + h)[0][:3] - source.evaluate(t - h)[0][:3]) / (2 * h), atol=1e-9)
-    np.testing.assert_allclose(twist[3:], _angular_velocity_by_differences(source, t), atol=1e-8)
-    np.testing.assert_allclose(accel, (source.evaluate(t + h)[1] - source.evaluate(t - h)[1]) / (2 * h), atol=1e-7)
+def _outputs(source, t):
     context = source.CreateDefaultContext()
     context.SetTime(t)
-    np.testing.assert_allclose(source.GetOutputPort("object_velocity_desired").Eval(context), twist, atol=0)
-    # The compiled stacked motion equals the generic path from the callable's (u, u̇, ü).
+    return [source.GetOutputPort(name).Eval(context) for name in PORTS]
+
+
+def test_sinusoid_in_cpp_equals_the_python_source_and_its_derivatives():
+    rest = np.array([0.0, 0.0, 0.085, 0.1, -0.2, 0.3])
+    config = TrajectoryConfig(amplitude=(0.01, 0.02, 0.005, 0.1, 0.05, -0.08), period=2.0, phase=0.4)
     reference = SinusoidReference.from_config(config, rest)
-    generic = ObjectTrajectorySource(lambda time: reference(time))
-    np.testing.assert_allclose(np.concatenate(generic.evaluate(t)), np.concatenate([pose, twist, accel]), atol=1e-15)
+    cpp, python = sinusoid_source(reference), ObjectTrajectorySource(reference)
+    assert isinstance(trajectory_source(reference), type(cpp)) and isinstance(trajectory_source(lambda t: reference(t)), type(python))
+    t, h = 0.37, 1e-5
+    pose, rate, accel = _outputs(cpp, t)
+    for a, b in zip(_outputs(cpp, t), _outputs(python, t)):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
+    w = 2 * np.pi / 2.0
+    np.testing.assert_allclose(pose, rest + np.array(config.amplitude) * np.sin(w * t + 0.4), atol=1e-15)
+    np.testing.assert_allclose(rate, (reference(t + h)[0] - reference(t - h)[0]) / (2 * h), atol=1e-9)
+    np.testing.assert_allclose(accel, (reference(t + h)[1] - reference(t - h)[1]) / (2 * h), atol=1e-7)
+    twist, _ = desired_twist(pose, rate, accel)
+    np.testing.assert_allclose(twist[3:], _angular_velocity_by_differences(reference, t), atol=1e-8)
+    # Both convert to AutoDiffXd with the loop.
+    cpp_ad = cpp.ToAutoDiffXd()
+    context = cpp_ad.CreateDefaultContext()
+    context.SetTime(t)
+    np.testing.assert_allclose([v.value() for v in cpp_ad.GetOutputPort(PORTS[1]).Eval(context)], rate, atol=0)
 
 
 def test_any_drake_trajectory_drives_the_source():
     times = np.linspace(0.0, 2.0, 9)
     knots = np.vstack([0.01 * np.sin(times), 0.02 * times, 0.085 + 0 * times, 0.1 * times, 0 * times, -0.05 * times])
     trajectory = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(times, knots)
-    source = ObjectTrajectorySource(TrajectoryReference(trajectory))
+    reference = TrajectoryReference(trajectory)
     t = 0.83
-    pose, twist, _ = source.evaluate(t)
+    pose, rate, _ = _outputs(ObjectTrajectorySource(reference), t)
     np.testing.assert_allclose(pose, trajectory.value(t)[:, 0], atol=1e-15)
-    np.testing.assert_allclose(twist[3:], _angular_velocity_by_differences(source, t), atol=1e-8)
+    np.testing.assert_allclose(rate, trajectory.EvalDerivative(t, 1)[:, 0], atol=1e-15)
+    np.testing.assert_allclose(desired_twist(pose, rate, rate)[0][3:], _angular_velocity_by_differences(reference, t), atol=1e-8)
     with pytest.raises(ConfigError, match="6×1"):
         TrajectoryReference(PiecewisePolynomial.FirstOrderHold([0.0, 1.0], np.ones((3, 2))))
 
@@ -55,8 +73,8 @@ def test_any_drake_trajectory_drives_the_source():
 def test_whole_loop_converts_to_autodiff_with_exact_step_derivatives(loop):
     """The AutoDiffXd one-step map equals the float step and its finite differences.
 
-    The step includes the controller's integral update (it reads the fingertip force
-    sensor), so this also exercises the sensor under AutoDiffXd.
+    The step includes the controller's integral update (it reads the plant's contact
+    torques), so this also exercises the force measurement under AutoDiffXd.
     """
     float_context = loop.diagram.CreateDefaultContext()
     loop.set_initial_conditions(float_context)

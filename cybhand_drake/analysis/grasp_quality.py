@@ -226,7 +226,7 @@ def trajectory_singularity(loop, duration: float, samples: int = 100) -> Traject
     q = loop.grasp.q_hand
     sigmas = []
     for t in times:
-        pose = loop.source.evaluate(t)[0]
+        pose = np.asarray(loop.reference(t)[0], float)
         q = solve_fingers(hand, context, RigidTransform(RollPitchYaw(pose[3:]), pose[:3]), loop.grasp.p_OS, q)
         x = np.r_[hand.plant.GetPositions(context), np.zeros(hand.nv)]
         contacts = hand.contacts(context, x)

@@ -5,6 +5,9 @@ error e_R in W) and ė the twist error, the commanded object acceleration is
 
     ü_c = ü_d + K_p e + K_d ė + K_i ∫ e dt                       (Θ̈_a of Eq. 11)
 
+where the desired twist and acceleration come from the reference's roll-pitch-yaw
+rates (ω_d = E(rpy) rpẏ, α_d = E rpÿ + Ė rpẏ)
+
 and the joint torques are
 
     τ_h = M_h (N ü_c + b) + N_h + C_h + D Θ̇_h + κ_hᵀ φ
@@ -15,9 +18,16 @@ where N and b come from an inverse-Jacobian mapper (κ_h⁻¹Gᵀ and its bias),
 N_h (Coriolis), C_h (gravity) and the joint damping D from the controller's model
 plant, φ_cd is the commanded squeeze projected onto the null space η of G, φ_m the
 measured fingertip forces and P_η = I − G⁺G. φ is the force the fingertips apply to
-the object (the paper's φ_tip is its reaction, hence its opposite signs). The
-internal-force integral only reads φ_m in its update, so the torque output does not
-depend on the measured forces and the loop has no algebraic cycle.
+the object (the paper's φ_tip is its reaction, hence its opposite signs).
+
+The fingertip forces are measured as a hand with joint torque sensing measures them:
+from the joint torques τ_c the contacts cause, φ_m,i = −κ_i⁻ᵀ τ_c,i, exact for one
+contact per fingertip at the modelled contact point (the plant applies the force at
+the midpoint of its witness points, micrometres away; a contact elsewhere on a finger
+would be read as a fingertip force). The simulated plant gives τ_c on a plain vector
+port, so no system per step reads the contact results. The internal-force integral
+only reads φ_m in its update, so the torque output does not depend on the measured
+forces and the loop has no algebraic cycle.
 """
 
 from __future__ import annotations
@@ -31,6 +41,7 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 
 from cybhand_drake.config import GainsConfig
 from cybhand_drake.grasp_math import (
+    block_diag_solve,
     cross,
     grasp_map,
     internal_force,
@@ -39,7 +50,7 @@ from cybhand_drake.grasp_math import (
     right_pseudoinverse,
 )
 from cybhand_drake.hand import HandModel, quaternion_to_rotation
-from cybhand_drake.kernels import TERM_SLICES, eq11, integral_update
+from cybhand_drake.kernels import TERM_SLICES, eq11, integral_update, rpy_to_angular
 from cybhand_drake.systems._scalar import SCALARS, as_scalar
 
 __all__ = ["ComputedTorqueController", "ComputedTorqueController_", "ControlTerms"]
@@ -92,10 +103,12 @@ def ComputedTorqueController_(T):
             squeeze_force: commanded normal force per finger [N].
             period: update period of the integral states [s] (the plant's time step).
 
-        Input ports: ``plant_state`` (nq + nv), ``object_pose_desired`` (6),
-        ``object_velocity_desired`` (6), ``object_acceleration_desired`` (6),
+        Input ports: ``plant_state`` (nq + nv), ``object_pose_desired`` (6: p_WO [m],
+        roll-pitch-yaw [rad]), ``object_pose_rate_desired`` (6) and
+        ``object_pose_acceleration_desired`` (6), its first and second time derivatives,
         ``object_to_joint_map`` (72), ``joint_acceleration_bias`` (12),
-        ``fingertip_forces`` (12, measured, force on the object in W [N]).
+        ``joint_contact_torques`` (12, measured: the hand's joint torques caused by the
+        contacts [N m], in the hand's joint order).
 
         Output port: ``joint_torque`` (12) [N m], in the hand's joint order.
 
@@ -124,11 +137,11 @@ def ComputedTorqueController_(T):
             nx = hand.nq + hand.nv
             self._state_port = self.DeclareVectorInputPort("plant_state", nx)
             self._pose_port = self.DeclareVectorInputPort("object_pose_desired", 6)
-            self._velocity_port = self.DeclareVectorInputPort("object_velocity_desired", 6)
-            self._acceleration_port = self.DeclareVectorInputPort("object_acceleration_desired", 6)
+            self._velocity_port = self.DeclareVectorInputPort("object_pose_rate_desired", 6)
+            self._acceleration_port = self.DeclareVectorInputPort("object_pose_acceleration_desired", 6)
             self._map_port = self.DeclareVectorInputPort("object_to_joint_map", 72)
             self._bias_port = self.DeclareVectorInputPort("joint_acceleration_bias", 12)
-            self._force_port = self.DeclareVectorInputPort("fingertip_forces", 12)
+            self._force_port = self.DeclareVectorInputPort("joint_contact_torques", 12)
             self._integral = self.DeclareDiscreteState(18)
             self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
             # One cache entry holds every term of Eq. 11 at the current inputs: the torque
@@ -189,9 +202,10 @@ def ComputedTorqueController_(T):
             quat, p = hand.object_pose(x)
             q_d = self._rpy(u_d[3:]).ToQuaternion().wxyz()
             e = np.concatenate([u_d[:3] - p, quaternion_error(q_d, quat / np.sqrt(quat @ quat))])
-            e_dot = u_dot_d - hand.object_twist(x)
+            omega_d, alpha_d = rpy_to_angular.py_func(u_d[3:], u_dot_d[3:], u_ddot_d[3:])
+            e_dot = np.concatenate([u_dot_d[:3], omega_d]) - hand.object_twist(x)
 
-            u_ddot = u_ddot_d + self._kp * e + self._kd * e_dot + self._ki * integral[:6]
+            u_ddot = np.concatenate([u_ddot_d[:3], alpha_d]) + self._kp * e + self._kd * e_dot + self._ki * integral[:6]
             q_ddot = N @ u_ddot + b
             R = quaternion_to_rotation(quat)
             I_W = R @ hand.I_O @ R.T
@@ -232,11 +246,14 @@ def ComputedTorqueController_(T):
 
         def _update(self, context, discrete_state):
             terms = self.terms(context)
-            measured = self._force_port.Eval(context)
+            contact_torque = self._force_port.Eval(context)
             if T is float:
                 integral = context.get_discrete_state(self._integral).get_value()
-                discrete_state.set_value(self._integral, integral_update(integral, terms._stacked, measured, self._period))
+                discrete_state.set_value(
+                    self._integral, integral_update(integral, terms._stacked, contact_torque, self._period)
+                )
                 return
+            measured = -block_diag_solve(terms.finger_jacobians.transpose(0, 2, 1), contact_torque)
             force_error = terms.internal_force - terms.null_projector @ measured
             integral = context.get_discrete_state(self._integral).CopyToVector()
             step = np.concatenate([terms.pose_error, force_error])

@@ -1,13 +1,16 @@
-"""The object trajectory source: desired pose, twist and acceleration of the object.
+"""The object trajectory source: desired pose of the object and its time derivatives.
 
 Orientation is represented by Drake's roll-pitch-yaw angles (the paper's
-u = (p_x, p_y, p_z, p_θ, p_φ, p_ψ)): R_WO = R_z(yaw) R_y(pitch) R_x(roll). The twist
-and acceleration ports carry the world-frame angular velocity ω_WO and acceleration
-α_WO obtained from the angle rates exactly, not the angle rates themselves.
+u = (p_x, p_y, p_z, p_θ, p_φ, p_ψ)): R_WO = R_z(yaw) R_y(pitch) R_x(roll). The source
+gives u, u̇ and ü in those coordinates; the controller turns the angle rates into the
+world-frame angular velocity ω_WO and acceleration α_WO in its compiled step
+(:func:`cybhand_drake.kernels.rpy_to_angular`, also :func:`desired_twist`).
 
-A reference is any callable t ↦ (u, u̇, ü) in those coordinates and their rates. It
-may also have a method ``motion(t)`` that gives the three ports' values stacked (18,)
-at once, as :class:`SinusoidReference` does in one compiled call.
+A reference is any callable t ↦ (u, u̇, ü). The configured sinusoid runs in Drake's
+own C++ systems (:func:`sinusoid_source`: ``Sine`` plus the rest pose), so it costs no
+Python call per step; :class:`ObjectTrajectorySource` serves any other reference (a
+callable, a Drake ``Trajectory`` through :class:`TrajectoryReference`) with the same
+ports and, for a sinusoid, the same values.
 """
 
 from __future__ import annotations
@@ -16,76 +19,36 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import BasicVector_, LeafSystem_, ValueProducer
+from pydrake.systems.framework import BasicVector_, Diagram, DiagramBuilder, LeafSystem_, ValueProducer
+from pydrake.systems.primitives import Adder, ConstantVectorSource, Sine
 from pydrake.systems.scalar_conversion import TemplateSystem
 from pydrake.trajectories import Trajectory
 
 from cybhand_drake.config import TrajectoryConfig
 from cybhand_drake.errors import ConfigError
+from cybhand_drake.kernels import rpy_to_angular
 from cybhand_drake.systems._scalar import SCALARS, as_scalar, values_of
 
-__all__ = ["SinusoidReference", "TrajectoryReference", "ObjectTrajectorySource", "ObjectTrajectorySource_", "rpy_to_angular"]
+__all__ = [
+    "PORTS",
+    "SinusoidReference",
+    "TrajectoryReference",
+    "ObjectTrajectorySource",
+    "ObjectTrajectorySource_",
+    "sinusoid_source",
+    "trajectory_source",
+    "desired_twist",
+]
+
+#: Output ports of every trajectory source: u (p_WO [m], roll-pitch-yaw [rad]), u̇, ü.
+PORTS = ("object_pose_desired", "object_pose_rate_desired", "object_pose_acceleration_desired")
 
 
-@njit(cache=True)
-def rpy_to_angular(rpy, rpy_dot, rpy_ddot):
-    """World-frame angular velocity and acceleration from roll-pitch-yaw rates.
-
-    ω_W = E(rpy) rpẏ with E = [[cψ cθ, −sψ, 0], [sψ cθ, cψ, 0], [−sθ, 0, 1]] for
-    rpy = (φ, θ, ψ), and α_W = E rpÿ + Ė rpẏ. Compiled (float only).
-
-    Args:
-        rpy, rpy_dot, rpy_ddot: (3,) angles [rad], rates [rad/s], accelerations [rad/s²].
-
-    Returns:
-        (ω_W (3,) [rad/s], α_W (3,) [rad/s²]).
-    """
-    p, y = rpy[1], rpy[2]
-    rd, pd, yd = rpy_dot[0], rpy_dot[1], rpy_dot[2]
-    rdd, pdd, ydd = rpy_ddot[0], rpy_ddot[1], rpy_ddot[2]
-    cp, sp, cy, sy = np.cos(p), np.sin(p), np.cos(y), np.sin(y)
-    # E and Ė written out row by row (Ė's last column is zero).
-    omega = np.array([cy * cp * rd - sy * pd, sy * cp * rd + cy * pd, -sp * rd + yd])
-    alpha = np.array(
-        [
-            cy * cp * rdd - sy * pdd + (-sy * yd * cp - cy * sp * pd) * rd - cy * yd * pd,
-            sy * cp * rdd + cy * pdd + (cy * yd * cp - sy * sp * pd) * rd - sy * yd * pd,
-            -sp * rdd + ydd - cp * pd * rd,
-        ]
-    )
-    return omega, alpha
-
-
-@njit(cache=True)
-def _sinusoid(offset, amplitude, w, phase, t):
-    """(3, 6): u, u̇, ü of u(t) = u_0 + a sin(w t + φ)."""
-    s, c = np.sin(w * t + phase), np.cos(w * t + phase)
-    out = np.empty((3, 6))
-    out[0] = offset + s * amplitude
-    out[1] = (c * w) * amplitude
-    out[2] = (-s * w * w) * amplitude
-    return out
-
-
-@njit(cache=True)
-def _sinusoid_motion(offset, amplitude, w, phase, t):
-    u = _sinusoid(offset, amplitude, w, phase, t)
-    return _desired_motion(u[0], u[1], u[2])
-
-
-@njit(cache=True)
-def _desired_motion(u, u_dot, u_ddot):
-    """(pose, twist, acceleration) stacked (18,), the angular parts as ω_W and α_W."""
-    omega, alpha = rpy_to_angular(u[3:], u_dot[3:], u_ddot[3:])
-    out = np.empty(18)
-    out[:6] = u
-    out[6:9] = u_dot[:3]
-    out[9:12] = omega
-    out[12:15] = u_ddot[:3]
-    out[15:] = alpha
-    return out
+def desired_twist(u, u_dot, u_ddot) -> tuple[np.ndarray, np.ndarray]:
+    """The twist (v_WO, ω_WO) and acceleration (a_WO, α_WO) in W of a pose u and its rates, each (6,)."""
+    omega, alpha = rpy_to_angular(np.asarray(u[3:], float), np.asarray(u_dot[3:], float), np.asarray(u_ddot[3:], float))
+    return np.r_[u_dot[:3], omega], np.r_[u_ddot[:3], alpha]
 
 
 @dataclass(frozen=True)
@@ -104,10 +67,10 @@ class SinusoidReference:
     period: float
     phase: float = 0.0
 
-    def __post_init__(self):
-        # Made once: the source calls the reference at every step.
-        arguments = (np.asarray(self.offset, float), np.asarray(self.amplitude, float), 2 * math.pi / self.period, self.phase)
-        object.__setattr__(self, "_arguments", arguments)
+    @property
+    def frequency(self) -> float:
+        """ω = 2π / T [rad/s]."""
+        return 2 * math.pi / self.period
 
     @classmethod
     def from_config(cls, config: TrajectoryConfig, offset) -> "SinusoidReference":
@@ -116,11 +79,9 @@ class SinusoidReference:
 
     def __call__(self, t: float):
         """(u, u̇, ü), each (6,), at time t [s]."""
-        return tuple(_sinusoid(*self._arguments, t))
-
-    def motion(self, t: float) -> np.ndarray:
-        """(u, (v_WO, ω_WO), (a_WO, α_WO)) stacked (18,) at time t [s], in one compiled call."""
-        return _sinusoid_motion(*self._arguments, t)
+        a, w = np.asarray(self.amplitude, float), self.frequency
+        s, c = math.sin(w * t + self.phase), math.cos(w * t + self.phase)
+        return np.asarray(self.offset, float) + s * a, (c * w) * a, (-s * w * w) * a
 
 
 class TrajectoryReference:
@@ -141,44 +102,35 @@ class TrajectoryReference:
 @TemplateSystem.define("ObjectTrajectorySource_", T_list=SCALARS)
 def ObjectTrajectorySource_(T):
     class Impl(LeafSystem_[T]):
-        """Desired object motion from a reference u(t).
+        """Desired object motion from any reference u(t), one Python evaluation per time.
 
-        Output ports:
-            object_pose_desired: (p_WO [m], roll-pitch-yaw [rad]), (6,).
-            object_velocity_desired: (v_WO [m/s], ω_WO [rad/s]) in W, (6,).
-            object_acceleration_desired: (a_WO [m/s²], α_WO [rad/s²]) in W, (6,).
+        Output ports (:data:`PORTS`):
+            object_pose_desired: u = (p_WO [m], roll-pitch-yaw [rad]), (6,).
+            object_pose_rate_desired: u̇ [m/s, rad/s], (6,).
+            object_pose_acceleration_desired: ü [m/s², rad/s²], (6,).
         """
 
         def _construct(self, reference, converter=None):
             LeafSystem_[T].__init__(self, converter)
             self._reference = reference
-            # A reference may give the stacked motion in one call (SinusoidReference.motion).
-            self._motion_of = getattr(reference, "motion", None)
             # One evaluation of the reference per time serves all three ports.
             self._motion = self.DeclareCacheEntry(
                 "desired_motion",
                 ValueProducer(allocate=lambda: AbstractValue.Make(None), calc=self._calc_motion),
                 {self.time_ticket()},
             )
-            for i, name in enumerate(("object_pose_desired", "object_velocity_desired", "object_acceleration_desired")):
+            for i, name in enumerate(PORTS):
                 self.DeclareVectorOutputPort(name, 6, self._output(i), {self._motion.ticket()})
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other._reference, converter=converter)
 
         def evaluate(self, t: float):
-            """(pose, twist, acceleration), each (6,) float, at time t [s]."""
-            stacked = self._stacked(t)
-            return stacked[:6], stacked[6:12], stacked[12:]
-
-        def _stacked(self, t: float):
-            if self._motion_of is not None:
-                return self._motion_of(t)
-            u, u_dot, u_ddot = self._reference(t)
-            return _desired_motion(np.asarray(u, float), np.asarray(u_dot, float), np.asarray(u_ddot, float))
+            """(u, u̇, ü), each (6,) float, at time t [s]."""
+            return tuple(np.asarray(part, float) for part in self._reference(t))
 
         def _calc_motion(self, context, value):
-            stacked = self._stacked(values_of(context.get_time()))
+            stacked = np.concatenate(self.evaluate(values_of(context.get_time())))
             value.set_value(stacked if T is float else as_scalar(stacked, T))
 
         def _output(self, i):
@@ -191,3 +143,28 @@ def ObjectTrajectorySource_(T):
 
 
 ObjectTrajectorySource = ObjectTrajectorySource_[None]
+
+
+def sinusoid_source(reference: SinusoidReference) -> Diagram:
+    """The sinusoid in Drake's C++ systems: ``Sine`` (a sin(ωt + φ) and its derivatives) plus u_0.
+
+    Same output ports and values as ``ObjectTrajectorySource(reference)`` (:data:`PORTS`),
+    with no Python call per step; converts to AutoDiffXd like the rest of the loop.
+    """
+    builder = DiagramBuilder()
+    sine = builder.AddNamedSystem(
+        "sine", Sine(np.asarray(reference.amplitude, float), np.full(6, reference.frequency), np.full(6, reference.phase), True)
+    )
+    rest = builder.AddNamedSystem("rest_pose", ConstantVectorSource(np.asarray(reference.offset, float)))
+    pose = builder.AddNamedSystem("pose", Adder(2, 6))
+    builder.Connect(rest.get_output_port(), pose.get_input_port(0))
+    builder.Connect(sine.get_output_port(0), pose.get_input_port(1))
+    builder.ExportOutput(pose.get_output_port(), PORTS[0])
+    builder.ExportOutput(sine.get_output_port(1), PORTS[1])
+    builder.ExportOutput(sine.get_output_port(2), PORTS[2])
+    return builder.Build()
+
+
+def trajectory_source(reference):
+    """The source system of a reference: C++ for a :class:`SinusoidReference`, else an ObjectTrajectorySource."""
+    return sinusoid_source(reference) if isinstance(reference, SinusoidReference) else ObjectTrajectorySource(reference)
