@@ -6,8 +6,9 @@ same grasp and driven by (a) a zero-torque source and (b) a constant torque that
 keeps squeezing the object (static contacts, without a controller), (c) the joint
 torques the analytic closed loop applied, recorded at every step and replayed open
 loop (the same moving contacts and solver work, without a controller), and (d) the closed loop's wiring with do-nothing Python systems
-(:func:`python_floor`): what the framework charges for four Python LeafSystems
-before any arithmetic. Medians of several repeats, with their interquartile range.
+(:func:`python_floor`): what the framework charges for the loop's Python LeafSystems
+before any arithmetic. The Python callbacks per step of each loop are counted
+(:func:`python_callbacks_per_step`). Medians of several repeats, with their interquartile range.
 
     python benchmarks/closed_loop.py [--repeats 3] [--duration 5] [--json bench-results/closed_loop.json]
 """
@@ -16,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
@@ -24,24 +26,31 @@ from pydrake.systems.analysis import Simulator
 from pydrake.common.value import AbstractValue
 from pydrake.multibody.plant import ContactResults
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
-from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, MatrixGain, TrajectorySource
+from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, MatrixGain, Multiplexer, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
 from common import spread
 from cybhand_drake.config import CONTROLLERS, ScenarioConfig
 from cybhand_drake.diagram import build_closed_loop
+from cybhand_drake.hand import FINGERS
 from cybhand_drake.models import make_plant
+from cybhand_drake.systems.mapper import JOINT_MOTION_SIZE
+from cybhand_drake.systems.trajectory import trajectory_source
 
 
-def _time_simulation(diagram, set_state, duration) -> float:
-    """Wall time [s] of simulating ``duration`` [s] from the state ``set_state`` puts in."""
+def _time_simulation(diagram, set_state, duration) -> tuple[float, float]:
+    """(wall, CPU) time [s] of simulating ``duration`` [s] from the state ``set_state`` puts in.
+
+    The process's CPU time does not count the time the process waits for a core, so
+    on a shared machine its ratios are steadier than those of the wall time.
+    """
     context = diagram.CreateDefaultContext()
     set_state(context)
     simulator = Simulator(diagram, context)
     simulator.Initialize()
-    start = time.perf_counter()
+    start, start_cpu = time.perf_counter(), time.process_time()
     simulator.AdvanceTo(duration)
-    return time.perf_counter() - start
+    return time.perf_counter() - start, time.process_time() - start_cpu
 
 
 def plant_alone(config: ScenarioConfig, torque: np.ndarray, times: np.ndarray | None = None):
@@ -73,18 +82,25 @@ def plant_alone(config: ScenarioConfig, torque: np.ndarray, times: np.ndarray | 
 def python_floor(config: ScenarioConfig, torque: np.ndarray):
     """The closed loop's wiring with do-nothing Python systems, and a state setter.
 
-    A source, mapper, controller (with its discrete integral update) and fingertip
-    sensor with the same ports and connections as :func:`build_closed_loop` makes, whose
-    callbacks only read their inputs and write constant outputs (the controller: the
-    torque that holds the grasp, so the contacts do the same work). Its cost over the
-    plant is what Python LeafSystems cost through the framework before any arithmetic.
+    The loop's own C++ parts (the sinusoid source, the contact-torque multiplexer, the
+    actuation gain, the loggers) with a mapper and a controller (with its discrete
+    integral update) that have the same ports as :func:`build_closed_loop` makes, and a
+    fingertip sensor read at the log period, whose callbacks only read their inputs
+    and write constant outputs (the controller: the torque that holds the grasp, so the
+    contacts do the same work). Its cost over the plant is what the loop's Python
+    LeafSystems cost through the framework before any arithmetic.
     """
-    loop = build_closed_loop(config)
+    loop = build_closed_loop(config, build=False)
     builder = DiagramBuilder()
     plant, _ = make_plant(config.plant, config.grasp.object, builder)
     nx = plant.num_multibody_states()
-    source, mapper = builder.AddSystem(_ConstantSource()), builder.AddSystem(_ConstantMapper(nx))
+    source = builder.AddSystem(trajectory_source(loop.reference))
+    mapper = builder.AddSystem(_ConstantMapper(nx))
     controller, sensor = builder.AddSystem(_ConstantController(nx, torque, config.plant.time_step)), builder.AddSystem(_Sensor())
+    contact_torques = builder.AddSystem(Multiplexer([3] * len(FINGERS)))
+    for i, finger in enumerate(FINGERS):
+        port = plant.get_generalized_contact_forces_output_port(plant.GetModelInstanceByName(finger))
+        builder.Connect(port, contact_torques.get_input_port(i))
     B = plant.MakeActuationMatrix()[loop.hand.hand_v, :]
     to_actuation = builder.AddSystem(MatrixGain(B.T))
     state = plant.get_state_output_port()
@@ -92,13 +108,13 @@ def python_floor(config: ScenarioConfig, torque: np.ndarray):
     builder.Connect(state, controller.get_input_port(0))
     for i in range(3):
         builder.Connect(source.get_output_port(i), controller.get_input_port(1 + i))
-    for i in range(2):
-        builder.Connect(mapper.get_output_port(i), controller.get_input_port(4 + i))
+    builder.Connect(mapper.get_output_port(0), controller.get_input_port(4))
     builder.Connect(plant.get_contact_results_output_port(), sensor.get_input_port(0))
-    builder.Connect(sensor.get_output_port(0), controller.get_input_port(6))
+    builder.Connect(contact_torques.get_output_port(), controller.get_input_port(5))
     builder.Connect(controller.get_output_port(0), to_actuation.get_input_port())
     builder.Connect(to_actuation.get_output_port(), plant.get_actuation_input_port())
-    for port in (state, source.get_output_port(0), controller.get_output_port(0), sensor.get_output_port(0)):
+    for port in (state, source.get_output_port(0), source.get_output_port(1), source.get_output_port(2),
+                 controller.get_output_port(0), sensor.get_output_port(0), sensor.get_output_port(1)):  # fmt: skip
         LogVectorOutput(port, builder, config.simulation.log_period)
     diagram = builder.Build()
 
@@ -108,34 +124,23 @@ def python_floor(config: ScenarioConfig, torque: np.ndarray):
     return diagram, set_state
 
 
-class _ConstantSource(LeafSystem):
-    def __init__(self):
-        super().__init__()
-        for name in ("pose", "velocity", "acceleration"):
-            self.DeclareVectorOutputPort(name, 6, lambda context, out: out.SetFromVector(np.zeros(6)))
-
-
 class _ConstantMapper(LeafSystem):
     def __init__(self, nx):
         super().__init__()
         self._state = self.DeclareVectorInputPort("plant_state", nx)
-        for name, size in (("map", 72), ("bias", 12)):
-            self.DeclareVectorOutputPort(name, size, self._output(size), {self._state.ticket()})
+        self.DeclareVectorOutputPort("joint_motion", JOINT_MOTION_SIZE, self._output, {self._state.ticket()})
 
-    def _output(self, size):
-        def calc(context, out):
-            self._state.Eval(context)
-            out.SetFromVector(np.zeros(size))
-
-        return calc
+    def _output(self, context, out):
+        self._state.Eval(context)
+        out.SetFromVector(np.zeros(JOINT_MOTION_SIZE))
 
 
 class _ConstantController(LeafSystem):
     def __init__(self, nx, torque, period):
         super().__init__()
-        sizes = (("plant_state", nx), ("pose", 6), ("velocity", 6), ("acceleration", 6), ("map", 72), ("bias", 12))
+        sizes = (("plant_state", nx), ("pose", 6), ("rate", 6), ("acceleration", 6), ("joint_motion", JOINT_MOTION_SIZE))
         self._inputs = [self.DeclareVectorInputPort(name, size) for name, size in sizes]
-        self._forces = self.DeclareVectorInputPort("forces", 12)
+        self._contact_torques = self.DeclareVectorInputPort("contact_torques", 12)
         self._torque = torque
         self.DeclareDiscreteState(18)
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
@@ -148,7 +153,7 @@ class _ConstantController(LeafSystem):
         out.SetFromVector(self._torque)
 
     def _update(self, context, state):
-        self._forces.Eval(context)
+        self._contact_torques.Eval(context)
         state.set_value(0, context.get_discrete_state(0).CopyToVector())
 
 
@@ -156,14 +161,57 @@ class _Sensor(LeafSystem):
     def __init__(self):
         super().__init__()
         self._results = self.DeclareAbstractInputPort("contact_results", AbstractValue.Make(ContactResults()))
-        self.DeclareVectorOutputPort("forces", 12, self._output, {self._results.ticket()})
+        for name, size in (("forces", 12), ("components", 8)):
+            self.DeclareVectorOutputPort(name, size, self._output(size), {self._results.ticket()})
 
-    def _output(self, context, out):
-        results = self._results.Eval(context)
-        forces = np.zeros(12)
-        for k in range(results.num_point_pair_contacts()):
-            forces[:3] += results.point_pair_contact_info(k).contact_force()
-        out.SetFromVector(forces)
+    def _output(self, size):
+        def calc(context, out):
+            results = self._results.Eval(context)
+            forces = np.zeros(size)
+            for k in range(results.num_point_pair_contacts()):
+                forces[:3] += results.point_pair_contact_info(k).contact_force()
+            out.SetFromVector(forces)
+
+        return calc
+
+
+def python_callbacks_per_step(diagram, set_state, time_step: float, steps: int = 500) -> dict:
+    """Calls from the framework into Python per plant step, counted over ``steps`` steps.
+
+    A profile hook sees every call into a builtin (which is how pybind11's bindings,
+    ``AdvanceTo`` and ``Eval`` among them, appear to Python) and every Python function
+    call. A Python call made while a builtin is running, with that builtin's caller
+    as its caller frame, is a callback from C++ into Python: output and cache
+    calculations, discrete updates, publishes, nested ones included (a port the
+    controller evaluates that runs the mapper's calculation counts too).
+
+    Returns:
+        {"per_step": callbacks per step, "by_function": {qualified name: calls per step}}.
+    """
+    context = diagram.CreateDefaultContext()
+    set_state(context)
+    simulator = Simulator(diagram, context)
+    simulator.Initialize()
+    simulator.AdvanceTo(0.05)  # past any one-off work
+    counts: dict[str, int] = {}
+    in_builtin = []  # caller frames of the builtins now running
+
+    def profile(frame, event, arg):
+        if event == "c_call":
+            in_builtin.append(frame)
+        elif event in ("c_return", "c_exception"):
+            in_builtin.pop()
+        elif event == "call" and in_builtin and frame.f_back is in_builtin[-1]:
+            name = frame.f_code.co_qualname
+            counts[name] = counts.get(name, 0) + 1
+
+    end = context.get_time() + steps * time_step
+    sys.setprofile(profile)
+    try:
+        simulator.AdvanceTo(end)
+    finally:
+        sys.setprofile(None)
+    return {"per_step": sum(counts.values()) / steps, "by_function": {k: v / steps for k, v in sorted(counts.items())}}
 
 
 def recorded_torques(config: ScenarioConfig, duration: float):
@@ -211,26 +259,38 @@ def measure(repeats: int = 3, duration: float = 5.0) -> dict:
         loop = build_closed_loop(ScenarioConfig(controller=controller))
         cases[f"closed_loop_{controller}"] = (loop.diagram, loop.set_initial_conditions)
     times = {name: [] for name in cases}
+    cpu_times = {name: [] for name in cases}
     for _ in range(repeats):
         for name, (diagram, set_state) in cases.items():
-            times[name].append(_time_simulation(diagram, set_state, duration))
+            wall_s, cpu_s = _time_simulation(diagram, set_state, duration)
+            times[name].append(wall_s)
+            cpu_times[name].append(cpu_s)
     wall = {name: spread(v) for name, v in times.items()}
+    cpu = {name: spread(v) for name, v in cpu_times.items()}
     median = {name: w["median"] for name, w in wall.items()}
+    median_cpu = {name: c["median"] for name, c in cpu.items()}
     steps = duration / base.plant.time_step
     result = {
         "duration_s": duration,
         "repeats": repeats,
         "wall_time_s": wall,
+        "cpu_time_s": cpu,
         "real_time_factor": {name: duration / t for name, t in median.items()},
         "step_us": {name: t / steps * 1e6 for name, t in median.items()},
+        "step_cpu_us": {name: t / steps * 1e6 for name, t in median_cpu.items()},
     }
     result["python_floor_over_plant_only"] = median["python_floor"] / median["plant_zero_torque"]
+    result["python_callbacks"] = {
+        name: python_callbacks_per_step(*cases[name], base.plant.time_step)
+        for name in ("python_floor", *(f"closed_loop_{c}" for c in CONTROLLERS))
+    }
     result["replay_final_object_offset_m"] = float(
         np.linalg.norm(replay_q[hand.object_position_q] - closed_q[hand.object_position_q])
     )
     for controller in CONTROLLERS:
         closed = median[f"closed_loop_{controller}"]
         result[f"closed_loop_over_plant_only_{controller}"] = closed / median["plant_zero_torque"]
+        result[f"closed_loop_over_plant_only_cpu_{controller}"] = median_cpu[f"closed_loop_{controller}"] / median_cpu["plant_zero_torque"]
         result[f"closed_loop_over_holding_plant_{controller}"] = closed / median["plant_holding_torque"]
         result[f"closed_loop_over_replayed_plant_{controller}"] = closed / median["plant_replayed_torque"]
     return result
@@ -246,9 +306,11 @@ def main() -> None:
     out = Path(args.json)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(result, indent=2))
-    print(f"{'case':28s} {'wall [s]':>9s} {'× real time':>12s} {'µs/step':>9s}")
+    print(f"{'case':28s} {'wall [s]':>9s} {'× real time':>12s} {'µs/step':>9s} {'CPU µs/step':>12s} {'callbacks/step':>15s}")
     for name, w in result["wall_time_s"].items():
-        print(f"{name:28s} {w['median']:9.3f} {result['real_time_factor'][name]:12.2f} {result['step_us'][name]:9.1f}")
+        callbacks = result["python_callbacks"].get(name, {}).get("per_step", float("nan"))
+        print(f"{name:28s} {w['median']:9.3f} {result['real_time_factor'][name]:12.2f} {result['step_us'][name]:9.1f} "
+              f"{result['step_cpu_us'][name]:12.1f} {callbacks:15.2f}")
 
 
 if __name__ == "__main__":

@@ -132,7 +132,7 @@ def _mapper_step(mapper, states):
     """Callables that give the mapper a new state and evaluate N and b."""
     context = mapper.CreateDefaultContext()
     port = mapper.GetInputPort("plant_state")
-    outputs = [mapper.GetOutputPort(name) for name in ("object_to_joint_map", "joint_acceleration_bias")]
+    outputs = [mapper.GetOutputPort("joint_motion")]
 
     def step(x):
         port.FixValue(context, x)
@@ -250,10 +250,10 @@ def measure(duration: float = 0.5, repeats: int = 15, number: int = 200, batch: 
     steps["neural_torch_forward"] = per_call_us([lambda x=x: torch_forward(x) for x in states], repeats, number)
     for name in MAPPERS:
         steps[f"controller_{name}"] = per_call_us(_controller_step(name, times, states), repeats, number)
-    numpy_N = mappers["neural"].GetOutputPort("object_to_joint_map")
+    numpy_motion = mappers["neural"].GetOutputPort("joint_motion")
     context = mappers["neural"].CreateDefaultContext()
     mappers["neural"].GetInputPort("plant_state").FixValue(context, states[-1])
-    torch_difference = np.abs(torch_map(states[-1])[0].reshape(-1) - numpy_N.Eval(context)).max()
+    torch_difference = np.abs(torch_map(states[-1])[0].reshape(-1) - numpy_motion.Eval(context)[:72]).max()
     return {
         "configurations": len(states),
         "step_us": steps,

@@ -24,12 +24,13 @@ import numpy as np
 from pydrake.math import RollPitchYaw
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import LogVectorOutput, MatrixGain, Multiplexer, VectorLogSink
+from pydrake.systems.primitives import Demultiplexer, LogVectorOutput, MatrixGain, Multiplexer, VectorLogSink
 
 from cybhand_drake.config import ScenarioConfig
 from cybhand_drake.errors import ConfigError
 from cybhand_drake.grasp import Grasp, plan_grasp
 from cybhand_drake.hand import FINGERS, ContactGeometry, HandModel
+from cybhand_drake.kernels import TORQUE
 from cybhand_drake.models import make_model_plant, make_plant
 from cybhand_drake.systems.contact_sensor import FingertipForceSensor
 from cybhand_drake.systems.controller import ComputedTorqueController
@@ -170,8 +171,7 @@ def build_closed_loop(config: ScenarioConfig, *, reference=None, mapper=None, bu
     builder.Connect(state, controller.GetInputPort("plant_state"))
     for port in ("object_pose_desired", "object_pose_rate_desired", "object_pose_acceleration_desired"):
         builder.Connect(source.GetOutputPort(port), controller.GetInputPort(port))
-    for port in ("object_to_joint_map", "joint_acceleration_bias"):
-        builder.Connect(mapper.GetOutputPort(port), controller.GetInputPort(port))
+    builder.Connect(mapper.GetOutputPort("joint_motion"), controller.GetInputPort("joint_motion"))
     builder.Connect(plant.get_contact_results_output_port(), sensor.GetInputPort("contact_results"))
     # τ_c finger by finger (one model instance each, joints in the hand's order).
     contact_torques = builder.AddNamedSystem("joint_contact_torques", Multiplexer([3] * len(FINGERS)))
@@ -179,7 +179,10 @@ def build_closed_loop(config: ScenarioConfig, *, reference=None, mapper=None, bu
         port = plant.get_generalized_contact_forces_output_port(plant.GetModelInstanceByName(finger))
         builder.Connect(port, contact_torques.get_input_port(i))
     builder.Connect(contact_torques.get_output_port(), controller.GetInputPort("joint_contact_torques"))
-    builder.Connect(controller.GetOutputPort("joint_torque"), to_actuation.get_input_port())
+    # The torque is the last part of the controller's stacked terms.
+    torque = builder.AddNamedSystem("joint_torque", Demultiplexer([TORQUE.start, TORQUE.stop - TORQUE.start]))
+    builder.Connect(controller.GetOutputPort("control_terms"), torque.get_input_port())
+    builder.Connect(torque.get_output_port(1), to_actuation.get_input_port())
     builder.Connect(to_actuation.get_output_port(), plant.get_actuation_input_port())
 
     loop = ClosedLoop(

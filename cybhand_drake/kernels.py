@@ -44,7 +44,9 @@ from cybhand_drake.errors import ModelError
 __all__ = [
     "HandParameters",
     "TERMS",
+    "TERMS_SIZE",
     "TERM_SLICES",
+    "TORQUE",
     "contact_bias",
     "contact_forces",
     "eq11",
@@ -562,6 +564,9 @@ _OFFSETS = np.cumsum([0] + [int(np.prod(shape)) for _, shape in TERMS])
 #: (name, shape, start, end) of each term in :func:`eq11`'s output.
 TERM_SLICES = tuple((name, shape, int(a), int(b)) for (name, shape), a, b in zip(TERMS, _OFFSETS[:-1], _OFFSETS[1:]))
 (_E, _EDOT, _UDDOT, _QDDOT, _WRENCH, _G, _GPINV, _P, _PHICD, _PHI, _KAPPA, _TAU, _SIZE) = (int(o) for o in _OFFSETS)
+#: Size of :func:`eq11`'s output, and where in it the joint torque τ_h lies (the last 12).
+TERMS_SIZE = _SIZE
+TORQUE = slice(_TAU, _SIZE)
 
 
 @njit(cache=True, error_model="numpy")
@@ -610,7 +615,7 @@ def rpy_to_angular(rpy, rpy_dot, rpy_ddot):
 
 @njit(cache=True, error_model="numpy")
 def eq11(
-    x, u_d, u_dot_d, u_ddot_d, N, b, integral,
+    x, u_d, u_dot_d, u_ddot_d, motion, integral,
     X_PF, axis, X_MB, p_TipS, box, half_size,
     mass, com, inertia, reflected_inertia, gravity,
     object_inertia, gains, joint_damping,
@@ -624,8 +629,8 @@ def eq11(
         x: plant state (nq + nv,); u_d, u_dot_d, u_ddot_d: (6,) desired pose
             (position [m], roll-pitch-yaw [rad]) and its first and second time
             derivatives; the angular rates become ω_WO and α_WO here (:func:`rpy_to_angular`).
-        N: (72,) row-major N; b: (12,) joint acceleration bias; integral: (18,) the
-            controller's integral states.
+        motion: (84,) a mapper's ``joint_motion``: N row-major, then the joint
+            acceleration bias b; integral: (18,) the controller's integral states.
         X_PF … half_size: :attr:`HandParameters.geometric`; mass … object_inertia:
             :attr:`HandParameters.inertial`.
         gains: (20,) K_p, K_d, K_i (6 each), Z_i, squeeze force per finger [N].
@@ -673,7 +678,7 @@ def eq11(
     u_ddot[:3] = u_ddot_d[:3]
     u_ddot[3:] = alpha_d
     u_ddot += gains[:6] * e + gains[6:12] * e_dot + gains[12:18] * integral[:6]
-    q_ddot = N.reshape(12, 6) @ u_ddot + b
+    q_ddot = motion[:72].reshape(12, 6) @ u_ddot + motion[72:]
     R = np.empty((3, 3))
     quaternion_rotation(quat, R)
     I_W = R @ object_inertia[1:].reshape(3, 3) @ R.T

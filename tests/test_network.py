@@ -153,29 +153,28 @@ def test_mapper_system_outputs_the_networks_map_and_warns_out_of_range(loop):
     context = mapper.CreateDefaultContext()
     mapper.GetInputPort("plant_state").FixValue(context, x)
     N, b = net.joint_map(x[hand.hand_q], x[hand.nq + hand.hand_v], hand.object_twist(x))
-    np.testing.assert_array_equal(mapper.GetOutputPort("object_to_joint_map").Eval(context), N.reshape(-1))
-    np.testing.assert_array_equal(mapper.GetOutputPort("joint_acceleration_bias").Eval(context), b)
+    np.testing.assert_array_equal(mapper.GetOutputPort("joint_motion").Eval(context), np.r_[N.reshape(-1), b])
     far = x.copy()
     far[hand.hand_q[4]] += 0.2
     mapper.GetInputPort("plant_state").FixValue(context, far)
     with pytest.warns(OutOfDistributionWarning, match=r"theta_22.*outside its training range"):
-        mapper.GetOutputPort("object_to_joint_map").Eval(context)
+        mapper.GetOutputPort("joint_motion").Eval(context)
     # Once per simulation: a new state in the same run is quiet, a new run warns again.
     further = far.copy()
     further[hand.hand_q[4]] += 0.01
     mapper.GetInputPort("plant_state").FixValue(context, further)
     with warnings.catch_warnings():
         warnings.simplefilter("error", OutOfDistributionWarning)
-        mapper.GetOutputPort("object_to_joint_map").Eval(context)
+        mapper.GetOutputPort("joint_motion").Eval(context)
     Simulator(mapper, context).Initialize()
     mapper.GetInputPort("plant_state").FixValue(context, far)
     with pytest.warns(OutOfDistributionWarning, match="theta_22"):
-        mapper.GetOutputPort("object_to_joint_map").Eval(context)
+        mapper.GetOutputPort("joint_motion").Eval(context)
     # The AutoDiffXd copy carries the same network.
     mapper_ad = mapper.ToAutoDiffXd()
     context_ad = mapper_ad.CreateDefaultContext()
     mapper_ad.GetInputPort("plant_state").FixValue(context_ad, InitializeAutoDiff(x)[:, 0])
-    value = ExtractValue(mapper_ad.GetOutputPort("object_to_joint_map").Eval(context_ad))[:, 0]
+    value = ExtractValue(mapper_ad.GetOutputPort("joint_motion").Eval(context_ad))[:72, 0]
     np.testing.assert_allclose(value, N.reshape(-1), rtol=1e-12, atol=1e-15)
 
 

@@ -88,7 +88,7 @@ __all__ = [
 #: Exported inputs of a linearisation loop: name → (source system, port, destination system, port, size).
 INPUTS = {
     "object_pose_offset": ("source", "object_pose_desired", "controller", "object_pose_desired", 6),
-    "joint_torque_disturbance": ("controller", "joint_torque", "to_actuation", "u0", 12),
+    "joint_torque_disturbance": ("torque", "y1", "to_actuation", "u0", 12),
 }
 #: Outputs a linear model can be asked for. State selections are tangent indices;
 #: "joint_torque" is the controller's torque output [N m].
@@ -162,6 +162,7 @@ def build_linearization_loop(config: ScenarioConfig, mapper=None) -> ClosedLoop:
     loop = build_closed_loop(still, mapper=mapper, build=False)
     builder = loop.builder
     systems = {"source": loop.source, "controller": loop.controller,
+               "torque": builder.GetSubsystemByName("joint_torque"),
                "to_actuation": builder.GetSubsystemByName("joint_torque_to_actuation")}
     for name, (src, src_port, dst, dst_port, size) in INPUTS.items():
         out = systems[src].GetOutputPort(src_port)

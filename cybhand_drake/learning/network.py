@@ -196,7 +196,7 @@ class Network:
         """Names of the state features in s (n,) outside the training range (with a margin)."""
         margin = RANGE_MARGIN * (self.state_high - self.state_low)
         bad = (s < self.state_low - margin) | (s > self.state_high + margin)
-        if not bad.any():
+        if not np.count_nonzero(bad):  # (ndarray.any goes through a Python function: this runs every step)
             return []
         return [name for name, b in zip(FEATURE_NAMES[self.features], bad) if b]
 

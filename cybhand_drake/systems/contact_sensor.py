@@ -1,11 +1,17 @@
-"""Fingertip force sensing from the plant's contact results."""
+"""Fingertip force sensing from the plant's contact results, for the logs and the drop check.
+
+The controller measures the fingertip forces from the joint torques the contacts cause
+(:mod:`cybhand_drake.systems.controller`); this sensor reads the true forces from the
+contact results, one binding call per contact, and is evaluated only when a logger or
+the drop check asks (both ports share one reading of the results).
+"""
 
 from __future__ import annotations
 
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.multibody.plant import ContactResults_
-from pydrake.systems.framework import BasicVector_, LeafSystem_
+from pydrake.systems.framework import BasicVector_, LeafSystem_, ValueProducer
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from cybhand_drake.hand import HandModel
@@ -52,16 +58,19 @@ def FingertipForceSensor_(T):
                 self._pairs[(int(body.index()), obj)] = (i, 1.0)
                 self._pairs[(obj, int(body.index()))] = (i, -1.0)
             self._results_port = self.DeclareAbstractInputPort("contact_results", AbstractValue.Make(ContactResults_[T]()))
-            self.DeclareVectorOutputPort("fingertip_forces", 12, self._calc_forces, {self._results_port.ticket()})
-            self.DeclareVectorOutputPort(
-                "contact_force_components", 8, self._calc_components, {self._results_port.ticket()}
+            self._reading = self.DeclareCacheEntry(
+                "finger_forces",
+                ValueProducer(allocate=lambda: AbstractValue.Make(None), calc=self._calc_reading),
+                {self._results_port.ticket()},
             )
+            self.DeclareVectorOutputPort("fingertip_forces", 12, self._calc_forces, {self._reading.ticket()})
+            self.DeclareVectorOutputPort("contact_force_components", 8, self._calc_components, {self._reading.ticket()})
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other._hand, converter=converter)
 
-        def finger_forces(self, context, with_normals: bool = True):
-            """(forces (4, 3), outward object normals (4, 3) or None) of the current contacts.
+        def finger_forces(self, context):
+            """(forces (4, 3), outward object normals (4, 3)) of the current contacts.
 
             contact_force() acts on body B and nhat_BA_W points from B into A; the sign
             of the pair turns both into the force on the object and its outward normal.
@@ -70,7 +79,7 @@ def FingertipForceSensor_(T):
             pairs = self._pairs
             # Python scalars: element arithmetic on them costs a fraction of numpy's.
             forces = [0.0] * 12
-            normals = np.zeros((4, 3)) if with_normals else None
+            normals = np.zeros((4, 3))
             for k in range(results.num_point_pair_contacts()):
                 info = results.point_pair_contact_info(k)
                 hit = pairs.get((int(info.bodyA_index()), int(info.bodyB_index())))
@@ -81,15 +90,17 @@ def FingertipForceSensor_(T):
                 forces[3 * i] += sign * fx
                 forces[3 * i + 1] += sign * fy
                 forces[3 * i + 2] += sign * fz
-                if with_normals:
-                    normals[i] = sign * _normal_BA_W(info.point_pair())
+                normals[i] = sign * _normal_BA_W(info.point_pair())
             return as_scalar(forces, T).reshape(4, 3), normals
 
+        def _calc_reading(self, context, value):
+            value.set_value(self.finger_forces(context))
+
         def _calc_forces(self, context, output: BasicVector_[T]):
-            output.SetFromVector(self.finger_forces(context, with_normals=False)[0].reshape(12))
+            output.SetFromVector(self._reading.Eval(context)[0].reshape(12))
 
         def _calc_components(self, context, output: BasicVector_[T]):
-            forces, normals = self.finger_forces(context)
+            forces, normals = self._reading.Eval(context)
             pressing, magnitude = [], []
             # Finger by finger on Python scalars: f_n = −f·n, f_t = f + f_n n.
             for f, n in zip(forces, normals):

@@ -33,10 +33,9 @@ forces and the loop has no algebraic cycle.
 from __future__ import annotations
 
 import numpy as np
-from pydrake.common.value import AbstractValue
 from pydrake.math import RollPitchYaw_
 from pydrake.multibody.tree import MultibodyForces_
-from pydrake.systems.framework import BasicVector_, LeafSystem_, ValueProducer
+from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from cybhand_drake.config import GainsConfig
@@ -50,8 +49,9 @@ from cybhand_drake.grasp_math import (
     right_pseudoinverse,
 )
 from cybhand_drake.hand import HandModel, quaternion_to_rotation
-from cybhand_drake.kernels import TERM_SLICES, eq11, integral_update, rpy_to_angular
+from cybhand_drake.kernels import TERM_SLICES, TERMS, TERMS_SIZE, TORQUE, eq11, integral_update, rpy_to_angular
 from cybhand_drake.systems._scalar import SCALARS, as_scalar
+from cybhand_drake.systems.mapper import JOINT_MOTION_SIZE, split_joint_motion
 
 __all__ = ["ComputedTorqueController", "ComputedTorqueController_", "ControlTerms"]
 
@@ -106,11 +106,13 @@ def ComputedTorqueController_(T):
         Input ports: ``plant_state`` (nq + nv), ``object_pose_desired`` (6: p_WO [m],
         roll-pitch-yaw [rad]), ``object_pose_rate_desired`` (6) and
         ``object_pose_acceleration_desired`` (6), its first and second time derivatives,
-        ``object_to_joint_map`` (72), ``joint_acceleration_bias`` (12),
+        ``joint_motion`` (84: N row-major, then b, from a mapper),
         ``joint_contact_torques`` (12, measured: the hand's joint torques caused by the
         contacts [N m], in the hand's joint order).
 
-        Output port: ``joint_torque`` (12) [N m], in the hand's joint order.
+        Output ports: ``control_terms`` (every term of Eq. 11 stacked as
+        :data:`cybhand_drake.kernels.TERMS`, the torque last), ``joint_torque`` (12)
+        [N m], in the hand's joint order.
 
         Discrete state: ∫e dt (6) [m s, rad s], then ∫(φ_cd − P_η φ_m) dt (12) [N s].
         """
@@ -139,22 +141,20 @@ def ComputedTorqueController_(T):
             self._pose_port = self.DeclareVectorInputPort("object_pose_desired", 6)
             self._velocity_port = self.DeclareVectorInputPort("object_pose_rate_desired", 6)
             self._acceleration_port = self.DeclareVectorInputPort("object_pose_acceleration_desired", 6)
-            self._map_port = self.DeclareVectorInputPort("object_to_joint_map", 72)
-            self._bias_port = self.DeclareVectorInputPort("joint_acceleration_bias", 12)
+            self._motion_port = self.DeclareVectorInputPort("joint_motion", JOINT_MOTION_SIZE)
             self._force_port = self.DeclareVectorInputPort("joint_contact_torques", 12)
             self._integral = self.DeclareDiscreteState(18)
             self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
-            # One cache entry holds every term of Eq. 11 at the current inputs: the torque
-            # output and the integral update both read it, so each input port is evaluated
-            # once per step. The measured forces enter the update only.
-            inputs = [self._state_port, self._pose_port, self._velocity_port, self._acceleration_port]
-            prerequisites = {p.ticket() for p in inputs + [self._map_port, self._bias_port]}
-            self._terms_cache = self.DeclareCacheEntry(
-                "control_terms",
-                ValueProducer(allocate=lambda: AbstractValue.Make(None), calc=self._calc_terms),
-                prerequisites | {self.xd_ticket()},
+            # One output port holds every term of Eq. 11 at the current inputs, stacked as
+            # kernels.TERMS: the loop takes the torque from it (a C++ Demultiplexer) and the
+            # integral update reads it, so per step the framework calls this system twice.
+            # The measured forces enter the update only.
+            inputs = [self._state_port, self._pose_port, self._velocity_port, self._acceleration_port, self._motion_port]
+            self._terms_port = self.DeclareVectorOutputPort(
+                "control_terms", TERMS_SIZE, self._calc_terms, {p.ticket() for p in inputs} | {self.xd_ticket()}
             )
-            self.DeclareVectorOutputPort("joint_torque", 12, self._calc_torque, {self._terms_cache.ticket()})
+            # The torque alone, for logs and scripts (the loop does not call it per step).
+            self.DeclareVectorOutputPort("joint_torque", 12, self._calc_torque, {self._terms_port.cache_entry().ticket()})
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, *other._args, converter=converter)
@@ -167,24 +167,25 @@ def ComputedTorqueController_(T):
 
         def terms(self, context) -> ControlTerms:
             """Evaluate Eq. 11 at ``context`` and return every intermediate term."""
-            return self._terms_cache.Eval(context)
+            return ControlTerms.from_stacked(self._terms_port.Eval(context))
 
-        def _calc_terms(self, context, value):
-            value.set_value(self._compute_terms(context))
+        def _calc_terms(self, context, output: BasicVector_[T]):
+            output.SetFromVector(self._compute_terms(context))
 
-        def _compute_terms(self, context) -> ControlTerms:
+        def _compute_terms(self, context):
+            """Every term of Eq. 11 at the context's inputs, stacked as :data:`~cybhand_drake.kernels.TERMS`."""
             # Inputs first: evaluating them may run the mapper, which shares the hand's context.
-            N = self._map_port.Eval(context)
-            b = self._bias_port.Eval(context)
+            motion = self._motion_port.Eval(context)
             x = self._state_port.Eval(context)
             u_d = self._pose_port.Eval(context)
             u_dot_d = self._velocity_port.Eval(context)
             u_ddot_d = self._acceleration_port.Eval(context)
             if T is float:
                 integral = context.get_discrete_state(self._integral).get_value()
-                return ControlTerms.from_stacked(eq11(x, u_d, u_dot_d, u_ddot_d, N, b, integral, *self._kernel_args))
+                return eq11(x, u_d, u_dot_d, u_ddot_d, motion, integral, *self._kernel_args)
             integral = context.get_discrete_state(self._integral).CopyToVector()
-            return self._eq11_terms(x, u_d, u_dot_d, u_ddot_d, N.reshape(12, 6), b, integral)
+            terms = self._eq11_terms(x, u_d, u_dot_d, u_ddot_d, *split_joint_motion(motion), integral)
+            return np.concatenate([np.reshape(getattr(terms, name), -1) for name, _ in TERMS])
 
         def _eq11_terms(self, x, u_d, u_dot_d, u_ddot_d, N, b, integral) -> ControlTerms:
             """Eq. 11 in any scalar type, through Drake's kinematics (the compiled kernel's reference)."""
@@ -242,17 +243,16 @@ def ComputedTorqueController_(T):
 
         # -- callbacks -------------------------------------------------------------------
         def _calc_torque(self, context, output: BasicVector_[T]):
-            output.SetFromVector(self.terms(context).torque)
+            output.SetFromVector(self._terms_port.Eval(context)[TORQUE])
 
         def _update(self, context, discrete_state):
-            terms = self.terms(context)
             contact_torque = self._force_port.Eval(context)
             if T is float:
                 integral = context.get_discrete_state(self._integral).get_value()
-                discrete_state.set_value(
-                    self._integral, integral_update(integral, terms._stacked, contact_torque, self._period)
-                )
+                stacked = self._terms_port.Eval(context)
+                discrete_state.set_value(self._integral, integral_update(integral, stacked, contact_torque, self._period))
                 return
+            terms = self.terms(context)
             measured = -block_diag_solve(terms.finger_jacobians.transpose(0, 2, 1), contact_torque)
             force_error = terms.internal_force - terms.null_projector @ measured
             integral = context.get_discrete_state(self._integral).CopyToVector()

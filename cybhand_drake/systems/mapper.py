@@ -3,22 +3,22 @@
 Every mapper has the same ports, so one replaces another in the diagram:
 
 - input ``plant_state`` x = (q, v) of the plant (hand and object);
-- output ``object_to_joint_map``: N(x), (12, 6) row-major, the joint rates that
-  carry the object with twist u̇ while the fingertips roll without slipping,
-  Θ̇_h = N u̇ (analytically N = κ_h⁻¹ Gᵀ, Eq. 4) [rad/m, rad/rad];
-- output ``joint_acceleration_bias``: b(x), (12,), the joint acceleration at zero
-  object acceleration, so that Θ̈_h = N ü + b [rad/s²].
+- output ``joint_motion`` (84,): first N(x), (12, 6) row-major, the joint rates
+  that carry the object with twist u̇ while the fingertips roll without slipping,
+  Θ̇_h = N u̇ (analytically N = κ_h⁻¹ Gᵀ, Eq. 4) [rad/m, rad/rad]; then b(x), (12,),
+  the joint acceleration at zero object acceleration, so that Θ̈_h = N ü + b
+  [rad/s²]. :func:`split_joint_motion` takes it apart.
 
-Both outputs depend on the state only, never on the controller's command, so the
-controller can apply N to its commanded object acceleration without an algebraic
-loop.
+One port rather than two: the framework's call into a Python output is most of what
+a step of the compiled mapper costs. The output depends on the state only, never on
+the controller's command, so the controller can apply N to its commanded object
+acceleration without an algebraic loop.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import BasicVector_, LeafSystem_, ValueProducer
+from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from cybhand_drake.grasp_math import dls_damping, skew, solve
@@ -26,7 +26,23 @@ from cybhand_drake.hand import GraspKinematics, HandModel
 from cybhand_drake.kernels import mapper_motion
 from cybhand_drake.systems._scalar import SCALARS, as_scalar, values_of
 
-__all__ = ["AnalyticMapper", "AnalyticMapper_", "analytic_joint_motion", "declare_mapper_ports", "joint_motion"]
+__all__ = [
+    "AnalyticMapper",
+    "AnalyticMapper_",
+    "JOINT_MOTION_SIZE",
+    "analytic_joint_motion",
+    "declare_mapper_ports",
+    "joint_motion",
+    "split_joint_motion",
+]
+
+#: Size of the ``joint_motion`` port: N (12 × 6, row-major), then b (12).
+JOINT_MOTION_SIZE = 84
+
+
+def split_joint_motion(stacked):
+    """(N (12, 6), b (12,)) of a ``joint_motion`` value (84,)."""
+    return stacked[:72].reshape(12, 6), stacked[72:]
 
 
 def analytic_joint_motion(hand: HandModel, context, x, damping=None):
@@ -78,27 +94,18 @@ def declare_mapper_ports(system, T, nx: int, calc_motion):
 
     Args:
         nx: size of the plant state.
-        calc_motion: ``(context, value)`` that sets value to (N (12, 6), b (12,)) for
-            the state on the ``plant_state`` port.
+        calc_motion: ``(context, x) -> (84,)`` the stacked N and b (any scalar type:
+            float, or AutoDiffXd objects) at the plant state x on the input port.
 
     Returns:
         the ``plant_state`` input port.
     """
     state_port = system.DeclareVectorInputPort("plant_state", nx)
-    cache = system.DeclareCacheEntry(
-        "joint_motion",
-        ValueProducer(allocate=lambda: AbstractValue.Make((None, None)), calc=calc_motion),
-        {state_port.ticket()},
-    )
 
-    def output(index: int, size: int):
-        def calc(context, value: BasicVector_[T]):
-            value.SetFromVector(as_scalar(cache.Eval(context)[index].reshape(size), T))
+    def calc(context, value: BasicVector_[T]):
+        value.SetFromVector(as_scalar(calc_motion(context, state_port.Eval(context)), T))
 
-        return calc
-
-    system.DeclareVectorOutputPort("object_to_joint_map", 72, output(0, 72), {cache.ticket()})
-    system.DeclareVectorOutputPort("joint_acceleration_bias", 12, output(1, 12), {cache.ticket()})
+    system.DeclareVectorOutputPort("joint_motion", JOINT_MOTION_SIZE, calc, {state_port.ticket()})
     return state_port
 
 
@@ -127,13 +134,11 @@ def AnalyticMapper_(T):
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other._hand_float, other._damping, converter=converter)
 
-        def _calc_motion(self, context, value):
-            x = self._state_port.Eval(context)
+        def _calc_motion(self, context, x):
             if T is float:
-                stacked = mapper_motion(x, *self._kernel_args)
-                value.set_value((stacked[:72].reshape(12, 6), stacked[72:]))
-            else:
-                value.set_value(joint_motion(self._hand, self._hand.kinematics(x), x, self._damping))
+                return mapper_motion(x, *self._kernel_args)
+            N, b = joint_motion(self._hand, self._hand.kinematics(x), x, self._damping)
+            return np.concatenate([N.reshape(72), b])
 
     return Impl
 

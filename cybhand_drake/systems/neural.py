@@ -1,8 +1,7 @@
 """The neural inverse-Jacobian mapper: a trained network in place of κ_h⁻¹ in Eq. 11.
 
 Same ports as :class:`cybhand_drake.systems.mapper.AnalyticMapper` (input
-``plant_state``; outputs ``object_to_joint_map`` N (72, row-major 12×6) and
-``joint_acceleration_bias`` b (12,)). The network is evaluated from its own
+``plant_state``; output ``joint_motion``: N (72, row-major 12×6), then b (12,)). The network is evaluated from its own
 weights, compiled by numba in float and by numpy on AutoDiffXd (the same text), so
 the system converts to AutoDiffXd and the closed loop linearises through it.
 
@@ -126,8 +125,7 @@ def NeuralMapper_(T):
             s_dot = np.concatenate([v[hand.object_linear_v], rpy_dot, _ZEROS_12])
             return s, s_dot
 
-        def _calc_motion(self, context, value):
-            x = self._state_port.Eval(context)
+        def _calc_motion(self, context, x):
             s, s_dot = self.state_features(x)
             if not self._warned:
                 outside = self._network.out_of_range(values_of(s))
@@ -140,7 +138,8 @@ def NeuralMapper_(T):
                         OutOfDistributionWarning,
                         stacklevel=2,
                     )
-            value.set_value(self._network.joint_map(s, s_dot, self._hand.object_twist(x)))
+            N, b = self._network.joint_map(s, s_dot, self._hand.object_twist(x))
+            return np.concatenate([N.reshape(72), b])
 
     return Impl
 
