@@ -128,3 +128,29 @@ def test_neural_controller_warns_outside_its_training_range():
     trajectory = TrajectoryConfig(amplitude=(0.0, 0.0, 0.03, 0, 0, 0), period=4.0)
     with pytest.warns(OutOfDistributionWarning, match="outside its training range"):
         _run(1.0, controller="neural", trajectory=trajectory)
+
+
+def test_measured_fingertip_forces_match_the_contact_results(loop):
+    """φ_m = −κ⁻ᵀτ_c against the forces the plant's contact results report, along the paper run.
+
+    The two differ only by where the force is taken to act: the plant applies it at the
+    midpoint of the witness points, the controller's κ_i is at the modelled contact
+    point, half the penetration (≈ 1 µm at 2 N and 1e6 N/m) away, over levers of
+    several centimetres: a relative error of order 1e-5.
+    """
+    from pydrake.systems.analysis import Simulator
+
+    from cybhand_drake.kernels import contact_forces
+
+    context = loop.diagram.CreateDefaultContext()
+    loop.set_initial_conditions(context)
+    simulator = Simulator(loop.diagram, context)
+    controller_context = loop.controller.GetMyContextFromRoot(context)
+    sensor_context = loop.sensor.GetMyContextFromRoot(context)
+    for t in (0.1, 0.7, 1.3):
+        simulator.AdvanceTo(t)
+        kappa = loop.controller.terms(controller_context).finger_jacobians
+        measured = contact_forces(kappa, loop.controller.GetInputPort("joint_contact_torques").Eval(controller_context))
+        true = loop.sensor.GetOutputPort("fingertip_forces").Eval(sensor_context)
+        assert np.abs(true).max() > 1.0
+        np.testing.assert_allclose(measured, true, atol=1e-4 * np.abs(true).max())
