@@ -25,6 +25,9 @@ __all__ = [
     "GainsConfig",
     "TrajectoryConfig",
     "SimulationConfig",
+    "UncertaintyConfig",
+    "SensingConfig",
+    "ActuationConfig",
     "ScenarioConfig",
     "PatternConfig",
     "TrainingConfig",
@@ -37,6 +40,7 @@ PAPER_AMPLITUDE = (0.0, 0.010, 0.005, 0.0, 0.0, 0.0)
 
 CONTACT_APPROXIMATIONS = ("sap", "lagged", "similar")
 CONTROLLERS = ("analytic", "dls", "neural")
+POSE_SOURCES = ("true", "camera", "fingertips")
 FEATURE_SETS = ("joint", "eq14")
 ARCHITECTURES = ("bilinear", "mlp")
 OPTIMISERS = ("adam", "sgd")
@@ -210,6 +214,147 @@ class SimulationConfig:
 
 
 @dataclass(frozen=True)
+class UncertaintyConfig:
+    """How the simulated plant differs from the controller's model (all off by default).
+
+    The controller and the mapper keep the nominal model from the SDF; these numbers
+    are applied to the SDF when the simulated plant is made
+    (:func:`cybhand_drake.models.perturbed_models`), so the SDF stays the one source of
+    geometry. Random errors are drawn from the scenario's seed.
+
+    Attributes:
+        object_mass_scale: simulated object mass / nominal [-].
+        object_inertia_scale: simulated rotational inertia about the centre of mass /
+            nominal, independent of the mass scale [-].
+        object_com_offset: centre of mass of the simulated object in its frame O [m].
+        friction_scale: fingertip–object friction coefficient / nominal [-].
+        joint_damping_scale: simulated joint viscous damping / nominal [-].
+        joint_coulomb_friction: dry friction torque of every joint in the plant only [N m]
+            (regularised: linear below :data:`COULOMB_SLIP_SPEED`, see
+            :mod:`cybhand_drake.systems.actuation`).
+        link_length_error: σ of the relative length error of each finger's proximal and
+            distal link [-], drawn per run; or eight explicit relative errors (finger 1
+            proximal, distal, finger 2 proximal, ...).
+        joint_offset_error: σ of the encoders' zero offsets, one drawn per joint per run
+            [rad] (the encoders read θ + offset).
+    """
+
+    object_mass_scale: float = 1.0
+    object_inertia_scale: float = 1.0
+    object_com_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    friction_scale: float = 1.0
+    joint_damping_scale: float = 1.0
+    joint_coulomb_friction: float = 0.0
+    link_length_error: float | tuple[float, ...] = 0.0
+    joint_offset_error: float = 0.0
+
+    def __post_init__(self):
+        for name in ("object_mass_scale", "object_inertia_scale", "friction_scale"):
+            _finite(f"uncertainty.{name}", getattr(self, name), positive=True)
+        _finite("uncertainty.joint_damping_scale", self.joint_damping_scale, nonnegative=True)
+        _finite("uncertainty.joint_coulomb_friction", self.joint_coulomb_friction, nonnegative=True)
+        _finite("uncertainty.joint_offset_error", self.joint_offset_error, nonnegative=True)
+        object.__setattr__(self, "object_com_offset", _finite("uncertainty.object_com_offset", self.object_com_offset, size=3))
+        if isinstance(self.link_length_error, (list, tuple)):
+            errors = _finite("uncertainty.link_length_error", self.link_length_error, size=8)
+            if min(errors) <= -0.5 or max(errors) >= 0.5:
+                raise ConfigError("uncertainty.link_length_error values must lie in (-0.5, 0.5)")
+            object.__setattr__(self, "link_length_error", errors)
+        else:
+            sigma = _finite("uncertainty.link_length_error", self.link_length_error, nonnegative=True)[0]
+            if sigma > 0.1:
+                raise ConfigError(f"uncertainty.link_length_error σ must be at most 0.1, got {sigma}")
+            object.__setattr__(self, "link_length_error", sigma)
+        if max(abs(c) for c in self.object_com_offset) > 0.01:
+            raise ConfigError("uncertainty.object_com_offset must be within 10 mm of the object's centre")
+
+    @property
+    def plant_differs(self) -> bool:
+        """Whether the simulated plant's model differs from the nominal SDF."""
+        return self != UncertaintyConfig(joint_offset_error=self.joint_offset_error)
+
+
+@dataclass(frozen=True)
+class SensingConfig:
+    """What the controller sees (by default: the true state, no delay).
+
+    Attributes:
+        joint_angle_noise: σ of white noise on each encoder reading [rad].
+        joint_angle_resolution: encoder step (readings are rounded to it) [rad]; 0: none.
+        velocity_filter_hz: cut-off of the first-order filter on the finite differences
+            of the readings that estimate joint (and camera object) rates [Hz]; 0: the
+            true rates.
+        object_pose_source: "true"; "camera" (sampled at ``camera_rate_hz``, delayed by
+            ``camera_latency_s``, with noise); "fingertips" (from the measured joint
+            angles and the nominal kinematics, see :mod:`cybhand_drake.systems.sensing`).
+        camera_rate_hz: camera frame rate [Hz].
+        camera_latency_s: age of a camera pose when the controller gets it [s].
+        camera_position_noise: σ of the position noise of each camera pose [m].
+        camera_orientation_noise: σ of each axis of the rotation-vector noise [rad].
+        force_noise: σ of the noise on each component of the measured fingertip forces [N].
+        camera_fusion_hz: with the camera, the cut-off of the correction it makes to the
+            fingertip-kinematics estimate [Hz] (see
+            :class:`~cybhand_drake.systems.sensing.FingertipPoseEstimator`).
+    """
+
+    joint_angle_noise: float = 0.0
+    joint_angle_resolution: float = 0.0
+    velocity_filter_hz: float = 0.0
+    object_pose_source: str = "true"
+    camera_rate_hz: float = 100.0
+    camera_latency_s: float = 0.0
+    camera_position_noise: float = 0.0
+    camera_orientation_noise: float = 0.0
+    force_noise: float = 0.0
+    camera_fusion_hz: float = 2.0
+
+    def __post_init__(self):
+        _finite("sensing.camera_fusion_hz", self.camera_fusion_hz, positive=True)
+        for name in ("joint_angle_noise", "joint_angle_resolution", "velocity_filter_hz", "camera_latency_s",
+                     "camera_position_noise", "camera_orientation_noise", "force_noise"):  # fmt: skip
+            _finite(f"sensing.{name}", getattr(self, name), nonnegative=True)
+        _finite("sensing.camera_rate_hz", self.camera_rate_hz, positive=True)
+        if self.object_pose_source not in POSE_SOURCES:
+            raise ConfigError(f"sensing.object_pose_source must be one of {POSE_SOURCES}, got {self.object_pose_source!r}")
+        if self.camera_latency_s > 0.5:
+            raise ConfigError(f"sensing.camera_latency_s {self.camera_latency_s} s is longer than 0.5 s")
+
+    @property
+    def encoders(self) -> bool:
+        """Whether the joint angles or rates pass through an encoder model."""
+        return bool(self.joint_angle_noise or self.joint_angle_resolution or self.velocity_filter_hz)
+
+
+@dataclass(frozen=True)
+class ActuationConfig:
+    """Between the controller's torque and the joints (by default: none of it).
+
+    Attributes:
+        torque_limit: largest torque a motor gives [N m]; 0: none beyond the SDF's
+            effort limits. The plant also clamps at the SDF's ``<effort>``.
+        bandwidth_hz: first-order lag of each motor (torque follows the command with
+            time constant 1 / (2π f)) [Hz]; 0: none.
+        control_period: period of the controller, the mapper and the sensors [s]; the
+            torque is held between their updates; None: the plant's time step. It must
+            be a whole multiple of the plant step.
+        delay_steps: commands reach the motors this many control periods late.
+    """
+
+    torque_limit: float = 0.0
+    bandwidth_hz: float = 0.0
+    control_period: float | None = None
+    delay_steps: int = 0
+
+    def __post_init__(self):
+        _finite("actuation.torque_limit", self.torque_limit, nonnegative=True)
+        _finite("actuation.bandwidth_hz", self.bandwidth_hz, nonnegative=True)
+        if self.control_period is not None:
+            _finite("actuation.control_period", self.control_period, positive=True)
+        if isinstance(self.delay_steps, bool) or not isinstance(self.delay_steps, int) or self.delay_steps < 0:
+            raise ConfigError(f"actuation.delay_steps must be a whole number ≥ 0, got {self.delay_steps!r}")
+
+
+@dataclass(frozen=True)
 class ScenarioConfig(_Serialisable):
     """A complete, reproducible scenario.
 
@@ -229,11 +374,47 @@ class ScenarioConfig(_Serialisable):
     gains: GainsConfig = field(default_factory=GainsConfig)
     trajectory: TrajectoryConfig = field(default_factory=TrajectoryConfig)
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
+    uncertainty: UncertaintyConfig = field(default_factory=UncertaintyConfig)
+    sensing: SensingConfig = field(default_factory=SensingConfig)
+    actuation: ActuationConfig = field(default_factory=ActuationConfig)
     seed: int = 0
 
     def __post_init__(self):
         if self.controller not in CONTROLLERS:
             raise ConfigError(f"controller must be one of {CONTROLLERS}, got {self.controller!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ConfigError(f"seed must be a whole number ≥ 0, got {self.seed!r}")
+        steps = self.control_steps
+        if abs(steps * self.plant.time_step - self.control_period) > 1e-9 * self.control_period:
+            raise ConfigError(
+                f"actuation.control_period {self.control_period} s is not a whole multiple of the plant step "
+                f"{self.plant.time_step} s"
+            )
+        if self.sensing.object_pose_source == "camera":
+            frame = 1.0 / self.sensing.camera_rate_hz
+            steps = frame / self.plant.time_step
+            if abs(steps - round(steps)) > 1e-6 or round(steps) < 1:
+                raise ConfigError(
+                    f"sensing.camera_rate_hz {self.sensing.camera_rate_hz}: a frame period of {frame:g} s is not a whole "
+                    f"number of plant steps ({self.plant.time_step} s)"
+                )
+            frames = self.sensing.camera_latency_s / frame
+            if abs(frames - round(frames)) > 1e-6:
+                raise ConfigError(
+                    f"sensing.camera_latency_s {self.sensing.camera_latency_s} s is not a whole number of camera frames "
+                    f"({frame:g} s)"
+                )
+
+    @property
+    def control_period(self) -> float:
+        """Period of the controller, mapper and sensors [s]: the actuation's, or the plant step."""
+        period = self.actuation.control_period
+        return self.plant.time_step if period is None else period
+
+    @property
+    def control_steps(self) -> int:
+        """Plant steps per control period."""
+        return max(1, round(self.control_period / self.plant.time_step))
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "ScenarioConfig":
@@ -382,6 +563,9 @@ _SECTIONS = {
     "gains": GainsConfig,
     "trajectory": TrajectoryConfig,
     "simulation": SimulationConfig,
+    "uncertainty": UncertaintyConfig,
+    "sensing": SensingConfig,
+    "actuation": ActuationConfig,
 }
 
 

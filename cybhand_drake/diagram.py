@@ -28,10 +28,12 @@ from pydrake.systems.primitives import Demultiplexer, LogVectorOutput, MatrixGai
 
 from cybhand_drake.config import ScenarioConfig
 from cybhand_drake.errors import ConfigError
-from cybhand_drake.grasp import Grasp, plan_grasp
+from cybhand_drake.grasp import Grasp, place_fingers, plan_grasp
 from cybhand_drake.hand import FINGERS, ContactGeometry, HandModel
 from cybhand_drake.kernels import TORQUE
-from cybhand_drake.models import make_model_plant, make_plant
+from cybhand_drake.models import draw_link_length_errors, make_model_plant, make_plant
+from cybhand_drake.systems.actuation import add_actuation, add_joint_friction
+from cybhand_drake.systems.sensing import add_force_noise, add_sensing, draw_joint_offsets
 from cybhand_drake.systems.contact_sensor import FingertipForceSensor
 from cybhand_drake.systems.controller import ComputedTorqueController
 from cybhand_drake.systems.disturbance import ObjectPush
@@ -40,16 +42,19 @@ from cybhand_drake.systems.trajectory import SinusoidReference, trajectory_sourc
 
 __all__ = ["ClosedLoop", "build_closed_loop", "add_object_push", "make_hand", "make_mapper", "LOGGED_SIGNALS"]
 
-#: Logged signals: name → (system attribute, output port name).
+#: Logged signals besides the plant's state, the state the controller sees and the
+#: commanded and applied torques: name → (system attribute, output port name).
 LOGGED_SIGNALS = {
-    "state": ("plant", "state"),
     "pose_desired": ("source", "object_pose_desired"),
     "pose_rate_desired": ("source", "object_pose_rate_desired"),
     "pose_acceleration_desired": ("source", "object_pose_acceleration_desired"),
-    "torque": ("controller", "joint_torque"),
     "forces": ("sensor", "fingertip_forces"),
     "force_components": ("sensor", "contact_force_components"),
 }
+
+
+#: Systems of the actuation (systems/actuation.py) whose state is a torque (repeated).
+ACTUATOR_STATES = ("command_hold", "command_delay", "motor_lag")
 
 
 @dataclass
@@ -67,7 +72,13 @@ class ClosedLoop:
         source: the trajectory source (a C++ diagram for a sinusoid, see
             :func:`~cybhand_drake.systems.trajectory.trajectory_source`).
         mapper, controller, sensor: the LeafSystems.
-        loggers: name → VectorLogSink, see LOGGED_SIGNALS.
+        initial_q: the simulated plant's positions at the start (the grasp, with the
+            fingers of a perturbed plant placed on their planned contacts).
+        perturbation: the run's random draws of the uncertainty (link-length errors,
+            encoder offsets), for the record.
+        loggers: name → VectorLogSink: "state", "measured_state" (what the controller
+            sees), "torque" (applied), "torque_commanded", "torque_control" (the command
+            at every control update) and those of LOGGED_SIGNALS.
     """
 
     config: ScenarioConfig
@@ -81,6 +92,8 @@ class ClosedLoop:
     mapper: object
     controller: object
     sensor: object
+    initial_q: np.ndarray | None = None
+    perturbation: dict = field(default_factory=dict)
     loggers: dict[str, VectorLogSink] = field(default_factory=dict)
     diagram: Diagram | None = None
 
@@ -92,12 +105,32 @@ class ClosedLoop:
 
     def initial_state(self) -> np.ndarray:
         """Plant state (nq + nv,) of the grasp at rest."""
-        return np.concatenate([self.grasp.q, np.zeros(self.plant.num_velocities())])
+        q = self.grasp.q if self.initial_q is None else self.initial_q
+        return np.concatenate([q, np.zeros(self.plant.num_velocities())])
 
     def set_initial_conditions(self, context) -> None:
-        """Put the plant of a diagram context into the initial grasp at rest."""
+        """Put a diagram context into the initial grasp at rest.
+
+        The plant at :meth:`initial_state`; the sensors (systems with a
+        ``set_initial_state``) at rest on it; the command hold, delay and motors, when
+        there are any, already giving the torque the controller asks for at the start,
+        as a hand that was holding the object before the run.
+        """
+        x = self.initial_state()
         plant_context = self.plant.GetMyMutableContextFromRoot(context)
-        self.plant.SetPositionsAndVelocities(plant_context, self.initial_state())
+        self.plant.SetPositionsAndVelocities(plant_context, x)
+        actuators = []
+        for system in self.diagram.GetSystems():
+            if hasattr(system, "set_initial_state"):
+                system.set_initial_state(system.GetMyMutableContextFromRoot(context), x)
+            elif system.get_name() in ACTUATOR_STATES:
+                actuators.append(system)
+        if actuators:
+            torque = self.controller.GetOutputPort("joint_torque").Eval(self.controller.GetMyContextFromRoot(context))
+            for system in actuators:
+                own = system.GetMyMutableContextFromRoot(context)
+                size = own.get_discrete_state(0).size()
+                own.SetDiscreteState(0, np.tile(torque, size // 12))
 
 
 def make_hand(config: ScenarioConfig, plant=None, scene_graph=None) -> tuple[HandModel, Grasp]:
@@ -133,7 +166,9 @@ def make_mapper(name: str, hand: HandModel, config: ScenarioConfig):
     return AnalyticMapper(hand)
 
 
-def build_closed_loop(config: ScenarioConfig, *, reference=None, mapper=None, build: bool = True) -> ClosedLoop:
+def build_closed_loop(
+    config: ScenarioConfig, *, reference=None, mapper=None, build: bool = True, noise: bool = True
+) -> ClosedLoop:
     """Assemble the closed loop of a scenario.
 
     Args:
@@ -144,13 +179,18 @@ def build_closed_loop(config: ScenarioConfig, *, reference=None, mapper=None, bu
         mapper: an inverse-Jacobian mapper system; default: ``make_mapper(config.controller)``.
         build: build the diagram now; pass False to add systems to ``loop.builder``
             first and call ``loop.build()`` afterwards.
+        noise: add the scenario's sensor noise sources; False leaves them out (for
+            linearisation: noise is not differentiable).
 
     Raises:
         ModelError, GraspError: the models cannot be loaded or the grasp is unreachable.
     """
     builder = DiagramBuilder()
-    plant, scene_graph = make_plant(config.plant, config.grasp.object, builder)
-    hand, grasp = make_hand(config, plant, scene_graph)
+    plant, scene_graph = make_plant(config.plant, config.grasp.object, builder, config.uncertainty, config.seed)
+    perturbed = config.uncertainty.plant_differs
+    # The controller's model is always the nominal SDF, whatever the simulated plant is.
+    hand, grasp = make_hand(config) if perturbed else make_hand(config, plant, scene_graph)
+    initial_q = place_fingers(plant, scene_graph, grasp) if perturbed else grasp.q
 
     if reference is None:
         rest = np.r_[grasp.X_WO.translation(), RollPitchYaw(grasp.X_WO.rotation()).vector()]
@@ -159,7 +199,7 @@ def build_closed_loop(config: ScenarioConfig, *, reference=None, mapper=None, bu
     mapper = builder.AddNamedSystem("mapper", mapper if mapper is not None else make_mapper(config.controller, hand, config))
     controller = builder.AddNamedSystem(
         "controller",
-        ComputedTorqueController(hand, config.gains, config.grasp.squeeze_force, config.plant.time_step),
+        ComputedTorqueController(hand, config.gains, config.grasp.squeeze_force, config.control_period),
     )
     sensor = builder.AddNamedSystem("fingertip_sensor", FingertipForceSensor(hand))
     # Joint torques are in velocity order; the plant's actuators are in declaration order.
@@ -167,8 +207,10 @@ def build_closed_loop(config: ScenarioConfig, *, reference=None, mapper=None, bu
     to_actuation = builder.AddNamedSystem("joint_torque_to_actuation", MatrixGain(B.T))
 
     state = plant.get_state_output_port()
-    builder.Connect(state, mapper.GetInputPort("plant_state"))
-    builder.Connect(state, controller.GetInputPort("plant_state"))
+    offsets = draw_joint_offsets(config.uncertainty, config.seed)
+    measured = add_sensing(builder, config, plant, hand, grasp, offsets, noise)
+    builder.Connect(measured, mapper.GetInputPort("plant_state"))
+    builder.Connect(measured, controller.GetInputPort("plant_state"))
     for port in ("object_pose_desired", "object_pose_rate_desired", "object_pose_acceleration_desired"):
         builder.Connect(source.GetOutputPort(port), controller.GetInputPort(port))
     builder.Connect(mapper.GetOutputPort("joint_motion"), controller.GetInputPort("joint_motion"))
@@ -178,12 +220,16 @@ def build_closed_loop(config: ScenarioConfig, *, reference=None, mapper=None, bu
     for i, finger in enumerate(FINGERS):
         port = plant.get_generalized_contact_forces_output_port(plant.GetModelInstanceByName(finger))
         builder.Connect(port, contact_torques.get_input_port(i))
-    builder.Connect(contact_torques.get_output_port(), controller.GetInputPort("joint_contact_torques"))
+    measured_contact = add_force_noise(builder, config, hand, grasp, contact_torques.get_output_port(), noise)
+    builder.Connect(measured_contact, controller.GetInputPort("joint_contact_torques"))
     # The torque is the last part of the controller's stacked terms.
     torque = builder.AddNamedSystem("joint_torque", Demultiplexer([TORQUE.start, TORQUE.stop - TORQUE.start]))
     builder.Connect(controller.GetOutputPort("control_terms"), torque.get_input_port())
-    builder.Connect(torque.get_output_port(1), to_actuation.get_input_port())
+    commanded, applied = add_actuation(builder, config, torque.get_output_port(1))
+    builder.Connect(applied, to_actuation.get_input_port())
     builder.Connect(to_actuation.get_output_port(), plant.get_actuation_input_port())
+    if config.uncertainty.joint_coulomb_friction > 0:
+        add_joint_friction(builder, plant, config.uncertainty.joint_coulomb_friction)
 
     loop = ClosedLoop(
         config=config,
@@ -197,11 +243,21 @@ def build_closed_loop(config: ScenarioConfig, *, reference=None, mapper=None, bu
         mapper=mapper,
         controller=controller,
         sensor=sensor,
+        initial_q=initial_q,
+        perturbation={"link_length_error": draw_link_length_errors(config.uncertainty, config.seed).tolist(),
+                      "joint_offset_rad": offsets.tolist()},  # fmt: skip
     )
-    for name, (owner, port) in LOGGED_SIGNALS.items():
-        system = plant if owner == "plant" else getattr(loop, owner)
-        output = state if owner == "plant" else system.GetOutputPort(port)
+    outputs = {
+        "state": state,
+        "measured_state": measured,
+        "torque": applied,
+        "torque_commanded": commanded,
+        **{name: getattr(loop, owner).GetOutputPort(port) for name, (owner, port) in LOGGED_SIGNALS.items()},
+    }
+    for name, output in outputs.items():
         loop.loggers[name] = LogVectorOutput(output, builder, config.simulation.log_period)
+    # The commanded torque at every control update, for the share of saturated steps.
+    loop.loggers["torque_control"] = LogVectorOutput(commanded, builder, config.control_period)
     return loop.build() if build else loop
 
 

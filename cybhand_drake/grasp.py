@@ -13,12 +13,13 @@ from dataclasses import dataclass
 
 import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.multibody.tree import JacobianWrtVariable
 
 from cybhand_drake.config import GraspConfig
 from cybhand_drake.errors import GraspError
 from cybhand_drake.hand import FINGERS, HandModel
 
-__all__ = ["Grasp", "plan_grasp", "solve_fingers", "check_reachable"]
+__all__ = ["Grasp", "plan_grasp", "solve_fingers", "check_reachable", "place_fingers"]
 
 #: A finger Jacobian whose smallest singular value falls below this is called singular [m/rad].
 SINGULAR_SIGMA = 2e-3
@@ -160,3 +161,46 @@ def min_singular_values(hand: HandModel, context) -> np.ndarray:
 def _sphere_centres(hand: HandModel) -> np.ndarray:
     """(4, 3) fingertip sphere centres S_i in their distal-link frames [m]."""
     return np.tile(hand.geometry.p_TipS, (4, 1))
+
+
+def place_fingers(plant, scene_graph, grasp: Grasp, tol: float = 1e-10, max_iter: int = 50) -> np.ndarray:
+    """The simulated plant's positions (nq,) that put its own fingertip centres where the grasp wants them.
+
+    A perturbed plant (other link lengths) starts from the grasp the controller planned
+    on its nominal model, as a real hand closes on the object: the object at the
+    grasp's pose, and each finger of the simulated plant solved (Newton on its 3×3
+    Jacobian) so that its sphere centre, wherever that sphere sits on its distal link,
+    is at the planned centre X_WO · p_OS_i, with the planned squeeze's penetration.
+
+    Args:
+        plant, scene_graph: the simulated plant and its SceneGraph.
+        grasp: the grasp planned on the nominal model.
+
+    Raises:
+        GraspError: a finger of the simulated hand does not reach its contact.
+    """
+    inspector = scene_graph.model_inspector()
+    context = plant.CreateDefaultContext()
+    q = grasp.q.copy()
+    plant.SetPositions(context, q)
+    world = plant.world_frame()
+    for i, finger in enumerate(FINGERS):
+        instance = plant.GetModelInstanceByName(finger)
+        tip = plant.GetBodyByName("distal", instance)
+        (gid,) = plant.GetCollisionGeometriesForBody(tip)
+        p_TipS = inspector.GetPoseInFrame(gid).translation().reshape(3, 1)
+        joints = sorted((plant.get_joint(j) for j in plant.GetJointIndices(instance)), key=lambda j: j.position_start())
+        cols = [j.position_start() for j in joints if j.num_positions() == 1]
+        target = grasp.X_WO.multiply(grasp.p_OS[i])
+        for _ in range(max_iter):
+            plant.SetPositions(context, q)
+            err = target - plant.CalcPointsPositions(context, tip.body_frame(), p_TipS, world)[:, 0]
+            if np.linalg.norm(err) < tol:
+                break
+            J = plant.CalcJacobianTranslationalVelocity(
+                context, JacobianWrtVariable.kQDot, tip.body_frame(), p_TipS, world, world
+            )[:, cols]
+            q[cols] += np.clip(np.linalg.lstsq(J, err, rcond=None)[0], -0.3, 0.3)
+        else:
+            raise GraspError(f"the simulated {finger} cannot reach its planned contact (residual {np.linalg.norm(err) * 1e3:.2f} mm)")
+    return q

@@ -6,18 +6,34 @@ the ``sdf/`` folder of a checkout or its copy inside an installed wheel.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
+import shutil
+import tempfile
+import xml.etree.ElementTree as ET
 from pathlib import Path
+
+import numpy as np
 
 from pydrake.geometry import SceneGraph
 from pydrake.multibody.parsing import LoadModelDirectivesFromString, Parser, ProcessModelDirectives
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant, MultibodyPlantConfig
 from pydrake.systems.framework import DiagramBuilder
 
-from cybhand_drake.config import PlantConfig
+from cybhand_drake.config import PlantConfig, UncertaintyConfig
 from cybhand_drake.errors import ModelError
 
-__all__ = ["model_digest", "models_dir", "object_names", "resolve_object", "add_scene", "make_plant", "make_model_plant"]
+__all__ = [
+    "model_digest",
+    "models_dir",
+    "object_names",
+    "resolve_object",
+    "add_scene",
+    "make_plant",
+    "make_model_plant",
+    "draw_link_length_errors",
+    "perturbed_models",
+]
 
 PACKAGE = "cybhand_drake"
 HAND_DIRECTIVES = f"package://{PACKAGE}/scenes/hand.dmd.yaml"
@@ -65,15 +81,20 @@ def model_digest(object_name: str) -> dict[str, str]:
     return {"hand": hand.hexdigest(), "object": hashlib.sha256(Path(resolve_object(object_name)).read_bytes()).hexdigest()}
 
 
-def add_scene(plant: MultibodyPlant, object_name: str) -> None:
+def add_scene(plant: MultibodyPlant, object_name: str, package_dir: Path | None = None, object_file: str | None = None) -> None:
     """Add the hand (palm welded to the world) and the free object to a plant.
+
+    Args:
+        package_dir: the model package to read (default: the shipped ``sdf/``), for
+            example a perturbed copy from :func:`perturbed_models`.
+        object_file: the object's SDF (default: ``resolve_object(object_name)``).
 
     Raises:
         ModelError: the object is unknown, or a model file is missing or malformed.
     """
-    object_file = resolve_object(object_name)
+    object_file = object_file or resolve_object(object_name)
     parser = Parser(plant)
-    parser.package_map().AddPackageXml(str(models_dir() / "package.xml"))
+    parser.package_map().AddPackageXml(str((package_dir or models_dir()) / "package.xml"))
     directives = LoadModelDirectivesFromString(
         f"""
 directives:
@@ -91,11 +112,17 @@ directives:
         raise ModelError(f"cannot load the scene with object {object_name!r}: {first}") from None
 
 
-def make_plant(config: PlantConfig, object_name: str, builder: DiagramBuilder) -> tuple[MultibodyPlant, SceneGraph]:
+def make_plant(
+    config: PlantConfig, object_name: str, builder: DiagramBuilder, uncertainty: UncertaintyConfig | None = None, seed: int = 0
+) -> tuple[MultibodyPlant, SceneGraph]:
     """The simulated plant: discrete, point contact with Coulomb friction.
 
     Its output ports are not sampled (``use_sampled_output_ports=False``), so the
     closed loop has no abstract state and can be linearised.
+
+    Args:
+        uncertainty: how the simulated plant differs from the SDF (default: not at all),
+            with its random draws from ``seed`` (see :func:`perturbed_models`).
     """
     plant_config = MultibodyPlantConfig(
         time_step=config.time_step,
@@ -105,9 +132,138 @@ def make_plant(config: PlantConfig, object_name: str, builder: DiagramBuilder) -
         use_sampled_output_ports=False,
     )
     plant, scene_graph = AddMultibodyPlant(plant_config, builder)
-    add_scene(plant, object_name)
+    if uncertainty is None or not uncertainty.plant_differs:
+        add_scene(plant, object_name)
+    else:
+        with perturbed_models(uncertainty, object_name, seed) as (package_dir, object_file):
+            add_scene(plant, object_name, package_dir, object_file)
     plant.Finalize()
     return plant, scene_graph
+
+
+#: Stream of the scenario seed that link-length errors are drawn from (see draw_link_length_errors).
+LINK_LENGTH_STREAM = 1
+
+
+def draw_link_length_errors(uncertainty: UncertaintyConfig, seed: int) -> np.ndarray:
+    """The eight relative link-length errors of a run (finger 1 proximal, distal, finger 2 …) [-].
+
+    Explicit errors are returned as given; a σ draws them from N(0, σ²) with the
+    scenario seed (stream :data:`LINK_LENGTH_STREAM`), clipped to ±3σ.
+    """
+    if isinstance(uncertainty.link_length_error, tuple):
+        return np.array(uncertainty.link_length_error)
+    sigma = uncertainty.link_length_error
+    rng = np.random.default_rng([seed, LINK_LENGTH_STREAM])
+    return np.clip(rng.normal(0.0, sigma, 8), -3 * sigma, 3 * sigma)
+
+
+@contextlib.contextmanager
+def perturbed_models(uncertainty: UncertaintyConfig, object_name: str, seed: int = 0):
+    """A temporary copy of the model package with the scenario's uncertainty applied to the SDF.
+
+    Changed, in the copy only:
+
+    - the object: mass × ``object_mass_scale``; rotational inertia about the centre of
+      mass × ``object_inertia_scale``; centre of mass moved by ``object_com_offset`` in O
+      (the inertia is given about it, so the body's inertia about O gains m d²);
+    - friction: μ of the object's and the fingertips' surfaces × ``friction_scale``
+      (Drake combines two surfaces as 2μ₁μ₂/(μ₁+μ₂), so scaling both scales the pair);
+    - joint damping × ``joint_damping_scale``;
+    - link lengths: finger i's proximal link (the distal joint's offset) and distal link
+      (the fingertip sphere's offset) × (1 + e), e from :func:`draw_link_length_errors`;
+      each finger gets its own copy of the finger model.
+
+    Yields:
+        (package folder holding ``package.xml``, path of the object's SDF).
+    """
+    source = models_dir()
+    errors = draw_link_length_errors(uncertainty, seed)
+    with tempfile.TemporaryDirectory(prefix="cybhand-plant-") as tmp:
+        root = Path(tmp)
+        shutil.copytree(source, root, dirs_exist_ok=True)
+        hand = _read_sdf(source / "cybhand.sdf")
+        for k, include in enumerate(hand.iter("include")):
+            uri = include.find("uri")
+            finger = _read_sdf(source / "cybhand_finger.sdf")
+            _perturb_finger(finger, uncertainty, errors[2 * k], errors[2 * k + 1])
+            name = f"cybhand_finger_{k + 1}.sdf"
+            _write_sdf(finger, root / name)
+            uri.text = f"package://{PACKAGE}/{name}"
+        _scale_damping(hand, uncertainty.joint_damping_scale)
+        _write_sdf(hand, root / "cybhand.sdf")
+        obj = _read_sdf(Path(resolve_object(object_name)))
+        _perturb_object(obj, uncertainty)
+        object_file = root / "perturbed_object.sdf"
+        _write_sdf(obj, object_file)
+        yield root, str(object_file)
+
+
+# Element trees of SDF text: the drake: tags carry no namespace declaration, so they are
+# renamed on reading and back on writing.
+def _read_sdf(path: Path) -> ET.Element:
+    text = path.read_text().replace("<drake:", "<drake__").replace("</drake:", "</drake__")
+    try:
+        return ET.fromstring(text)
+    except ET.ParseError as err:
+        raise ModelError(f"cannot read model {path}: {err}") from None
+
+
+def _write_sdf(element: ET.Element, path: Path) -> None:
+    text = ET.tostring(element, encoding="unicode").replace("<drake__", "<drake:").replace("</drake__", "</drake:")
+    path.write_text('<?xml version="1.0"?>\n' + text)
+
+
+def _numbers(element: ET.Element) -> np.ndarray:
+    return np.array([float(v) for v in element.text.split()])
+
+
+def _set_numbers(element: ET.Element, values) -> None:
+    element.text = " ".join(repr(float(v)) for v in np.atleast_1d(values))
+
+
+def _scale_friction(model: ET.Element, scale: float) -> None:
+    for tag in ("drake__mu_dynamic", "drake__mu_static"):
+        for element in model.iter(tag):
+            _set_numbers(element, _numbers(element) * scale)
+
+
+def _scale_damping(model: ET.Element, scale: float) -> None:
+    for element in model.iter("damping"):
+        _set_numbers(element, _numbers(element) * scale)
+
+
+def _scale_pose(element: ET.Element, scale: float) -> None:
+    pose = _numbers(element)
+    pose[:3] *= scale
+    _set_numbers(element, pose)
+
+
+def _perturb_finger(finger: ET.Element, uncertainty: UncertaintyConfig, proximal: float, distal: float) -> None:
+    _scale_friction(finger, uncertainty.friction_scale)
+    _scale_damping(finger, uncertainty.joint_damping_scale)
+    links = {link.get("name"): link for link in finger.iter("link")}
+    _scale_pose(links["distal"].find("pose"), 1.0 + proximal)
+    for tip in ("tip_visual", "tip_collision"):
+        element = next(e for e in links["distal"] if e.get("name") == tip)
+        _scale_pose(element.find("pose"), 1.0 + distal)
+
+
+def _perturb_object(obj: ET.Element, uncertainty: UncertaintyConfig) -> None:
+    _scale_friction(obj, uncertainty.friction_scale)
+    inertial = next(obj.iter("inertial"))
+    mass = inertial.find("mass")
+    _set_numbers(mass, _numbers(mass) * uncertainty.object_mass_scale)
+    inertia = inertial.find("inertia")
+    for element in inertia:
+        _set_numbers(element, _numbers(element) * uncertainty.object_inertia_scale)
+    pose = inertial.find("pose")
+    if pose is None:
+        pose = ET.SubElement(inertial, "pose")
+        pose.text = "0 0 0 0 0 0"
+    values = _numbers(pose)
+    values[:3] += np.asarray(uncertainty.object_com_offset)
+    _set_numbers(pose, values)
 
 
 def make_model_plant(object_name: str) -> MultibodyPlant:

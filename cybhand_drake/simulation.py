@@ -17,6 +17,7 @@ import numpy as np
 import pandas as pd
 from pydrake.common.eigen_geometry import Quaternion
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.common import RandomGenerator
 from pydrake.systems.analysis import Simulator
 
 from cybhand_drake.diagram import ClosedLoop
@@ -89,6 +90,9 @@ def simulate(loop: ClosedLoop, duration: float | None = None, progress=None) -> 
     config = loop.config.simulation
     duration = config.duration if duration is None else duration
     context = loop.diagram.CreateDefaultContext()
+    # Every noise source draws from the scenario's seed: same seed, same noise. (This
+    # also resets the plant's state to its defaults, so it comes first.)
+    loop.diagram.SetRandomContext(context, RandomGenerator(loop.config.seed))
     loop.set_initial_conditions(context)
     simulator = Simulator(loop.diagram, context)
     simulator.Initialize()

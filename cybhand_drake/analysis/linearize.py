@@ -7,7 +7,11 @@ the same period h and offset 0, so one period of the whole loop is one map
     x_{k+1} = f(x_k, w_k),    x = (q (19), v (18), ∫e (6), ∫(φ_cd − P_η φ_m) (12)),
 
 evaluated by :meth:`System.EvalUniquePeriodicDiscreteUpdate` exactly as the Simulator
-does it. Drake's ``Linearize`` refuses this loop (it wants a single discrete state
+does it. A loop of a realistic scenario has more discrete states (encoder and camera
+buffers, the command hold or delay, the motors) updated at several periods (plant
+step, control period, camera frames): its map is taken over their common period
+(:func:`loop_period`), by running the Simulator of the converted diagram over it, so
+latencies, holds and filters enter the model as states. Drake's ``Linearize`` refuses this loop (it wants a single discrete state
 group), so :func:`linearize` differentiates ``f`` itself: the diagram is converted to
 AutoDiffXd and the derivatives of one step with respect to the state and the chosen
 input are read off (forward mode, exact to round-off, through contact, mapper and
@@ -20,11 +24,12 @@ three degrees of freedom. Differentiating in the raw quaternion adds a direction
 norm) that the dynamics never use, with a spurious eigenvalue at 1. The linear model
 therefore uses the minimal coordinates
 
-    ξ = (Θ_h (12) [rad], δθ_WO (3) [rad], p_WO (3) [m], v (18), ∫e (6), ∫φ (12)),  54 in all,
+    ξ = (Θ_h (12) [rad], δθ_WO (3) [rad], p_WO (3) [m], v (18), ∫e (6), ∫φ (12), the rest),  54 or more,
 
 where δθ_WO is the world-frame rotation perturbation, R_WO = exp([δθ]×) R_WO*, mapped
 to the quaternion by q = normalise(1, δθ/2) ⊗ q* (first-order exact) and back by
-δθ = 2 v_e / w_e with (w_e, v_e) = q ⊗ q*⁻¹. Everything else is as in the plant state.
+δθ = 2 v_e / w_e with (w_e, v_e) = q ⊗ q*⁻¹. Everything else is as in the plant
+state; the states of sensors and actuators follow the integrals, as they are.
 
 Inputs. The desired pose comes from the trajectory source, a function of time. To
 differentiate with respect to it, :func:`build_linearization_loop` builds the loop
@@ -48,19 +53,21 @@ checked against.
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 import warnings
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
-from pydrake.systems.analysis import Simulator
+from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, InitializeAutoDiff
+from pydrake.systems.analysis import Simulator, Simulator_
 from pydrake.systems.primitives import Adder
 
 from cybhand_drake.config import ScenarioConfig
 from cybhand_drake.diagram import ClosedLoop, build_closed_loop
 from cybhand_drake.errors import ConfigError
 from cybhand_drake.grasp_math import cross
+from cybhand_drake.systems._scalar import values_of
 from cybhand_drake.systems.mapper import analytic_joint_motion
 
 __all__ = [
@@ -72,6 +79,7 @@ __all__ = [
     "discrete_state",
     "set_discrete_state",
     "closed_loop_step",
+    "loop_period",
     "build_linearization_loop",
     "find_operating_point",
     "operating_point_at",
@@ -85,10 +93,10 @@ __all__ = [
     "nonlinear_response",
 ]
 
-#: Exported inputs of a linearisation loop: name → (source system, port, destination system, port, size).
+#: Exported inputs of a linearisation loop: name → (system, input port it is added to, size).
 INPUTS = {
-    "object_pose_offset": ("source", "object_pose_desired", "controller", "object_pose_desired", 6),
-    "joint_torque_disturbance": ("torque", "y1", "to_actuation", "u0", 12),
+    "object_pose_offset": ("controller", "object_pose_desired", 6),
+    "joint_torque_disturbance": ("joint_torque_to_actuation", "u0", 12),
 }
 #: Outputs a linear model can be asked for. State selections are tangent indices;
 #: "joint_torque" is the controller's torque output [N m].
@@ -132,18 +140,49 @@ def set_discrete_state(context, x) -> None:
         k += n
 
 
-def closed_loop_step(diagram, context, x) -> np.ndarray:
+def loop_period(config: ScenarioConfig) -> float:
+    """The common period of every periodic update of a scenario's loop [s].
+
+    The least common multiple of the plant step, the control period and the camera's
+    frame period (all whole multiples of the plant step, which the configuration checks).
+    """
+    steps = config.control_steps
+    if config.sensing.object_pose_source == "camera":
+        steps = math.lcm(steps, round(1.0 / (config.sensing.camera_rate_hz * config.plant.time_step)))
+    return steps * config.plant.time_step
+
+
+def closed_loop_step(diagram, context, x, period: float | None = None) -> np.ndarray:
     """One period of the closed loop from the concatenated discrete state x.
 
-    Plant and controller integrals update together from the same x, as the Simulator
-    updates them; float or AutoDiffXd, following the diagram's scalar type.
+    Every discrete state updates from the same x, as the Simulator updates them;
+    float or AutoDiffXd, following the diagram's scalar type.
+
+    Args:
+        period: None for a loop whose updates share one period (one
+            ``EvalUniquePeriodicDiscreteUpdate``); else the common period [s] of a
+            multi-rate loop, which the diagram's Simulator runs through from the
+            context's time (a whole multiple of it).
 
     Returns:
-        x_{k+1}, same layout as x: plant (q, v), then the controller integrals.
+        x_{k+1}, same layout as x: plant (q, v), the controller integrals, the rest.
     """
     set_discrete_state(context, x)
-    values = diagram.EvalUniquePeriodicDiscreteUpdate(context)
-    return np.concatenate([values.get_vector(i).CopyToVector() for i in range(values.num_groups())])
+    if period is None:
+        values = diagram.EvalUniquePeriodicDiscreteUpdate(context)
+        return np.concatenate([values.get_vector(i).CopyToVector() for i in range(values.num_groups())])
+    t0 = context.get_time()
+    simulator = Simulator_[AutoDiffXd if isinstance(t0, AutoDiffXd) else float](diagram, context)
+    simulator.AdvanceTo(values_of(t0) + period)
+    x_next = discrete_state(context)
+    context.SetTime(t0)
+    return x_next
+
+
+def _period(loop: ClosedLoop) -> float | None:
+    """The period argument of :func:`closed_loop_step` for ``loop``: None if it has one rate."""
+    period = loop_period(loop.config)
+    return None if period == loop.config.plant.time_step else period
 
 
 # -- the loop to linearise -------------------------------------------------------------------
@@ -159,14 +198,13 @@ def build_linearization_loop(config: ScenarioConfig, mapper=None) -> ClosedLoop:
         mapper: an inverse-Jacobian mapper system, as for ``build_closed_loop``.
     """
     still = dataclasses.replace(config, trajectory=dataclasses.replace(config.trajectory, amplitude=(0.0,) * 6))
-    loop = build_closed_loop(still, mapper=mapper, build=False)
+    loop = build_closed_loop(still, mapper=mapper, build=False, noise=False)
     builder = loop.builder
-    systems = {"source": loop.source, "controller": loop.controller,
-               "torque": builder.GetSubsystemByName("joint_torque"),
-               "to_actuation": builder.GetSubsystemByName("joint_torque_to_actuation")}
-    for name, (src, src_port, dst, dst_port, size) in INPUTS.items():
-        out = systems[src].GetOutputPort(src_port)
-        inp = systems[dst].GetInputPort(dst_port)
+    sources = builder.connection_map()
+    for name, (dst, dst_port, size) in INPUTS.items():
+        inp = builder.GetSubsystemByName(dst).GetInputPort(dst_port)
+        system, index = sources[(inp.get_system(), inp.get_index())]
+        out = system.get_output_port(index)
         builder.Disconnect(out, inp)
         adder = builder.AddNamedSystem(f"{name}_adder", Adder(2, size))
         builder.Connect(out, adder.get_input_port(0))
@@ -222,6 +260,8 @@ def find_operating_point(loop: ClosedLoop, settle_s: float = 0.3) -> OperatingPo
     context = diagram.CreateDefaultContext()
     _fix_inputs(diagram, context)
     loop.set_initial_conditions(context)
+    period = loop_period(loop.config)
+    settle_s = round(settle_s / period) * period  # on a common tick of every update
     if settle_s > 0:
         try:
             Simulator(diagram, context).AdvanceTo(settle_s)
@@ -245,7 +285,7 @@ def operating_point_at(loop: ClosedLoop, x, t: float = 0.0, settle_s: float = 0.
     _fix_inputs(diagram, context)
     context.SetTime(t)
     x = np.asarray(x, float)
-    return OperatingPoint(t=t, x=x, residual=state_to_tangent(loop, x, closed_loop_step(diagram, context, x)),
+    return OperatingPoint(t=t, x=x, residual=state_to_tangent(loop, x, closed_loop_step(diagram, context, x, _period(loop))),
                           settle_s=float(settle_s))
 
 
@@ -338,7 +378,7 @@ def grasp_perturbation(loop: ClosedLoop, x_star, dp_WO, dtheta_WO) -> np.ndarray
 
 
 def tangent_names(loop: ClosedLoop) -> list[str]:
-    """(54,) names with units of the tangent coordinates, for tables and mode reports."""
+    """Names with units of the tangent coordinates (54, then the sensors' and actuators' states), for tables and mode reports."""
     joints = loop.hand.joint_names
     fingers = [f"finger_{i}" for i in range(1, 5)]
     return (
@@ -351,7 +391,21 @@ def tangent_names(loop: ClosedLoop) -> list[str]:
         + [f"int_e_{a} [m*s]" for a in "xyz"]
         + [f"int_e_{a} [rad*s]" for a in ("roll", "pitch", "yaw")]
         + [f"int_phi_{f}_{a} [N*s]" for f in fingers for a in "xyz"]
+        + _other_state_names(loop)
     )
+
+
+def _other_state_names(loop: ClosedLoop) -> list[str]:
+    """Names of the discrete states after the plant's and the controller's: "system[i]", in diagram order."""
+    names = []
+    context = loop.diagram.CreateDefaultContext()
+    for system in loop.diagram.GetSystems():
+        if system is loop.plant or system is loop.controller:
+            continue
+        own = system.GetMyContextFromRoot(context)
+        for group in range(own.num_discrete_state_groups()):
+            names += [f"{system.get_name()}[{i}]" for i in range(own.get_discrete_state(group).size())]
+    return names
 
 
 # -- the linear model ---------------------------------------------------------------------------
@@ -483,7 +537,7 @@ def linearize(
     seeded = InitializeAutoDiff(np.zeros(n + m))[:, 0]
     xi, w = seeded[:n], seeded[n:]
     _fix_inputs(diagram_ad, context, {input: w})
-    x_next = closed_loop_step(diagram_ad, context, tangent_to_state(loop, op.x, xi))
+    x_next = closed_loop_step(diagram_ad, context, tangent_to_state(loop, op.x, xi), _period(loop))
     AB = ExtractGradient(state_to_tangent(loop, op.x, x_next))
     A, B = AB[:, :n], AB[:, n:]
     if rows is None:
@@ -508,7 +562,7 @@ def linearize(
         B=B,
         C=C,
         D=D,
-        dt=loop.config.plant.time_step,
+        dt=loop_period(loop.config),
         input_name=input,
         output_name=output,
         input_labels=_input_labels(loop, input),
@@ -549,6 +603,6 @@ def nonlinear_response(loop: ClosedLoop, operating_point: OperatingPoint, xi0, s
     nominal, perturbed, difference = x_star.copy(), tangent_to_state(loop, x_star, np.asarray(xi0, float)), []
     for _ in range(steps + 1):
         difference.append(state_to_tangent(loop, x_star, perturbed) - state_to_tangent(loop, x_star, nominal))
-        nominal = closed_loop_step(diagram, context, nominal)
-        perturbed = closed_loop_step(diagram, context, perturbed)
+        nominal = closed_loop_step(diagram, context, nominal, _period(loop))
+        perturbed = closed_loop_step(diagram, context, perturbed, _period(loop))
     return np.array(difference)

@@ -1,0 +1,84 @@
+"""Between the controller's torque and the joints: hold, delay, motor lag, limits, joint friction.
+
+All of it is made of Drake's C++ primitives (no Python call per step), added by
+:func:`add_actuation` only where the scenario asks for it:
+
+    joint_torque ─> ZeroOrderHold (control period) or DiscreteTimeDelay (delay_steps
+                    periods) ─> motor lag (discrete LinearSystem at the plant step)
+                 ─> Saturation (±torque_limit) ─> the plant's actuation
+
+The motor lag is τ_{k+1} = a τ_k + (1 − a) τ_cmd,k with a = exp(−2π f h): the exact
+discretisation of a first-order lag of bandwidth f for a command held over the plant
+step h (a continuous filter would bring an integrator into the discrete loop). Joint
+dry friction (plant only, :func:`add_joint_friction`) is the regularised Coulomb law
+τ_f = −clamp(τ_c Θ̇ / v_s, −τ_c, τ_c) with v_s = :data:`COULOMB_SLIP_SPEED`, a gain and a
+saturation on the plant's joint rates into its applied generalized forces.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.primitives import DiscreteTimeDelay, LinearSystem, MatrixGain, Saturation, ZeroOrderHold
+
+from cybhand_drake.config import ScenarioConfig
+from cybhand_drake.systems.sensing import filter_pole
+
+__all__ = ["COULOMB_SLIP_SPEED", "add_actuation", "add_joint_friction"]
+
+#: Joint speed below which the regularised dry friction is viscous [rad/s]. The explicit
+#: friction torque of a discrete plant is stable while τ_c h / (v_s J) < 2 for the
+#: joint's inertia J; 0.05 rad/s keeps that for τ_c ≤ 0.01 N m at 1 ms with the fingers' inertia.
+COULOMB_SLIP_SPEED = 0.05
+
+
+def add_actuation(builder, config: ScenarioConfig, torque_port):
+    """Add the scenario's hold, delay, motor lag and torque limit after ``torque_port``.
+
+    Args:
+        builder: the loop's DiagramBuilder.
+        torque_port: the controller's commanded joint torque (12) [N m].
+
+    Returns:
+        (commanded, applied): the output ports of the command as the motors receive
+        it (held and delayed) and of the torque they apply (lagged and limited); both
+        are ``torque_port`` itself when the scenario has no actuation model.
+    """
+    actuation = config.actuation
+    commanded = torque_port
+    period = config.control_period
+    if actuation.delay_steps > 0:
+        delay = builder.AddNamedSystem("command_delay", DiscreteTimeDelay(period, actuation.delay_steps, 12))
+        builder.Connect(commanded, delay.get_input_port())
+        commanded = delay.get_output_port()
+    elif config.control_steps > 1:
+        hold = builder.AddNamedSystem("command_hold", ZeroOrderHold(period, 12))
+        builder.Connect(commanded, hold.get_input_port())
+        commanded = hold.get_output_port()
+    applied = commanded
+    if actuation.bandwidth_hz > 0:
+        h = config.plant.time_step
+        a = filter_pole(actuation.bandwidth_hz, h)
+        motors = builder.AddNamedSystem(
+            "motor_lag", LinearSystem(a * np.eye(12), (1 - a) * np.eye(12), np.eye(12), np.zeros((12, 12)), h)
+        )
+        builder.Connect(applied, motors.get_input_port())
+        applied = motors.get_output_port()
+    if actuation.torque_limit > 0:
+        limit = np.full(12, actuation.torque_limit)
+        saturation = builder.AddNamedSystem("torque_limit", Saturation(-limit, limit))
+        builder.Connect(applied, saturation.get_input_port())
+        applied = saturation.get_output_port()
+    return commanded, applied
+
+
+def add_joint_friction(builder, plant, friction: float) -> None:
+    """Dry friction of ``friction`` [N m] on every hand joint of ``plant``, through its applied generalized forces."""
+    nq, nv = plant.num_positions(), plant.num_velocities()
+    select = np.zeros((nv, nq + nv))
+    select[:12, nq : nq + 12] = -np.eye(12) * friction / COULOMB_SLIP_SPEED
+    gain = builder.AddNamedSystem("joint_friction_gain", MatrixGain(select))
+    limit = np.r_[np.full(12, friction), np.zeros(nv - 12)]
+    clamp = builder.AddNamedSystem("joint_friction", Saturation(-limit, limit))
+    builder.Connect(plant.get_state_output_port(), gain.get_input_port())
+    builder.Connect(gain.get_output_port(), clamp.get_input_port())
+    builder.Connect(clamp.get_output_port(), plant.get_applied_generalized_force_input_port())
