@@ -17,6 +17,7 @@ from typing import Any
 
 import yaml
 
+from cybhand_drake.atomic import write_text
 from cybhand_drake.errors import ConfigError
 
 __all__ = [
@@ -267,7 +268,7 @@ class ScenarioConfig(_Serialisable):
         text = yaml.safe_dump(self.to_dict(), sort_keys=False) if path.suffix in (".yaml", ".yml") else json.dumps(
             self.to_dict(), indent=2
         )
-        path.write_text(text)
+        write_text(path, text)
 
 
 @dataclass(frozen=True)

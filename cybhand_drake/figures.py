@@ -24,6 +24,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
+from cybhand_drake.atomic import replacing
 from cybhand_drake.errors import ResultsError
 from cybhand_drake.hand import FINGERS
 from cybhand_drake.simulation import rms, settled_errors
@@ -335,6 +336,7 @@ def save_figures(logs: pd.DataFrame, out_dir: str | Path, *, mu: float, settle_s
     paths = []
     for name, fig in figures.items():
         path = out / f"{name}.png"
-        fig.savefig(path)
+        with replacing(path) as tmp:
+            fig.savefig(tmp)
         paths.append(path)
     return paths

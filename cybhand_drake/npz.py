@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cybhand_drake.atomic import replacing
 from cybhand_drake.errors import ConfigError
 
 __all__ = ["read_npz", "write_npz"]
@@ -16,7 +17,7 @@ HEADER = "header"
 
 
 def write_npz(path: str | Path, header: dict, arrays: dict[str, np.ndarray]) -> Path:
-    """Write arrays and a JSON-serialisable header, compressed; makes the folder.
+    """Write arrays and a JSON-serialisable header, compressed, whole or not at all; makes the folder.
 
     Returns:
         the file written (numpy adds ``.npz`` to a name without it).
@@ -25,7 +26,8 @@ def write_npz(path: str | Path, header: dict, arrays: dict[str, np.ndarray]) -> 
     if path.suffix != ".npz":
         path = path.with_name(path.name + ".npz")
     path.parent.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(path, **{HEADER: np.array(json.dumps(header))}, **arrays)
+    with replacing(path) as tmp:
+        np.savez_compressed(tmp, **{HEADER: np.array(json.dumps(header))}, **arrays)
     return path
 
 

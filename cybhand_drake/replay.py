@@ -32,6 +32,7 @@ from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.multibody.meshcat import ContactVisualizer, ContactVisualizerParams
 from pydrake.systems.framework import LeafSystem
 
+from cybhand_drake.atomic import write_text
 from cybhand_drake.config import ScenarioConfig
 from cybhand_drake.diagram import ClosedLoop, build_closed_loop
 from cybhand_drake.errors import ResultsError
@@ -109,7 +110,7 @@ class Replay:
         path = _writable(path)
         self.meshcat.StopRecording()
         self.meshcat.PublishRecording()
-        path.write_text(self.meshcat.StaticHtml())
+        write_text(path, self.meshcat.StaticHtml())
         return path
 
 

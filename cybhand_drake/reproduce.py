@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cybhand_drake.atomic import replacing, write_text
 from cybhand_drake.config import PatternConfig, ScenarioConfig, SimulationConfig, TrainingConfig
 from cybhand_drake.diagram import build_closed_loop
 from cybhand_drake.simulation import environment, simulate, write_results
@@ -93,7 +94,8 @@ def reproduce(out_dir, *, seed: int = 0, quick: bool = False, workers: int = 2, 
     for sub in ("patterns", "networks", "runs", "linearization", "figures"):
         (out / sub).mkdir(parents=True, exist_ok=True)
     pattern_config, training_configs, scenario = experiment(seed, quick)
-    (out / "config.json").write_text(
+    write_text(
+        out / "config.json",
         json.dumps(
             {
                 "seed": seed,
@@ -106,7 +108,7 @@ def reproduce(out_dir, *, seed: int = 0, quick: bool = False, workers: int = 2, 
             indent=2,
         )
     )
-    (out / "environment.json").write_text(json.dumps(environment(), indent=2))
+    write_text(out / "environment.json", json.dumps(environment(), indent=2))
     timings = {}
 
     _say("1/5 training patterns (the conventional inverse Jacobian along random trajectories)", progress)
@@ -160,7 +162,8 @@ def reproduce(out_dir, *, seed: int = 0, quick: bool = False, workers: int = 2, 
         logs[name] = result.logs
         _say(f"    {name}: {result.status}, RMS position error {result.metrics['rms_position_error_m'] * 1e6:.3g} µm", progress)
     fig = position_error_comparison_figure(logs, settle_s=scenario.simulation.settle_s)
-    fig.savefig(out / "figures/position_error_comparison.png")
+    with replacing(out / "figures/position_error_comparison.png") as tmp:
+        fig.savefig(tmp)
     timings["simulations_s"] = time.perf_counter() - t
 
     _say("4/5 linearising both loops", progress)
@@ -175,7 +178,7 @@ def reproduce(out_dir, *, seed: int = 0, quick: bool = False, workers: int = 2, 
 
     _say("5/5 report", progress)
     timings["total_s"] = time.perf_counter() - start
-    (out / "timings.json").write_text(json.dumps(timings, indent=2))
+    write_text(out / "timings.json", json.dumps(timings, indent=2))
     summary = write_report(out)
     _say(f"done in {timings['total_s']:.0f} s: {out / 'report.md'}", progress)
     return summary
@@ -290,5 +293,5 @@ fingertips rolling over the object and force-integral directions the update neve
 "Stable" means every other mode is inside the unit circle and no neutral mode grows
 faster than 0.01 s⁻¹ (see `cybhand_drake/analysis/stability.py`). Eigenvalues, Bode plot and (analytic) the Kp × Kd stability map in `linearization/<mapper>/`.
 """
-    (out / "report.md").write_text(text)
+    write_text(out / "report.md", text)
     return {"training": evaluations, "runs": metrics, "linearization": linear, "timings": timings}

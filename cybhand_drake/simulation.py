@@ -6,7 +6,6 @@ logs it made up to the failure, with ``status`` saying why it stopped.
 
 from __future__ import annotations
 
-import json
 import platform
 import time
 from dataclasses import dataclass
@@ -19,6 +18,7 @@ from pydrake.common.eigen_geometry import Quaternion
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.systems.analysis import Simulator
 
+from cybhand_drake.atomic import replacing, write_json
 from cybhand_drake.diagram import ClosedLoop
 from cybhand_drake.errors import GraspError
 from cybhand_drake.grasp import check_reachable
@@ -263,16 +263,21 @@ def environment() -> dict:
 
 
 def write_results(result: SimulationResult, loop: ClosedLoop, out_dir: str | Path) -> Path:
-    """Write logs.csv, logs.parquet, config.yaml, metrics.json and environment.json.
+    """Write logs.csv, logs.parquet, config.yaml, environment.json and metrics.json.
+
+    Each file is written whole or not at all (:mod:`cybhand_drake.atomic`), and
+    metrics.json last: when it is there, so are the others.
 
     Returns:
         the output folder.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    result.logs.to_csv(out / "logs.csv", index=False)
-    result.logs.to_parquet(out / "logs.parquet", index=False)
+    with replacing(out / "logs.csv") as tmp:
+        result.logs.to_csv(tmp, index=False)
+    with replacing(out / "logs.parquet") as tmp:
+        result.logs.to_parquet(tmp, index=False)
     loop.config.save(out / "config.yaml")
-    (out / "metrics.json").write_text(json.dumps(result.metrics, indent=2))
-    (out / "environment.json").write_text(json.dumps({**environment(), "seed": loop.config.seed}, indent=2))
+    write_json(out / "environment.json", {**environment(), "seed": loop.config.seed})
+    write_json(out / "metrics.json", result.metrics)
     return out

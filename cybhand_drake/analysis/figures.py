@@ -7,8 +7,6 @@ path, and returns the figure.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import matplotlib
 
 matplotlib.use("Agg")
@@ -16,6 +14,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from cybhand_drake.analysis.linearize import LinearModel  # noqa: E402
+from cybhand_drake.atomic import replacing  # noqa: E402
 from cybhand_drake.analysis.stability import GainSweep, StabilityReport  # noqa: E402
 
 __all__ = ["plot_eigenvalues", "plot_stability_map", "plot_bode", "plot_step_response", "plot_linear_check"]
@@ -28,7 +27,8 @@ URAD_PER_RAD = 1e6
 
 def _save(fig, path):
     if path is not None:
-        fig.savefig(Path(path), dpi=130, bbox_inches="tight")
+        with replacing(path) as tmp:
+            fig.savefig(tmp, dpi=130, bbox_inches="tight")
     return fig
 
 

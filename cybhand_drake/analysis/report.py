@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cybhand_drake.atomic import replacing, write_text
 from cybhand_drake.config import ScenarioConfig
 from cybhand_drake.analysis.grasp_quality import analyse_grasp
 from cybhand_drake.analysis.linearize import LinearizationWarning, build_linearization_loop, find_operating_point, linearize
@@ -91,12 +92,13 @@ def analyse_scenario(config: ScenarioConfig, *, settle_s: float = 0.3, sweep_kp=
 
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
-        np.savez(out / "linear_model.npz", A=model.A, B=model.B, C=model.C, D=model.D, dt=model.dt,
-                 x_operating_point=op.x, residual=op.residual, state_labels=np.array(model.state_labels),
-                 input_labels=np.array(model.input_labels), output_labels=np.array(model.output_labels))
+        with replacing(out / "linear_model.npz") as tmp:
+            np.savez(tmp, A=model.A, B=model.B, C=model.C, D=model.D, dt=model.dt,
+                     x_operating_point=op.x, residual=op.residual, state_labels=np.array(model.state_labels),
+                     input_labels=np.array(model.input_labels), output_labels=np.array(model.output_labels))
         plot_eigenvalues(report, model.dt, path=out / "eigenvalues.png")
         plot_bode(model, path=out / "bode.png")
         if sweep is not None:
             plot_stability_map(sweep, model.dt, default=(config.gains.kp[0], config.gains.kd[0]), path=out / "stability_map.png")
-        (out / "summary.json").write_text(json.dumps(summary, indent=2))
+        write_text(out / "summary.json", json.dumps(summary, indent=2))
     return summary

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
+from cybhand_drake.atomic import replacing
 from cybhand_drake.learning.network import JOINT_NAMES, Network, state_features
 from cybhand_drake.learning.patterns import PatternSet
 
@@ -144,6 +145,7 @@ def save_training_figures(networks: dict[str, Network], train: PatternSet, held_
     }
     paths = []
     for name, fig in figures.items():
-        fig.savefig(out / name)
+        with replacing(out / name) as tmp:
+            fig.savefig(tmp)
         paths.append(out / name)
     return paths

@@ -24,6 +24,7 @@ import pandas as pd
 import torch
 from tqdm import tqdm
 
+from cybhand_drake.atomic import replacing, write_text
 from cybhand_drake.config import PatternConfig, ScenarioConfig, TrainingConfig
 from cybhand_drake.errors import ConfigError
 from cybhand_drake.learning.network import Network, state_features
@@ -317,8 +318,9 @@ def run_training(
     }
     network.metadata["held_out"] = evaluation
     network.save(out / "network.npz")
-    pd.DataFrame(network.metadata["history"]).to_csv(out / "history.csv", index=False)
-    (out / "evaluation.json").write_text(json.dumps(summary, indent=2))
+    with replacing(out / "history.csv") as tmp:
+        pd.DataFrame(network.metadata["history"]).to_csv(tmp, index=False)
+    write_text(out / "evaluation.json", json.dumps(summary, indent=2))
     if figures:
         from cybhand_drake.learning.figures import save_training_figures
 
