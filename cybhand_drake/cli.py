@@ -1,18 +1,24 @@
 """The ``cybhand`` command line: a thin layer over the library.
 
 Every error a user can cause is reported as one line on stderr with exit status 2;
-a simulation that drops the object exits with status 3 after writing its logs.
+a simulation that drops the object or fails numerically exits with status 3 after
+writing its logs. SIGINT (Ctrl-C) and SIGTERM stop a simulation at its next check
+(every 10 ms of simulated time): its logs so far are written with status
+``interrupted`` and the exit status is 128 + the signal's number (130 for SIGINT,
+143 for SIGTERM); any other command they end at once with that status.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
 import warnings
+from contextlib import contextmanager
 from pathlib import Path
 
-from cybhand_drake.config import CONTROLLERS, PAPER_AMPLITUDE, PatternConfig, ScenarioConfig, TrainingConfig
+from cybhand_drake.config import CONTROLLERS, PAPER_AMPLITUDE, PatternConfig, ScenarioConfig, TrainingConfig, load_scenario
 from cybhand_drake.errors import ConfigError, CybhandError
 from cybhand_drake.scenarios import resolve_scenario, shipped_scenarios
 
@@ -20,13 +26,70 @@ __all__ = ["main"]
 
 EXIT_USAGE = 2
 EXIT_FAILED_RUN = 3
+#: Exit status of a command stopped by a signal: 128 + the signal's number (the shell's convention).
+EXIT_SIGNAL_BASE = 128
+
+
+class _Interrupted(KeyboardInterrupt):
+    """SIGINT or SIGTERM, raised as Ctrl-C is; its text is the signal's name."""
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+class _StopSignals:
+    """SIGINT and SIGTERM while a command runs: raised at once, or, inside :meth:`deferred`, remembered.
+
+    Inside :meth:`deferred` the first signal is raised only by :meth:`check` (which the
+    simulation calls at every check), so the run stops between two steps and the
+    files it writes afterwards are not cut short by a second signal.
+    """
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self):
+        self.signum = None
+        self._defer = False
+        self._raised = False
+        self._previous = {}
+
+    def __enter__(self) -> "_StopSignals":
+        try:
+            self._previous = {s: signal.signal(s, self._handle) for s in self.SIGNALS}
+        except ValueError:  # not the main thread: leave the signals alone
+            self._previous = {}
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for s, handler in self._previous.items():
+            signal.signal(s, handler)
+
+    def _handle(self, signum, frame) -> None:
+        self.signum = self.signum or signum
+        if not self._defer:
+            self.check()
+
+    @contextmanager
+    def deferred(self):
+        self._defer = True
+        try:
+            yield self
+        finally:
+            self._defer = False
+
+    def check(self) -> None:
+        """Raise the first signal that arrived, once."""
+        if self.signum is not None and not self._raised:
+            self._raised = True
+            raise _Interrupted(self.signum)
 
 
 def _scenario(args) -> ScenarioConfig:
     """The scenario: a config file if given, with command-line options on top."""
     if args.config and args.scenario:
         raise ConfigError("give --scenario or --config, not both")
-    base = resolve_scenario(args.scenario or args.config).to_dict()
+    base = (load_scenario(args.config) if args.config else resolve_scenario(args.scenario)).to_dict()
     if args.controller is not None:
         base["controller"] = args.controller
     if args.checkpoint is not None:
@@ -67,17 +130,23 @@ def _simulate(args) -> int:
         if not args.quiet and int(t * 100) % 50 == 0:
             print(f"\rsimulating {t:5.2f} / {end:.2f} s", end="", file=sys.stderr, flush=True)
 
-    result = simulate(loop, progress=progress)
-    if not args.quiet:
-        print(file=sys.stderr)
-    out = write_results(result, loop, args.out)
-    if replay is not None:
-        replay.write_html(out / "replay.html")
-    print(json.dumps(result.metrics, indent=2))
+    def check(t, end):
+        args.stop.check()
+        progress(t, end)
+
+    with args.stop.deferred():
+        result = simulate(loop, progress=check)
+        if not args.quiet:
+            print(file=sys.stderr)
+        out = write_results(result, loop, args.out)
+        if replay is not None:
+            replay.write_html(out / "replay.html")
+    print(json.dumps(result.metrics, indent=2, allow_nan=False))
     if result.status != "ok":
         print(f"cybhand: {result.status}: {result.message} (logs so far in {args.out})", file=sys.stderr)
-        return EXIT_FAILED_RUN
-    return 0
+    if args.stop.signum is not None:
+        return EXIT_SIGNAL_BASE + args.stop.signum
+    return EXIT_FAILED_RUN if result.status != "ok" else 0
 
 
 def _pattern_config(args) -> PatternConfig:
@@ -271,10 +340,13 @@ def main(argv=None) -> int:
     """Entry point of the ``cybhand`` console script."""
     parser = _parser()
     args = parser.parse_args(argv)
-    with warnings.catch_warnings():
+    with warnings.catch_warnings(), _StopSignals() as args.stop:
         warnings.showwarning = _show_warning
         try:
             return args.run(args)
+        except KeyboardInterrupt as err:
+            print(f"cybhand: interrupted ({str(err) or 'Ctrl-C'})", file=sys.stderr)
+            return EXIT_SIGNAL_BASE + getattr(err, "signum", signal.SIGINT)
         except CybhandError as err:
             print(f"cybhand: error: {err}", file=sys.stderr)
             return EXIT_USAGE

@@ -1,7 +1,9 @@
-"""Running a closed loop: reach check, simulation with drop detection, logs, metrics, files.
+"""Running a closed loop: reach check, simulation with drop detection and a numerical watchdog, logs, metrics, files.
 
-A run that fails (object dropped, solver failure) still returns, and writes, the
-logs it made up to the failure, with ``status`` saying why it stopped.
+A run that fails (object dropped, a non-finite state, torque or contact force, a
+solver failure) or is interrupted (Ctrl-C) still returns, and writes, the logs it
+made up to then, with ``status`` saying why it stopped. No metric is ever NaN: a
+figure that is not finite is None, and ``null_reason`` says why.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ from cybhand_drake.errors import GraspError
 from cybhand_drake.grasp import check_reachable
 from cybhand_drake.hand import FINGERS
 
-__all__ = ["SimulationResult", "check_trajectory", "simulate", "logs_frame", "settled_errors", "rms", "compute_metrics", "write_results", "environment"]
+__all__ = ["SimulationResult", "check_trajectory", "simulate", "first_nonfinite_signal", "logs_frame", "settled_errors", "rms", "compute_metrics", "write_results", "environment"]
 
 #: Simulated time between drop checks [s].
 CHECK_INTERVAL = 0.01
@@ -37,7 +39,7 @@ class SimulationResult:
     """What a run produced.
 
     Attributes:
-        status: "ok", "object_dropped", or "simulation_failed".
+        status: "ok", "object_dropped", "simulation_failed" or "interrupted".
         message: a one-line explanation when status is not "ok".
         logs: one row per log sample, columns named with units (see :func:`logs_frame`).
         metrics: the figures of merit (see :func:`compute_metrics`).
@@ -77,13 +79,17 @@ def simulate(loop: ClosedLoop, duration: float | None = None, progress=None) -> 
     """Simulate the closed loop from its initial grasp.
 
     Every CHECK_INTERVAL of simulated time the run is checked: it stops with status
-    "object_dropped" when the object is further than ``drop_distance`` from where it
-    should be or fewer than ``min_contacts`` fingertips press on it.
+    "simulation_failed" when the plant state, the joint torques or the fingertip
+    forces are not finite (see :func:`first_nonfinite_signal`) or the solver fails,
+    and with "object_dropped" when the object is further than ``drop_distance`` from
+    where it should be or fewer than ``min_contacts`` fingertips press on it. A
+    KeyboardInterrupt (Ctrl-C, or one that ``progress`` raises) stops it with
+    "interrupted". The message names the time and the cause, in one line.
 
     Args:
         loop: a built ClosedLoop.
         duration: simulated time [s]; default from the scenario.
-        progress: optional callable(t_now, t_end), called at every check.
+        progress: optional callable(t_now, t_end) [s], called at every check.
     """
     config = loop.config.simulation
     duration = config.duration if duration is None else duration
@@ -97,26 +103,34 @@ def simulate(loop: ClosedLoop, duration: float | None = None, progress=None) -> 
     status, message = "ok", ""
     start = time.perf_counter()
     t = 0.0
-    while t < duration - 1e-12:
-        t = min(t + CHECK_INTERVAL, duration)
-        try:
-            simulator.AdvanceTo(t)
-        except RuntimeError as err:
-            status, message = "simulation_failed", f"at t = {context.get_time():.3f} s: {str(err).splitlines()[0]}"
-            break
-        p_WO = loop.plant.GetFreeBodyPose(plant_context, loop.hand.object_body).translation()
-        error = np.linalg.norm(loop.source.GetOutputPort("object_pose_desired").Eval(source_context)[:3] - p_WO)
-        pressing = loop.sensor.GetOutputPort("contact_force_components").Eval(sensor_context)[:4]
-        active = int(np.sum(pressing > CONTACT_THRESHOLD))
-        if not np.isfinite(error) or error > config.drop_distance or active < config.min_contacts:
-            status = "object_dropped"
-            message = (
-                f"at t = {t:.3f} s the object was {error * 1e3:.2f} mm from its reference "
-                f"with {active} fingertip(s) in contact"
-            )
-            break
-        if progress is not None:
-            progress(t, duration)
+    try:
+        while t < duration - 1e-12:
+            t = min(t + CHECK_INTERVAL, duration)
+            try:
+                simulator.AdvanceTo(t)
+            except RuntimeError as err:
+                first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+                status, message = "simulation_failed", f"at t = {context.get_time():.3f} s the simulator failed: {first}"
+                break
+            nonfinite = first_nonfinite_signal(loop, context)
+            if nonfinite:
+                status, message = "simulation_failed", f"at t = {t:.3f} s {nonfinite}"
+                break
+            p_WO = loop.plant.GetFreeBodyPose(plant_context, loop.hand.object_body).translation()
+            error = np.linalg.norm(loop.source.GetOutputPort("object_pose_desired").Eval(source_context)[:3] - p_WO)
+            pressing = loop.sensor.GetOutputPort("contact_force_components").Eval(sensor_context)[:4]
+            active = int(np.sum(pressing > CONTACT_THRESHOLD))
+            if error > config.drop_distance or active < config.min_contacts:
+                status = "object_dropped"
+                message = (
+                    f"at t = {t:.3f} s the object was {error * 1e3:.2f} mm from its reference "
+                    f"with {active} fingertip(s) in contact"
+                )
+                break
+            if progress is not None:
+                progress(t, duration)
+    except KeyboardInterrupt as err:
+        status, message = "interrupted", f"at t = {context.get_time():.3f} s the run was interrupted ({str(err) or 'Ctrl-C'})"
     wall = time.perf_counter() - start
     logs = logs_frame(loop, context)
     metrics = compute_metrics(logs, loop, wall_time=wall, status=status)
@@ -125,14 +139,41 @@ def simulate(loop: ClosedLoop, duration: float | None = None, progress=None) -> 
     return SimulationResult(status=status, message=message, logs=logs, metrics=metrics)
 
 
+def first_nonfinite_signal(loop: ClosedLoop, context) -> str | None:
+    """The first NaN or infinite value among the plant state, joint torques and fingertip forces.
+
+    Args:
+        context: the diagram's root context.
+
+    Returns:
+        None when all are finite, else e.g. "the plant state cybhand::finger_1_abduction_q is nan".
+    """
+    signals = [
+        ("the plant state", loop.plant.get_state_output_port(), loop.plant.GetStateNames(True)),
+        ("the joint torque", loop.controller.GetOutputPort("joint_torque"), [f"tau_{n}" for n in loop.hand.joint_names]),
+        ("the fingertip force", loop.sensor.GetOutputPort("fingertip_forces"),
+         [f"f_{f.split('::')[-1]}_{axis}" for f in FINGERS for axis in "xyz"]),
+    ]  # fmt: skip
+    for what, port, names in signals:
+        value = port.Eval(port.get_system().GetMyContextFromRoot(context))
+        bad = np.flatnonzero(~np.isfinite(value))
+        if len(bad):
+            return f"{what} {names[bad[0]]} is {value[bad[0]]}"
+    return None
+
+
 def logs_frame(loop: ClosedLoop, context) -> pd.DataFrame:
     """The loggers' records as one table, one column per signal, named "name [unit]".
 
     Columns: time; object position, quaternion and roll-pitch-yaw; desired pose;
     position and orientation errors; object twist; joint angles, rates and torques;
     per-finger contact force (in W), pressing and tangential force, friction ratio.
+    A step that failed part-way can leave some loggers one sample ahead of the
+    others; the table ends at the last sample they all have.
     """
     logs = {name: logger.FindLog(context) for name, logger in loop.loggers.items()}
+    rows = min(log.num_samples() for log in logs.values())
+    logs = {name: _Samples(log.sample_times()[:rows], log.data()[:, :rows]) for name, log in logs.items()}
     t = logs["state"].sample_times()
     x = logs["state"].data()
     hand = loop.hand
@@ -186,6 +227,20 @@ def logs_frame(loop: ClosedLoop, context) -> pd.DataFrame:
     return pd.DataFrame(columns)
 
 
+@dataclass(frozen=True)
+class _Samples:
+    """The first samples of a VectorLog: times (n,) [s] and data (size, n)."""
+
+    times: np.ndarray
+    values: np.ndarray
+
+    def sample_times(self) -> np.ndarray:
+        return self.times
+
+    def data(self) -> np.ndarray:
+        return self.values
+
+
 def _rotation(quat):
     return RotationMatrix(Quaternion(quat / np.linalg.norm(quat)))
 
@@ -216,13 +271,15 @@ def compute_metrics(logs: pd.DataFrame, loop: ClosedLoop, wall_time: float, stat
     """Figures of merit of a run.
 
     Errors count from ``settle_s`` on (the start-up transient is left out); contact
-    and friction figures count over the whole run.
+    and friction figures count over the whole run. A figure that would be NaN or
+    infinite (the logs of a failed run) is None, and ``null_reason`` says why, so
+    the dict is strict JSON.
 
     Returns:
         dict with status, rms_position_error_m, max_position_error_m,
         rms_orientation_error_rad, max_orientation_error_rad, min_active_contacts,
         max_friction_ratio, max_joint_torque_Nm, settle_s, sim_time_s, wall_time_s,
-        real_time_factor.
+        real_time_factor, and null_reason when a figure is None for that cause.
     """
     settle = loop.config.simulation.settle_s
     t = logs["t [s]"].to_numpy()
@@ -235,7 +292,7 @@ def compute_metrics(logs: pd.DataFrame, loop: ClosedLoop, wall_time: float, stat
     def stat(f, values):
         return float(f(values)) if len(values) else None
 
-    return {
+    metrics = {
         "status": status,
         "rms_position_error_m": stat(rms, position),
         "max_position_error_m": stat(np.max, position),
@@ -249,6 +306,20 @@ def compute_metrics(logs: pd.DataFrame, loop: ClosedLoop, wall_time: float, stat
         "wall_time_s": wall_time,
         "real_time_factor": sim_time / wall_time if wall_time > 0 else None,
     }
+    reasons = []
+    if not len(position):
+        reasons.append(f"the position and orientation errors: the run ended before settle_s = {settle:g} s")
+    nonfinite = [k for k, v in metrics.items() if isinstance(v, float) and not np.isfinite(v)]
+    if nonfinite:
+        for k in nonfinite:
+            metrics[k] = None
+        signals = logs.drop(columns=[c for c in logs.columns if c.startswith("friction_ratio_")]).to_numpy()
+        rows = np.flatnonzero(~np.all(np.isfinite(signals), axis=1))
+        since = f" from t = {t[rows[0]]:.3f} s" if len(rows) else ""
+        reasons.append(f"{', '.join(nonfinite)}: not finite, the logs hold NaN or infinite values{since}")
+    if reasons:
+        metrics["null_reason"] = "; ".join(reasons)
+    return metrics
 
 
 def environment() -> dict:
