@@ -4,7 +4,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test bench install clean
+.PHONY: run test bench fuzz soak install clean
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
@@ -23,6 +23,10 @@ test: $(STAMP)
 
 clean:
 	rm -rf $(VENV) results bench-results
+
+## Hostile input files (not part of the tests, a few minutes): 2,000 damaged files per reader; prints the count tried per reader.
+fuzz: $(STAMP)
+	CYBHAND_FUZZ=long $(BIN)/pytest -q tests/test_hostile_files.py
 
 ## Benchmarks (not part of the tests, about 8 min): bench-results/bench.json, bench.md, tracking_sweep.json.
 bench: $(STAMP)

@@ -11,10 +11,12 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import numbers
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
 from cybhand_drake.atomic import write_text
@@ -43,18 +45,72 @@ ARCHITECTURES = ("bilinear", "mlp")
 OPTIMISERS = ("adam", "sgd")
 
 
+#: Seeds are whole numbers in [0, SEED_LIMIT) (what every random generator used here takes).
+SEED_LIMIT = 2**32
+
+
+def _show(value, limit: int = 60) -> str:
+    """A value for a one-line message: its repr, cut to ``limit`` characters."""
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 1] + "…"
+
+
+def _is_number(value) -> bool:
+    """A real number (int, float, numpy scalar), not a bool."""
+    return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+
+
 def _finite(name: str, values, *, positive: bool = False, nonnegative: bool = False, size=None):
-    values = tuple(float(v) for v in (values if hasattr(values, "__iter__") else (values,)))
-    if size is not None and len(values) != size:
-        raise ConfigError(f"{name} needs {size} values, got {len(values)}")
-    for v in values:
+    """Check a number (``size`` None) or a list of ``size`` numbers.
+
+    Returns:
+        the float, or the tuple of floats.
+
+    Raises:
+        ConfigError: not a number (a string, a bool, a mapping, None, ...), a list of
+            another length, not finite or too large for a float, or out of sign.
+    """
+    if size is None:
+        if not _is_number(values):
+            raise ConfigError(f"{name} must be a number, got {_show(values)}")
+        items = (values,)
+    else:
+        is_list = isinstance(values, (list, tuple)) or (isinstance(values, np.ndarray) and values.ndim == 1)
+        if not is_list or not all(_is_number(v) for v in values):
+            raise ConfigError(f"{name} must be a list of {size} numbers, got {_show(values)}")
+        if len(values) != size:
+            raise ConfigError(f"{name} needs {size} values, got {len(values)}")
+        items = tuple(values)
+    floats = []
+    for v in items:
+        try:
+            v = float(v)
+        except OverflowError:
+            raise ConfigError(f"{name} is too large, got {_show(v)}") from None
         if not math.isfinite(v):
             raise ConfigError(f"{name} must be finite, got {v}")
         if positive and v <= 0:
             raise ConfigError(f"{name} must be positive, got {v}")
         if nonnegative and v < 0:
             raise ConfigError(f"{name} must not be negative, got {v}")
-    return values
+        floats.append(v)
+    return floats[0] if size is None else tuple(floats)
+
+
+def _count(name: str, value, low: int, high: int | None = None) -> int:
+    """Check a whole number in [low, high] (no upper bound when ``high`` is None)."""
+    if not isinstance(value, numbers.Integral) or isinstance(value, (bool, np.bool_)):
+        raise ConfigError(f"{name} must be a whole number, got {_show(value)}")
+    if value < low or (high is not None and value > high):
+        raise ConfigError(f"{name} must be in [{low}, {'∞' if high is None else high}], got {_show(value)}")
+    return int(value)
+
+
+def _choice(name: str, value, allowed: tuple[str, ...]) -> str:
+    """Check one of the names in ``allowed``."""
+    if not isinstance(value, str) or value not in allowed:
+        raise ConfigError(f"{name} must be one of {allowed}, got {_show(value)}")
+    return value
 
 
 class _Serialisable:
@@ -84,11 +140,7 @@ class PlantConfig:
         _finite("plant.stiction_tolerance", self.stiction_tolerance, positive=True)
         if self.time_step > 0.01:
             raise ConfigError(f"plant.time_step {self.time_step} s is too coarse for contact (at most 0.01 s)")
-        if self.contact_approximation not in CONTACT_APPROXIMATIONS:
-            raise ConfigError(
-                f"plant.contact_approximation must be one of {CONTACT_APPROXIMATIONS}, "
-                f"got {self.contact_approximation!r}"
-            )
+        _choice("plant.contact_approximation", self.contact_approximation, CONTACT_APPROXIMATIONS)
 
 
 @dataclass(frozen=True)
@@ -114,8 +166,8 @@ class GraspConfig:
     joint_guess: tuple[float, float, float] = (0.0, -0.4, 1.6)
 
     def __post_init__(self):
-        if not isinstance(self.object, str) or not self.object:
-            raise ConfigError("grasp.object must be an object name or an SDF path")
+        if not isinstance(self.object, str) or not self.object or "\0" in self.object:
+            raise ConfigError(f"grasp.object must be an object name or an SDF path, got {_show(self.object)}")
         object.__setattr__(self, "object_position", _finite("grasp.object_position", self.object_position, size=3))
         object.__setattr__(self, "joint_guess", _finite("grasp.joint_guess", self.joint_guess, size=3))
         _finite("grasp.contact_elevation", self.contact_elevation)
@@ -151,7 +203,7 @@ class GainsConfig:
     def __post_init__(self):
         for name in ("kp", "kd", "ki"):
             value = getattr(self, name)
-            if not hasattr(value, "__iter__"):
+            if _is_number(value):
                 value = (value,) * 6
             object.__setattr__(self, name, _finite(f"gains.{name}", value, nonnegative=True, size=6))
         _finite("gains.force_integral_gain", self.force_integral_gain, nonnegative=True)
@@ -206,8 +258,7 @@ class SimulationConfig:
         _finite("simulation.settle_s", self.settle_s, nonnegative=True)
         _finite("simulation.log_period", self.log_period, positive=True)
         _finite("simulation.drop_distance", self.drop_distance, positive=True)
-        if not 1 <= int(self.min_contacts) <= 4:
-            raise ConfigError(f"simulation.min_contacts must be 1..4, got {self.min_contacts}")
+        _count("simulation.min_contacts", self.min_contacts, 1, 4)
 
 
 @dataclass(frozen=True)
@@ -233,29 +284,34 @@ class ScenarioConfig(_Serialisable):
     seed: int = 0
 
     def __post_init__(self):
-        if self.controller not in CONTROLLERS:
-            raise ConfigError(f"controller must be one of {CONTROLLERS}, got {self.controller!r}")
+        _choice("controller", self.controller, CONTROLLERS)
+        if self.checkpoint is not None and (not isinstance(self.checkpoint, str) or not self.checkpoint or "\0" in self.checkpoint):
+            raise ConfigError(f"checkpoint must be a file path or null, got {_show(self.checkpoint)}")
+        _count("seed", self.seed, 0, SEED_LIMIT - 1)
+        for name, section in _SECTIONS.items():
+            if not isinstance(getattr(self, name), section):
+                raise ConfigError(f"{name} must be a {section.__name__}, got {_show(getattr(self, name))}")
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "ScenarioConfig":
         """Build from a nested dict; unknown keys are an error."""
         if not isinstance(data, dict):
-            raise ConfigError("a scenario must be a mapping of sections")
+            raise ConfigError(f"a scenario must be a mapping of sections, got {_show(data)}")
         sections = {f.name: f.type for f in dataclasses.fields(cls)}
         kwargs = {}
         for key, value in data.items():
             if key not in sections:
-                raise ConfigError(f"unknown scenario key {key!r}; expected one of {sorted(sections)}")
+                raise ConfigError(f"unknown scenario key {_show(key)}; expected one of {sorted(sections)}")
             sub = _SECTIONS.get(key)
             if sub is None:
                 kwargs[key] = value
                 continue
             if not isinstance(value, dict):
-                raise ConfigError(f"section {key!r} must be a mapping")
+                raise ConfigError(f"section {key!r} must be a mapping, got {_show(value)}")
             known = {f.name for f in dataclasses.fields(sub)}
             unknown = set(value) - known
             if unknown:
-                raise ConfigError(f"unknown key(s) {sorted(unknown)} in section {key!r}; expected {sorted(known)}")
+                raise ConfigError(f"unknown key(s) {sorted(unknown, key=str)} in section {key!r}; expected {sorted(known)}")
             try:
                 kwargs[key] = sub(**value)
             except (TypeError, ValueError) as err:
@@ -301,9 +357,9 @@ class PatternConfig(_Serialisable):
     period_range: tuple[float, float] = (2.0, 10.0)
 
     def __post_init__(self):
-        if int(self.trajectories) < 0 or int(self.configurations) < 0 or self.trajectories + self.configurations == 0:
+        if _count("patterns.trajectories", self.trajectories, 0) + _count("patterns.configurations", self.configurations, 0) == 0:
             raise ConfigError("patterns need trajectories or configurations (counts ≥ 0, not both zero)")
-        if not 0.0 <= self.sinusoid_fraction <= 1.0:
+        if not 0.0 <= _finite("patterns.sinusoid_fraction", self.sinusoid_fraction) <= 1.0:
             raise ConfigError(f"patterns.sinusoid_fraction must be in [0, 1], got {self.sinusoid_fraction}")
         _finite("patterns.time_step", self.time_step, positive=True)
         _finite("patterns.max_translation", self.max_translation, positive=True)
@@ -357,23 +413,20 @@ class TrainingConfig(_Serialisable):
         )
 
     def __post_init__(self):
-        for name, value, allowed in [
-            ("features", self.features, FEATURE_SETS),
-            ("architecture", self.architecture, ARCHITECTURES),
-            ("optimiser", self.optimiser, OPTIMISERS),
-        ]:
-            if value not in allowed:
-                raise ConfigError(f"training.{name} must be one of {allowed}, got {value!r}")
-        hidden = tuple(int(h) for h in (self.hidden if hasattr(self.hidden, "__iter__") else (self.hidden,)))
-        if not hidden or min(hidden) < 1:
-            raise ConfigError(f"training.hidden needs at least one positive layer width, got {self.hidden}")
-        object.__setattr__(self, "hidden", hidden)
+        _choice("training.features", self.features, FEATURE_SETS)
+        _choice("training.architecture", self.architecture, ARCHITECTURES)
+        _choice("training.optimiser", self.optimiser, OPTIMISERS)
+        widths = [self.hidden] if _is_number(self.hidden) else self.hidden
+        if not isinstance(widths, (list, tuple)) or not widths:
+            raise ConfigError(f"training.hidden needs at least one positive layer width, got {_show(self.hidden)}")
+        object.__setattr__(self, "hidden", tuple(_count("training.hidden", h, 1) for h in widths))
         _finite("training.learning_rate", self.learning_rate, positive=True)
         _finite("training.momentum", self.momentum, nonnegative=True)
         _finite("training.time_limit_s", self.time_limit_s, nonnegative=True)
-        if int(self.batch_size) < 1 or int(self.max_epochs) < 1 or int(self.patience) < 0:
-            raise ConfigError("training.batch_size and max_epochs must be ≥ 1, patience ≥ 0")
-        if not 0.0 < self.validation_fraction < 0.5:
+        _count("training.batch_size", self.batch_size, 1)
+        _count("training.max_epochs", self.max_epochs, 1)
+        _count("training.patience", self.patience, 0)
+        if not 0.0 < _finite("training.validation_fraction", self.validation_fraction) < 0.5:
             raise ConfigError(f"training.validation_fraction must be in (0, 0.5), got {self.validation_fraction}")
 
 
@@ -396,7 +449,14 @@ def load_scenario(path: str | Path) -> ScenarioConfig:
     if not path.is_file():
         raise ConfigError(f"config file not found: {path}")
     try:
-        data = yaml.safe_load(path.read_text())
+        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except OSError as err:
+        raise ConfigError(f"cannot read config file {path}: {err.strerror}") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"config file {path} is not valid YAML/JSON: not UTF-8 text") from None
+    except RecursionError:
+        raise ConfigError(f"config file {path} is not a scenario: nested too deeply") from None
     except yaml.YAMLError as err:
-        raise ConfigError(f"config file {path} is not valid YAML/JSON: {str(err).splitlines()[0]}") from None
-    return ScenarioConfig.from_dict(data or {})
+        first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        raise ConfigError(f"config file {path} is not valid YAML/JSON: {first}") from None
+    return ScenarioConfig.from_dict({} if data is None else data)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -40,18 +39,34 @@ def read_npz(path: str | Path, kind: str, fmt: str) -> tuple[dict, dict[str, np.
     Returns:
         (header, arrays).
 
+    Every array is read whole (its checksum checked) and must be a numeric array
+    (bool, integer or float) of at least one dimension; no pickled objects are loaded.
+
     Raises:
-        ConfigError: the file is missing, unreadable or of another format.
+        ConfigError: the file is missing, unreadable (damaged, cut short, not an npz),
+            of another format, or holds an array that is not numeric.
     """
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"{kind} not found: {path}")
     try:
         with np.load(path, allow_pickle=False) as data:
-            header = json.loads(str(data[HEADER]))
+            if not hasattr(data, "files") or HEADER not in data.files:
+                raise ValueError("no header")
+            text = data[HEADER]
             arrays = {k: data[k] for k in data.files if k != HEADER}
-    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, json.JSONDecodeError) as err:
-        raise ConfigError(f"{path} is not a readable {kind} ({type(err).__name__}: {err})") from None
+        if text.dtype.kind != "U" or text.ndim != 0:
+            raise ValueError("the header is not text")
+        header = json.loads(str(text))
+    # Whatever the zip, zlib, npy and JSON decoders raise on damaged bytes (BadZipFile,
+    # zlib.error, struct.error, EOFError, NotImplementedError, RecursionError, MemoryError, ...).
+    except Exception as err:
+        first = str(err).strip().splitlines()[0][:120] if str(err).strip() else ""
+        raise ConfigError(f"{path} is not a readable {kind} ({type(err).__name__}{': ' + first if first else ''})") from None
     if not isinstance(header, dict) or header.get("format") != fmt:
-        raise ConfigError(f"{path} is not a cybhand {kind} (format {header.get('format') if isinstance(header, dict) else None!r})")
+        found = header.get("format") if isinstance(header, dict) else None
+        raise ConfigError(f"{path} is not a cybhand {kind} (format {str(found)[:60]!r})")
+    for name, array in arrays.items():
+        if array.dtype.kind not in "biuf" or array.ndim == 0:
+            raise ConfigError(f"{path}: array {name[:60]!r} is not a numeric array (dtype {array.dtype}, shape {array.shape})")
     return header, arrays

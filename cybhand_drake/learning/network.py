@@ -52,6 +52,8 @@ FEATURE_NAMES = {
 }
 #: A state feature further than this share of its training span outside the span is out of distribution.
 RANGE_MARGIN = 0.1
+#: The most layers a checkpoint may declare.
+MAX_LAYERS = 64
 
 
 def state_features(features: str, arrays: dict) -> np.ndarray:
@@ -229,12 +231,19 @@ def load_checkpoint(path: str | Path) -> Network:
     header, arrays = read_npz(path, "network checkpoint", FORMAT)
     arrays = {k: v.astype(float) for k, v in arrays.items()}
     features, architecture = header.get("features"), header.get("architecture")
-    if features not in FEATURE_NAMES:
-        raise ConfigError(f"{path}: unknown feature set {features!r}; expected one of {sorted(FEATURE_NAMES)}")
+    if not isinstance(features, str) or features not in FEATURE_NAMES:
+        raise ConfigError(f"{path}: unknown feature set {str(features)[:60]!r}; expected one of {sorted(FEATURE_NAMES)}")
     if architecture not in ("mlp", "bilinear"):
-        raise ConfigError(f"{path}: unknown architecture {architecture!r}")
+        raise ConfigError(f"{path}: unknown architecture {str(architecture)[:60]!r}")
+    num_layers, time_step, metadata = header.get("num_layers"), header.get("time_step", 0.0), header.get("metadata", {})
+    if not isinstance(num_layers, int) or isinstance(num_layers, bool) or not 1 <= num_layers <= MAX_LAYERS:
+        raise ConfigError(f"{path}: num_layers must be a whole number in [1, {MAX_LAYERS}], got {str(num_layers)[:60]}")
+    if not isinstance(time_step, (int, float)) or isinstance(time_step, bool) or not 0 <= time_step < float("inf"):
+        raise ConfigError(f"{path}: time_step must be a number ≥ 0 [s], got {str(time_step)[:60]}")
+    if not isinstance(metadata, dict):
+        raise ConfigError(f"{path}: metadata must be a mapping, got {str(metadata)[:60]}")
     try:
-        layers = [(arrays[f"W{i}"], arrays[f"c{i}"]) for i in range(int(header["num_layers"]))]
+        layers = [(arrays[f"W{i}"], arrays[f"c{i}"]) for i in range(num_layers)]
         vectors = {name: arrays[name] for name in _VECTORS}
     except KeyError as err:
         raise ConfigError(f"{path}: missing array {err}") from None
@@ -264,7 +273,7 @@ def load_checkpoint(path: str | Path) -> Network:
         features=features,
         architecture=architecture,
         layers=layers,
-        time_step=float(header.get("time_step", 0.0)),
-        metadata=header.get("metadata", {}),
+        time_step=float(time_step),
+        metadata=metadata,
         **vectors,
     )

@@ -103,20 +103,25 @@ def load_patterns(path: str | Path) -> PatternSet:
     """Read a pattern set written by :meth:`PatternSet.save`.
 
     Raises:
-        ConfigError: the file is missing, not a pattern set, incomplete or empty.
+        ConfigError: the file is missing, not a pattern set, incomplete, empty, of
+            inconsistent shapes, or holds non-finite values or fractional groups.
     """
     metadata, stored = read_npz(path, "pattern file", FORMAT)
     missing = sorted(set(ARRAYS) - set(stored))
     if missing:
         raise ConfigError(f"{path}: missing arrays {missing}")
-    arrays = {k: stored[k].astype(np.int64 if k == "group" else np.float64) for k in ARRAYS}
-    rows = {len(v) for v in arrays.values()}
-    if len(rows) != 1 or any(v.shape[1:] != ((c,) if c else ()) for v, (c, _) in zip(arrays.values(), ARRAYS.values())):
+    stored = {k: stored[k] for k in ARRAYS}
+    rows = {len(v) for v in stored.values()}
+    if len(rows) != 1 or any(v.shape[1:] != ((c,) if c else ()) for v, (c, _) in zip(stored.values(), ARRAYS.values())):
         raise ConfigError(f"{path}: arrays of inconsistent shapes")
     if rows == {0}:
         raise ConfigError(f"{path} holds no patterns")
-    if not all(np.all(np.isfinite(v)) for v in arrays.values()):
+    if not all(np.all(np.isfinite(v)) for v in stored.values()):
         raise ConfigError(f"{path} holds non-finite values")
+    group = stored["group"]
+    if np.any(group != np.round(group)) or np.any(np.abs(group) > np.iinfo(np.int32).max):
+        raise ConfigError(f"{path}: group must hold whole numbers (trajectory indices or -1)")
+    arrays = {k: v.astype(np.int64 if k == "group" else np.float64) for k, v in stored.items()}
     return PatternSet(arrays, metadata)
 
 

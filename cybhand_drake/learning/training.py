@@ -245,6 +245,33 @@ def held_out_config(config: PatternConfig) -> PatternConfig:
     return dataclasses.replace(config, trajectories=max(10, config.trajectories // 5), configurations=0)
 
 
+def recorded_source(meta: dict, path, patterns: PatternConfig, seed: int) -> tuple[PatternConfig, ScenarioConfig | None, int]:
+    """The pattern configuration, scenario and seed a pattern file's metadata records.
+
+    Args:
+        meta: the file's metadata; path: the file, for messages.
+        patterns, seed: what to take where the metadata records none.
+
+    Raises:
+        ConfigError: the metadata records them in a form this version does not read.
+    """
+    recorded = meta.get("patterns", {})
+    if not isinstance(recorded, dict) or not all(isinstance(k, str) for k in recorded):
+        raise ConfigError(f"{path}: its pattern configuration is not a mapping")
+    scenario = None
+    try:
+        if recorded:
+            patterns = PatternConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in recorded.items()})
+        if "scenario" in meta:
+            scenario = ScenarioConfig.from_dict(meta["scenario"])
+    except (TypeError, ConfigError) as err:
+        raise ConfigError(f"{path}: its pattern configuration is not one this version reads ({err})") from None
+    seed = meta.get("seed", seed)
+    if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+        raise ConfigError(f"{path}: its seed must be a whole number ≥ 0, got {str(seed)[:60]}")
+    return patterns, scenario, seed
+
+
 def run_training(
     config: TrainingConfig,
     out_dir,
@@ -277,26 +304,18 @@ def run_training(
     from cybhand_drake.learning.patterns import generate_patterns, load_patterns
 
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     patterns = patterns or PatternConfig()
-    # Given files are read first, so a bad one fails before minutes of pattern making.
+    # Given files are read first, so a bad one fails before minutes of pattern making, and before anything is written.
     train_set = load_patterns(data) if data is not None else None
     test_set = load_patterns(test_data) if test_data is not None else None
+    source, scenario, source_seed = patterns, None, seed
+    if test_set is None and data is not None:  # the training file's own configuration, where it records one
+        source, scenario, source_seed = recorded_source(train_set.metadata, data, patterns, seed)
+    out.mkdir(parents=True, exist_ok=True)
     made = {}
     if train_set is None:
         train_set = made["patterns_train.npz"] = generate_patterns(patterns, seed=seed, progress=progress, workers=workers)
     if test_set is None:
-        source, scenario, source_seed = patterns, None, seed
-        if data is not None:  # the training file's own configuration, where it records one
-            meta = train_set.metadata
-            if "patterns" in meta:
-                try:
-                    source = PatternConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in meta["patterns"].items()})
-                except TypeError as err:
-                    raise ConfigError(f"{data}: its pattern configuration is not one this version reads ({err})") from None
-            if "scenario" in meta:
-                scenario = ScenarioConfig.from_dict(meta["scenario"])
-            source_seed = int(meta.get("seed", seed))
         test_set = made["patterns_test.npz"] = generate_patterns(
             held_out_config(source), scenario=scenario, seed=source_seed + 1, progress=progress, workers=workers
         )

@@ -55,8 +55,11 @@ def load_mapper_network(path, grasp: GraspConfig) -> Network:
     """
     path = Path(path) if path is not None else default_checkpoint()
     network = load_checkpoint(path)
-    provenance = network.metadata.get("patterns", {})
-    trained = provenance.get("model_digest") or {}
+    provenance = network.metadata.get("patterns") or {}
+    trained = provenance.get("model_digest") or {} if isinstance(provenance, dict) else None
+    scenario = provenance.get("scenario") or {} if isinstance(provenance, dict) else None
+    if not isinstance(trained, dict) or not isinstance(scenario, dict):
+        raise ConfigError(f"{path}: its metadata on the training patterns is malformed")
     object_name = grasp.object
     digest = model_digest(object_name)
     if trained.get("hand") not in (None, digest["hand"]):
@@ -67,7 +70,7 @@ def load_mapper_network(path, grasp: GraspConfig) -> Network:
             OutOfDistributionWarning,
             stacklevel=2,
         )
-    trained_grasp = (provenance.get("scenario") or {}).get("grasp")
+    trained_grasp = scenario.get("grasp")
     if trained_grasp is not None and trained_grasp != ScenarioConfig(grasp=grasp).to_dict()["grasp"]:
         warnings.warn(
             f"{path} was trained for another grasp ({trained_grasp}); its map is an extrapolation here",
