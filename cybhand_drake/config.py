@@ -20,7 +20,7 @@ import numpy as np
 import yaml
 
 from cybhand_drake.atomic import write_text
-from cybhand_drake.errors import ConfigError
+from cybhand_drake.errors import ConfigError, shown
 
 __all__ = [
     "PlantConfig",
@@ -49,12 +49,6 @@ OPTIMISERS = ("adam", "sgd")
 SEED_LIMIT = 2**32
 
 
-def _show(value, limit: int = 60) -> str:
-    """A value for a one-line message: its repr, cut to ``limit`` characters."""
-    text = repr(value)
-    return text if len(text) <= limit else text[: limit - 1] + "…"
-
-
 def _is_number(value) -> bool:
     """A real number (int, float, numpy scalar), not a bool."""
     return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
@@ -72,12 +66,12 @@ def _finite(name: str, values, *, positive: bool = False, nonnegative: bool = Fa
     """
     if size is None:
         if not _is_number(values):
-            raise ConfigError(f"{name} must be a number, got {_show(values)}")
+            raise ConfigError(f"{name} must be a number, got {shown(values)}")
         items = (values,)
     else:
         is_list = isinstance(values, (list, tuple)) or (isinstance(values, np.ndarray) and values.ndim == 1)
         if not is_list or not all(_is_number(v) for v in values):
-            raise ConfigError(f"{name} must be a list of {size} numbers, got {_show(values)}")
+            raise ConfigError(f"{name} must be a list of {size} numbers, got {shown(values)}")
         if len(values) != size:
             raise ConfigError(f"{name} needs {size} values, got {len(values)}")
         items = tuple(values)
@@ -86,7 +80,7 @@ def _finite(name: str, values, *, positive: bool = False, nonnegative: bool = Fa
         try:
             v = float(v)
         except OverflowError:
-            raise ConfigError(f"{name} is too large, got {_show(v)}") from None
+            raise ConfigError(f"{name} is too large, got {shown(v)}") from None
         if not math.isfinite(v):
             raise ConfigError(f"{name} must be finite, got {v}")
         if positive and v <= 0:
@@ -100,16 +94,16 @@ def _finite(name: str, values, *, positive: bool = False, nonnegative: bool = Fa
 def _count(name: str, value, low: int, high: int | None = None) -> int:
     """Check a whole number in [low, high] (no upper bound when ``high`` is None)."""
     if not isinstance(value, numbers.Integral) or isinstance(value, (bool, np.bool_)):
-        raise ConfigError(f"{name} must be a whole number, got {_show(value)}")
+        raise ConfigError(f"{name} must be a whole number, got {shown(value)}")
     if value < low or (high is not None and value > high):
-        raise ConfigError(f"{name} must be in [{low}, {'∞' if high is None else high}], got {_show(value)}")
+        raise ConfigError(f"{name} must be in [{low}, {'∞' if high is None else high}], got {shown(value)}")
     return int(value)
 
 
 def _choice(name: str, value, allowed: tuple[str, ...]) -> str:
     """Check one of the names in ``allowed``."""
     if not isinstance(value, str) or value not in allowed:
-        raise ConfigError(f"{name} must be one of {allowed}, got {_show(value)}")
+        raise ConfigError(f"{name} must be one of {allowed}, got {shown(value)}")
     return value
 
 
@@ -167,7 +161,7 @@ class GraspConfig:
 
     def __post_init__(self):
         if not isinstance(self.object, str) or not self.object or "\0" in self.object:
-            raise ConfigError(f"grasp.object must be an object name or an SDF path, got {_show(self.object)}")
+            raise ConfigError(f"grasp.object must be an object name or an SDF path, got {shown(self.object)}")
         object.__setattr__(self, "object_position", _finite("grasp.object_position", self.object_position, size=3))
         object.__setattr__(self, "joint_guess", _finite("grasp.joint_guess", self.joint_guess, size=3))
         _finite("grasp.contact_elevation", self.contact_elevation)
@@ -286,28 +280,28 @@ class ScenarioConfig(_Serialisable):
     def __post_init__(self):
         _choice("controller", self.controller, CONTROLLERS)
         if self.checkpoint is not None and (not isinstance(self.checkpoint, str) or not self.checkpoint or "\0" in self.checkpoint):
-            raise ConfigError(f"checkpoint must be a file path or null, got {_show(self.checkpoint)}")
+            raise ConfigError(f"checkpoint must be a file path or null, got {shown(self.checkpoint)}")
         _count("seed", self.seed, 0, SEED_LIMIT - 1)
         for name, section in _SECTIONS.items():
             if not isinstance(getattr(self, name), section):
-                raise ConfigError(f"{name} must be a {section.__name__}, got {_show(getattr(self, name))}")
+                raise ConfigError(f"{name} must be a {section.__name__}, got {shown(getattr(self, name))}")
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "ScenarioConfig":
         """Build from a nested dict; unknown keys are an error."""
         if not isinstance(data, dict):
-            raise ConfigError(f"a scenario must be a mapping of sections, got {_show(data)}")
+            raise ConfigError(f"a scenario must be a mapping of sections, got {shown(data)}")
         sections = {f.name: f.type for f in dataclasses.fields(cls)}
         kwargs = {}
         for key, value in data.items():
             if key not in sections:
-                raise ConfigError(f"unknown scenario key {_show(key)}; expected one of {sorted(sections)}")
+                raise ConfigError(f"unknown scenario key {shown(key)}; expected one of {sorted(sections)}")
             sub = _SECTIONS.get(key)
             if sub is None:
                 kwargs[key] = value
                 continue
             if not isinstance(value, dict):
-                raise ConfigError(f"section {key!r} must be a mapping, got {_show(value)}")
+                raise ConfigError(f"section {key!r} must be a mapping, got {shown(value)}")
             known = {f.name for f in dataclasses.fields(sub)}
             unknown = set(value) - known
             if unknown:
@@ -418,7 +412,7 @@ class TrainingConfig(_Serialisable):
         _choice("training.optimiser", self.optimiser, OPTIMISERS)
         widths = [self.hidden] if _is_number(self.hidden) else self.hidden
         if not isinstance(widths, (list, tuple)) or not widths:
-            raise ConfigError(f"training.hidden needs at least one positive layer width, got {_show(self.hidden)}")
+            raise ConfigError(f"training.hidden needs at least one positive layer width, got {shown(self.hidden)}")
         object.__setattr__(self, "hidden", tuple(_count("training.hidden", h, 1) for h in widths))
         _finite("training.learning_rate", self.learning_rate, positive=True)
         _finite("training.momentum", self.momentum, nonnegative=True)

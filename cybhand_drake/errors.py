@@ -1,6 +1,12 @@
 """Errors a user can cause and fix: each carries a one-line message naming the problem."""
 
-__all__ = ["CybhandError", "ConfigError", "ModelError", "GraspError", "ResultsError"]
+__all__ = ["CybhandError", "ConfigError", "ModelError", "GraspError", "ResultsError", "shown"]
+
+
+def shown(value, limit: int = 60) -> str:
+    """A value as a message shows it: its repr (one line, whatever it holds), cut to ``limit`` characters."""
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 1] + "…"
 
 
 class CybhandError(Exception):

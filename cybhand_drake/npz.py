@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from cybhand_drake.atomic import replacing
-from cybhand_drake.errors import ConfigError
+from cybhand_drake.errors import ConfigError, shown
 
 __all__ = ["read_npz", "write_npz"]
 
@@ -65,8 +65,8 @@ def read_npz(path: str | Path, kind: str, fmt: str) -> tuple[dict, dict[str, np.
         raise ConfigError(f"{path} is not a readable {kind} ({type(err).__name__}{': ' + first if first else ''})") from None
     if not isinstance(header, dict) or header.get("format") != fmt:
         found = header.get("format") if isinstance(header, dict) else None
-        raise ConfigError(f"{path} is not a cybhand {kind} (format {str(found)[:60]!r})")
+        raise ConfigError(f"{path} is not a cybhand {kind} (format {shown(found)})")
     for name, array in arrays.items():
         if array.dtype.kind not in "biuf" or array.ndim == 0:
-            raise ConfigError(f"{path}: array {name[:60]!r} is not a numeric array (dtype {array.dtype}, shape {array.shape})")
+            raise ConfigError(f"{path}: array {shown(name)} is not a numeric array (dtype {array.dtype}, shape {array.shape})")
     return header, arrays

@@ -58,6 +58,11 @@ class Blob:
         return f"<{len(self.data)} bytes>"
 
 
+@st.composite
+def _blobs(draw, contents):
+    return Blob(draw(contents))
+
+
 class Accepted(Exception):
     """Raised by the probe that stands in for the work after a file was read: the file was accepted."""
 
@@ -313,7 +318,7 @@ def test_hostile_files_are_refused_in_one_line_or_read(name, seeds, tmp_path, mo
     serial = itertools.count()
 
     @settings(settings.get_profile(PROFILE))
-    @given(content=target.files(seeds).map(Blob))
+    @given(content=_blobs(target.files(seeds)))
     def check(content):
         case = tmp_path / f"case{next(serial)}"
         case.mkdir()

@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
-from cybhand_drake.errors import ConfigError
+from cybhand_drake.errors import ConfigError, shown
 from cybhand_drake.npz import read_npz, write_npz
 
 __all__ = ["Network", "load_checkpoint", "state_features", "FEATURE_NAMES", "FORMAT"]
@@ -232,16 +232,16 @@ def load_checkpoint(path: str | Path) -> Network:
     arrays = {k: v.astype(float) for k, v in arrays.items()}
     features, architecture = header.get("features"), header.get("architecture")
     if not isinstance(features, str) or features not in FEATURE_NAMES:
-        raise ConfigError(f"{path}: unknown feature set {str(features)[:60]!r}; expected one of {sorted(FEATURE_NAMES)}")
+        raise ConfigError(f"{path}: unknown feature set {shown(features)}; expected one of {sorted(FEATURE_NAMES)}")
     if architecture not in ("mlp", "bilinear"):
-        raise ConfigError(f"{path}: unknown architecture {str(architecture)[:60]!r}")
+        raise ConfigError(f"{path}: unknown architecture {shown(architecture)}")
     num_layers, time_step, metadata = header.get("num_layers"), header.get("time_step", 0.0), header.get("metadata", {})
     if not isinstance(num_layers, int) or isinstance(num_layers, bool) or not 1 <= num_layers <= MAX_LAYERS:
-        raise ConfigError(f"{path}: num_layers must be a whole number in [1, {MAX_LAYERS}], got {str(num_layers)[:60]}")
+        raise ConfigError(f"{path}: num_layers must be a whole number in [1, {MAX_LAYERS}], got {shown(num_layers)}")
     if not isinstance(time_step, (int, float)) or isinstance(time_step, bool) or not 0 <= time_step < float("inf"):
-        raise ConfigError(f"{path}: time_step must be a number ≥ 0 [s], got {str(time_step)[:60]}")
+        raise ConfigError(f"{path}: time_step must be a number ≥ 0 [s], got {shown(time_step)}")
     if not isinstance(metadata, dict):
-        raise ConfigError(f"{path}: metadata must be a mapping, got {str(metadata)[:60]}")
+        raise ConfigError(f"{path}: metadata must be a mapping, got {shown(metadata)}")
     try:
         layers = [(arrays[f"W{i}"], arrays[f"c{i}"]) for i in range(num_layers)]
         vectors = {name: arrays[name] for name in _VECTORS}

@@ -26,7 +26,7 @@ from tqdm import tqdm
 
 from cybhand_drake.atomic import replacing, write_text
 from cybhand_drake.config import PatternConfig, ScenarioConfig, TrainingConfig
-from cybhand_drake.errors import ConfigError
+from cybhand_drake.errors import ConfigError, shown
 from cybhand_drake.learning.network import Network, state_features
 from cybhand_drake.learning.patterns import PatternSet
 
@@ -256,8 +256,11 @@ def recorded_source(meta: dict, path, patterns: PatternConfig, seed: int) -> tup
         ConfigError: the metadata records them in a form this version does not read.
     """
     recorded = meta.get("patterns", {})
-    if not isinstance(recorded, dict) or not all(isinstance(k, str) for k in recorded):
-        raise ConfigError(f"{path}: its pattern configuration is not a mapping")
+    if not isinstance(recorded, dict):
+        raise ConfigError(f"{path}: its pattern configuration is not a mapping, got {shown(recorded)}")
+    unknown = set(recorded) - {f.name for f in dataclasses.fields(PatternConfig)}
+    if unknown:
+        raise ConfigError(f"{path}: its pattern configuration has keys this version does not read: {shown(sorted(unknown))}")
     scenario = None
     try:
         if recorded:
@@ -268,7 +271,7 @@ def recorded_source(meta: dict, path, patterns: PatternConfig, seed: int) -> tup
         raise ConfigError(f"{path}: its pattern configuration is not one this version reads ({err})") from None
     seed = meta.get("seed", seed)
     if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
-        raise ConfigError(f"{path}: its seed must be a whole number ≥ 0, got {str(seed)[:60]}")
+        raise ConfigError(f"{path}: its seed must be a whole number ≥ 0, got {shown(seed)}")
     return patterns, scenario, seed
 
 
