@@ -28,6 +28,10 @@ clean:
 fuzz: $(STAMP)
 	CYBHAND_FUZZ=long $(BIN)/pytest -q tests/test_hostile_files.py
 
+## Long runs (not part of the tests, some minutes per scenario): 60 s holding still and 60 s slow, ideal and realistic; bench-results/soak.json.
+soak: $(STAMP)
+	$(BIN)/python benchmarks/soak.py --out bench-results
+
 ## Benchmarks (not part of the tests, about 8 min): bench-results/bench.json, bench.md, tracking_sweep.json.
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench.py --out bench-results
