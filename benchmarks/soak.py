@@ -12,7 +12,7 @@ holding still, and the scenario's trajectory slowed to ``--period``. Each run mu
 - not leak: resident memory, sampled every second of simulated time once the first
   ``WARM_UP_S`` have passed (compiled kernels loaded, caches filled), grows by at
   most ``MEMORY_GROWTH`` over its value at the end of the warm-up. The logs held in
-  memory (some 0.7 MB per simulated minute) count in that growth.
+  memory (some 8 MB per simulated minute at the 5 ms log period) count in that growth.
 
 Writes ``soak.json`` into ``--out`` and exits with status 1 when a check fails.
 

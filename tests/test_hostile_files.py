@@ -21,6 +21,7 @@ import io
 import itertools
 import json
 import os
+import warnings
 from dataclasses import dataclass
 from typing import Callable
 
@@ -326,7 +327,9 @@ def test_hostile_files_are_refused_in_one_line_or_read(name, seeds, tmp_path, mo
         path.write_bytes(content.data)
         counts["tried"] += 1
         try:
-            target.read(path)
+            with warnings.catch_warnings():
+                warnings.simplefilter("error")  # the readers warn of nothing: a numpy warning is a leak too
+                target.read(path)
             read = True
         except ConfigError as err:
             assert len(str(err).splitlines()) == 1, (str(err), path)

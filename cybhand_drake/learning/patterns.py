@@ -118,7 +118,7 @@ def load_patterns(path: str | Path) -> PatternSet:
         raise ConfigError(f"{path} holds no patterns")
     if not all(np.all(np.isfinite(v)) for v in stored.values()):
         raise ConfigError(f"{path} holds non-finite values")
-    group = stored["group"]
+    group = stored["group"].astype(np.float64)  # compared in float64, whatever the stored dtype
     if np.any(group != np.round(group)) or np.any(np.abs(group) > np.iinfo(np.int32).max):
         raise ConfigError(f"{path}: group must hold whole numbers (trajectory indices or -1)")
     arrays = {k: v.astype(np.int64 if k == "group" else np.float64) for k, v in stored.items()}
