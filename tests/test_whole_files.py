@@ -28,8 +28,9 @@ READERS = {
 
 
 def _simulate(out, duration, stderr):
-    argv = [sys.executable, "-m", "cybhand_drake.cli", "simulate", "--duration", str(duration), "--out", str(out)]
-    return subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=stderr)
+    """``cybhand simulate`` in a child process working in the folder of ``out``."""
+    argv = [sys.executable, "-m", "cybhand_drake.cli", "simulate", "--duration", str(duration), "--out", out.name]
+    return subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=stderr, cwd=out.parent)
 
 
 def _wait_for(condition, timeout=120.0, poll=0.0005):
@@ -76,3 +77,4 @@ def test_a_signal_stops_a_run_which_writes_its_logs_with_status_interrupted(tmp_
     assert 0.0 < logs["t [s]"].iloc[-1] < 5.0 and abs(logs["t [s]"].iloc[-1] - metrics["sim_time_s"]) < 1e-9
     assert "cybhand: interrupted: at t = " in stderr.read_text()
     assert sorted(p.name for p in out.iterdir()) == sorted(READERS)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run", "stderr.txt"]  # nothing outside --out
