@@ -37,12 +37,12 @@ class NaNMapper(LeafSystem):
     def __init__(self, nx: int):
         super().__init__()
         self.DeclareVectorInputPort("plant_state", nx)
-        self.DeclareVectorOutputPort("object_to_joint_map", 72, self._calc_map)
-        self.DeclareVectorOutputPort("joint_acceleration_bias", 12, lambda context, output: output.SetZero())
+        self.DeclareVectorOutputPort("joint_motion", 84, self._calc_motion)
 
-    def _calc_map(self, context, output):
+    def _calc_motion(self, context, output):
         # From the check at FAULT_TIME on (check times add up to a hair below it), so the watchdog, not the plant, sees it first.
-        output.SetFromVector(np.full(72, np.nan if context.get_time() > FAULT_TIME - 1e-9 else 0.0))
+        bad = np.nan if context.get_time() > FAULT_TIME - 1e-9 else 0.0
+        output.SetFromVector(np.r_[np.full(72, bad), np.zeros(12)])
 
 
 def _loop_with_fault(raises: bool):
