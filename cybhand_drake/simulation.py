@@ -25,6 +25,7 @@ from cybhand_drake.atomic import replacing, write_json
 from cybhand_drake.diagram import ClosedLoop
 from cybhand_drake.errors import GraspError
 from cybhand_drake.grasp import check_reachable
+from cybhand_drake.grasp_math import grasp_map, internal_force, null_space_projector
 from cybhand_drake.hand import FINGERS
 from cybhand_drake.systems.trajectory import desired_twist
 
@@ -139,6 +140,7 @@ def simulate(loop: ClosedLoop, duration: float | None = None, progress=None) -> 
     wall = time.perf_counter() - start
     logs = logs_frame(loop, context)
     metrics = compute_metrics(logs, loop, wall_time=wall, status=status)
+    metrics["saturated_fraction"] = saturated_fraction(loop, context)
     if message:
         metrics["message"] = message
     return SimulationResult(status=status, message=message, logs=logs, metrics=metrics)
@@ -215,11 +217,19 @@ def logs_frame(loop: ClosedLoop, context) -> pd.DataFrame:
     for i, axis in enumerate("xyz"):
         columns[f"w_WO_{axis} [rad/s]"] = v[hand.object_angular_v[i]]
         columns[f"w_WO_{axis}_desired [rad/s]"] = velocity_desired[3 + i]
-    torque = logs["torque"].data()
+    torque, commanded = logs["torque"].data(), logs["torque_commanded"].data()
+    measured = logs["measured_state"].data()
     for k, name in enumerate(hand.joint_names):
         columns[f"q_{name} [rad]"] = x[hand.hand_q[k]]
+        columns[f"q_{name}_measured [rad]"] = measured[hand.hand_q[k]]
         columns[f"qdot_{name} [rad/s]"] = v[hand.hand_v[k]]
+        columns[f"qdot_{name}_measured [rad/s]"] = measured[nq + hand.hand_v[k]]
         columns[f"tau_{name} [N*m]"] = torque[k]
+        columns[f"tau_{name}_commanded [N*m]"] = commanded[k]
+    for i, axis in enumerate("xyz"):
+        columns[f"p_WO_{axis}_measured [m]"] = measured[hand.object_position_q[i]]
+    for i, axis in enumerate("wxyz"):
+        columns[f"quat_WO_{axis}_measured [-]"] = measured[hand.object_quaternion_q[i]]
     forces = logs["forces"].data()
     components = logs["force_components"].data()
     mu = hand.geometry.mu
@@ -230,9 +240,26 @@ def logs_frame(loop: ClosedLoop, context) -> pd.DataFrame:
         normal, tangential = components[i], components[4 + i]
         columns[f"f_{name}_normal [N]"] = normal
         columns[f"f_{name}_tangential [N]"] = tangential
+        columns[f"slip_speed_{name} [m/s]"] = components[8 + i]
         with np.errstate(divide="ignore", invalid="ignore"):
             columns[f"friction_ratio_{name} [-]"] = np.where(normal > CONTACT_THRESHOLD, tangential / (mu * normal), np.nan)
+    columns["internal_force_error [N]"] = _internal_force_error(loop, x, forces)
     return pd.DataFrame(columns)
+
+
+def _internal_force_error(loop: ClosedLoop, x: np.ndarray, forces: np.ndarray) -> np.ndarray:
+    """‖P_η φ − φ_cd‖ per sample [N]: the true fingertip forces' internal part against the commanded squeeze.
+
+    P_η and φ_cd from the controller's model at the true state of each sample (plant
+    state columns x, forces (12, n) on the object in W).
+    """
+    hand, squeeze = loop.hand, loop.config.grasp.squeeze_force
+    errors = np.empty(x.shape[1])
+    for k in range(x.shape[1]):
+        contacts = hand.kinematics(x[:, k]).contacts
+        P = null_space_projector(grasp_map(contacts.r))
+        errors[k] = np.linalg.norm(P @ forces[:, k] - internal_force(contacts.n_W, squeeze, P))
+    return errors
 
 
 @dataclass(frozen=True)
@@ -294,7 +321,7 @@ def compute_metrics(logs: pd.DataFrame, loop: ClosedLoop, wall_time: float, stat
     position, orientation = settled_errors(logs, settle)
     normal = logs[[c for c in logs.columns if c.endswith("_normal [N]")]].to_numpy()
     ratio = logs[[c for c in logs.columns if c.startswith("friction_ratio_")]].to_numpy()
-    torque = logs[[c for c in logs.columns if c.startswith("tau_")]].to_numpy()
+    torque = logs[[c for c in logs.columns if c.startswith("tau_") and "commanded" not in c]].to_numpy()
     sim_time = float(t[-1]) if len(t) else 0.0
 
     def stat(f, values):
@@ -309,6 +336,8 @@ def compute_metrics(logs: pd.DataFrame, loop: ClosedLoop, wall_time: float, stat
         "min_active_contacts": int(np.min(np.sum(normal > CONTACT_THRESHOLD, axis=1))) if len(t) else 0,
         "max_friction_ratio": float(np.nanmax(ratio)) if np.any(np.isfinite(ratio)) else None,
         "max_joint_torque_Nm": float(np.max(np.abs(torque))) if len(t) else None,
+        "rms_internal_force_error_n": stat(rms, logs["internal_force_error [N]"].to_numpy()[t >= settle]),
+        "max_slip_m": _largest_slip(logs),
         "settle_s": settle,
         "sim_time_s": sim_time,
         "wall_time_s": wall_time,
@@ -328,6 +357,32 @@ def compute_metrics(logs: pd.DataFrame, loop: ClosedLoop, wall_time: float, stat
     if reasons:
         metrics["null_reason"] = "; ".join(reasons)
     return metrics
+
+
+def _largest_slip(logs: pd.DataFrame) -> float | None:
+    """The largest distance a fingertip's contact point slid over the object [m]: ∫ slip speed dt, per finger."""
+    t = logs["t [s]"].to_numpy()
+    if len(t) < 2:
+        return None
+    speed = logs[[c for c in logs.columns if c.startswith("slip_speed_")]].to_numpy()
+    return float(np.max(np.sum(0.5 * (speed[1:] + speed[:-1]) * np.diff(t)[:, None], axis=0)))
+
+
+def saturated_fraction(loop: ClosedLoop, context) -> float | None:
+    """Share of control updates with a commanded joint torque at its limit (the actuation's or the SDF's effort).
+
+    Read from the ``torque_control`` log (one sample per control period).
+    """
+    commanded = np.abs(loop.loggers["torque_control"].FindLog(context).data())
+    if commanded.shape[1] == 0:
+        return None
+    plant = loop.plant
+    effort = np.array([plant.get_joint_actuator(a).effort_limit() for a in plant.GetJointActuatorIndices()])
+    B = plant.MakeActuationMatrix()[loop.hand.hand_v, :]
+    limit = B @ effort  # per joint, in the hand's order
+    if loop.config.actuation.torque_limit > 0:
+        limit = np.minimum(limit, loop.config.actuation.torque_limit)
+    return float(np.mean(np.any(commanded >= limit[:, None] * (1 - 1e-9), axis=0)))
 
 
 def environment() -> dict:

@@ -19,9 +19,9 @@
 # Gains: chosen with cybhand linearize over a Kp × Kd grid on this scenario (the
 # README's "The realistic scenario" says how).
 gains:
-  kp: 10000.0
-  kd: 200.0
-  ki: 20000.0
+  kp: 3000.0
+  kd: 100.0
+  ki: 5000.0
   force_integral_gain: 20.0
 uncertainty:
   object_mass_scale: 1.3

@@ -15,7 +15,7 @@ from pydrake.systems.framework import BasicVector_, LeafSystem_, ValueProducer
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from cybhand_drake.hand import HandModel
-from cybhand_drake.systems._scalar import SCALARS, as_scalar, elements, sqrt
+from cybhand_drake.systems._scalar import SCALARS, as_scalar, elements, sqrt, values_of
 
 __all__ = ["FingertipForceSensor", "FingertipForceSensor_"]
 
@@ -43,8 +43,9 @@ def FingertipForceSensor_(T):
         Output ports:
             fingertip_forces: (12,) force each fingertip applies to the object, in W [N]
                 (zero for a finger out of contact).
-            contact_force_components: (8,) pressing (normal) force of fingers 1–4, then
-                the magnitude of their tangential (friction) force [N].
+            contact_force_components: (12,) pressing (normal) force of fingers 1–4, then
+                the magnitude of their tangential (friction) force [N], then the slip
+                speed of their contact points [m/s] (Drake's, zero out of contact).
         """
 
         def _construct(self, hand: HandModel, converter=None):
@@ -64,13 +65,13 @@ def FingertipForceSensor_(T):
                 {self._results_port.ticket()},
             )
             self.DeclareVectorOutputPort("fingertip_forces", 12, self._calc_forces, {self._reading.ticket()})
-            self.DeclareVectorOutputPort("contact_force_components", 8, self._calc_components, {self._reading.ticket()})
+            self.DeclareVectorOutputPort("contact_force_components", 12, self._calc_components, {self._reading.ticket()})
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other._hand, converter=converter)
 
         def finger_forces(self, context):
-            """(forces (4, 3), outward object normals (4, 3)) of the current contacts.
+            """(forces (4, 3), outward object normals (4, 3), slip speeds (4,) [m/s]) of the current contacts.
 
             contact_force() acts on body B and nhat_BA_W points from B into A; the sign
             of the pair turns both into the force on the object and its outward normal.
@@ -80,6 +81,7 @@ def FingertipForceSensor_(T):
             # Python scalars: element arithmetic on them costs a fraction of numpy's.
             forces = [0.0] * 12
             normals = np.zeros((4, 3))
+            slip = [0.0] * 4
             for k in range(results.num_point_pair_contacts()):
                 info = results.point_pair_contact_info(k)
                 hit = pairs.get((int(info.bodyA_index()), int(info.bodyB_index())))
@@ -91,7 +93,8 @@ def FingertipForceSensor_(T):
                 forces[3 * i + 1] += sign * fy
                 forces[3 * i + 2] += sign * fz
                 normals[i] = sign * _normal_BA_W(info.point_pair())
-            return as_scalar(forces, T).reshape(4, 3), normals
+                slip[i] = info.slip_speed()
+            return as_scalar(forces, T).reshape(4, 3), normals, slip
 
         def _calc_reading(self, context, value):
             value.set_value(self.finger_forces(context))
@@ -100,7 +103,7 @@ def FingertipForceSensor_(T):
             output.SetFromVector(self._reading.Eval(context)[0].reshape(12))
 
         def _calc_components(self, context, output: BasicVector_[T]):
-            forces, normals = self._reading.Eval(context)
+            forces, normals, slip = self._reading.Eval(context)
             pressing, magnitude = [], []
             # Finger by finger on Python scalars: f_n = −f·n, f_t = f + f_n n.
             for f, n in zip(forces, normals):
@@ -110,7 +113,7 @@ def FingertipForceSensor_(T):
                 tx, ty, tz = fx + p * nx, fy + p * ny, fz + p * nz
                 pressing.append(p)
                 magnitude.append(sqrt(tx * tx + ty * ty + tz * tz) if p != 0 else 0 * p)
-            output.SetFromVector(as_scalar(np.array(pressing + magnitude), T))
+            output.SetFromVector(as_scalar(np.array(pressing + magnitude + [values_of(s) for s in slip]), T))
 
     return Impl
 
