@@ -73,7 +73,11 @@ def _finger_joint_columns(logs: pd.DataFrame, prefix: str, unit: str) -> list[li
     per_finger = []
     for finger in FINGER_NAMES:
         head = f"{prefix}_{finger}_"
-        found = [(c[len(head) : -len(unit) - 1].replace("_", " "), c) for c in logs.columns if c.startswith(head) and c.endswith(f" {unit}")]
+        found = [
+            (c[len(head) : -len(unit) - 1].replace("_", " "), c)
+            for c in logs.columns
+            if c.startswith(head) and c.endswith(f" {unit}") and not c.endswith((f"_measured {unit}", f"_commanded {unit}"))
+        ]
         if len(found) != 3:
             raise ResultsError(f"the logs need 3 columns '{head}<joint> {unit}' for {finger}, found {len(found)}")
         per_finger.append(found)

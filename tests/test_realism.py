@@ -1,0 +1,129 @@
+"""The realism layer: off by default (the ideal case exactly as before), and each part doing what it says."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from cybhand_drake.config import ActuationConfig, ScenarioConfig, SensingConfig, SimulationConfig, UncertaintyConfig
+from cybhand_drake.diagram import build_closed_loop
+from cybhand_drake.errors import ConfigError
+from cybhand_drake.models import make_plant
+from cybhand_drake.scenarios import resolve_scenario
+from cybhand_drake.simulation import simulate
+
+SHORT = SimulationConfig(duration=0.6, settle_s=0.2)
+
+
+def test_every_new_setting_at_its_default_leaves_the_ideal_loop_as_it_was(loop):
+    """The ideal loop holds no sensing or actuation system, and its metrics are the regression anchor's.
+
+    0.216 µm RMS on the paper case, as README and the ideal scenario record (to 1e-6,
+    the digits the platforms agree on).
+    """
+    names = {s.get_name() for s in loop.diagram.GetSystems()}
+    assert not names & {"joint_encoders", "camera", "fingertip_pose", "command_hold", "command_delay", "motor_lag",
+                        "torque_limit", "force_noise", "joint_friction"}  # fmt: skip
+    metrics = simulate(loop).metrics
+    assert metrics["rms_position_error_m"] == pytest.approx(2.1612880e-07, rel=1e-6)
+    assert metrics["max_position_error_m"] == pytest.approx(9.321351e-07, rel=1e-6)
+    assert metrics["saturated_fraction"] == 0.0
+    assert metrics["rms_internal_force_error_n"] < 1e-3
+
+
+def test_perturbed_plant_carries_the_configured_numbers():
+    from pydrake.systems.framework import DiagramBuilder
+
+    u = UncertaintyConfig(object_mass_scale=1.3, object_inertia_scale=2.0, object_com_offset=(0.002, 0.0, 0.0),
+                          friction_scale=0.7, joint_damping_scale=3.0, link_length_error=(0.01,) + (0.0,) * 7)  # fmt: skip
+    plant, scene_graph = make_plant(ScenarioConfig().plant, "sphere", DiagramBuilder(), u)
+    nominal, _ = make_plant(ScenarioConfig().plant, "sphere", DiagramBuilder())
+    body, body0 = plant.GetBodyByName("object"), nominal.GetBodyByName("object")
+    assert body.default_mass() == pytest.approx(1.3 * body0.default_mass(), rel=1e-12)
+    np.testing.assert_allclose(body.default_com(), [0.002, 0.0, 0.0], atol=1e-15)
+    # Rotational inertia about the centre of mass doubles; about O it gains m d² off the x axis.
+    I = body.default_rotational_inertia().CopyToFullMatrix3()
+    I0 = body0.default_rotational_inertia().CopyToFullMatrix3()
+    assert I[0, 0] == pytest.approx(2.0 * I0[0, 0], rel=1e-12)
+    assert I[1, 1] == pytest.approx(2.0 * I0[1, 1] + body.default_mass() * 0.002**2, rel=1e-12)
+    finger = plant.GetModelInstanceByName("cybhand::finger_1")
+    joint = plant.GetJointByName("distal_flexion", finger)
+    joint0 = nominal.GetJointByName("distal_flexion", nominal.GetModelInstanceByName("cybhand::finger_1"))
+    assert joint.frame_on_parent().GetFixedPoseInBodyFrame().translation()[2] == pytest.approx(
+        1.01 * joint0.frame_on_parent().GetFixedPoseInBodyFrame().translation()[2], rel=1e-12
+    )
+    assert joint.default_damping() == pytest.approx(3.0 * joint0.default_damping(), rel=1e-12)
+    inspector = scene_graph.model_inspector()
+    (gid,) = plant.GetCollisionGeometriesForBody(plant.GetBodyByName("object"))
+    assert inspector.GetProximityProperties(gid).GetProperty("material", "coulomb_friction").dynamic_friction() == pytest.approx(0.7)
+
+
+def test_encoder_noise_has_its_sigma_and_the_seed_decides_it():
+    config = ScenarioConfig(sensing=SensingConfig(joint_angle_noise=0.002), simulation=SHORT)
+    logs = simulate(build_closed_loop(config)).logs
+    names = [c[2:-6] for c in logs.columns if c.startswith("q_") and c.endswith(" [rad]") and "measured" not in c]
+    error = np.array([logs[f"q_{n}_measured [rad]"] - logs[f"q_{n} [rad]"] for n in names])
+    assert np.std(error) == pytest.approx(0.002, rel=0.2)
+    again = simulate(build_closed_loop(config)).logs
+    np.testing.assert_array_equal(again.to_numpy(), logs.to_numpy())
+    other = simulate(build_closed_loop(dataclasses.replace(config, seed=1))).logs
+    assert not np.allclose(other[f"q_{names[0]}_measured [rad]"], logs[f"q_{names[0]}_measured [rad]"])
+
+
+def test_camera_frames_reach_the_estimator_the_latency_late():
+    """Without noise, the camera's delivered frame at time t is the true pose of the last frame at or before t − L."""
+    from pydrake.systems.analysis import Simulator
+
+    sensing = SensingConfig(object_pose_source="camera", camera_rate_hz=100.0, camera_latency_s=0.02)
+    loop = build_closed_loop(ScenarioConfig(sensing=sensing, simulation=SHORT))
+    camera = loop.diagram.GetSubsystemByName("camera")
+    context = loop.diagram.CreateDefaultContext()
+    loop.set_initial_conditions(context)
+    simulator = Simulator(loop.diagram, context)
+    history = {}
+    plant_context = loop.plant.GetMyContextFromRoot(context)
+    for k in range(1, 40):
+        simulator.AdvanceTo(k * 0.005)
+        history[k * 5] = loop.plant.GetPositions(plant_context)[16:19].copy()
+    delivered = camera.GetOutputPort("object_pose").Eval(camera.GetMyContextFromRoot(context))[4:]
+    # At t = 195 ms (after the frame update at 190 ms) the delivered frame is the one taken at 170 ms.
+    np.testing.assert_allclose(delivered, history[170], atol=1e-12)
+    assert np.linalg.norm(history[195] - history[170]) > 1e-7  # the object moved meanwhile
+
+
+@pytest.mark.parametrize(
+    "sections, needle",
+    [
+        ({"sensing": {"joint_angle_noise": -1.0}}, "sensing.joint_angle_noise"),
+        ({"uncertainty": {"object_mass_scale": 0.0}}, "uncertainty.object_mass_scale"),
+        ({"sensing": {"camera_latency_s": -0.01}}, "sensing.camera_latency_s"),
+        ({"actuation": {"control_period": 0.0025}}, "not a whole multiple of the plant step"),
+        ({"sensing": {"object_pose_source": "lidar"}}, "sensing.object_pose_source"),
+        ({"actuation": {"torque_limit": 0.0, "delay_steps": -1}}, "actuation.delay_steps"),
+        ({"sensing": {"object_pose_source": "camera", "camera_latency_s": 0.015}}, "whole number of camera frames"),
+    ],
+)
+def test_bad_realism_settings_are_named(sections, needle):
+    data = ScenarioConfig().to_dict()
+    for section, values in sections.items():
+        data[section].update(values)
+    with pytest.raises(ConfigError, match=needle):
+        ScenarioConfig.from_dict(data)
+
+
+def test_a_hold_delay_and_lag_are_in_the_loop_and_the_torque_stays_in_its_limit():
+    actuation = ActuationConfig(torque_limit=0.1, bandwidth_hz=50.0, control_period=0.003, delay_steps=1)
+    loop = build_closed_loop(ScenarioConfig(actuation=actuation, simulation=SHORT))
+    names = {s.get_name() for s in loop.diagram.GetSystems()}
+    assert {"command_delay", "motor_lag", "torque_limit"} <= names
+    result = simulate(loop)
+    applied = result.logs[[c for c in result.logs.columns if c.startswith("tau_") and "commanded" not in c]].to_numpy()
+    assert np.abs(applied).max() <= 0.1 + 1e-12
+    assert 0.0 <= result.metrics["saturated_fraction"] <= 1.0
+
+
+def test_realistic_scenario_loads_and_differs_from_the_ideal_one():
+    realistic = resolve_scenario("realistic")
+    assert realistic.uncertainty.object_mass_scale >= 1.3 and realistic.sensing.object_pose_source == "camera"
+    assert realistic.actuation.control_period == pytest.approx(0.003) and realistic.actuation.delay_steps == 1
+    assert realistic.control_steps == 3
