@@ -98,6 +98,8 @@ def run(out: Path, sizes: dict) -> dict:
         **{f"closed_loop_over_replayed_plant_{c}": simulation[f"closed_loop_over_replayed_plant_{c}"] for c in ("analytic", "dls", "neural")},
         "python_floor_over_plant_only": simulation["python_floor_over_plant_only"],
         "closed_loop_python_systems_per_step": simulation["python_callbacks"]["closed_loop_analytic"]["per_step"],
+        "realistic_over_ideal_step": simulation["realistic_over_ideal_step"],
+        "python_callbacks_per_step_realistic": simulation["python_callbacks_per_step_realistic"],
         **{f"python_callbacks_per_step_{c}": simulation["python_callbacks"][f"closed_loop_{c}"]["per_step"] for c in ("analytic", "dls", "neural")},
         "real_time_factor_plant_only": simulation["real_time_factor"]["plant_zero_torque"],
         "real_time_factor_analytic": simulation["real_time_factor"]["closed_loop_analytic"],

@@ -280,6 +280,7 @@ def measure(repeats: int = 3, duration: float = 5.0) -> dict:
         "step_cpu_us": {name: t / steps * 1e6 for name, t in median_cpu.items()},
     }
     result["python_floor_over_plant_only"] = median["python_floor"] / median["plant_zero_torque"]
+    result.update(realistic_cost(repeats, min(duration, REALISTIC_DURATION)))
     result["python_callbacks"] = {
         name: python_callbacks_per_step(*cases[name], base.plant.time_step)
         for name in ("python_floor", *(f"closed_loop_{c}" for c in CONTROLLERS))
@@ -294,6 +295,38 @@ def measure(repeats: int = 3, duration: float = 5.0) -> dict:
         result[f"closed_loop_over_holding_plant_{controller}"] = closed / median["plant_holding_torque"]
         result[f"closed_loop_over_replayed_plant_{controller}"] = closed / median["plant_replayed_torque"]
     return result
+
+
+#: Simulated time of the realistic-against-ideal comparison [s]: the shipped realistic
+#: scenario holds the object this long on the paper's trajectory (it drops it at about 2.5 s).
+REALISTIC_DURATION = 2.0
+
+
+def realistic_cost(repeats: int, duration: float) -> dict:
+    """A step of the shipped realistic scenario against an ideal one, both analytic, side by side.
+
+    Returns:
+        {"realistic_step_us", "ideal_step_us" (medians, µs per plant step), "realistic_over_ideal_step",
+        "python_callbacks_per_step_realistic"}.
+    """
+    from cybhand_drake.scenarios import resolve_scenario
+
+    loops = {"ideal": build_closed_loop(ScenarioConfig()), "realistic": build_closed_loop(resolve_scenario("realistic"))}
+    times = {name: [] for name in loops}
+    for _ in range(repeats):
+        for name, loop in loops.items():
+            times[name].append(_time_simulation(loop.diagram, loop.set_initial_conditions, duration)[0])
+    steps = duration / ScenarioConfig().plant.time_step
+    step = {name: float(np.median(t)) / steps * 1e6 for name, t in times.items()}
+    realistic = loops["realistic"]
+    return {
+        "realistic_step_us": step["realistic"],
+        "ideal_step_us": step["ideal"],
+        "realistic_over_ideal_step": step["realistic"] / step["ideal"],
+        "python_callbacks_per_step_realistic": python_callbacks_per_step(
+            realistic.diagram, realistic.set_initial_conditions, realistic.config.plant.time_step, 300
+        )["per_step"],
+    }
 
 
 def main() -> None:

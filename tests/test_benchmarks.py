@@ -16,6 +16,7 @@ REQUIRED = [
     "train_seconds", "peak_rss_mb_simulation",
     "analytic_kernel_us", "neural_kernel_us", "python_floor_over_plant_only",
     "closed_loop_over_replayed_plant_analytic", "closed_loop_over_replayed_plant_neural",
+    "closed_loop_python_systems_per_step", "realistic_over_ideal_step",
 ]  # fmt: skip
 
 
