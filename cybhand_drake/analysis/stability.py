@@ -114,7 +114,10 @@ class StabilityReport:
 def _participation(A: np.ndarray):
     """(eigenvalues, participation factors (n states, n modes)) of A."""
     lam, V = np.linalg.eig(A)
-    W = np.linalg.inv(V)  # rows are left eigenvectors with W V = I
+    # Rows are left eigenvectors with W V = I. Shift registers (a camera's frame buffer,
+    # a command delay) are nilpotent: their eigenvalue 0 is defective and V singular,
+    # so the pseudo-inverse stands in for the inverse there.
+    W = np.linalg.pinv(V)
     P = np.abs(V * W.T)
     return lam, P / P.sum(axis=0, keepdims=True)
 
@@ -132,7 +135,8 @@ def analyse_stability(model: LinearModel, *, neutral_rate: float = NEUTRAL_RATE,
     lam, P = _participation(model.A)
     order = np.argsort(-np.abs(lam), kind="stable")
     lam, P = lam[order], P[:, order]
-    s = np.log(lam.astype(complex)) / model.dt
+    with np.errstate(divide="ignore"):  # λ = 0 (a shift register's): s = −∞, a mode that dies at once
+        s = np.log(lam.astype(complex)) / model.dt
     neutral = np.abs(s) < neutral_rate
     regulated = np.abs(lam[~neutral])
     radius_regulated = float(regulated.max()) if regulated.size else 0.0

@@ -29,12 +29,12 @@ import math
 import numpy as np
 from pydrake.common import RandomDistribution
 from pydrake.systems.framework import BasicVector_, LeafSystem_
-from pydrake.systems.primitives import Adder, MatrixGain, Multiplexer, RandomSource
+from pydrake.systems.primitives import Adder, ConstantVectorSource, MatrixGain, Multiplexer, RandomSource
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from cybhand_drake.grasp_math import cross, quaternion_error, skew, solve
-from cybhand_drake.hand import quaternion_to_rotation
-from cybhand_drake.systems._scalar import SCALARS, as_scalar, elements
+from cybhand_drake.grasp_math import grasp_map, quaternion_error, solve
+from cybhand_drake.kernels import finger_kinematics, grasp_contacts
+from cybhand_drake.systems._scalar import SCALARS, as_scalar, elements, values_of
 
 __all__ = [
     "JointEncoders",
@@ -161,54 +161,56 @@ def _rotation_quaternion(theta) -> np.ndarray:
 @TemplateSystem.define("ObjectPoseCamera_", T_list=SCALARS)
 def ObjectPoseCamera_(T):
     class Impl(LeafSystem_[T]):
-        """A camera that tracks the object: noisy poses, sampled, delivered late, and a twist from them.
+        """A camera that tracks the object: noisy poses, sampled, delivered late.
 
         Args:
             nq: plant positions; quaternion_q, position_q: (4,), (3,) the object's pose in q.
             frame_period: T_c [s] between frames.
             latency_frames: n: a frame is delivered n T_c after it is taken, then held
-                for a frame (the controller uses it from its first update after that).
+                for a frame (a controller updating at the very instant of delivery uses
+                it from its next update).
             position_noise: σ_p [m]; rotation_noise: σ_r [rad] per axis of a rotation
                 vector applied to the true attitude; either > 0 declares the ``noise``
                 input (6, unit Gaussian: position, then rotation).
-            filter_hz: cut-off of the twist's first-order low-pass [Hz]; 0: raw
-                differences of consecutive frames.
 
         Input ports: ``plant_state``; ``noise`` (6) when there is noise;
-        ``reference_pose`` (7) when ``with_reference``: another estimate of the pose,
-        recorded with each frame and delivered with it (for :class:`FingertipPoseEstimator`).
-        Output ports: ``object_pose`` (7: quaternion w x y z, p_WO [m]), the delivered
-        frame; ``object_twist`` (6: ω_WO [rad/s], v_WO [m/s], the plant's velocity order);
-        ``reference_pose_then`` (7) with a reference: its value when the frame was taken.
+        ``estimate`` (7): the estimator's pose when a frame is taken, recorded with the
+        frame so that it can be compared with the frame when the frame arrives.
+        Output ports: ``object_pose`` (7: quaternion w x y z, p_WO [m]) of the delivered
+        frame; ``estimate_then`` (7), the estimate recorded with it; ``frame_time``
+        (1) [s], when it was taken.
 
-        Discrete state: the last n + 1 frames (7 each, oldest first), then the twist
-        estimate (6), then with a reference its n + 1 values;
-        :meth:`set_initial_state` fills the buffers with the initial pose at rest.
+        Discrete state: the last n + 1 frames (7 each, oldest first), the n + 1
+        recorded estimates, the n + 1 frame times. :meth:`set_initial_state` fills the
+        buffers with the initial pose, taken at t = −(n + 1) T_c … −T_c.
         """
 
         def _construct(self, nq, quaternion_q, position_q, frame_period, latency_frames, position_noise=0.0,
-                       rotation_noise=0.0, filter_hz=0.0, with_reference=False, converter=None):  # fmt: skip
+                       rotation_noise=0.0, converter=None):  # fmt: skip
             LeafSystem_[T].__init__(self, converter)
-            self._args = (nq, quaternion_q, position_q, frame_period, latency_frames, position_noise, rotation_noise,
-                          filter_hz, with_reference)  # fmt: skip
+            self._args = (nq, quaternion_q, position_q, frame_period, latency_frames, position_noise, rotation_noise)
             self._pose_q = np.r_[np.asarray(quaternion_q), np.asarray(position_q)]
             self._period = frame_period
-            self._frames = latency_frames + 1
+            self._frames = n = latency_frames + 1
             self._sigma = (position_noise, rotation_noise)
-            self._pole = filter_pole(filter_hz, frame_period)
             self._state_port = self.DeclareVectorInputPort("plant_state", nq + 18)
             noisy = position_noise > 0 or rotation_noise > 0
             self._noise_port = self.DeclareVectorInputPort("noise", 6) if noisy else None
-            self._reference_port = self.DeclareVectorInputPort("reference_pose", 7) if with_reference else None
-            self._memory = self.DeclareDiscreteState(7 * self._frames * (2 if with_reference else 1) + 6)
+            self._estimate_port = self.DeclareVectorInputPort("estimate", 7)
+            self._memory = self.DeclareDiscreteState(15 * n)  # frames, estimates, times
+            self._slices = (slice(0, 7 * n), slice(7 * n, 14 * n), slice(14 * n, 15 * n))
             self.DeclarePeriodicDiscreteUpdateEvent(frame_period, 0.0, self._update)
-            self.DeclareVectorOutputPort("object_pose", 7, self._calc_pose, {self.xd_ticket()})
-            self.DeclareVectorOutputPort("object_twist", 6, self._calc_twist, {self.xd_ticket()})
-            if with_reference:
-                self.DeclareVectorOutputPort("reference_pose_then", 7, self._calc_reference, {self.xd_ticket()})
+            for name, size, start in (("object_pose", 7, 0), ("estimate_then", 7, 7 * n), ("frame_time", 1, 14 * n)):
+                self.DeclareVectorOutputPort(name, size, self._output(start, size), {self.xd_ticket()})
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, *other._args, converter=converter)
+
+        def _output(self, start: int, size: int):
+            def calc(context, output: BasicVector_[T]):
+                output.SetFromVector(context.get_discrete_state(self._memory).CopyToVector()[start : start + size])
+
+            return calc
 
         def _frame(self, context):
             """(7,) the frame the camera takes now: the true pose with noise."""
@@ -219,39 +221,22 @@ def ObjectPoseCamera_(T):
             quaternion = _quaternion_product(_rotation_quaternion(self._sigma[1] * n[3:]), pose[:4])
             return np.r_[quaternion / np.linalg.norm(quaternion), pose[4:] + self._sigma[0] * n[:3]]
 
-        def _calc_pose(self, context, output: BasicVector_[T]):
-            output.SetFromVector(context.get_discrete_state(self._memory).CopyToVector()[:7])
-
-        def _calc_reference(self, context, output: BasicVector_[T]):
-            k = 7 * self._frames + 6
-            output.SetFromVector(context.get_discrete_state(self._memory).CopyToVector()[k : k + 7])
-
-        def _calc_twist(self, context, output: BasicVector_[T]):
-            memory = context.get_discrete_state(self._memory).CopyToVector()
-            output.SetFromVector(memory[7 * self._frames : 7 * self._frames + 6])
-
         def _update(self, context, discrete_state):
             memory = context.get_discrete_state(self._memory).CopyToVector()
-            frame = as_scalar(self._frame(context), T)
-            k = 7 * self._frames
-            frames = np.concatenate([memory[7:k], frame])
-            old, delivered = memory[:7], frames[:7]
-            # The twist of the delivered frames: the rotation vector of R_new R_oldᵀ and the
-            # displacement, per frame period, through the low-pass filter.
-            omega = quaternion_error(delivered[:4], old[:4]) / self._period
-            velocity = (delivered[4:] - old[4:]) / self._period
-            a = self._pole
-            twist = a * memory[k : k + 6] + (1.0 - a) * np.concatenate([omega, velocity])
-            new = [frames, twist]
-            if self._reference_port is not None:
-                new += [memory[k + 13 :], self._reference_port.Eval(context)]
+            frames, estimates, times = (memory[part] for part in self._slices)
+            new = [
+                np.concatenate([frames[7:], as_scalar(self._frame(context), T)]),
+                np.concatenate([estimates[7:], self._estimate_port.Eval(context)]),
+                np.concatenate([times[1:], as_scalar([context.get_time()], T)]),
+            ]
             discrete_state.set_value(self._memory, np.concatenate(new))
 
         def set_initial_state(self, context, x) -> None:
             """Frames of the object at rest at its pose in plant state x (a context of this system)."""
             pose = np.asarray(x, float)[self._pose_q]
-            references = [np.tile(pose, self._frames)] if self._reference_port is not None else []
-            context.SetDiscreteState(self._memory, np.concatenate([np.tile(pose, self._frames), np.zeros(6), *references]))
+            n = self._frames
+            times = -self._period * np.arange(n, 0, -1)
+            context.SetDiscreteState(self._memory, np.concatenate([np.tile(pose, n), np.tile(pose, n), times]))
 
     return Impl
 
@@ -319,22 +304,28 @@ def add_sensing(builder, config, plant, hand, grasp, offsets, noise: bool = True
         angles = _select(builder, "true_joint_angles", state, hand.hand_q)
         rates = _select(builder, "true_joint_rates", state, nq + hand.hand_v)
     if sensing.object_pose_source in ("camera", "fingertips"):
-        fusion = sensing.camera_fusion_hz if sensing.object_pose_source == "camera" else 0.0
-        estimator = builder.AddNamedSystem("fingertip_pose", FingertipPoseEstimator(hand, grasp, period, fusion))
-        builder.Connect(angles, estimator.GetInputPort("joint_angles"))
-        builder.Connect(rates, estimator.GetInputPort("joint_rates"))
+        camera_on = sensing.object_pose_source == "camera"
+        frame = 1.0 / sensing.camera_rate_hz
+        x0 = np.r_[grasp.q, np.zeros(nv)]
+        estimator = builder.AddNamedSystem("fingertip_pose", FingertipPoseEstimator(
+            hand, x0, period, frame, sensing.camera_fusion_hz if camera_on else 0.0))  # fmt: skip
+        joints = builder.AddNamedSystem("measured_joints", Multiplexer([12, 7, 12, 6]))
+        blank_pose = builder.AddNamedSystem("unused_object_pose", ConstantVectorSource(np.zeros(7)))
+        blank_twist = builder.AddNamedSystem("unused_object_twist", ConstantVectorSource(np.zeros(6)))
+        for i, port in enumerate((angles, blank_pose.get_output_port(), rates, blank_twist.get_output_port())):
+            builder.Connect(port, joints.get_input_port(i))
+        builder.Connect(joints.get_output_port(), estimator.GetInputPort("plant_state"))
         pose, twist = estimator.GetOutputPort("object_pose"), estimator.GetOutputPort("object_twist")
     if sensing.object_pose_source == "camera":
-        frame = 1.0 / sensing.camera_rate_hz
         latency = round(sensing.camera_latency_s / frame)
         p_sigma, r_sigma = (sensing.camera_position_noise, sensing.camera_orientation_noise) if noise else (0.0, 0.0)
         camera = builder.AddNamedSystem("camera", ObjectPoseCamera(
-            nq, hand.object_quaternion_q, hand.object_position_q, frame, latency, p_sigma, r_sigma,
-            sensing.velocity_filter_hz, with_reference=True))  # fmt: skip
+            nq, hand.object_quaternion_q, hand.object_position_q, frame, latency, p_sigma, r_sigma))  # fmt: skip
         builder.Connect(state, camera.GetInputPort("plant_state"))
-        builder.Connect(estimator.GetOutputPort("kinematic_pose"), camera.GetInputPort("reference_pose"))
+        builder.Connect(pose, camera.GetInputPort("estimate"))
+        for port in ("estimate_then", "frame_time"):
+            builder.Connect(camera.GetOutputPort(port), estimator.GetInputPort(port))
         builder.Connect(camera.GetOutputPort("object_pose"), estimator.GetInputPort("camera_pose"))
-        builder.Connect(camera.GetOutputPort("reference_pose_then"), estimator.GetInputPort("kinematic_pose_then"))
         if p_sigma > 0 or r_sigma > 0:
             builder.Connect(_unit_noise(builder, "camera_noise", 6, frame), camera.GetInputPort("noise"))
     elif sensing.object_pose_source == "true":
@@ -373,126 +364,116 @@ def add_force_noise(builder, config, hand, grasp, contact_torque, noise: bool = 
 @TemplateSystem.define("FingertipPoseEstimator_", T_list=SCALARS)
 def FingertipPoseEstimator_(T):
     class Impl(LeafSystem_[T]):
-        """The object's pose and twist from the measured joint angles and the nominal kinematics.
+        """The object's pose and twist from the measured joint motion, by the grasp's own kinematics.
 
-        A hand without a camera estimates the object from where its fingertips are:
-        the four sphere centres S_i from the measured Θ by the model plant, fitted to
-        their places p_OS_i in the object at the planned grasp (a rigid grasp: rolling
-        shows as error). With the centroid S̄ and c_O = mean p_OS_i,
-        p_WO = S̄ − R c_O and, for the rotation δθ from the grasp's attitude R_0, the
-        least-squares small-angle fit (Σ [d_i]×ᵀ[d_i]×) δθ = −Σ [d_i]×ᵀ r_i with
-        d_i = R_0 (p_OS_i − c_O) and r_i = S_i − S̄ − d_i. The twist is the least-squares
-        rigid motion of the tip velocities κ_S,i Θ̇_i.
+        A hand estimates the object from how its fingertips move: with no slip the
+        contact points move with the object, κ_h Θ̇ = Gᵀ u̇, so the twist is the least-
+        squares u̇ = (G Gᵀ)⁻¹ G κ_h Θ̇ (the contacts, G and κ_h of the nominal model at
+        the measured Θ and the estimated pose), and the pose is its integral over the
+        control period: p ← p + h v, q ← exp(h ω) ⊗ q. Rolling is no error to this (the
+        fingertip spheres' centres alone would be); slip, noise and model errors make
+        the integral drift.
 
-        With a camera (``fusion_hz`` > 0) the estimate is a complementary filter: the
-        kinematic estimate carries the fast motion, free of the camera's latency, and
-        the camera corrects its slow errors (link lengths, encoder offsets, rolling).
-        Each delivered frame is compared with the kinematic estimate of when it was
-        taken, and the offset (position, rotation vector) passes through a first-order
-        low-pass of cut-off ``fusion_hz`` that updates at every control period.
+        With a camera (``fusion_hz`` > 0) a complementary filter removes the drift: at
+        the first update after a frame arrives, the frame is compared with the estimate
+        the camera recorded when it took it, and a share 1 − exp(−2π f T_c) of the
+        difference (position, rotation vector) is added to the estimate. The kinematics
+        carry the fast motion, free of the camera's latency and noise; the camera the
+        slow truth.
 
         Args:
-            hand: the controller's float HandModel; grasp: the planned grasp.
-            period: the control period [s]; fusion_hz: the camera correction's cut-off [Hz]
-                (0: no camera).
+            hand: the controller's float HandModel; x0: the plant state the estimate
+                starts from (the planned grasp at rest: the pose is known at the start).
+            period: the control period h [s].
+            frame_period: T_c [s]; fusion_hz: the camera correction's cut-off [Hz] (0: no camera).
 
-        Input ports: ``joint_angles`` (12), ``joint_rates`` (12); with a camera also
-        ``camera_pose`` (7) and ``kinematic_pose_then`` (7) of :class:`ObjectPoseCamera`.
-        Output ports: ``object_pose`` (7: quaternion, p_WO), ``object_twist`` (6: ω_WO,
-        v_WO), and ``kinematic_pose`` (7), the estimate before the camera's correction.
-        Discrete state: the correction (6: position [m], rotation vector [rad]).
+        Input ports: ``plant_state``: the measured state, with the hand's joint angles
+        and rates (its object part is not read); with a camera ``camera_pose`` (7),
+        ``estimate_then`` (7) and ``frame_time`` (1) of :class:`ObjectPoseCamera`.
+        Output ports: ``object_pose`` (7: quaternion, p_WO [m]), ``object_twist`` (6:
+        ω_WO [rad/s], v_WO [m/s]). Discrete state: the pose estimate (7), then the time
+        of the last frame it was corrected with [s].
         """
 
-        def _construct(self, hand, grasp, period, fusion_hz=0.0, converter=None):
+        def _construct(self, hand, x0, period, frame_period=0.0, fusion_hz=0.0, converter=None):
             LeafSystem_[T].__init__(self, converter)
-            self._args = (hand, grasp, period, fusion_hz)
+            self._args = (hand, x0, period, frame_period, fusion_hz)
             self._hand = hand.converted(T)
-            self._context = self._hand.plant.CreateDefaultContext()
-            self._q = as_scalar(grasp.q, T)
-            self._p_TipS = hand.geometry.p_TipS.reshape(3, 1)
-            R0 = grasp.X_WO.rotation().matrix()
-            self._q0 = grasp.X_WO.rotation().ToQuaternion().wxyz()
-            self._c_O = grasp.p_OS.mean(axis=0)
-            self._d = (R0 @ (grasp.p_OS - self._c_O).T).T
-            self._normal = sum(skew(d).T @ skew(d) for d in self._d)
-            self._pole = filter_pole(fusion_hz, period)
-            self._fused = fusion_hz > 0
-            self._angles = self.DeclareVectorInputPort("joint_angles", 12)
-            self._rates = self.DeclareVectorInputPort("joint_rates", 12)
-            if self._fused:
+            self._x = as_scalar(np.asarray(x0, float), T)
+            self._pose_q = np.r_[hand.object_quaternion_q, hand.object_position_q]
+            self._period = period
+            self._gain = 1.0 - filter_pole(fusion_hz, frame_period) if fusion_hz > 0 else 0.0
+            if T is float:
+                self._geometric = hand.parameters.geometric
+            nx = hand.nq + hand.nv
+            self._state_port = self.DeclareVectorInputPort("plant_state", nx)
+            if fusion_hz > 0:
                 self._camera = self.DeclareVectorInputPort("camera_pose", 7)
-                self._then = self.DeclareVectorInputPort("kinematic_pose_then", 7)
-                self._correction = self.DeclareDiscreteState(6)
-                self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
-            self.DeclareVectorOutputPort("kinematic_pose", 7, self._calc_kinematic, {self._angles.ticket()})
-            tickets = {self._angles.ticket()} | ({self.xd_ticket(), self._camera.ticket()} if self._fused else set())
-            self.DeclareVectorOutputPort("object_pose", 7, self._calc_pose, tickets)
-            self.DeclareVectorOutputPort(
-                "object_twist", 6, self._calc_twist, {self._angles.ticket(), self._rates.ticket()}
-            )
+                self._then = self.DeclareVectorInputPort("estimate_then", 7)
+                self._frame_time = self.DeclareVectorInputPort("frame_time", 1)
+            self._memory = self.DeclareDiscreteState(8)
+            self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+            self.DeclareVectorOutputPort("object_pose", 7, self._calc_pose, {self.xd_ticket()})
+            self.DeclareVectorOutputPort("object_twist", 6, self._calc_twist, {self.xd_ticket(), self._state_port.ticket()})
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, *other._args, converter=converter)
 
-        def _tips(self, theta):
-            """(S (4, 3) sphere centres in W, κ_S (4, 3, 3) their Jacobians) at joint angles θ."""
-            hand, plant, context = self._hand, self._hand.plant, self._context
-            q = self._q.copy()
-            q[hand.hand_q] = theta
-            plant.SetPositions(context, q)
-            world = hand.world_frame
-            S = np.array([plant.CalcPointsPositions(context, f, self._p_TipS, world)[:, 0] for f in hand.tip_frames])
-            return S, hand.finger_jacobians(context, np.tile(hand.geometry.p_TipS, (4, 1)))
-
-        def _kinematic(self, theta):
-            S, kappa = self._tips(theta)
-            centroid = S.mean(axis=0)
-            r = S - centroid - self._d
-            rhs = -sum(skew(d).T @ ri for d, ri in zip(self._d, r))
-            dtheta = solve(self._normal, rhs)
-            quaternion = _quaternion_product(np.concatenate([[1.0 + 0.0 * dtheta[0]], 0.5 * dtheta]), self._q0)
-            quaternion = quaternion / np.sqrt(quaternion @ quaternion)
-            R = quaternion_to_rotation(quaternion)
-            return np.concatenate([quaternion, centroid - R @ self._c_O]), S, kappa
-
-        def _calc_kinematic(self, context, output: BasicVector_[T]):
-            output.SetFromVector(as_scalar(self._kinematic(self._angles.Eval(context))[0], T))
-
-        def _corrected(self, context, pose):
-            if not self._fused:
-                return pose
-            c = context.get_discrete_state(self._correction).CopyToVector()
-            quaternion = _quaternion_product(np.concatenate([[1.0 + 0.0 * c[3]], 0.5 * c[3:]]), pose[:4])
-            return np.concatenate([quaternion / np.sqrt(quaternion @ quaternion), pose[4:] + c[:3]])
+        def twist(self, context):
+            """(ω_WO, v_WO) (6,) from the measured joint rates at the estimated pose."""
+            hand = self._hand
+            measured = self._state_port.Eval(context)
+            x = self._x.copy()
+            x[hand.hand_q] = measured[hand.hand_q]
+            x[self._pose_q] = context.get_discrete_state(self._memory).CopyToVector()[:7]
+            if T is float:
+                q = x[: hand.nq]
+                _, _, r, kappa = grasp_contacts(q, *finger_kinematics(q, *self._geometric[:3]), *self._geometric[3:])
+            else:
+                kinematics = hand.kinematics(x)
+                r, kappa = kinematics.contacts.r, kinematics.kappa
+            rates = measured[hand.nq :][hand.hand_v]
+            v_C = np.concatenate([kappa[i] @ rates[3 * i : 3 * i + 3] for i in range(4)])
+            G = grasp_map(r)
+            u_dot = solve(G @ G.T, G @ v_C)  # (v_WO, ω_WO)
+            return np.concatenate([u_dot[3:], u_dot[:3]])
 
         def _calc_pose(self, context, output: BasicVector_[T]):
-            pose = self._kinematic(self._angles.Eval(context))[0]
-            output.SetFromVector(as_scalar(self._corrected(context, pose), T))
+            output.SetFromVector(context.get_discrete_state(self._memory).CopyToVector()[:7])
 
         def _calc_twist(self, context, output: BasicVector_[T]):
-            pose, S, kappa = self._kinematic(self._angles.Eval(context))
-            rates = self._rates.Eval(context)
-            v_S = np.array([kappa[i] @ rates[3 * i : 3 * i + 3] for i in range(4)])
-            e = S - S.mean(axis=0)
-            u = v_S - v_S.mean(axis=0)
-            normal = sum(skew(ei).T @ skew(ei) for ei in e)
-            omega = solve(normal, -sum(skew(ei).T @ ui for ei, ui in zip(e, u)))
-            velocity = v_S.mean(axis=0) - cross(omega, S.mean(axis=0) - pose[4:])
-            output.SetFromVector(as_scalar(np.concatenate([omega, velocity]), T))
+            output.SetFromVector(as_scalar(self.twist(context), T))
 
         def _update(self, context, discrete_state):
-            c = context.get_discrete_state(self._correction).CopyToVector()
-            camera, then = self._camera.Eval(context), self._then.Eval(context)
-            offset = np.concatenate([camera[4:] - then[4:], quaternion_error(camera[:4], then[:4])])
-            a = self._pole
-            discrete_state.set_value(self._correction, a * c + (1.0 - a) * offset)
+            memory = context.get_discrete_state(self._memory).CopyToVector()
+            omega_v = self.twist(context)
+            h = self._period
+            quaternion = _quaternion_product(_small_rotation(h * omega_v[:3]), memory[:4])
+            position = memory[4:7] + h * omega_v[3:]
+            last = memory[7:8]
+            if self._gain > 0:
+                frame_time = self._frame_time.Eval(context)
+                if values_of(frame_time[0]) > values_of(last[0]):
+                    camera, then = self._camera.Eval(context), self._then.Eval(context)
+                    position = position + self._gain * (camera[4:] - then[4:])
+                    correction = self._gain * quaternion_error(camera[:4], then[:4])
+                    quaternion = _quaternion_product(_small_rotation(correction), quaternion)
+                    last = frame_time
+            quaternion = quaternion / np.sqrt(quaternion @ quaternion)
+            discrete_state.set_value(self._memory, np.concatenate([quaternion, position, last]))
 
         def set_initial_state(self, context, x) -> None:
-            """No correction at the start: the camera and the kinematics agree on the planned grasp."""
-            if self._fused:
-                context.SetDiscreteState(self._correction, np.zeros(6))
+            """The pose of plant state x, and no frame used yet."""
+            pose = np.asarray(x, float)[self._pose_q]
+            context.SetDiscreteState(self._memory, np.r_[pose, -1e9])
 
     return Impl
+
+
+def _small_rotation(theta):
+    """normalise(1, θ/2): the quaternion of a small rotation vector θ (3,) [rad], any scalar."""
+    q = np.concatenate([[1.0 + 0.0 * theta[0]], 0.5 * theta])
+    return q / np.sqrt(q @ q)
 
 
 FingertipPoseEstimator = FingertipPoseEstimator_[None]

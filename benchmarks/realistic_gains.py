@@ -1,0 +1,75 @@
+"""Gains for the realistic scenario from its linearisation: a Kp × Kd map with the delay and with one period more.
+
+For each (Kp, Kd) on the grid, with Ki = 2 Kp (the ideal gains' ratio), the shipped
+realistic scenario (noise off) is linearised over its common period about the grasp
+held at rest, once as shipped and once with one more control period of command
+delay (the delay margin). The chosen gains are, among the pairs stable as shipped,
+those stable with the extra delay whose slowest mode decays fastest; when no pair
+holds the extra delay, the one that comes closest (the slowest growth with it).
+
+    python benchmarks/realistic_gains.py [--kp 500,1000,1500,2000,3000] [--kd 60,100,150,200,300] [--json bench-results/realistic_gains.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from cybhand_drake.analysis.linearize import LinearizationWarning, build_linearization_loop, linearize
+from cybhand_drake.analysis.stability import analyse_stability
+from cybhand_drake.scenarios import resolve_scenario
+
+
+def decay_rate(config) -> tuple[bool, float]:
+    """(stable, rate of the slowest non-neutral mode [1/s]: negative decays) of a scenario's loop."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", LinearizationWarning)
+        report = analyse_stability(linearize(build_linearization_loop(config)))
+    return report.stable, float(report.dominant_modes[0].rate) if report.dominant_modes else -np.inf
+
+
+def gain_map(kps, kds) -> dict:
+    """The stability and slowest decay rate at each (Kp, Kd), as shipped and with one more period of delay."""
+    base = resolve_scenario("realistic")
+    later = dataclasses.replace(base.actuation, delay_steps=base.actuation.delay_steps + 1)
+    rows = []
+    for kp in kps:
+        for kd in kds:
+            gains = dataclasses.replace(base.gains, kp=(kp,) * 6, kd=(kd,) * 6, ki=(2 * kp,) * 6)
+            config = dataclasses.replace(base, gains=gains)
+            stable, rate = decay_rate(config)
+            stable_later, rate_later = decay_rate(dataclasses.replace(config, actuation=later))
+            rows.append({"kp": kp, "kd": kd, "ki": 2 * kp, "stable": stable, "rate_per_s": rate,
+                         "stable_with_extra_delay": stable_later, "rate_with_extra_delay_per_s": rate_later})  # fmt: skip
+            print(json.dumps(rows[-1]), flush=True)
+    stable = [r for r in rows if r["stable"]]
+    robust = [r for r in stable if r["stable_with_extra_delay"]]
+    if robust:
+        chosen, rule = min(robust, key=lambda r: r["rate_per_s"]), "stable with one more period of delay, fastest decay"
+    elif stable:
+        chosen, rule = min(stable, key=lambda r: r["rate_with_extra_delay_per_s"]), "closest to stable with one more period of delay"
+    else:
+        chosen, rule = None, "no pair on the grid is stable"
+    return {"grid": rows, "chosen": chosen, "rule": rule}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--kp", default="500,1000,1500,2000,3000")
+    parser.add_argument("--kd", default="60,100,150,200,300")
+    parser.add_argument("--json", default="bench-results/realistic_gains.json")
+    args = parser.parse_args()
+    result = gain_map([float(v) for v in args.kp.split(",")], [float(v) for v in args.kd.split(",")])
+    out = Path(args.json)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(result, indent=2))
+    print(f"chosen ({result['rule']}):", json.dumps(result["chosen"]))
+
+
+if __name__ == "__main__":
+    main()
