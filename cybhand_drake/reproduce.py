@@ -6,6 +6,7 @@
     patterns/train.npz, held_out.npz  training patterns and untrained trajectories
     networks/{default,paper}/         checkpoint, history.csv, evaluation.json
     runs/{analytic,neural,neural_paper}/  logs (CSV, Parquet), metrics.json, Fig. 4 figures
+    runs/realistic_{analytic,neural,neural_paper,dls}/  the same on the realistic scenario
     linearization/{analytic,neural}/  A, B, C, D, summary.json, eigenvalues, Bode, stability map
     figures/                          Fig. 3 analogues, learning curves, error comparison
     replay.html                       3-D replay of the neural run, opens offline
@@ -30,6 +31,7 @@ import numpy as np
 from cybhand_drake.atomic import replacing, write_text
 from cybhand_drake.config import PatternConfig, ScenarioConfig, SimulationConfig, TrainingConfig
 from cybhand_drake.diagram import build_closed_loop
+from cybhand_drake.scenarios import resolve_scenario
 from cybhand_drake.simulation import environment, simulate, write_results
 
 __all__ = ["reproduce", "experiment", "quick_requested", "QUICK", "QUICK_ENVIRONMENT"]
@@ -45,6 +47,11 @@ QUICK = {
 QUICK_ENVIRONMENT = "CYBHAND_QUICK"
 #: Kp × Kd gain grid of the stability map, as multiples of the default gains.
 SWEEP_FACTORS = (0.1, 0.3, 1.0, 3.0, 10.0, 30.0)
+
+
+#: The runs of the paper's ideal case, and the same mappers (and the damped least squares) on the realistic scenario.
+IDEAL_RUNS = ("analytic", "neural", "neural_paper")
+REALISTIC_RUNS = ("realistic_analytic", "realistic_neural", "realistic_neural_paper", "realistic_dls")
 
 
 def _say(message: str, progress: bool) -> None:
@@ -149,6 +156,10 @@ def reproduce(out_dir, *, seed: int = 0, quick: bool = False, workers: int = 2, 
         "neural": dataclasses.replace(scenario, controller="neural", checkpoint=str(out / "networks/default/network.npz")),
         "neural_paper": dataclasses.replace(scenario, controller="neural", checkpoint=str(out / "networks/paper/network.npz")),
     }
+    # The same mappers, and the damped least squares, on a hand that is not its model.
+    realistic = dataclasses.replace(resolve_scenario("realistic"), seed=seed, simulation=scenario.simulation)
+    runs |= {f"realistic_{name}": dataclasses.replace(realistic, controller=c.controller, checkpoint=c.checkpoint)
+             for name, c in [*runs.items(), ("dls", dataclasses.replace(scenario, controller="dls"))]}  # fmt: skip
     logs = {}
     for name, config in runs.items():
         loop = build_closed_loop(config, build=False)
@@ -160,10 +171,12 @@ def reproduce(out_dir, *, seed: int = 0, quick: bool = False, workers: int = 2, 
         if replay is not None:
             replay.write_html(out / "replay.html")
         logs[name] = result.logs
-        _say(f"    {name}: {result.status}, RMS position error {result.metrics['rms_position_error_m'] * 1e6:.3g} µm", progress)
-    fig = position_error_comparison_figure(logs, settle_s=scenario.simulation.settle_s)
-    with replacing(out / "figures/position_error_comparison.png") as tmp:
-        fig.savefig(tmp)
+        rms = result.metrics["rms_position_error_m"]
+        _say(f"    {name}: {result.status}, RMS position error {'-' if rms is None else f'{rms * 1e6:.3g} µm'}", progress)
+    for figure, names in (("position_error_comparison", IDEAL_RUNS), ("position_error_realistic", REALISTIC_RUNS)):
+        fig = position_error_comparison_figure({n: logs[n] for n in names}, settle_s=scenario.simulation.settle_s)
+        with replacing(out / f"figures/{figure}.png") as tmp:
+            fig.savefig(tmp)
     timings["simulations_s"] = time.perf_counter() - t
 
     _say("4/5 linearising both loops", progress)
@@ -199,7 +212,8 @@ def write_report(out_dir) -> dict:
     out = Path(out_dir)
     config = _read(out / "config.json")
     evaluations = {n: _read(out / "networks" / n / "evaluation.json") for n in ("default", "paper")}
-    metrics = {n: _read(out / "runs" / n / "metrics.json") for n in ("analytic", "neural", "neural_paper")}
+    metrics = {n: _read(out / "runs" / n / "metrics.json") for n in IDEAL_RUNS}
+    realistic = {n: _read(out / "runs" / n / "metrics.json") for n in REALISTIC_RUNS}
     linear = {n: _read(out / "linearization" / n / "summary.json") for n in ("analytic", "neural")}
     timings = _read(out / "timings.json")
     default = evaluations["default"]
@@ -253,6 +267,18 @@ def write_report(out_dir) -> dict:
         for name, s in linear.items()
     ]
     ratio = metrics["neural"]["rms_position_error_m"] / metrics["analytic"]["rms_position_error_m"]
+
+    def mm(v):
+        return "-" if v is None else f"{v * 1e3:.3f}"
+
+    realistic_rows = [
+        [name.removeprefix("realistic_"), m["status"], mm(m["rms_position_error_m"]), mm(m["max_position_error_m"]),
+         "-" if m["rms_orientation_error_rad"] is None else f"{m['rms_orientation_error_rad'] * 1e3:.2f}",
+         m["min_active_contacts"], f"{m['saturated_fraction']:.3f}", mm(m["max_slip_m"]),
+         "-" if m["rms_internal_force_error_n"] is None else f"{m['rms_internal_force_error_n']:.3f}",
+         mm(metrics[name.removeprefix("realistic_")]["rms_position_error_m"]) if name != "realistic_dls" else "-"]
+        for name, m in realistic.items()
+    ]  # fmt: skip
     text = f"""# Reproduction of the CYBHAND neural hand controller
 
 Seed {config['seed']}{' (quick smoke run: not the experiment)' if config['quick'] else ''}; configuration in
@@ -284,6 +310,16 @@ Fig. 4 without numbers. Figures per run in `runs/<mapper>/` (`fig4a_joint_displa
 `friction_cones.png`); the comparison in `figures/position_error_comparison.png`; a 3-D replay
 of the neural run in `replay.html`.
 
+## The same trajectory on a hand that is not its model (`realistic` scenario)
+
+The shipped `realistic` scenario (`cybhand_drake/scenarios/realistic.yaml`): the plant's
+object, friction and links differ from the controller's model, the sensors are noisy
+and late, the motors limited and lagging; errors are of the true pose.
+
+{_table(["mapper", "status", "RMS position error [mm]", "max [mm]", "RMS orientation error [mrad]", "min contacts", "saturated share", "max slip [mm]", "RMS internal force error [N]", "ideal RMS [mm]"], realistic_rows)}
+
+Figure: `figures/position_error_realistic.png`; runs in `runs/realistic_<mapper>/`.
+
 ## Linearisation of the closed loop at rest
 
 {_table(["mapper", "stable", f"model (per {step_ms:g} ms step)", "spectral radius, regulated modes", "all modes", "neutral modes", "states", "wall time"], linear_rows)}
@@ -294,4 +330,4 @@ fingertips rolling over the object and force-integral directions the update neve
 faster than 0.01 s⁻¹ (see `cybhand_drake/analysis/stability.py`). Eigenvalues, Bode plot and (analytic) the Kp × Kd stability map in `linearization/<mapper>/`.
 """
     write_text(out / "report.md", text)
-    return {"training": evaluations, "runs": metrics, "linearization": linear, "timings": timings}
+    return {"training": evaluations, "runs": metrics | realistic, "linearization": linear, "timings": timings}

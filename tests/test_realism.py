@@ -127,3 +127,53 @@ def test_realistic_scenario_loads_and_differs_from_the_ideal_one():
     assert realistic.uncertainty.object_mass_scale >= 1.3 and realistic.sensing.object_pose_source == "camera"
     assert realistic.actuation.control_period == pytest.approx(0.003) and realistic.actuation.delay_steps == 1
     assert realistic.control_steps == 3
+
+
+@pytest.fixture(scope="module")
+def realistic_linear():
+    """(loop, operating point, model) of the shipped realistic scenario, noise off."""
+    from cybhand_drake.analysis.linearize import build_linearization_loop, find_operating_point, linearize
+
+    loop = build_linearization_loop(resolve_scenario("realistic"))
+    op = find_operating_point(loop)
+    with pytest.warns(Warning):  # the held grasp creeps more with the plant's errors: not an equilibrium
+        model = linearize(loop, operating_point=op)
+    return loop, op, model
+
+
+def test_realistic_loop_linearises_over_its_common_period_with_its_delays_as_states(realistic_linear):
+    from cybhand_drake.analysis.stability import analyse_stability
+
+    loop, op, model = realistic_linear
+    assert model.dt == pytest.approx(0.03)  # plant 1 ms, control 3 ms, camera 10 ms
+    names = model.state_labels
+    for system in ("camera", "fingertip_pose", "joint_encoders", "command_delay", "motor_lag"):
+        assert any(n.startswith(f"{system}[") for n in names), system
+    assert analyse_stability(model).stable
+
+
+def test_realistic_linear_prediction_of_a_pose_step_matches_the_nonlinear_loop(realistic_linear):
+    """A 0.1 mm knock of the object (the estimator not told) evolves as A^k predicts, within 5 %, over 0.3 s."""
+    from cybhand_drake.analysis.linearize import grasp_perturbation, nonlinear_response
+
+    loop, op, model = realistic_linear
+    dp = 1e-4 * np.array([0.6, -0.5, 0.62]) / np.linalg.norm([0.6, -0.5, 0.62])
+    xi0 = grasp_perturbation(loop, op.x, dp, np.zeros(3))
+    periods = 10
+    nonlinear = nonlinear_response(loop, op, xi0, periods) @ model.C.T
+    predicted = model.predict(xi0, periods)
+    assert np.abs(nonlinear[:, :3]).max() > 0.5 * np.abs(dp).max()
+    assert np.abs(nonlinear[:, :3] - predicted[:, :3]).max() <= 0.05 * np.linalg.norm(dp)
+
+
+def test_a_latency_the_linear_model_calls_unstable_drops_the_object():
+    """The ideal gains with the realistic sensing and delays: unstable by the model, and in simulation."""
+    from cybhand_drake.analysis.linearize import build_linearization_loop, linearize
+    from cybhand_drake.analysis.stability import analyse_stability
+
+    config = dataclasses.replace(resolve_scenario("realistic"), gains=ScenarioConfig().gains)
+    with pytest.warns(Warning):
+        report = analyse_stability(linearize(build_linearization_loop(config)))
+    assert not report.stable and report.dominant_modes[0].rate > 1.0  # grows faster than e per second
+    result = simulate(build_closed_loop(dataclasses.replace(config, simulation=SimulationConfig(duration=1.0))))
+    assert result.status == "object_dropped"

@@ -162,7 +162,7 @@ def closed_loop_step(diagram, context, x, period: float | None = None) -> np.nda
         period: None for a loop whose updates share one period (one
             ``EvalUniquePeriodicDiscreteUpdate``); else the common period [s] of a
             multi-rate loop, which the diagram's Simulator runs through from the
-            context's time (a whole multiple of it).
+            context's time (a whole multiple of it), leaving the context one period later.
 
     Returns:
         x_{k+1}, same layout as x: plant (q, v), the controller integrals, the rest.
@@ -174,9 +174,7 @@ def closed_loop_step(diagram, context, x, period: float | None = None) -> np.nda
     t0 = context.get_time()
     simulator = Simulator_[AutoDiffXd if isinstance(t0, AutoDiffXd) else float](diagram, context)
     simulator.AdvanceTo(values_of(t0) + period)
-    x_next = discrete_state(context)
-    context.SetTime(t0)
-    return x_next
+    return discrete_state(context)
 
 
 def _period(loop: ClosedLoop) -> float | None:
@@ -537,10 +535,14 @@ def linearize(
     seeded = InitializeAutoDiff(np.zeros(n + m))[:, 0]
     xi, w = seeded[:n], seeded[n:]
     _fix_inputs(diagram_ad, context, {input: w})
-    x_next = closed_loop_step(diagram_ad, context, tangent_to_state(loop, op.x, xi), _period(loop))
+    x_seeded = tangent_to_state(loop, op.x, xi)
+    x_next = closed_loop_step(diagram_ad, context, x_seeded, _period(loop))
     AB = ExtractGradient(state_to_tangent(loop, op.x, x_next))
     A, B = AB[:, :n], AB[:, n:]
     if rows is None:
+        # The output at x*, not where a multi-rate step left the context.
+        context.SetTime(op.t)
+        set_discrete_state(context, x_seeded)
         CD = ExtractGradient(diagram_ad.GetOutputPort("joint_torque").Eval(context))
         C, D = CD[:, :n], CD[:, n:]
     else:
@@ -601,8 +603,12 @@ def nonlinear_response(loop: ClosedLoop, operating_point: OperatingPoint, xi0, s
     context.SetTime(operating_point.t)
     x_star = operating_point.x
     nominal, perturbed, difference = x_star.copy(), tangent_to_state(loop, x_star, np.asarray(xi0, float)), []
-    for _ in range(steps + 1):
+    period = loop_period(loop.config)
+    for k in range(steps + 1):
         difference.append(state_to_tangent(loop, x_star, perturbed) - state_to_tangent(loop, x_star, nominal))
+        # Both runs step from the same time (the camera stamps its frames with it).
+        context.SetTime(operating_point.t + k * period)
         nominal = closed_loop_step(diagram, context, nominal, _period(loop))
+        context.SetTime(operating_point.t + k * period)
         perturbed = closed_loop_step(diagram, context, perturbed, _period(loop))
     return np.array(difference)

@@ -16,12 +16,13 @@
 #   limit, 0.3 N m, also holds); 50 Hz motors; control at 333 Hz (the Allegro
 #   controller's 3 ms loop) with one period of command delay.
 #
-# Gains: chosen with cybhand linearize over a Kp × Kd grid on this scenario (the
-# README's "The realistic scenario" says how).
+# Gains: from this scenario's linearisation over a Kp × Kd grid (Ki = 2 Kp) with its
+# delays and with one control period more (benchmarks/realistic_gains.py): of the
+# pairs stable as shipped, the one closest to stable with the extra delay.
 gains:
-  kp: 3000.0
+  kp: 1000.0
   kd: 100.0
-  ki: 5000.0
+  ki: 2000.0
   force_integral_gain: 20.0
 uncertainty:
   object_mass_scale: 1.3
