@@ -375,7 +375,7 @@ class ActuationConfig:
     """Between the controller's torque and the joints (by default: none of it).
 
     Attributes:
-        torque_limit: largest torque a motor gives [N m]; 0: none beyond the SDF's
+        torque_limit: largest torque a motor gives [N m]; None: none beyond the SDF's
             effort limits. The plant also clamps at the SDF's ``<effort>``.
         bandwidth_hz: first-order lag of each motor (torque follows the command with
             time constant 1 / (2π f)) [Hz]; 0: none.
@@ -385,13 +385,14 @@ class ActuationConfig:
         delay_steps: commands reach the motors this many control periods late.
     """
 
-    torque_limit: float = 0.0
+    torque_limit: float | None = None
     bandwidth_hz: float = 0.0
     control_period: float | None = None
     delay_steps: int = 0
 
     def __post_init__(self):
-        _finite("actuation.torque_limit", self.torque_limit, nonnegative=True)
+        if self.torque_limit is not None:
+            _finite("actuation.torque_limit", self.torque_limit, positive=True)
         _finite("actuation.bandwidth_hz", self.bandwidth_hz, nonnegative=True)
         if self.control_period is not None:
             _finite("actuation.control_period", self.control_period, positive=True)

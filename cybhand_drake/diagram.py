@@ -40,7 +40,15 @@ from cybhand_drake.systems.disturbance import ObjectPush
 from cybhand_drake.systems.mapper import AnalyticMapper
 from cybhand_drake.systems.trajectory import SinusoidReference, trajectory_source
 
-__all__ = ["ClosedLoop", "build_closed_loop", "add_object_push", "make_hand", "make_mapper", "LOGGED_SIGNALS"]
+__all__ = [
+    "ClosedLoop",
+    "build_closed_loop",
+    "add_object_push",
+    "insert_system",
+    "make_hand",
+    "make_mapper",
+    "LOGGED_SIGNALS",
+]
 
 #: Logged signals besides the plant's state, the state the controller sees and the
 #: commanded and applied torques: name → (system attribute, output port name).
@@ -282,3 +290,46 @@ def add_object_push(loop: ClosedLoop, f_W, start: float, duration: float) -> Obj
     push = loop.builder.AddNamedSystem("object_push", ObjectPush(body, f_W, start, duration))
     loop.builder.Connect(push.get_output_port(), loop.plant.get_applied_spatial_force_input_port())
     return push
+
+
+def insert_system(loop: ClosedLoop, system, *inputs: tuple[str, str], name: str | None = None):
+    """Put ``system`` (one vector input, one vector output) on the signal that feeds the given inputs.
+
+    A sensor or actuator model of one's own goes into the loop so: whatever feeds
+    the first named input now feeds ``system``, and ``system`` feeds every named input
+    instead. For example ``insert_system(loop, MyEncoderBias(), ("mapper", "plant_state"),
+    ("controller", "plant_state"))`` puts a model of one's own between what the
+    controller sees and the controller; ``("joint_torque_to_actuation", "u0")`` between
+    the motors and the plant. The loggers keep logging what they logged.
+
+    Args:
+        loop: a loop not yet built (``build_closed_loop(config, build=False)``).
+        inputs: (system name, input port name) pairs, all fed by the same output.
+
+    Returns:
+        the added system.
+
+    Raises:
+        ConfigError: the loop is built, an input is unknown, or the inputs are fed by different outputs.
+    """
+    builder = loop.builder
+    if builder is None:
+        raise ConfigError("the loop is already built: make it with build_closed_loop(config, build=False)")
+    sources = builder.connection_map()
+    ports = []
+    for owner, port_name in inputs:
+        try:
+            port = builder.GetSubsystemByName(owner).GetInputPort(port_name)
+        except RuntimeError:
+            raise ConfigError(f"the loop has no input {owner}.{port_name}") from None
+        ports.append(port)
+    feeding = {sources[(p.get_system(), p.get_index())] for p in ports}
+    if len(feeding) != 1:
+        raise ConfigError(f"the inputs {list(inputs)} are not fed by one signal")
+    (source, index), = feeding
+    added = builder.AddNamedSystem(name or system.get_name() or "inserted", system)
+    builder.Connect(source.get_output_port(index), added.get_input_port(0))
+    for port in ports:
+        builder.Disconnect(source.get_output_port(index), port)
+        builder.Connect(added.get_output_port(0), port)
+    return added

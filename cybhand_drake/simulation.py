@@ -380,7 +380,7 @@ def saturated_fraction(loop: ClosedLoop, context) -> float | None:
     effort = np.array([plant.get_joint_actuator(a).effort_limit() for a in plant.GetJointActuatorIndices()])
     B = plant.MakeActuationMatrix()[loop.hand.hand_v, :]
     limit = B @ effort  # per joint, in the hand's order
-    if loop.config.actuation.torque_limit > 0:
+    if loop.config.actuation.torque_limit is not None:
         limit = np.minimum(limit, loop.config.actuation.torque_limit)
     return float(np.mean(np.any(commanded >= limit[:, None] * (1 - 1e-9), axis=0)))
 

@@ -99,7 +99,8 @@ def test_camera_frames_reach_the_estimator_the_latency_late():
         ({"sensing": {"camera_latency_s": -0.01}}, "sensing.camera_latency_s"),
         ({"actuation": {"control_period": 0.0025}}, "not a whole multiple of the plant step"),
         ({"sensing": {"object_pose_source": "lidar"}}, "sensing.object_pose_source"),
-        ({"actuation": {"torque_limit": 0.0, "delay_steps": -1}}, "actuation.delay_steps"),
+        ({"actuation": {"delay_steps": -1}}, "actuation.delay_steps"),
+        ({"actuation": {"torque_limit": 0.0}}, "actuation.torque_limit must be positive"),
         ({"sensing": {"object_pose_source": "camera", "camera_latency_s": 0.015}}, "whole number of camera frames"),
     ],
 )
@@ -177,3 +178,21 @@ def test_a_latency_the_linear_model_calls_unstable_drops_the_object():
     assert not report.stable and report.dominant_modes[0].rate > 1.0  # grows faster than e per second
     result = simulate(build_closed_loop(dataclasses.replace(config, simulation=SimulationConfig(duration=1.0))))
     assert result.status == "object_dropped"
+
+
+def test_a_sensor_model_of_ones_own_goes_between_what_the_controller_sees_and_the_controller():
+    from pydrake.systems.primitives import Gain
+
+    from cybhand_drake.diagram import insert_system
+
+    loop = build_closed_loop(ScenarioConfig(simulation=SHORT), build=False)
+    # A state "sensor" that reads every value 1 % high (a miscalibrated one): the grasp must notice.
+    nx = loop.hand.nq + loop.hand.nv
+    insert_system(loop, Gain(1.01, nx), ("mapper", "plant_state"), ("controller", "plant_state"), name="miscalibrated")
+    loop.build()
+    assert loop.diagram.GetSubsystemByName("miscalibrated")
+    metrics = simulate(loop).metrics
+    ideal = simulate(build_closed_loop(ScenarioConfig(simulation=SHORT))).metrics
+    assert metrics["status"] != "ok" or metrics["rms_position_error_m"] > 100 * ideal["rms_position_error_m"]
+    with pytest.raises(ConfigError, match="no input mapper.nothing"):
+        insert_system(build_closed_loop(ScenarioConfig(), build=False), Gain(1.0, nx), ("mapper", "nothing"))

@@ -63,7 +63,7 @@ def add_actuation(builder, config: ScenarioConfig, torque_port):
         )
         builder.Connect(applied, motors.get_input_port())
         applied = motors.get_output_port()
-    if actuation.torque_limit > 0:
+    if actuation.torque_limit is not None:
         limit = np.full(12, actuation.torque_limit)
         saturation = builder.AddNamedSystem("torque_limit", Saturation(-limit, limit))
         builder.Connect(applied, saturation.get_input_port())
