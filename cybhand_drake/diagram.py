@@ -82,6 +82,8 @@ class ClosedLoop:
         mapper, controller, sensor: the LeafSystems.
         initial_q: the simulated plant's positions at the start (the grasp, with the
             fingers of a perturbed plant placed on their planned contacts).
+        initial_states: {system name: its discrete state at the start} for C++ sensor
+            systems that must not start at zero.
         perturbation: the run's random draws of the uncertainty (link-length errors,
             encoder offsets), for the record.
         loggers: name → VectorLogSink: "state", "measured_state" (what the controller
@@ -101,6 +103,7 @@ class ClosedLoop:
     controller: object
     sensor: object
     initial_q: np.ndarray | None = None
+    initial_states: dict = field(default_factory=dict)
     perturbation: dict = field(default_factory=dict)
     loggers: dict[str, VectorLogSink] = field(default_factory=dict)
     diagram: Diagram | None = None
@@ -129,7 +132,9 @@ class ClosedLoop:
         self.plant.SetPositionsAndVelocities(plant_context, x)
         actuators = []
         for system in self.diagram.GetSystems():
-            if hasattr(system, "set_initial_state"):
+            if system.get_name() in self.initial_states:
+                system.GetMyMutableContextFromRoot(context).SetDiscreteState(0, self.initial_states[system.get_name()])
+            elif hasattr(system, "set_initial_state"):
                 system.set_initial_state(system.GetMyMutableContextFromRoot(context), x)
             elif system.get_name() in ACTUATOR_STATES:
                 actuators.append(system)
@@ -216,7 +221,8 @@ def build_closed_loop(
 
     state = plant.get_state_output_port()
     offsets = draw_joint_offsets(config.uncertainty, config.seed)
-    measured = add_sensing(builder, config, plant, hand, grasp, offsets, noise)
+    initial_states = {}
+    measured = add_sensing(builder, config, plant, hand, grasp, offsets, initial_states, noise)
     builder.Connect(measured, mapper.GetInputPort("plant_state"))
     builder.Connect(measured, controller.GetInputPort("plant_state"))
     for port in ("object_pose_desired", "object_pose_rate_desired", "object_pose_acceleration_desired"):
@@ -252,6 +258,7 @@ def build_closed_loop(
         controller=controller,
         sensor=sensor,
         initial_q=initial_q,
+        initial_states=initial_states,
         perturbation={"link_length_error": draw_link_length_errors(config.uncertainty, config.seed).tolist(),
                       "joint_offset_rad": offsets.tolist()},  # fmt: skip
     )

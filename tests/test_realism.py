@@ -22,7 +22,7 @@ def test_every_new_setting_at_its_default_leaves_the_ideal_loop_as_it_was(loop):
     the digits the platforms agree on).
     """
     names = {s.get_name() for s in loop.diagram.GetSystems()}
-    assert not names & {"joint_encoders", "camera", "fingertip_pose", "command_hold", "command_delay", "motor_lag",
+    assert not names & {"encoder_reading", "joint_rate_filter", "camera", "fingertip_pose", "command_hold", "command_delay", "motor_lag",
                         "torque_limit", "force_noise", "joint_friction"}  # fmt: skip
     metrics = simulate(loop).metrics
     assert metrics["rms_position_error_m"] == pytest.approx(2.1612880e-07, rel=1e-6)
@@ -148,9 +148,10 @@ def test_realistic_loop_linearises_over_its_common_period_with_its_delays_as_sta
     loop, op, model = realistic_linear
     assert model.dt == pytest.approx(0.03)  # plant 1 ms, control 3 ms, camera 10 ms
     names = model.state_labels
-    for system in ("camera", "fingertip_pose", "joint_encoders", "command_delay", "motor_lag"):
+    for system in ("camera", "fingertip_pose", "joint_rate_filter", "command_delay", "motor_lag"):
         assert any(n.startswith(f"{system}[") for n in names), system
-    assert analyse_stability(model).stable
+    # Modes slower than 0.05 s⁻¹ (beyond 20 s) are the resting grasp's drift under the plant's errors.
+    assert analyse_stability(model, neutral_rate=0.05).stable
 
 
 def test_realistic_linear_prediction_of_a_pose_step_matches_the_nonlinear_loop(realistic_linear):

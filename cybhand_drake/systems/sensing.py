@@ -1,25 +1,25 @@
-"""What the controller sees of the hand and the object: encoders and a camera.
+"""What the controller sees of the hand and the object: encoders, a camera, an estimator.
 
 With every sensing setting at its default the controller reads the plant's state
 itself and none of these systems is in the loop. Otherwise
 :func:`cybhand_drake.diagram.build_closed_loop` assembles the state the controller and
 the mapper read, in the plant's own layout (q_h, quaternion, p_WO, Θ̇_h, ω_WO, v_WO),
-from these parts:
+from these parts (:func:`add_sensing`):
 
-- :class:`JointEncoders`: Θ_h + zero offset + white noise, rounded to the encoder
-  step; the joint rates as the encoder readings' finite differences through a
-  first-order low-pass filter (or the true rates);
-- :class:`ObjectPoseCamera`: the object's pose sampled at the camera's frame rate with
-  position and rotation noise, delivered ``camera_latency_s`` late and held; its twist
-  from consecutive delivered frames through the same low-pass filter;
-- the true object pose and twist, or the true joint rates, where no sensor is
+- encoders, in C++ but for the rounding: Θ_h + zero offset + white noise, rounded to
+  the encoder step (:class:`Quantiser`); the joint rates as the readings' finite
+  differences through a first-order low-pass (:func:`rate_filter`), or the true rates;
+- :class:`FingertipPoseEstimator`: the object's pose and twist from the measured joint
+  motion, with :class:`ObjectPoseCamera`'s late, noisy frames correcting it when the
+  scenario has a camera;
+- the true object pose and twist, or the true joint angles or rates, where no sensor is
   configured, selected from the plant's state by C++ gains.
 
-Each is sampled at the control period (the camera at its frame period) and updated
-by one periodic event. Noise comes from Drake's ``RandomSource`` (unit Gaussian, C++)
-on an input port, seeded per run (:func:`cybhand_drake.simulation.simulate`), and is
+The encoders' noise is sampled at the control period and the estimator updates at it;
+the camera takes frames at its frame period. Noise comes from Drake's ``RandomSource``
+(unit Gaussian, C++), seeded per run (:func:`cybhand_drake.simulation.simulate`), and is
 left out when a loop is built for linearisation, as is the encoders' rounding (whose
-derivative is zero almost everywhere). Both systems exist in float and AutoDiffXd.
+derivative is zero almost everywhere). The Python systems exist in float and AutoDiffXd.
 """
 
 from __future__ import annotations
@@ -28,8 +28,9 @@ import math
 
 import numpy as np
 from pydrake.common import RandomDistribution
-from pydrake.systems.framework import BasicVector_, LeafSystem_
-from pydrake.systems.primitives import Adder, ConstantVectorSource, MatrixGain, Multiplexer, RandomSource
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector_, LeafSystem_, ValueProducer
+from pydrake.systems.primitives import Adder, ConstantVectorSource, Gain, LinearSystem, MatrixGain, Multiplexer, RandomSource
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from cybhand_drake.grasp_math import grasp_map, quaternion_error, solve
@@ -37,8 +38,9 @@ from cybhand_drake.kernels import finger_kinematics, grasp_contacts
 from cybhand_drake.systems._scalar import SCALARS, as_scalar, elements, values_of
 
 __all__ = [
-    "JointEncoders",
-    "JointEncoders_",
+    "Quantiser",
+    "Quantiser_",
+    "rate_filter",
     "ObjectPoseCamera",
     "ObjectPoseCamera_",
     "FingertipPoseEstimator",
@@ -55,85 +57,49 @@ def filter_pole(cutoff_hz: float, period: float) -> float:
     return math.exp(-2 * math.pi * cutoff_hz * period) if cutoff_hz > 0 else 0.0
 
 
-@TemplateSystem.define("JointEncoders_", T_list=SCALARS)
-def JointEncoders_(T):
+@TemplateSystem.define("Quantiser_", T_list=SCALARS)
+def Quantiser_(T):
     class Impl(LeafSystem_[T]):
-        """Joint encoders and the joint-rate estimate from their readings.
+        """y = step · round(u / step): an encoder's resolution (in AutoDiffXd the identity, its describing gain).
 
         Args:
-            nq, nv: plant positions and velocities; the hand's 12 joints are the first of each.
-            period: sampling period h [s] (the control period).
-            offsets: (12,) zero offsets [rad]: the encoders read Θ + offset.
-            noise: σ of the reading noise [rad]; > 0 declares the ``noise`` input.
-            resolution: encoder step [rad] (readings rounded to it, in float); 0: none.
-            filter_hz: cut-off f of the rate filter [Hz]; 0: the true rates are passed on.
-
-        Input ports: ``plant_state`` (nq + nv); ``noise`` (12, unit Gaussian) if noise > 0.
-        Output ports: ``joint_angles`` (12) [rad], ``joint_rates`` (12) [rad/s].
-
-        The reading at a sample is the output itself (no delay); the rate is
-        r_k = a r_{k−1} + (1 − a)(θ_k − θ_{k−1}) / h with a = exp(−2π f h). Discrete
-        state: the last reading θ_{k−1} (12), then r_{k−1} (12);
-        :meth:`set_initial_state` starts the filter at rest on the first reading.
+            size: length of u and y; step: the resolution [rad].
         """
 
-        def _construct(self, nq, nv, period, offsets, noise=0.0, resolution=0.0, filter_hz=0.0, converter=None):
+        def _construct(self, size: int, step: float, converter=None):
             LeafSystem_[T].__init__(self, converter)
-            self._args = (nq, nv, period, offsets, noise, resolution, filter_hz)
-            self._nq = nq
-            self._period = period
-            self._offsets = np.asarray(offsets, float)
-            self._noise, self._resolution = noise, resolution
-            self._pole = filter_pole(filter_hz, period)
-            self._filtered = filter_hz > 0
-            self._state_port = self.DeclareVectorInputPort("plant_state", nq + nv)
-            self._noise_port = self.DeclareVectorInputPort("noise", 12) if noise > 0 else None
-            self._memory = self.DeclareDiscreteState(24)  # θ_{k−1}, r_{k−1}
-            self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
-            inputs = {self._state_port.ticket()} | ({self._noise_port.ticket()} if noise > 0 else set())
-            self.DeclareVectorOutputPort("joint_angles", 12, self._calc_angles, inputs)
-            self.DeclareVectorOutputPort("joint_rates", 12, self._calc_rates, inputs | {self.xd_ticket()})
+            self._args = (size, step)
+            self._step = step
+            self._input = self.DeclareVectorInputPort("u", size)
+            self.DeclareVectorOutputPort("y", size, self._calc, {self._input.ticket()})
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, *other._args, converter=converter)
 
-        def reading(self, context):
-            """(12,) the encoders' reading now [rad]."""
-            x = self._state_port.Eval(context)
-            theta = x[:12] + self._offsets
-            if self._noise_port is not None:
-                theta = theta + self._noise * self._noise_port.Eval(context)
-            if self._resolution > 0 and T is float:
-                theta = np.round(theta / self._resolution) * self._resolution
-            return theta
-
-        def rates(self, context):
-            """(12,) the joint-rate estimate now [rad/s]."""
-            if not self._filtered:
-                return self._state_port.Eval(context)[self._nq : self._nq + 12]
-            memory = context.get_discrete_state(self._memory).CopyToVector()
-            theta = self.reading(context)
-            a = self._pole
-            return a * memory[12:24] + ((1.0 - a) / self._period) * (theta - memory[:12])
-
-        def _calc_angles(self, context, output: BasicVector_[T]):
-            output.SetFromVector(as_scalar(self.reading(context), T))
-
-        def _calc_rates(self, context, output: BasicVector_[T]):
-            output.SetFromVector(as_scalar(self.rates(context), T))
-
-        def _update(self, context, discrete_state):
-            discrete_state.set_value(self._memory, np.concatenate([self.reading(context), self.rates(context)]))
-
-        def set_initial_state(self, context, x) -> None:
-            """Start at rest on the noise-free reading of plant state x (a context of this system)."""
-            theta = np.asarray(x[:12], float) + self._offsets
-            context.SetDiscreteState(self._memory, np.r_[theta, np.zeros(12)])
+        def _calc(self, context, output: BasicVector_[T]):
+            u = self._input.Eval(context)
+            output.SetFromVector(np.round(u / self._step) * self._step if T is float else u)
 
     return Impl
 
 
-JointEncoders = JointEncoders_[None]
+Quantiser = Quantiser_[None]
+
+
+def rate_filter(cutoff_hz: float, period: float, size: int = 12) -> LinearSystem:
+    """The joint-rate estimate from encoder readings θ_k, a discrete C++ LinearSystem of period h.
+
+    r_k = a r_{k−1} + (1 − a)(θ_k − θ_{k−1}) / h with a = exp(−2π f h): the finite
+    difference through a first-order low-pass of cut-off f [Hz]. State (θ_{k−1}, r_{k−1});
+    the output r_k has direct feedthrough of θ_k, so the estimate uses the reading of its
+    own sample.
+    """
+    a, g = filter_pole(cutoff_hz, period), (1.0 - filter_pole(cutoff_hz, period)) / period
+    I, Z = np.eye(size), np.zeros((size, size))
+    A = np.block([[Z, Z], [-g * I, a * I]])
+    B = np.vstack([I, g * I])
+    C = np.hstack([-g * I, a * I])
+    return LinearSystem(A, B, C, g * I, period)
 
 
 def _quaternion_product(a, b):
@@ -270,13 +236,15 @@ def _select(builder, name: str, state, rows) -> object:
     return gain.get_output_port()
 
 
-def add_sensing(builder, config, plant, hand, grasp, offsets, noise: bool = True):
+def add_sensing(builder, config, plant, hand, grasp, offsets, initial_states: dict, noise: bool = True):
     """Add the scenario's sensors between ``plant`` and the controller; return the port of what it sees.
 
     Args:
         config: the scenario (its ``sensing`` section, the control period).
         hand: the controller's HandModel (the plant's state layout); grasp: the planned grasp.
         offsets: (12,) encoder zero offsets [rad] (:func:`draw_joint_offsets`).
+        initial_states: filled with {system name: discrete state at the start} for the
+            C++ systems added here that need one (the rate filter at rest).
         noise: add the noise sources (False for linearisation).
 
     Returns:
@@ -291,22 +259,39 @@ def add_sensing(builder, config, plant, hand, grasp, offsets, noise: bool = True
     nq, nv = hand.nq, hand.nv
     period = config.control_period
     pose_q = np.r_[hand.object_quaternion_q, hand.object_position_q]
+    x0 = np.r_[grasp.q, np.zeros(nv)]
     twist_v = nq + np.r_[hand.object_angular_v, hand.object_linear_v]
     if encoders:
+        # θ + offset + σ n, rounded to the encoder step: C++ but for the rounding.
+        terms = [_select(builder, "true_joint_angles", state, hand.hand_q),
+                 builder.AddNamedSystem("encoder_offsets", ConstantVectorSource(offsets)).get_output_port()]  # fmt: skip
         sigma = sensing.joint_angle_noise if noise else 0.0
-        system = builder.AddNamedSystem("joint_encoders", JointEncoders(
-            nq, nv, period, offsets, sigma, sensing.joint_angle_resolution, sensing.velocity_filter_hz))  # fmt: skip
-        builder.Connect(state, system.GetInputPort("plant_state"))
         if sigma > 0:
-            builder.Connect(_unit_noise(builder, "encoder_noise", 12, period), system.GetInputPort("noise"))
-        angles, rates = system.GetOutputPort("joint_angles"), system.GetOutputPort("joint_rates")
+            scaled = builder.AddNamedSystem("encoder_noise_gain", Gain(sigma, 12))
+            builder.Connect(_unit_noise(builder, "encoder_noise", 12, period), scaled.get_input_port())
+            terms.append(scaled.get_output_port())
+        reading = builder.AddNamedSystem("encoder_reading", Adder(len(terms), 12))
+        for i, port in enumerate(terms):
+            builder.Connect(port, reading.get_input_port(i))
+        angles = reading.get_output_port()
+        if sensing.joint_angle_resolution > 0:
+            quantiser = builder.AddNamedSystem("encoder_resolution", Quantiser(12, sensing.joint_angle_resolution))
+            builder.Connect(angles, quantiser.get_input_port())
+            angles = quantiser.get_output_port()
+        if sensing.velocity_filter_hz > 0:
+            rates_system = builder.AddNamedSystem("joint_rate_filter", rate_filter(sensing.velocity_filter_hz, period))
+            builder.Connect(angles, rates_system.get_input_port())
+            rates = rates_system.get_output_port()
+            # At rest on the first (noise-free) reading.
+            initial_states["joint_rate_filter"] = np.r_[np.asarray(x0[hand.hand_q]) + offsets, np.zeros(12)]
+        else:
+            rates = _select(builder, "true_joint_rates", state, nq + hand.hand_v)
     else:
         angles = _select(builder, "true_joint_angles", state, hand.hand_q)
         rates = _select(builder, "true_joint_rates", state, nq + hand.hand_v)
     if sensing.object_pose_source in ("camera", "fingertips"):
         camera_on = sensing.object_pose_source == "camera"
         frame = 1.0 / sensing.camera_rate_hz
-        x0 = np.r_[grasp.q, np.zeros(nv)]
         estimator = builder.AddNamedSystem("fingertip_pose", FingertipPoseEstimator(
             hand, x0, period, frame, sensing.camera_fusion_hz if camera_on else 0.0))  # fmt: skip
         joints = builder.AddNamedSystem("measured_joints", Multiplexer([12, 7, 12, 6]))
@@ -413,8 +398,13 @@ def FingertipPoseEstimator_(T):
                 self._frame_time = self.DeclareVectorInputPort("frame_time", 1)
             self._memory = self.DeclareDiscreteState(8)
             self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+            self._twist = self.DeclareCacheEntry(
+                "twist",
+                ValueProducer(allocate=lambda: AbstractValue.Make(None), calc=lambda c, v: v.set_value(self.twist(c))),
+                {self.xd_ticket(), self._state_port.ticket()},
+            )
             self.DeclareVectorOutputPort("object_pose", 7, self._calc_pose, {self.xd_ticket()})
-            self.DeclareVectorOutputPort("object_twist", 6, self._calc_twist, {self.xd_ticket(), self._state_port.ticket()})
+            self.DeclareVectorOutputPort("object_twist", 6, self._calc_twist, {self._twist.ticket()})
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, *other._args, converter=converter)
@@ -442,11 +432,11 @@ def FingertipPoseEstimator_(T):
             output.SetFromVector(context.get_discrete_state(self._memory).CopyToVector()[:7])
 
         def _calc_twist(self, context, output: BasicVector_[T]):
-            output.SetFromVector(as_scalar(self.twist(context), T))
+            output.SetFromVector(as_scalar(self._twist.Eval(context), T))
 
         def _update(self, context, discrete_state):
             memory = context.get_discrete_state(self._memory).CopyToVector()
-            omega_v = self.twist(context)
+            omega_v = self._twist.Eval(context)
             h = self._period
             quaternion = _quaternion_product(_small_rotation(h * omega_v[:3]), memory[:4])
             position = memory[4:7] + h * omega_v[3:]
