@@ -31,10 +31,12 @@ __all__ = [
     "UncertaintyConfig",
     "SensingConfig",
     "ActuationConfig",
+    "FaultConfig",
     "ScenarioConfig",
     "PatternConfig",
     "TrainingConfig",
     "PAPER_AMPLITUDE",
+    "FAULT_KINDS",
     "load_scenario",
 ]
 
@@ -47,6 +49,18 @@ POSE_SOURCES = ("true", "camera", "fingertips")
 FEATURE_SETS = ("joint", "eq14")
 ARCHITECTURES = ("bilinear", "mlp")
 OPTIMISERS = ("adam", "sgd")
+#: Fault kind → the settings it needs besides ``start`` (``duration`` is optional for every kind).
+FAULT_SETTINGS = {
+    "camera_dropout": (),
+    "encoder_dropout": (),
+    "force_sensor_stuck": ("finger",),
+    "force_sensor_zero": ("finger",),
+    "finger_limp": ("finger",),
+    "push": ("force",),
+    "mass_change": ("scale",),
+}
+FAULT_KINDS = tuple(FAULT_SETTINGS)
+_SETTING_TEXT = {"finger": "finger (1–4)", "force": "force [fx, fy, fz] in N", "scale": "scale (mass after / before)"}
 
 
 #: Seeds are whole numbers in [0, SEED_LIMIT) (what every random generator used here takes).
@@ -399,6 +413,90 @@ class ActuationConfig:
 
 
 @dataclass(frozen=True)
+class FaultConfig:
+    """One fault of the hand or of the world around it, from ``start`` for ``duration``.
+
+    What each kind does in the loop is :mod:`cybhand_drake.systems.faults`.
+
+    Attributes:
+        kind: one of :data:`FAULT_KINDS`: "camera_dropout", "encoder_dropout" (the
+            camera's or the encoders' readings freeze at their last values),
+            "force_sensor_stuck" (one finger's measured force freezes),
+            "force_sensor_zero" (it reads zero), "finger_limp" (one finger's motors
+            give no torque), "push" (a force on the object), "mass_change" (the
+            object's mass jumps).
+        start: when the fault begins [s].
+        duration: how long it lasts [s]; None: for good.
+        finger: the finger, 1–4 (force_sensor_stuck, force_sensor_zero, finger_limp only).
+        force: f_W, the force on the object's centre of mass, in W [N] (push only).
+        scale: simulated object mass after the jump / before it [-] (mass_change only);
+            the rotational inertia scales with it.
+    """
+
+    kind: str
+    start: float
+    duration: float | None = None
+    finger: int | None = None
+    force: tuple[float, float, float] | None = None
+    scale: float | None = None
+
+    def __post_init__(self):
+        kind = _choice("kind", self.kind, FAULT_KINDS)
+        _finite(f"{kind} start", self.start, nonnegative=True)
+        if self.duration is not None:
+            _finite(f"{kind} duration", self.duration, positive=True)
+        needs = FAULT_SETTINGS[kind]
+        for name in ("finger", "force", "scale"):
+            given = getattr(self, name) is not None
+            if name in needs and not given:
+                raise ConfigError(f"a {kind} fault needs {_SETTING_TEXT[name]}")
+            if given and name not in needs:
+                raise ConfigError(f"{name} is not a setting of a {kind} fault (it takes {('start', 'duration') + needs})")
+        if self.finger is not None:
+            _count(f"{kind} finger", self.finger, 1, 4)
+        if self.force is not None:
+            object.__setattr__(self, "force", _finite(f"{kind} force", self.force, size=3))
+        if self.scale is not None:
+            _finite(f"{kind} scale", self.scale, positive=True)
+
+    @property
+    def end(self) -> float:
+        """When the fault ends [s]: ``start + duration``, or ∞ for good."""
+        return math.inf if self.duration is None else self.start + self.duration
+
+    @classmethod
+    def from_dict(cls, data) -> "FaultConfig":
+        """Build from a mapping {kind, start, ...}; unknown or missing keys are an error."""
+        if not isinstance(data, dict):
+            raise ConfigError(f"a fault must be a mapping {{kind, start, ...}}, got {shown(data)}")
+        known = [f.name for f in dataclasses.fields(cls)]
+        unknown = set(data) - set(known)
+        if unknown:
+            raise ConfigError(f"unknown key(s) {sorted(unknown, key=str)}; expected {known}")
+        missing = [name for name in ("kind", "start") if name not in data]
+        if missing:
+            raise ConfigError(f"a fault needs {' and '.join(missing)}")
+        return cls(**data)
+
+
+def _faults(value) -> tuple[FaultConfig, ...]:
+    """The scenario's ``faults``: a list of fault mappings (or FaultConfigs); None for none."""
+    if value is None:
+        return ()
+    if not isinstance(value, (list, tuple)):
+        raise ConfigError(f"faults must be a list of faults {{kind, start, ...}}, got {shown(value)}")
+    faults = []
+    for i, entry in enumerate(value):
+        try:
+            faults.append(entry if isinstance(entry, FaultConfig) else FaultConfig.from_dict(entry))
+        except ConfigError as err:
+            raise ConfigError(f"faults[{i}]: {err}") from None
+        except (TypeError, ValueError) as err:
+            raise ConfigError(f"faults[{i}]: {err}") from None
+    return tuple(faults)
+
+
+@dataclass(frozen=True)
 class ScenarioConfig(_Serialisable):
     """A complete, reproducible scenario.
 
@@ -408,6 +506,7 @@ class ScenarioConfig(_Serialisable):
             trained network, see :mod:`cybhand_drake.learning.network`).
         checkpoint: the network checkpoint of the "neural" controller; None for the
             one the package ships.
+        faults: what goes wrong during the run (:class:`FaultConfig`); none by default.
         seed: seed for every random draw the scenario makes.
     """
 
@@ -421,6 +520,7 @@ class ScenarioConfig(_Serialisable):
     uncertainty: UncertaintyConfig = field(default_factory=UncertaintyConfig)
     sensing: SensingConfig = field(default_factory=SensingConfig)
     actuation: ActuationConfig = field(default_factory=ActuationConfig)
+    faults: tuple[FaultConfig, ...] = ()
     seed: int = 0
 
     def __post_init__(self):
@@ -451,6 +551,31 @@ class ScenarioConfig(_Serialisable):
                     f"sensing.camera_latency_s {self.sensing.camera_latency_s} s is not a whole number of camera frames "
                     f"({frame:g} s)"
                 )
+        object.__setattr__(self, "faults", _faults(self.faults))
+        self._check_faults()
+
+    def _check_faults(self) -> None:
+        """Refuse faults of sensors the scenario does not have, and more than one push."""
+        encoders = self.sensing.encoders or self.uncertainty.joint_offset_error > 0
+        for i, fault in enumerate(self.faults):
+            if fault.kind == "camera_dropout" and self.sensing.object_pose_source != "camera":
+                raise ConfigError(
+                    f"faults[{i}]: a camera_dropout needs a camera, but sensing.object_pose_source is "
+                    f"{self.sensing.object_pose_source!r}"
+                )
+            if fault.kind == "encoder_dropout" and not encoders:
+                raise ConfigError(
+                    f"faults[{i}]: an encoder_dropout needs encoders (sensing.joint_angle_noise, joint_angle_resolution, "
+                    "velocity_filter_hz or uncertainty.joint_offset_error), and this scenario senses the true joint angles"
+                )
+        if sum(fault.kind == "push" for fault in self.faults) > 1:
+            raise ConfigError("faults: at most one push (the plant has one applied-force input)")
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain nested dict (lists for tuples); a fault lists only the settings it has."""
+        data = super().to_dict()
+        data["faults"] = [{k: v for k, v in fault.items() if v is not None} for fault in data["faults"]]
+        return data
 
     @property
     def control_period(self) -> float:
@@ -474,6 +599,9 @@ class ScenarioConfig(_Serialisable):
             if key not in sections:
                 raise ConfigError(f"unknown scenario key {shown(key)}; expected one of {sorted(sections)}")
             sub = _SECTIONS.get(key)
+            if key == "faults":
+                kwargs[key] = _faults(value)
+                continue
             if sub is None:
                 kwargs[key] = value
                 continue
