@@ -618,7 +618,7 @@ def eq11(
     x, u_d, u_dot_d, u_ddot_d, motion, integral,
     X_PF, axis, X_MB, p_TipS, box, half_size,
     mass, com, inertia, reflected_inertia, gravity,
-    object_inertia, gains, joint_damping,
+    object_inertia, gains, joint_damping, active=None,
 ):  # fmt: skip
     """Every term of the controller's Eq. 11 at one set of inputs, stacked as :data:`TERMS`.
 
@@ -635,6 +635,10 @@ def eq11(
             :attr:`HandParameters.inertial`.
         gains: (20,) K_p, K_d, K_i (6 each), Z_i, squeeze force per finger [N].
         joint_damping: (12,) [N m s/rad].
+        active: None (every finger grasps), or (4,) 1 for a finger in the grasp and 0
+            for one out of it: G, G⁺ and P_η are then those of the fingers in it (a
+            finger out has zero columns in G, zero rows in G⁺ and zero rows and columns
+            in P_η), and its force φ_i and torque τ_i are zero.
 
     Returns:
         (396,) the terms of :data:`TERMS`, each flattened row-major.
@@ -653,8 +657,16 @@ def eq11(
         G[3, 3 * i + 1], G[3, 3 * i + 2] = -rz, ry
         G[4, 3 * i + 0], G[4, 3 * i + 2] = rz, -rx
         G[5, 3 * i + 0], G[5, 3 * i + 1] = -ry, rx
+    if active is not None:
+        for i in range(4):
+            if active[i] < 0.5:
+                G[:, 3 * i : 3 * i + 3] = 0.0
     G_pinv = _solve(G @ G.T, G).T.copy()
     P = np.eye(12) - G_pinv @ G
+    if active is not None:
+        for i in range(4):
+            if active[i] < 0.5:
+                P[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] = 0.0
     squeeze = gains[19]
     phi_cd = P @ (-squeeze * n_W.ravel())
 
@@ -696,6 +708,11 @@ def eq11(
     for i in range(4):  # κ_iᵀ φ_i, finger by finger
         for j in range(3):
             tau[3 * i + j] += kappa[i, 0, j] * phi[3 * i] + kappa[i, 1, j] * phi[3 * i + 1] + kappa[i, 2, j] * phi[3 * i + 2]
+    if active is not None:
+        for i in range(4):
+            if active[i] < 0.5:
+                phi[3 * i : 3 * i + 3] = 0.0
+                tau[3 * i : 3 * i + 3] = 0.0
 
     out[_E:_EDOT] = e
     out[_EDOT:_UDDOT] = e_dot

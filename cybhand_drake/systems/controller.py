@@ -28,6 +28,12 @@ would be read as a fingertip force). The simulated plant gives τ_c on a plain v
 port, so no system per step reads the contact results. The internal-force integral
 only reads φ_m in its update, so the torque output does not depend on the measured
 forces and the loop has no algebraic cycle.
+
+A controller made with ``finger_mask=True`` reads which fingers are in the grasp
+(``active_fingers``) and, while one is out of it, holds the object with the others:
+G, G⁺, P_η and φ_cd are those of the contacts it has, and the finger out of the grasp
+is given neither force nor torque. With every finger in, the terms are those above,
+bit for bit.
 """
 
 from __future__ import annotations
@@ -50,7 +56,7 @@ from cybhand_drake.grasp_math import (
 )
 from cybhand_drake.hand import HandModel, quaternion_to_rotation
 from cybhand_drake.kernels import TERM_SLICES, TERMS, TERMS_SIZE, TORQUE, eq11, integral_update, rpy_to_angular
-from cybhand_drake.systems._scalar import SCALARS, as_scalar
+from cybhand_drake.systems._scalar import SCALARS, as_scalar, values_of
 from cybhand_drake.systems.mapper import JOINT_MOTION_SIZE, split_joint_motion
 
 __all__ = ["ComputedTorqueController", "ComputedTorqueController_", "ControlTerms"]
@@ -102,13 +108,15 @@ def ComputedTorqueController_(T):
             gains: the PID and internal-force gains.
             squeeze_force: commanded normal force per finger [N].
             period: update period of the integral states [s] (the plant's time step).
+            finger_mask: declare the ``active_fingers`` input; without it every finger grasps.
 
         Input ports: ``plant_state`` (nq + nv), ``object_pose_desired`` (6: p_WO [m],
         roll-pitch-yaw [rad]), ``object_pose_rate_desired`` (6) and
         ``object_pose_acceleration_desired`` (6), its first and second time derivatives,
         ``joint_motion`` (84: N row-major, then b, from a mapper),
         ``joint_contact_torques`` (12, measured: the hand's joint torques caused by the
-        contacts [N m], in the hand's joint order).
+        contacts [N m], in the hand's joint order); with ``finger_mask``,
+        ``active_fingers`` (4: 1 for a finger in the grasp, 0 for one out of it).
 
         Output ports: ``control_terms`` (every term of Eq. 11 stacked as
         :data:`cybhand_drake.kernels.TERMS`, the torque last), ``joint_torque`` (12)
@@ -117,9 +125,10 @@ def ComputedTorqueController_(T):
         Discrete state: ∫e dt (6) [m s, rad s], then ∫(φ_cd − P_η φ_m) dt (12) [N s].
         """
 
-        def _construct(self, hand: HandModel, gains: GainsConfig, squeeze_force: float, period: float, converter=None):
+        def _construct(self, hand: HandModel, gains: GainsConfig, squeeze_force: float, period: float,
+                       finger_mask: bool = False, converter=None):  # fmt: skip
             LeafSystem_[T].__init__(self, converter)
-            self._args = (hand, gains, squeeze_force, period)
+            self._args = (hand, gains, squeeze_force, period, finger_mask)
             self._hand = hand.converted(T)
             self._rpy = RollPitchYaw_[T]  # looked up once: the template lookup costs more than the conversion
             self._kp = np.asarray(gains.kp)
@@ -143,6 +152,7 @@ def ComputedTorqueController_(T):
             self._acceleration_port = self.DeclareVectorInputPort("object_pose_acceleration_desired", 6)
             self._motion_port = self.DeclareVectorInputPort("joint_motion", JOINT_MOTION_SIZE)
             self._force_port = self.DeclareVectorInputPort("joint_contact_torques", 12)
+            self._active_port = self.DeclareVectorInputPort("active_fingers", 4) if finger_mask else None
             self._integral = self.DeclareDiscreteState(18)
             self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
             # One output port holds every term of Eq. 11 at the current inputs, stacked as
@@ -150,6 +160,8 @@ def ComputedTorqueController_(T):
             # integral update reads it, so per step the framework calls this system twice.
             # The measured forces enter the update only.
             inputs = [self._state_port, self._pose_port, self._velocity_port, self._acceleration_port, self._motion_port]
+            if finger_mask:
+                inputs.append(self._active_port)
             self._terms_port = self.DeclareVectorOutputPort(
                 "control_terms", TERMS_SIZE, self._calc_terms, {p.ticket() for p in inputs} | {self.xd_ticket()}
             )
@@ -180,23 +192,34 @@ def ComputedTorqueController_(T):
             u_d = self._pose_port.Eval(context)
             u_dot_d = self._velocity_port.Eval(context)
             u_ddot_d = self._acceleration_port.Eval(context)
+            active = None if self._active_port is None else values_of(self._active_port.Eval(context))
             if T is float:
                 integral = context.get_discrete_state(self._integral).get_value()
-                return eq11(x, u_d, u_dot_d, u_ddot_d, motion, integral, *self._kernel_args)
+                return eq11(x, u_d, u_dot_d, u_ddot_d, motion, integral, *self._kernel_args, active)
             integral = context.get_discrete_state(self._integral).CopyToVector()
-            terms = self._eq11_terms(x, u_d, u_dot_d, u_ddot_d, *split_joint_motion(motion), integral)
+            terms = self._eq11_terms(x, u_d, u_dot_d, u_ddot_d, *split_joint_motion(motion), integral, active)
             return np.concatenate([np.reshape(getattr(terms, name), -1) for name, _ in TERMS])
 
-        def _eq11_terms(self, x, u_d, u_dot_d, u_ddot_d, N, b, integral) -> ControlTerms:
-            """Eq. 11 in any scalar type, through Drake's kinematics (the compiled kernel's reference)."""
+        def _eq11_terms(self, x, u_d, u_dot_d, u_ddot_d, N, b, integral, active=None) -> ControlTerms:
+            """Eq. 11 in any scalar type, through Drake's kinematics (the compiled kernel's reference).
+
+            ``active``: None, or (4,) floats, 1 for a finger in the grasp and 0 for one out of it.
+            """
             hand = self._hand
             kinematics = hand.kinematics(x)
             plant, ctx, contacts = hand.plant, kinematics.context, kinematics.contacts
 
-            # Grasp map, its pseudo-inverse, null-space projector and commanded squeeze.
+            # Grasp map, its pseudo-inverse, null-space projector and commanded squeeze,
+            # of the fingers in the grasp (one out of it: zero columns of G, zero rows and
+            # columns of P_η).
             G = grasp_map(contacts.r)
+            grasping = None if active is None else np.repeat(np.asarray(active) >= 0.5, 3).astype(float)
+            if grasping is not None:
+                G = G * grasping
             G_pinv = right_pseudoinverse(G)
             P = null_space_projector(G, G_pinv)
+            if grasping is not None:
+                P = P - np.diag(1.0 - grasping)
             phi_cd = internal_force(contacts.n_W, self._squeeze, P)
 
             # Pose and twist errors.
@@ -226,6 +249,8 @@ def ComputedTorqueController_(T):
             # κ_hᵀ φ, finger by finger.
             contact_torque = (kappa.transpose(0, 2, 1) @ phi.reshape(4, 3, 1)).reshape(12)
             tau = inertial - gravity + hand.joint_damping * v_hand + contact_torque
+            if grasping is not None:
+                phi, tau = phi * grasping, tau * grasping
             return ControlTerms(
                 pose_error=e,
                 twist_error=e_dot,
