@@ -14,6 +14,10 @@ results for the logs and the drop check only.
 :func:`build_closed_loop` returns the diagram with handles to every part, so a
 script can add its own systems (a disturbance, another logger) before building, or
 use the finished diagram as it is; :func:`add_object_push` is such an addition.
+
+The scenario's faults (:mod:`cybhand_drake.systems.faults`) are gates after the
+sensors and the motors, a push, and timed events of the run; a scenario without
+faults has none of them.
 """
 
 from __future__ import annotations
@@ -37,6 +41,7 @@ from cybhand_drake.systems.sensing import add_force_noise, add_sensing, draw_joi
 from cybhand_drake.systems.contact_sensor import FingertipForceSensor
 from cybhand_drake.systems.controller import ComputedTorqueController
 from cybhand_drake.systems.disturbance import ObjectPush
+from cybhand_drake.systems.faults import add_channel_faults, add_sensor_dropouts, finger_active_source, mass_change_events
 from cybhand_drake.systems.mapper import AnalyticMapper
 from cybhand_drake.systems.trajectory import SinusoidReference, trajectory_source
 
@@ -79,6 +84,8 @@ class ClosedLoop:
         loggers: name → VectorLogSink: "state", "measured_state" (what the controller
             sees), "torque" (applied), "torque_commanded", "torque_control" (the command
             at every control update) and those of LOGGED_SIGNALS.
+        events: (time [s], action(root context)) the simulation runs at that time, in
+            time order (the scenario's mass changes).
     """
 
     config: ScenarioConfig
@@ -95,6 +102,7 @@ class ClosedLoop:
     initial_q: np.ndarray | None = None
     perturbation: dict = field(default_factory=dict)
     loggers: dict[str, VectorLogSink] = field(default_factory=dict)
+    events: list = field(default_factory=list)
     diagram: Diagram | None = None
 
     def build(self) -> "ClosedLoop":
@@ -199,7 +207,8 @@ def build_closed_loop(
     mapper = builder.AddNamedSystem("mapper", mapper if mapper is not None else make_mapper(config.controller, hand, config))
     controller = builder.AddNamedSystem(
         "controller",
-        ComputedTorqueController(hand, config.gains, config.grasp.squeeze_force, config.control_period),
+        ComputedTorqueController(hand, config.gains, config.grasp.squeeze_force, config.control_period,
+                                 finger_mask=any(fault.kind == "finger_limp" for fault in config.faults)),
     )
     sensor = builder.AddNamedSystem("fingertip_sensor", FingertipForceSensor(hand))
     # Joint torques are in velocity order; the plant's actuators are in declaration order.
@@ -221,11 +230,17 @@ def build_closed_loop(
         port = plant.get_generalized_contact_forces_output_port(plant.GetModelInstanceByName(finger))
         builder.Connect(port, contact_torques.get_input_port(i))
     measured_contact = add_force_noise(builder, config, hand, grasp, contact_torques.get_output_port(), noise)
+    measured_contact = add_channel_faults(builder, config.faults, "measured", measured_contact)
     builder.Connect(measured_contact, controller.GetInputPort("joint_contact_torques"))
     # The torque is the last part of the controller's stacked terms.
     torque = builder.AddNamedSystem("joint_torque", Demultiplexer([TORQUE.start, TORQUE.stop - TORQUE.start]))
     builder.Connect(controller.GetOutputPort("control_terms"), torque.get_input_port())
     commanded, applied = add_actuation(builder, config, torque.get_output_port(1))
+    applied = add_channel_faults(builder, config.faults, "applied", applied)
+    active = finger_active_source(builder, config.faults)
+    if active is not None:
+        builder.Connect(active, controller.GetInputPort("active_fingers"))
+    add_sensor_dropouts(builder, config.faults)
     builder.Connect(applied, to_actuation.get_input_port())
     builder.Connect(to_actuation.get_output_port(), plant.get_actuation_input_port())
     if config.uncertainty.joint_coulomb_friction > 0:
@@ -246,7 +261,11 @@ def build_closed_loop(
         initial_q=initial_q,
         perturbation={"link_length_error": draw_link_length_errors(config.uncertainty, config.seed).tolist(),
                       "joint_offset_rad": offsets.tolist()},  # fmt: skip
+        events=mass_change_events(plant, plant.get_body(hand.object_body.index()), config.faults),
     )
+    for fault in config.faults:
+        if fault.kind == "push":
+            add_object_push(loop, fault.force, fault.start, fault.end - fault.start)
     outputs = {
         "state": state,
         "measured_state": measured,
@@ -262,7 +281,7 @@ def build_closed_loop(
 
 
 def add_object_push(loop: ClosedLoop, f_W, start: float, duration: float) -> ObjectPush:
-    """Push the object with force f_W [N] (in W, at its centre of mass) from ``start`` for ``duration`` [s].
+    """Push the object with force f_W [N] (in W, at its centre of mass) from ``start`` for ``duration`` [s] (∞: for good).
 
     Adds an :class:`~cybhand_drake.systems.disturbance.ObjectPush` to a loop not yet
     built (``build_closed_loop(config, build=False)``) and connects it to the plant's

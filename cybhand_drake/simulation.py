@@ -87,7 +87,8 @@ def simulate(loop: ClosedLoop, duration: float | None = None, progress=None) -> 
     and with "object_dropped" when the object is further than ``drop_distance`` from
     where it should be or fewer than ``min_contacts`` fingertips press on it. A
     KeyboardInterrupt (Ctrl-C, or one that ``progress`` raises) stops it with
-    "interrupted". The message names the time and the cause, in one line.
+    "interrupted". The message names the time and the cause, in one line. The loop's
+    timed events (``loop.events``: the scenario's mass changes) run at their times.
 
     Args:
         loop: a built ClosedLoop.
@@ -109,10 +110,15 @@ def simulate(loop: ClosedLoop, duration: float | None = None, progress=None) -> 
     status, message = "ok", ""
     start = time.perf_counter()
     t = 0.0
+    events = list(loop.events)
     try:
         while t < duration - 1e-12:
             t = min(t + CHECK_INTERVAL, duration)
             try:
+                while events and events[0][0] <= t:
+                    when, action = events.pop(0)
+                    simulator.AdvanceTo(when)
+                    action(context)
                 simulator.AdvanceTo(t)
             except RuntimeError as err:
                 first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__

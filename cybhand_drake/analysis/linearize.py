@@ -189,7 +189,8 @@ def _period(loop: ClosedLoop) -> float | None:
 def build_linearization_loop(config: ScenarioConfig, mapper=None) -> ClosedLoop:
     """The closed loop of ``config`` held at its rest pose, with the inputs of :data:`INPUTS`.
 
-    The trajectory is replaced by the constant rest pose (zero amplitude); each entry
+    The trajectory is replaced by the constant rest pose (zero amplitude) and the
+    faults are left out (they make the loop time-varying); each entry
     of INPUTS inserts an adder on one connection and exports its second operand as a
     diagram input port of that name, to be fixed at zero for simulation.
 
@@ -197,7 +198,7 @@ def build_linearization_loop(config: ScenarioConfig, mapper=None) -> ClosedLoop:
         config: the scenario (gains, mapper choice, plant, grasp).
         mapper: an inverse-Jacobian mapper system, as for ``build_closed_loop``.
     """
-    still = dataclasses.replace(config, trajectory=dataclasses.replace(config.trajectory, amplitude=(0.0,) * 6))
+    still = dataclasses.replace(config, trajectory=dataclasses.replace(config.trajectory, amplitude=(0.0,) * 6), faults=())
     loop = build_closed_loop(still, mapper=mapper, build=False, noise=False)
     builder = loop.builder
     sources = builder.connection_map()

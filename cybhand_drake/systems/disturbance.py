@@ -28,7 +28,7 @@ def ObjectPush_(T):
             body: the object body of the simulated plant (its index and centre of mass are used).
             f_W: (3,) force on the object, in W [N].
             start: when the push begins [s].
-            duration: how long it lasts [s].
+            duration: how long it lasts [s]; ∞: for good.
 
         Raises:
             ConfigError: f_W is not three finite values, or start or duration is negative.
@@ -39,7 +39,7 @@ def ObjectPush_(T):
             f_W = np.asarray(f_W, float)
             if f_W.shape != (3,) or not np.all(np.isfinite(f_W)):
                 raise ConfigError(f"a push needs a finite force of three components [N], got {f_W}")
-            if not (np.isfinite(start) and np.isfinite(duration)) or start < 0 or duration < 0:
+            if not np.isfinite(start) or np.isnan(duration) or start < 0 or duration < 0:
                 raise ConfigError(f"a push needs start ≥ 0 and duration ≥ 0 [s], got {start} and {duration}")
             self._body = body
             self._f_W = f_W
