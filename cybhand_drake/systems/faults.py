@@ -45,6 +45,10 @@ HELD = {"camera_dropout": "camera", "encoder_dropout": "joint_encoders", "force_
 ZEROED = {"force_sensor_zero": "measured", "finger_limp": "applied"}
 #: Period of a hold that samples once [s]: longer than any run.
 _ONCE = 1e9
+#: A hold is read from this long after its sample [s]: the sample at ``start`` and the
+#: updates that read the gate at ``start`` happen together, from the state before them,
+#: so the gate must not yet select the hold then (it would read the hold's empty state).
+_AFTER_SAMPLE = 1e-9
 
 
 def _piecewise(windows: list[tuple[float, float]], value: Callable[[float], np.ndarray]) -> PiecewisePolynomial:
@@ -79,15 +83,17 @@ def _gate(builder, name: str, port, fault: FaultConfig, rows: np.ndarray, hold: 
     selected[rows, rows] = 1.0
     width = 2 * n if hold else n
 
-    def D(t):
-        inside = selected if _inside(fault, t) else np.zeros((n, n))
-        return np.hstack([np.eye(n) - inside, inside]) if hold else np.eye(n) - inside
-
     def constant(rows_, cols):
         return PiecewisePolynomial(np.zeros((rows_, cols)))
 
+    window = (fault.start + _AFTER_SAMPLE, fault.end) if hold else (fault.start, fault.end)
+
+    def D(t):
+        inside = selected if window[0] <= t < window[1] else np.zeros((n, n))
+        return np.hstack([np.eye(n) - inside, inside]) if hold else np.eye(n) - inside
+
     gate = builder.AddNamedSystem(
-        name, TrajectoryLinearSystem(constant(0, 0), constant(0, width), constant(n, 0), _piecewise([(fault.start, fault.end)], D))
+        name, TrajectoryLinearSystem(constant(0, 0), constant(0, width), constant(n, 0), _piecewise([window], D))
     )
     if hold:
         sample = builder.AddNamedSystem(f"{name}_sample", ZeroOrderHold(_ONCE, n, fault.start))
