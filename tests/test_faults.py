@@ -160,7 +160,7 @@ ENCODERS = {"sensing": {"joint_angle_resolution": 8.9e-5, "velocity_filter_hz": 
 
 def test_camera_dropout_freezes_every_camera_output_and_the_grasp_holds():
     config = _config({"kind": "camera_dropout", "start": START, "duration": END - START}, **CAMERA)
-    for port in ("object_pose", "reference_pose_then"):
+    for port in ("object_pose", "estimate_then", "frame_time"):
         times, values = _gate_log(config, f"camera_dropout_0_{port}")
         _held_then_free(times, values, slice(None))
     result = _simulated(config)

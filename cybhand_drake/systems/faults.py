@@ -39,8 +39,11 @@ from cybhand_drake.config import FaultConfig
 
 __all__ = ["HELD", "ZEROED", "add_sensor_dropouts", "add_channel_faults", "finger_active_source", "mass_change_events"]
 
-#: Kinds whose signal freezes at its last value, and the sensor system each holds (None: force channels).
-HELD = {"camera_dropout": "camera", "encoder_dropout": "joint_encoders", "force_sensor_stuck": None}
+#: Kinds whose signal freezes at its last value, and the sensor systems whose outputs each
+#: holds, the first the loop has (None: force channels). The encoders' reading is the
+#: rounding's output, or the sum of angle, offset and noise without rounding; the rate
+#: filter reads the held reading, so the estimated rates die away.
+HELD = {"camera_dropout": ("camera",), "encoder_dropout": ("encoder_resolution", "encoder_reading"), "force_sensor_stuck": None}
 #: Kinds whose finger channels read zero, and the signal: "measured" contact torques or "applied" motor torques.
 ZEROED = {"force_sensor_zero": "measured", "finger_limp": "applied"}
 #: Period of a hold that samples once [s]: longer than any run.
@@ -114,10 +117,10 @@ def add_sensor_dropouts(builder, faults: tuple[FaultConfig, ...]) -> None:
     the scenario has them); what read a sensor's output reads the hold's instead.
     """
     for k, fault in enumerate(faults):
-        system_name = HELD.get(fault.kind)
-        if system_name is None:
+        names = HELD.get(fault.kind)
+        if names is None:
             continue
-        system = builder.GetSubsystemByName(system_name)
+        system = builder.GetSubsystemByName(next(n for n in names if builder.HasSubsystemNamed(n)))
         for index in range(system.num_output_ports()):
             source = system.get_output_port(index)
             readers = [(dst, port) for (dst, port), (src, out) in builder.connection_map().items()
