@@ -12,6 +12,8 @@ microseconds where a chain of Python and pybind calls costs hundreds:
 - :func:`joint_motion`: N = κ_h⁻¹ Gᵀ and b, exact or damped least squares, and
   :func:`mapper_motion` the analytic mapper's whole evaluation from the state;
 - :func:`hand_inverse_dynamics`: M_h Θ̈ + N_h and the gravity torques C_h;
+- :func:`object_twist_from_joints`: the object's twist from the fingertips' motion, for
+  the pose estimator;
 - :func:`rpy_to_angular`: the desired twist and acceleration from roll-pitch-yaw rates;
 - :func:`eq11`: every term of the controller's Eq. 11, and :func:`integral_update` its
   integral states' update, with the fingertip forces estimated from the joint
@@ -56,6 +58,7 @@ __all__ = [
     "integral_update",
     "joint_motion",
     "mapper_motion",
+    "object_twist_from_joints",
     "quaternion_rotation",
     "rpy_to_angular",
 ]
@@ -774,4 +777,40 @@ def contact_forces(kappa, contact_torque):
         for j in range(3):
             tau[j, 0] = -contact_torque[3 * i + j]
         out[3 * i : 3 * i + 3] = _solve(kappa[i].T.copy(), tau)[:, 0]
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def object_twist_from_joints(q, joint_rates, X_PF, axis, X_MB, p_TipS, box, half_size):
+    """The object's twist that the fingertip contacts' motion implies, u̇ = (G Gᵀ)⁻¹ G κ_h Θ̇.
+
+    With no slip each contact point moves with the object, κ_i Θ̇_i = v_WO + ω_WO × r_i;
+    this is its least-squares solution over the four contacts (the float twin of
+    :meth:`cybhand_drake.systems.sensing.FingertipPoseEstimator.twist`'s Drake path).
+
+    Args:
+        q: plant positions (the hand's joint angles and the object's pose as estimated);
+        joint_rates: (12,) Θ̇_h [rad/s]; X_PF … half_size: :attr:`HandParameters.geometric`.
+
+    Returns:
+        (6,) (ω_WO [rad/s], v_WO [m/s]), the plant's velocity order.
+    """
+    R_WB, p_WB, a_W, o_W = finger_kinematics(q, X_PF, axis, X_MB)
+    _, _, r, kappa = grasp_contacts(q, R_WB, p_WB, a_W, o_W, p_TipS, box, half_size)
+    G = np.zeros((6, 12))
+    v_C = np.empty(12)
+    for i in range(4):
+        rx, ry, rz = r[i, 0], r[i, 1], r[i, 2]
+        for k in range(3):
+            G[k, 3 * i + k] = 1.0
+            v_C[3 * i + k] = (
+                kappa[i, k, 0] * joint_rates[3 * i] + kappa[i, k, 1] * joint_rates[3 * i + 1] + kappa[i, k, 2] * joint_rates[3 * i + 2]
+            )
+        G[3, 3 * i + 1], G[3, 3 * i + 2] = -rz, ry
+        G[4, 3 * i + 0], G[4, 3 * i + 2] = rz, -rx
+        G[5, 3 * i + 0], G[5, 3 * i + 1] = -ry, rx
+    u_dot = _solve(G @ G.T, (G @ v_C).reshape(6, 1))[:, 0]
+    out = np.empty(6)
+    out[:3] = u_dot[3:]
+    out[3:] = u_dot[:3]
     return out

@@ -197,3 +197,21 @@ def test_a_sensor_model_of_ones_own_goes_between_what_the_controller_sees_and_th
     assert metrics["status"] != "ok" or metrics["rms_position_error_m"] > 100 * ideal["rms_position_error_m"]
     with pytest.raises(ConfigError, match="no input mapper.nothing"):
         insert_system(build_closed_loop(ScenarioConfig(), build=False), Gain(1.0, nx), ("mapper", "nothing"))
+
+
+def test_the_estimators_compiled_twist_equals_its_drake_path_and_the_object_twist(moving_state, loop):
+    """On a state whose fingers carry the object with u̇ (no slip), both paths give the object's twist back."""
+    from cybhand_drake.kernels import object_twist_from_joints
+
+    x, u_dot = moving_state
+    hand = loop.hand
+    rates = x[hand.nq + hand.hand_v]
+    compiled = object_twist_from_joints(x[: hand.nq], rates, *hand.parameters.geometric)
+    kinematics = hand.kinematics(x)
+    G_v = np.concatenate([kinematics.kappa[i] @ rates[3 * i : 3 * i + 3] for i in range(4)])
+    from cybhand_drake.grasp_math import grasp_map
+
+    G = grasp_map(kinematics.contacts.r)
+    drake = np.linalg.solve(G @ G.T, G @ G_v)
+    np.testing.assert_allclose(compiled, np.r_[drake[3:], drake[:3]], rtol=1e-10, atol=1e-13)
+    np.testing.assert_allclose(compiled, np.r_[u_dot[3:], u_dot[:3]], rtol=1e-8, atol=1e-10)

@@ -34,7 +34,7 @@ from pydrake.systems.primitives import Adder, ConstantVectorSource, Gain, Linear
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from cybhand_drake.grasp_math import grasp_map, quaternion_error, solve
-from cybhand_drake.kernels import finger_kinematics, grasp_contacts
+from cybhand_drake.kernels import object_twist_from_joints
 from cybhand_drake.systems._scalar import SCALARS, as_scalar, elements, values_of
 
 __all__ = [
@@ -416,13 +416,11 @@ def FingertipPoseEstimator_(T):
             x = self._x.copy()
             x[hand.hand_q] = measured[hand.hand_q]
             x[self._pose_q] = context.get_discrete_state(self._memory).CopyToVector()[:7]
-            if T is float:
-                q = x[: hand.nq]
-                _, _, r, kappa = grasp_contacts(q, *finger_kinematics(q, *self._geometric[:3]), *self._geometric[3:])
-            else:
-                kinematics = hand.kinematics(x)
-                r, kappa = kinematics.contacts.r, kinematics.kappa
             rates = measured[hand.nq :][hand.hand_v]
+            if T is float:
+                return object_twist_from_joints(x[: hand.nq], rates, *self._geometric)
+            kinematics = hand.kinematics(x)
+            r, kappa = kinematics.contacts.r, kinematics.kappa
             v_C = np.concatenate([kappa[i] @ rates[3 * i : 3 * i + 3] for i in range(4)])
             G = grasp_map(r)
             u_dot = solve(G @ G.T, G @ v_C)  # (v_WO, ω_WO)
