@@ -3,7 +3,7 @@
 For each (Kp, Kd) on the grid, with Ki = 2 Kp (the ideal gains' ratio), the shipped
 realistic scenario (noise off) is linearised over its common period about the grasp
 held at rest, once as shipped and once with one more control period of command
-delay (the delay margin); modes slower than :data:`DRIFT_RATE` count as neutral. The
+delay (the delay margin); modes slower than the analysis's ``NEUTRAL_RATE`` count as neutral. The
 chosen gains are, among the pairs stable as shipped, those stable with the extra delay whose slowest mode decays fastest; when no pair
 holds the extra delay, the one that comes closest (the slowest growth with it).
 
@@ -24,17 +24,12 @@ from cybhand_drake.analysis.linearize import LinearizationWarning, build_lineari
 from cybhand_drake.analysis.stability import analyse_stability
 from cybhand_drake.scenarios import resolve_scenario
 
-#: Modes slower than this [1/s] (time constants beyond 20 s, four runs of the paper's
-#: trajectory) count as neutral: with the plant's errors the resting grasp's rolling
-#: directions drift at a few thousandths per second instead of not at all.
-DRIFT_RATE = 0.05
-
 
 def decay_rate(config) -> tuple[bool, float]:
     """(stable, rate of the slowest non-neutral mode [1/s]: negative decays) of a scenario's loop."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", LinearizationWarning)
-        report = analyse_stability(linearize(build_linearization_loop(config)), neutral_rate=DRIFT_RATE)
+        report = analyse_stability(linearize(build_linearization_loop(config)))
     return report.stable, float(report.dominant_modes[0].rate) if report.dominant_modes else -np.inf
 
 

@@ -327,7 +327,7 @@ Figure: `figures/position_error_realistic.png`; runs in `runs/realistic_<mapper>
 Neutral modes (|λ| within a few 1e-6 of 1) move the state along the set of resting grasps:
 fingertips rolling over the object and force-integral directions the update never reaches.
 "Stable" means every other mode is inside the unit circle and no neutral mode grows
-faster than 0.01 s⁻¹ (see `cybhand_drake/analysis/stability.py`). Eigenvalues, Bode plot and (analytic) the Kp × Kd stability map in `linearization/<mapper>/`.
+faster than 0.05 s⁻¹ (see `cybhand_drake/analysis/stability.py`). Eigenvalues, Bode plot and (analytic) the Kp × Kd stability map in `linearization/<mapper>/`.
 """
     write_text(out / "report.md", text)
     return {"training": evaluations, "runs": metrics | realistic, "linearization": linear, "timings": timings}

@@ -150,8 +150,7 @@ def test_realistic_loop_linearises_over_its_common_period_with_its_delays_as_sta
     names = model.state_labels
     for system in ("camera", "fingertip_pose", "joint_rate_filter", "command_delay", "motor_lag"):
         assert any(n.startswith(f"{system}[") for n in names), system
-    # Modes slower than 0.05 s⁻¹ (beyond 20 s) are the resting grasp's drift under the plant's errors.
-    assert analyse_stability(model, neutral_rate=0.05).stable
+    assert analyse_stability(model).stable
 
 
 def test_realistic_linear_prediction_of_a_pose_step_matches_the_nonlinear_loop(realistic_linear):

@@ -284,8 +284,22 @@ def operating_point_at(loop: ClosedLoop, x, t: float = 0.0, settle_s: float = 0.
     _fix_inputs(diagram, context)
     context.SetTime(t)
     x = np.asarray(x, float)
-    return OperatingPoint(t=t, x=x, residual=state_to_tangent(loop, x, closed_loop_step(diagram, context, x, _period(loop))),
-                          settle_s=float(settle_s))
+    residual = state_to_tangent(loop, x, closed_loop_step(diagram, context, x, _period(loop)))
+    residual[_clock_tangent_indices(loop)] = 0.0  # a time stamp's advance is no departure from rest
+    return OperatingPoint(t=t, x=x, residual=residual, settle_s=float(settle_s))
+
+
+def _clock_tangent_indices(loop: ClosedLoop) -> np.ndarray:
+    """Tangent indices of the discrete states that are clock readings (systems' ``clock_states``)."""
+    context = loop.diagram.CreateDefaultContext()
+    indices, start = [], 0
+    for system in loop.diagram.GetSystems():
+        own = system.GetMyContextFromRoot(context)
+        size = sum(own.get_discrete_state(g).size() for g in range(own.num_discrete_state_groups()))
+        if size and hasattr(system, "clock_states"):
+            indices.append(start - 1 + np.asarray(system.clock_states))  # the quaternion's 4 → 3 came before
+        start += size
+    return np.concatenate(indices).astype(int) if indices else np.zeros(0, int)
 
 
 # -- tangent coordinates -------------------------------------------------------------------------

@@ -11,9 +11,12 @@ eight modes); and the part of the internal-force integral outside the null space
 is never updated, while the pose integral balances whatever wrench it adds (six
 modes). These 14 eigenvalues lie within about 1e-5 of λ = 1 and move the state along
 the set of grasps at rest. They are reported apart as *neutral*: a mode is neutral
-when |ln λ| / dt < ``neutral_rate`` (default 0.01 s⁻¹, time constants beyond 100 s,
-far longer than any manoeuvre). The loop is called stable when every other mode is
-strictly inside the unit circle and no neutral mode grows faster than that rate.
+when |ln λ| / dt < ``neutral_rate`` (default 0.05 s⁻¹, time constants beyond 20 s,
+four runs of the paper's trajectory). The ideal loop's next mode is at 2 s⁻¹; a plant
+that differs from the controller's model (the realistic scenario) turns the rolling
+directions into drifts of a few thousandths per second, which this keeps apart. The
+loop is called stable when every other mode is strictly inside the unit circle and no
+neutral mode grows faster than that rate.
 """
 
 from __future__ import annotations
@@ -49,7 +52,7 @@ __all__ = [
 ]
 
 #: Modes slower than this, in |ln λ|/dt [1/s], are neutral (see the module docstring).
-NEUTRAL_RATE = 0.01
+NEUTRAL_RATE = 0.05
 
 
 @dataclass
@@ -135,8 +138,8 @@ def analyse_stability(model: LinearModel, *, neutral_rate: float = NEUTRAL_RATE,
     lam, P = _participation(model.A)
     order = np.argsort(-np.abs(lam), kind="stable")
     lam, P = lam[order], P[:, order]
-    with np.errstate(divide="ignore"):  # λ = 0 (a shift register's): s = −∞, a mode that dies at once
-        s = np.log(lam.astype(complex)) / model.dt
+    with np.errstate(divide="ignore", invalid="ignore"):  # λ = 0 (a shift register's): s = −∞, dies at once
+        s = np.where(lam == 0, complex(-np.inf, 0.0), np.log(lam.astype(complex)) / model.dt)
     neutral = np.abs(s) < neutral_rate
     regulated = np.abs(lam[~neutral])
     radius_regulated = float(regulated.max()) if regulated.size else 0.0

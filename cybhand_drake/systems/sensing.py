@@ -165,6 +165,9 @@ def ObjectPoseCamera_(T):
             self._estimate_port = self.DeclareVectorInputPort("estimate", 7)
             self._memory = self.DeclareDiscreteState(15 * n)  # frames, estimates, times
             self._slices = (slice(0, 7 * n), slice(7 * n, 14 * n), slice(14 * n, 15 * n))
+            #: Indices of the state that are clock readings (the frame times): they advance
+            #: with time, so an operating point's residual leaves them out.
+            self.clock_states = np.arange(14 * n, 15 * n)
             self.DeclarePeriodicDiscreteUpdateEvent(frame_period, 0.0, self._update)
             for name, size, start in (("object_pose", 7, 0), ("estimate_then", 7, 7 * n), ("frame_time", 1, 14 * n)):
                 self.DeclareVectorOutputPort(name, size, self._output(start, size), {self.xd_ticket()})
@@ -397,6 +400,7 @@ def FingertipPoseEstimator_(T):
                 self._then = self.DeclareVectorInputPort("estimate_then", 7)
                 self._frame_time = self.DeclareVectorInputPort("frame_time", 1)
             self._memory = self.DeclareDiscreteState(8)
+            self.clock_states = np.array([7])  # the time of the last frame used (see ObjectPoseCamera)
             self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
             self._twist = self.DeclareCacheEntry(
                 "twist",
