@@ -20,6 +20,7 @@ __all__ = ["main"]
 
 EXIT_USAGE = 2
 EXIT_FAILED_RUN = 3
+EXIT_INTERRUPTED = 130
 
 
 def _scenario(args) -> ScenarioConfig:
@@ -181,6 +182,36 @@ def _reproduce(args) -> int:
     return 0
 
 
+def _sweep(args) -> int:
+    from cybhand_drake.studies import load_study, run_study, shipped_studies, write_report
+
+    if args.list:
+        for name, description in shipped_studies().items():
+            print(f"{name:12s} {description}")
+        return 0
+    if args.spec is None or args.out is None:
+        raise ConfigError("cybhand sweep needs a SPEC (a shipped study or a file) and --out DIR, or --list")
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError(f"--workers must be at least 1, got {args.workers}")
+    study = load_study(args.spec)
+    try:
+        outcome = run_study(study, args.out, workers=args.workers, scheduler=args.scheduler, keep_logs=args.keep_logs,
+                            progress=not args.quiet)
+    except KeyboardInterrupt:
+        print(f"cybhand: interrupted; the runs done are in {args.out}/runs: run the same command to finish", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    report = write_report(args.out)
+    print(json.dumps({**outcome, "report": str(report)}, indent=2))
+    return 0
+
+
+def _sweep_report(args) -> int:
+    from cybhand_drake.studies import write_report
+
+    print(write_report(args.dir))
+    return 0
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="cybhand", description=__doc__.splitlines()[0])
     commands = parser.add_subparsers(dest="command", required=True)
@@ -255,6 +286,20 @@ def _parser() -> argparse.ArgumentParser:
     lin.add_argument("--json", action="store_true", help="print the whole summary as JSON")
     lin.add_argument("--out", help="folder for A, B, C, D (linear_model.npz), summary.json and the figures")
     lin.set_defaults(run=_linearize, amplitude=None, period=None, duration=None)
+
+    sweep = commands.add_parser("sweep", help="a study of many runs (grid, Monte Carlo) on Dask: table, figures, report")
+    sweep.add_argument("spec", nargs="?", help="a shipped study (cybhand sweep --list) or a study YAML file")
+    sweep.add_argument("--out", help="output folder: runs/ (one Parquet file per run), summary, figures, report.md")
+    sweep.add_argument("--workers", type=int, help="worker processes of the embedded cluster (default: one per core)")
+    sweep.add_argument("--scheduler", help="address of an existing Dask scheduler, e.g. tcp://host:8786")
+    sweep.add_argument("--keep-logs", action="store_true", help="also keep each run's folder (logs, metrics) in OUT/logs/")
+    sweep.add_argument("--list", action="store_true", help="list the shipped studies")
+    sweep.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    sweep.set_defaults(run=_sweep)
+
+    sweep_report = commands.add_parser("sweep-report", help="summary, figures and report.md of a study's folder")
+    sweep_report.add_argument("dir", help="the folder a cybhand sweep wrote")
+    sweep_report.set_defaults(run=_sweep_report)
 
     scen = commands.add_parser("scenarios", help="list the shipped scenarios")
     scen.set_defaults(run=_scenarios)

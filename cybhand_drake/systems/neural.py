@@ -12,6 +12,7 @@ straight from the state (:mod:`cybhand_drake.learning.network`).
 
 from __future__ import annotations
 
+import functools
 import warnings
 from pathlib import Path
 
@@ -54,7 +55,7 @@ def load_mapper_network(path, grasp: GraspConfig) -> Network:
         OutOfDistributionWarning: trained with another object or another grasp.
     """
     path = Path(path) if path is not None else default_checkpoint()
-    network = load_checkpoint(path)
+    network = _checkpoint(path)
     provenance = network.metadata.get("patterns", {})
     trained = provenance.get("model_digest") or {}
     object_name = grasp.object
@@ -75,6 +76,20 @@ def load_mapper_network(path, grasp: GraspConfig) -> Network:
             stacklevel=2,
         )
     return network
+
+
+def _checkpoint(path: Path) -> Network:
+    """:func:`load_checkpoint`, read once per file version in a process (a study's worker builds many loops)."""
+    try:
+        stat = path.stat()
+    except OSError:
+        return load_checkpoint(path)  # its own one-line error for a missing file
+    return _read_checkpoint(str(path.resolve()), stat.st_mtime_ns, stat.st_size)
+
+
+@functools.lru_cache(maxsize=8)
+def _read_checkpoint(path: str, mtime_ns: int, size: int) -> Network:
+    return load_checkpoint(path)
 
 
 _ZEROS_12 = np.zeros(12)
