@@ -7,7 +7,8 @@ each process's peak resident memory is recorded:
 1. per control step and batched (``step_costs.py``);
 2. the 5 s paper scenario with each controller against the plant alone (``closed_loop.py``);
 3. making the training patterns and training both presets (``training_cost.py``);
-4. one ``cybhand simulate`` run of the paper scenario, for its peak memory.
+4. one ``cybhand simulate`` run of the paper scenario, for its peak memory;
+5. a study's throughput on 1 and 2 Dask workers and its per-run overhead (``sweep_cost.py``).
 
     python benchmarks/bench.py [--out bench-results] [--quick]
 
@@ -36,10 +37,10 @@ HERE = Path(__file__).resolve().parent
 SIZES = {
     "full": dict(step_duration=0.5, step_repeats=15, step_number=200, batch=4096, sim_repeats=3, sim_duration=5.0,
                  trajectories=120, configurations=10000, held_out_trajectories=24, workers=2,
-                 epochs_default=40, epochs_paper=6, memory_duration=5.0),
+                 epochs_default=40, epochs_paper=6, memory_duration=5.0, sweep_runs=8, sweep_duration=1.0, sweep_repeats=3),
     "quick": dict(step_duration=0.02, step_repeats=3, step_number=5, batch=64, sim_repeats=1, sim_duration=0.02,
                   trajectories=0, configurations=60, held_out_trajectories=1, workers=1,
-                  epochs_default=1, epochs_paper=1, memory_duration=0.02),
+                  epochs_default=1, epochs_paper=1, memory_duration=0.02, sweep_runs=2, sweep_duration=0.02, sweep_repeats=1),
 }  # fmt: skip
 
 
@@ -73,6 +74,10 @@ def run(out: Path, sizes: dict) -> dict:
             ["-m", "cybhand_drake.cli", "simulate", "--duration", str(sizes["memory_duration"]), "--out", str(tmp / "run")],
             tmp / "run" / "metrics.json",
         )
+        sweep, sweep_rss, _ = run_child(
+            [str(HERE / "sweep_cost.py"), "--runs", str(sizes["sweep_runs"]), "--duration", str(sizes["sweep_duration"]),
+             "--repeats", str(sizes["sweep_repeats"]), "--json", str(tmp / "sweep.json")], tmp / "sweep.json",
+        )  # fmt: skip
     step = steps["step_us"]
     result = {
         "analytic_step_us": step["analytic"]["median"],
@@ -106,6 +111,7 @@ def run(out: Path, sizes: dict) -> dict:
         "projected_train_seconds_default": training["default"]["projected_preset_seconds"],
         "projected_train_seconds_paper": training["paper"]["projected_preset_seconds"],
         "peak_rss_mb_simulation": run_rss,
+        **{key: sweep[key] for key in ("sweep_runs_per_hour_per_worker", "sweep_scaling_efficiency_2_workers", "sweep_overhead_s_per_run")},
         "peak_rss_mb_training": training_rss,
         "details": {
             "step_costs": steps,
@@ -113,8 +119,9 @@ def run(out: Path, sizes: dict) -> dict:
             "patterns": patterns,
             "training": training,
             "simulate_run": {"duration_s": sizes["memory_duration"], "wall_s": run_wall},
+            "sweep": sweep,
             "peak_rss_mb": {"step_costs": steps_rss, "simulation_benchmark": simulation_rss, "patterns": patterns_rss,
-                            "training": training_rss, "simulate_run": run_rss},
+                            "training": training_rss, "simulate_run": run_rss, "sweep_driver": sweep_rss},
         },  # fmt: skip
         "sizes": sizes,
         "bench_seconds": time.perf_counter() - start,
@@ -207,6 +214,16 @@ def markdown(result: dict) -> str:
         f"{result['peak_rss_mb_simulation']:.0f} MB; training both presets {result['peak_rss_mb_training']:.0f} MB; "
         f"pattern generation {d['peak_rss_mb']['patterns']:.0f} MB (main process). Whole benchmark: "
         f"{result['bench_seconds'] / 60:.1f} min.",
+        "",
+        f"Studies on Dask (`sweep_cost.py`): {d['sweep']['runs']} runs of {d['sweep']['duration_s']:g} s of the paper "
+        f"scenario per batch, warm workers, median of {d['sweep']['repeats']} batches:",
+        "",
+        "| figure | value |",
+        "|---|---|",
+        f"| runs per hour per worker (1 worker) | {result['sweep_runs_per_hour_per_worker']:.0f} |",
+        f"| scaling efficiency, 1 → 2 workers | {result['sweep_scaling_efficiency_2_workers']:.2f} |",
+        f"| per-run overhead (run wall time − simulator stepping) [s] | {result['sweep_overhead_s_per_run']:.3f} |",
+        f"| simulator stepping per run [s] | {d['sweep']['stepping_s_per_run']:.3f} |",
         "",
     ]
     return "\n".join(lines)

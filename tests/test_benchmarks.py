@@ -16,6 +16,7 @@ REQUIRED = [
     "train_seconds", "peak_rss_mb_simulation",
     "analytic_kernel_us", "neural_kernel_us", "python_floor_over_plant_only",
     "closed_loop_over_replayed_plant_analytic", "closed_loop_over_replayed_plant_neural",
+    "sweep_runs_per_hour_per_worker", "sweep_scaling_efficiency_2_workers", "sweep_overhead_s_per_run",
 ]  # fmt: skip
 
 

@@ -308,7 +308,10 @@ class Study:
         scenario = spec.get("scenario")
         if scenario is not None and not isinstance(scenario, str):
             raise ConfigError(f"study {name}: 'scenario' must be a shipped scenario's name or a file")
-        base_config = resolve_scenario(scenario)
+        try:
+            base_config = resolve_scenario(scenario)
+        except ConfigError as err:
+            raise ConfigError(f"study {name}: {err}") from None
         base = base_config.to_dict()
 
         fixed = _mapping(spec.get("set"), "set")

@@ -1,0 +1,216 @@
+"""Studies on a real two-worker LocalCluster: the table, resume, failures, kills, determinism, bad specs."""
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+import yaml
+
+from cybhand_drake.cli import main
+from cybhand_drake.studies import Study, embedded_cluster, load_study, read_runs, run_study, write_report
+from cybhand_drake.studies.report import wilson_interval
+from cybhand_drake.studies.spec import run_seed
+
+#: Four short runs; 0.2 m along y is beyond the fingers' reach, so that run fails its reach check.
+TINY = {
+    "scenario": "ideal",
+    "set": {"simulation.settle_s": 0.1},
+    "grid": {"trajectory.amplitude[1]": [0.002, 0.005, 0.01, 0.2]},
+    "random": {"trajectory.period": {"uniform": [2.0, 6.0]}},
+    "samples": 1,
+    "duration": 0.3,
+    "seed": 3,
+}
+#: Columns that depend on the machine, not on the spec.
+TIMING = ["wall_time_s", "real_time_factor", "run_wall_time_s", "worker"]
+
+
+@pytest.fixture(scope="module")
+def client():
+    """The embedded cluster the command line makes, two workers, kept for the module."""
+    with embedded_cluster(2, dashboard_address=":0") as client:
+        yield client
+
+
+@pytest.fixture(scope="module")
+def tiny(client, tmp_path_factory):
+    """The tiny study swept once: (study, its folder, what run_study returned)."""
+    out = tmp_path_factory.mktemp("tiny")
+    study = Study.from_spec(TINY, name="tiny")
+    outcome = run_study(study, out, client=client, progress=False)
+    write_report(out)
+    return study, out, outcome
+
+
+def _spec_file(tmp_path, spec, name="spec.yaml") -> Path:
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(spec))
+    return path
+
+
+def test_a_tiny_sweep_writes_one_row_per_run_and_keeps_the_others_when_one_fails(tiny):
+    study, out, outcome = tiny
+    assert outcome["runs"] == outcome["ran"] == 4 and outcome["failed"] == 1 and outcome["already"] == 0
+    table = read_runs(out)
+    assert sorted(table["run_id"]) == sorted(r.run_id for r in study.runs)
+    assert list(table["index"]) == [0, 1, 2, 3]
+    assert list(table["trajectory.amplitude[1]"]) == [0.002, 0.005, 0.01, 0.2]
+    ok, failed = table[table["status"] == "ok"], table[table["status"] == "failed"]
+    assert len(ok) == 3 and len(failed) == 1
+    assert failed["trajectory.amplitude[1]"].item() == 0.2
+    assert failed["error"].item().startswith("GraspError: trajectory unreachable")
+    assert math.isnan(failed["rms_position_error_m"].item())
+    # The kept runs are the paper's ideal loop: micrometre errors, every fingertip in contact.
+    assert (ok["rms_position_error_m"] < 5e-6).all() and (ok["min_active_contacts"] == 4).all()
+    assert (ok["sim_time_s"] - 0.3).abs().max() < 1e-9
+    assert (ok["run_wall_time_s"] > ok["wall_time_s"]).all() and ok["worker"].notna().all()
+    # pandas reads the folder as it is: every file has every column.
+    direct = pd.read_parquet(out / "runs")
+    assert set(direct.columns) == set(table.columns) and len(direct) == 4
+
+
+def test_the_report_says_what_ran_and_draws_its_figures(tiny):
+    _, out, _ = tiny
+    report = (out / "report.md").read_text()
+    assert "Seed 3; 4 of 4 runs in the table: 3 ok, 0 object_dropped, 0 simulation_failed, 1 failed" in report
+    assert "GraspError: trajectory unreachable" in report
+    summary = pd.read_csv(out / "summary.csv")
+    assert len(summary) == 4 and summary["runs"].sum() == 4
+    failed = summary[summary["trajectory.amplitude[1]"] == 0.2].iloc[0]
+    assert failed["kept_rate"] == 0 and failed["kept_rate_high95"] == pytest.approx(wilson_interval(0, 1)[1], abs=1e-12)
+    assert pd.read_parquet(out / "summary.parquet").shape == summary.shape
+    for name in ("kept_rate.png", "rms_position_error_m_per_controller.png", "rms_position_error_m_vs_parameters.png"):
+        assert (out / "figures" / name).stat().st_size > 1000
+
+
+def test_a_rerun_runs_nothing(tiny, client):
+    study, out, _ = tiny
+    before = {p.name: p.stat().st_mtime_ns for p in (out / "runs").iterdir()}
+    outcome = run_study(study, out, client=client, progress=False)
+    assert outcome["ran"] == 0 and outcome["already"] == 4
+    assert {p.name: p.stat().st_mtime_ns for p in (out / "runs").iterdir()} == before
+
+
+def test_the_same_spec_and_seed_give_the_same_table(tiny, client, tmp_path):
+    study, out, _ = tiny
+    run_study(Study.from_spec(TINY, name="tiny"), tmp_path, client=client, progress=False)
+    first, second = read_runs(out).drop(columns=TIMING), read_runs(tmp_path).drop(columns=TIMING)
+    pd.testing.assert_frame_equal(first, second, check_exact=True)
+    other = Study.from_spec(TINY | {"seed": 4}, name="tiny")
+    assert {r.values["seed"] for r in other.runs}.isdisjoint({r.values["seed"] for r in study.runs})
+    assert other.runs[0].values["trajectory.period"] != study.runs[0].values["trajectory.period"]
+
+
+def test_a_folder_of_another_spec_is_refused(tiny, client):
+    _, out, _ = tiny
+    with pytest.raises(Exception, match="holds results of another spec"):
+        run_study(Study.from_spec(TINY | {"seed": 9}, name="tiny"), out, client=client, progress=False)
+
+
+def test_killed_halfway_then_resumed_every_run_is_there_exactly_once(tmp_path):
+    spec = _spec_file(tmp_path, {"grid": {"trajectory.period": [2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0]}, "duration": 1.0})
+    out = tmp_path / "out"
+    command = [sys.executable, "-m", "cybhand_drake.cli", "sweep", str(spec), "--out", str(out), "--workers", "2", "--quiet"]
+    sweep = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 90
+    while len(list((out / "runs").glob("*.parquet"))) < 2 and time.monotonic() < deadline:
+        time.sleep(0.02)
+    os.kill(sweep.pid, signal.SIGKILL)
+    sweep.wait()
+    done_at_kill = len(list((out / "runs").glob("*.parquet")))
+    assert 2 <= done_at_kill < 8, "the sweep was not stopped halfway"
+    assert len(read_runs(out)) == done_at_kill  # what is there is whole rows
+    subprocess.run(command, check=True, timeout=120, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    table = read_runs(out)
+    plan = load_study(str(spec)).runs
+    assert sorted(table["run_id"]) == sorted(r.run_id for r in plan)
+    assert table["run_id"].is_unique and list(table["index"]) == list(range(8))
+    assert (table["status"] == "ok").all()
+    assert not [p for p in (out / "runs").iterdir() if p.name.startswith(".")]
+    assert (out / "report.md").is_file()
+
+
+@pytest.mark.parametrize(
+    "spec, message",
+    [
+        ({"grid": {"trajectory.speed": [1.0]}}, "unknown key 'trajectory.speed': section 'trajectory' has no 'speed'"),
+        ({"random": {"uncertainty.object_mass_scale": {"uniform": [0.5, 1.5]}}, "samples": 3},
+         "unknown key 'uncertainty.object_mass_scale': the scenario has no 'uncertainty'"),
+        ({"grid": {"trajectory.period": ["fast"]}}, "trajectory.period takes a number, got 'fast'"),
+        ({"grid": {"trajectory.period": []}}, "grid trajectory.period needs a non-empty list"),
+        ({"random": {"grasp.squeeze_force": {"uniform": [2.0, 2.0]}}, "samples": 2}, "uniform range [2, 2] is empty"),
+        ({"grid": {"trajectory.period": [-1.0]}}, "trajectory.period must be positive, got -1.0"),
+        ({"grid": {"trajectory.amplitude[6]": [0.01]}}, "trajectory.amplitude has 6 elements"),
+        ({"controllers": ["pid"]}, "unknown controller 'pid'"),
+        ({"scenario": "nowhere"}, "unknown scenario 'nowhere'"),
+        ({"samples": 0}, "samples must be a positive integer"),
+        ({"grids": {}}, "unknown key(s) ['grids']"),
+    ],
+)
+def test_a_bad_spec_is_one_line_error_before_anything_runs(tmp_path, capsys, spec, message):
+    out = tmp_path / "out"
+    assert main(["sweep", str(_spec_file(tmp_path, spec)), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("cybhand: error: study spec:") and err.count("\n") == 1 and message in err
+    assert not out.exists()
+
+
+def test_an_unknown_study_is_one_line_error(tmp_path, capsys):
+    assert main(["sweep", "no_such_study", "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "unknown study 'no_such_study'" in err and "workspace" in err
+
+
+def test_list_shows_the_shipped_studies(capsys):
+    assert main(["sweep", "--list"]) == 0
+    names = [line.split()[0] for line in capsys.readouterr().out.splitlines()]
+    assert names == ["gains", "robustness", "workspace"]
+
+
+def test_the_workspace_study_is_amplitude_by_period_on_the_ideal_scenario():
+    study = load_study("workspace")
+    amplitudes, periods = study.spec["grid"].values()
+    assert len(study.runs) == len(amplitudes) * len(periods) == 30
+    assert len({r.run_id for r in study.runs}) == 30
+    first = study.runs[0].scenario
+    assert first["trajectory"]["amplitude"] == [0.0, amplitudes[0], 0.0, 0.0, 0.0, 0.0]
+    assert first["simulation"]["duration"] == 5.0 and first["controller"] == "analytic"
+
+
+def test_seeds_come_from_the_study_seed_and_the_point_and_controllers_share_their_draws():
+    spec = {"random": {"grasp.squeeze_force": {"uniform": [1.5, 2.5]}, "trajectory.period": {"loguniform": [1.0, 10.0]},
+                       "grasp.object": {"choice": ["sphere", "box"]}},
+            "samples": 50, "controllers": ["analytic", "dls"], "duration": 0.3, "seed": 7}
+    study = Study.from_spec(spec, name="draws")
+    assert len(study.runs) == 100
+    pairs = list(zip(study.runs[::2], study.runs[1::2]))
+    assert all(a.point == b.point and {**a.values, "controller": ""} == {**b.values, "controller": ""} for a, b in pairs)
+    seeds = [a.values["seed"] for a, _ in pairs]
+    assert len(set(seeds)) == 50 and seeds == [run_seed(7, k) for k in range(50)]
+    assert all(r.scenario["seed"] == r.values["seed"] for r in study.runs)
+    force = np.array([a.values["grasp.squeeze_force"] for a, _ in pairs])
+    period = np.array([a.values["trajectory.period"] for a, _ in pairs])
+    assert force.min() >= 1.5 and force.max() < 2.5 and period.min() >= 1.0 and period.max() < 10.0
+    assert {a.values["grasp.object"] for a, _ in pairs} == {"sphere", "box"}
+    again = Study.from_spec(spec, name="draws")
+    assert [r.run_id for r in again.runs] == [r.run_id for r in study.runs]
+
+
+@pytest.mark.parametrize("kept, runs, low, high", [(0, 10, 0.0, 0.2775), (5, 10, 0.2366, 0.7634), (10, 10, 0.7225, 1.0)])
+def test_wilson_intervals_match_the_closed_form_values(kept, runs, low, high):
+    assert wilson_interval(kept, runs) == pytest.approx((low, high), abs=1e-4)
+
+
+def test_sweep_report_rewrites_the_report_of_a_folder(tiny, capsys):
+    _, out, _ = tiny
+    (out / "report.md").unlink()
+    assert main(["sweep-report", str(out)]) == 0
+    assert Path(capsys.readouterr().out.strip()) == out / "report.md" and (out / "report.md").is_file()
+    assert yaml.safe_load((out / "study.yaml").read_text())["runs"] == 4
