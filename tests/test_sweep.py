@@ -5,6 +5,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -119,12 +120,16 @@ def test_killed_halfway_then_resumed_every_run_is_there_exactly_once(tmp_path):
     out = tmp_path / "out"
     command = [sys.executable, "-m", "cybhand_drake.cli", "sweep", str(spec), "--out", str(out), "--workers", "2", "--quiet"]
     sweep = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+    def rows_written():  # a write in progress is a hidden file
+        return len([p for p in (out / "runs").glob("*.parquet") if not p.name.startswith(".")])
+
     deadline = time.monotonic() + 90
-    while len(list((out / "runs").glob("*.parquet"))) < 2 and time.monotonic() < deadline:
+    while rows_written() < 2 and time.monotonic() < deadline:
         time.sleep(0.02)
     os.kill(sweep.pid, signal.SIGKILL)
     sweep.wait()
-    done_at_kill = len(list((out / "runs").glob("*.parquet")))
+    done_at_kill = rows_written()
     assert 2 <= done_at_kill < 8, "the sweep was not stopped halfway"
     assert len(read_runs(out)) == done_at_kill  # what is there is whole rows
     subprocess.run(command, check=True, timeout=120, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -177,8 +182,8 @@ def test_list_shows_the_shipped_studies(capsys):
 def test_the_workspace_study_is_amplitude_by_period_on_the_ideal_scenario():
     study = load_study("workspace")
     amplitudes, periods = study.spec["grid"].values()
-    assert len(study.runs) == len(amplitudes) * len(periods) == 30
-    assert len({r.run_id for r in study.runs}) == 30
+    assert len(study.runs) == len(amplitudes) * len(periods) == 40
+    assert len({r.run_id for r in study.runs}) == 40
     first = study.runs[0].scenario
     assert first["trajectory"]["amplitude"] == [0.0, amplitudes[0], 0.0, 0.0, 0.0, 0.0]
     assert first["simulation"]["duration"] == 5.0 and first["controller"] == "analytic"
@@ -214,3 +219,33 @@ def test_sweep_report_rewrites_the_report_of_a_folder(tiny, capsys):
     assert main(["sweep-report", str(out)]) == 0
     assert Path(capsys.readouterr().out.strip()) == out / "report.md" and (out / "report.md").is_file()
     assert yaml.safe_load((out / "study.yaml").read_text())["runs"] == 4
+
+
+def test_a_run_whose_worker_dies_is_tried_on_another_then_is_a_failed_row(client, tmp_path):
+    study = Study.from_spec({"grid": {"simulation.duration": [0.3, 6.0]}}, name="killed")
+    long_key = f"run-{study.runs[1].run_id}"
+    killed = []
+
+    def kill_the_long_run_twice():
+        """Kill the worker running the long run, once it has run a second; then the worker it moves to."""
+        deadline = time.monotonic() + 60
+        while len(killed) < 2 and time.monotonic() < deadline:
+            busy = [w for w, keys in client.processing().items() if long_key in keys]
+            if busy:
+                time.sleep(1.0)
+                if long_key in client.processing().get(busy[0], ()):
+                    pid = client.run(os.getpid, workers=busy[:1])[busy[0]]
+                    os.kill(pid, signal.SIGKILL)
+                    killed.append(pid)
+                    while busy[0] in client.scheduler_info()["workers"] and time.monotonic() < deadline:
+                        time.sleep(0.05)
+            time.sleep(0.05)
+
+    killer = threading.Thread(target=kill_the_long_run_twice)
+    killer.start()
+    outcome = run_study(study, tmp_path, client=client, progress=False)
+    killer.join()
+    table = read_runs(tmp_path)
+    assert len(killed) == 2 and len(set(killed)) == 2
+    assert outcome["failed"] == 1 and list(table["status"]) == ["ok", "failed"]
+    assert table["error"].iloc[1].startswith("KilledWorker")

@@ -5,9 +5,9 @@ scenario: ideal
 set:
   trajectory.amplitude: [0, 0, 0, 0, 0, 0]
 grid:
-  trajectory.amplitude[1]: [0.005, 0.01, 0.015, 0.02, 0.025, 0.03]   # [m]
-  trajectory.period: [0.3, 0.5, 1.0, 2.0, 5.0]                       # [s]
+  trajectory.amplitude[1]: [0.005, 0.01, 0.015, 0.02, 0.025]   # [m]
+  trajectory.period: [0.1, 0.15, 0.2, 0.3, 0.5, 1.0, 2.0, 5.0]   # [s]
 controllers: [analytic]
-duration: 5.0      # [s]: at least one period of every cell
+duration: 5.0      # [s]: at least one period of every cell; a run that drops the object stops there
 seed: 0
 metric: rms_position_error_m
