@@ -42,7 +42,9 @@ def embedded_cluster(workers: int | None = None, dashboard_address: str = ":8787
     from distributed import Client, LocalCluster
 
     n = workers or os.cpu_count() or 1
-    with dask.config.set({"distributed.scheduler.allowed-failures": 1}):
+    # The workers' statistical profiler samples the running task's stack every 10 ms under the
+    # GIL; it nearly doubled the time of a run (8 one-second runs on one worker: 8.5 s with it, 4.7 s without).
+    with dask.config.set({"distributed.scheduler.allowed-failures": 1, "distributed.worker.profile.enabled": False}):
         with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=dashboard_address,
                           silence_logs=logging.CRITICAL, env=WORKER_ENV) as cluster, Client(cluster) as client:
             yield client
