@@ -111,7 +111,8 @@ def run(out: Path, sizes: dict) -> dict:
         "projected_train_seconds_default": training["default"]["projected_preset_seconds"],
         "projected_train_seconds_paper": training["paper"]["projected_preset_seconds"],
         "peak_rss_mb_simulation": run_rss,
-        **{key: sweep[key] for key in ("sweep_runs_per_hour_per_worker", "sweep_scaling_efficiency_2_workers", "sweep_overhead_s_per_run")},
+        **{key: sweep[key] for key in ("sweep_runs_per_hour_per_worker", "sweep_scaling_efficiency_2_workers", "sweep_overhead_s_per_run",
+                                       "plain_process_scaling_efficiency_2")},
         "peak_rss_mb_training": training_rss,
         "details": {
             "step_costs": steps,
@@ -222,6 +223,7 @@ def markdown(result: dict) -> str:
         "|---|---|",
         f"| runs per hour per worker (1 worker) | {result['sweep_runs_per_hour_per_worker']:.0f} |",
         f"| scaling efficiency, 1 → 2 workers | {result['sweep_scaling_efficiency_2_workers']:.2f} |",
+        f"| same batches in plain processes, 1 → 2 (what the machine gives) | {result['plain_process_scaling_efficiency_2']:.2f} |",
         f"| per-run overhead (run wall time − simulator stepping) [s] | {result['sweep_overhead_s_per_run']:.3f} |",
         f"| simulator stepping per run [s] | {d['sweep']['stepping_s_per_run']:.3f} |",
         "",

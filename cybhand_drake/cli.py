@@ -191,6 +191,8 @@ def _sweep(args) -> int:
         return 0
     if args.spec is None or args.out is None:
         raise ConfigError("cybhand sweep needs a SPEC (a shipped study or a file) and --out DIR, or --list")
+    if args.workers is not None and args.scheduler is not None:
+        raise ConfigError("give --workers (an embedded cluster) or --scheduler (an existing one), not both")
     if args.workers is not None and args.workers < 1:
         raise ConfigError(f"--workers must be at least 1, got {args.workers}")
     study = load_study(args.spec)

@@ -66,16 +66,13 @@ def _client(workers: int | None, scheduler: str | None):
         yield client
 
 
-def _record_spec(out: Path, study: Study) -> None:
-    """Write the spec next to the table, or refuse a folder that holds another study's results."""
-    path = out / SPEC_FILE
+def _check_spec(out: Path, study: Study) -> dict:
+    """What ``out/study.yaml`` records of the study; refuses a folder that holds another study's results."""
     recorded = {"name": study.name, "runs": len(study.runs), "spec": study.spec}
-    if path.is_file():
-        if yaml.safe_load(path.read_text()) != recorded:
-            raise ConfigError(f"{out} holds results of another spec ({path} differs); give another --out")
-        return
-    out.mkdir(parents=True, exist_ok=True)
-    path.write_text(yaml.safe_dump(recorded, sort_keys=False))
+    path = out / SPEC_FILE
+    if path.is_file() and yaml.safe_load(path.read_text()) != recorded:
+        raise ConfigError(f"{out} holds results of another spec ({path} differs); give another --out")
+    return recorded
 
 
 def _error_text(error: BaseException) -> str:
@@ -108,11 +105,8 @@ def run_study(study: Study, out: str | Path, *, workers: int | None = None, sche
         ConfigError: ``out`` holds another spec's results, or the scheduler is unreachable.
     """
     out = Path(out)
-    _record_spec(out, study)
+    recorded = _check_spec(out, study)
     runs_dir = out / dataset.RUNS
-    runs_dir.mkdir(parents=True, exist_ok=True)
-    dataset.remove_partial_files(runs_dir)
-    schema = dataset.conform(runs_dir)
     done = dataset.completed_ids(runs_dir)
     pending = [run for run in study.runs if run.run_id not in done]
     summary = {"runs": len(study.runs), "already": len(study.runs) - len(pending), "ran": 0, "failed": 0, "dashboard": None}
@@ -120,6 +114,10 @@ def run_study(study: Study, out: str | Path, *, workers: int | None = None, sche
         return summary
     logs_dir = str((out / "logs").resolve()) if keep_logs else None
     with (nullcontext(client) if client is not None else _client(workers, scheduler)) as client:
+        runs_dir.mkdir(parents=True, exist_ok=True)  # once the cluster is there: a refused start writes nothing
+        (out / SPEC_FILE).write_text(yaml.safe_dump(recorded, sort_keys=False))
+        dataset.remove_partial_files(runs_dir)
+        schema = dataset.conform(runs_dir)
         summary["dashboard"] = client.dashboard_link
         if progress:
             print(f"{len(pending)} of {len(study.runs)} runs to do on {len(client.scheduler_info()['workers'])} "

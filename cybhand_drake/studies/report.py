@@ -10,6 +10,7 @@ Fieller, Hartley and Pearson's variance for Spearman's ρ).
 
 from __future__ import annotations
 
+import json
 import math
 import re
 from pathlib import Path
@@ -20,6 +21,7 @@ import yaml
 from matplotlib.colors import LogNorm, Normalize
 from matplotlib.figure import Figure
 
+from cybhand_drake.errors import ResultsError
 from cybhand_drake.figures import DPI
 from cybhand_drake.studies.dataset import read_runs
 from cybhand_drake.studies.engine import SPEC_FILE
@@ -162,11 +164,12 @@ def kept_rate_figure(rates: pd.DataFrame, *, title: str = "") -> Figure:
     ax = fig.add_subplot()
     x = np.arange(len(rates))
     rate = rates["kept_rate"].to_numpy()
-    ax.bar(x, rate, color="tab:green", alpha=0.7)
+    ax.bar(x, rate, width=0.6, color="tab:green", alpha=0.7)
     ax.errorbar(x, rate, yerr=[rate - rates["kept_rate_low95"], rates["kept_rate_high95"] - rate], fmt="none", ecolor="k", capsize=4)
     for xi, (r, n, k) in enumerate(zip(rate, rates["runs"], rates["ok"])):
         ax.text(xi, 0.03, f"{k}/{n}", ha="center", fontsize=8)
     ax.set_xticks(x, rates["controller"])
+    ax.set_xlim(-0.8, len(rates) - 0.2)
     ax.set_ylim(0, 1.05)
     ax.set_ylabel("grasp kept (95 % Wilson interval)")
     ax.set_title(title, fontsize=9)
@@ -265,6 +268,13 @@ def write_report(out_dir: str | Path) -> Path:
     spec, name, planned = recorded["spec"], recorded["name"], recorded["runs"]
     grid_keys, random_keys = list(spec.get("grid") or {}), list(spec.get("random") or {})
     metric, seed = spec.get("metric", "rms_position_error_m"), spec.get("seed", 0)
+    completed = table[table["status"] != "failed"] if len(table) else table
+    if len(completed) and metric not in table:
+        metrics = sorted(set(completed.dropna(axis=1, how="all").columns) - set(grid_keys + random_keys))
+        raise ResultsError(f"metric {metric!r} of the spec is not a column of the runs; they have {metrics}")
+    for key in grid_keys + random_keys:  # a vector value is one label, so that it groups and plots
+        if key in table and table[key].map(lambda v: isinstance(v, (list, np.ndarray))).any():
+            table[key] = table[key].map(lambda v: json.dumps([float(x) for x in v]))
     figures = out / "figures"
     figures.mkdir(exist_ok=True)
     counts = table["status"].value_counts().to_dict() if len(table) else {}
