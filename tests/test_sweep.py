@@ -2,6 +2,7 @@
 
 import math
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -15,6 +16,7 @@ import pytest
 import yaml
 
 from cybhand_drake.cli import main
+from cybhand_drake.errors import ConfigError
 from cybhand_drake.studies import Study, embedded_cluster, load_study, read_runs, run_study, write_report
 from cybhand_drake.studies.report import wilson_interval
 from cybhand_drake.studies.spec import run_seed
@@ -111,8 +113,17 @@ def test_the_same_spec_and_seed_give_the_same_table(tiny, client, tmp_path):
 
 def test_a_folder_of_another_spec_is_refused(tiny, client):
     _, out, _ = tiny
-    with pytest.raises(Exception, match="holds results of another spec"):
+    with pytest.raises(ConfigError, match="holds results of another spec"):
         run_study(Study.from_spec(TINY | {"seed": 9}, name="tiny"), out, client=client, progress=False)
+
+
+def test_a_folder_of_the_same_spec_made_into_other_scenarios_is_refused(tiny, client, tmp_path):
+    study, out, _ = tiny
+    shutil.copytree(out, tmp_path / "copy")
+    recorded = yaml.safe_load((tmp_path / "copy" / "study.yaml").read_text())
+    (tmp_path / "copy" / "study.yaml").write_text(yaml.safe_dump(recorded | {"plan": "0" * 16}))  # as an older package made it
+    with pytest.raises(ConfigError, match="same spec made into other scenarios"):
+        run_study(study, tmp_path / "copy", client=client, progress=False)
 
 
 def test_killed_halfway_then_resumed_every_run_is_there_exactly_once(tmp_path):

@@ -10,6 +10,7 @@ a run whose worker dies is retried once on another (the embedded scheduler's
 
 from __future__ import annotations
 
+import hashlib
 import logging
 import os
 import sys
@@ -67,11 +68,22 @@ def _client(workers: int | None, scheduler: str | None):
 
 
 def _check_spec(out: Path, study: Study) -> dict:
-    """What ``out/study.yaml`` records of the study; refuses a folder that holds another study's results."""
-    recorded = {"name": study.name, "runs": len(study.runs), "spec": study.spec}
+    """What ``out/study.yaml`` records of the study; refuses a folder that holds another study's results.
+
+    The record holds a digest of the plan's run_ids, so that the same spec expanding to
+    other scenarios (a scenario file edited, new defaults in the package) is refused too,
+    rather than adding a second copy of every run to the table.
+    """
+    plan = hashlib.sha256(" ".join(run.run_id for run in study.runs).encode()).hexdigest()[:16]
+    recorded = {"name": study.name, "runs": len(study.runs), "plan": plan, "spec": study.spec}
     path = out / SPEC_FILE
-    if path.is_file() and yaml.safe_load(path.read_text()) != recorded:
-        raise ConfigError(f"{out} holds results of another spec ({path} differs); give another --out")
+    if path.is_file():
+        before = yaml.safe_load(path.read_text())
+        if before.get("spec") != study.spec:
+            raise ConfigError(f"{out} holds results of another spec ({path} differs); give another --out")
+        if before != recorded:
+            raise ConfigError(f"{out} holds results of the same spec made into other scenarios (its base scenario "
+                              "or the package's defaults changed); give another --out")
     return recorded
 
 

@@ -134,11 +134,15 @@ class _Key:
             if isinstance(value, list) and value and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
                 return [float(v) for v in value]
             raise bad
-        if isinstance(d, str) or d is None:
+        if isinstance(d, str):
             if not isinstance(value, str):
                 raise bad
             return value
-        raise bad
+        # A field whose default is None (an optional file, an optional list) takes any plain
+        # value; the scenario's own validation judges it.
+        if isinstance(value, bool) or not isinstance(value, (int, float, str, list)):
+            raise bad
+        return float(value) if isinstance(value, int) else value
 
     def apply(self, data: dict, value) -> None:
         """Set the value in a scenario dict (``ScenarioConfig.to_dict()`` layout)."""
@@ -166,7 +170,9 @@ def _kind(default) -> str:
         return "a number"
     if isinstance(default, tuple):
         return f"a number or a list of {len(default)} numbers"
-    return "a string"
+    if isinstance(default, str):
+        return "a string"
+    return "a number, a string or a list"
 
 
 def _resolve_key(text, base: ScenarioConfig, where: str) -> _Key:
@@ -233,7 +239,7 @@ def _distribution(key: _Key, spec, where: str) -> tuple[str, Any]:
         raise ConfigError(f"{where}: loguniform needs low > 0, got {a:g}")
     if kind == "normal" and b <= 0:
         raise ConfigError(f"{where}: normal needs sigma > 0, got {b:g}")
-    if isinstance(key.default, (bool, int, str)) or key.default is None:
+    if isinstance(key.default, (bool, int, str)):
         raise ConfigError(f"{where}: {kind} draws numbers, but {key.text} takes {_kind(key.default)}")
     return kind, (a, b)
 
