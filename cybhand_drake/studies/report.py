@@ -329,7 +329,7 @@ def write_report(out_dir: str | Path) -> Path:
         lines += [f"## Per controller{' and grid cell' if grid_keys else ''} (`summary.csv`)", "", _markdown_table(summary), ""]
     if len(ranking):
         columns = ["controller", "key", "runs", "rho_metric", "rho_metric_low95", "rho_metric_high95", "rho_kept", "rho_kept_low95", "rho_kept_high95"]
-        lines += [f"## Swept keys ranked by effect (`ranking.csv`)", "",
+        lines += ["## Swept keys ranked by effect (`ranking.csv`)", "",
                   f"Spearman ρ of {metric} (kept runs) and of grasp kept (completed runs) with each key, 95 % intervals.", "",
                   _markdown_table(ranking[columns]), ""]
     if drawn:
