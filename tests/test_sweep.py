@@ -1,5 +1,6 @@
 """Studies on a real two-worker LocalCluster: the table, resume, failures, kills, determinism, bad specs."""
 
+import json
 import math
 import os
 import shutil
@@ -47,7 +48,7 @@ def tiny(client, tmp_path_factory):
     """The tiny study swept once: (study, its folder, what run_study returned)."""
     out = tmp_path_factory.mktemp("tiny")
     study = Study.from_spec(TINY, name="tiny")
-    outcome = run_study(study, out, client=client, progress=False)
+    outcome = run_study(study, out, client=client, keep_logs=True, progress=False)
     write_report(out)
     return study, out, outcome
 
@@ -74,6 +75,12 @@ def test_a_tiny_sweep_writes_one_row_per_run_and_keeps_the_others_when_one_fails
     assert (ok["rms_position_error_m"] < 5e-6).all() and (ok["min_active_contacts"] == 4).all()
     assert (ok["sim_time_s"] - 0.3).abs().max() < 1e-9
     assert (ok["run_wall_time_s"] > ok["wall_time_s"]).all() and ok["worker"].notna().all()
+    # --keep-logs: each run's folder as cybhand simulate writes it, the same metrics as its row.
+    for row in ok.itertuples():
+        metrics = json.loads((out / "logs" / row.run_id / "metrics.json").read_text())
+        assert metrics["rms_position_error_m"] == row.rms_position_error_m
+        assert (out / "logs" / row.run_id / "logs.parquet").is_file()
+    assert not (out / "logs" / failed["run_id"].item()).exists()
     # pandas reads the folder as it is: every file has every column.
     direct = pd.read_parquet(out / "runs")
     assert set(direct.columns) == set(table.columns) and len(direct) == 4
@@ -260,3 +267,18 @@ def test_a_run_whose_worker_dies_is_tried_on_another_then_is_a_failed_row(client
     assert len(killed) == 2 and len(set(killed)) == 2
     assert outcome["failed"] == 1 and list(table["status"]) == ["ok", "failed"]
     assert table["error"].iloc[1].startswith("KilledWorker")
+
+
+def test_a_worker_reads_a_network_checkpoint_once_per_version_of_the_file(tmp_path):
+    from cybhand_drake.config import GraspConfig
+    from cybhand_drake.systems.neural import default_checkpoint, load_mapper_network
+
+    shipped = load_mapper_network(None, GraspConfig())
+    assert load_mapper_network(default_checkpoint(), GraspConfig()) is shipped
+    copy = tmp_path / "network.npz"
+    shutil.copy(default_checkpoint(), copy)
+    mine = load_mapper_network(copy, GraspConfig())
+    assert mine is not shipped and load_mapper_network(copy, GraspConfig()) is mine
+    stamp = copy.stat().st_mtime_ns + 10**9  # the file rewritten: read again
+    os.utime(copy, ns=(stamp, stamp))
+    assert load_mapper_network(copy, GraspConfig()) is not mine
