@@ -282,3 +282,21 @@ def test_a_worker_reads_a_network_checkpoint_once_per_version_of_the_file(tmp_pa
     stamp = copy.stat().st_mtime_ns + 10**9  # the file rewritten: read again
     os.utime(copy, ns=(stamp, stamp))
     assert load_mapper_network(copy, GraspConfig()) is not mine
+
+
+def test_the_ranking_puts_first_the_key_the_metric_follows():
+    from cybhand_drake.studies.report import parameter_ranking
+
+    rng = np.random.default_rng(0)
+    n = 200
+    follows, noise = rng.uniform(1, 2, n), rng.uniform(1, 2, n)
+    table = pd.DataFrame({"controller": "analytic", "status": ["ok"] * (n - 20) + ["object_dropped"] * 20,
+                          "a.follows": follows, "a.noise": noise, "m": follows**3})
+    table.loc[n - 20:, "a.follows"] = 3.0  # the drops at the largest values: grasp kept falls with it too
+    ranking = parameter_ranking(table, ["a.noise", "a.follows"], "m")
+    first, second = ranking.iloc[0], ranking.iloc[1]
+    assert first["key"] == "a.follows" and first["rho_metric"] == pytest.approx(1.0, abs=1e-12)
+    assert first["rho_kept"] < -0.5 and first["rho_kept_high95"] < 0
+    assert abs(second["rho_metric"]) < 0.2 and second["rho_metric_low95"] < 0 < second["rho_metric_high95"]
+    few = parameter_ranking(table.head(6), ["a.follows"], "m").iloc[0]
+    assert few["rho_metric"] == pytest.approx(1.0) and math.isnan(few["rho_metric_low95"])

@@ -27,12 +27,14 @@ from cybhand_drake.studies.dataset import read_runs
 from cybhand_drake.studies.engine import SPEC_FILE
 
 __all__ = [
-    "Z95", "wilson_interval", "kept_rates", "parameter_ranking", "summarise", "heatmap_figure", "kept_rate_figure",
+    "Z95", "MIN_RANKED", "wilson_interval", "kept_rates", "parameter_ranking", "summarise", "heatmap_figure", "kept_rate_figure",
     "quantile_figure", "parameter_figure", "ranking_figure", "write_report",
 ]  # fmt: skip
 
 #: The two-sided 95 % normal quantile.
 Z95 = 1.959963984540054
+#: Fewest runs for which the Fisher-z interval of a rank correlation is given (the approximation needs ~10).
+MIN_RANKED = 10
 
 
 def wilson_interval(kept: int, runs: int, z: float = Z95) -> tuple[float, float]:
@@ -61,13 +63,15 @@ def kept_rates(table: pd.DataFrame, by: list[str]) -> pd.DataFrame:
 
 
 def _spearman(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
-    """Spearman's ρ and its 95 % Fisher-z interval (NaN where undefined)."""
+    """Spearman's ρ and its 95 % Fisher-z interval (NaN where undefined: constant values, or an interval of fewer than MIN_RANKED runs)."""
     from scipy.stats import spearmanr
 
     n = len(x)
-    if n < 4 or np.ptp(x) == 0 or np.ptp(y) == 0:
+    if n < 3 or np.ptp(x) == 0 or np.ptp(y) == 0:
         return float("nan"), float("nan"), float("nan")
     rho = float(spearmanr(x, y).statistic)
+    if n < MIN_RANKED:
+        return rho, float("nan"), float("nan")
     z, half = math.atanh(min(max(rho, -0.999999), 0.999999)), Z95 * 1.03 / math.sqrt(n - 3)
     return rho, math.tanh(z - half), math.tanh(z + half)
 
@@ -330,7 +334,7 @@ def write_report(out_dir: str | Path) -> Path:
     if len(ranking):
         columns = ["controller", "key", "runs", "rho_metric", "rho_metric_low95", "rho_metric_high95", "rho_kept", "rho_kept_low95", "rho_kept_high95"]
         lines += ["## Swept keys ranked by effect (`ranking.csv`)", "",
-                  f"Spearman ρ of {metric} (kept runs) and of grasp kept (completed runs) with each key, 95 % intervals.", "",
+                  f"Spearman ρ of {metric} (kept runs) and of grasp kept (completed runs) with each key, 95 % intervals (Fisher z; from {MIN_RANKED} runs on).", "",
                   _markdown_table(ranking[columns]), ""]
     if drawn:
         lines += ["## Figures", ""] + [f"- {what}: ![{path.stem}]({path.as_posix()})" for what, path in drawn] + [""]
