@@ -1,7 +1,8 @@
 """The ``cybhand`` command line: a thin layer over the library.
 
 Every error a user can cause is reported as one line on stderr with exit status 2;
-a simulation that drops the object exits with status 3 after writing its logs.
+a simulation that drops the object exits with status 3 after writing its logs; an
+interrupted sweep (Ctrl-C) exits with status 130, its completed runs kept.
 """
 
 from __future__ import annotations
