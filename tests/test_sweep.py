@@ -160,6 +160,22 @@ def test_killed_halfway_then_resumed_every_run_is_there_exactly_once(tmp_path):
     assert (out / "report.md").is_file()
 
 
+def test_ctrl_c_stops_the_sweep_with_status_130_and_keeps_what_it_did(tmp_path):
+    spec = _spec_file(tmp_path, {"grid": {"trajectory.period": [2.0, 3.0, 4.0, 5.0, 6.0, 7.0]}, "duration": 1.0})
+    out = tmp_path / "out"
+    sweep = subprocess.Popen([sys.executable, "-m", "cybhand_drake.cli", "sweep", str(spec), "--out", str(out), "--workers", "2"],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 90
+    while not list((out / "runs").glob("[0-9a-f]*.parquet")) and time.monotonic() < deadline:
+        time.sleep(0.02)
+    sweep.send_signal(signal.SIGINT)
+    _, err = sweep.communicate(timeout=60)
+    assert sweep.returncode == 130
+    assert err.strip().splitlines()[-1].startswith("cybhand: interrupted; the runs done are in")
+    table = read_runs(out)
+    assert 1 <= len(table) < 6 and (table["status"] == "ok").all()
+
+
 @pytest.mark.parametrize(
     "spec, message",
     [
