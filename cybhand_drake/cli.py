@@ -200,8 +200,9 @@ def _sweep(args) -> int:
     try:
         outcome = run_study(study, args.out, workers=args.workers, scheduler=args.scheduler, keep_logs=args.keep_logs,
                             progress=not args.quiet)
-    except KeyboardInterrupt:
-        print(f"cybhand: interrupted; the runs done are in {args.out}/runs: run the same command to finish", file=sys.stderr)
+    except KeyboardInterrupt as err:
+        print(f"cybhand: interrupted ({str(err) or 'Ctrl-C'}); the runs done are in {args.out}/runs: "
+              "run the same command to finish", file=sys.stderr)
         return EXIT_INTERRUPTED
     report = write_report(args.out)
     print(json.dumps({**outcome, "report": str(report)}, indent=2))

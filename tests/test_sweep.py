@@ -171,7 +171,8 @@ def test_ctrl_c_stops_the_sweep_with_status_130_and_keeps_what_it_did(tmp_path):
     sweep.send_signal(signal.SIGINT)
     _, err = sweep.communicate(timeout=60)
     assert sweep.returncode == 130
-    assert err.strip().splitlines()[-1].startswith("cybhand: interrupted; the runs done are in")
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("cybhand: interrupted") and last.endswith("run the same command to finish")
     table = read_runs(out)
     assert 1 <= len(table) < 6 and (table["status"] == "ok").all()
 
@@ -180,8 +181,8 @@ def test_ctrl_c_stops_the_sweep_with_status_130_and_keeps_what_it_did(tmp_path):
     "spec, message",
     [
         ({"grid": {"trajectory.speed": [1.0]}}, "unknown key 'trajectory.speed': section 'trajectory' has no 'speed'"),
-        ({"random": {"uncertainty.object_mass_scale": {"uniform": [0.5, 1.5]}}, "samples": 3},
-         "unknown key 'uncertainty.object_mass_scale': the scenario has no 'uncertainty'"),
+        ({"random": {"weather.wind_speed": {"uniform": [0.5, 1.5]}}, "samples": 3},
+         "unknown key 'weather.wind_speed': the scenario has no 'weather'"),
         ({"grid": {"trajectory.period": ["fast"]}}, "trajectory.period takes a number, got 'fast'"),
         ({"grid": {"trajectory.period": []}}, "grid trajectory.period needs a non-empty list"),
         ({"random": {"grasp.squeeze_force": {"uniform": [2.0, 2.0]}}, "samples": 2}, "uniform range [2, 2] is empty"),
