@@ -317,3 +317,11 @@ def test_the_ranking_puts_first_the_key_the_metric_follows():
     assert abs(second["rho_metric"]) < 0.2 and second["rho_metric_low95"] < 0 < second["rho_metric_high95"]
     few = parameter_ranking(table.head(6), ["a.follows"], "m").iloc[0]
     assert few["rho_metric"] == pytest.approx(1.0) and math.isnan(few["rho_metric_low95"])
+
+
+def test_a_run_s_warnings_are_in_its_row_and_the_report(client, tmp_path):
+    spec = {"set": {"grasp.squeeze_force": 3.0, "simulation.settle_s": 0.1}, "controllers": ["neural"], "duration": 0.3}
+    run_study(Study.from_spec(spec, name="warned"), tmp_path, client=client, progress=False)
+    row = read_runs(tmp_path).iloc[0]
+    assert row["status"] == "ok" and "was trained for another grasp" in row["warnings"]
+    assert "## Warnings (1 of 1 runs gave one)" in write_report(tmp_path).read_text()

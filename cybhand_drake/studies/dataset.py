@@ -27,7 +27,7 @@ __all__ = ["RUNS", "STRING_COLUMNS", "completed_ids", "remove_partial_files", "r
 #: The folder of the run files inside a study's output folder.
 RUNS = "runs"
 #: Columns that hold text, typed as strings even when a row has none.
-STRING_COLUMNS = ("run_id", "controller", "status", "error", "message", "worker")
+STRING_COLUMNS = ("run_id", "controller", "status", "error", "message", "warnings", "worker")
 _TEMPORARY = ".partial-"
 
 

@@ -250,7 +250,7 @@ def _markdown_table(frame: pd.DataFrame) -> str:
     def cell(v):
         if isinstance(v, float):
             return "" if math.isnan(v) else f"{v:.3g}"
-        return str(v)
+        return str(v).replace("|", "\\|").replace("\n", " ")
 
     lines = ["| " + " | ".join(frame.columns) + " |", "|" + "---|" * len(frame.columns)]
     lines += ["| " + " | ".join(cell(v) for v in row) + " |" for row in frame.itertuples(index=False)]
@@ -342,6 +342,11 @@ def write_report(out_dir: str | Path) -> Path:
     if len(failed):
         shown = failed[["run_id", "controller", *[k for k in grid_keys + random_keys if k in failed], "error"]].head(20)
         lines += [f"## Failed runs ({len(failed)}{', first 20' if len(failed) > 20 else ''})", "", _markdown_table(shown), ""]
+    warned = table["warnings"].dropna() if "warnings" in table else pd.Series(dtype=str)
+    if len(warned):
+        counts = warned.str.split("\n").explode().value_counts().head(10)
+        lines += [f"## Warnings ({len(warned)} of {len(table)} runs gave one)", "",
+                  _markdown_table(pd.DataFrame({"warning": counts.index, "runs": counts.to_numpy()})), ""]
     path = out / "report.md"
     path.write_text("\n".join(lines))
     return path

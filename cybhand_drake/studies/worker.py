@@ -14,6 +14,7 @@ from __future__ import annotations
 import os
 import socket
 import time
+import warnings
 from pathlib import Path
 
 from cybhand_drake.config import ScenarioConfig
@@ -39,6 +40,8 @@ def run_one(task: dict, logs_dir: str | None = None) -> dict:
     Returns:
         the identifying columns, every metrics key of the run (``status`` among them),
         ``message`` (why a run stopped early, else None), ``error`` (None),
+        ``warnings`` (the distinct warnings the run gave, the first line of each, one per
+        line, else None: a worker's warnings belong to its row, not to the sweep's terminal),
         ``run_wall_time_s`` (the whole run on the worker: building, checking, simulating,
         metrics [s]) and ``worker``.
 
@@ -47,18 +50,22 @@ def run_one(task: dict, logs_dir: str | None = None) -> dict:
             (the study records a failed row).
     """
     start = time.perf_counter()
-    config = ScenarioConfig.from_dict(task["scenario"])
-    loop = build_closed_loop(config)
-    check_trajectory(loop, config.simulation.duration)
-    result = simulate(loop)
-    if logs_dir is not None:
-        write_results(result, loop, Path(logs_dir) / task["columns"]["run_id"])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")  # every run records its own, not only a process's first
+        config = ScenarioConfig.from_dict(task["scenario"])
+        loop = build_closed_loop(config)
+        check_trajectory(loop, config.simulation.duration)
+        result = simulate(loop)
+        if logs_dir is not None:
+            write_results(result, loop, Path(logs_dir) / task["columns"]["run_id"])
     metrics = dict(result.metrics)
     message = metrics.pop("message", None) or None
-    return {**task["columns"], **metrics, "message": message, "error": None,
+    noted = "\n".join(dict.fromkeys(str(w.message).splitlines()[0] for w in caught)) or None
+    return {**task["columns"], **metrics, "message": message, "error": None, "warnings": noted,
             "run_wall_time_s": time.perf_counter() - start, "worker": worker_name()}
 
 
 def failed_row(columns: dict, error: str) -> dict:
     """The row of a run that raised or killed its worker (after its retry)."""
-    return {**columns, "status": "failed", "message": None, "error": error, "run_wall_time_s": None, "worker": None}
+    return {**columns, "status": "failed", "message": None, "error": error, "warnings": None, "run_wall_time_s": None,
+            "worker": None}
