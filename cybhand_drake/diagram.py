@@ -92,8 +92,7 @@ class ClosedLoop:
         perturbation: the run's random draws of the uncertainty (link-length errors,
             encoder offsets), for the record.
         loggers: name → VectorLogSink: "state", "measured_state" (what the controller
-            sees), "torque" (applied), "torque_commanded", "torque_control" (the command
-            at every control update) and those of LOGGED_SIGNALS.
+            sees), "torque" (applied), "torque_commanded" and those of LOGGED_SIGNALS.
         events: (time [s], action(root context)) the simulation runs at that time, in
             time order (the scenario's mass changes).
     """
@@ -290,8 +289,6 @@ def build_closed_loop(
     }
     for name, output in outputs.items():
         loop.loggers[name] = LogVectorOutput(output, builder, config.simulation.log_period)
-    # The commanded torque at every control update, for the share of saturated steps.
-    loop.loggers["torque_control"] = LogVectorOutput(commanded, builder, config.control_period)
     return loop.build() if build else loop
 
 

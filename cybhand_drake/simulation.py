@@ -146,7 +146,7 @@ def simulate(loop: ClosedLoop, duration: float | None = None, progress=None) -> 
     wall = time.perf_counter() - start
     logs = logs_frame(loop, context)
     metrics = compute_metrics(logs, loop, wall_time=wall, status=status)
-    metrics["saturated_fraction"] = saturated_fraction(loop, context)
+    metrics["saturated_fraction"] = saturated_fraction(loop, logs)
     if message:
         metrics["message"] = message
     return SimulationResult(status=status, message=message, logs=logs, metrics=metrics)
@@ -374,13 +374,15 @@ def _largest_slip(logs: pd.DataFrame) -> float | None:
     return float(np.max(np.sum(0.5 * (speed[1:] + speed[:-1]) * np.diff(t)[:, None], axis=0)))
 
 
-def saturated_fraction(loop: ClosedLoop, context) -> float | None:
-    """Share of control updates with a commanded joint torque at its limit (the actuation's or the SDF's effort).
+def saturated_fraction(loop: ClosedLoop, logs: pd.DataFrame) -> float | None:
+    """Share of the logged samples with a commanded joint torque at its limit (the actuation's or the SDF's effort).
 
-    Read from the ``torque_control`` log (one sample per control period).
+    The commanded torque is logged every log period, a sample of the control updates
+    (every one of them at the default 5 ms log and 1 ms control periods would keep
+    12 numbers per millisecond in memory).
     """
-    commanded = np.abs(loop.loggers["torque_control"].FindLog(context).data())
-    if commanded.shape[1] == 0:
+    commanded = np.abs(logs[[c for c in logs.columns if c.endswith("_commanded [N*m]")]].to_numpy())
+    if len(commanded) == 0:
         return None
     plant = loop.plant
     effort = np.array([plant.get_joint_actuator(a).effort_limit() for a in plant.GetJointActuatorIndices()])
@@ -388,7 +390,7 @@ def saturated_fraction(loop: ClosedLoop, context) -> float | None:
     limit = B @ effort  # per joint, in the hand's order
     if loop.config.actuation.torque_limit is not None:
         limit = np.minimum(limit, loop.config.actuation.torque_limit)
-    return float(np.mean(np.any(commanded >= limit[:, None] * (1 - 1e-9), axis=0)))
+    return float(np.mean(np.any(commanded >= limit * (1 - 1e-9), axis=1)))
 
 
 def environment() -> dict:

@@ -1,7 +1,7 @@
 """A study's table: one Parquet file per completed run under ``DIR/runs/``.
 
-Each file is ``runs/<run_id>.parquet``, one row, written under a hidden temporary name
-and renamed into place (``os.replace`` is atomic on one file system), so a sweep killed
+Each file is ``runs/<run_id>.parquet``, one row, written whole or not at all
+(:mod:`cybhand_drake.atomic`: a hidden temporary name, then a rename), so a sweep killed
 at any moment leaves only whole rows; readers (pyarrow, pandas) skip hidden files, and
 the next sweep removes the leftovers. The run_ids done are the file names.
 
@@ -12,7 +12,6 @@ whole table; :func:`read_runs` reads it whatever the files hold.
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import pandas as pd
@@ -20,6 +19,7 @@ import pyarrow as pa
 import pyarrow.dataset as ds
 import pyarrow.parquet as pq
 
+from cybhand_drake.atomic import is_partial, replacing
 from cybhand_drake.errors import ResultsError
 
 __all__ = ["RUNS", "STRING_COLUMNS", "completed_ids", "remove_partial_files", "row_schema", "write_row", "read_runs", "conform"]
@@ -28,7 +28,6 @@ __all__ = ["RUNS", "STRING_COLUMNS", "completed_ids", "remove_partial_files", "r
 RUNS = "runs"
 #: Columns that hold text, typed as strings even when a row has none.
 STRING_COLUMNS = ("run_id", "controller", "status", "error", "message", "warnings", "worker")
-_TEMPORARY = ".partial-"
 
 
 def completed_ids(runs_dir: Path) -> set[str]:
@@ -38,7 +37,7 @@ def completed_ids(runs_dir: Path) -> set[str]:
 
 def remove_partial_files(runs_dir: Path) -> int:
     """Delete the temporary files an interrupted write left; returns how many there were."""
-    partial = list(Path(runs_dir).glob(f"{_TEMPORARY}*"))
+    partial = [p for p in Path(runs_dir).glob(".*") if is_partial(p)]
     for p in partial:
         p.unlink()
     return len(partial)
@@ -76,9 +75,8 @@ def write_row(runs_dir: Path, row: dict, schema: pa.Schema) -> Path:
     runs_dir = Path(runs_dir)
     table = pa.Table.from_pylist([{name: row.get(name) for name in schema.names}], schema=schema)
     final = runs_dir / f"{row['run_id']}.parquet"
-    partial = runs_dir / f"{_TEMPORARY}{row['run_id']}.parquet"
-    pq.write_table(table, partial)
-    os.replace(partial, final)
+    with replacing(final) as tmp:
+        pq.write_table(table, tmp)
     return final
 
 
