@@ -160,9 +160,8 @@ ENCODERS = {"sensing": {"joint_angle_resolution": 8.9e-5, "velocity_filter_hz": 
 
 def test_camera_dropout_freezes_every_camera_output_and_the_grasp_holds():
     config = _config({"kind": "camera_dropout", "start": START, "duration": END - START}, **CAMERA)
-    for port in ("object_pose", "estimate_then", "frame_time"):
-        times, values = _gate_log(config, f"camera_dropout_0_{port}")
-        _held_then_free(times, values, slice(None))
+    times, values = _gate_log(config, "camera_dropout_0_frame")  # pose, matched estimate, time stamp
+    _held_then_free(times, values, slice(None))
     result = _simulated(config)
     assert result.status == "ok"
     assert result.metrics["max_position_error_m"] < 1e-3  # 0.42 mm measured

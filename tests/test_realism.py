@@ -85,7 +85,7 @@ def test_camera_frames_reach_the_estimator_the_latency_late():
     for k in range(1, 40):
         simulator.AdvanceTo(k * 0.005)
         history[k * 5] = loop.plant.GetPositions(plant_context)[16:19].copy()
-    delivered = camera.GetOutputPort("object_pose").Eval(camera.GetMyContextFromRoot(context))[4:]
+    delivered = camera.GetOutputPort("frame").Eval(camera.GetMyContextFromRoot(context))[4:7]
     # At t = 195 ms (after the frame update at 190 ms) the delivered frame is the one taken at 170 ms.
     np.testing.assert_allclose(delivered, history[170], atol=1e-12)
     assert np.linalg.norm(history[195] - history[170]) > 1e-7  # the object moved meanwhile

@@ -28,9 +28,17 @@ import math
 
 import numpy as np
 from pydrake.common import RandomDistribution
-from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import BasicVector_, LeafSystem_, ValueProducer
-from pydrake.systems.primitives import Adder, ConstantVectorSource, Gain, LinearSystem, MatrixGain, Multiplexer, RandomSource
+from pydrake.systems.framework import BasicVector_, LeafSystem_
+from pydrake.systems.primitives import (
+    Adder,
+    ConstantVectorSource,
+    Demultiplexer,
+    Gain,
+    LinearSystem,
+    MatrixGain,
+    Multiplexer,
+    RandomSource,
+)
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from cybhand_drake.grasp_math import grasp_map, quaternion_error, solve
@@ -142,9 +150,9 @@ def ObjectPoseCamera_(T):
         Input ports: ``plant_state``; ``noise`` (6) when there is noise;
         ``estimate`` (7): the estimator's pose when a frame is taken, recorded with the
         frame so that it can be compared with the frame when the frame arrives.
-        Output ports: ``object_pose`` (7: quaternion w x y z, p_WO [m]) of the delivered
-        frame; ``estimate_then`` (7), the estimate recorded with it; ``frame_time``
-        (1) [s], when it was taken.
+        Output port ``frame`` (15): the delivered frame's pose (7: quaternion w x y z,
+        p_WO [m]), the estimate recorded with it (7), and when it was taken (1) [s]; one
+        port, so that the framework calls the camera once per frame for all three.
 
         Discrete state: the last n + 1 frames (7 each, oldest first), the n + 1
         recorded estimates, the n + 1 frame times. :meth:`set_initial_state` fills the
@@ -169,17 +177,15 @@ def ObjectPoseCamera_(T):
             #: with time, so an operating point's residual leaves them out.
             self.clock_states = np.arange(14 * n, 15 * n)
             self.DeclarePeriodicDiscreteUpdateEvent(frame_period, 0.0, self._update)
-            for name, size, start in (("object_pose", 7, 0), ("estimate_then", 7, 7 * n), ("frame_time", 1, 14 * n)):
-                self.DeclareVectorOutputPort(name, size, self._output(start, size), {self.xd_ticket()})
+            self.DeclareVectorOutputPort("frame", 15, self._calc_frame, {self.xd_ticket()})
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, *other._args, converter=converter)
 
-        def _output(self, start: int, size: int):
-            def calc(context, output: BasicVector_[T]):
-                output.SetFromVector(context.get_discrete_state(self._memory).CopyToVector()[start : start + size])
-
-            return calc
+        def _calc_frame(self, context, output: BasicVector_[T]):
+            memory = context.get_discrete_state(self._memory).CopyToVector()
+            n = self._frames
+            output.SetFromVector(np.concatenate([memory[:7], memory[7 * n : 7 * n + 7], memory[14 * n : 14 * n + 1]]))
 
         def _frame(self, context):
             """(7,) the frame the camera takes now: the true pose with noise."""
@@ -303,7 +309,9 @@ def add_sensing(builder, config, plant, hand, grasp, offsets, initial_states: di
         for i, port in enumerate((angles, blank_pose.get_output_port(), rates, blank_twist.get_output_port())):
             builder.Connect(port, joints.get_input_port(i))
         builder.Connect(joints.get_output_port(), estimator.GetInputPort("plant_state"))
-        pose, twist = estimator.GetOutputPort("object_pose"), estimator.GetOutputPort("object_twist")
+        motion = builder.AddNamedSystem("estimated_object", Demultiplexer([7, 6]))
+        builder.Connect(estimator.GetOutputPort("object_motion"), motion.get_input_port())
+        pose, twist = motion.get_output_port(0), motion.get_output_port(1)
     if sensing.object_pose_source == "camera":
         latency = round(sensing.camera_latency_s / frame)
         p_sigma, r_sigma = (sensing.camera_position_noise, sensing.camera_orientation_noise) if noise else (0.0, 0.0)
@@ -311,9 +319,7 @@ def add_sensing(builder, config, plant, hand, grasp, offsets, initial_states: di
             nq, hand.object_quaternion_q, hand.object_position_q, frame, latency, p_sigma, r_sigma))  # fmt: skip
         builder.Connect(state, camera.GetInputPort("plant_state"))
         builder.Connect(pose, camera.GetInputPort("estimate"))
-        for port in ("estimate_then", "frame_time"):
-            builder.Connect(camera.GetOutputPort(port), estimator.GetInputPort(port))
-        builder.Connect(camera.GetOutputPort("object_pose"), estimator.GetInputPort("camera_pose"))
+        builder.Connect(camera.GetOutputPort("frame"), estimator.GetInputPort("camera_frame"))
         if p_sigma > 0 or r_sigma > 0:
             builder.Connect(_unit_noise(builder, "camera_noise", 6, frame), camera.GetInputPort("noise"))
     elif sensing.object_pose_source == "true":
@@ -376,11 +382,12 @@ def FingertipPoseEstimator_(T):
             frame_period: T_c [s]; fusion_hz: the camera correction's cut-off [Hz] (0: no camera).
 
         Input ports: ``plant_state``: the measured state, with the hand's joint angles
-        and rates (its object part is not read); with a camera ``camera_pose`` (7),
-        ``estimate_then`` (7) and ``frame_time`` (1) of :class:`ObjectPoseCamera`.
-        Output ports: ``object_pose`` (7: quaternion, p_WO [m]), ``object_twist`` (6:
-        ω_WO [rad/s], v_WO [m/s]). Discrete state: the pose estimate (7), then the time
-        of the last frame it was corrected with [s].
+        and rates (its object part is not read); with a camera ``camera_frame`` (15),
+        :class:`ObjectPoseCamera`'s ``frame``.
+        Output port ``object_motion`` (13): the pose (7: quaternion, p_WO [m]), then the
+        twist (6: ω_WO [rad/s], v_WO [m/s]); the update reads it too, so the framework
+        calls this system twice per control period. Discrete state: the pose estimate
+        (7), then the time of the last frame it was corrected with [s].
         """
 
         def _construct(self, hand, x0, period, frame_period=0.0, fusion_hz=0.0, converter=None):
@@ -396,19 +403,13 @@ def FingertipPoseEstimator_(T):
             nx = hand.nq + hand.nv
             self._state_port = self.DeclareVectorInputPort("plant_state", nx)
             if fusion_hz > 0:
-                self._camera = self.DeclareVectorInputPort("camera_pose", 7)
-                self._then = self.DeclareVectorInputPort("estimate_then", 7)
-                self._frame_time = self.DeclareVectorInputPort("frame_time", 1)
+                self._camera = self.DeclareVectorInputPort("camera_frame", 15)
             self._memory = self.DeclareDiscreteState(8)
             self.clock_states = np.array([7])  # the time of the last frame used (see ObjectPoseCamera)
             self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
-            self._twist = self.DeclareCacheEntry(
-                "twist",
-                ValueProducer(allocate=lambda: AbstractValue.Make(None), calc=lambda c, v: v.set_value(self.twist(c))),
-                {self.xd_ticket(), self._state_port.ticket()},
+            self._motion = self.DeclareVectorOutputPort(
+                "object_motion", 13, self._calc_motion, {self.xd_ticket(), self._state_port.ticket()}
             )
-            self.DeclareVectorOutputPort("object_pose", 7, self._calc_pose, {self.xd_ticket()})
-            self.DeclareVectorOutputPort("object_twist", 6, self._calc_twist, {self._twist.ticket()})
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, *other._args, converter=converter)
@@ -430,23 +431,21 @@ def FingertipPoseEstimator_(T):
             u_dot = solve(G @ G.T, G @ v_C)  # (v_WO, ω_WO)
             return np.concatenate([u_dot[3:], u_dot[:3]])
 
-        def _calc_pose(self, context, output: BasicVector_[T]):
-            output.SetFromVector(context.get_discrete_state(self._memory).CopyToVector()[:7])
-
-        def _calc_twist(self, context, output: BasicVector_[T]):
-            output.SetFromVector(as_scalar(self._twist.Eval(context), T))
+        def _calc_motion(self, context, output: BasicVector_[T]):
+            pose = context.get_discrete_state(self._memory).CopyToVector()[:7]
+            output.SetFromVector(np.concatenate([pose, as_scalar(self.twist(context), T)]))
 
         def _update(self, context, discrete_state):
             memory = context.get_discrete_state(self._memory).CopyToVector()
-            omega_v = self._twist.Eval(context)
+            omega_v = self._motion.Eval(context)[7:]
             h = self._period
             quaternion = _quaternion_product(_small_rotation(h * omega_v[:3]), memory[:4])
             position = memory[4:7] + h * omega_v[3:]
             last = memory[7:8]
             if self._gain > 0:
-                frame_time = self._frame_time.Eval(context)
+                frame = self._camera.Eval(context)
+                camera, then, frame_time = frame[:7], frame[7:14], frame[14:]
                 if values_of(frame_time[0]) > values_of(last[0]):
-                    camera, then = self._camera.Eval(context), self._then.Eval(context)
                     position = position + self._gain * (camera[4:] - then[4:])
                     correction = self._gain * quaternion_error(camera[:4], then[:4])
                     quaternion = _quaternion_product(_small_rotation(correction), quaternion)
