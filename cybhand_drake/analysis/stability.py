@@ -26,6 +26,7 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg
 
 from cybhand_drake.config import ScenarioConfig
 from cybhand_drake.errors import ConfigError
@@ -115,14 +116,15 @@ class StabilityReport:
 
 
 def _participation(A: np.ndarray):
-    """(eigenvalues, participation factors (n states, n modes)) of A."""
-    lam, V = np.linalg.eig(A)
-    # Rows are left eigenvectors with W V = I. Shift registers (a camera's frame buffer,
-    # a command delay) are nilpotent: their eigenvalue 0 is defective and V singular,
-    # so the pseudo-inverse stands in for the inverse there.
-    W = np.linalg.pinv(V)
-    P = np.abs(V * W.T)
-    return lam, P / P.sum(axis=0, keepdims=True)
+    """(eigenvalues, participation factors (n states, n modes)) of A.
+
+    From the left and right eigenvectors of each mode, |w_k v_k| normalised, without
+    inverting the matrix of right eigenvectors: shift registers (a camera's frame
+    buffer, a command delay) make the eigenvalue 0 defective and that matrix singular.
+    """
+    lam, left, right = scipy.linalg.eig(A, left=True, right=True)
+    P = np.abs(left.conj() * right)
+    return lam, P / np.maximum(P.sum(axis=0, keepdims=True), np.finfo(float).tiny)
 
 
 def analyse_stability(model: LinearModel, *, neutral_rate: float = NEUTRAL_RATE, num_modes: int = 6,
