@@ -147,12 +147,15 @@ def heatmap_figure(table: pd.DataFrame, x: str, y: str, value: str, controller: 
     norm = LogNorm(finite.min(), finite.max()) if positive else (Normalize(0, 1) if value == "kept_rate" else None)
     image = ax.imshow(np.ma.masked_invalid(grid), origin="lower", aspect="auto", cmap="viridis" if value != "kept_rate" else "RdYlGn", norm=norm)
     ax.set_facecolor("0.85")
-    for (i, j), note in notes.items():
-        ax.text(j, i, note, ha="center", va="center", fontsize=7, color="0.2")
     for i in range(len(ys)):
         for j in range(len(xs)):
+            # The value, and below it why a cell kept no grasp (a kept-rate cell's 0 shows the colour too).
             if np.isfinite(grid[i, j]):
-                ax.text(j, i, f"{grid[i, j]:.2g}", ha="center", va="center", fontsize=7, color="w")
+                ax.text(j, i + (0.15 if (i, j) in notes else 0.0), f"{grid[i, j]:.2g}", ha="center", va="center",
+                        fontsize=7, color="w")  # fmt: skip
+            if (i, j) in notes:
+                ax.text(j, i - (0.15 if np.isfinite(grid[i, j]) else 0.0), notes[(i, j)], ha="center", va="center",
+                        fontsize=7, color="0.15")  # fmt: skip
     ax.set_xticks(range(len(xs)), [_label(v) for v in xs])
     ax.set_yticks(range(len(ys)), [_label(v) for v in ys])
     ax.set_xlabel(x)
