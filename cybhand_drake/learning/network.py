@@ -120,6 +120,15 @@ def _python_twin(compiled, **callees):
 _joint_map_python = _python_twin(_joint_map, _jet=_jet.py_func)
 
 
+@njit(cache=True)
+def _any_outside(s, low, high):
+    """Whether any s[i] lies outside [low[i], high[i]] (float)."""
+    for i in range(len(s)):
+        if s[i] < low[i] or s[i] > high[i]:
+            return True
+    return False
+
+
 @dataclass
 class Network:
     """A trained inverse-Jacobian network (see the module docstring).
@@ -193,6 +202,24 @@ class Network:
             return _joint_map_python(tuple(self.layers), self.architecture == "bilinear", *args)
         layers = tuple((np.ascontiguousarray(W, float), np.ascontiguousarray(c, float)) for W, c in self.layers)
         return _joint_map(layers, self.architecture == "bilinear", *args)
+
+    def compiled_joint_map(self):
+        """(s, ṡ, u̇) ↦ (N, b) in float, compiled, on a copy of the weights and normalisation taken now.
+
+        For a hot path (the neural mapper's step): :meth:`joint_map` reads the weights at
+        every call, this reads them once.
+        """
+        layers = tuple((np.array(W, float, order="C"), np.array(c, float, order="C")) for W, c in self.layers)
+        bilinear = self.architecture == "bilinear"
+        norm = tuple(np.array(v, float) for v in (self.state_mean, self.state_scale, self.motion_mean, self.motion_scale,
+                                                   self.output_scale))  # fmt: skip
+        return lambda s, s_dot, twist: _joint_map(layers, bilinear, s, s_dot, twist, *norm)
+
+    def range_check(self):
+        """s ↦ whether any state feature is outside the training range (with the margin), compiled, on a copy taken now."""
+        margin = RANGE_MARGIN * (self.state_high - self.state_low)
+        low, high = np.array(self.state_low - margin, float), np.array(self.state_high + margin, float)
+        return lambda s: _any_outside(s, low, high)
 
     def out_of_range(self, s) -> list[str]:
         """Names of the state features in s (n,) outside the training range (with a margin)."""

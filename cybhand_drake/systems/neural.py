@@ -104,7 +104,9 @@ def NeuralMapper_(T):
 
         Args:
             hand: a float HandModel (for the state layout).
-            network: the trained network.
+            network: the trained network; in float the mapper compiles a copy of its
+                weights when it is made (a later change to ``network`` reaches the
+                AutoDiffXd copies only).
         """
 
         def _construct(self, hand: HandModel, network: Network, converter=None):
@@ -115,6 +117,8 @@ def NeuralMapper_(T):
             self.DeclareInitializationPublishEvent(self._rearm_warning)
             # Looked up once: the template lookups cost more than the conversions.
             self._rotation, self._rpy = RotationMatrix_[T], RollPitchYaw_[T]
+            if T is float:  # the network's weights and range, compiled, taken once (the mapper's step runs every control period)
+                self._joint_map, self._outside = network.compiled_joint_map(), network.range_check()
             self._state_port = declare_mapper_ports(self, T, hand.nq + hand.nv, self._calc_motion)
 
         def _construct_copy(self, other, converter=None):
@@ -145,19 +149,28 @@ def NeuralMapper_(T):
 
         def _calc_motion(self, context, x):
             s, s_dot = self.state_features(x)
+            if T is float:
+                if not self._warned and self._outside(s):
+                    self._warn(context, s)
+                N, b = self._joint_map(s, s_dot, self._hand.object_twist(x))
+                return np.concatenate([N.reshape(72), b])
             if not self._warned:
-                outside = self._network.out_of_range(values_of(s))
-                if outside:
-                    self._warned = True
-                    warnings.warn(
-                        f"at t = {values_of(context.get_time()):.3f} s "
-                        f"the network's inputs {outside[:4]}{'…' if len(outside) > 4 else ''} are outside its "
-                        "training range; its inverse Jacobian is an extrapolation",
-                        OutOfDistributionWarning,
-                        stacklevel=2,
-                    )
+                self._warn(context, values_of(s))
             N, b = self._network.joint_map(s, s_dot, self._hand.object_twist(x))
             return np.concatenate([N.reshape(72), b])
+
+        def _warn(self, context, s) -> None:
+            """Warn, once per simulation, if the state features s (float) are outside the training range."""
+            outside = self._network.out_of_range(s)
+            if outside:
+                self._warned = True
+                warnings.warn(
+                    f"at t = {values_of(context.get_time()):.3f} s "
+                    f"the network's inputs {outside[:4]}{'…' if len(outside) > 4 else ''} are outside its "
+                    "training range; its inverse Jacobian is an extrapolation",
+                    OutOfDistributionWarning,
+                    stacklevel=3,
+                )
 
     return Impl
 
