@@ -38,6 +38,7 @@ __all__ = [
     "PAPER_AMPLITUDE",
     "FAULT_KINDS",
     "load_scenario",
+    "read_yaml",
 ]
 
 #: The paper's case (section 6.1): 10 mm along y and 5 mm along z [m, m, m, rad, rad, rad].
@@ -742,24 +743,36 @@ _SECTIONS = {
 }
 
 
+def read_yaml(path: str | Path, what: str):
+    """The data of a YAML or JSON file, or a one-line error naming ``what`` the file was meant to be.
+
+    Args:
+        what: "config file", "study file", … (the start of every message).
+
+    Raises:
+        ConfigError: the file is missing or unreadable, not UTF-8, not YAML/JSON, or nested too deeply.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"{what} not found: {path}")
+    try:
+        return yaml.safe_load(path.read_text(encoding="utf-8"))
+    except OSError as err:
+        raise ConfigError(f"cannot read {what} {path}: {err.strerror}") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"{what} {path} is not valid YAML/JSON: not UTF-8 text") from None
+    except RecursionError:
+        raise ConfigError(f"{what} {path} is nested too deeply") from None
+    except yaml.YAMLError as err:
+        first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        raise ConfigError(f"{what} {path} is not valid YAML/JSON: {first}") from None
+
+
 def load_scenario(path: str | Path) -> ScenarioConfig:
     """Read a scenario from a YAML or JSON file.
 
     Raises:
         ConfigError: the file is missing, unparsable, or holds invalid values.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"config file not found: {path}")
-    try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except OSError as err:
-        raise ConfigError(f"cannot read config file {path}: {err.strerror}") from None
-    except UnicodeDecodeError:
-        raise ConfigError(f"config file {path} is not valid YAML/JSON: not UTF-8 text") from None
-    except RecursionError:
-        raise ConfigError(f"config file {path} is not a scenario: nested too deeply") from None
-    except yaml.YAMLError as err:
-        first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
-        raise ConfigError(f"config file {path} is not valid YAML/JSON: {first}") from None
+    data = read_yaml(path, "config file")
     return ScenarioConfig.from_dict({} if data is None else data)

@@ -1,7 +1,7 @@
 """Hostile files, fuzzed: every damaged or malformed input file is refused in one line, or read if it is valid.
 
 Each target starts from a real, valid file (a saved scenario, the shipped checkpoint, a
-small pattern file) and damages it: bytes cut, flipped, overwritten, inserted or
+small pattern file, a study spec) and damages it: bytes cut, flipped, overwritten, inserted or
 deleted, or its contents rebuilt with wrong types, shapes, dtypes, values and nesting.
 Every case goes through the library's reader and through ``cybhand``'s ``main()``,
 which must either accept it or refuse it with exactly one ``cybhand: error: …``
@@ -36,6 +36,7 @@ from cybhand_drake.config import ScenarioConfig, load_scenario
 from cybhand_drake.errors import ConfigError
 from cybhand_drake.learning.network import load_checkpoint
 from cybhand_drake.learning.patterns import ARRAYS, PatternSet, load_patterns
+from cybhand_drake.studies import load_study
 from cybhand_drake.systems.neural import default_checkpoint, load_mapper_network
 
 settings.register_profile(
@@ -185,7 +186,11 @@ class Target:
 
 
 def _scenario_files(seeds):
-    text = seeds["scenario.yaml"]
+    return _yaml_files(seeds["scenario.yaml"])
+
+
+def _yaml_files(text: bytes):
+    """A YAML file's bytes damaged, or its tree rebuilt with one node changed (as YAML or JSON)."""
     tree = yaml.safe_load(text)
     dumped = replaced(tree).flatmap(
         lambda t: st.sampled_from([yaml.safe_dump(t, sort_keys=False).encode(), _json_text(t).encode()])
@@ -283,8 +288,13 @@ TARGETS = {
         argv=lambda path, out: ["train", "--quiet", "--data", str(path), "--out", str(out)],
         probes=[("cybhand_drake.learning.patterns.generate_patterns", _probe_work), ("cybhand_drake.learning.training.train", _probe_work)],
     ),
-    # The sweep spec loader (cybhand_drake/studies/) joins here as a fourth target once it is
-    # merged: a valid spec among the seed files, its loader as `read`, and its command as `argv`.
+    "sweep_spec": Target(
+        suffix=".yaml",
+        files=lambda seeds: _yaml_files(seeds["study.yaml"]),
+        read=load_study,
+        argv=lambda path, out: ["sweep", str(path), "--out", str(out), "--quiet"],
+        probes=[("cybhand_drake.studies.run_study", _probe_work)],
+    ),
 }
 
 
@@ -297,7 +307,12 @@ def seeds(tmp_path_factory) -> dict[str, bytes]:
     rows = 20
     arrays = {k: rng.normal(size=(rows, c)) if c else np.arange(rows) % 3 for k, (c, _) in ARRAYS.items()}
     PatternSet(arrays, {"seed": 0, "patterns": {"trajectories": 3, "configurations": 5}}).save(folder / "patterns.npz")
+    study = {"scenario": "ideal", "set": {"simulation.settle_s": 0.1}, "grid": {"trajectory.period": [2.0, 4.0]},
+             "random": {"uncertainty.object_mass_scale": {"uniform": [0.8, 1.2]}}, "samples": 2,
+             "controllers": ["analytic", "dls"], "duration": 0.3, "seed": 1}  # fmt: skip
+    (folder / "study.yaml").write_text(yaml.safe_dump(study, sort_keys=False))
     return {
+        "study.yaml": (folder / "study.yaml").read_bytes(),
         "scenario.yaml": (folder / "scenario.yaml").read_bytes(),
         "network.npz": default_checkpoint().read_bytes(),
         "patterns.npz": (folder / "patterns.npz").read_bytes(),
@@ -305,7 +320,8 @@ def seeds(tmp_path_factory) -> dict[str, bytes]:
 
 
 def test_the_seed_files_are_valid(seeds, tmp_path):
-    for name, reader in [("scenario.yaml", load_scenario), ("network.npz", load_checkpoint), ("patterns.npz", load_patterns)]:
+    for name, reader in [("scenario.yaml", load_scenario), ("network.npz", load_checkpoint), ("patterns.npz", load_patterns),
+                         ("study.yaml", load_study)]:  # fmt: skip
         (tmp_path / name).write_bytes(seeds[name])
         reader(tmp_path / name)
 

@@ -42,16 +42,17 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
-from cybhand_drake.config import CONTROLLERS, ScenarioConfig
-from cybhand_drake.errors import ConfigError
+from cybhand_drake.config import CONTROLLERS, ScenarioConfig, read_yaml
+from cybhand_drake.errors import ConfigError, shown
 from cybhand_drake.scenarios import resolve_scenario
 
 __all__ = ["Study", "Run", "DISTRIBUTIONS", "shipped_studies", "study_path", "load_study"]
 
 _HERE = Path(__file__).resolve().parent
 #: Top-level keys of a spec.
+#: The most runs one study expands to (a spec beyond it is refused before anything is drawn).
+MAX_RUNS = 100_000
 SPEC_KEYS = ("scenario", "set", "grid", "random", "samples", "controllers", "duration", "seed", "metric")
 #: Distributions of ``random`` keys and what their two parameters (or list) are.
 DISTRIBUTIONS = {"uniform": "[low, high]", "loguniform": "[low, high], both > 0", "normal": "[mean, sigma]", "choice": "[values...]"}
@@ -116,8 +117,14 @@ class _Key:
 
     def normalise(self, value, where: str):
         """The value in the field's own type (float, int, str, bool or list of floats), or a one-line error."""
+        bad = ConfigError(f"{where}: {self.text} takes {_kind(self.default)}, got {shown(value)}")
+        try:
+            return self._normalised(value, bad)
+        except OverflowError:  # an integer beyond any float
+            raise bad from None
+
+    def _normalised(self, value, bad: ConfigError):
         d = self.default
-        bad = ConfigError(f"{where}: {self.text} takes {_kind(d)}, got {value!r}")
         if isinstance(value, str) and isinstance(d, (int, float, tuple)) and not isinstance(d, bool):
             value = _number(value, bad)  # YAML reads 1e4 (no dot) as a string
         if isinstance(d, bool):
@@ -306,9 +313,16 @@ class Study:
                 wrong type, an empty range or list, or a run whose scenario is invalid;
                 one line, naming the key.
         """
+        try:
+            return cls._from_spec(spec, name)
+        except OverflowError:  # an integer beyond any float, anywhere in the spec
+            raise ConfigError(f"study {name}: a number in the spec is too large for a float") from None
+
+    @classmethod
+    def _from_spec(cls, spec, name: str) -> "Study":
         if not isinstance(spec, dict):
             raise ConfigError(f"study {name}: a spec must be a mapping with keys {list(SPEC_KEYS)}")
-        unknown = sorted(set(spec) - set(SPEC_KEYS))
+        unknown = sorted((k for k in spec if k not in SPEC_KEYS), key=repr)  # keys of any type (YAML allows them)
         if unknown:
             raise ConfigError(f"study {name}: unknown key(s) {unknown}; a spec has {list(SPEC_KEYS)}")
         scenario = spec.get("scenario")
@@ -372,6 +386,9 @@ class Study:
         if not isinstance(metric, str):
             raise ConfigError(f"study {name}: metric must be a metrics key, got {metric!r}")
 
+        total = math.prod(len(a) for a in axes) * samples * len(controllers)
+        if total > MAX_RUNS:
+            raise ConfigError(f"study {name}: {shown(total)} runs is more than a study takes ({MAX_RUNS}); split it")
         rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(0,)))
         draws = {text: _draw(kind, args, rng, samples) for text, (kind, args) in distributions.items()}
         runs = []
@@ -409,8 +426,5 @@ def load_study(name_or_path: str) -> Study:
         ConfigError: an unknown study, a file that is not YAML, or an invalid spec (see :meth:`Study.from_spec`).
     """
     path = study_path(name_or_path)
-    try:
-        spec = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as err:
-        raise ConfigError(f"study file {path} is not valid YAML: {str(err).splitlines()[0]}") from None
+    spec = read_yaml(path, "study file")
     return Study.from_spec(spec if spec is not None else {}, name=path.stem)
