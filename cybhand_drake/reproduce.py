@@ -276,7 +276,7 @@ def write_report(out_dir) -> dict:
          "-" if m["rms_orientation_error_rad"] is None else f"{m['rms_orientation_error_rad'] * 1e3:.2f}",
          m["min_active_contacts"], f"{m['saturated_fraction']:.3f}", mm(m["max_slip_m"]),
          "-" if m["rms_internal_force_error_n"] is None else f"{m['rms_internal_force_error_n']:.3f}",
-         mm(metrics[name.removeprefix("realistic_")]["rms_position_error_m"]) if name != "realistic_dls" else "-"]
+         f"{metrics[name.removeprefix('realistic_')]['rms_position_error_m'] * 1e6:.3g}" if name != "realistic_dls" else "-"]
         for name, m in realistic.items()
     ]  # fmt: skip
     text = f"""# Reproduction of the CYBHAND neural hand controller
@@ -316,7 +316,7 @@ The shipped `realistic` scenario (`cybhand_drake/scenarios/realistic.yaml`): the
 object, friction and links differ from the controller's model, the sensors are noisy
 and late, the motors limited and lagging; errors are of the true pose.
 
-{_table(["mapper", "status", "RMS position error [mm]", "max [mm]", "RMS orientation error [mrad]", "min contacts", "saturated share", "max slip [mm]", "RMS internal force error [N]", "ideal RMS [mm]"], realistic_rows)}
+{_table(["mapper", "status", "RMS position error [mm]", "max [mm]", "RMS orientation error [mrad]", "min contacts", "saturated share", "max slip [mm]", "RMS internal force error [N]", "ideal RMS [µm]"], realistic_rows)}
 
 Figure: `figures/position_error_realistic.png`; runs in `runs/realistic_<mapper>/`.
 
