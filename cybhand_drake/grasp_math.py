@@ -21,6 +21,8 @@ import numpy as np
 from cybhand_drake.systems._scalar import elements, values_of
 
 __all__ = [
+    "quaternion_product",
+    "small_rotation_quaternion",
     "skew",
     "cross",
     "grasp_map",
@@ -225,6 +227,26 @@ def friction_ratio(force, normal, mu):
     f_n = -float(np.dot(force, normal))
     f_t = np.linalg.norm(np.asarray(force, float) + f_n * np.asarray(normal, float))
     return f_t / (mu * f_n) if f_n > 0 else np.inf
+
+
+def quaternion_product(a, b):
+    """a ⊗ b of (w, x, y, z) quaternions, on Python scalars (float or AutoDiffXd). Returns (4,)."""
+    aw, ax, ay, az = elements(a)
+    bw, bx, by, bz = elements(b)
+    return np.array(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ]
+    )
+
+
+def small_rotation_quaternion(theta):
+    """normalise(1, θ/2): the unit quaternion of a small rotation vector θ (3,) [rad], first-order exact, any scalar."""
+    q = np.concatenate([[1.0 + 0.0 * theta[0]], 0.5 * np.asarray(theta)])
+    return q / np.sqrt(q @ q)
 
 
 def quaternion_error(q_desired, q_actual):

@@ -66,7 +66,7 @@ from pydrake.systems.primitives import Adder
 from cybhand_drake.config import ScenarioConfig
 from cybhand_drake.diagram import ClosedLoop, build_closed_loop
 from cybhand_drake.errors import ConfigError
-from cybhand_drake.grasp_math import cross
+from cybhand_drake.grasp_math import quaternion_product, small_rotation_quaternion
 from cybhand_drake.systems._scalar import values_of
 from cybhand_drake.systems.mapper import analytic_joint_motion
 
@@ -303,13 +303,6 @@ def _clock_tangent_indices(loop: ClosedLoop) -> np.ndarray:
 
 
 # -- tangent coordinates -------------------------------------------------------------------------
-def _quaternion_product(a, b):
-    """a ⊗ b of (w, x, y, z) quaternions, any scalar type."""
-    wa, va = a[0], np.asarray(a[1:])
-    wb, vb = b[0], np.asarray(b[1:])
-    return np.concatenate([[wa * wb - va @ vb], wa * vb + wb * va + cross(va, vb)])
-
-
 def _conjugate(q):
     return np.concatenate([[q[0]], -np.asarray(q[1:])])
 
@@ -339,9 +332,7 @@ def tangent_to_state(loop: ClosedLoop, x_star, xi) -> np.ndarray:
     quat, in_x, in_xi, theta = _layout(loop, len(x_star))
     x = np.array(x_star, dtype=np.asarray(xi).dtype)
     x[in_x] = x_star[in_x] + xi[in_xi]
-    half = xi[theta] / 2
-    dq = np.concatenate([[1.0 + 0.0 * half[0]], half])
-    x[quat] = _quaternion_product(dq / np.sqrt(dq @ dq), x_star[quat])
+    x[quat] = quaternion_product(small_rotation_quaternion(xi[theta]), x_star[quat])
     return x
 
 
@@ -357,7 +348,7 @@ def state_to_tangent(loop: ClosedLoop, x_star, x) -> np.ndarray:
     quat, in_x, in_xi, theta = _layout(loop, len(x_star))
     xi = np.zeros(len(x_star) - 1, dtype=np.asarray(x).dtype)
     xi[in_xi] = x[in_x] - x_star[in_x]
-    e = _quaternion_product(x[quat], _conjugate(x_star[quat]))
+    e = quaternion_product(x[quat], _conjugate(x_star[quat]))
     xi[theta] = 2 * e[1:] / e[0]
     return xi
 

@@ -41,9 +41,9 @@ from pydrake.systems.primitives import (
 )
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from cybhand_drake.grasp_math import grasp_map, quaternion_error, solve
+from cybhand_drake.grasp_math import grasp_map, quaternion_error, quaternion_product, small_rotation_quaternion, solve
 from cybhand_drake.kernels import object_twist_from_joints
-from cybhand_drake.systems._scalar import SCALARS, as_scalar, elements, values_of
+from cybhand_drake.systems._scalar import SCALARS, as_scalar, values_of
 
 __all__ = [
     "Quantiser",
@@ -108,20 +108,6 @@ def rate_filter(cutoff_hz: float, period: float, size: int = 12) -> LinearSystem
     B = np.vstack([I, g * I])
     C = np.hstack([-g * I, a * I])
     return LinearSystem(A, B, C, g * I, period)
-
-
-def _quaternion_product(a, b):
-    """a ⊗ b of (w, x, y, z) quaternions, on Python scalars (float or AutoDiffXd)."""
-    aw, ax, ay, az = elements(a)
-    bw, bx, by, bz = elements(b)
-    return np.array(
-        [
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ]
-    )
 
 
 def _rotation_quaternion(theta) -> np.ndarray:
@@ -193,7 +179,7 @@ def ObjectPoseCamera_(T):
             if self._noise_port is None:
                 return pose
             n = self._noise_port.Eval(context)
-            quaternion = _quaternion_product(_rotation_quaternion(self._sigma[1] * n[3:]), pose[:4])
+            quaternion = quaternion_product(_rotation_quaternion(self._sigma[1] * n[3:]), pose[:4])
             return np.r_[quaternion / np.linalg.norm(quaternion), pose[4:] + self._sigma[0] * n[:3]]
 
         def _update(self, context, discrete_state):
@@ -439,7 +425,7 @@ def FingertipPoseEstimator_(T):
             memory = context.get_discrete_state(self._memory).CopyToVector()
             omega_v = self._motion.Eval(context)[7:]
             h = self._period
-            quaternion = _quaternion_product(_small_rotation(h * omega_v[:3]), memory[:4])
+            quaternion = quaternion_product(small_rotation_quaternion(h * omega_v[:3]), memory[:4])
             position = memory[4:7] + h * omega_v[3:]
             last = memory[7:8]
             if self._gain > 0:
@@ -448,7 +434,7 @@ def FingertipPoseEstimator_(T):
                 if values_of(frame_time[0]) > values_of(last[0]):
                     position = position + self._gain * (camera[4:] - then[4:])
                     correction = self._gain * quaternion_error(camera[:4], then[:4])
-                    quaternion = _quaternion_product(_small_rotation(correction), quaternion)
+                    quaternion = quaternion_product(small_rotation_quaternion(correction), quaternion)
                     last = frame_time
             quaternion = quaternion / np.sqrt(quaternion @ quaternion)
             discrete_state.set_value(self._memory, np.concatenate([quaternion, position, last]))
@@ -459,12 +445,6 @@ def FingertipPoseEstimator_(T):
             context.SetDiscreteState(self._memory, np.r_[pose, -1e9])
 
     return Impl
-
-
-def _small_rotation(theta):
-    """normalise(1, θ/2): the quaternion of a small rotation vector θ (3,) [rad], any scalar."""
-    q = np.concatenate([[1.0 + 0.0 * theta[0]], 0.5 * theta])
-    return q / np.sqrt(q @ q)
 
 
 FingertipPoseEstimator = FingertipPoseEstimator_[None]
