@@ -617,6 +617,20 @@ def rpy_to_angular(rpy, rpy_dot, rpy_ddot):
 
 
 @njit(cache=True, error_model="numpy")
+def _grasp_map(r):
+    """G (6, 12) of the lever arms r (4, 3): the compiled twin of :func:`cybhand_drake.grasp_math.grasp_map`."""
+    G = np.zeros((6, 12))
+    for i in range(4):
+        rx, ry, rz = r[i, 0], r[i, 1], r[i, 2]
+        for k in range(3):
+            G[k, 3 * i + k] = 1.0
+        G[3, 3 * i + 1], G[3, 3 * i + 2] = -rz, ry
+        G[4, 3 * i + 0], G[4, 3 * i + 2] = rz, -rx
+        G[5, 3 * i + 0], G[5, 3 * i + 1] = -ry, rx
+    return G
+
+
+@njit(cache=True, error_model="numpy")
 def eq11(
     x, u_d, u_dot_d, u_ddot_d, motion, integral,
     X_PF, axis, X_MB, p_TipS, box, half_size,
@@ -652,14 +666,7 @@ def eq11(
     _, n_W, r, kappa = grasp_contacts(q, R_WB, p_WB, a_W, o_W, p_TipS, box, half_size)
 
     # Grasp map, pseudo-inverse G⁺ = Gᵀ (G Gᵀ)⁻¹, null-space projector, commanded squeeze.
-    G = np.zeros((6, 12))
-    for i in range(4):
-        rx, ry, rz = r[i, 0], r[i, 1], r[i, 2]
-        for k in range(3):
-            G[k, 3 * i + k] = 1.0
-        G[3, 3 * i + 1], G[3, 3 * i + 2] = -rz, ry
-        G[4, 3 * i + 0], G[4, 3 * i + 2] = rz, -rx
-        G[5, 3 * i + 0], G[5, 3 * i + 1] = -ry, rx
+    G = _grasp_map(r)
     if active is not None:
         for i in range(4):
             if active[i] < 0.5:
@@ -797,18 +804,13 @@ def object_twist_from_joints(q, joint_rates, X_PF, axis, X_MB, p_TipS, box, half
     """
     R_WB, p_WB, a_W, o_W = finger_kinematics(q, X_PF, axis, X_MB)
     _, _, r, kappa = grasp_contacts(q, R_WB, p_WB, a_W, o_W, p_TipS, box, half_size)
-    G = np.zeros((6, 12))
+    G = _grasp_map(r)
     v_C = np.empty(12)
     for i in range(4):
-        rx, ry, rz = r[i, 0], r[i, 1], r[i, 2]
         for k in range(3):
-            G[k, 3 * i + k] = 1.0
             v_C[3 * i + k] = (
                 kappa[i, k, 0] * joint_rates[3 * i] + kappa[i, k, 1] * joint_rates[3 * i + 1] + kappa[i, k, 2] * joint_rates[3 * i + 2]
             )
-        G[3, 3 * i + 1], G[3, 3 * i + 2] = -rz, ry
-        G[4, 3 * i + 0], G[4, 3 * i + 2] = rz, -rx
-        G[5, 3 * i + 0], G[5, 3 * i + 1] = -ry, rx
     u_dot = _solve(G @ G.T, (G @ v_C).reshape(6, 1))[:, 0]
     out = np.empty(6)
     out[:3] = u_dot[3:]

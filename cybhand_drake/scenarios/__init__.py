@@ -9,7 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from cybhand_drake.config import ScenarioConfig, load_scenario
-from cybhand_drake.errors import ConfigError
+from cybhand_drake.shipped import descriptions, shipped_file
 
 __all__ = ["shipped_scenarios", "scenario_path", "resolve_scenario"]
 
@@ -18,11 +18,7 @@ _HERE = Path(__file__).resolve().parent
 
 def shipped_scenarios() -> dict[str, str]:
     """Name → one-line description (the file's first comment line) of every shipped scenario."""
-    names = {}
-    for path in sorted(_HERE.glob("*.yaml")):
-        first = path.read_text().splitlines()[0] if path.stat().st_size else ""
-        names[path.stem] = first.lstrip("# ").strip()
-    return names
+    return descriptions(_HERE)
 
 
 def scenario_path(name_or_path: str) -> Path:
@@ -31,13 +27,7 @@ def scenario_path(name_or_path: str) -> Path:
     Raises:
         ConfigError: neither a shipped name nor an existing file.
     """
-    shipped = _HERE / f"{name_or_path}.yaml"
-    if "/" not in str(name_or_path) and shipped.is_file():
-        return shipped
-    path = Path(name_or_path)
-    if path.is_file():
-        return path
-    raise ConfigError(f"unknown scenario {str(name_or_path)!r}: not a file, nor one of {sorted(shipped_scenarios())}")
+    return shipped_file(_HERE, name_or_path, "scenario")
 
 
 def resolve_scenario(name_or_path: str | None) -> ScenarioConfig:

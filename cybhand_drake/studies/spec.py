@@ -46,13 +46,14 @@ import numpy as np
 from cybhand_drake.config import CONTROLLERS, ScenarioConfig, read_yaml
 from cybhand_drake.errors import ConfigError, shown
 from cybhand_drake.scenarios import resolve_scenario
+from cybhand_drake.shipped import descriptions, shipped_file
 
 __all__ = ["Study", "Run", "DISTRIBUTIONS", "shipped_studies", "study_path", "load_study"]
 
 _HERE = Path(__file__).resolve().parent
-#: Top-level keys of a spec.
 #: The most runs one study expands to (a spec beyond it is refused before anything is drawn).
 MAX_RUNS = 100_000
+#: Top-level keys of a spec.
 SPEC_KEYS = ("scenario", "set", "grid", "random", "samples", "controllers", "duration", "seed", "metric")
 #: Distributions of ``random`` keys and what their two parameters (or list) are.
 DISTRIBUTIONS = {"uniform": "[low, high]", "loguniform": "[low, high], both > 0", "normal": "[mean, sigma]", "choice": "[values...]"}
@@ -63,7 +64,7 @@ _KEY = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)(?:\.([A-Za-z_][A-Za-z0-9_]*))?(?:\
 
 def shipped_studies() -> dict[str, str]:
     """Name → one-line description (the file's first comment line) of every shipped study."""
-    return {p.stem: p.read_text().splitlines()[0].lstrip("# ").strip() for p in sorted(_HERE.glob("*.yaml"))}
+    return descriptions(_HERE)
 
 
 def study_path(name_or_path: str) -> Path:
@@ -72,13 +73,7 @@ def study_path(name_or_path: str) -> Path:
     Raises:
         ConfigError: neither a shipped name nor an existing file.
     """
-    shipped = _HERE / f"{name_or_path}.yaml"
-    if "/" not in str(name_or_path) and shipped.is_file():
-        return shipped
-    path = Path(name_or_path)
-    if path.is_file():
-        return path
-    raise ConfigError(f"unknown study {str(name_or_path)!r}: not a file, nor one of {sorted(shipped_studies())}")
+    return shipped_file(_HERE, name_or_path, "study")
 
 
 @dataclass(frozen=True)
