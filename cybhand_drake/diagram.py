@@ -44,6 +44,7 @@ from cybhand_drake.systems.disturbance import ObjectPush
 from cybhand_drake.systems.faults import add_channel_faults, add_sensor_dropouts, finger_active_source, mass_change_events
 from cybhand_drake.systems.mapper import AnalyticMapper
 from cybhand_drake.systems.trajectory import SinusoidReference, trajectory_source
+from cybhand_drake.systems.wiring import rewire
 
 __all__ = [
     "ClosedLoop",
@@ -352,7 +353,5 @@ def insert_system(loop: ClosedLoop, system, *inputs: tuple[str, str], name: str 
     (source, index), = feeding
     added = builder.AddNamedSystem(name or system.get_name() or "inserted", system)
     builder.Connect(source.get_output_port(index), added.get_input_port(0))
-    for port in ports:
-        builder.Disconnect(source.get_output_port(index), port)
-        builder.Connect(added.get_output_port(0), port)
+    rewire(builder, source.get_output_port(index), added.get_output_port(0), ports)
     return added

@@ -36,6 +36,7 @@ from pydrake.systems.primitives import Multiplexer, TrajectoryLinearSystem, Traj
 from pydrake.trajectories import PiecewisePolynomial
 
 from cybhand_drake.config import FaultConfig
+from cybhand_drake.systems.wiring import readers, rewire
 
 __all__ = ["HELD", "ZEROED", "add_sensor_dropouts", "add_channel_faults", "finger_active_source", "mass_change_events"]
 
@@ -123,14 +124,11 @@ def add_sensor_dropouts(builder, faults: tuple[FaultConfig, ...]) -> None:
         system = builder.GetSubsystemByName(next(n for n in names if builder.HasSubsystemNamed(n)))
         for index in range(system.num_output_ports()):
             source = system.get_output_port(index)
-            readers = [(dst, port) for (dst, port), (src, out) in builder.connection_map().items()
-                       if src is system and out == index]  # fmt: skip
-            if not readers:
+            inputs = readers(builder, source)  # before the hold connects to it too
+            if not inputs:
                 continue
             held = _gate(builder, f"{fault.kind}_{k}_{source.get_name()}", source, fault, np.arange(source.size()), True)
-            for dst, port in readers:
-                builder.Disconnect(source, dst.get_input_port(port))
-                builder.Connect(held, dst.get_input_port(port))
+            rewire(builder, source, held, inputs)
 
 
 def add_channel_faults(builder, faults: tuple[FaultConfig, ...], signal: str, port):
