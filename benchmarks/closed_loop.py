@@ -23,8 +23,6 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.systems.analysis import Simulator
-from pydrake.common.value import AbstractValue
-from pydrake.multibody.plant import ContactResults
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, MatrixGain, Multiplexer, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
@@ -34,6 +32,7 @@ from cybhand_drake.config import CONTROLLERS, ScenarioConfig
 from cybhand_drake.diagram import build_closed_loop
 from cybhand_drake.hand import FINGERS
 from cybhand_drake.models import make_plant
+from cybhand_drake.systems.contact_sensor import ContactLog
 from cybhand_drake.systems.mapper import JOINT_MOTION_SIZE
 from cybhand_drake.systems.trajectory import trajectory_source
 
@@ -83,12 +82,12 @@ def python_floor(config: ScenarioConfig, torque: np.ndarray):
     """The closed loop's wiring with do-nothing Python systems, and a state setter.
 
     The loop's own C++ parts (the sinusoid source, the contact-torque multiplexer, the
-    actuation gain, the loggers) with a mapper and a controller (with its discrete
-    integral update) that have the same ports as :func:`build_closed_loop` makes, and a
-    fingertip sensor read at the log period, whose callbacks only read their inputs
-    and write constant outputs (the controller: the torque that holds the grasp, so the
-    contacts do the same work). Its cost over the plant is what the loop's Python
-    LeafSystems cost through the framework before any arithmetic.
+    actuation gain, the loggers) and its contact log (a copy of the contact results
+    per log period) with a mapper and a controller (with its discrete integral update)
+    that have the same ports as :func:`build_closed_loop` makes, whose callbacks only
+    read their inputs and write constant outputs (the controller: the torque that
+    holds the grasp, so the contacts do the same work). Its cost over the plant is
+    what the loop's Python LeafSystems cost through the framework before any arithmetic.
     """
     loop = build_closed_loop(config, build=False)
     builder = DiagramBuilder()
@@ -96,7 +95,8 @@ def python_floor(config: ScenarioConfig, torque: np.ndarray):
     nx = plant.num_multibody_states()
     source = builder.AddSystem(trajectory_source(loop.reference))
     mapper = builder.AddSystem(_ConstantMapper(nx))
-    controller, sensor = builder.AddSystem(_ConstantController(nx, torque, config.plant.time_step)), builder.AddSystem(_Sensor())
+    controller = builder.AddSystem(_ConstantController(nx, torque, config.plant.time_step))
+    contacts = builder.AddSystem(ContactLog(loop.hand, config.simulation.log_period))
     contact_torques = builder.AddSystem(Multiplexer([3] * len(FINGERS)))
     for i, finger in enumerate(FINGERS):
         port = plant.get_generalized_contact_forces_output_port(plant.GetModelInstanceByName(finger))
@@ -109,12 +109,12 @@ def python_floor(config: ScenarioConfig, torque: np.ndarray):
     for i in range(3):
         builder.Connect(source.get_output_port(i), controller.get_input_port(1 + i))
     builder.Connect(mapper.get_output_port(0), controller.get_input_port(4))
-    builder.Connect(plant.get_contact_results_output_port(), sensor.get_input_port(0))
+    builder.Connect(plant.get_contact_results_output_port(), contacts.get_input_port())
     builder.Connect(contact_torques.get_output_port(), controller.get_input_port(5))
     builder.Connect(controller.get_output_port(0), to_actuation.get_input_port())
     builder.Connect(to_actuation.get_output_port(), plant.get_actuation_input_port())
     for port in (state, source.get_output_port(0), source.get_output_port(1), source.get_output_port(2),
-                 controller.get_output_port(0), sensor.get_output_port(0), sensor.get_output_port(1)):  # fmt: skip
+                 controller.get_output_port(0)):  # fmt: skip
         LogVectorOutput(port, builder, config.simulation.log_period)
     diagram = builder.Build()
 
@@ -155,24 +155,6 @@ class _ConstantController(LeafSystem):
     def _update(self, context, state):
         self._contact_torques.Eval(context)
         state.set_value(0, context.get_discrete_state(0).CopyToVector())
-
-
-class _Sensor(LeafSystem):
-    def __init__(self):
-        super().__init__()
-        self._results = self.DeclareAbstractInputPort("contact_results", AbstractValue.Make(ContactResults()))
-        for name, size in (("forces", 12), ("components", 8)):
-            self.DeclareVectorOutputPort(name, size, self._output(size), {self._results.ticket()})
-
-    def _output(self, size):
-        def calc(context, out):
-            results = self._results.Eval(context)
-            forces = np.zeros(size)
-            for k in range(results.num_point_pair_contacts()):
-                forces[:3] += results.point_pair_contact_info(k).contact_force()
-            out.SetFromVector(forces)
-
-        return calc
 
 
 def python_callbacks_per_step(diagram, set_state, time_step: float, steps: int = 500) -> dict:

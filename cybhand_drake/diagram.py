@@ -4,12 +4,14 @@
     plant ──state──> mapper ──N, b──> ComputedTorqueController ──τ──> plant
       │ └──state──────────────────────────────┘           ^
       └──generalized contact forces of the hand (τ_c)────┘
-      └──contact_results──> FingertipForceSensor ──> loggers (at the log period only)
+      └──contact_results──> ContactLog (a copy per log period, read after the run)
+      └──contact_results──> FingertipForceSensor (read by the drop check only)
 
 Per step the framework calls two Python systems, the mapper and the controller; the
 sinusoidal source is Drake's C++ ``Sine`` and the measured fingertip forces come from
-the plant's vector port of contact torques. The fingertip sensor reads the contact
-results for the logs and the drop check only.
+the plant's vector port of contact torques. The contact log keeps a copy of the
+contact results at each log period and reads the fingertip forces out of them only
+when the log is read; the fingertip sensor reads them on demand (the drop check).
 
 :func:`build_closed_loop` returns the diagram with handles to every part, so a
 script can add its own systems (a disturbance, another logger) before building, or
@@ -38,7 +40,7 @@ from cybhand_drake.kernels import TORQUE
 from cybhand_drake.models import draw_link_length_errors, make_model_plant, make_plant
 from cybhand_drake.systems.actuation import add_actuation, add_joint_friction
 from cybhand_drake.systems.sensing import add_force_noise, add_sensing, draw_joint_offsets
-from cybhand_drake.systems.contact_sensor import FingertipForceSensor
+from cybhand_drake.systems.contact_sensor import ContactLog, FingertipForceSensor
 from cybhand_drake.systems.controller import ComputedTorqueController
 from cybhand_drake.systems.disturbance import ObjectPush
 from cybhand_drake.systems.faults import add_channel_faults, add_sensor_dropouts, finger_active_source, mass_change_events
@@ -56,14 +58,12 @@ __all__ = [
     "LOGGED_SIGNALS",
 ]
 
-#: Logged signals besides the plant's state, the state the controller sees and the
-#: commanded and applied torques: name → (system attribute, output port name).
+#: Logged signals besides the plant's state, the state the controller sees, the
+#: commanded and applied torques and the contacts: name → (system attribute, output port name).
 LOGGED_SIGNALS = {
     "pose_desired": ("source", "object_pose_desired"),
     "pose_rate_desired": ("source", "object_pose_rate_desired"),
     "pose_acceleration_desired": ("source", "object_pose_acceleration_desired"),
-    "forces": ("sensor", "fingertip_forces"),
-    "force_components": ("sensor", "contact_force_components"),
 }
 
 
@@ -93,7 +93,9 @@ class ClosedLoop:
         perturbation: the run's random draws of the uncertainty (link-length errors,
             encoder offsets), for the record.
         loggers: name → VectorLogSink: "state", "measured_state" (what the controller
-            sees), "torque" (applied), "torque_commanded" and those of LOGGED_SIGNALS.
+            sees), "torque" (applied), "torque_commanded" and those of LOGGED_SIGNALS;
+            "contacts" → the :class:`~cybhand_drake.systems.contact_sensor.ContactLog`
+            (the same ``FindLog`` reading: fingertip forces, then their components).
         events: (time [s], action(root context)) the simulation runs at that time, in
             time order (the scenario's mass changes).
     """
@@ -290,6 +292,9 @@ def build_closed_loop(
     }
     for name, output in outputs.items():
         loop.loggers[name] = LogVectorOutput(output, builder, config.simulation.log_period)
+    contacts = builder.AddNamedSystem("contact_log", ContactLog(hand, config.simulation.log_period))
+    builder.Connect(plant.get_contact_results_output_port(), contacts.get_input_port())
+    loop.loggers["contacts"] = contacts
     return loop.build() if build else loop
 
 

@@ -236,8 +236,7 @@ def logs_frame(loop: ClosedLoop, context) -> pd.DataFrame:
         columns[f"p_WO_{axis}_measured [m]"] = measured[hand.object_position_q[i]]
     for i, axis in enumerate("wxyz"):
         columns[f"quat_WO_{axis}_measured [-]"] = measured[hand.object_quaternion_q[i]]
-    forces = logs["forces"].data()
-    components = logs["force_components"].data()
+    forces, components = logs["contacts"].data()[:12], logs["contacts"].data()[12:]
     mu = hand.geometry.mu
     for i, finger in enumerate(FINGERS):
         name = finger.split("::")[-1]
