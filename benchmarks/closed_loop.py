@@ -32,7 +32,9 @@ from cybhand_drake.config import CONTROLLERS, ScenarioConfig
 from cybhand_drake.diagram import build_closed_loop
 from cybhand_drake.hand import FINGERS
 from cybhand_drake.models import make_plant
+from cybhand_drake.kernels import TERMS_SIZE, TORQUE
 from cybhand_drake.systems.contact_sensor import ContactLog
+from cybhand_drake.systems.controller import INTEGRAL_SIZE, add_controller
 from cybhand_drake.systems.mapper import JOINT_MOTION_SIZE
 from cybhand_drake.systems.trajectory import trajectory_source
 
@@ -83,11 +85,12 @@ def python_floor(config: ScenarioConfig, torque: np.ndarray):
 
     The loop's own C++ parts (the sinusoid source, the contact-torque multiplexer, the
     actuation gain, the loggers) and its contact log (a copy of the contact results
-    per log period) with a mapper and a controller (with its discrete integral update)
-    that have the same ports as :func:`build_closed_loop` makes, whose callbacks only
-    read their inputs and write constant outputs (the controller: the torque that
-    holds the grasp, so the contacts do the same work). Its cost over the plant is
-    what the loop's Python LeafSystems cost through the framework before any arithmetic.
+    per log period) with a mapper and a controller (wired with its C++ integral states
+    by :func:`~cybhand_drake.systems.controller.add_controller`) that have the same ports
+    as :func:`build_closed_loop` makes, whose callbacks only read their inputs and write
+    constant outputs (the controller: the torque that holds the grasp, so the contacts
+    do the same work). Its cost over the plant is what the loop's Python LeafSystems
+    cost through the framework before any arithmetic.
     """
     loop = build_closed_loop(config, build=False)
     builder = DiagramBuilder()
@@ -95,7 +98,8 @@ def python_floor(config: ScenarioConfig, torque: np.ndarray):
     nx = plant.num_multibody_states()
     source = builder.AddSystem(trajectory_source(loop.reference))
     mapper = builder.AddSystem(_ConstantMapper(nx))
-    controller = builder.AddSystem(_ConstantController(nx, torque, config.plant.time_step))
+    control = add_controller(builder, _ConstantController(nx, torque), config.plant.time_step)
+    controller = control.controller
     contacts = builder.AddSystem(ContactLog(loop.hand, config.simulation.log_period))
     contact_torques = builder.AddSystem(Multiplexer([3] * len(FINGERS)))
     for i, finger in enumerate(FINGERS):
@@ -110,11 +114,11 @@ def python_floor(config: ScenarioConfig, torque: np.ndarray):
         builder.Connect(source.get_output_port(i), controller.get_input_port(1 + i))
     builder.Connect(mapper.get_output_port(0), controller.get_input_port(4))
     builder.Connect(plant.get_contact_results_output_port(), contacts.get_input_port())
-    builder.Connect(contact_torques.get_output_port(), controller.get_input_port(5))
-    builder.Connect(controller.get_output_port(0), to_actuation.get_input_port())
+    builder.Connect(contact_torques.get_output_port(), control.contact_torques)
+    builder.Connect(control.torque, to_actuation.get_input_port())
     builder.Connect(to_actuation.get_output_port(), plant.get_actuation_input_port())
     for port in (state, source.get_output_port(0), source.get_output_port(1), source.get_output_port(2),
-                 controller.get_output_port(0)):  # fmt: skip
+                 control.torque):  # fmt: skip
         LogVectorOutput(port, builder, config.simulation.log_period)
     diagram = builder.Build()
 
@@ -136,25 +140,19 @@ class _ConstantMapper(LeafSystem):
 
 
 class _ConstantController(LeafSystem):
-    def __init__(self, nx, torque, period):
+    def __init__(self, nx, torque):
         super().__init__()
-        sizes = (("plant_state", nx), ("pose", 6), ("rate", 6), ("acceleration", 6), ("joint_motion", JOINT_MOTION_SIZE))
+        sizes = (("plant_state", nx), ("pose", 6), ("rate", 6), ("acceleration", 6), ("joint_motion", JOINT_MOTION_SIZE),
+                 ("integral", INTEGRAL_SIZE))  # fmt: skip
         self._inputs = [self.DeclareVectorInputPort(name, size) for name, size in sizes]
-        self._contact_torques = self.DeclareVectorInputPort("contact_torques", 12)
-        self._torque = torque
-        self.DeclareDiscreteState(18)
-        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
-        tickets = {port.ticket() for port in self._inputs} | {self.xd_ticket()}
-        self.DeclareVectorOutputPort("torque", 12, self._output, tickets)
+        self._terms = np.zeros(TERMS_SIZE)
+        self._terms[TORQUE] = torque
+        self.DeclareVectorOutputPort("control_terms", TERMS_SIZE, self._output, {port.ticket() for port in self._inputs})
 
     def _output(self, context, out):
         for port in self._inputs:
             port.Eval(context)
-        out.SetFromVector(self._torque)
-
-    def _update(self, context, state):
-        self._contact_torques.Eval(context)
-        state.set_value(0, context.get_discrete_state(0).CopyToVector())
+        out.SetFromVector(self._terms)
 
 
 def python_callbacks_per_step(diagram, set_state, time_step: float, steps: int = 500) -> dict:

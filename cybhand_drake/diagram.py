@@ -30,18 +30,17 @@ import numpy as np
 from pydrake.math import RollPitchYaw
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import Demultiplexer, LogVectorOutput, MatrixGain, Multiplexer, VectorLogSink
+from pydrake.systems.primitives import LogVectorOutput, MatrixGain, Multiplexer, VectorLogSink
 
 from cybhand_drake.config import ScenarioConfig
 from cybhand_drake.errors import ConfigError
 from cybhand_drake.grasp import Grasp, place_fingers, plan_grasp
 from cybhand_drake.hand import FINGERS, ContactGeometry, HandModel
-from cybhand_drake.kernels import TORQUE
 from cybhand_drake.models import draw_link_length_errors, make_model_plant, make_plant
 from cybhand_drake.systems.actuation import add_actuation, add_joint_friction
 from cybhand_drake.systems.sensing import add_force_noise, add_sensing, draw_joint_offsets
 from cybhand_drake.systems.contact_sensor import ContactLog, FingertipForceSensor
-from cybhand_drake.systems.controller import ComputedTorqueController
+from cybhand_drake.systems.controller import ComputedTorqueController, add_controller
 from cybhand_drake.systems.disturbance import ObjectPush
 from cybhand_drake.systems.faults import add_channel_faults, add_sensor_dropouts, finger_active_source, mass_change_events
 from cybhand_drake.systems.mapper import AnalyticMapper
@@ -86,6 +85,8 @@ class ClosedLoop:
         source: the trajectory source (a C++ diagram for a sinusoid, see
             :func:`~cybhand_drake.systems.trajectory.trajectory_source`).
         mapper, controller, sensor: the LeafSystems.
+        integral: the ZeroOrderHold that keeps the controller's integral states (see
+            :func:`~cybhand_drake.systems.controller.add_controller`).
         initial_q: the simulated plant's positions at the start (the grasp, with the
             fingers of a perturbed plant placed on their planned contacts).
         initial_states: {system name: its discrete state at the start} for C++ sensor
@@ -111,6 +112,7 @@ class ClosedLoop:
     mapper: object
     controller: object
     sensor: object
+    integral: object = None
     initial_q: np.ndarray | None = None
     initial_states: dict = field(default_factory=dict)
     perturbation: dict = field(default_factory=dict)
@@ -220,11 +222,9 @@ def build_closed_loop(
         reference = SinusoidReference.from_config(config.trajectory, rest)
     source = builder.AddNamedSystem("trajectory_source", trajectory_source(reference))
     mapper = builder.AddNamedSystem("mapper", mapper if mapper is not None else make_mapper(config.controller, hand, config))
-    controller = builder.AddNamedSystem(
-        "controller",
-        ComputedTorqueController(hand, config.gains, config.grasp.squeeze_force, config.control_period,
-                                 finger_mask=any(fault.kind == "finger_limp" for fault in config.faults)),
-    )
+    controller = ComputedTorqueController(hand, config.gains, config.grasp.squeeze_force, config.control_period,
+                                          finger_mask=any(fault.kind == "finger_limp" for fault in config.faults))  # fmt: skip
+    control = add_controller(builder, controller, config.control_period)
     sensor = builder.AddNamedSystem("fingertip_sensor", FingertipForceSensor(hand))
     # Joint torques are in velocity order; the plant's actuators are in declaration order.
     B = plant.MakeActuationMatrix()[hand.hand_v, :]
@@ -247,11 +247,8 @@ def build_closed_loop(
         builder.Connect(port, contact_torques.get_input_port(i))
     measured_contact = add_force_noise(builder, config, hand, grasp, contact_torques.get_output_port(), noise)
     measured_contact = add_channel_faults(builder, config.faults, "measured", measured_contact)
-    builder.Connect(measured_contact, controller.GetInputPort("joint_contact_torques"))
-    # The torque is the last part of the controller's stacked terms.
-    torque = builder.AddNamedSystem("joint_torque", Demultiplexer([TORQUE.start, TORQUE.stop - TORQUE.start]))
-    builder.Connect(controller.GetOutputPort("control_terms"), torque.get_input_port())
-    commanded, applied = add_actuation(builder, config, torque.get_output_port(1))
+    builder.Connect(measured_contact, control.contact_torques)
+    commanded, applied = add_actuation(builder, config, control.torque)
     applied = add_channel_faults(builder, config.faults, "applied", applied)
     active = finger_active_source(builder, config.faults)
     if active is not None:
@@ -274,6 +271,7 @@ def build_closed_loop(
         mapper=mapper,
         controller=controller,
         sensor=sensor,
+        integral=control.integral,
         initial_q=initial_q,
         initial_states=initial_states,
         perturbation={"link_length_error": draw_link_length_errors(config.uncertainty, config.seed).tolist(),

@@ -15,9 +15,9 @@ microseconds where a chain of Python and pybind calls costs hundreds:
 - :func:`object_twist_from_joints`: the object's twist from the fingertips' motion, for
   the pose estimator;
 - :func:`rpy_to_angular`: the desired twist and acceleration from roll-pitch-yaw rates;
-- :func:`eq11`: every term of the controller's Eq. 11, and :func:`integral_update` its
-  integral states' update, with the fingertip forces estimated from the joint
-  torques the contacts cause.
+- :func:`eq11`: every term of the controller's Eq. 11, and its integral states' next
+  value as an affine map of the joint torques the contacts cause (from which the
+  fingertip forces are estimated, :func:`contact_forces`).
 
 They follow numpy's error model: a division by zero (a fingertip centre inside a box,
 a singular finger Jacobian) gives inf or NaN, which the simulation reports as a failed
@@ -49,13 +49,14 @@ __all__ = [
     "TERMS_SIZE",
     "TERM_SLICES",
     "TORQUE",
+    "INTEGRAL_BASE",
+    "INTEGRAL_GAIN",
     "contact_bias",
     "contact_forces",
     "eq11",
     "finger_kinematics",
     "grasp_contacts",
     "hand_inverse_dynamics",
-    "integral_update",
     "joint_motion",
     "mapper_motion",
     "object_twist_from_joints",
@@ -561,15 +562,20 @@ TERMS = (
     ("internal_force", (12,)),
     ("fingertip_force", (12,)),
     ("finger_jacobians", (4, 3, 3)),
+    ("integral_next_base", (18,)),
+    ("integral_gain_transposed", (12, 18)),
     ("torque", (12,)),
 )
 _OFFSETS = np.cumsum([0] + [int(np.prod(shape)) for _, shape in TERMS])
 #: (name, shape, start, end) of each term in :func:`eq11`'s output.
 TERM_SLICES = tuple((name, shape, int(a), int(b)) for (name, shape), a, b in zip(TERMS, _OFFSETS[:-1], _OFFSETS[1:]))
-(_E, _EDOT, _UDDOT, _QDDOT, _WRENCH, _G, _GPINV, _P, _PHICD, _PHI, _KAPPA, _TAU, _SIZE) = (int(o) for o in _OFFSETS)
+(_E, _EDOT, _UDDOT, _QDDOT, _WRENCH, _G, _GPINV, _P, _PHICD, _PHI, _KAPPA, _IBASE, _IGAIN, _TAU, _SIZE) = (int(o) for o in _OFFSETS)
 #: Size of :func:`eq11`'s output, and where in it the joint torque τ_h lies (the last 12).
 TERMS_SIZE = _SIZE
 TORQUE = slice(_TAU, _SIZE)
+#: Where the next integral's affine map in the measured contact torques lies: c (18), then Dᵀ (12 × 18).
+INTEGRAL_BASE = slice(_IBASE, _IGAIN)
+INTEGRAL_GAIN = slice(_IGAIN, _TAU)
 
 
 @njit(cache=True, error_model="numpy")
@@ -635,7 +641,7 @@ def eq11(
     x, u_d, u_dot_d, u_ddot_d, motion, integral,
     X_PF, axis, X_MB, p_TipS, box, half_size,
     mass, com, inertia, reflected_inertia, gravity,
-    object_inertia, gains, joint_damping, active=None,
+    object_inertia, gains, joint_damping, period, active=None,
 ):  # fmt: skip
     """Every term of the controller's Eq. 11 at one set of inputs, stacked as :data:`TERMS`.
 
@@ -651,7 +657,7 @@ def eq11(
         X_PF … half_size: :attr:`HandParameters.geometric`; mass … object_inertia:
             :attr:`HandParameters.inertial`.
         gains: (20,) K_p, K_d, K_i (6 each), Z_i, squeeze force per finger [N].
-        joint_damping: (12,) [N m s/rad].
+        joint_damping: (12,) [N m s/rad]; period: the integral states' update period h [s].
         active: None (every finger grasps), or (4,) 1 for a finger in the grasp and 0
             for one out of it: G, G⁺ and P_η are then those of the fingers in it (a
             finger out has zero columns in G, zero rows in G⁺ and zero rows and columns
@@ -734,34 +740,40 @@ def eq11(
     out[_P:_PHICD] = P.ravel()
     out[_PHICD:_PHI] = phi_cd
     out[_PHI:_KAPPA] = phi
-    out[_KAPPA:_TAU] = kappa.ravel()
+    out[_KAPPA:_IBASE] = kappa.ravel()
+    base, gain_T = _integral_next(integral, e, phi_cd, P, kappa, period)
+    out[_IBASE:_IGAIN] = base
+    out[_IGAIN:_TAU] = gain_T.ravel()
     out[_TAU:_SIZE] = tau
     return out
 
 
 @njit(cache=True, error_model="numpy")
-def integral_update(integral, stacked, contact_torque, period):
-    """The controller's integral states after one period: ∫e dt and ∫(φ_cd − P_η φ_m) dt.
+def _integral_next(integral, e, phi_cd, P, kappa, period):
+    """The integral states one period on, as an affine map of the measured contact torques τ_c.
 
-    The measured fingertip forces are φ_m,i = −κ_i⁻ᵀ τ_c,i (:func:`contact_forces`).
-
-    Args:
-        integral: (18,) the states now [m s, rad s, N s]; stacked: :func:`eq11`'s output;
-        contact_torque: (12,) joint torques τ_c the contacts cause [N m]; period: [s].
+    ∫ₙ₊₁ = ∫ₙ + h (e, φ_cd − P_η φ_m) with φ_m,i = −κ_i⁻ᵀ τ_c,i (:func:`contact_forces`),
+    so ∫ₙ₊₁ = c + D τ_c with c = ∫ₙ + h (e, φ_cd) and D = h [0; P_η blockdiag(κ_i⁻ᵀ)].
 
     Returns:
-        (18,) the states one period later.
+        (c (18,), Dᵀ (12, 18)): Dᵀ row-major is D column-major, as Drake's
+        ``LinearTransformDensity`` reads its matrix input.
     """
-    measured = contact_forces(stacked[_KAPPA:_TAU].reshape(4, 3, 3), contact_torque)
-    out = integral.copy()
+    base = np.empty(18)
+    gain_T = np.empty((12, 18))
     for k in range(6):
-        out[k] += period * stacked[_E + k]
+        base[k] = integral[k] + period * e[k]
     for i in range(12):
-        s = stacked[_PHICD + i]
-        for j in range(12):
-            s -= stacked[_P + 12 * i + j] * measured[j]
-        out[6 + i] += period * s
-    return out
+        base[6 + i] = integral[6 + i] + period * phi_cd[i]
+    gain_T[:, :6] = 0.0
+    for f in range(4):
+        inverse_T = _solve(kappa[f].T.copy(), np.eye(3))  # κ_f⁻ᵀ
+        for c in range(3):
+            for i in range(12):
+                gain_T[3 * f + c, 6 + i] = period * (
+                    P[i, 3 * f] * inverse_T[0, c] + P[i, 3 * f + 1] * inverse_T[1, c] + P[i, 3 * f + 2] * inverse_T[2, c]
+                )
+    return base, gain_T
 
 
 @njit(cache=True, error_model="numpy")

@@ -150,7 +150,8 @@ def test_measured_fingertip_forces_match_the_contact_results(loop):
     for t in (0.1, 0.7, 1.3):
         simulator.AdvanceTo(t)
         kappa = loop.controller.terms(controller_context).finger_jacobians
-        measured = contact_forces(kappa, loop.controller.GetInputPort("joint_contact_torques").Eval(controller_context))
+        update = loop.diagram.GetSubsystemByName("controller_integral_update")
+        measured = contact_forces(kappa, update.GetInputPort("w_in").Eval(update.GetMyContextFromRoot(context)))
         true = loop.sensor.GetOutputPort("fingertip_forces").Eval(sensor_context)
         assert np.abs(true).max() > 1.0
         np.testing.assert_allclose(measured, true, atol=1e-4 * np.abs(true).max())

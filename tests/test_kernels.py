@@ -8,7 +8,7 @@ from pydrake.multibody.tree import MultibodyForces
 from cybhand_drake import kernels
 from cybhand_drake.config import GraspConfig, ScenarioConfig
 from cybhand_drake.diagram import make_hand
-from cybhand_drake.kernels import TERMS, eq11, integral_update
+from cybhand_drake.kernels import TERMS, eq11
 from cybhand_drake.systems.controller import ComputedTorqueController, ControlTerms
 from cybhand_drake.systems.mapper import joint_motion
 
@@ -117,8 +117,9 @@ def test_eq11_kernel_equals_the_drake_path_term_by_term(hand_and_states):
         measured = rng.normal(0.0, 0.5, 12)
         contact_torque = -(reference.finger_jacobians.transpose(0, 2, 1) @ measured.reshape(4, 3, 1)).ravel()
         np.testing.assert_allclose(kernels.contact_forces(compiled.finger_jacobians, contact_torque), measured, rtol=1e-10, atol=1e-12)
+        # The next integral, c + D τ_c as the loop's C++ update evaluates it, against one step of its definition.
         expected = integral + 1e-3 * np.r_[reference.pose_error, reference.internal_force - reference.null_projector @ measured]
-        updated = integral_update(integral, compiled._stacked, contact_torque, 1e-3)
+        updated = compiled.integral_next_base + compiled.integral_gain_transposed.T @ contact_torque
         np.testing.assert_allclose(updated, expected, rtol=1e-10, atol=1e-15)
 
 

@@ -404,7 +404,7 @@ def _other_state_names(loop: ClosedLoop) -> list[str]:
     names = []
     context = loop.diagram.CreateDefaultContext()
     for system in loop.diagram.GetSystems():
-        if system is loop.plant or system is loop.controller:
+        if system is loop.plant or system is loop.integral:
             continue
         own = system.GetMyContextFromRoot(context)
         for group in range(own.num_discrete_state_groups()):

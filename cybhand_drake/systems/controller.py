@@ -25,9 +25,16 @@ from the joint torques τ_c the contacts cause, φ_m,i = −κ_i⁻ᵀ τ_c,i, e
 contact per fingertip at the modelled contact point (the plant applies the force at
 the midpoint of its witness points, micrometres away; a contact elsewhere on a finger
 would be read as a fingertip force). The simulated plant gives τ_c on a plain vector
-port, so no system per step reads the contact results. The internal-force integral
-only reads φ_m in its update, so the torque output does not depend on the measured
-forces and the loop has no algebraic cycle.
+port, so no system per step reads the contact results.
+
+The integral states ∫e dt and ∫(φ_cd − P_η φ_m) dt are not the LeafSystem's own: they
+are kept by Drake's C++ systems that :func:`add_controller` wires around it, so that
+per step the framework calls into Python once for the controller, not twice. One step
+of them is affine in the measured τ_c, ∫ₙ₊₁ = c + D τ_c (c and D two of the terms the
+controller outputs); a ``LinearTransformDensity`` evaluates c + D τ_c and a
+``ZeroOrderHold`` holds it for one period and feeds it back on the ``integral`` input.
+The torque therefore does not depend on the measured forces of the same step, and
+the loop has no algebraic cycle.
 
 A controller made with ``finger_mask=True`` reads which fingers are in the grasp
 (``active_fingers``) and, while one is out of it, holds the object with the others:
@@ -38,10 +45,14 @@ bit for bit.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from pydrake.math import RollPitchYaw_
 from pydrake.multibody.tree import MultibodyForces_
+from pydrake.common import RandomDistribution
 from pydrake.systems.framework import BasicVector_, LeafSystem_
+from pydrake.systems.primitives import Demultiplexer, LinearTransformDensity, ZeroOrderHold
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from cybhand_drake.config import GainsConfig
@@ -55,11 +66,14 @@ from cybhand_drake.grasp_math import (
     right_pseudoinverse,
 )
 from cybhand_drake.hand import HandModel, quaternion_to_rotation
-from cybhand_drake.kernels import TERM_SLICES, TERMS, TERMS_SIZE, TORQUE, eq11, integral_update, rpy_to_angular
+from cybhand_drake.kernels import INTEGRAL_BASE, INTEGRAL_GAIN, TERM_SLICES, TERMS, TERMS_SIZE, TORQUE, eq11, rpy_to_angular
 from cybhand_drake.systems._scalar import SCALARS, as_scalar, values_of
 from cybhand_drake.systems.mapper import JOINT_MOTION_SIZE, split_joint_motion
 
-__all__ = ["ComputedTorqueController", "ComputedTorqueController_", "ControlTerms"]
+__all__ = ["ComputedTorqueController", "ComputedTorqueController_", "ControlTerms", "ControllerPorts", "add_controller", "INTEGRAL_SIZE"]
+
+#: Size of the controller's integral states: ∫e dt (6), then ∫(φ_cd − P_η φ_m) dt (12).
+INTEGRAL_SIZE = 18
 
 
 class ControlTerms:
@@ -72,7 +86,11 @@ class ControlTerms:
         object_wrench: F_b (6,) [N, N m]; grasp_map: G (6, 12); pseudoinverse: G⁺ (12, 6);
         null_projector: P_η (12, 12).
         internal_force: φ_cd (12,) [N]; fingertip_force: φ (12,) [N].
-        finger_jacobians: κ_i (4, 3, 3); torque: τ_h (12,) [N m].
+        finger_jacobians: κ_i (4, 3, 3).
+        integral_next_base: c (18,), integral_gain_transposed: Dᵀ (12, 18): the integral
+            states one period on are c + D τ_c [m s, rad s, N s] for measured contact
+            torques τ_c [N m] (:func:`cybhand_drake.kernels.eq11`).
+        torque: τ_h (12,) [N m].
     """
 
     def __init__(self, **values):
@@ -103,26 +121,25 @@ def ComputedTorqueController_(T):
     class Impl(LeafSystem_[T]):
         """Eq. 11 as a LeafSystem.
 
+        Made and wired with its integral states by :func:`add_controller`.
+
         Args:
             hand: float HandModel on the controller's model plant.
             gains: the PID and internal-force gains.
             squeeze_force: commanded normal force per finger [N].
-            period: update period of the integral states [s] (the plant's time step).
+            period: update period of the integral states [s] (the control period).
             finger_mask: declare the ``active_fingers`` input; without it every finger grasps.
 
         Input ports: ``plant_state`` (nq + nv), ``object_pose_desired`` (6: p_WO [m],
         roll-pitch-yaw [rad]), ``object_pose_rate_desired`` (6) and
         ``object_pose_acceleration_desired`` (6), its first and second time derivatives,
-        ``joint_motion`` (84: N row-major, then b, from a mapper),
-        ``joint_contact_torques`` (12, measured: the hand's joint torques caused by the
-        contacts [N m], in the hand's joint order); with ``finger_mask``,
-        ``active_fingers`` (4: 1 for a finger in the grasp, 0 for one out of it).
+        ``joint_motion`` (84: N row-major, then b, from a mapper), ``integral`` (18: the
+        integral states ∫e dt [m s, rad s], then ∫(φ_cd − P_η φ_m) dt [N s]); with
+        ``finger_mask``, ``active_fingers`` (4: 1 for a finger in the grasp, 0 for one out of it).
 
         Output ports: ``control_terms`` (every term of Eq. 11 stacked as
         :data:`cybhand_drake.kernels.TERMS`, the torque last), ``joint_torque`` (12)
         [N m], in the hand's joint order.
-
-        Discrete state: ∫e dt (6) [m s, rad s], then ∫(φ_cd − P_η φ_m) dt (12) [N s].
         """
 
         def _construct(self, hand: HandModel, gains: GainsConfig, squeeze_force: float, period: float,
@@ -144,26 +161,24 @@ def ComputedTorqueController_(T):
             if T is float:  # the compiled kernel's arguments after the inputs
                 gains_vector = np.r_[self._kp, self._kd, self._ki, self._zi, squeeze_force].astype(float)
                 damping = np.asarray(hand.joint_damping, float)
-                self._kernel_args = (*hand.parameters.geometric, *hand.parameters.inertial, gains_vector, damping)
+                self._kernel_args = (*hand.parameters.geometric, *hand.parameters.inertial, gains_vector, damping, float(period))
             nx = hand.nq + hand.nv
             self._state_port = self.DeclareVectorInputPort("plant_state", nx)
             self._pose_port = self.DeclareVectorInputPort("object_pose_desired", 6)
             self._velocity_port = self.DeclareVectorInputPort("object_pose_rate_desired", 6)
             self._acceleration_port = self.DeclareVectorInputPort("object_pose_acceleration_desired", 6)
             self._motion_port = self.DeclareVectorInputPort("joint_motion", JOINT_MOTION_SIZE)
-            self._force_port = self.DeclareVectorInputPort("joint_contact_torques", 12)
+            self._integral_port = self.DeclareVectorInputPort("integral", INTEGRAL_SIZE)
             self._active_port = self.DeclareVectorInputPort("active_fingers", 4) if finger_mask else None
-            self._integral = self.DeclareDiscreteState(18)
-            self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
             # One output port holds every term of Eq. 11 at the current inputs, stacked as
-            # kernels.TERMS: the loop takes the torque from it (a C++ Demultiplexer) and the
-            # integral update reads it, so per step the framework calls this system twice.
-            # The measured forces enter the update only.
-            inputs = [self._state_port, self._pose_port, self._velocity_port, self._acceleration_port, self._motion_port]
+            # kernels.TERMS: the loop takes the torque and the integral update from it (C++
+            # systems), so per step the framework calls this system once.
+            inputs = [self._state_port, self._pose_port, self._velocity_port, self._acceleration_port, self._motion_port,
+                      self._integral_port]  # fmt: skip
             if finger_mask:
                 inputs.append(self._active_port)
             self._terms_port = self.DeclareVectorOutputPort(
-                "control_terms", TERMS_SIZE, self._calc_terms, {p.ticket() for p in inputs} | {self.xd_ticket()}
+                "control_terms", TERMS_SIZE, self._calc_terms, {p.ticket() for p in inputs}
             )
             # The torque alone, for logs and scripts (the loop does not call it per step).
             self.DeclareVectorOutputPort("joint_torque", 12, self._calc_torque, {self._terms_port.cache_entry().ticket()})
@@ -192,11 +207,10 @@ def ComputedTorqueController_(T):
             u_d = self._pose_port.Eval(context)
             u_dot_d = self._velocity_port.Eval(context)
             u_ddot_d = self._acceleration_port.Eval(context)
+            integral = self._integral_port.Eval(context)
             active = None if self._active_port is None else values_of(self._active_port.Eval(context))
             if T is float:
-                integral = context.get_discrete_state(self._integral).get_value()
                 return eq11(x, u_d, u_dot_d, u_ddot_d, motion, integral, *self._kernel_args, active)
-            integral = context.get_discrete_state(self._integral).CopyToVector()
             terms = self._eq11_terms(x, u_d, u_dot_d, u_ddot_d, *split_joint_motion(motion), integral, active)
             return np.concatenate([np.reshape(getattr(terms, name), -1) for name, _ in TERMS])
 
@@ -251,6 +265,13 @@ def ComputedTorqueController_(T):
             tau = inertial - gravity + hand.joint_damping * v_hand + contact_torque
             if grasping is not None:
                 phi, tau = phi * grasping, tau * grasping
+            # The next integral, c + D τ_c: D = h [0; P_η blockdiag(κ_i⁻ᵀ)] (φ_m = −κ⁻ᵀ τ_c).
+            h = self._period
+            base = np.concatenate([integral[:6] + h * e, integral[6:] + h * phi_cd])
+            inverse_T = block_diag_solve(kappa.transpose(0, 2, 1), np.tile(np.eye(3), (4, 1))).reshape(4, 3, 3)
+            gain = np.zeros((INTEGRAL_SIZE, 12), dtype=base.dtype)
+            for f in range(4):
+                gain[6:, 3 * f : 3 * f + 3] = h * (P[:, 3 * f : 3 * f + 3] @ inverse_T[f])
             return ControlTerms(
                 pose_error=e,
                 twist_error=e_dot,
@@ -263,6 +284,8 @@ def ComputedTorqueController_(T):
                 internal_force=phi_cd,
                 fingertip_force=phi,
                 finger_jacobians=kappa,
+                integral_next_base=base,
+                integral_gain_transposed=as_scalar(gain.T, T),
                 torque=as_scalar(tau, T),
             )
 
@@ -270,21 +293,59 @@ def ComputedTorqueController_(T):
         def _calc_torque(self, context, output: BasicVector_[T]):
             output.SetFromVector(self._terms_port.Eval(context)[TORQUE])
 
-        def _update(self, context, discrete_state):
-            contact_torque = self._force_port.Eval(context)
-            if T is float:
-                integral = context.get_discrete_state(self._integral).get_value()
-                stacked = self._terms_port.Eval(context)
-                discrete_state.set_value(self._integral, integral_update(integral, stacked, contact_torque, self._period))
-                return
-            terms = self.terms(context)
-            measured = -block_diag_solve(terms.finger_jacobians.transpose(0, 2, 1), contact_torque)
-            force_error = terms.internal_force - terms.null_projector @ measured
-            integral = context.get_discrete_state(self._integral).CopyToVector()
-            step = np.concatenate([terms.pose_error, force_error])
-            discrete_state.set_value(self._integral, as_scalar(integral + self._period * step, T))
-
     return Impl
 
 
 ComputedTorqueController = ComputedTorqueController_[None]
+
+
+@dataclass
+class ControllerPorts:
+    """The controller :func:`add_controller` made, and the ports the loop connects to it.
+
+    Attributes:
+        controller: the ComputedTorqueController.
+        integral: the ZeroOrderHold that keeps its integral states (18,).
+        contact_torques: the input for the measured joint contact torques τ_c (12,) [N m].
+        torque: the output of the joint torque τ_h (12,) [N m], taken from the stacked terms.
+    """
+
+    controller: object
+    integral: object
+    contact_torques: object
+    torque: object
+
+
+def add_controller(builder, controller, period: float, name: str = "controller") -> ControllerPorts:
+    """Add a controller and the C++ systems that keep its integral states.
+
+        controller ──control_terms──> Demultiplexer ──τ_h──> (the returned ``torque``)
+             ^                             └──c, Dᵀ──> LinearTransformDensity <──τ_c── (``contact_torques``)
+             └──integral── ZeroOrderHold (period) <──c + D τ_c──┘
+
+    The hold is added right after the controller, so the loop's discrete state keeps
+    the order plant, integrals, then the sensors and actuators; it starts at zero.
+    The controller's other inputs (state, reference, mapper, fingers) are left to the caller.
+
+    Args:
+        builder: the DiagramBuilder.
+        controller: a ComputedTorqueController (or any system with its ``control_terms``
+            output and ``integral`` input).
+        period: the integral states' update period [s], the controller's.
+        name: the controller's name; the other systems are named after it
+            (``{name}_integral``, ``{name}_integral_update``, ``{name}_terms``).
+    """
+    controller = builder.AddNamedSystem(name, controller)
+    hold = builder.AddNamedSystem(f"{name}_integral", ZeroOrderHold(period, INTEGRAL_SIZE))
+    # w_out = A w_in + b with A read column-major: A = D, b = c, w_in = τ_c. (The
+    # distribution is that of w_in for the system's density output, which nothing reads.)
+    update = builder.AddNamedSystem(f"{name}_integral_update", LinearTransformDensity(RandomDistribution.kGaussian, 12, INTEGRAL_SIZE))
+    sizes = [INTEGRAL_BASE.start, INTEGRAL_BASE.stop - INTEGRAL_BASE.start, INTEGRAL_GAIN.stop - INTEGRAL_GAIN.start,
+             TORQUE.stop - TORQUE.start]  # fmt: skip
+    terms = builder.AddNamedSystem(f"{name}_terms", Demultiplexer(sizes))
+    builder.Connect(controller.GetOutputPort("control_terms"), terms.get_input_port())
+    builder.Connect(terms.get_output_port(1), update.GetInputPort("b"))
+    builder.Connect(terms.get_output_port(2), update.GetInputPort("A"))
+    builder.Connect(update.GetOutputPort("w_out"), hold.get_input_port())
+    builder.Connect(hold.get_output_port(), controller.GetInputPort("integral"))
+    return ControllerPorts(controller, hold, update.GetInputPort("w_in"), terms.get_output_port(3))
