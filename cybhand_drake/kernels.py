@@ -15,6 +15,7 @@ microseconds where a chain of Python and pybind calls costs hundreds:
 - :func:`object_twist_from_joints`: the object's twist from the fingertips' motion, for
   the pose estimator;
 - :func:`rpy_to_angular`: the desired twist and acceleration from roll-pitch-yaw rates;
+- :func:`network_features`: the state features a neural mapper's network reads;
 - :func:`eq11`: every term of the controller's Eq. 11, and its integral states' next
   value as an affine map of the joint torques the contacts cause (from which the
   fingertip forces are estimated, :func:`contact_forces`).
@@ -59,6 +60,7 @@ __all__ = [
     "hand_inverse_dynamics",
     "joint_motion",
     "mapper_motion",
+    "network_features",
     "object_twist_from_joints",
     "quaternion_rotation",
     "rpy_to_angular",
@@ -620,6 +622,43 @@ def rpy_to_angular(rpy, rpy_dot, rpy_ddot):
         ]
     )
     return omega, alpha
+
+
+@njit(cache=True)
+def network_features(x, joint, time_step):
+    """The state features s a network reads at plant state x, their rate ṡ, and the object twist.
+
+    ``joint`` features: s = Θ_h, ṡ = Θ̇_h. Otherwise (the paper's Eq. 14 features)
+    s = (p_WO, roll-pitch-yaw of R_WO, Θ̇_h Δt) and ṡ = (v_WO, rpẏ, 0): the rate of
+    ΔΘ_{k−1} ≈ Θ̇_h Δt needs Θ̈_h, which the state does not hold, and is taken as zero.
+    The angles are Drake's ``RollPitchYaw`` of the rotation (away from pitch ±π/2, to
+    rounding), their rates ``CalcRpyDtFromAngularVelocityInParent`` of ω_WO. Compiled
+    for float; ``network_features.py_func`` is the same text for AutoDiffXd object arrays.
+
+    Args:
+        x: plant state (nq + nv,); joint: which feature set; time_step: Δt of the
+            training patterns [s] (Eq. 14 features only).
+
+    Returns:
+        (s, ṡ, u̇ = (v_WO [m/s], ω_WO [rad/s]) (6,)).
+    """
+    q, v = x[:_NQ], x[_NQ:]
+    omega = v[_OMEGA : _OMEGA + 3]
+    twist = np.concatenate((v[_VEL : _VEL + 3], omega))
+    if joint:
+        return q[:12].copy(), v[:12].copy(), twist
+    w, a, b, c = q[_QUAT], q[_QUAT + 1], q[_QUAT + 2], q[_QUAT + 3]
+    n2 = w * w + a * a + b * b + c * c
+    r00, r10, r20 = 1 - 2 * (b * b + c * c) / n2, 2 * (a * b + w * c) / n2, 2 * (a * c - w * b) / n2
+    r21, r22 = 2 * (b * c + w * a) / n2, 1 - 2 * (a * a + b * b) / n2
+    roll, yaw = np.arctan2(r21, r22), np.arctan2(r10, r00)
+    pitch = np.arctan2(-r20, np.sqrt((r00 * r00 + r10 * r10 + r21 * r21 + r22 * r22) / 2))
+    sp, cp, sy, cy = np.sin(pitch), np.cos(pitch), np.sin(yaw), np.cos(yaw)
+    turn = (cy * omega[0] + sy * omega[1]) / cp
+    rates = np.array([turn, -sy * omega[0] + cy * omega[1], sp * turn + omega[2]])
+    s = np.concatenate((q[_POS : _POS + 3], np.array([roll, pitch, yaw]), time_step * v[:12]))
+    s_dot = np.concatenate((v[_VEL : _VEL + 3], rates, np.zeros(12)))
+    return s, s_dot, twist
 
 
 @njit(cache=True, error_model="numpy")

@@ -39,6 +39,7 @@ import numpy as np
 from numba import njit
 
 from cybhand_drake.errors import ConfigError, shown
+from cybhand_drake.kernels import network_features
 from cybhand_drake.npz import read_npz, write_npz
 
 __all__ = ["Network", "load_checkpoint", "state_features", "FEATURE_NAMES", "FORMAT"]
@@ -129,6 +130,20 @@ def _any_outside(s, low, high):
     return False
 
 
+@njit(cache=True)
+def _mapper_motion(x, joint, time_step, layers, bilinear, state_mean, state_scale, motion_mean, motion_scale, output_scale,
+                   low, high):  # fmt: skip
+    """(joint_motion (84,): N row-major then b, whether a state feature is outside [low, high]) at plant state x."""
+    s, s_dot, twist = network_features(x, joint, time_step)
+    N, b = _joint_map(layers, bilinear, s, s_dot, twist, state_mean, state_scale, motion_mean, motion_scale, output_scale)
+    out = np.empty(84)
+    for i in range(12):
+        for j in range(6):
+            out[6 * i + j] = N[i, j]
+        out[72 + i] = b[i]
+    return out, _any_outside(s, low, high)
+
+
 @dataclass
 class Network:
     """A trained inverse-Jacobian network (see the module docstring).
@@ -203,23 +218,20 @@ class Network:
         layers = tuple((np.ascontiguousarray(W, float), np.ascontiguousarray(c, float)) for W, c in self.layers)
         return _joint_map(layers, self.architecture == "bilinear", *args)
 
-    def compiled_joint_map(self):
-        """(s, ṡ, u̇) ↦ (N, b) in float, compiled, on a copy of the weights and normalisation taken now.
+    def compiled_mapper_motion(self):
+        """x ↦ (N row-major then b (84,), whether a state feature is outside the training range with the margin).
 
-        For a hot path (the neural mapper's step): :meth:`joint_map` reads the weights at
-        every call, this reads them once.
+        Float, compiled, from the plant state x (:func:`cybhand_drake.kernels.network_features`),
+        on a copy of the weights, normalisation and range taken now: for a hot path (the
+        neural mapper's step), where :meth:`joint_map` reads the weights at every call.
         """
         layers = tuple((np.array(W, float, order="C"), np.array(c, float, order="C")) for W, c in self.layers)
-        bilinear = self.architecture == "bilinear"
         norm = tuple(np.array(v, float) for v in (self.state_mean, self.state_scale, self.motion_mean, self.motion_scale,
                                                    self.output_scale))  # fmt: skip
-        return lambda s, s_dot, twist: _joint_map(layers, bilinear, s, s_dot, twist, *norm)
-
-    def range_check(self):
-        """s ↦ whether any state feature is outside the training range (with the margin), compiled, on a copy taken now."""
         margin = RANGE_MARGIN * (self.state_high - self.state_low)
         low, high = np.array(self.state_low - margin, float), np.array(self.state_high + margin, float)
-        return lambda s: _any_outside(s, low, high)
+        joint, time_step, bilinear = self.features == "joint", float(self.time_step), self.architecture == "bilinear"
+        return lambda x: _mapper_motion(x, joint, time_step, layers, bilinear, *norm, low, high)
 
     def out_of_range(self, s) -> list[str]:
         """Names of the state features in s (n,) outside the training range (with a margin)."""

@@ -16,13 +16,13 @@ import warnings
 from pathlib import Path
 
 import numpy as np
-from pydrake.math import RollPitchYaw_, RotationMatrix_
 from pydrake.systems.framework import EventStatus, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from cybhand_drake.config import GraspConfig, ScenarioConfig
 from cybhand_drake.errors import ConfigError
-from cybhand_drake.hand import HandModel, quaternion_to_rotation
+from cybhand_drake.hand import HandModel
+from cybhand_drake.kernels import network_features
 from cybhand_drake.models import model_digest
 from cybhand_drake.learning.network import Network, load_checkpoint
 from cybhand_drake.systems._scalar import SCALARS, values_of
@@ -94,9 +94,6 @@ def _read_checkpoint(path: str, mtime_ns: int, size: int) -> Network:
     return load_checkpoint(path)
 
 
-_ZEROS_12 = np.zeros(12)
-
-
 @TemplateSystem.define("NeuralMapper_", T_list=SCALARS)
 def NeuralMapper_(T):
     class Impl(LeafSystem_[T]):
@@ -115,10 +112,8 @@ def NeuralMapper_(T):
             self._network = network
             self._warned = False  # once per simulation: Simulator.Initialize() clears it
             self.DeclareInitializationPublishEvent(self._rearm_warning)
-            # Looked up once: the template lookups cost more than the conversions.
-            self._rotation, self._rpy = RotationMatrix_[T], RollPitchYaw_[T]
-            if T is float:  # the network's weights and range, compiled, taken once (the mapper's step runs every control period)
-                self._joint_map, self._outside = network.compiled_joint_map(), network.range_check()
+            if T is float:  # features, network and range check in one compiled call, on the weights taken now
+                self._motion = network.compiled_mapper_motion()
             self._state_port = declare_mapper_ports(self, T, hand.nq + hand.nv, self._calc_motion)
 
         def _construct_copy(self, other, converter=None):
@@ -133,30 +128,20 @@ def NeuralMapper_(T):
             return self._network
 
         def state_features(self, x):
-            """(s, ṡ) of the network at plant state x (any scalar)."""
-            hand, net = self._hand, self._network
-            v = x[hand.nq :]
-            if net.features == "joint":
-                return x[hand.hand_q], v[hand.hand_v]
-            quaternion, p = hand.object_pose(x)
-            R = self._rotation(quaternion_to_rotation(quaternion))
-            rpy = self._rpy(R)
-            rpy_dot = rpy.CalcRpyDtFromAngularVelocityInParent(v[hand.object_angular_v])
-            s = np.concatenate([p, rpy.vector(), net.time_step * v[hand.hand_v]])
-            # The rate of ΔΘ_{k−1} ≈ Θ̇ Δt needs Θ̈, which the state does not hold: taken as zero.
-            s_dot = np.concatenate([v[hand.object_linear_v], rpy_dot, _ZEROS_12])
-            return s, s_dot
+            """(s, ṡ, u̇) of the network at plant state x (any scalar): :func:`~cybhand_drake.kernels.network_features`."""
+            net = self._network
+            return network_features.py_func(x, net.features == "joint", net.time_step)
 
         def _calc_motion(self, context, x):
-            s, s_dot = self.state_features(x)
             if T is float:
-                if not self._warned and self._outside(s):
-                    self._warn(context, s)
-                N, b = self._joint_map(s, s_dot, self._hand.object_twist(x))
-                return np.concatenate([N.reshape(72), b])
+                motion, outside = self._motion(x)
+                if outside and not self._warned:
+                    self._warn(context, self.state_features(x)[0])
+                return motion
+            s, s_dot, twist = self.state_features(x)
             if not self._warned:
                 self._warn(context, values_of(s))
-            N, b = self._network.joint_map(s, s_dot, self._hand.object_twist(x))
+            N, b = self._network.joint_map(s, s_dot, twist)
             return np.concatenate([N.reshape(72), b])
 
         def _warn(self, context, s) -> None:
