@@ -98,8 +98,9 @@ def simulate(loop: ClosedLoop, duration: float | None = None, progress=None) -> 
     config = loop.config.simulation
     duration = config.duration if duration is None else duration
     context = loop.diagram.CreateDefaultContext()
-    # Every noise source draws from the scenario's seed: same seed, same noise. (This
-    # also resets the plant's state to its defaults, so it comes first.)
+    # The loop's noise is drawn from the scenario's seed when it is built; a script's own
+    # random sources (Drake's RandomSource) draw from it here. (This also resets the
+    # plant's state to its defaults, so it comes first.)
     loop.diagram.SetRandomContext(context, RandomGenerator(loop.config.seed))
     loop.set_initial_conditions(context)
     simulator = Simulator(loop.diagram, context)

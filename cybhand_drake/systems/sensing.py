@@ -16,10 +16,11 @@ from these parts (:func:`add_sensing`):
   configured, selected from the plant's state by C++ gains.
 
 The encoders' noise is sampled at the control period and the estimator updates at it;
-the camera takes frames at its frame period. Noise comes from Drake's ``RandomSource``
-(unit Gaussian, C++), seeded per run (:func:`cybhand_drake.simulation.simulate`), and is
-left out when a loop is built for linearisation, as is the encoders' rounding (whose
-derivative is zero almost everywhere). The Python systems exist in float and AutoDiffXd.
+the camera takes frames at its frame period. Noise comes from :class:`SampledNoise`
+(unit Gaussian samples, each a function of the scenario's seed and its sample's
+index), and is left out when a loop is built for linearisation, as is the encoders'
+rounding (whose derivative is zero almost everywhere). The Python systems exist in
+float and AutoDiffXd.
 """
 
 from __future__ import annotations
@@ -27,7 +28,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from pydrake.common import RandomDistribution
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.primitives import (
     Adder,
@@ -37,7 +37,6 @@ from pydrake.systems.primitives import (
     LinearSystem,
     MatrixGain,
     Multiplexer,
-    RandomSource,
 )
 from pydrake.systems.scalar_conversion import TemplateSystem
 
@@ -48,6 +47,9 @@ from cybhand_drake.systems._scalar import SCALARS, as_scalar, values_of
 __all__ = [
     "Quantiser",
     "Quantiser_",
+    "SampledNoise",
+    "SampledNoise_",
+    "NOISE_STREAMS",
     "rate_filter",
     "ObjectPoseCamera",
     "ObjectPoseCamera_",
@@ -217,9 +219,64 @@ def draw_joint_offsets(uncertainty, seed: int) -> np.ndarray:
     return np.random.default_rng([seed, JOINT_OFFSET_STREAM]).normal(0.0, sigma, 12)
 
 
-def _unit_noise(builder, name: str, size: int, period: float):
-    """A C++ source of unit Gaussian noise, a new sample every ``period`` [s]."""
-    return builder.AddNamedSystem(name, RandomSource(RandomDistribution.kGaussian, size, period)).get_output_port()
+#: Streams of the scenario seed the sensors' noise is drawn from, by source.
+NOISE_STREAMS = {"encoder_noise": 3, "camera_noise": 4, "force_noise": 5}
+
+
+@TemplateSystem.define("SampledNoise_", T_list=SCALARS)
+def SampledNoise_(T):
+    class Impl(LeafSystem_[T]):
+        """Unit Gaussian white noise, a new sample every ``period``: sample k holds over [k h, (k + 1) h).
+
+        Sample k is a function of (seed, stream, k) alone, drawn a block of
+        :data:`BLOCK` samples at a time with numpy's default generator seeded by
+        (seed, stream, k // BLOCK). So the output depends on time only: it has no state
+        and no update event (Drake's ``RandomSource`` steps its generator in an
+        unrestricted update, which costs every system's cached values at each sample),
+        and every context at the same time sees the same sample: same seed, same noise.
+
+        Args:
+            size: number of channels; period: h [s]; seed, stream: the generator's seed.
+
+        Output port ``y`` (size).
+        """
+
+        BLOCK = 1024
+
+        def _construct(self, size: int, period: float, seed: int, stream: int, converter=None):
+            LeafSystem_[T].__init__(self, converter)
+            self._args = (size, period, seed, stream)
+            self._blocks = {}
+            self.DeclareVectorOutputPort("y", size, self._calc, {self.time_ticket()})
+
+        def _construct_copy(self, other, converter=None):
+            Impl._construct(self, *other._args, converter=converter)
+
+        def sample(self, k: int) -> np.ndarray:
+            """Sample k (size,), float."""
+            size, _, seed, stream = self._args
+            block, row = divmod(k, self.BLOCK)
+            values = self._blocks.get(block)
+            if values is None:
+                if len(self._blocks) > 1:  # a run reads its blocks in order: keep the last two
+                    self._blocks.pop(min(self._blocks))
+                values = self._blocks[block] = np.random.default_rng([seed, stream, block]).standard_normal((self.BLOCK, size))
+            return values[row]
+
+        def _calc(self, context, output: BasicVector_[T]):
+            # The sample index of time t; the margin absorbs the rounding of t = k h.
+            k = math.floor(values_of(context.get_time()) / self._args[1] + 1e-6)
+            output.SetFromVector(as_scalar(self.sample(k), T))
+
+    return Impl
+
+
+SampledNoise = SampledNoise_[None]
+
+
+def _unit_noise(builder, name: str, size: int, period: float, seed: int):
+    """A source of unit Gaussian noise, a new sample every ``period`` [s], from the stream ``NOISE_STREAMS[name]`` of ``seed``."""
+    return builder.AddNamedSystem(name, SampledNoise(size, period, seed, NOISE_STREAMS[name])).get_output_port()
 
 
 def _select(builder, name: str, state, rows) -> object:
@@ -263,7 +320,7 @@ def add_sensing(builder, config, plant, hand, grasp, offsets, initial_states: di
         sigma = sensing.joint_angle_noise if noise else 0.0
         if sigma > 0:
             scaled = builder.AddNamedSystem("encoder_noise_gain", Gain(sigma, 12))
-            builder.Connect(_unit_noise(builder, "encoder_noise", 12, period), scaled.get_input_port())
+            builder.Connect(_unit_noise(builder, "encoder_noise", 12, period, config.seed), scaled.get_input_port())
             terms.append(scaled.get_output_port())
         reading = builder.AddNamedSystem("encoder_reading", Adder(len(terms), 12))
         for i, port in enumerate(terms):
@@ -307,7 +364,7 @@ def add_sensing(builder, config, plant, hand, grasp, offsets, initial_states: di
         builder.Connect(pose, camera.GetInputPort("estimate"))
         builder.Connect(camera.GetOutputPort("frame"), estimator.GetInputPort("camera_frame"))
         if p_sigma > 0 or r_sigma > 0:
-            builder.Connect(_unit_noise(builder, "camera_noise", 6, frame), camera.GetInputPort("noise"))
+            builder.Connect(_unit_noise(builder, "camera_noise", 6, frame, config.seed), camera.GetInputPort("noise"))
     elif sensing.object_pose_source == "true":
         pose = _select(builder, "true_object_pose", state, pose_q)
         twist = _select(builder, "true_object_twist", state, twist_v)
@@ -334,7 +391,7 @@ def add_force_noise(builder, config, hand, grasp, contact_torque, noise: bool = 
     for i in range(4):
         gain[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] = -sigma * kappa[i].T
     scaled = builder.AddNamedSystem("force_noise_gain", MatrixGain(gain))
-    builder.Connect(_unit_noise(builder, "force_noise", 12, config.control_period), scaled.get_input_port())
+    builder.Connect(_unit_noise(builder, "force_noise", 12, config.control_period, config.seed), scaled.get_input_port())
     adder = builder.AddNamedSystem("force_noise_adder", Adder(2, 12))
     builder.Connect(contact_torque, adder.get_input_port(0))
     builder.Connect(scaled.get_output_port(), adder.get_input_port(1))
