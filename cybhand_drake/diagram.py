@@ -30,7 +30,7 @@ import numpy as np
 from pydrake.math import RollPitchYaw
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import LogVectorOutput, MatrixGain, Multiplexer, VectorLogSink
+from pydrake.systems.primitives import LogVectorOutput, MatrixGain, Multiplexer, VectorLogSink, ZeroOrderHold
 
 from cybhand_drake.config import ScenarioConfig
 from cybhand_drake.errors import ConfigError
@@ -50,6 +50,7 @@ from cybhand_drake.systems.wiring import rewire
 __all__ = [
     "ClosedLoop",
     "build_closed_loop",
+    "add_loggers",
     "add_object_push",
     "insert_system",
     "make_hand",
@@ -91,6 +92,8 @@ class ClosedLoop:
             fingers of a perturbed plant placed on their planned contacts).
         initial_states: {system name: its discrete state at the start} for C++ sensor
             systems that must not start at zero.
+        start_samples: {hold name: output port} for holds that start holding what the
+            port gives at the start (the logged measured state of a loop with sensors).
         perturbation: the run's random draws of the uncertainty (link-length errors,
             encoder offsets), for the record.
         loggers: name → VectorLogSink: "state", "measured_state" (what the controller
@@ -115,6 +118,7 @@ class ClosedLoop:
     integral: object = None
     initial_q: np.ndarray | None = None
     initial_states: dict = field(default_factory=dict)
+    start_samples: dict = field(default_factory=dict)
     perturbation: dict = field(default_factory=dict)
     loggers: dict[str, VectorLogSink] = field(default_factory=dict)
     events: list = field(default_factory=list)
@@ -156,6 +160,9 @@ class ClosedLoop:
                 own = system.GetMyMutableContextFromRoot(context)
                 size = own.get_discrete_state(0).size()
                 own.SetDiscreteState(0, np.tile(torque, size // 12))
+        for name, port in self.start_samples.items():
+            value = port.Eval(port.get_system().GetMyContextFromRoot(context))
+            self.diagram.GetSubsystemByName(name).GetMyMutableContextFromRoot(context).SetDiscreteState(0, value)
 
 
 def make_hand(config: ScenarioConfig, plant=None, scene_graph=None) -> tuple[HandModel, Grasp]:
@@ -192,7 +199,7 @@ def make_mapper(name: str, hand: HandModel, config: ScenarioConfig):
 
 
 def build_closed_loop(
-    config: ScenarioConfig, *, reference=None, mapper=None, build: bool = True, noise: bool = True
+    config: ScenarioConfig, *, reference=None, mapper=None, build: bool = True, noise: bool = True, logs: bool = True
 ) -> ClosedLoop:
     """Assemble the closed loop of a scenario.
 
@@ -206,6 +213,7 @@ def build_closed_loop(
             first and call ``loop.build()`` afterwards.
         noise: add the scenario's sensor noise sources; False leaves them out (for
             linearisation: noise is not differentiable).
+        logs: add the loggers (``loop.loggers``); False leaves them out (for linearisation).
 
     Raises:
         ModelError, GraspError: the models cannot be loaded or the grasp is unreachable.
@@ -281,6 +289,29 @@ def build_closed_loop(
     for fault in config.faults:
         if fault.kind == "push":
             add_object_push(loop, fault.force, fault.start, fault.end - fault.start)
+    if logs:
+        add_loggers(loop, measured, applied, commanded)
+    return loop.build() if build else loop
+
+
+def add_loggers(loop: ClosedLoop, measured, applied, commanded) -> None:
+    """The loop's loggers (``loop.loggers``), one sample every log period from t = 0.
+
+    The measured state of a loop with sensors is logged as the controller last read it:
+    a ZeroOrderHold samples it at each control update, where the controller's own
+    reading is computed anyway, so a sample between updates costs no call into the
+    sensors (and shows what the controller saw, not a reading it never took).
+
+    Args:
+        measured, applied, commanded: output ports of the state the controller sees and
+            of the applied and the commanded joint torques.
+    """
+    builder, config, state = loop.builder, loop.config, loop.plant.get_state_output_port()
+    if measured.get_system() is not loop.plant:  # a loop with sensors
+        hold = builder.AddNamedSystem("measured_state_log", ZeroOrderHold(config.control_period, measured.size()))
+        builder.Connect(measured, hold.get_input_port())
+        loop.start_samples["measured_state_log"] = measured
+        measured = hold.get_output_port()
     outputs = {
         "state": state,
         "measured_state": measured,
@@ -290,10 +321,9 @@ def build_closed_loop(
     }
     for name, output in outputs.items():
         loop.loggers[name] = LogVectorOutput(output, builder, config.simulation.log_period)
-    contacts = builder.AddNamedSystem("contact_log", ContactLog(hand, config.simulation.log_period))
-    builder.Connect(plant.get_contact_results_output_port(), contacts.get_input_port())
+    contacts = builder.AddNamedSystem("contact_log", ContactLog(loop.hand, config.simulation.log_period))
+    builder.Connect(loop.plant.get_contact_results_output_port(), contacts.get_input_port())
     loop.loggers["contacts"] = contacts
-    return loop.build() if build else loop
 
 
 def add_object_push(loop: ClosedLoop, f_W, start: float, duration: float) -> ObjectPush:

@@ -12,8 +12,8 @@ microseconds where a chain of Python and pybind calls costs hundreds:
 - :func:`joint_motion`: N = κ_h⁻¹ Gᵀ and b, exact or damped least squares, and
   :func:`mapper_motion` the analytic mapper's whole evaluation from the state;
 - :func:`hand_inverse_dynamics`: M_h Θ̈ + N_h and the gravity torques C_h;
-- :func:`object_twist_from_joints`: the object's twist from the fingertips' motion, for
-  the pose estimator;
+- :func:`object_twist_from_joints`: the object's twist from the fingertips' motion, and
+  :func:`estimator_motion`, :func:`estimator_update` the pose estimator's output and update;
 - :func:`rpy_to_angular`: the desired twist and acceleration from roll-pitch-yaw rates;
 - :func:`network_features`: the state features a neural mapper's network reads;
 - :func:`eq11`: every term of the controller's Eq. 11, and its integral states' next
@@ -55,6 +55,8 @@ __all__ = [
     "contact_bias",
     "contact_forces",
     "eq11",
+    "estimator_motion",
+    "estimator_update",
     "finger_kinematics",
     "grasp_contacts",
     "hand_inverse_dynamics",
@@ -866,4 +868,91 @@ def object_twist_from_joints(q, joint_rates, X_PF, axis, X_MB, p_TipS, box, half
     out = np.empty(6)
     out[:3] = u_dot[3:]
     out[3:] = u_dot[:3]
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def estimator_motion(q_rest, angles, rates, pose, X_PF, axis, X_MB, p_TipS, box, half_size):
+    """The fingertip pose estimator's output: its pose, then the twist the measured joint motion implies there.
+
+    The float twin of :class:`cybhand_drake.systems.sensing.FingertipPoseEstimator`'s
+    Drake path (a test checks that the two agree).
+
+    Args:
+        q_rest: plant positions (nq,) the estimate fills in: the hand's joint angles
+            replaced by ``angles`` (12,) [rad], the object's pose by ``pose`` (7,: w x y z, p_WO [m]).
+        rates: (12,) measured Θ̇_h [rad/s]; X_PF … half_size: :attr:`HandParameters.geometric`.
+
+    Returns:
+        (13,) the pose (7), then (ω_WO [rad/s], v_WO [m/s]) (:func:`object_twist_from_joints`).
+    """
+    q = q_rest.copy()
+    q[:12] = angles
+    q[_QUAT : _QUAT + 4] = pose[:4]
+    q[_POS : _POS + 3] = pose[4:7]
+    out = np.empty(13)
+    out[:7] = pose
+    out[7:] = object_twist_from_joints(q, rates, X_PF, axis, X_MB, p_TipS, box, half_size)
+    return out
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _quaternion_product(a, b):
+    """a ⊗ b of (w, x, y, z) quaternions: the float twin of :func:`cybhand_drake.grasp_math.quaternion_product`."""
+    return np.array(
+        [
+            a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
+            a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
+            a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
+            a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0],
+        ]
+    )
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _small_rotation(theta):
+    """normalise(1, θ/2): the float twin of :func:`cybhand_drake.grasp_math.small_rotation_quaternion`."""
+    q = np.array([1.0, 0.5 * theta[0], 0.5 * theta[1], 0.5 * theta[2]])
+    return q / np.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+
+
+@njit(cache=True, error_model="numpy")
+def estimator_update(memory, twist, period, gain, frame):
+    """The fingertip pose estimator's state one control period on.
+
+    The float twin of :class:`cybhand_drake.systems.sensing.FingertipPoseEstimator`'s
+    update, which states it: the pose integrates the twist, p ← p + h v,
+    q ← exp(h ω) ⊗ q; with a camera (gain > 0) a frame newer than the last one used
+    moves it a share ``gain`` towards the frame, from the estimate recorded with it.
+
+    Args:
+        memory: (8,) the pose estimate (w x y z, p_WO [m]) and the time of the last frame used [s].
+        twist: (6,) (ω_WO [rad/s], v_WO [m/s]); period: h [s]; gain: the camera's share (0: no camera).
+        frame: (15,) the camera's frame (pose, the estimate recorded with it, its time [s]); read only with a camera.
+
+    Returns:
+        (8,) the memory after the update.
+    """
+    quaternion = _quaternion_product(_small_rotation(period * twist[:3]), memory[:4])
+    position = memory[4:7] + period * twist[3:]
+    last = memory[7]
+    if gain > 0 and frame[14] > last:
+        position = position + gain * (frame[4:7] - frame[11:14])
+        wd, xd, yd, zd = frame[0], frame[1], frame[2], frame[3]
+        wa, xa, ya, za = frame[7], frame[8], frame[9], frame[10]
+        s = 2.0 if wd * wa + (xd * xa + yd * ya + zd * za) >= 0 else -2.0
+        correction = np.array(
+            [
+                s * (wa * xd - wd * xa - (yd * za - zd * ya)),
+                s * (wa * yd - wd * ya - (zd * xa - xd * za)),
+                s * (wa * zd - wd * za - (xd * ya - yd * xa)),
+            ]
+        )
+        quaternion = _quaternion_product(_small_rotation(gain * correction), quaternion)
+        last = frame[14]
+    norm = np.sqrt(quaternion[0] ** 2 + quaternion[1] ** 2 + quaternion[2] ** 2 + quaternion[3] ** 2)
+    out = np.empty(8)
+    out[:4] = quaternion / norm
+    out[4:7] = position
+    out[7] = last
     return out

@@ -22,7 +22,7 @@ def test_every_new_setting_at_its_default_leaves_the_ideal_loop_as_it_was(loop):
     the digits the platforms agree on).
     """
     names = {s.get_name() for s in loop.diagram.GetSystems()}
-    assert not names & {"encoder_reading", "joint_rate_filter", "camera", "fingertip_pose", "command_hold", "command_delay", "motor_lag",
+    assert not names & {"encoders", "joint_rate_filter", "camera", "fingertip_pose", "command_hold", "command_delay", "motor_lag",
                         "torque_limit", "force_noise", "joint_friction"}  # fmt: skip
     metrics = simulate(loop).metrics
     assert metrics["rms_position_error_m"] == pytest.approx(2.1612880e-07, rel=1e-6)
@@ -214,3 +214,30 @@ def test_the_estimators_compiled_twist_equals_its_drake_path_and_the_object_twis
     drake = np.linalg.solve(G @ G.T, G @ G_v)
     np.testing.assert_allclose(compiled, np.r_[drake[3:], drake[:3]], rtol=1e-10, atol=1e-13)
     np.testing.assert_allclose(compiled, np.r_[u_dot[3:], u_dot[:3]], rtol=1e-8, atol=1e-10)
+
+
+def test_the_estimators_compiled_output_and_update_equal_its_drake_path(moving_state, loop):
+    """The float estimator (compiled kernels) against its AutoDiffXd copy (Drake kinematics, grasp_math), a camera frame arriving."""
+    from cybhand_drake.systems.sensing import FingertipPoseEstimator
+
+    x, _ = moving_state
+    hand = loop.hand
+    estimator = FingertipPoseEstimator(hand, loop.initial_state(), 3e-3, 1e-2, 2.0)
+    systems = {"float": estimator, "autodiff": estimator.ToAutoDiffXd()}
+    pose = x[np.r_[hand.object_quaternion_q, hand.object_position_q]]
+    rotated = np.r_[np.cos(0.01), np.sin(0.01), 0.0, 0.0]  # a frame 20 mrad about x from the estimate it was taken with
+    frame = np.r_[rotated, pose[4:] + 1e-3, 1.0, 0.0, 0.0, 0.0, pose[4:], 0.05]
+    results = {}
+    for name, system in systems.items():
+        context = system.CreateDefaultContext()
+        system.GetInputPort("joint_angles").FixValue(context, x[hand.hand_q])
+        system.GetInputPort("joint_rates").FixValue(context, x[hand.nq + hand.hand_v])
+        system.GetInputPort("camera_frame").FixValue(context, frame)
+        context.SetDiscreteState(0, np.r_[pose, 0.0])
+        output = system.GetOutputPort("object_motion").Eval(context)
+        update = system.EvalUniquePeriodicDiscreteUpdate(context).get_vector(0).CopyToVector()
+        results[name] = [np.array([getattr(v, "value", lambda: v)() for v in values]) for values in (output, update)]
+    for compiled, drake in zip(results["float"], results["autodiff"]):
+        np.testing.assert_allclose(compiled, drake, rtol=1e-10, atol=1e-13)
+    assert results["float"][1][7] == 0.05  # the frame was used
+    assert np.abs(results["float"][0][7:]).max() > 1e-4  # a moving state: the twist is not zero

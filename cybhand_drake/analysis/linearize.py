@@ -197,7 +197,7 @@ def build_linearization_loop(config: ScenarioConfig, mapper=None) -> ClosedLoop:
         mapper: an inverse-Jacobian mapper system, as for ``build_closed_loop``.
     """
     still = dataclasses.replace(config, trajectory=dataclasses.replace(config.trajectory, amplitude=(0.0,) * 6), faults=())
-    loop = build_closed_loop(still, mapper=mapper, build=False, noise=False)
+    loop = build_closed_loop(still, mapper=mapper, build=False, noise=False, logs=False)
     builder = loop.builder
     sources = builder.connection_map()
     for name, (dst, dst_port, size) in INPUTS.items():

@@ -41,10 +41,9 @@ from cybhand_drake.systems.wiring import readers, rewire
 __all__ = ["HELD", "ZEROED", "add_sensor_dropouts", "add_channel_faults", "finger_active_source", "mass_change_events"]
 
 #: Kinds whose signal freezes at its last value, and the sensor systems whose outputs each
-#: holds, the first the loop has (None: force channels). The encoders' reading is the
-#: rounding's output, or the sum of angle, offset and noise without rounding; the rate
-#: filter reads the held reading, so the estimated rates die away.
-HELD = {"camera_dropout": ("camera",), "encoder_dropout": ("encoder_resolution", "encoder_reading"), "force_sensor_stuck": None}
+#: holds, the first the loop has (None: force channels). The rate filter reads the held
+#: encoder reading, so the estimated rates die away.
+HELD = {"camera_dropout": ("camera",), "encoder_dropout": ("encoders",), "force_sensor_stuck": None}
 #: Kinds whose finger channels read zero, and the signal: "measured" contact torques or "applied" motor torques.
 ZEROED = {"force_sensor_zero": "measured", "finger_limp": "applied"}
 #: Period of a hold that samples once [s]: longer than any run.

@@ -6,9 +6,9 @@ itself and none of these systems is in the loop. Otherwise
 the mapper read, in the plant's own layout (q_h, quaternion, p_WO, Θ̇_h, ω_WO, v_WO),
 from these parts (:func:`add_sensing`):
 
-- encoders, in C++ but for the rounding: Θ_h + zero offset + white noise, rounded to
-  the encoder step (:class:`Quantiser`); the joint rates as the readings' finite
-  differences through a first-order low-pass (:func:`rate_filter`), or the true rates;
+- :class:`Encoders`: Θ_h + zero offset + white noise, rounded to the encoder step; the
+  joint rates as the readings' finite differences through a first-order low-pass
+  (:func:`rate_filter`, C++), or the true rates;
 - :class:`FingertipPoseEstimator`: the object's pose and twist from the measured joint
   motion, with :class:`ObjectPoseCamera`'s late, noisy frames correcting it when the
   scenario has a camera;
@@ -16,11 +16,13 @@ from these parts (:func:`add_sensing`):
   configured, selected from the plant's state by C++ gains.
 
 The encoders' noise is sampled at the control period and the estimator updates at it;
-the camera takes frames at its frame period. Noise comes from :class:`SampledNoise`
-(unit Gaussian samples, each a function of the scenario's seed and its sample's
-index), and is left out when a loop is built for linearisation, as is the encoders'
-rounding (whose derivative is zero almost everywhere). The Python systems exist in
-float and AutoDiffXd.
+the camera takes frames at its frame period. Noise is unit Gaussian, each sample a
+function of the scenario's seed and its index (:class:`NoiseStream`), drawn inside the
+sensor that reads it, or by :class:`SampledNoise` for the force sensors' (a C++ path);
+it is left out when a loop is built for linearisation, as is the encoders' rounding
+(whose derivative is zero almost everywhere). The sensing is few systems on purpose:
+each system in the loop costs the framework's bookkeeping at every step. The Python
+systems exist in float and AutoDiffXd.
 """
 
 from __future__ import annotations
@@ -31,9 +33,7 @@ import numpy as np
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.primitives import (
     Adder,
-    ConstantVectorSource,
     Demultiplexer,
-    Gain,
     LinearSystem,
     MatrixGain,
     Multiplexer,
@@ -41,12 +41,13 @@ from pydrake.systems.primitives import (
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from cybhand_drake.grasp_math import grasp_map, quaternion_error, quaternion_product, small_rotation_quaternion, solve
-from cybhand_drake.kernels import object_twist_from_joints
+from cybhand_drake.kernels import estimator_motion, estimator_update
 from cybhand_drake.systems._scalar import SCALARS, as_scalar, values_of
 
 __all__ = [
-    "Quantiser",
-    "Quantiser_",
+    "Encoders",
+    "Encoders_",
+    "NoiseStream",
     "SampledNoise",
     "SampledNoise_",
     "NOISE_STREAMS",
@@ -67,33 +68,86 @@ def filter_pole(cutoff_hz: float, period: float) -> float:
     return math.exp(-2 * math.pi * cutoff_hz * period) if cutoff_hz > 0 else 0.0
 
 
-@TemplateSystem.define("Quantiser_", T_list=SCALARS)
-def Quantiser_(T):
+#: Streams of the scenario seed the sensors' noise is drawn from, by source (encoder offsets: 2).
+NOISE_STREAMS = {"encoder_noise": 3, "camera_noise": 4, "force_noise": 5}
+
+
+class NoiseStream:
+    """Unit Gaussian samples k = 0, 1, … of (seed, stream): each a function of its index alone.
+
+    Drawn a block of :data:`BLOCK` samples at a time with numpy's default generator
+    seeded by (seed, stream, k // BLOCK), so that a system reading sample k needs no
+    generator state in its context (no update event): every context at the same time
+    reads the same sample, and same seed, same noise.
+    """
+
+    BLOCK = 1024
+
+    def __init__(self, size: int, seed: int, stream: int):
+        self.size, self.seed, self.stream = size, seed, stream
+        self._blocks = {}
+
+    def sample(self, k: int) -> np.ndarray:
+        """Sample k (size,), float."""
+        block, row = divmod(k, self.BLOCK)
+        values = self._blocks.get(block)
+        if values is None:
+            if len(self._blocks) > 1:  # a run reads its blocks in order: keep the last two
+                self._blocks.pop(min(self._blocks))
+            rng = np.random.default_rng([self.seed, self.stream, block])
+            values = self._blocks[block] = rng.standard_normal((self.BLOCK, self.size))
+        return values[row]
+
+    def at(self, t: float, period: float) -> np.ndarray:
+        """The sample that holds at time t [s] for samples every ``period`` [s]: k = ⌊t / period⌋."""
+        return self.sample(math.floor(t / period + 1e-6))  # the margin absorbs the rounding of t = k h
+
+
+@TemplateSystem.define("Encoders_", T_list=SCALARS)
+def Encoders_(T):
     class Impl(LeafSystem_[T]):
-        """y = step · round(u / step): an encoder's resolution (in AutoDiffXd the identity, its describing gain).
+        """The hand's joint encoders: y = step · round((Θ_h + offset + σ n_k) / step).
+
+        n_k is unit Gaussian noise, a new sample every control period (its stream of the
+        scenario seed, :class:`NoiseStream`). In AutoDiffXd the reading is Θ_h + offset
+        (no noise; the rounding's describing gain is 1).
 
         Args:
-            size: length of u and y; step: the resolution [rad].
+            nx: size of the plant state; angles: (12,) indices of Θ_h in it.
+            offsets: (12,) zero offsets [rad]; sigma: noise σ [rad] (0: none);
+            step: resolution [rad] (0: none); period: the noise's sample period [s];
+            seed: the scenario seed.
+
+        Input port ``plant_state``; output port ``angles`` (12) [rad].
         """
 
-        def _construct(self, size: int, step: float, converter=None):
+        def _construct(self, nx, angles, offsets, sigma, step, period, seed, converter=None):
             LeafSystem_[T].__init__(self, converter)
-            self._args = (size, step)
-            self._step = step
-            self._input = self.DeclareVectorInputPort("u", size)
-            self.DeclareVectorOutputPort("y", size, self._calc, {self._input.ticket()})
+            self._args = (nx, angles, offsets, sigma, step, period, seed)
+            self._angles = np.asarray(angles)
+            self._offsets = np.asarray(offsets, float)
+            self._noise = NoiseStream(12, seed, NOISE_STREAMS["encoder_noise"]) if sigma > 0 else None
+            self._input = self.DeclareVectorInputPort("plant_state", nx)
+            prerequisites = {self._input.ticket()} | ({self.time_ticket()} if sigma > 0 else set())
+            self.DeclareVectorOutputPort("angles", 12, self._calc, prerequisites)
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, *other._args, converter=converter)
 
         def _calc(self, context, output: BasicVector_[T]):
-            u = self._input.Eval(context)
-            output.SetFromVector(np.round(u / self._step) * self._step if T is float else u)
+            _, _, _, sigma, step, period, _ = self._args
+            reading = self._input.Eval(context)[self._angles] + self._offsets
+            if T is float:
+                if self._noise is not None:
+                    reading = reading + sigma * self._noise.at(context.get_time(), period)
+                if step > 0:
+                    reading = np.round(reading / step) * step
+            output.SetFromVector(reading)
 
     return Impl
 
 
-Quantiser = Quantiser_[None]
+Encoders = Encoders_[None]
 
 
 def rate_filter(cutoff_hz: float, period: float, size: int = 12) -> LinearSystem:
@@ -132,10 +186,11 @@ def ObjectPoseCamera_(T):
                 for a frame (a controller updating at the very instant of delivery uses
                 it from its next update).
             position_noise: σ_p [m]; rotation_noise: σ_r [rad] per axis of a rotation
-                vector applied to the true attitude; either > 0 declares the ``noise``
-                input (6, unit Gaussian: position, then rotation).
+                vector applied to the true attitude; seed: the scenario seed (the noise
+                of frame k is the k-th sample of its :class:`NoiseStream`: position,
+                then rotation, unit Gaussian).
 
-        Input ports: ``plant_state``; ``noise`` (6) when there is noise;
+        Input ports: ``plant_state``;
         ``estimate`` (7): the estimator's pose when a frame is taken, recorded with the
         frame so that it can be compared with the frame when the frame arrives.
         Output port ``frame`` (15): the delivered frame's pose (7: quaternion w x y z,
@@ -148,16 +203,16 @@ def ObjectPoseCamera_(T):
         """
 
         def _construct(self, nq, quaternion_q, position_q, frame_period, latency_frames, position_noise=0.0,
-                       rotation_noise=0.0, converter=None):  # fmt: skip
+                       rotation_noise=0.0, seed=0, converter=None):  # fmt: skip
             LeafSystem_[T].__init__(self, converter)
-            self._args = (nq, quaternion_q, position_q, frame_period, latency_frames, position_noise, rotation_noise)
+            self._args = (nq, quaternion_q, position_q, frame_period, latency_frames, position_noise, rotation_noise, seed)
             self._pose_q = np.r_[np.asarray(quaternion_q), np.asarray(position_q)]
             self._period = frame_period
             self._frames = n = latency_frames + 1
             self._sigma = (position_noise, rotation_noise)
             self._state_port = self.DeclareVectorInputPort("plant_state", nq + 18)
             noisy = position_noise > 0 or rotation_noise > 0
-            self._noise_port = self.DeclareVectorInputPort("noise", 6) if noisy else None
+            self._noise = NoiseStream(6, seed, NOISE_STREAMS["camera_noise"]) if noisy else None
             self._estimate_port = self.DeclareVectorInputPort("estimate", 7)
             self._memory = self.DeclareDiscreteState(15 * n)  # frames, estimates, times
             self._slices = (slice(0, 7 * n), slice(7 * n, 14 * n), slice(14 * n, 15 * n))
@@ -178,9 +233,9 @@ def ObjectPoseCamera_(T):
         def _frame(self, context):
             """(7,) the frame the camera takes now: the true pose with noise."""
             pose = self._state_port.Eval(context)[self._pose_q]
-            if self._noise_port is None:
+            if self._noise is None or T is not float:
                 return pose
-            n = self._noise_port.Eval(context)
+            n = self._noise.at(context.get_time(), self._period)
             quaternion = quaternion_product(_rotation_quaternion(self._sigma[1] * n[3:]), pose[:4])
             return np.r_[quaternion / np.linalg.norm(quaternion), pose[4:] + self._sigma[0] * n[:3]]
 
@@ -219,54 +274,32 @@ def draw_joint_offsets(uncertainty, seed: int) -> np.ndarray:
     return np.random.default_rng([seed, JOINT_OFFSET_STREAM]).normal(0.0, sigma, 12)
 
 
-#: Streams of the scenario seed the sensors' noise is drawn from, by source.
-NOISE_STREAMS = {"encoder_noise": 3, "camera_noise": 4, "force_noise": 5}
-
-
 @TemplateSystem.define("SampledNoise_", T_list=SCALARS)
 def SampledNoise_(T):
     class Impl(LeafSystem_[T]):
-        """Unit Gaussian white noise, a new sample every ``period``: sample k holds over [k h, (k + 1) h).
+        """Unit Gaussian white noise on a port, a new sample every ``period``: sample k holds over [k h, (k + 1) h).
 
-        Sample k is a function of (seed, stream, k) alone, drawn a block of
-        :data:`BLOCK` samples at a time with numpy's default generator seeded by
-        (seed, stream, k // BLOCK). So the output depends on time only: it has no state
-        and no update event (Drake's ``RandomSource`` steps its generator in an
-        unrestricted update, which costs every system's cached values at each sample),
-        and every context at the same time sees the same sample: same seed, same noise.
+        The samples are a :class:`NoiseStream`'s, so the output depends on time only: no
+        state and no update event (Drake's ``RandomSource`` steps its generator in an
+        unrestricted update, which costs every system's cached values at each sample).
 
         Args:
-            size: number of channels; period: h [s]; seed, stream: the generator's seed.
+            size: number of channels; period: h [s]; seed, stream: the stream's seed.
 
         Output port ``y`` (size).
         """
 
-        BLOCK = 1024
-
         def _construct(self, size: int, period: float, seed: int, stream: int, converter=None):
             LeafSystem_[T].__init__(self, converter)
             self._args = (size, period, seed, stream)
-            self._blocks = {}
+            self._noise = NoiseStream(size, seed, stream)
             self.DeclareVectorOutputPort("y", size, self._calc, {self.time_ticket()})
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, *other._args, converter=converter)
 
-        def sample(self, k: int) -> np.ndarray:
-            """Sample k (size,), float."""
-            size, _, seed, stream = self._args
-            block, row = divmod(k, self.BLOCK)
-            values = self._blocks.get(block)
-            if values is None:
-                if len(self._blocks) > 1:  # a run reads its blocks in order: keep the last two
-                    self._blocks.pop(min(self._blocks))
-                values = self._blocks[block] = np.random.default_rng([seed, stream, block]).standard_normal((self.BLOCK, size))
-            return values[row]
-
         def _calc(self, context, output: BasicVector_[T]):
-            # The sample index of time t; the margin absorbs the rounding of t = k h.
-            k = math.floor(values_of(context.get_time()) / self._args[1] + 1e-6)
-            output.SetFromVector(as_scalar(self.sample(k), T))
+            output.SetFromVector(as_scalar(self._noise.at(values_of(context.get_time()), self._args[1]), T))
 
     return Impl
 
@@ -314,22 +347,11 @@ def add_sensing(builder, config, plant, hand, grasp, offsets, initial_states: di
     x0 = np.r_[grasp.q, np.zeros(nv)]
     twist_v = nq + np.r_[hand.object_angular_v, hand.object_linear_v]
     if encoders:
-        # θ + offset + σ n, rounded to the encoder step: C++ but for the rounding.
-        terms = [_select(builder, "true_joint_angles", state, hand.hand_q),
-                 builder.AddNamedSystem("encoder_offsets", ConstantVectorSource(offsets)).get_output_port()]  # fmt: skip
         sigma = sensing.joint_angle_noise if noise else 0.0
-        if sigma > 0:
-            scaled = builder.AddNamedSystem("encoder_noise_gain", Gain(sigma, 12))
-            builder.Connect(_unit_noise(builder, "encoder_noise", 12, period, config.seed), scaled.get_input_port())
-            terms.append(scaled.get_output_port())
-        reading = builder.AddNamedSystem("encoder_reading", Adder(len(terms), 12))
-        for i, port in enumerate(terms):
-            builder.Connect(port, reading.get_input_port(i))
-        angles = reading.get_output_port()
-        if sensing.joint_angle_resolution > 0:
-            quantiser = builder.AddNamedSystem("encoder_resolution", Quantiser(12, sensing.joint_angle_resolution))
-            builder.Connect(angles, quantiser.get_input_port())
-            angles = quantiser.get_output_port()
+        step = sensing.joint_angle_resolution
+        reader = builder.AddNamedSystem("encoders", Encoders(nq + nv, hand.hand_q, offsets, sigma, step, period, config.seed))
+        builder.Connect(state, reader.get_input_port())
+        angles = reader.get_output_port()
         if sensing.velocity_filter_hz > 0:
             rates_system = builder.AddNamedSystem("joint_rate_filter", rate_filter(sensing.velocity_filter_hz, period))
             builder.Connect(angles, rates_system.get_input_port())
@@ -346,12 +368,8 @@ def add_sensing(builder, config, plant, hand, grasp, offsets, initial_states: di
         frame = 1.0 / sensing.camera_rate_hz
         estimator = builder.AddNamedSystem("fingertip_pose", FingertipPoseEstimator(
             hand, x0, period, frame, sensing.camera_fusion_hz if camera_on else 0.0))  # fmt: skip
-        joints = builder.AddNamedSystem("measured_joints", Multiplexer([12, 7, 12, 6]))
-        blank_pose = builder.AddNamedSystem("unused_object_pose", ConstantVectorSource(np.zeros(7)))
-        blank_twist = builder.AddNamedSystem("unused_object_twist", ConstantVectorSource(np.zeros(6)))
-        for i, port in enumerate((angles, blank_pose.get_output_port(), rates, blank_twist.get_output_port())):
-            builder.Connect(port, joints.get_input_port(i))
-        builder.Connect(joints.get_output_port(), estimator.GetInputPort("plant_state"))
+        builder.Connect(angles, estimator.GetInputPort("joint_angles"))
+        builder.Connect(rates, estimator.GetInputPort("joint_rates"))
         motion = builder.AddNamedSystem("estimated_object", Demultiplexer([7, 6]))
         builder.Connect(estimator.GetOutputPort("object_motion"), motion.get_input_port())
         pose, twist = motion.get_output_port(0), motion.get_output_port(1)
@@ -359,12 +377,10 @@ def add_sensing(builder, config, plant, hand, grasp, offsets, initial_states: di
         latency = round(sensing.camera_latency_s / frame)
         p_sigma, r_sigma = (sensing.camera_position_noise, sensing.camera_orientation_noise) if noise else (0.0, 0.0)
         camera = builder.AddNamedSystem("camera", ObjectPoseCamera(
-            nq, hand.object_quaternion_q, hand.object_position_q, frame, latency, p_sigma, r_sigma))  # fmt: skip
+            nq, hand.object_quaternion_q, hand.object_position_q, frame, latency, p_sigma, r_sigma, config.seed))  # fmt: skip
         builder.Connect(state, camera.GetInputPort("plant_state"))
         builder.Connect(pose, camera.GetInputPort("estimate"))
         builder.Connect(camera.GetOutputPort("frame"), estimator.GetInputPort("camera_frame"))
-        if p_sigma > 0 or r_sigma > 0:
-            builder.Connect(_unit_noise(builder, "camera_noise", 6, frame, config.seed), camera.GetInputPort("noise"))
     elif sensing.object_pose_source == "true":
         pose = _select(builder, "true_object_pose", state, pose_q)
         twist = _select(builder, "true_object_twist", state, twist_v)
@@ -424,9 +440,8 @@ def FingertipPoseEstimator_(T):
             period: the control period h [s].
             frame_period: T_c [s]; fusion_hz: the camera correction's cut-off [Hz] (0: no camera).
 
-        Input ports: ``plant_state``: the measured state, with the hand's joint angles
-        and rates (its object part is not read); with a camera ``camera_frame`` (15),
-        :class:`ObjectPoseCamera`'s ``frame``.
+        Input ports: ``joint_angles`` (12) [rad] and ``joint_rates`` (12) [rad/s], measured;
+        with a camera ``camera_frame`` (15), :class:`ObjectPoseCamera`'s ``frame``.
         Output port ``object_motion`` (13): the pose (7: quaternion, p_WO [m]), then the
         twist (6: ω_WO [rad/s], v_WO [m/s]); the update reads it too, so the framework
         calls this system twice per control period. Discrete state: the pose estimate
@@ -441,17 +456,19 @@ def FingertipPoseEstimator_(T):
             self._pose_q = np.r_[hand.object_quaternion_q, hand.object_position_q]
             self._period = period
             self._gain = 1.0 - filter_pole(fusion_hz, frame_period) if fusion_hz > 0 else 0.0
-            if T is float:
+            if T is float:  # the compiled output's and update's arguments
                 self._geometric = hand.parameters.geometric
-            nx = hand.nq + hand.nv
-            self._state_port = self.DeclareVectorInputPort("plant_state", nx)
+                self._q_rest = np.asarray(x0, float)[: hand.nq].copy()
+                self._no_frame = np.zeros(15)
+            self._angles_port = self.DeclareVectorInputPort("joint_angles", 12)
+            self._rates_port = self.DeclareVectorInputPort("joint_rates", 12)
             if fusion_hz > 0:
                 self._camera = self.DeclareVectorInputPort("camera_frame", 15)
             self._memory = self.DeclareDiscreteState(8)
             self.clock_states = np.array([7])  # the time of the last frame used (see ObjectPoseCamera)
             self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
             self._motion = self.DeclareVectorOutputPort(
-                "object_motion", 13, self._calc_motion, {self.xd_ticket(), self._state_port.ticket()}
+                "object_motion", 13, self._calc_motion, {self.xd_ticket(), self._angles_port.ticket(), self._rates_port.ticket()}
             )
 
         def _construct_copy(self, other, converter=None):
@@ -460,13 +477,10 @@ def FingertipPoseEstimator_(T):
         def twist(self, context):
             """(ω_WO, v_WO) (6,) from the measured joint rates at the estimated pose."""
             hand = self._hand
-            measured = self._state_port.Eval(context)
             x = self._x.copy()
-            x[hand.hand_q] = measured[hand.hand_q]
+            x[hand.hand_q] = self._angles_port.Eval(context)
             x[self._pose_q] = context.get_discrete_state(self._memory).CopyToVector()[:7]
-            rates = measured[hand.nq :][hand.hand_v]
-            if T is float:
-                return object_twist_from_joints(x[: hand.nq], rates, *self._geometric)
+            rates = self._rates_port.Eval(context)
             kinematics = hand.kinematics(x)
             r, kappa = kinematics.contacts.r, kinematics.kappa
             v_C = np.concatenate([kappa[i] @ rates[3 * i : 3 * i + 3] for i in range(4)])
@@ -476,9 +490,19 @@ def FingertipPoseEstimator_(T):
 
         def _calc_motion(self, context, output: BasicVector_[T]):
             pose = context.get_discrete_state(self._memory).CopyToVector()[:7]
-            output.SetFromVector(np.concatenate([pose, as_scalar(self.twist(context), T)]))
+            if T is float:
+                angles, rates = self._angles_port.Eval(context), self._rates_port.Eval(context)
+                output.SetFromVector(estimator_motion(self._q_rest, angles, rates, pose, *self._geometric))
+                return
+            output.SetFromVector(np.concatenate([pose, self.twist(context)]))
 
         def _update(self, context, discrete_state):
+            if T is float:
+                memory = context.get_discrete_state(self._memory).get_value()
+                frame = self._camera.Eval(context) if self._gain > 0 else self._no_frame
+                twist = self._motion.Eval(context)[7:]
+                discrete_state.set_value(self._memory, estimator_update(memory, twist, self._period, self._gain, frame))
+                return
             memory = context.get_discrete_state(self._memory).CopyToVector()
             omega_v = self._motion.Eval(context)[7:]
             h = self._period
