@@ -260,7 +260,7 @@ def measure(repeats: int = 3, duration: float = 5.0) -> dict:
         "step_cpu_us": {name: t / steps * 1e6 for name, t in median_cpu.items()},
     }
     result["python_floor_over_plant_only"] = median["python_floor"] / median["plant_zero_torque"]
-    result.update(realistic_cost(repeats, min(duration, REALISTIC_DURATION)))
+    result.update(realistic_cost(repeats, duration))
     result["python_callbacks"] = {
         name: python_callbacks_per_step(*cases[name], base.plant.time_step)
         for name in ("python_floor", *(f"closed_loop_{c}" for c in CONTROLLERS))
@@ -277,13 +277,8 @@ def measure(repeats: int = 3, duration: float = 5.0) -> dict:
     return result
 
 
-#: Simulated time of the realistic-against-ideal comparison [s]: the shipped realistic
-#: scenario holds the object this long on the paper's trajectory (it drops it at about 2.5 s).
-REALISTIC_DURATION = 2.0
-
-
 def realistic_cost(repeats: int, duration: float) -> dict:
-    """A step of the shipped realistic scenario against an ideal one, both analytic, side by side.
+    """A step of the shipped realistic scenario against an ideal one, both analytic, side by side, over ``duration`` [s].
 
     Returns:
         {"realistic_step_us", "ideal_step_us" (medians, µs per plant step), "realistic_over_ideal_step",
