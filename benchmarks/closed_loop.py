@@ -36,7 +36,7 @@ from cybhand_drake.kernels import TERMS_SIZE, TORQUE
 from cybhand_drake.systems.contact_sensor import ContactLog
 from cybhand_drake.systems.controller import INTEGRAL_SIZE, add_controller
 from cybhand_drake.systems.mapper import JOINT_MOTION_SIZE
-from cybhand_drake.systems.trajectory import trajectory_source
+from cybhand_drake.systems.trajectory import REFERENCE, trajectory_source
 
 
 def _time_simulation(diagram, set_state, duration) -> tuple[float, float]:
@@ -110,15 +110,13 @@ def python_floor(config: ScenarioConfig, torque: np.ndarray):
     state = plant.get_state_output_port()
     builder.Connect(state, mapper.get_input_port(0))
     builder.Connect(state, controller.get_input_port(0))
-    for i in range(3):
-        builder.Connect(source.get_output_port(i), controller.get_input_port(1 + i))
-    builder.Connect(mapper.get_output_port(0), controller.get_input_port(4))
+    builder.Connect(source.GetOutputPort(REFERENCE), controller.GetInputPort("object_reference"))
+    builder.Connect(mapper.get_output_port(0), controller.GetInputPort("joint_motion"))
     builder.Connect(plant.get_contact_results_output_port(), contacts.get_input_port())
     builder.Connect(contact_torques.get_output_port(), control.contact_torques)
     builder.Connect(control.torque, to_actuation.get_input_port())
     builder.Connect(to_actuation.get_output_port(), plant.get_actuation_input_port())
-    for port in (state, source.get_output_port(0), source.get_output_port(1), source.get_output_port(2),
-                 control.torque):  # fmt: skip
+    for port in (state, source.GetOutputPort(REFERENCE), control.torque):
         LogVectorOutput(port, builder, config.simulation.log_period)
     diagram = builder.Build()
 
@@ -142,8 +140,7 @@ class _ConstantMapper(LeafSystem):
 class _ConstantController(LeafSystem):
     def __init__(self, nx, torque):
         super().__init__()
-        sizes = (("plant_state", nx), ("pose", 6), ("rate", 6), ("acceleration", 6), ("joint_motion", JOINT_MOTION_SIZE),
-                 ("integral", INTEGRAL_SIZE))  # fmt: skip
+        sizes = (("plant_state", nx), ("object_reference", 18), ("joint_motion", JOINT_MOTION_SIZE), ("integral", INTEGRAL_SIZE))
         self._inputs = [self.DeclareVectorInputPort(name, size) for name, size in sizes]
         self._terms = np.zeros(TERMS_SIZE)
         self._terms[TORQUE] = torque

@@ -44,7 +44,7 @@ from cybhand_drake.systems.controller import ComputedTorqueController, add_contr
 from cybhand_drake.systems.disturbance import ObjectPush
 from cybhand_drake.systems.faults import add_channel_faults, add_sensor_dropouts, finger_active_source, mass_change_events
 from cybhand_drake.systems.mapper import AnalyticMapper
-from cybhand_drake.systems.trajectory import SinusoidReference, trajectory_source
+from cybhand_drake.systems.trajectory import REFERENCE, SinusoidReference, trajectory_source
 from cybhand_drake.systems.wiring import rewire
 
 __all__ = [
@@ -61,9 +61,7 @@ __all__ = [
 #: Logged signals besides the plant's state, the state the controller sees, the
 #: commanded and applied torques and the contacts: name → (system attribute, output port name).
 LOGGED_SIGNALS = {
-    "pose_desired": ("source", "object_pose_desired"),
-    "pose_rate_desired": ("source", "object_pose_rate_desired"),
-    "pose_acceleration_desired": ("source", "object_pose_acceleration_desired"),
+    "reference": ("source", "object_reference"),  # u_d, u̇_d, ü_d (18)
 }
 
 
@@ -244,8 +242,7 @@ def build_closed_loop(
     measured = add_sensing(builder, config, plant, hand, grasp, offsets, initial_states, noise)
     builder.Connect(measured, mapper.GetInputPort("plant_state"))
     builder.Connect(measured, controller.GetInputPort("plant_state"))
-    for port in ("object_pose_desired", "object_pose_rate_desired", "object_pose_acceleration_desired"):
-        builder.Connect(source.GetOutputPort(port), controller.GetInputPort(port))
+    builder.Connect(source.GetOutputPort(REFERENCE), controller.GetInputPort("object_reference"))
     builder.Connect(mapper.GetOutputPort("joint_motion"), controller.GetInputPort("joint_motion"))
     builder.Connect(plant.get_contact_results_output_port(), sensor.GetInputPort("contact_results"))
     # τ_c finger by finger (one model instance each, joints in the hand's order).
@@ -319,8 +316,12 @@ def add_loggers(loop: ClosedLoop, measured, applied, commanded) -> None:
         "torque_commanded": commanded,
         **{name: getattr(loop, owner).GetOutputPort(port) for name, (owner, port) in LOGGED_SIGNALS.items()},
     }
+    sinks = {}  # one logger a port: in the ideal loop the measured state is the state, the commanded torque the applied
     for name, output in outputs.items():
-        loop.loggers[name] = LogVectorOutput(output, builder, config.simulation.log_period)
+        key = (output.get_system().get_name(), output.get_index())
+        if key not in sinks:
+            sinks[key] = LogVectorOutput(output, builder, config.simulation.log_period)
+        loop.loggers[name] = sinks[key]
     contacts = builder.AddNamedSystem("contact_log", ContactLog(loop.hand, config.simulation.log_period))
     builder.Connect(loop.plant.get_contact_results_output_port(), contacts.get_input_port())
     loop.loggers["contacts"] = contacts

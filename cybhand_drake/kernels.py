@@ -679,7 +679,7 @@ def _grasp_map(r):
 
 @njit(cache=True, error_model="numpy")
 def eq11(
-    x, u_d, u_dot_d, u_ddot_d, motion, integral,
+    x, reference, motion, integral,
     X_PF, axis, X_MB, p_TipS, box, half_size,
     mass, com, inertia, reflected_inertia, gravity,
     object_inertia, gains, joint_damping, period, active=None,
@@ -690,9 +690,9 @@ def eq11(
     the equations; a test checks that the two agree.
 
     Args:
-        x: plant state (nq + nv,); u_d, u_dot_d, u_ddot_d: (6,) desired pose
-            (position [m], roll-pitch-yaw [rad]) and its first and second time
-            derivatives; the angular rates become ω_WO and α_WO here (:func:`rpy_to_angular`).
+        x: plant state (nq + nv,); reference: (18,) the desired pose u_d (position [m],
+            roll-pitch-yaw [rad]) and its first and second time derivatives, stacked; the
+            angular rates become ω_WO and α_WO here (:func:`rpy_to_angular`).
         motion: (84,) a mapper's ``joint_motion``: N row-major, then the joint
             acceleration bias b; integral: (18,) the controller's integral states.
         X_PF … half_size: :attr:`HandParameters.geometric`; mass … object_inertia:
@@ -709,6 +709,7 @@ def eq11(
     """
     out = np.empty(_SIZE)
     q, v = x[:_NQ], x[_NQ:]
+    u_d, u_dot_d, u_ddot_d = reference[:6], reference[6:12], reference[12:18]
     R_WB, p_WB, a_W, o_W = finger_kinematics(q, X_PF, axis, X_MB)
     _, n_W, r, kappa = grasp_contacts(q, R_WB, p_WB, a_W, o_W, p_TipS, box, half_size)
 

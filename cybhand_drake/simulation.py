@@ -196,7 +196,8 @@ def logs_frame(loop: ClosedLoop, context) -> pd.DataFrame:
     p = x[hand.object_position_q]
     quat = x[hand.object_quaternion_q]
     rpy = np.array([RollPitchYaw(_rotation(qk)).vector() for qk in quat.T]).T if len(t) else np.zeros((3, 0))
-    desired = logs["pose_desired"].data()
+    reference = logs["reference"].data()  # u_d, u̇_d, ü_d stacked (18, n)
+    desired = reference[:6]
     for i, axis in enumerate("xyz"):
         columns[f"p_WO_{axis} [m]"] = p[i]
     for i, axis in enumerate("wxyz"):
@@ -216,7 +217,7 @@ def logs_frame(loop: ClosedLoop, context) -> pd.DataFrame:
     v = x[nq:]
     velocity_desired = np.array(
         [desired_twist(u, u_dot, u_ddot)[0] for u, u_dot, u_ddot in
-         zip(desired.T, logs["pose_rate_desired"].data().T, logs["pose_acceleration_desired"].data().T)]
+         zip(desired.T, reference[6:12].T, reference[12:18].T)]
     ).T.reshape(6, len(t))
     for i, axis in enumerate("xyz"):
         columns[f"v_WO_{axis} [m/s]"] = v[hand.object_linear_v[i]]

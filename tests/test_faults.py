@@ -96,14 +96,14 @@ def test_three_finger_terms_balance_the_wrench_with_the_contacts_left(loop):
     u_dot_d, u_ddot_d = rng.normal(0.0, 0.01, 6), rng.normal(0.0, 0.1, 6)
     N, b = joint_motion(hand, hand.kinematics(x), x)
     motion, integral = np.r_[N.ravel(), b], rng.normal(0.0, 1e-4, 18)
-    args = (x, u_d, u_dot_d, u_ddot_d, motion, integral, *controller._kernel_args)
+    args = (x, np.r_[u_d, u_dot_d, u_ddot_d], motion, integral, *controller._kernel_args)
     # All four in: bit for bit the terms of the controller without a mask.
     np.testing.assert_array_equal(eq11(*args, np.ones(4)), eq11(*args))
     for out in range(4):
         active = np.ones(4)
         active[out] = 0.0
         compiled = ControlTerms.from_stacked(eq11(*args, active))
-        reference = controller._eq11_terms(x, u_d, u_dot_d, u_ddot_d, N, b, integral, active)
+        reference = controller._eq11_terms(x, np.r_[u_d, u_dot_d, u_ddot_d], N, b, integral, active)
         for name, _ in TERMS:
             np.testing.assert_allclose(getattr(compiled, name), getattr(reference, name), atol=1e-12, rtol=1e-10, err_msg=name)
         rows = slice(3 * out, 3 * out + 3)

@@ -105,8 +105,9 @@ def test_eq11_kernel_equals_the_drake_path_term_by_term(hand_and_states):
         u_dot_d, u_ddot_d = rng.normal(0.0, 0.01, 6), rng.normal(0.0, 0.1, 6)
         N, b = joint_motion(hand, hand.kinematics(x), x)
         integral = rng.normal(0.0, 1e-4, 18)
-        compiled = ControlTerms.from_stacked(eq11(x, u_d, u_dot_d, u_ddot_d, np.r_[N.ravel(), b], integral, *controller._kernel_args))
-        reference = controller._eq11_terms(x, u_d, u_dot_d, u_ddot_d, N, b, integral)
+        desired = np.r_[u_d, u_dot_d, u_ddot_d]
+        compiled = ControlTerms.from_stacked(eq11(x, desired, np.r_[N.ravel(), b], integral, *controller._kernel_args))
+        reference = controller._eq11_terms(x, desired, N, b, integral)
         assert np.isfinite(compiled._stacked).all()
         for name, shape in TERMS:
             value = getattr(compiled, name)

@@ -61,7 +61,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, InitializeAutoDiff
 from pydrake.systems.analysis import Simulator, Simulator_
-from pydrake.systems.primitives import Adder
+from pydrake.systems.primitives import Adder, MatrixGain
 
 from cybhand_drake.config import ScenarioConfig
 from cybhand_drake.diagram import ClosedLoop, build_closed_loop
@@ -93,10 +93,12 @@ __all__ = [
     "nonlinear_response",
 ]
 
-#: Exported inputs of a linearisation loop: name → (system, input port it is added to, size).
+#: Exported inputs of a linearisation loop: name → (system, input port it is added to,
+#: size, its first entry in that port): the object pose offset adds to u_d, the first six
+#: entries of the controller's reference (u_d, u̇_d, ü_d).
 INPUTS = {
-    "object_pose_offset": ("controller", "object_pose_desired", 6),
-    "joint_torque_disturbance": ("joint_torque_to_actuation", "u0", 12),
+    "object_pose_offset": ("controller", "object_reference", 6, 0),
+    "joint_torque_disturbance": ("joint_torque_to_actuation", "u0", 12, 0),
 }
 #: Outputs a linear model can be asked for. State selections are tangent indices;
 #: "joint_torque" is the controller's torque output [N m].
@@ -189,8 +191,8 @@ def build_linearization_loop(config: ScenarioConfig, mapper=None) -> ClosedLoop:
 
     The trajectory is replaced by the constant rest pose (zero amplitude) and the
     faults are left out (they make the loop time-varying); each entry
-    of INPUTS inserts an adder on one connection and exports its second operand as a
-    diagram input port of that name, to be fixed at zero for simulation.
+    of INPUTS inserts an adder on one connection (on some of its entries) and exports its
+    second operand as a diagram input port of that name, to be fixed at zero for simulation.
 
     Args:
         config: the scenario (gains, mapper choice, plant, grasp).
@@ -200,14 +202,21 @@ def build_linearization_loop(config: ScenarioConfig, mapper=None) -> ClosedLoop:
     loop = build_closed_loop(still, mapper=mapper, build=False, noise=False, logs=False)
     builder = loop.builder
     sources = builder.connection_map()
-    for name, (dst, dst_port, size) in INPUTS.items():
+    for name, (dst, dst_port, size, first) in INPUTS.items():
         inp = builder.GetSubsystemByName(dst).GetInputPort(dst_port)
         system, index = sources[(inp.get_system(), inp.get_index())]
         out = system.get_output_port(index)
         builder.Disconnect(out, inp)
-        adder = builder.AddNamedSystem(f"{name}_adder", Adder(2, size))
+        adder = builder.AddNamedSystem(f"{name}_adder", Adder(2, inp.size()))
         builder.Connect(out, adder.get_input_port(0))
-        builder.ExportInput(adder.get_input_port(1), name)
+        if size == inp.size():
+            builder.ExportInput(adder.get_input_port(1), name)
+        else:  # the input's entries first … first + size of the port
+            place = np.zeros((inp.size(), size))
+            place[first : first + size] = np.eye(size)
+            embed = builder.AddNamedSystem(f"{name}_entries", MatrixGain(place))
+            builder.ExportInput(embed.get_input_port(), name)
+            builder.Connect(embed.get_output_port(), adder.get_input_port(1))
         builder.Connect(adder.get_output_port(), inp)
     builder.ExportOutput(loop.controller.GetOutputPort("joint_torque"), "joint_torque")
     return loop.build()
@@ -216,7 +225,7 @@ def build_linearization_loop(config: ScenarioConfig, mapper=None) -> ClosedLoop:
 def _fix_inputs(diagram, context, values: dict | None = None) -> None:
     """Fix every exported input at zero, or at ``values[name]`` where given."""
     values = values or {}
-    for name, (*_, size) in INPUTS.items():
+    for name, (_, _, size, _) in INPUTS.items():
         diagram.GetInputPort(name).FixValue(context, values.get(name, np.zeros(size)))
 
 
@@ -537,7 +546,7 @@ def linearize(
     diagram_ad = diagram.ToAutoDiffXd()
     context = diagram_ad.CreateDefaultContext()
     context.SetTime(op.t)
-    n, m = len(op.x) - 1, INPUTS[input][-1]
+    n, m = len(op.x) - 1, INPUTS[input][2]
     seeded = InitializeAutoDiff(np.zeros(n + m))[:, 0]
     xi, w = seeded[:n], seeded[n:]
     _fix_inputs(diagram_ad, context, {input: w})

@@ -130,9 +130,9 @@ def ComputedTorqueController_(T):
             period: update period of the integral states [s] (the control period).
             finger_mask: declare the ``active_fingers`` input; without it every finger grasps.
 
-        Input ports: ``plant_state`` (nq + nv), ``object_pose_desired`` (6: p_WO [m],
-        roll-pitch-yaw [rad]), ``object_pose_rate_desired`` (6) and
-        ``object_pose_acceleration_desired`` (6), its first and second time derivatives,
+        Input ports: ``plant_state`` (nq + nv), ``object_reference`` (18: the desired pose
+        u_d = (p_WO [m], roll-pitch-yaw [rad]), then its first and second time
+        derivatives, a trajectory source's :data:`~cybhand_drake.systems.trajectory.REFERENCE`),
         ``joint_motion`` (84: N row-major, then b, from a mapper), ``integral`` (18: the
         integral states ∫e dt [m s, rad s], then ∫(φ_cd − P_η φ_m) dt [N s]); with
         ``finger_mask``, ``active_fingers`` (4: 1 for a finger in the grasp, 0 for one out of it).
@@ -164,17 +164,14 @@ def ComputedTorqueController_(T):
                 self._kernel_args = (*hand.parameters.geometric, *hand.parameters.inertial, gains_vector, damping, float(period))
             nx = hand.nq + hand.nv
             self._state_port = self.DeclareVectorInputPort("plant_state", nx)
-            self._pose_port = self.DeclareVectorInputPort("object_pose_desired", 6)
-            self._velocity_port = self.DeclareVectorInputPort("object_pose_rate_desired", 6)
-            self._acceleration_port = self.DeclareVectorInputPort("object_pose_acceleration_desired", 6)
+            self._reference_port = self.DeclareVectorInputPort("object_reference", 18)
             self._motion_port = self.DeclareVectorInputPort("joint_motion", JOINT_MOTION_SIZE)
             self._integral_port = self.DeclareVectorInputPort("integral", INTEGRAL_SIZE)
             self._active_port = self.DeclareVectorInputPort("active_fingers", 4) if finger_mask else None
             # One output port holds every term of Eq. 11 at the current inputs, stacked as
             # kernels.TERMS: the loop takes the torque and the integral update from it (C++
             # systems), so per step the framework calls this system once.
-            inputs = [self._state_port, self._pose_port, self._velocity_port, self._acceleration_port, self._motion_port,
-                      self._integral_port]  # fmt: skip
+            inputs = [self._state_port, self._reference_port, self._motion_port, self._integral_port]
             if finger_mask:
                 inputs.append(self._active_port)
             self._terms_port = self.DeclareVectorOutputPort(
@@ -204,21 +201,21 @@ def ComputedTorqueController_(T):
             # Inputs first: evaluating them may run the mapper, which shares the hand's context.
             motion = self._motion_port.Eval(context)
             x = self._state_port.Eval(context)
-            u_d = self._pose_port.Eval(context)
-            u_dot_d = self._velocity_port.Eval(context)
-            u_ddot_d = self._acceleration_port.Eval(context)
+            reference = self._reference_port.Eval(context)
             integral = self._integral_port.Eval(context)
             active = None if self._active_port is None else values_of(self._active_port.Eval(context))
             if T is float:
-                return eq11(x, u_d, u_dot_d, u_ddot_d, motion, integral, *self._kernel_args, active)
-            terms = self._eq11_terms(x, u_d, u_dot_d, u_ddot_d, *split_joint_motion(motion), integral, active)
+                return eq11(x, reference, motion, integral, *self._kernel_args, active)
+            terms = self._eq11_terms(x, reference, *split_joint_motion(motion), integral, active)
             return np.concatenate([np.reshape(getattr(terms, name), -1) for name, _ in TERMS])
 
-        def _eq11_terms(self, x, u_d, u_dot_d, u_ddot_d, N, b, integral, active=None) -> ControlTerms:
+        def _eq11_terms(self, x, reference, N, b, integral, active=None) -> ControlTerms:
             """Eq. 11 in any scalar type, through Drake's kinematics (the compiled kernel's reference).
 
-            ``active``: None, or (4,) floats, 1 for a finger in the grasp and 0 for one out of it.
+            ``reference``: (18,) u_d, u̇_d, ü_d stacked; ``active``: None, or (4,) floats, 1 for
+            a finger in the grasp and 0 for one out of it.
             """
+            u_d, u_dot_d, u_ddot_d = reference[:6], reference[6:12], reference[12:18]
             hand = self._hand
             kinematics = hand.kinematics(x)
             plant, ctx, contacts = hand.plant, kinematics.context, kinematics.contacts

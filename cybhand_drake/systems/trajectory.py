@@ -10,7 +10,8 @@ A reference is any callable t ↦ (u, u̇, ü). The configured sinusoid runs in 
 own C++ systems (:func:`sinusoid_source`: ``Sine`` plus the rest pose), so it costs no
 Python call per step; :class:`ObjectTrajectorySource` serves any other reference (a
 callable, a Drake ``Trajectory`` through :class:`TrajectoryReference`) with the same
-ports and, for a sinusoid, the same values.
+ports and, for a sinusoid, the same values. Both give u, u̇ and ü on a port each
+(:data:`PORTS`) and stacked on one (:data:`REFERENCE`), which the controller reads.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector_, Diagram, DiagramBuilder, LeafSystem_, ValueProducer
-from pydrake.systems.primitives import Adder, ConstantVectorSource, Sine
+from pydrake.systems.primitives import Adder, ConstantVectorSource, Multiplexer, Sine
 from pydrake.systems.scalar_conversion import TemplateSystem
 from pydrake.trajectories import Trajectory
 
@@ -32,6 +33,7 @@ from cybhand_drake.systems._scalar import SCALARS, as_scalar, values_of
 
 __all__ = [
     "PORTS",
+    "REFERENCE",
     "SinusoidReference",
     "TrajectoryReference",
     "ObjectTrajectorySource",
@@ -43,6 +45,8 @@ __all__ = [
 
 #: Output ports of every trajectory source: u (p_WO [m], roll-pitch-yaw [rad]), u̇, ü.
 PORTS = ("object_pose_desired", "object_pose_rate_desired", "object_pose_acceleration_desired")
+#: The output port of every trajectory source with the three stacked: (u, u̇, ü) (18,).
+REFERENCE = "object_reference"
 
 
 def desired_twist(u, u_dot, u_ddot) -> tuple[np.ndarray, np.ndarray]:
@@ -104,10 +108,11 @@ def ObjectTrajectorySource_(T):
     class Impl(LeafSystem_[T]):
         """Desired object motion from any reference u(t), one Python evaluation per time.
 
-        Output ports (:data:`PORTS`):
+        Output ports (:data:`PORTS`, :data:`REFERENCE`):
             object_pose_desired: u = (p_WO [m], roll-pitch-yaw [rad]), (6,).
             object_pose_rate_desired: u̇ [m/s, rad/s], (6,).
             object_pose_acceleration_desired: ü [m/s², rad/s²], (6,).
+            object_reference: (u, u̇, ü), (18,).
         """
 
         def _construct(self, reference, converter=None):
@@ -121,6 +126,9 @@ def ObjectTrajectorySource_(T):
             )
             for i, name in enumerate(PORTS):
                 self.DeclareVectorOutputPort(name, 6, self._output(i), {self._motion.ticket()})
+            self.DeclareVectorOutputPort(
+                REFERENCE, 18, lambda context, output: output.SetFromVector(self._motion.Eval(context)), {self._motion.ticket()}
+            )
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other._reference, converter=converter)
@@ -148,8 +156,8 @@ ObjectTrajectorySource = ObjectTrajectorySource_[None]
 def sinusoid_source(reference: SinusoidReference) -> Diagram:
     """The sinusoid in Drake's C++ systems: ``Sine`` (a sin(ωt + φ) and its derivatives) plus u_0.
 
-    Same output ports and values as ``ObjectTrajectorySource(reference)`` (:data:`PORTS`),
-    with no Python call per step; converts to AutoDiffXd like the rest of the loop.
+    Same output ports and values as ``ObjectTrajectorySource(reference)`` (:data:`PORTS`,
+    :data:`REFERENCE`), with no Python call per step; converts to AutoDiffXd like the rest of the loop.
     """
     builder = DiagramBuilder()
     sine = builder.AddNamedSystem(
@@ -159,9 +167,11 @@ def sinusoid_source(reference: SinusoidReference) -> Diagram:
     pose = builder.AddNamedSystem("pose", Adder(2, 6))
     builder.Connect(rest.get_output_port(), pose.get_input_port(0))
     builder.Connect(sine.get_output_port(0), pose.get_input_port(1))
-    builder.ExportOutput(pose.get_output_port(), PORTS[0])
-    builder.ExportOutput(sine.get_output_port(1), PORTS[1])
-    builder.ExportOutput(sine.get_output_port(2), PORTS[2])
+    stacked = builder.AddNamedSystem("stacked", Multiplexer([6, 6, 6]))
+    for i, port in enumerate((pose.get_output_port(), sine.get_output_port(1), sine.get_output_port(2))):
+        builder.ExportOutput(port, PORTS[i])
+        builder.Connect(port, stacked.get_input_port(i))
+    builder.ExportOutput(stacked.get_output_port(), REFERENCE)
     return builder.Build()
 
 
