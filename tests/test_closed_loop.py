@@ -155,3 +155,32 @@ def test_measured_fingertip_forces_match_the_contact_results(loop):
         true = loop.sensor.GetOutputPort("fingertip_forces").Eval(sensor_context)
         assert np.abs(true).max() > 1.0
         np.testing.assert_allclose(measured, true, atol=1e-4 * np.abs(true).max())
+
+
+def test_the_integral_hold_steps_the_integrals_by_their_definition(loop):
+    """The C++ integral update (c + D τ_c) against one step of ∫e dt and ∫(φ_cd − P_η φ_m) dt from the terms and τ_c.
+
+    Checks the wiring of :func:`~cybhand_drake.systems.controller.add_controller`: D read
+    column-major, the measured torques on its input, the hold sampling it once a period.
+    """
+    from pydrake.systems.analysis import Simulator
+
+    from cybhand_drake.kernels import contact_forces
+
+    context = loop.diagram.CreateDefaultContext()
+    loop.set_initial_conditions(context)
+    simulator = Simulator(loop.diagram, context)
+    simulator.AdvanceTo(0.2)
+    h = loop.config.control_period
+    terms = loop.controller.terms(loop.controller.GetMyContextFromRoot(context))
+    update = loop.diagram.GetSubsystemByName("controller_integral_update")
+    tau_c = update.GetInputPort("w_in").Eval(update.GetMyContextFromRoot(context))
+    hold_context = loop.integral.GetMyContextFromRoot(context)
+    integral = loop.integral.get_output_port().Eval(hold_context).copy()
+    assert np.abs(integral).max() > 1e-9  # the integrals have moved by now
+    measured = contact_forces(terms.finger_jacobians, tau_c)
+    expected = integral + h * np.r_[terms.pose_error, terms.internal_force - terms.null_projector @ measured]
+    simulator.AdvanceTo(0.2 + h)
+    stepped = hold_context.get_discrete_state(0).CopyToVector()
+    np.testing.assert_allclose(stepped, expected, rtol=1e-12, atol=1e-15)
+    assert np.abs(stepped - integral).max() > 1e-12  # one period did step them

@@ -298,7 +298,7 @@ ComputedTorqueController = ComputedTorqueController_[None]
 
 @dataclass
 class ControllerPorts:
-    """The controller :func:`add_controller` made, and the ports the loop connects to it.
+    """The controller :func:`add_controller` added, its integral hold, and the ports the loop connects to them.
 
     Attributes:
         controller: the ComputedTorqueController.
