@@ -257,7 +257,8 @@ def measure(repeats: int = 3, duration: float = 5.0) -> dict:
         "step_cpu_us": {name: t / steps * 1e6 for name, t in median_cpu.items()},
     }
     result["python_floor_over_plant_only"] = median["python_floor"] / median["plant_zero_torque"]
-    result.update(realistic_cost(repeats, duration))
+    # The two loops' steps differ by a fraction, so their ratio takes more repeats than the others.
+    result.update(realistic_cost(max(repeats, REALISTIC_REPEATS), duration))
     result["python_callbacks"] = {
         name: python_callbacks_per_step(*cases[name], base.plant.time_step)
         for name in ("python_floor", *(f"closed_loop_{c}" for c in CONTROLLERS))
@@ -272,6 +273,10 @@ def measure(repeats: int = 3, duration: float = 5.0) -> dict:
         result[f"closed_loop_over_holding_plant_{controller}"] = closed / median["plant_holding_torque"]
         result[f"closed_loop_over_replayed_plant_{controller}"] = closed / median["plant_replayed_torque"]
     return result
+
+
+#: Repeats of the realistic-against-ideal comparison, at least.
+REALISTIC_REPEATS = 5
 
 
 def realistic_cost(repeats: int, duration: float) -> dict:

@@ -307,11 +307,6 @@ def SampledNoise_(T):
 SampledNoise = SampledNoise_[None]
 
 
-def _unit_noise(builder, name: str, size: int, period: float, seed: int):
-    """A source of unit Gaussian noise, a new sample every ``period`` [s], from the stream ``NOISE_STREAMS[name]`` of ``seed``."""
-    return builder.AddNamedSystem(name, SampledNoise(size, period, seed, NOISE_STREAMS[name])).get_output_port()
-
-
 def _select(builder, name: str, state, rows) -> object:
     """A C++ gain picking ``rows`` of the plant's state output."""
     selector = np.zeros((len(rows), state.size()))
@@ -407,7 +402,8 @@ def add_force_noise(builder, config, hand, grasp, contact_torque, noise: bool = 
     for i in range(4):
         gain[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] = -sigma * kappa[i].T
     scaled = builder.AddNamedSystem("force_noise_gain", MatrixGain(gain))
-    builder.Connect(_unit_noise(builder, "force_noise", 12, config.control_period, config.seed), scaled.get_input_port())
+    noise = builder.AddNamedSystem("force_noise", SampledNoise(12, config.control_period, config.seed, NOISE_STREAMS["force_noise"]))
+    builder.Connect(noise.get_output_port(), scaled.get_input_port())
     adder = builder.AddNamedSystem("force_noise_adder", Adder(2, 12))
     builder.Connect(contact_torque, adder.get_input_port(0))
     builder.Connect(scaled.get_output_port(), adder.get_input_port(1))
