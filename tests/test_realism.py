@@ -241,3 +241,42 @@ def test_the_estimators_compiled_output_and_update_equal_its_drake_path(moving_s
         np.testing.assert_allclose(compiled, drake, rtol=1e-10, atol=1e-13)
     assert results["float"][1][7] == 0.05  # the frame was used
     assert np.abs(results["float"][0][7:]).max() > 1e-4  # a moving state: the twist is not zero
+
+
+def test_noise_streams_are_white_unit_gaussian_and_a_function_of_seed_stream_and_index():
+    from cybhand_drake.systems.sensing import NoiseStream
+
+    stream = NoiseStream(6, seed=0, stream=3)
+    first = stream.sample(5).copy()
+    samples = np.array([stream.sample(k) for k in range(3 * NoiseStream.BLOCK)])  # three blocks: the first is dropped
+    np.testing.assert_array_equal(stream.sample(5), first)  # read again after its block was evicted
+    np.testing.assert_array_equal(NoiseStream(6, seed=0, stream=3).sample(2000), samples[2000])
+    assert not np.allclose(NoiseStream(6, seed=1, stream=3).sample(2000), samples[2000])
+    assert not np.allclose(NoiseStream(6, seed=0, stream=4).sample(2000), samples[2000])
+    assert np.abs(samples.mean(axis=0)).max() < 0.1
+    np.testing.assert_allclose(samples.std(axis=0), 1.0, atol=0.05)
+    lag = [np.corrcoef(samples[:-1, i], samples[1:, i])[0, 1] for i in range(6)]
+    assert np.abs(lag).max() < 0.08
+    # Sample k holds over [k h, (k + 1) h), whatever the rounding of t = k h.
+    h = 3e-3
+    for k in (0, 1, 7, 1023, 1024, 99_999):
+        np.testing.assert_array_equal(stream.at(k * h, h), stream.sample(k))
+        np.testing.assert_array_equal(stream.at((k + 0.999) * h, h), stream.sample(k))
+
+
+def test_the_contact_log_lives_in_the_context():
+    """Two contexts of one diagram keep their own logs, as VectorLogSinks do, and a clone starts with a copy."""
+    from pydrake.systems.analysis import Simulator
+
+    loop = build_closed_loop(ScenarioConfig())
+    log = loop.loggers["contacts"]
+    first = loop.diagram.CreateDefaultContext()
+    loop.set_initial_conditions(first)
+    Simulator(loop.diagram, first).AdvanceTo(0.02)
+    second = first.Clone()
+    Simulator(loop.diagram, second).AdvanceTo(0.05)
+    assert log.FindLog(first).num_samples() == loop.loggers["state"].FindLog(first).num_samples() == 5
+    # The clone's simulator samples t = 0.02 s again when it starts, as the state's logger does.
+    assert log.FindLog(second).num_samples() == loop.loggers["state"].FindLog(second).num_samples() == 12
+    np.testing.assert_array_equal(log.FindLog(second).data()[:, :5], log.FindLog(first).data())
+    assert np.abs(log.FindLog(second).data()[:12]).max() > 0.5  # fingertip forces of a held grasp [N]
