@@ -596,6 +596,21 @@ def _rpy_quaternion(rpy):
     )
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _quaternion_error(desired, actual):
+    """e_R (3,) of (w, x, y, z) tuples: the float twin of :func:`cybhand_drake.grasp_math.quaternion_error`."""
+    wd, xd, yd, zd = desired
+    wa, xa, ya, za = actual
+    s = 2.0 if wd * wa + (xd * xa + yd * ya + zd * za) >= 0.0 else -2.0
+    return np.array(
+        [
+            s * (wa * xd - wd * xa - (yd * za - zd * ya)),
+            s * (wa * yd - wd * ya - (zd * xa - xd * za)),
+            s * (wa * zd - wd * za - (xd * ya - yd * xa)),
+        ]
+    )
+
+
 @njit(cache=True)
 def rpy_to_angular(rpy, rpy_dot, rpy_ddot):
     """World-frame angular velocity and acceleration from roll-pitch-yaw rates.
@@ -732,13 +747,9 @@ def eq11(
     quat = q[_QUAT : _QUAT + 4]
     norm = np.sqrt(quat[0] ** 2 + quat[1] ** 2 + quat[2] ** 2 + quat[3] ** 2)
     wa, xa, ya, za = quat[0] / norm, quat[1] / norm, quat[2] / norm, quat[3] / norm
-    wd, xd, yd, zd = _rpy_quaternion(u_d[3:])
-    s = 2.0 if wd * wa + (xd * xa + yd * ya + zd * za) >= 0.0 else -2.0
     e = np.empty(6)
     e[:3] = u_d[:3] - q[_POS : _POS + 3]
-    e[3] = s * (wa * xd - wd * xa - (yd * za - zd * ya))
-    e[4] = s * (wa * yd - wd * ya - (zd * xa - xd * za))
-    e[5] = s * (wa * zd - wd * za - (xd * ya - yd * xa))
+    e[3:] = _quaternion_error(_rpy_quaternion(u_d[3:]), (wa, xa, ya, za))
     omega_d, alpha_d = rpy_to_angular(u_d[3:], u_dot_d[3:], u_ddot_d[3:])
     e_dot = np.empty(6)
     e_dot[:3] = u_dot_d[:3] - v[_VEL : _VEL + 3]
@@ -939,16 +950,7 @@ def estimator_update(memory, twist, period, gain, frame):
     last = memory[7]
     if gain > 0 and frame[14] > last:
         position = position + gain * (frame[4:7] - frame[11:14])
-        wd, xd, yd, zd = frame[0], frame[1], frame[2], frame[3]
-        wa, xa, ya, za = frame[7], frame[8], frame[9], frame[10]
-        s = 2.0 if wd * wa + (xd * xa + yd * ya + zd * za) >= 0 else -2.0
-        correction = np.array(
-            [
-                s * (wa * xd - wd * xa - (yd * za - zd * ya)),
-                s * (wa * yd - wd * ya - (zd * xa - xd * za)),
-                s * (wa * zd - wd * za - (xd * ya - yd * xa)),
-            ]
-        )
+        correction = _quaternion_error((frame[0], frame[1], frame[2], frame[3]), (frame[7], frame[8], frame[9], frame[10]))
         quaternion = _quaternion_product(_small_rotation(gain * correction), quaternion)
         last = frame[14]
     norm = np.sqrt(quaternion[0] ** 2 + quaternion[1] ** 2 + quaternion[2] ** 2 + quaternion[3] ** 2)
