@@ -65,7 +65,8 @@ LOGGED_SIGNALS = {
 }
 
 
-#: Systems of the actuation (systems/actuation.py) whose state is a torque (repeated).
+#: Systems of the actuation (systems/actuation.py) whose state is a torque (repeated): they
+#: start with the controller's torque (``ClosedLoop.start_samples``).
 ACTUATOR_STATES = ("command_hold", "command_delay", "motor_lag")
 
 
@@ -90,8 +91,10 @@ class ClosedLoop:
             fingers of a perturbed plant placed on their planned contacts).
         initial_states: {system name: its discrete state at the start} for C++ sensor
             systems that must not start at zero.
-        start_samples: {hold name: output port} for holds that start holding what the
-            port gives at the start (the logged measured state of a loop with sensors).
+        start_samples: {system name: output port} for the discrete systems that start
+            holding what the port gives at the start (repeated to fill their state): the
+            command hold, delay and motors the controller's torque, the logged measured
+            state of a loop with sensors what the controller reads.
         perturbation: the run's random draws of the uncertainty (link-length errors,
             encoder offsets), for the record.
         loggers: name → VectorLogSink: "state", "measured_state" (what the controller
@@ -144,23 +147,16 @@ class ClosedLoop:
         x = self.initial_state()
         plant_context = self.plant.GetMyMutableContextFromRoot(context)
         self.plant.SetPositionsAndVelocities(plant_context, x)
-        actuators = []
         for system in self.diagram.GetSystems():
             if system.get_name() in self.initial_states:
                 system.GetMyMutableContextFromRoot(context).SetDiscreteState(0, self.initial_states[system.get_name()])
             elif hasattr(system, "set_initial_state"):
                 system.set_initial_state(system.GetMyMutableContextFromRoot(context), x)
-            elif system.get_name() in ACTUATOR_STATES:
-                actuators.append(system)
-        if actuators:
-            torque = self.controller.GetOutputPort("joint_torque").Eval(self.controller.GetMyContextFromRoot(context))
-            for system in actuators:
-                own = system.GetMyMutableContextFromRoot(context)
-                size = own.get_discrete_state(0).size()
-                own.SetDiscreteState(0, np.tile(torque, size // 12))
+        # After the sensors: what the ports give depends on them.
         for name, port in self.start_samples.items():
             value = port.Eval(port.get_system().GetMyContextFromRoot(context))
-            self.diagram.GetSubsystemByName(name).GetMyMutableContextFromRoot(context).SetDiscreteState(0, value)
+            own = self.diagram.GetSubsystemByName(name).GetMyMutableContextFromRoot(context)
+            own.SetDiscreteState(0, np.tile(value, own.get_discrete_state(0).size() // len(value)))
 
 
 def make_hand(config: ScenarioConfig, plant=None, scene_graph=None) -> tuple[HandModel, Grasp]:
@@ -283,6 +279,9 @@ def build_closed_loop(
                       "joint_offset_rad": offsets.tolist()},  # fmt: skip
         events=mass_change_events(plant, plant.get_body(hand.object_body.index()), config.faults),
     )
+    for name in ACTUATOR_STATES:
+        if builder.HasSubsystemNamed(name):  # a hand that was holding the object before the run
+            loop.start_samples[name] = controller.GetOutputPort("joint_torque")
     for fault in config.faults:
         if fault.kind == "push":
             add_object_push(loop, fault.force, fault.start, fault.end - fault.start)
