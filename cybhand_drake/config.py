@@ -46,7 +46,9 @@ PAPER_AMPLITUDE = (0.0, 0.010, 0.005, 0.0, 0.0, 0.0)
 
 CONTACT_APPROXIMATIONS = ("sap", "lagged", "similar")
 CONTROLLERS = ("analytic", "dls", "neural")
-POSE_SOURCES = ("true", "camera", "fingertips")
+POSE_SOURCES = ("true", "camera", "fingertips", "filter")
+#: Pose sources that take camera frames.
+CAMERA_SOURCES = ("camera", "filter")
 FEATURE_SETS = ("joint", "eq14")
 ARCHITECTURES = ("bilinear", "mlp")
 OPTIMISERS = ("adam", "sgd")
@@ -347,7 +349,10 @@ class SensingConfig:
             true rates.
         object_pose_source: "true"; "camera" (sampled at ``camera_rate_hz``, delayed by
             ``camera_latency_s``, with noise); "fingertips" (from the measured joint
-            angles and the nominal kinematics, see :mod:`cybhand_drake.systems.sensing`).
+            angles and the nominal kinematics, see :mod:`cybhand_drake.systems.sensing`);
+            "filter" (a Kalman filter of the object's state fusing the fingertips' contact
+            distances at every control step with the camera's frames at the time they
+            were taken, :mod:`cybhand_drake.estimation`).
         camera_rate_hz: camera frame rate [Hz].
         camera_latency_s: age of a camera pose when the controller gets it [s].
         camera_position_noise: σ of the position noise of each camera pose [m].
@@ -356,6 +361,8 @@ class SensingConfig:
         camera_fusion_hz: with the camera, the cut-off of the correction it makes to the
             fingertip-kinematics estimate [Hz] (see
             :class:`~cybhand_drake.systems.sensing.FingertipPoseEstimator`).
+        identify_object: identify the object's mass and centre of mass in the grasp from
+            the measured fingertip forces, and use them in Eq. 11 (needs the "filter" source).
     """
 
     joint_angle_noise: float = 0.0
@@ -368,9 +375,16 @@ class SensingConfig:
     camera_orientation_noise: float = 0.0
     force_noise: float = 0.0
     camera_fusion_hz: float = 2.0
+    identify_object: bool = False
 
     def __post_init__(self):
         _finite("sensing.camera_fusion_hz", self.camera_fusion_hz, positive=True)
+        if not isinstance(self.identify_object, (bool, np.bool_)):
+            raise ConfigError(f"sensing.identify_object must be true or false, got {shown(self.identify_object)}")
+        if self.identify_object and self.object_pose_source != "filter":
+            raise ConfigError(
+                f"sensing.identify_object needs sensing.object_pose_source: filter, got {self.object_pose_source!r}"
+            )
         for name in ("joint_angle_noise", "joint_angle_resolution", "velocity_filter_hz", "camera_latency_s",
                      "camera_position_noise", "camera_orientation_noise", "force_noise"):  # fmt: skip
             _finite(f"sensing.{name}", getattr(self, name), nonnegative=True)
@@ -539,7 +553,7 @@ class ScenarioConfig(_Serialisable):
                 f"actuation.control_period {self.control_period} s is not a whole multiple of the plant step "
                 f"{self.plant.time_step} s"
             )
-        if self.sensing.object_pose_source == "camera":
+        if self.sensing.object_pose_source in CAMERA_SOURCES:
             frame = 1.0 / self.sensing.camera_rate_hz
             steps = frame / self.plant.time_step
             if abs(steps - round(steps)) > 1e-6 or round(steps) < 1:
@@ -560,7 +574,7 @@ class ScenarioConfig(_Serialisable):
         """Refuse faults of sensors the scenario does not have, and more than one push."""
         encoders = self.sensing.encoders or self.uncertainty.joint_offset_error > 0
         for i, fault in enumerate(self.faults):
-            if fault.kind == "camera_dropout" and self.sensing.object_pose_source != "camera":
+            if fault.kind == "camera_dropout" and self.sensing.object_pose_source not in CAMERA_SOURCES:
                 raise ConfigError(
                     f"faults[{i}]: a camera_dropout needs a camera, but sensing.object_pose_source is "
                     f"{self.sensing.object_pose_source!r}"

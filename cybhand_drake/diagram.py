@@ -98,7 +98,8 @@ class ClosedLoop:
         perturbation: the run's random draws of the uncertainty (link-length errors,
             encoder offsets), for the record.
         loggers: name → VectorLogSink: "state", "measured_state" (what the controller
-            sees), "torque" (applied), "torque_commanded" and those of LOGGED_SIGNALS;
+            sees), "torque" (applied), "torque_commanded", with the object-state filter
+            "estimate" (its posterior as the controller last read it) and those of LOGGED_SIGNALS;
             "contacts" → the :class:`~cybhand_drake.systems.contact_sensor.ContactLog`
             (the same ``FindLog`` reading: fingertip forces, then their components).
         events: (time [s], action(root context)) the simulation runs at that time, in
@@ -225,7 +226,8 @@ def build_closed_loop(
     source = builder.AddNamedSystem("trajectory_source", trajectory_source(reference))
     mapper = builder.AddNamedSystem("mapper", mapper if mapper is not None else make_mapper(config.controller, hand, config))
     controller = ComputedTorqueController(hand, config.gains, config.grasp.squeeze_force, config.control_period,
-                                          finger_mask=any(fault.kind == "finger_limp" for fault in config.faults))  # fmt: skip
+                                          finger_mask=any(fault.kind == "finger_limp" for fault in config.faults),
+                                          load_input=config.sensing.identify_object)  # fmt: skip
     control = add_controller(builder, controller, config.control_period)
     sensor = builder.AddNamedSystem("fingertip_sensor", FingertipForceSensor(hand))
     # Joint torques are in velocity order; the plant's actuators are in declaration order.
@@ -235,7 +237,7 @@ def build_closed_loop(
     state = plant.get_state_output_port()
     offsets = draw_joint_offsets(config.uncertainty, config.seed)
     initial_states = {}
-    measured = add_sensing(builder, config, plant, hand, grasp, offsets, initial_states, noise)
+    measured, estimator = add_sensing(builder, config, plant, hand, grasp, offsets, initial_states, noise)
     builder.Connect(measured, mapper.GetInputPort("plant_state"))
     builder.Connect(measured, controller.GetInputPort("plant_state"))
     builder.Connect(source.GetOutputPort(REFERENCE), controller.GetInputPort("object_reference"))
@@ -249,6 +251,11 @@ def build_closed_loop(
     measured_contact = add_force_noise(builder, config, hand, grasp, contact_torques.get_output_port(), noise)
     measured_contact = add_channel_faults(builder, config.faults, "measured", measured_contact)
     builder.Connect(measured_contact, control.contact_torques)
+    if config.sensing.object_pose_source == "filter":
+        builder.Connect(measured_contact, estimator.GetInputPort("contact_torques"))
+        if config.sensing.identify_object:
+            load = builder.GetSubsystemByName("estimated_object").get_output_port(3)
+            builder.Connect(load, controller.GetInputPort("object_load"))
     commanded, applied = add_actuation(builder, config, control.torque)
     applied = add_channel_faults(builder, config.faults, "applied", applied)
     active = finger_active_source(builder, config.faults)
@@ -293,7 +300,8 @@ def build_closed_loop(
 def add_loggers(loop: ClosedLoop, measured, applied, commanded) -> None:
     """The loop's loggers (``loop.loggers``), one sample every log period from t = 0.
 
-    The measured state of a loop with sensors is logged as the controller last read it:
+    The measured state of a loop with sensors (and the object-state filter's posterior)
+    is logged as the controller last read it:
     a ZeroOrderHold samples it at each control update, where the controller's own
     reading is computed anyway, so a sample between updates costs no call into the
     sensors (and shows what the controller saw, not a reading it never took).
@@ -304,15 +312,16 @@ def add_loggers(loop: ClosedLoop, measured, applied, commanded) -> None:
     """
     builder, config, state = loop.builder, loop.config, loop.plant.get_state_output_port()
     if measured.get_system() is not loop.plant:  # a loop with sensors
-        hold = builder.AddNamedSystem("measured_state_log", ZeroOrderHold(config.control_period, measured.size()))
-        builder.Connect(measured, hold.get_input_port())
-        loop.start_samples["measured_state_log"] = measured
-        measured = hold.get_output_port()
+        measured = _held(loop, "measured_state_log", measured)
+    estimates = {}
+    if builder.HasSubsystemNamed("object_filter"):
+        estimates["estimate"] = _held(loop, "estimate_log", builder.GetSubsystemByName("object_filter").GetOutputPort("estimate"))
     outputs = {
         "state": state,
         "measured_state": measured,
         "torque": applied,
         "torque_commanded": commanded,
+        **estimates,
         **{name: getattr(loop, owner).GetOutputPort(port) for name, (owner, port) in LOGGED_SIGNALS.items()},
     }
     sinks = {}  # one logger a port: in the ideal loop the measured state is the state, the commanded torque the applied
@@ -324,6 +333,14 @@ def add_loggers(loop: ClosedLoop, measured, applied, commanded) -> None:
     contacts = builder.AddNamedSystem("contact_log", ContactLog(loop.hand, config.simulation.log_period))
     builder.Connect(loop.plant.get_contact_results_output_port(), contacts.get_input_port())
     loop.loggers["contacts"] = contacts
+
+
+def _held(loop: ClosedLoop, name: str, port):
+    """A ZeroOrderHold of ``port`` at the control period, starting on what the port gives at the start: its output."""
+    hold = loop.builder.AddNamedSystem(name, ZeroOrderHold(loop.config.control_period, port.size()))
+    loop.builder.Connect(port, hold.get_input_port())
+    loop.start_samples[name] = port
+    return hold.get_output_port()
 
 
 def add_object_push(loop: ClosedLoop, f_W, start: float, duration: float) -> ObjectPush:

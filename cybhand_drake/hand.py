@@ -21,6 +21,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable
 
 from cybhand_drake.errors import ModelError
+from cybhand_drake.grasp_math import grasp_map, solve
 from cybhand_drake.kernels import HandParameters
 from cybhand_drake.models import OBJECT_INSTANCE
 from cybhand_drake.systems._scalar import elements, sqrt
@@ -312,6 +313,22 @@ class HandModel:
         if self._memoise:
             self._last = (key, result)
         return result
+
+    def rolling_twist(self, x, rates):
+        """u̇ = (v_WO, ω_WO) (6,) that joint rates imply when no contact slips, at plant state x's configuration.
+
+        Each contact's fingertip material point moves with the object, κ_i Θ̇_i =
+        v_WO + ω_WO × r_i; this is the least-squares solution over the four contacts,
+        u̇ = (G Gᵀ)⁻¹ G κ_h Θ̇ (any scalar type).
+
+        Args:
+            x: plant state (nq + nv,) (its positions are read); rates: (12,) Θ̇_h [rad/s].
+        """
+        kinematics = self.kinematics(x)
+        kappa = kinematics.kappa
+        v_C = np.concatenate([kappa[i] @ rates[3 * i : 3 * i + 3] for i in range(4)])
+        G = grasp_map(kinematics.contacts.r)
+        return solve(G @ G.T, G @ v_C)
 
     def contacts(self, context, x) -> Contacts:
         """Contact points and normals for the configuration in ``context`` (state x)."""

@@ -697,7 +697,7 @@ def eq11(
     x, reference, motion, integral,
     X_PF, axis, X_MB, p_TipS, box, half_size,
     mass, com, inertia, reflected_inertia, gravity,
-    object_inertia, gains, joint_damping, period, active=None,
+    object_inertia, gains, joint_damping, period, active=None, load=None,
 ):  # fmt: skip
     """Every term of the controller's Eq. 11 at one set of inputs, stacked as :data:`TERMS`.
 
@@ -718,6 +718,9 @@ def eq11(
             for one out of it: G, G⁺ and P_η are then those of the fingers in it (a
             finger out has zero columns in G, zero rows in G⁺ and zero rows and columns
             in P_η), and its force φ_i and torque τ_i are zero.
+        load: None (the model's object), or (4,) an identified mass m [kg] and first
+            moment m c_O [kg m] (centre of mass in O): F_b's force is m (a − g) and its
+            moment gains (R_WO m c_O) × (a − g).
 
     Returns:
         (396,) the terms of :data:`TERMS`, each flattened row-major.
@@ -765,9 +768,13 @@ def eq11(
     I_W = R @ object_inertia[1:].reshape(3, 3) @ R.T
     omega = _t(v[_OMEGA : _OMEGA + 3])
     wrench = np.empty(6)
+    object_mass = object_inertia[0] if load is None else load[0]
     for k in range(3):
-        wrench[k] = object_inertia[0] * (u_ddot[k] - gravity[k])
+        wrench[k] = object_mass * (u_ddot[k] - gravity[k])
     _store(wrench[3:], _add(_mv(I_W, _t(u_ddot[3:])), _cross(omega, _mv(I_W, omega))))
+    if load is not None:
+        lever = _cross(_mv(R, (load[1], load[2], load[3])), _sub(_t(u_ddot[:3]), _t(gravity)))
+        _store(wrench[3:], _add(_t(wrench[3:]), lever))
     phi = G_pinv @ wrench + phi_cd + gains[18] * integral[6:]
 
     inertial, gravity_torque = hand_inverse_dynamics(

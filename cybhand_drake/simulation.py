@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from scipy import stats
 from pydrake.common.eigen_geometry import Quaternion
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.common import RandomGenerator
@@ -25,6 +26,7 @@ from cybhand_drake.atomic import replacing, write_json
 from cybhand_drake.diagram import ClosedLoop
 from cybhand_drake.errors import GraspError
 from cybhand_drake.grasp import check_reachable
+from cybhand_drake.estimation import ERROR_SIZE, MEMORY, pose_error
 from cybhand_drake.grasp_math import grasp_map, internal_force, null_space_projector
 from cybhand_drake.hand import FINGERS
 from cybhand_drake.systems.trajectory import desired_twist
@@ -238,6 +240,9 @@ def logs_frame(loop: ClosedLoop, context) -> pd.DataFrame:
         columns[f"p_WO_{axis}_measured [m]"] = measured[hand.object_position_q[i]]
     for i, axis in enumerate("wxyz"):
         columns[f"quat_WO_{axis}_measured [-]"] = measured[hand.object_quaternion_q[i]]
+    columns["pose_estimate_error [m]"] = np.linalg.norm(measured[hand.object_position_q] - p, axis=0)
+    if "estimate" in logs:
+        columns.update(_estimate_columns(logs["estimate"].data(), quat, p))
     forces, components = logs["contacts"].data()[:12], logs["contacts"].data()[12:]
     mu = hand.geometry.mu
     for i, finger in enumerate(FINGERS):
@@ -252,6 +257,34 @@ def logs_frame(loop: ClosedLoop, context) -> pd.DataFrame:
             columns[f"friction_ratio_{name} [-]"] = np.where(normal > CONTACT_THRESHOLD, tangential / (mu * normal), np.nan)
     columns["internal_force_error [N]"] = _internal_force_error(loop, x, forces)
     return pd.DataFrame(columns)
+
+
+def _estimate_columns(estimate: np.ndarray, quat: np.ndarray, p: np.ndarray) -> dict:
+    """Log columns of the object-state filter's posterior (columns of samples) against the true pose.
+
+    The pose's standard deviations, its normalised estimation error squared (NEES) over
+    the six pose errors (δθ, δp) of :func:`cybhand_drake.estimation.pose_error`, the
+    identified load and its mass's standard deviation, and the kinematic offset b_p.
+    """
+    n = estimate.shape[1]
+    covariance = estimate[MEMORY["covariance"]].T.reshape(n, ERROR_SIZE, ERROR_SIZE)[:, :6, :6]
+    sigma = np.sqrt(np.maximum(np.diagonal(covariance, axis1=1, axis2=2), 0.0)).T
+    errors = np.array([pose_error(quat[:, k], p[:, k], estimate[0:4, k], estimate[4:7, k]) for k in range(n)])
+    nees = np.array([e @ np.linalg.solve(P, e) for e, P in zip(errors, covariance)]) if n else np.zeros(0)
+    load = estimate[MEMORY["load"]]
+    columns = {}
+    for i, axis in enumerate("xyz"):
+        columns[f"sigma_rotation_{axis}_estimated [rad]"] = sigma[i]
+    for i, axis in enumerate("xyz"):
+        columns[f"sigma_p_WO_{axis}_estimated [m]"] = sigma[3 + i]
+    columns["pose_estimate_nees [-]"] = nees
+    columns["object_mass_identified [kg]"] = load[0]
+    columns["object_mass_identified_sd [kg]"] = np.sqrt(estimate[MEMORY["load_covariance"].start])
+    for i, axis in enumerate("xyz"):
+        columns[f"object_com_{axis}_identified [m]"] = load[1 + i] / load[0]
+    for i, axis in enumerate("xyz"):
+        columns[f"kinematic_offset_{axis} [m]"] = estimate[MEMORY["offset"].start + 3 + i]
+    return columns
 
 
 def _internal_force_error(loop: ClosedLoop, x: np.ndarray, forces: np.ndarray) -> np.ndarray:
@@ -350,6 +383,7 @@ def compute_metrics(logs: pd.DataFrame, loop: ClosedLoop, wall_time: float, stat
         "wall_time_s": wall_time,
         "real_time_factor": sim_time / wall_time if wall_time > 0 else None,
     }
+    metrics.update(estimate_metrics(logs, settle, loop.config.control_period))
     reasons = []
     if not len(position):
         reasons.append(f"the position and orientation errors: the run ended before settle_s = {settle:g} s")
@@ -363,6 +397,40 @@ def compute_metrics(logs: pd.DataFrame, loop: ClosedLoop, wall_time: float, stat
         reasons.append(f"{', '.join(nonfinite)}: not finite, the logs hold NaN or infinite values{since}")
     if reasons:
         metrics["null_reason"] = "; ".join(reasons)
+    return metrics
+
+
+#: The two-sided 95 % band of a χ² variable of 6 degrees of freedom (the pose's NEES).
+NEES_BAND = tuple(float(v) for v in stats.chi2.ppf([0.025, 0.975], 6))
+
+
+def estimate_metrics(logs: pd.DataFrame, settle_s: float, control_period: float) -> dict:
+    """How well the controller's picture of the object matched it, from ``settle_s`` [s] on.
+
+    Counted on the log samples at control updates, where the logged estimate is the
+    one the controller read at that instant (between updates it is up to a period old).
+
+    Returns:
+        ``pose_estimate_rms_error_m`` (the estimated position against the true one,
+        whatever the pose source); with the object-state filter also
+        ``estimate_consistency`` (the share of those samples whose pose NEES lies in
+        the χ² 95 % band of 6 degrees of freedom, :data:`NEES_BAND`), and the load it
+        identified at the end: ``identified_object_mass_kg``, its standard deviation
+        ``identified_object_mass_sd_kg``, ``identified_object_com_m`` (in O, m).
+    """
+    t = logs["t [s]"].to_numpy()
+    steps = t / control_period
+    aligned = (np.abs(steps - np.round(steps)) < 1e-6) & (t >= settle_s)
+    metrics = {"pose_estimate_rms_error_m": rms(logs["pose_estimate_error [m]"].to_numpy()[aligned]) if aligned.any() else None}
+    if "pose_estimate_nees [-]" in logs and len(logs):
+        nees = logs["pose_estimate_nees [-]"].to_numpy()[aligned]
+        lo, hi = NEES_BAND
+        metrics["estimate_consistency"] = float(np.mean((nees > lo) & (nees < hi))) if len(nees) else None
+        last = logs.iloc[-1]
+        metrics["identified_object_mass_kg"] = float(last["object_mass_identified [kg]"])
+        metrics["identified_object_mass_sd_kg"] = float(last["object_mass_identified_sd [kg]"])
+        com = [float(last[f"object_com_{axis}_identified [m]"]) for axis in "xyz"]
+        metrics["identified_object_com_m"] = com if np.all(np.isfinite(com)) else None
     return metrics
 
 

@@ -63,7 +63,7 @@ from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, InitializeAutoDif
 from pydrake.systems.analysis import Simulator, Simulator_
 from pydrake.systems.primitives import Adder, MatrixGain
 
-from cybhand_drake.config import ScenarioConfig
+from cybhand_drake.config import CAMERA_SOURCES, ScenarioConfig
 from cybhand_drake.diagram import ClosedLoop, build_closed_loop
 from cybhand_drake.errors import ConfigError
 from cybhand_drake.grasp_math import quaternion_product, small_rotation_quaternion
@@ -149,7 +149,7 @@ def loop_period(config: ScenarioConfig) -> float:
     frame period (all whole multiples of the plant step, which the configuration checks).
     """
     steps = config.control_steps
-    if config.sensing.object_pose_source == "camera":
+    if config.sensing.object_pose_source in CAMERA_SOURCES:
         steps = math.lcm(steps, round(1.0 / (config.sensing.camera_rate_hz * config.plant.time_step)))
     return steps * config.plant.time_step
 

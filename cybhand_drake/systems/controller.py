@@ -129,13 +129,16 @@ def ComputedTorqueController_(T):
             squeeze_force: commanded normal force per finger [N].
             period: update period of the integral states [s] (the control period).
             finger_mask: declare the ``active_fingers`` input; without it every finger grasps.
+            load_input: declare the ``object_load`` input; without it F_b is the model's object's.
 
         Input ports: ``plant_state`` (nq + nv), ``object_reference`` (18: the desired pose
         u_d = (p_WO [m], roll-pitch-yaw [rad]), then its first and second time
         derivatives, a trajectory source's :data:`~cybhand_drake.systems.trajectory.REFERENCE`),
         ``joint_motion`` (84: N row-major, then b, from a mapper), ``integral`` (18: the
         integral states ∫e dt [m s, rad s], then ∫(φ_cd − P_η φ_m) dt [N s]); with
-        ``finger_mask``, ``active_fingers`` (4: 1 for a finger in the grasp, 0 for one out of it).
+        ``finger_mask``, ``active_fingers`` (4: 1 for a finger in the grasp, 0 for one out of it);
+        with ``load_input``, ``object_load`` (4: an identified mass m [kg] and first
+        moment m c_O [kg m], which replace the model's in F_b).
 
         Output ports: ``control_terms`` (every term of Eq. 11 stacked as
         :data:`cybhand_drake.kernels.TERMS`, the torque last), ``joint_torque`` (12)
@@ -143,9 +146,9 @@ def ComputedTorqueController_(T):
         """
 
         def _construct(self, hand: HandModel, gains: GainsConfig, squeeze_force: float, period: float,
-                       finger_mask: bool = False, converter=None):  # fmt: skip
+                       finger_mask: bool = False, load_input: bool = False, converter=None):  # fmt: skip
             LeafSystem_[T].__init__(self, converter)
-            self._args = (hand, gains, squeeze_force, period, finger_mask)
+            self._args = (hand, gains, squeeze_force, period, finger_mask, load_input)
             self._hand = hand.converted(T)
             self._rpy = RollPitchYaw_[T]  # looked up once: the template lookup costs more than the conversion
             self._kp = np.asarray(gains.kp)
@@ -168,12 +171,15 @@ def ComputedTorqueController_(T):
             self._motion_port = self.DeclareVectorInputPort("joint_motion", JOINT_MOTION_SIZE)
             self._integral_port = self.DeclareVectorInputPort("integral", INTEGRAL_SIZE)
             self._active_port = self.DeclareVectorInputPort("active_fingers", 4) if finger_mask else None
+            self._load_port = self.DeclareVectorInputPort("object_load", 4) if load_input else None
             # One output port holds every term of Eq. 11 at the current inputs, stacked as
             # kernels.TERMS: the loop takes the torque and the integral update from it (C++
             # systems), so per step the framework calls this system once.
             inputs = [self._state_port, self._reference_port, self._motion_port, self._integral_port]
             if finger_mask:
                 inputs.append(self._active_port)
+            if load_input:
+                inputs.append(self._load_port)
             self._terms_port = self.DeclareVectorOutputPort(
                 "control_terms", TERMS_SIZE, self._calc_terms, {p.ticket() for p in inputs}
             )
@@ -204,16 +210,18 @@ def ComputedTorqueController_(T):
             reference = self._reference_port.Eval(context)
             integral = self._integral_port.Eval(context)
             active = None if self._active_port is None else values_of(self._active_port.Eval(context))
+            load = None if self._load_port is None else self._load_port.Eval(context)
             if T is float:
-                return eq11(x, reference, motion, integral, *self._kernel_args, active)
-            terms = self._eq11_terms(x, reference, *split_joint_motion(motion), integral, active)
+                return eq11(x, reference, motion, integral, *self._kernel_args, active, load)
+            terms = self._eq11_terms(x, reference, *split_joint_motion(motion), integral, active, load)
             return np.concatenate([np.reshape(getattr(terms, name), -1) for name, _ in TERMS])
 
-        def _eq11_terms(self, x, reference, N, b, integral, active=None) -> ControlTerms:
+        def _eq11_terms(self, x, reference, N, b, integral, active=None, load=None) -> ControlTerms:
             """Eq. 11 in any scalar type, through Drake's kinematics (the compiled kernel's reference).
 
             ``reference``: (18,) u_d, u̇_d, ü_d stacked; ``active``: None, or (4,) floats, 1 for
-            a finger in the grasp and 0 for one out of it.
+            a finger in the grasp and 0 for one out of it; ``load``: None (the model's
+            object), or (4,) an identified m [kg] and m c_O [kg m].
             """
             u_d, u_dot_d, u_ddot_d = reference[:6], reference[6:12], reference[12:18]
             hand = self._hand
@@ -245,9 +253,11 @@ def ComputedTorqueController_(T):
             R = quaternion_to_rotation(quat)
             I_W = R @ hand.I_O @ R.T
             omega = x[hand.nq :][hand.object_angular_v]
-            wrench = np.concatenate(
-                [hand.object_mass * (u_ddot[:3] - hand.gravity), I_W @ u_ddot[3:] + cross(omega, I_W @ omega)]
-            )
+            mass = hand.object_mass if load is None else load[0]
+            moment = I_W @ u_ddot[3:] + cross(omega, I_W @ omega)
+            if load is not None:
+                moment = moment + cross(R @ load[1:4], u_ddot[:3] - hand.gravity)
+            wrench = np.concatenate([mass * (u_ddot[:3] - hand.gravity), moment])
             phi = G_pinv @ wrench + phi_cd + self._zi * integral[6:]
 
             # M_h Θ̈_h + N_h in one inverse-dynamics pass at zero object acceleration

@@ -40,9 +40,11 @@ from pydrake.systems.primitives import (
 )
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from cybhand_drake.grasp_math import grasp_map, quaternion_error, quaternion_product, small_rotation_quaternion, solve
+from cybhand_drake.config import CAMERA_SOURCES
+from cybhand_drake.grasp_math import quaternion_error, quaternion_product, small_rotation_quaternion
 from cybhand_drake.kernels import estimator_motion, estimator_update
 from cybhand_drake.systems._scalar import SCALARS, as_scalar, values_of
+from cybhand_drake.systems.object_filter import ObjectStateFilter, filter_settings
 
 __all__ = [
     "Encoders",
@@ -317,7 +319,7 @@ def _select(builder, name: str, state, rows) -> object:
 
 
 def add_sensing(builder, config, plant, hand, grasp, offsets, initial_states: dict, noise: bool = True):
-    """Add the scenario's sensors between ``plant`` and the controller; return the port of what it sees.
+    """Add the scenario's sensors between ``plant`` and the controller; return the port of what it sees, and the estimator.
 
     Args:
         config: the scenario (its ``sensing`` section, the control period).
@@ -328,14 +330,16 @@ def add_sensing(builder, config, plant, hand, grasp, offsets, initial_states: di
         noise: add the noise sources (False for linearisation).
 
     Returns:
-        an output port in the plant's state layout (nq + nv): the plant's own state
-        port when every sensor is ideal, else a Multiplexer of the sensors' outputs.
+        (an output port in the plant's state layout (nq + nv): the plant's own state
+        port when every sensor is ideal, else a Multiplexer of the sensors' outputs;
+        the object's estimator, a FingertipPoseEstimator or an ObjectStateFilter whose
+        ``object_reference`` and ``contact_torques`` inputs the caller connects, or None).
     """
     sensing = config.sensing
     state = plant.get_state_output_port()
     encoders = sensing.encoders or np.any(offsets != 0)
     if not encoders and sensing.object_pose_source == "true":
-        return state
+        return state, None
     nq, nv = hand.nq, hand.nv
     period = config.control_period
     pose_q = np.r_[hand.object_quaternion_q, hand.object_position_q]
@@ -358,6 +362,7 @@ def add_sensing(builder, config, plant, hand, grasp, offsets, initial_states: di
     else:
         angles = _select(builder, "true_joint_angles", state, hand.hand_q)
         rates = _select(builder, "true_joint_rates", state, nq + hand.hand_v)
+    estimator = None
     if sensing.object_pose_source in ("camera", "fingertips"):
         camera_on = sensing.object_pose_source == "camera"
         frame = 1.0 / sensing.camera_rate_hz
@@ -368,7 +373,17 @@ def add_sensing(builder, config, plant, hand, grasp, offsets, initial_states: di
         motion = builder.AddNamedSystem("estimated_object", Demultiplexer([7, 6]))
         builder.Connect(estimator.GetOutputPort("object_motion"), motion.get_input_port())
         pose, twist = motion.get_output_port(0), motion.get_output_port(1)
-    if sensing.object_pose_source == "camera":
+    elif sensing.object_pose_source == "filter":
+        frame = 1.0 / sensing.camera_rate_hz
+        estimator = builder.AddNamedSystem("object_filter", ObjectStateFilter(
+            hand, filter_settings(config, hand, grasp), x0, period, frame, steady=not noise))  # fmt: skip
+        builder.Connect(angles, estimator.GetInputPort("joint_angles"))
+        builder.Connect(rates, estimator.GetInputPort("joint_rates"))
+        estimate = estimator.GetOutputPort("estimate")
+        parts = builder.AddNamedSystem("estimated_object", Demultiplexer([7, 6, 6, 4, estimate.size() - 23]))
+        builder.Connect(estimate, parts.get_input_port())
+        pose, twist = parts.get_output_port(0), parts.get_output_port(1)
+    if sensing.object_pose_source in CAMERA_SOURCES:
         latency = round(sensing.camera_latency_s / frame)
         p_sigma, r_sigma = (sensing.camera_position_noise, sensing.camera_orientation_noise) if noise else (0.0, 0.0)
         camera = builder.AddNamedSystem("camera", ObjectPoseCamera(
@@ -382,7 +397,7 @@ def add_sensing(builder, config, plant, hand, grasp, offsets, initial_states: di
     view = builder.AddNamedSystem("measured_state", Multiplexer([12, 7, 12, 6]))
     for i, port in enumerate((angles, pose, rates, twist)):
         builder.Connect(port, view.get_input_port(i))
-    return view.get_output_port()
+    return view.get_output_port(), estimator
 
 
 def add_force_noise(builder, config, hand, grasp, contact_torque, noise: bool = True):
@@ -476,12 +491,7 @@ def FingertipPoseEstimator_(T):
             x = self._x.copy()
             x[hand.hand_q] = self._angles_port.Eval(context)
             x[self._pose_q] = context.get_discrete_state(self._memory).CopyToVector()[:7]
-            rates = self._rates_port.Eval(context)
-            kinematics = hand.kinematics(x)
-            r, kappa = kinematics.contacts.r, kinematics.kappa
-            v_C = np.concatenate([kappa[i] @ rates[3 * i : 3 * i + 3] for i in range(4)])
-            G = grasp_map(r)
-            u_dot = solve(G @ G.T, G @ v_C)  # (v_WO, ω_WO)
+            u_dot = hand.rolling_twist(x, self._rates_port.Eval(context))  # (v_WO, ω_WO)
             return np.concatenate([u_dot[3:], u_dot[:3]])
 
         def _calc_motion(self, context, output: BasicVector_[T]):

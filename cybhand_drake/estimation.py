@@ -1,0 +1,460 @@
+"""The object-state filter and the load identification, as compiled float arithmetic.
+
+An error-state extended Kalman filter of the grasped object, and a recursive
+least-squares identification of its mass and centre of mass, both stepped by
+:class:`cybhand_drake.systems.object_filter.ObjectStateFilter`. No Drake system is here.
+
+The filter
+----------
+Nominal state: the object's pose (quaternion R_WO, w x y z; p_WO [m]), its twist
+(ω_WO [rad/s], v_WO [m/s], in W) and the offset b = (b_θ [rad], b_p [m]) between the
+pose the hand's kinematics see and the true one. Error state (18): δθ, δp, δω, δv,
+δb_θ, δb_p, with R_WO = exp([δθ]×) R̂_WO (world-frame rotation errors, as the camera's
+noise and the controller's rotation error).
+
+- **Process** (from the last posterior at t_k to now, t): Newton–Euler of the object
+  under the wrench the hand measured at t_k (its fingertip forces from its joint
+  torques) and gravity, with the identified mass and centre of mass, held over the
+  step. Its white noise is what that leaves unexplained: the force readings' noise σ_f
+  (and the relative kinematic error ρ of the squeeze they carry) and the load's
+  remaining uncertainty times g. The offset is a random walk whose step is ρ times how
+  far the object moved (a hand whose links are 1 % off sees its fingertip error turn
+  with the links). Not the commanded acceleration: it carries the PID integral's
+  compensation of the model's force errors, a bias that does not move the object and
+  that a filter would turn into lag; and before the load is known the object does not
+  move as commanded.
+- **Fingertips**, at every control step: each fingertip sphere centre S_i, by the
+  nominal kinematics at the measured joint angles, lies a fingertip radius ρ_t from
+  the object's surface placed at the kinematic pose (exp(b_θ) R̂_WO, p̂_WO + b_p).
+  The residual is the signed distance d_i − ρ_t, a scalar per finger, exact under
+  rolling; its noise σ_i² = (σ_θ² + s²/12) ‖J_Sᵢᵀ n_i‖² from the encoders' noise σ_θ
+  and step s through the centre's Jacobian J_S. For a sphere the fingertips fix the
+  position only; its attitude comes from the camera.
+- **Rolling**, at every control step: the object's angular velocity that the joint
+  rates imply when the contacts do not slip (the least-squares ω of κ_i Θ̇_i =
+  v_WO + ω_WO × r_i), a measurement of ω with the measured rates' variance through that
+  map. Without it a sphere's attitude would be seen by the late camera alone, and the
+  attitude loop would close through the camera's latency.
+- **Camera**: a frame taken at t_f and delivered late is compared with the filter's
+  own estimate at t_f (recorded by the camera when it took the frame), and that
+  innovation corrects the current state through the current covariance (Larsen's
+  approximation for a delayed measurement, exact while the state's error changes
+  little over the latency; the fingertips pin the position at every step, so the
+  camera mostly informs the slow offset and the attitude). Noise: the camera's σ_r, σ_p.
+- Not modelled: slip (the contact distance holds with or without it, but a slipping
+  grasp breaks the rigid object-and-offset picture), the contacts' penetration (µm).
+
+The load
+--------
+Newton–Euler of the object, quasi-static in rotation, is linear in θ = (m, m c_O):
+Σ φ_i = m (a − g) and Σ r_i × φ_i = (R_WO m c_O) × (a − g), with φ_i the fingertip
+forces the hand measures (from its joint torques) and a the object's acceleration.
+Over a window of T the force equation is integrated, ∫Σφ dt = m (Δv − g T), so the
+acceleration enters as a velocity difference of the filter's estimate (no numerical
+differentiation); at the end of each window θ is updated by a Kalman step on a static
+state, with the force readings' noise σ_f² T h (G Gᵀ) (σ_f the sensors' noise, plus
+the relative kinematic error ρ times the squeeze force).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from cybhand_drake.kernels import _cross, _mv, _mtv, _quaternion_error, _quaternion_product, _small_rotation, _solve
+from cybhand_drake.kernels import _grasp_map, contact_forces, finger_kinematics, grasp_contacts, quaternion_rotation
+
+__all__ = [
+    "ERROR_SIZE",
+    "MEMORY",
+    "MEMORY_SIZE",
+    "NOISE",
+    "filter_step",
+    "fingertip_measurements",
+    "initial_memory",
+    "load_step",
+    "rotation_rate_map",
+    "pose_error",
+]
+
+#: Size of the error state (δθ, δp, δω, δv, δb_θ, δb_p).
+ERROR_SIZE = 18
+#: Layout of the filter's memory, the ObjectStateFilter's discrete state and output:
+#: name → slice. pose (7: w x y z, p_WO [m]), twist (6: ω_WO, v_WO), offset (6: b_θ
+#: [rad], b_p [m]), load (4: m [kg], m c_O [kg m]), the measured wrench on the object
+#: at the last update (Σφ [N], Σ r × φ about O [N m], in W), the time of the last camera frame
+#: used [s], the time of this posterior [s], the load window's running sums (∫Σφ dt,
+#: ∫Σ r × φ dt [N s, N m s], its start velocity v_WO [m/s], its length [s]), the
+#: error covariance (18 × 18, row-major), the load covariance (4 × 4).
+_SIZES = (
+    ("pose", 7), ("twist", 6), ("offset", 6), ("load", 4), ("wrench", 6), ("frame_time", 1), ("time", 1),
+    ("window", 10), ("covariance", ERROR_SIZE * ERROR_SIZE), ("load_covariance", 16),
+)  # fmt: skip
+_STARTS = np.cumsum([0] + [n for _, n in _SIZES])
+MEMORY = {name: slice(int(a), int(b)) for (name, _), a, b in zip(_SIZES, _STARTS[:-1], _STARTS[1:])}
+MEMORY_SIZE = int(_STARTS[-1])
+_POSE, _TWIST, _OFFSET, _LOAD = 0, 7, 13, 19
+_WRENCH, _FRAME_TIME, _TIME, _WINDOW, _COV = 23, 29, 30, 31, 41
+_LOAD_COV = _COV + ERROR_SIZE * ERROR_SIZE
+
+#: The filter's noise parameters (:func:`filter_step`'s ``noise``), in order.
+NOISE = (
+    "encoder_variance",  # σ_θ² + s²/12 [rad²]
+    "camera_rotation",  # σ_r [rad]
+    "camera_position",  # σ_p [m]
+    "kinematic_error",  # ρ, relative [-]
+    "force",  # σ_f of each measured fingertip force component [N]
+    "load_window",  # T [s]
+    "radius",  # the object's radius [m]: the lever of the offset's and the angular noise
+    "rate_variance",  # of each measured joint rate [rad²/s²]
+    "squeeze",  # the per-finger squeeze force [N]
+)
+
+
+@njit(cache=True, error_model="numpy")
+def pose_error(true_quaternion, true_position, quaternion, position):
+    """(δθ, δp) (6,) of a true pose against an estimate: R_true = exp([δθ]×) R̂, p_true = p̂ + δp."""
+    out = np.empty(6)
+    out[:3] = _quaternion_error(
+        (true_quaternion[0], true_quaternion[1], true_quaternion[2], true_quaternion[3]),
+        (quaternion[0], quaternion[1], quaternion[2], quaternion[3]),
+    )
+    out[3:] = true_position - position
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def _apply(m, dx):
+    """Add an error-state correction dx (18,) to the nominal state in memory m, in place."""
+    q = _quaternion_product(_small_rotation(dx[0:3]), m[_POSE : _POSE + 4])
+    m[_POSE : _POSE + 4] = q / np.sqrt(q[0] ** 2 + q[1] ** 2 + q[2] ** 2 + q[3] ** 2)
+    m[_POSE + 4 : _POSE + 7] += dx[3:6]
+    m[_TWIST : _TWIST + 6] += dx[6:12]
+    m[_OFFSET : _OFFSET + 6] += dx[12:18]
+
+
+@njit(cache=True, error_model="numpy")
+def _predict(m, P, dt, noise, dynamics):
+    """Propagate the nominal state and the covariance by dt [s] under the measured wrench.
+
+    a = Σφ / m̂ + g and α = I_W⁻¹ (Σ r × φ − (R m̂c_O) × (a − g) − ω × I_W ω), held over
+    the step, with the identified load θ = (m̂, m̂ c_O); their white noise is what the
+    force readings' noise and the load's remaining uncertainty leave unexplained.
+    """
+    g = dynamics[0:3]
+    R = np.empty((3, 3))
+    quaternion_rotation(m[_POSE : _POSE + 4], R)
+    I_W = R @ dynamics[3:12].reshape(3, 3) @ R.T
+    mass = m[_LOAD]
+    w = m[_TWIST : _TWIST + 3].copy()
+    v = m[_TWIST + 3 : _TWIST + 6].copy()
+    a = m[_WRENCH : _WRENCH + 3] / mass + g
+    first = R @ m[_LOAD + 1 : _LOAD + 4]
+    d = a - g
+    torque = m[_WRENCH + 3 : _WRENCH + 6] - np.array(_cross(first, d)) - np.array(_cross(w, I_W @ w))
+    alpha = _solve(I_W, torque.reshape(3, 1))[:, 0]
+    q = _quaternion_product(_small_rotation(dt * w + 0.5 * dt * dt * alpha), m[_POSE : _POSE + 4])
+    m[_POSE : _POSE + 4] = q / np.sqrt(q[0] ** 2 + q[1] ** 2 + q[2] ** 2 + q[3] ** 2)
+    m[_POSE + 4 : _POSE + 7] += dt * v + 0.5 * dt * dt * a
+    m[_TWIST : _TWIST + 3] += dt * alpha
+    m[_TWIST + 3 : _TWIST + 6] += dt * a
+    # P ← F P Fᵀ with F = I + dt (pose rows ← twist rows): rows, then columns.
+    for k in range(6):
+        P[k, :] += dt * P[6 + k, :]
+    for k in range(6):
+        P[:, k] += dt * P[:, 6 + k]
+    # The accelerations' noise: four fingers' force readings (σ_f, plus the kinematic
+    # error ρ of the squeeze), and the load's uncertainty times gravity.
+    radius = noise[6]
+    force2 = noise[4] ** 2 + (noise[3] * noise[8]) ** 2
+    gravity = np.sqrt(g @ g)
+    PL = m[_LOAD_COV : _LOAD_COV + 16].reshape(4, 4)
+    first2 = max(PL[1, 1], PL[2, 2], PL[3, 3])
+    inertia = min(I_W[0, 0], I_W[1, 1], I_W[2, 2])
+    linear2 = (4.0 * force2 + gravity * gravity * PL[0, 0]) / (mass * mass)
+    angular2 = (4.0 * radius * radius * force2 + gravity * gravity * first2) / (inertia * inertia)
+    for k in range(6):
+        s2 = angular2 if k < 3 else linear2
+        i, j = k, 6 + k
+        P[i, i] += 0.25 * dt**4 * s2
+        P[i, j] += 0.5 * dt**3 * s2
+        P[j, i] += 0.5 * dt**3 * s2
+        P[j, j] += dt * dt * s2
+    # The offset turns with the links: a step of ρ times the distance moved.
+    moved = dt * (np.sqrt(v @ v) + radius * np.sqrt(w @ w))
+    step2 = (noise[3] * moved) ** 2
+    for k in range(3):
+        P[12 + k, 12 + k] += step2 / (radius * radius)
+        P[15 + k, 15 + k] += step2
+
+
+@njit(cache=True, error_model="numpy")
+def _update(m, P, H, residual, variance):
+    """One scalar Kalman update: residual = z − h(x̂), H (18,) its Jacobian, in place (Joseph-free, symmetrised)."""
+    PH = P @ H
+    s = H @ PH + variance
+    K = PH / s
+    _apply(m, K * residual)
+    for i in range(ERROR_SIZE):
+        for j in range(ERROR_SIZE):
+            P[i, j] -= K[i] * PH[j]
+    return residual * residual / s
+
+
+@njit(cache=True, error_model="numpy")
+def _camera_update(m, P, frame, noise):
+    """Fuse a camera frame: (15,) its pose, the filter's estimate recorded with it, its time.
+
+    The frame is a measurement of the pose at its time stamp, which the innovation
+    compares it with; it corrects the pose and the offset of now, not the twist (the
+    covariance of now relates the twist to the pose of now, not to that of the frame's
+    time), so the gain's twist rows are zero and P follows the Joseph form for that gain.
+    """
+    nu = pose_error(frame[0:4], frame[4:7], frame[7:11], frame[11:14])
+    S = P[:6, :6].copy()
+    R = np.empty(6)
+    for k in range(3):
+        R[k] = noise[1] ** 2
+        R[3 + k] = noise[2] ** 2
+    for k in range(6):
+        S[k, k] += R[k]
+    K = _solve(S, P[:6, :].copy()).T.copy()  # Kᵀ = S⁻¹ P[:6, :]
+    K[6:12, :] = 0.0
+    _apply(m, K @ nu)
+    A = np.eye(ERROR_SIZE)
+    A[:, :6] -= K
+    P[:, :] = A @ P @ A.T + (K * R) @ K.T
+
+
+@njit(cache=True, error_model="numpy")
+def _contact_row(m, i, R_WB, p_WB, a_W, o_W, noise, p_TipS, box, half_size, tip_radius):
+    """Fingertip i's contact-distance measurement at the nominal state in m.
+
+    Returns:
+        (H (18,), gap [m]: the sphere's signed distance from the surface less its radius,
+        whose measurement is 0; its noise variance [m²]).
+    """
+    p_WS = p_WB[i, 2] + R_WB[i, 2] @ p_TipS
+    b = m[_OFFSET : _OFFSET + 6]
+    R = np.empty((3, 3))
+    quaternion_rotation(_quaternion_product(_small_rotation(b[0:3]), m[_POSE : _POSE + 4]), R)
+    p_k = m[_POSE + 4 : _POSE + 7] + b[3:6]
+    p_OS = _mtv(R, (p_WS[0] - p_k[0], p_WS[1] - p_k[1], p_WS[2] - p_k[2]))
+    if box:
+        p_OC = np.empty(3)
+        for k in range(3):
+            p_OC[k] = min(max(p_OS[k], -half_size[k]), half_size[k])
+        d = np.array([p_OS[0] - p_OC[0], p_OS[1] - p_OC[1], p_OS[2] - p_OC[2]])
+        distance = np.sqrt(d @ d)
+        n_O = d / distance
+        gap = distance - tip_radius
+    else:
+        distance = np.sqrt(p_OS[0] ** 2 + p_OS[1] ** 2 + p_OS[2] ** 2)
+        n_O = np.array([p_OS[0], p_OS[1], p_OS[2]]) / distance
+        p_OC = half_size[0] * n_O
+        gap = distance - half_size[0] - tip_radius
+    n_W = _mv(R, (n_O[0], n_O[1], n_O[2]))
+    lever = _cross(_mv(R, (p_OC[0], p_OC[1], p_OC[2])), n_W)
+    H = np.zeros(ERROR_SIZE)
+    for k in range(3):
+        H[k] = H[12 + k] = -lever[k]
+        H[3 + k] = H[15 + k] = -n_W[k]
+    gain2 = 0.0  # ‖J_Sᵀ n‖²: the distance's sensitivity to the finger's joint angles
+    for j in range(3):
+        column = _cross((a_W[i, j, 0], a_W[i, j, 1], a_W[i, j, 2]),
+                        (p_WS[0] - o_W[i, j, 0], p_WS[1] - o_W[i, j, 1], p_WS[2] - o_W[i, j, 2]))  # fmt: skip
+        g = column[0] * n_W[0] + column[1] * n_W[1] + column[2] * n_W[2]
+        gain2 += g * g
+    return H, gap, noise[0] * gain2 + 1e-18
+
+
+@njit(cache=True, error_model="numpy")
+def fingertip_measurements(memory, angles, noise, X_PF, axis, X_MB, p_TipS, box, half_size, tip_radius):
+    """The four contact-distance measurements at the nominal state in ``memory``, all at that state.
+
+    Returns:
+        (H (4, 18), gaps (4,) [m], variances (4,) [m²]): see :func:`filter_step`.
+    """
+    R_WB, p_WB, a_W, o_W = finger_kinematics(angles, X_PF, axis, X_MB)
+    H = np.empty((4, ERROR_SIZE))
+    gaps = np.empty(4)
+    variances = np.empty(4)
+    for i in range(4):
+        H[i], gaps[i], variances[i] = _contact_row(memory, i, R_WB, p_WB, a_W, o_W, noise, p_TipS, box, half_size, tip_radius)
+    return H, gaps, variances
+
+
+@njit(cache=True, error_model="numpy")
+def _fingertip_update(m, P, angles, noise, X_PF, axis, X_MB, p_TipS, box, half_size, tip_radius):
+    """The four contact-distance measurements, one scalar update each, each at the state the one before left.
+
+    Returns:
+        (4,) each measurement's normalised innovation squared.
+    """
+    R_WB, p_WB, a_W, o_W = finger_kinematics(angles, X_PF, axis, X_MB)
+    nis = np.empty(4)
+    for i in range(4):
+        H, gap, variance = _contact_row(m, i, R_WB, p_WB, a_W, o_W, noise, p_TipS, box, half_size, tip_radius)
+        nis[i] = _update(m, P, H, -gap, variance)
+    return nis
+
+
+@njit(cache=True, error_model="numpy")
+def rotation_rate_map(m, angles, X_PF, axis, X_MB, p_TipS, box, half_size):
+    """M_ω (3, 12): the rows of M = (G Gᵀ)⁻¹ G κ_h that give ω_WO from the joint rates, at the pose in memory m."""
+    q = np.zeros(19)
+    q[:12] = angles
+    q[12:19] = m[_POSE : _POSE + 7]
+    R_WB, p_WB, a_W, o_W = finger_kinematics(q, X_PF, axis, X_MB)
+    _, _, r, kappa = grasp_contacts(q, R_WB, p_WB, a_W, o_W, p_TipS, box, half_size)
+    G = _grasp_map(r)
+    GK = np.zeros((6, 12))
+    for i in range(4):
+        GK[:, 3 * i : 3 * i + 3] = G[:, 3 * i : 3 * i + 3] @ kappa[i]
+    return _solve(G @ G.T, GK)[3:6].copy()
+
+
+@njit(cache=True, error_model="numpy")
+def _rotation_rate_update(m, P, angles, rates, noise, X_PF, axis, X_MB, p_TipS, box, half_size):
+    """The object's angular velocity that the fingertips' motion implies without slip, as a measurement of ω.
+
+    u̇ = M Θ̇ with M = (G Gᵀ)⁻¹ G κ_h (:func:`cybhand_drake.kernels.object_twist_from_joints`),
+    at the measured angles and the estimated pose; its noise M_ω Σ_Θ̇ M_ωᵀ from each
+    rate's variance. Only ω: the contact distances already hold what the rates say of v.
+    """
+    M = rotation_rate_map(m, angles, X_PF, axis, X_MB, p_TipS, box, half_size)
+    omega = M @ rates
+    S = P[6:9, 6:9] + noise[7] * (M @ M.T)
+    Kt = _solve(S, P[6:9, :].copy())
+    nu = omega - m[_TWIST : _TWIST + 3]
+    _apply(m, Kt.T @ nu)
+    P -= Kt.T @ P[6:9, :]
+
+
+@njit(cache=True, error_model="numpy")
+def load_step(memory, dt, angles, contact_torque, noise, gravity, X_PF, axis, X_MB, p_TipS, box, half_size):
+    """The memory with the measured wrench stored and, identifying, the load window advanced by dt [s].
+
+    At the window's end θ = (m, m c_O) is updated. Run in the filter's discrete update,
+    after the posterior: the measured forces of a step reach the prediction and the
+    load one control period later, so that the filter's output (which the controller
+    reads) does not depend on the contact torques of the same step (they depend on the
+    torque the controller applies).
+
+    Args:
+        memory: (MEMORY_SIZE,) a posterior; dt: the time the window advances [s];
+        angles: (12,) measured joint angles [rad]; contact_torque: (12,) measured τ_c [N m];
+        noise, X_PF … half_size: as :func:`filter_step`; gravity: (3,) [m/s²].
+
+    Returns:
+        (MEMORY_SIZE,) the memory after the step.
+    """
+    m = memory.copy()
+    q = np.zeros(19)
+    q[:12] = angles
+    q[12:19] = m[_POSE : _POSE + 7]
+    R_WB, p_WB, a_W, o_W = finger_kinematics(q, X_PF, axis, X_MB)
+    _, _, r, kappa = grasp_contacts(q, R_WB, p_WB, a_W, o_W, p_TipS, box, half_size)
+    phi = contact_forces(kappa, contact_torque)
+    wrench = m[_WRENCH : _WRENCH + 6]
+    wrench[:] = 0.0
+    for i in range(4):
+        f = (phi[3 * i], phi[3 * i + 1], phi[3 * i + 2])
+        moment = _cross((r[i, 0], r[i, 1], r[i, 2]), f)
+        for k in range(3):
+            wrench[k] += f[k]
+            wrench[3 + k] += moment[k]
+    if noise[5] <= 0:
+        return m
+    w = m[_WINDOW : _WINDOW + 10]
+    w[0:6] += dt * wrench
+    w[9] += dt
+    if w[9] < noise[5] - 1e-9:
+        return m
+    T = w[9]
+    d = m[_TWIST + 3 : _TWIST + 6] - w[6:9] - T * gravity  # ∫(a − g) dt over the window
+    R = np.empty((3, 3))
+    quaternion_rotation(m[_POSE : _POSE + 4], R)
+    # y = Φ θ: ∫Σφ = m d; ∫Σ r × φ = (R m c_O) × d = −[d]× R (m c_O).
+    Phi = np.zeros((6, 4))
+    Phi[0:3, 0] = d
+    skew = np.array([[0.0, -d[2], d[1]], [d[2], 0.0, -d[0]], [-d[1], d[0], 0.0]])
+    Phi[3:6, 1:4] = -skew @ R
+    G = np.zeros((6, 12))
+    for i in range(4):
+        for k in range(3):
+            G[k, 3 * i + k] = 1.0
+        G[3, 3 * i + 1], G[3, 3 * i + 2] = -r[i, 2], r[i, 1]
+        G[4, 3 * i + 0], G[4, 3 * i + 2] = r[i, 2], -r[i, 0]
+        G[5, 3 * i + 0], G[5, 3 * i + 1] = -r[i, 1], r[i, 0]
+    sigma2 = noise[4] ** 2 + (noise[3] * noise[8]) ** 2
+    # A sum of T / h readings, each held for h: variance σ² h T per component.
+    Ry = (sigma2 * dt * T) * (G @ G.T)
+    theta = m[_LOAD : _LOAD + 4]
+    PL = m[_LOAD_COV : _LOAD_COV + 16].reshape(4, 4)
+    S = Phi @ PL @ Phi.T + Ry
+    Kt = _solve(S, Phi @ PL)  # Kᵀ = S⁻¹ Φ P
+    y = w[0:6].copy()
+    theta += Kt.T @ (y - Phi @ theta)
+    PL -= Kt.T @ (Phi @ PL)
+    w[0:6] = 0.0
+    w[6:9] = m[_TWIST + 3 : _TWIST + 6]
+    w[9] = 0.0
+    return m
+
+
+@njit(cache=True, error_model="numpy")
+def filter_step(memory, t, angles, rates, frame, noise, dynamics, X_PF, axis, X_MB, p_TipS, box, half_size, tip_radius):
+    """The filter's posterior at time t from its memory (the posterior at its own time t_k).
+
+    Args:
+        memory: (MEMORY_SIZE,) the last posterior (see :data:`MEMORY`).
+        t: now [s]; at t_k itself the memory is returned unchanged (a measurement is used once).
+        angles: (12,) measured joint angles [rad]; rates: (12,) measured joint rates
+            [rad/s]; frame: (15,) the camera's latest
+            delivered frame (pose, the estimate recorded with it, its time [s]), or
+            time −∞ for none.
+        noise: (9,) the values of :data:`NOISE`; dynamics: (12,) gravity g (3,)
+            [m/s²], the object's rotational inertia about O in O (3 × 3 row-major) [kg m²].
+        X_PF … half_size: :attr:`cybhand_drake.kernels.HandParameters.geometric`;
+        tip_radius: ρ_t [m].
+
+    Returns:
+        (MEMORY_SIZE + 4,) the posterior at t (its time t), then the fingertips'
+        normalised innovations squared.
+    """
+    out = np.empty(MEMORY_SIZE + 4)
+    out[MEMORY_SIZE:] = 0.0
+    m = out[:MEMORY_SIZE]
+    m[:] = memory
+    dt = t - memory[_TIME]
+    if dt <= 1e-9:
+        return out
+    P = memory[_COV:_LOAD_COV].reshape(ERROR_SIZE, ERROR_SIZE).copy()
+    _predict(m, P, dt, noise, dynamics)
+    if frame[14] > memory[_FRAME_TIME]:
+        _camera_update(m, P, frame, noise)
+        m[_FRAME_TIME] = frame[14]
+    out[MEMORY_SIZE:] = _fingertip_update(m, P, angles, noise, X_PF, axis, X_MB, p_TipS, box, half_size, tip_radius)
+    _rotation_rate_update(m, P, angles, rates, noise, X_PF, axis, X_MB, p_TipS, box, half_size)
+    P = 0.5 * (P + P.T)
+    m[_COV:_LOAD_COV] = P.ravel()
+    m[_TIME] = t
+    return out
+
+
+def initial_memory(pose, covariance, load, load_covariance, t0: float = 0.0) -> np.ndarray:
+    """The filter's memory at the start: the object at rest at ``pose`` (7,), no frame used yet.
+
+    Args:
+        covariance: (18, 18) of the error state; load: (4,) θ = (m [kg], m c_O [kg m]);
+        load_covariance: (4, 4).
+    """
+    memory = np.zeros(MEMORY_SIZE)
+    memory[MEMORY["pose"]] = pose
+    memory[MEMORY["load"]] = load
+    memory[MEMORY["frame_time"]] = -1e9
+    memory[MEMORY["time"]] = t0
+    memory[MEMORY["covariance"]] = np.ravel(covariance)
+    memory[MEMORY["load_covariance"]] = np.ravel(load_covariance)
+    return memory
