@@ -42,7 +42,8 @@ noise and the controller's rotation error).
   little over the latency; the fingertips pin the position at every step, so the
   camera mostly informs the slow offset and the attitude). Noise: the camera's σ_r, σ_p.
 - Not modelled: slip (the contact distance holds with or without it, but a slipping
-  grasp breaks the rigid object-and-offset picture), the contacts' penetration (µm).
+  grasp breaks the rigid object-and-offset picture). The contacts' penetration is: a
+  sphere presses in by its last measured pressing force over the point stiffness.
 
 The load
 --------
@@ -82,19 +83,20 @@ ERROR_SIZE = 18
 #: Layout of the filter's memory, the ObjectStateFilter's discrete state and output:
 #: name → slice. pose (7: w x y z, p_WO [m]), twist (6: ω_WO, v_WO), offset (6: b_θ
 #: [rad], b_p [m]), load (4: m [kg], m c_O [kg m]), the measured wrench on the object
-#: at the last update (Σφ [N], Σ r × φ about O [N m], in W), the time of the last camera frame
+#: at the last update (Σφ [N], Σ r × φ about O [N m], in W) and each fingertip's
+#: pressing force then [N], the time of the last camera frame
 #: used [s], the time of this posterior [s], the load window's running sums (∫Σφ dt,
 #: ∫Σ r × φ dt [N s, N m s], its start velocity v_WO [m/s], its length [s]), the
 #: error covariance (18 × 18, row-major), the load covariance (4 × 4).
 _SIZES = (
-    ("pose", 7), ("twist", 6), ("offset", 6), ("load", 4), ("wrench", 6), ("frame_time", 1), ("time", 1),
+    ("pose", 7), ("twist", 6), ("offset", 6), ("load", 4), ("wrench", 6), ("normal_forces", 4), ("frame_time", 1), ("time", 1),
     ("window", 10), ("covariance", ERROR_SIZE * ERROR_SIZE), ("load_covariance", 16),
 )  # fmt: skip
 _STARTS = np.cumsum([0] + [n for _, n in _SIZES])
 MEMORY = {name: slice(int(a), int(b)) for (name, _), a, b in zip(_SIZES, _STARTS[:-1], _STARTS[1:])}
 MEMORY_SIZE = int(_STARTS[-1])
 _POSE, _TWIST, _OFFSET, _LOAD = 0, 7, 13, 19
-_WRENCH, _FRAME_TIME, _TIME, _WINDOW, _COV = 23, 29, 30, 31, 41
+_WRENCH, _NORMAL, _FRAME_TIME, _TIME, _WINDOW, _COV = 23, 29, 33, 34, 35, 45
 _LOAD_COV = _COV + ERROR_SIZE * ERROR_SIZE
 
 #: The filter's noise parameters (:func:`filter_step`'s ``noise``), in order.
@@ -108,6 +110,7 @@ NOISE = (
     "radius",  # the object's radius [m]: the lever of the offset's and the angular noise
     "rate_variance",  # of each measured joint rate [rad²/s²]
     "squeeze",  # the per-finger squeeze force [N]
+    "stiffness",  # the contacts' point stiffness [N/m]: a sphere presses in by its force over it
 )
 
 
@@ -232,7 +235,8 @@ def _contact_row(m, i, R_WB, p_WB, a_W, o_W, noise, p_TipS, box, half_size, tip_
 
     Returns:
         (H (18,), gap [m]: the sphere's signed distance from the surface less its radius,
-        whose measurement is 0; its noise variance [m²]).
+        less the penetration its last measured pressing force makes (whose measurement
+        is then 0); its noise variance [m²]).
     """
     p_WS = p_WB[i, 2] + R_WB[i, 2] @ p_TipS
     b = m[_OFFSET : _OFFSET + 6]
@@ -247,12 +251,12 @@ def _contact_row(m, i, R_WB, p_WB, a_W, o_W, noise, p_TipS, box, half_size, tip_
         d = np.array([p_OS[0] - p_OC[0], p_OS[1] - p_OC[1], p_OS[2] - p_OC[2]])
         distance = np.sqrt(d @ d)
         n_O = d / distance
-        gap = distance - tip_radius
+        gap = distance - tip_radius + max(m[_NORMAL + i], 0.0) / noise[9]
     else:
         distance = np.sqrt(p_OS[0] ** 2 + p_OS[1] ** 2 + p_OS[2] ** 2)
         n_O = np.array([p_OS[0], p_OS[1], p_OS[2]]) / distance
         p_OC = half_size[0] * n_O
-        gap = distance - half_size[0] - tip_radius
+        gap = distance - half_size[0] - tip_radius + max(m[_NORMAL + i], 0.0) / noise[9]
     n_W = _mv(R, (n_O[0], n_O[1], n_O[2]))
     lever = _cross(_mv(R, (p_OC[0], p_OC[1], p_OC[2])), n_W)
     H = np.zeros(ERROR_SIZE)
@@ -354,8 +358,10 @@ def load_step(memory, dt, angles, contact_torque, noise, gravity, X_PF, axis, X_
     q[:12] = angles
     q[12:19] = m[_POSE : _POSE + 7]
     R_WB, p_WB, a_W, o_W = finger_kinematics(q, X_PF, axis, X_MB)
-    _, _, r, kappa = grasp_contacts(q, R_WB, p_WB, a_W, o_W, p_TipS, box, half_size)
+    _, n_W, r, kappa = grasp_contacts(q, R_WB, p_WB, a_W, o_W, p_TipS, box, half_size)
     phi = contact_forces(kappa, contact_torque)
+    for i in range(4):  # the fingertips press against the outward normal
+        m[_NORMAL + i] = -(phi[3 * i] * n_W[i, 0] + phi[3 * i + 1] * n_W[i, 1] + phi[3 * i + 2] * n_W[i, 2])
     wrench = m[_WRENCH : _WRENCH + 6]
     wrench[:] = 0.0
     for i in range(4):
@@ -414,7 +420,7 @@ def filter_step(memory, t, angles, rates, frame, noise, dynamics, X_PF, axis, X_
             [rad/s]; frame: (15,) the camera's latest
             delivered frame (pose, the estimate recorded with it, its time [s]), or
             time −∞ for none.
-        noise: (9,) the values of :data:`NOISE`; dynamics: (12,) gravity g (3,)
+        noise: (10,) the values of :data:`NOISE`; dynamics: (12,) gravity g (3,)
             [m/s²], the object's rotational inertia about O in O (3 × 3 row-major) [kg m²].
         X_PF … half_size: :attr:`cybhand_drake.kernels.HandParameters.geometric`;
         tip_radius: ρ_t [m].

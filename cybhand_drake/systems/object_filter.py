@@ -63,7 +63,7 @@ class FilterSettings:
     """What the filter assumes, all from the scenario (see :func:`filter_settings`).
 
     Attributes:
-        noise: (9,) the values of :data:`cybhand_drake.estimation.NOISE`.
+        noise: (10,) the values of :data:`cybhand_drake.estimation.NOISE`.
         dynamics: (12,) gravity (3,) [m/s²] and the model object's rotational inertia
             about O in O, row-major [kg m²].
         memory: (MEMORY_SIZE,) the memory at the start: the planned pose at rest, no
@@ -145,12 +145,14 @@ def filter_settings(config, hand, grasp) -> FilterSettings:
         radius,
         rate_variance + 1e-12,
         config.grasp.squeeze_force,
+        hand.geometry.stiffness,
     ])  # fmt: skip
     pose = np.r_[grasp.q[hand.object_quaternion_q], grasp.q[hand.object_position_q]]
     mass = hand.object_mass
     load_cov = np.diag([(0.5 * mass) ** 2, *([(mass * radius) ** 2] * 3)])
     known = 1e-12 * np.eye(ERROR_SIZE)  # the pose and twist at the start: the planned grasp at rest
     memory = initial_memory(pose, known, np.r_[mass, 0.0, 0.0, 0.0], load_cov)
+    memory[MEMORY["normal_forces"]] = config.grasp.squeeze_force  # as the grasp was planned
     known[12:, 12:] = _offset_covariance(hand, memory, grasp.q[hand.hand_q], noise, sigma_length, sigma_offset)
     memory[MEMORY["covariance"]] = known.ravel()
     dynamics = np.r_[np.asarray(hand.gravity, float), np.ravel(hand.I_O)]
@@ -272,7 +274,7 @@ def ObjectStateFilter_(T):
             posterior = self._estimate.Eval(context)[: self._size]
             if self._steady:
                 posterior = posterior.copy()
-                posterior[MEMORY["wrench"]] = self._measured_wrench(context, posterior)
+                posterior[MEMORY["wrench"].start : MEMORY["normal_forces"].stop] = self._measured_wrench(context, posterior)
             else:
                 settings = self._settings
                 dt = context.get_time() - context.get_discrete_state(self._memory).GetAtIndex(MEMORY["time"].start)
@@ -306,7 +308,8 @@ def ObjectStateFilter_(T):
             b = m[13:19]
             x[self._pose_q] = np.concatenate([_normalised(quaternion_product(small_rotation_quaternion(b[:3]), m[0:4])), m[4:7] + b[3:]])
             contacts = hand.kinematics(x).contacts
-            gaps = ((contacts.p_WS - contacts.p_WC) * contacts.n_W).sum(axis=1) - hand.geometry.tip_radius
+            pressing = m[MEMORY["normal_forces"]]
+            gaps = ((contacts.p_WS - contacts.p_WC) * contacts.n_W).sum(axis=1) - hand.geometry.tip_radius + pressing / hand.geometry.stiffness
             _apply(m, fingertip_gain @ (-gaps))
             x[self._pose_q] = m[0:7]
             omega = hand.rolling_twist(x, self._rates.Eval(context))[3:]
@@ -328,7 +331,7 @@ def ObjectStateFilter_(T):
             return a, solve(I_W, torque)
 
         def _measured_wrench(self, context, m):
-            """(Σφ, Σ r × φ) (6,) of the measured contact torques, at the measured angles and the estimated pose."""
+            """(Σφ, Σ r × φ, the four pressing forces) (10,) of the measured contact torques, at the measured angles and the estimated pose."""
             hand = self._hand
             x = self._x.copy()
             x[hand.hand_q] = self._angles.Eval(context)
@@ -336,9 +339,9 @@ def ObjectStateFilter_(T):
             kinematics = hand.kinematics(x)
             tau = self._contact.Eval(context)
             kappa_T = kinematics.kappa.transpose(0, 2, 1)
-            phi = -block_diag_solve(kappa_T, tau.reshape(4, 3, 1)).reshape(4, 3)
-            r = kinematics.contacts.r
-            return np.concatenate([phi.sum(axis=0), sum(cross(r[i], phi[i]) for i in range(4))])
+            phi = -block_diag_solve(kappa_T, tau).reshape(4, 3)
+            r, n_W = kinematics.contacts.r, kinematics.contacts.n_W
+            return np.concatenate([phi.sum(axis=0), sum(cross(r[i], phi[i]) for i in range(4)), -(phi * n_W).sum(axis=1)])
 
         def set_initial_state(self, context, x) -> None:
             """The settings' start (the pose of plant state x, at rest), the time now."""

@@ -1,0 +1,136 @@
+"""The object-state filter and the load identification: measurement models against finite
+differences and Drake, the identification against a closed-form load, and the filter's
+consistency in the closed loop."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from cybhand_drake.config import ScenarioConfig, SensingConfig, load_scenario
+from cybhand_drake.diagram import build_closed_loop, make_hand
+from cybhand_drake.errors import ConfigError
+from cybhand_drake.estimation import MEMORY, fingertip_measurements, load_step, rotation_rate_map
+from cybhand_drake.grasp_math import grasp_map, quaternion_product, right_pseudoinverse, small_rotation_quaternion
+from cybhand_drake.scenarios import scenario_path
+from cybhand_drake.simulation import NEES_BAND, simulate
+from cybhand_drake.systems.object_filter import filter_settings
+
+#: The realistic hand, its controller believing the object-state filter and identifying the load.
+FILTERED = {"object_pose_source": "filter", "identify_object": True}
+
+
+@pytest.fixture(scope="module")
+def grasped():
+    config = dataclasses.replace(ScenarioConfig(), sensing=SensingConfig(**FILTERED, joint_angle_noise=0.002, force_noise=0.05))
+    hand, grasp = make_hand(config)
+    settings = filter_settings(config, hand, grasp)
+    return config, hand, grasp, settings
+
+
+def _displaced(memory, dx):
+    """The memory with its pose displaced by (δθ, δp) and its offset by (δb_θ, δb_p) (12,)."""
+    m = memory.copy()
+    q = quaternion_product(small_rotation_quaternion(dx[0:3]), m[0:4])
+    m[0:4] = q / np.linalg.norm(q)
+    m[4:7] += dx[3:6]
+    m[13:19] += dx[6:12]
+    return m
+
+
+def test_contact_distance_jacobian_matches_finite_differences(grasped):
+    """H of the four contact distances against central differences of the gaps, pose and offset alike."""
+    _, hand, grasp, settings = grasped
+    params = hand.parameters
+    angles = grasp.q[hand.hand_q] + np.random.default_rng(0).normal(0, 0.01, 12)
+    memory = settings.memory.copy()
+    args = (settings.noise, *params.geometric, hand.geometry.tip_radius)
+    H, gaps, variances = fingertip_measurements(memory, angles, *args)
+    columns = np.r_[0:6, 12:18]  # the error state's pose and offset entries
+    step = 1e-6
+    numeric = np.empty((4, 12))
+    for k in range(12):
+        dx = np.zeros(12)
+        dx[k] = step
+        plus = fingertip_measurements(_displaced(memory, dx), angles, *args)[1]
+        minus = fingertip_measurements(_displaced(memory, -dx), angles, *args)[1]
+        numeric[:, k] = (plus - minus) / (2 * step)
+    np.testing.assert_allclose(H[:, columns], numeric, atol=1e-6)
+    assert np.all(variances > 0)
+    # At the planned grasp the spheres touch the object.
+    assert np.max(np.abs(fingertip_measurements(memory, grasp.q[hand.hand_q], *args)[1])) < 1e-9
+
+
+def test_rolling_rate_map_matches_drake(grasped):
+    """M_ω Θ̇ of the compiled map against the rolling twist through Drake's kinematics."""
+    _, hand, grasp, settings = grasped
+    rates = np.random.default_rng(1).normal(0, 0.2, 12)
+    M = rotation_rate_map(settings.memory, grasp.q[hand.hand_q], *hand.parameters.geometric)
+    x = np.r_[grasp.q, np.zeros(hand.nv)]
+    np.testing.assert_allclose(M @ rates, hand.rolling_twist(x, rates)[3:], atol=1e-12)
+
+
+def test_load_identification_recovers_a_held_load(grasped):
+    """Contact torques of a still object of known mass and centre of mass: θ converges to them."""
+    config, hand, grasp, settings = grasped
+    params = hand.parameters
+    x = np.r_[grasp.q, np.zeros(hand.nv)]
+    kinematics = hand.kinematics(x)
+    r, kappa = kinematics.contacts.r, kinematics.kappa
+    mass, com = 0.065, np.array([0.002, -0.001, 0.0])
+    g = np.asarray(hand.gravity)
+    # The fingertips hold the weight and its moment about O, plus a squeeze in the null space of G.
+    G = grasp_map(r)
+    wrench = np.r_[-mass * g, -np.cross(com * mass, g)]
+    P = np.eye(12) - right_pseudoinverse(G) @ G
+    phi = right_pseudoinverse(G) @ wrench + P @ (-np.ravel(kinematics.contacts.n_W))
+    tau = -np.concatenate([kappa[i].T @ phi[3 * i : 3 * i + 3] for i in range(4)])  # on the fingers
+    memory = settings.memory.copy()
+    angles = grasp.q[hand.hand_q]
+    for _ in range(200):
+        memory = load_step(memory, config.control_period, angles, tau, settings.noise, g, *params.geometric)
+    load = memory[MEMORY["load"]]
+    np.testing.assert_allclose(load[0], mass, rtol=1e-3)
+    # Held against gravity, c_z makes no moment: only the horizontal components are seen.
+    np.testing.assert_allclose(load[1:3] / load[0], com[:2], atol=2e-5)
+    np.testing.assert_allclose(memory[MEMORY["wrench"]], wrench, atol=1e-9)
+
+
+def test_filter_settings_refused_where_they_cannot_hold():
+    with pytest.raises(ConfigError, match="identify_object needs"):
+        SensingConfig(identify_object=True, object_pose_source="camera")
+    with pytest.raises(ConfigError, match="identify_object must be"):
+        SensingConfig(identify_object="yes", object_pose_source="filter")
+    ScenarioConfig.from_dict({"sensing": FILTERED, "faults": [{"kind": "camera_dropout", "start": 1.0}]})
+
+
+@pytest.mark.slow
+def test_filter_is_consistent_and_identifies_the_load_in_the_realistic_loop():
+    """The realistic hand with the filter: NEES in its χ² band, the load found, the estimate better than the fused one."""
+    base = load_scenario(scenario_path("realistic"))
+    config = dataclasses.replace(base, sensing=dataclasses.replace(base.sensing, **FILTERED),
+                                 simulation=dataclasses.replace(base.simulation, duration=1.5))  # fmt: skip
+    result = simulate(build_closed_loop(config))
+    m = result.metrics
+    assert m["status"] == "ok" and m["min_active_contacts"] == 4
+    assert m["estimate_consistency"] >= 0.85, m["estimate_consistency"]
+    assert abs(m["identified_object_mass_kg"] - 0.065) < 0.05 * 0.065
+    assert abs(m["identified_object_com_m"][0] - 0.002) < 0.001
+    assert m["pose_estimate_rms_error_m"] < 2.5e-4
+    nees = result.logs["pose_estimate_nees [-]"].to_numpy()
+    assert np.all(np.isfinite(nees)) and NEES_BAND[0] < np.median(nees) < NEES_BAND[1]
+
+
+@pytest.mark.slow
+def test_steady_gain_filter_linearises():
+    """Built for linearisation the filter keeps no covariance and the loop's model is stable at rest."""
+    from cybhand_drake.analysis.linearize import build_linearization_loop, linearize
+    from cybhand_drake.analysis.stability import analyse_stability
+
+    base = load_scenario(scenario_path("realistic"))
+    config = dataclasses.replace(base, sensing=dataclasses.replace(base.sensing, **FILTERED))
+    loop = build_linearization_loop(config)
+    system = loop.diagram.GetSubsystemByName("object_filter")
+    assert system.GetOutputPort("estimate").size() == MEMORY["time"].stop + 4
+    report = analyse_stability(linearize(loop))
+    assert report.stable and report.spectral_radius_regulated < 1.0
