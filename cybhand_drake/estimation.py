@@ -30,11 +30,17 @@ noise and the controller's rotation error).
   rolling; its noise σ_i² = (σ_θ² + s²/12) ‖J_Sᵢᵀ n_i‖² from the encoders' noise σ_θ
   and step s through the centre's Jacobian J_S. For a sphere the fingertips fix the
   position only; its attitude comes from the camera.
-- **Rolling**, at every control step: the object's angular velocity that the joint
-  rates imply when the contacts do not slip (the least-squares ω of κ_i Θ̇_i =
-  v_WO + ω_WO × r_i), a measurement of ω with the measured rates' variance through that
-  map. Without it a sphere's attitude would be seen by the late camera alone, and the
-  attitude loop would close through the camera's latency.
+- **Rolling**, at every control step: the object's twist that the joint rates imply
+  when the contacts do not slip (the least-squares (ω, v) of κ_i Θ̇_i = v_WO + ω_WO ×
+  r_i), a measurement of the twist with the measured rates' variance through that map.
+  Without it a sphere's attitude would be seen by the late camera alone, and the
+  attitude loop would close through the camera's latency. The rates are the angle
+  readings' filtered differences, so what they say of v overlaps what the contact
+  distances say; counting them as independent makes the velocity's variance
+  optimistic, and the filter's errors low in the band the controller answers (without
+  them its velocity error is 8 mm/s, with errors correlated over several steps, and the
+  object shakes at that: 0.41 mm RMS on ``realistic`` against 0.14 mm with them).
+  The consistency measured over each run says what that costs.
 - **Camera**: a frame taken at t_f and delivered late is compared with the filter's
   own estimate at t_f (recorded by the camera when it took the frame), and that
   innovation corrects the current state through the current covariance (Larsen's
@@ -74,7 +80,7 @@ __all__ = [
     "fingertip_measurements",
     "initial_memory",
     "load_step",
-    "rotation_rate_map",
+    "rolling_twist_map",
     "pose_error",
 ]
 
@@ -147,7 +153,7 @@ def _predict(m, P, dt, noise, dynamics):
     g = dynamics[0:3]
     R = np.empty((3, 3))
     quaternion_rotation(m[_POSE : _POSE + 4], R)
-    I_W = R @ dynamics[3:12].reshape(3, 3) @ R.T
+    I_W = R @ dynamics[3:12].reshape(3, 3) @ R.T.copy()
     mass = m[_LOAD]
     w = m[_TWIST : _TWIST + 3].copy()
     v = m[_TWIST + 3 : _TWIST + 6].copy()
@@ -226,7 +232,7 @@ def _camera_update(m, P, frame, noise):
     _apply(m, K @ nu)
     A = np.eye(ERROR_SIZE)
     A[:, :6] -= K
-    P[:, :] = A @ P @ A.T + (K * R) @ K.T
+    P[:, :] = A @ P @ A.T.copy() + (K * R) @ K.T.copy()
 
 
 @njit(cache=True, error_model="numpy")
@@ -238,7 +244,7 @@ def _contact_row(m, i, R_WB, p_WB, a_W, o_W, noise, p_TipS, box, half_size, tip_
         less the penetration its last measured pressing force makes (whose measurement
         is then 0); its noise variance [m²]).
     """
-    p_WS = p_WB[i, 2] + R_WB[i, 2] @ p_TipS
+    p_WS = p_WB[i, 2] + np.array(_mv(R_WB[i, 2], p_TipS))
     b = m[_OFFSET : _OFFSET + 6]
     R = np.empty((3, 3))
     quaternion_rotation(_quaternion_product(_small_rotation(b[0:3]), m[_POSE : _POSE + 4]), R)
@@ -304,35 +310,38 @@ def _fingertip_update(m, P, angles, noise, X_PF, axis, X_MB, p_TipS, box, half_s
 
 
 @njit(cache=True, error_model="numpy")
-def rotation_rate_map(m, angles, X_PF, axis, X_MB, p_TipS, box, half_size):
-    """M_ω (3, 12): the rows of M = (G Gᵀ)⁻¹ G κ_h that give ω_WO from the joint rates, at the pose in memory m."""
+def rolling_twist_map(m, angles, X_PF, axis, X_MB, p_TipS, box, half_size):
+    """M (6, 12): the object's twist (ω_WO, v_WO) that joint rates imply when no contact slips, at the pose in memory m.
+
+    The rows of (G Gᵀ)⁻¹ G κ_h (:func:`cybhand_drake.kernels.object_twist_from_joints`),
+    reordered to the filter's twist order, at the measured angles.
+    """
     q = np.zeros(19)
     q[:12] = angles
     q[12:19] = m[_POSE : _POSE + 7]
     R_WB, p_WB, a_W, o_W = finger_kinematics(q, X_PF, axis, X_MB)
     _, _, r, kappa = grasp_contacts(q, R_WB, p_WB, a_W, o_W, p_TipS, box, half_size)
     G = _grasp_map(r)
-    GK = np.zeros((6, 12))
+    GK = np.zeros((6, 12))  # G κ_h, block by block
     for i in range(4):
-        GK[:, 3 * i : 3 * i + 3] = G[:, 3 * i : 3 * i + 3] @ kappa[i]
-    return _solve(G @ G.T, GK)[3:6].copy()
+        for row in range(6):
+            for j in range(3):
+                GK[row, 3 * i + j] = G[row, 3 * i] * kappa[i, 0, j] + G[row, 3 * i + 1] * kappa[i, 1, j] + G[row, 3 * i + 2] * kappa[i, 2, j]
+    M = _solve(G @ G.T.copy(), GK)  # rows (v, ω)
+    out = np.empty((6, 12))
+    out[0:3] = M[3:6]
+    out[3:6] = M[0:3]
+    return out
 
 
 @njit(cache=True, error_model="numpy")
-def _rotation_rate_update(m, P, angles, rates, noise, X_PF, axis, X_MB, p_TipS, box, half_size):
-    """The object's angular velocity that the fingertips' motion implies without slip, as a measurement of ω.
-
-    u̇ = M Θ̇ with M = (G Gᵀ)⁻¹ G κ_h (:func:`cybhand_drake.kernels.object_twist_from_joints`),
-    at the measured angles and the estimated pose; its noise M_ω Σ_Θ̇ M_ωᵀ from each
-    rate's variance. Only ω: the contact distances already hold what the rates say of v.
-    """
-    M = rotation_rate_map(m, angles, X_PF, axis, X_MB, p_TipS, box, half_size)
-    omega = M @ rates
-    S = P[6:9, 6:9] + noise[7] * (M @ M.T)
-    Kt = _solve(S, P[6:9, :].copy())
-    nu = omega - m[_TWIST : _TWIST + 3]
-    _apply(m, Kt.T @ nu)
-    P -= Kt.T @ P[6:9, :]
+def _rolling_update(m, P, angles, rates, noise, X_PF, axis, X_MB, p_TipS, box, half_size):
+    """The twist the measured joint rates imply without slip, as a measurement of (ω, v), noise M Σ_Θ̇ Mᵀ."""
+    M = rolling_twist_map(m, angles, X_PF, axis, X_MB, p_TipS, box, half_size)
+    S = P[6:12, 6:12] + noise[7] * (M @ M.T.copy())
+    K = _solve(S, P[6:12, :].copy()).T.copy()
+    _apply(m, K @ (M @ rates - m[_TWIST : _TWIST + 6]))
+    P -= K @ P[6:12, :].copy()
 
 
 @njit(cache=True, error_model="numpy")
@@ -395,14 +404,16 @@ def load_step(memory, dt, angles, contact_torque, noise, gravity, X_PF, axis, X_
         G[5, 3 * i + 0], G[5, 3 * i + 1] = -r[i, 1], r[i, 0]
     sigma2 = noise[4] ** 2 + (noise[3] * noise[8]) ** 2
     # A sum of T / h readings, each held for h: variance σ² h T per component.
-    Ry = (sigma2 * dt * T) * (G @ G.T)
+    Ry = (sigma2 * dt * T) * (G @ G.T.copy())
     theta = m[_LOAD : _LOAD + 4]
-    PL = m[_LOAD_COV : _LOAD_COV + 16].reshape(4, 4)
-    S = Phi @ PL @ Phi.T + Ry
+    PL = m[_LOAD_COV : _LOAD_COV + 16].reshape(4, 4).copy()
+    S = Phi @ PL @ Phi.T.copy() + Ry
     Kt = _solve(S, Phi @ PL)  # Kᵀ = S⁻¹ Φ P
     y = w[0:6].copy()
-    theta += Kt.T @ (y - Phi @ theta)
-    PL -= Kt.T @ (Phi @ PL)
+    K = Kt.T.copy()
+    theta += K @ (y - Phi @ theta)
+    PL -= K @ (Phi @ PL)
+    m[_LOAD_COV : _LOAD_COV + 16] = PL.ravel()
     w[0:6] = 0.0
     w[6:9] = m[_TWIST + 3 : _TWIST + 6]
     w[9] = 0.0
@@ -442,7 +453,7 @@ def filter_step(memory, t, angles, rates, frame, noise, dynamics, X_PF, axis, X_
         _camera_update(m, P, frame, noise)
         m[_FRAME_TIME] = frame[14]
     out[MEMORY_SIZE:] = _fingertip_update(m, P, angles, noise, X_PF, axis, X_MB, p_TipS, box, half_size, tip_radius)
-    _rotation_rate_update(m, P, angles, rates, noise, X_PF, axis, X_MB, p_TipS, box, half_size)
+    _rolling_update(m, P, angles, rates, noise, X_PF, axis, X_MB, p_TipS, box, half_size)
     P = 0.5 * (P + P.T)
     m[_COV:_LOAD_COV] = P.ravel()
     m[_TIME] = t

@@ -10,7 +10,7 @@ import pytest
 from cybhand_drake.config import ScenarioConfig, SensingConfig, load_scenario
 from cybhand_drake.diagram import build_closed_loop, make_hand
 from cybhand_drake.errors import ConfigError
-from cybhand_drake.estimation import MEMORY, fingertip_measurements, load_step, rotation_rate_map
+from cybhand_drake.estimation import MEMORY, fingertip_measurements, load_step, rolling_twist_map
 from cybhand_drake.grasp_math import grasp_map, quaternion_product, right_pseudoinverse, small_rotation_quaternion
 from cybhand_drake.scenarios import scenario_path
 from cybhand_drake.simulation import NEES_BAND, simulate
@@ -61,13 +61,14 @@ def test_contact_distance_jacobian_matches_finite_differences(grasped):
     assert np.max(np.abs(fingertip_measurements(memory, grasp.q[hand.hand_q], *args)[1])) < 1e-9
 
 
-def test_rolling_rate_map_matches_drake(grasped):
-    """M_ω Θ̇ of the compiled map against the rolling twist through Drake's kinematics."""
+def test_rolling_twist_map_matches_drake(grasped):
+    """M Θ̇ of the compiled map against the rolling twist through Drake's kinematics."""
     _, hand, grasp, settings = grasped
     rates = np.random.default_rng(1).normal(0, 0.2, 12)
-    M = rotation_rate_map(settings.memory, grasp.q[hand.hand_q], *hand.parameters.geometric)
+    M = rolling_twist_map(settings.memory, grasp.q[hand.hand_q], *hand.parameters.geometric)
     x = np.r_[grasp.q, np.zeros(hand.nv)]
-    np.testing.assert_allclose(M @ rates, hand.rolling_twist(x, rates)[3:], atol=1e-12)
+    u_dot = hand.rolling_twist(x, rates)  # (v_WO, ω_WO)
+    np.testing.assert_allclose(M @ rates, np.r_[u_dot[3:], u_dot[:3]], atol=1e-12)
 
 
 def test_load_identification_recovers_a_held_load(grasped):

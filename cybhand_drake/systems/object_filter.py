@@ -32,7 +32,7 @@ from cybhand_drake.estimation import (
     fingertip_measurements,
     initial_memory,
     load_step,
-    rotation_rate_map,
+    rolling_twist_map,
 )
 from cybhand_drake.grasp_math import block_diag_solve, cross, quaternion_error, quaternion_product, small_rotation_quaternion, solve
 from cybhand_drake.hand import quaternion_to_rotation
@@ -160,7 +160,7 @@ def filter_settings(config, hand, grasp) -> FilterSettings:
 
 
 def steady_state_gains(hand, settings: FilterSettings, angles, period: float, frame_period: float) -> tuple:
-    """The gains the filter reaches at rest: (K_fingertips (18, 4), K_rates (18, 3), K_camera (18, 6) or None).
+    """The gains the filter reaches at rest: (K_fingertips (18, 4), K_rolling (18, 6), K_camera (18, 6) or None).
 
     The filter is stepped for :data:`STEADY_SECONDS` with the object still and
     measurements that agree with it; the gains are read from the posterior covariance
@@ -187,8 +187,8 @@ def steady_state_gains(hand, settings: FilterSettings, angles, period: float, fr
         else:
             H, _, variances = fingertip_measurements(memory, angles, settings.noise, *geometric, tip)
             fingertip_gain = P @ H.T / variances
-            M = rotation_rate_map(memory, angles, *geometric)
-            rate_gain = P[:, 6:9] @ np.linalg.inv(settings.noise[7] * M @ M.T)
+            M = rolling_twist_map(memory, angles, *geometric)
+            rate_gain = P[:, 6:12] @ np.linalg.inv(settings.noise[7] * M @ M.T)
     return fingertip_gain, rate_gain, camera_gain
 
 
@@ -312,8 +312,8 @@ def ObjectStateFilter_(T):
             gaps = ((contacts.p_WS - contacts.p_WC) * contacts.n_W).sum(axis=1) - hand.geometry.tip_radius + pressing / hand.geometry.stiffness
             _apply(m, fingertip_gain @ (-gaps))
             x[self._pose_q] = m[0:7]
-            omega = hand.rolling_twist(x, self._rates.Eval(context))[3:]
-            _apply(m, rate_gain @ (omega - m[7:10]))
+            u_dot = hand.rolling_twist(x, self._rates.Eval(context))  # (v_WO, ω_WO)
+            _apply(m, rate_gain @ (np.concatenate([u_dot[3:], u_dot[:3]]) - m[7:13]))
             m[MEMORY["time"].start] = t
             return out
 
