@@ -363,9 +363,14 @@ def load_step(memory, dt, angles, contact_torque, noise, gravity, X_PF, axis, X_
         (MEMORY_SIZE,) the memory after the step.
     """
     m = memory.copy()
+    # At the kinematic pose: the contacts and their lever arms as the hand's own
+    # kinematics place them, so that a kinematic error common to the fingertips (the
+    # offset) does not turn the squeeze into a moment.
     q = np.zeros(19)
     q[:12] = angles
-    q[12:19] = m[_POSE : _POSE + 7]
+    b = m[_OFFSET : _OFFSET + 6]
+    q[12:16] = _quaternion_product(_small_rotation(b[0:3]), m[_POSE : _POSE + 4])
+    q[16:19] = m[_POSE + 4 : _POSE + 7] + b[3:6]
     R_WB, p_WB, a_W, o_W = finger_kinematics(q, X_PF, axis, X_MB)
     _, n_W, r, kappa = grasp_contacts(q, R_WB, p_WB, a_W, o_W, p_TipS, box, half_size)
     phi = contact_forces(kappa, contact_torque)

@@ -16,6 +16,11 @@
 #   limit, 0.3 N m, also holds); 50 Hz motors; control at 333 Hz (the Allegro
 #   controller's 3 ms loop) with one period of command delay.
 #
+# What the controller does with it (not the hand): the object-state filter
+# (object_pose_source: filter) believes the object's pose from the fingertips, the
+# rolling rates and the camera, and the object's mass and centre of mass are
+# identified in the grasp (identify_object) for Eq. 11's F_b.
+#
 # Gains: from this scenario's linearisation over a Kp × Kd grid (Ki = 2 Kp) with its
 # delays and with one control period more (benchmarks/realistic_gains.py): of the
 # pairs stable as shipped, the one closest to stable with the extra delay.
@@ -35,7 +40,8 @@ sensing:
   joint_angle_noise: 0.002
   joint_angle_resolution: 8.9e-5
   velocity_filter_hz: 20.0
-  object_pose_source: camera
+  object_pose_source: filter
+  identify_object: true
   camera_rate_hz: 100.0
   camera_latency_s: 0.02
   camera_position_noise: 0.0005

@@ -53,6 +53,13 @@ __all__ = [
 STEADY_SIZE = MEMORY["time"].stop
 #: How long the steady gains' covariance is stepped at rest [s].
 STEADY_SECONDS = 1.0
+#: The joint readings serve twice, as contact distances and, differenced, as the rolling
+#: twist, and the filter does not model the correlation: the contact distances count at
+#: half weight (their variance times this). Measured on ``realistic`` (seed 0, 5 s):
+#: both uses at full weight, pose errors 1.2 σ per axis (consistency 0.90, 0.130 mm
+#: RMS); both at half, 0.93 but a noisier velocity (0.166 mm); the distances at half,
+#: 0.94 and 0.129 mm.
+SHARED_READINGS = 2.0
 #: The identification's window [s]: long enough that the velocity change it reads
 #: (the acceleration's integral) is far above the filter's velocity noise.
 LOAD_WINDOW = 0.03
@@ -112,6 +119,7 @@ def filter_settings(config, hand, grasp) -> FilterSettings:
 
     - encoders: σ_θ² + s²/12 (the reading's noise and its rounding), and the joint
       rates' variance after the rate filter (:func:`~cybhand_drake.systems.sensing.rate_filter`);
+      the contact distances' times :data:`SHARED_READINGS`;
     - camera: σ_r, σ_p as configured;
     - force sensors: σ_f as configured (the process noise follows from it and the load's uncertainty);
     - kinematic error ρ = σ_L + σ_θ (relative link-length error, encoder zero offsets
@@ -136,7 +144,7 @@ def filter_settings(config, hand, grasp) -> FilterSettings:
     gain = (1.0 - a) / config.control_period
     rate_variance = 2.0 * gain**2 * encoder_variance / (1.0 + a) if sensing.velocity_filter_hz > 0 else 0.0
     noise = np.array([
-        encoder_variance,
+        SHARED_READINGS * encoder_variance,
         sensing.camera_orientation_noise,
         sensing.camera_position_noise,
         sigma_length + sigma_offset,
