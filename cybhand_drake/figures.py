@@ -8,6 +8,7 @@ The first four are the analogue of Fig. 4 a–d of the CYBHAND paper:
 * :func:`object_velocity_figure`: Fig. 4-d, desired and actual object velocities.
 
 and then :func:`friction_cone_figure` (contact forces against their Coulomb cones),
+:func:`object_estimate_figure` (a filtered run's estimate against the truth, its ±3σ band, its NEES and identified load),
 :func:`position_error_comparison_figure` (several runs on one plot), and
 :func:`save_figures`, which writes them all as PNG files.
 
@@ -35,6 +36,7 @@ __all__ = [
     "object_error_figure",
     "joint_torque_figure",
     "object_velocity_figure",
+    "object_estimate_figure",
     "friction_cone_figure",
     "position_error_comparison_figure",
     "save_figures",
@@ -305,13 +307,76 @@ def position_error_comparison_figure(runs: dict[str, pd.DataFrame], settle_s: fl
     return fig
 
 
-#: File name (without .png) → how to draw it from (logs, mu, settle_s).
+def object_estimate_figure(logs: pd.DataFrame, settle_s: float = 0.0) -> Figure | None:
+    """What the object-state filter believed against the truth, with its own ±3σ band; None for a run without the filter.
+
+    Four panels: the estimated position's error p̂ − p per axis [mm] and the
+    rotation's δθ (R = exp([δθ]×) R̂) per axis [mrad], each in the band ±3σ the filter
+    gave itself; the pose's NEES against its χ²(6) 95 % band; the identified mass
+    [g] (±σ) and centre of mass [mm] in O. The estimate is logged as the controller
+    read it, at its last update (up to a control period before the sample).
+    """
+    from cybhand_drake.estimation import pose_error
+    from cybhand_drake.simulation import NEES_BAND
+
+    if "pose_estimate_nees [-]" not in logs:
+        return None
+    t = _time(logs)
+    true = [_column(logs, f"quat_WO_{a} [-]") for a in "wxyz"] + [_column(logs, f"p_WO_{a} [m]") for a in AXES]
+    believed = [_column(logs, f"quat_WO_{a}_measured [-]") for a in "wxyz"] + [_column(logs, f"p_WO_{a}_measured [m]") for a in AXES]
+    true, believed = np.array(true).T, np.array(believed).T
+    # pose_error gives truth against estimate; the panels show the estimate against the truth.
+    errors = -np.array([pose_error(x[:4], x[4:], y[:4], y[4:]) for x, y in zip(true, believed)]).reshape(-1, 6)
+    fig = Figure(figsize=(11, 7), dpi=DPI, layout="constrained")
+    axes = fig.subplots(2, 2, sharex=True)
+    for ax, block, scale, name, unit, sigma in (
+        (axes[0, 0], slice(3, 6), MM_PER_M, "Position estimate p̂ − p", "[mm]", "sigma_p_WO_{} [m]"),
+        (axes[0, 1], slice(0, 3), 1e3, "Rotation estimate δθ (R̂ against R)", "[mrad]", "sigma_rotation_{} [rad]"),
+    ):
+        for k, (axis, color) in enumerate(zip(AXES, AXIS_COLORS)):
+            band = 3 * scale * _column(logs, sigma.format(f"{axis}_estimated"))
+            ax.fill_between(t, -band, band, color=color, alpha=0.12, linewidth=0)
+            ax.plot(t, scale * errors[:, block][:, k], color=color, label=axis)
+        _shade_settle(ax, settle_s)
+        ax.set_title(f"{name}, and ±3σ of the filter")
+        ax.set_ylabel(unit)
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="upper right", fontsize="small")
+    ax = axes[1, 0]
+    ax.semilogy(t, np.maximum(_column(logs, "pose_estimate_nees [-]"), 0.1), color="k", linewidth=0.6, label="NEES")
+    for bound in NEES_BAND:
+        ax.axhline(bound, color="tab:red", linestyle="--", linewidth=1)
+    _shade_settle(ax, settle_s)
+    ax.set_title("Pose NEES and its χ²(6) 95 % band")
+    ax.set_ylabel("NEES [-]")
+    ax.grid(True, which="both", alpha=0.3)
+    ax = axes[1, 1]
+    mass, sd = 1e3 * _column(logs, "object_mass_identified [kg]"), 1e3 * _column(logs, "object_mass_identified_sd [kg]")
+    ax.fill_between(t, mass - sd, mass + sd, color="k", alpha=0.15, linewidth=0)
+    ax.plot(t, mass, color="k", label="mass")
+    ax.set_ylabel("identified mass [g] (±σ)")
+    ax.set_title("Identified load")
+    twin = ax.twinx()
+    for axis, color in zip(AXES, AXIS_COLORS):
+        label = f"c_{axis}" + (" (makes no moment against gravity: unseen)" if axis == "z" else "")
+        twin.plot(t, MM_PER_M * _column(logs, f"object_com_{axis}_identified [m]"), color=color, linestyle="--", label=label)
+    twin.set_ylabel("identified centre of mass in O [mm]")
+    twin.legend(loc="lower right", fontsize="small")
+    ax.grid(True, alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("time [s]")
+    fig.suptitle("What the controller believed of the object (object-state filter)")
+    return fig
+
+
+#: File name (without .png) → how to draw it from (logs, mu, settle_s); a drawing of None is not written.
 FIGURES = {
     "fig4a_joint_displacements": lambda logs, mu, settle_s: joint_displacement_figure(logs),
     "fig4b_object_error": lambda logs, mu, settle_s: object_error_figure(logs, settle_s),
     "fig4c_joint_torques": lambda logs, mu, settle_s: joint_torque_figure(logs),
     "fig4d_object_velocity": lambda logs, mu, settle_s: object_velocity_figure(logs),
     "friction_cones": lambda logs, mu, settle_s: friction_cone_figure(logs, mu),
+    "object_estimate": lambda logs, mu, settle_s: object_estimate_figure(logs, settle_s),
 }
 
 
@@ -336,6 +401,7 @@ def save_figures(logs: pd.DataFrame, out_dir: str | Path, *, mu: float, settle_s
     if out.exists() and not out.is_dir():
         raise ResultsError(f"cannot write figures into {out}: it is a file")
     figures = {name: draw(logs, mu, settle_s) for name, draw in FIGURES.items()}  # all drawn before any is written
+    figures = {name: fig for name, fig in figures.items() if fig is not None}
     out.mkdir(exist_ok=True)
     paths = []
     for name, fig in figures.items():

@@ -271,10 +271,16 @@ def write_report(out_dir) -> dict:
     def mm(v):
         return "-" if v is None else f"{v * 1e3:.3f}"
 
+    def estimate(m):
+        """The pose estimate's error, the filter's consistency and identified mass, where the run has them."""
+        consistency, mass = m.get("estimate_consistency"), m.get("identified_object_mass_kg")
+        return [mm(m.get("pose_estimate_rms_error_m")), "-" if consistency is None else f"{consistency:.2f}",
+                "-" if mass is None else f"{mass * 1e3:.1f}"]  # fmt: skip
+
     realistic_rows = [
         [name.removeprefix("realistic_"), m["status"], mm(m["rms_position_error_m"]), mm(m["max_position_error_m"]),
          "-" if m["rms_orientation_error_rad"] is None else f"{m['rms_orientation_error_rad'] * 1e3:.2f}",
-         m["min_active_contacts"], f"{m['saturated_fraction']:.3f}", mm(m["max_slip_m"]),
+         *estimate(m), m["min_active_contacts"], f"{m['saturated_fraction']:.3f}", mm(m["max_slip_m"]),
          "-" if m["rms_internal_force_error_n"] is None else f"{m['rms_internal_force_error_n']:.3f}",
          f"{metrics[name.removeprefix('realistic_')]['rms_position_error_m'] * 1e6:.3g}" if name != "realistic_dls" else "-"]
         for name, m in realistic.items()
@@ -314,9 +320,10 @@ of the neural run in `replay.html`.
 
 The shipped `realistic` scenario (`cybhand_drake/scenarios/realistic.yaml`): the plant's
 object, friction and links differ from the controller's model, the sensors are noisy
-and late, the motors limited and lagging; errors are of the true pose.
+and late, the motors limited and lagging; errors are of the true pose. The controller
+believes the object-state filter and identifies the load (the simulated object is 65 g).
 
-{_table(["mapper", "status", "RMS position error [mm]", "max [mm]", "RMS orientation error [mrad]", "min contacts", "saturated share", "max slip [mm]", "RMS internal force error [N]", "ideal RMS [µm]"], realistic_rows)}
+{_table(["mapper", "status", "RMS position error [mm]", "max [mm]", "RMS orientation error [mrad]", "RMS estimate error [mm]", "estimate consistency", "identified mass [g]", "min contacts", "saturated share", "max slip [mm]", "RMS internal force error [N]", "ideal RMS [µm]"], realistic_rows)}
 
 Figure: `figures/position_error_realistic.png`; runs in `runs/realistic_<mapper>/`.
 

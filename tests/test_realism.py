@@ -125,7 +125,8 @@ def test_a_hold_delay_and_lag_are_in_the_loop_and_the_torque_stays_in_its_limit(
 
 def test_realistic_scenario_loads_and_differs_from_the_ideal_one():
     realistic = resolve_scenario("realistic")
-    assert realistic.uncertainty.object_mass_scale >= 1.3 and realistic.sensing.object_pose_source == "camera"
+    assert realistic.uncertainty.object_mass_scale >= 1.3 and realistic.sensing.object_pose_source == "filter"
+    assert realistic.sensing.identify_object
     assert realistic.actuation.control_period == pytest.approx(0.003) and realistic.actuation.delay_steps == 1
     assert realistic.control_steps == 3
 
@@ -148,7 +149,7 @@ def test_realistic_loop_linearises_over_its_common_period_with_its_delays_as_sta
     loop, op, model = realistic_linear
     assert model.dt == pytest.approx(0.03)  # plant 1 ms, control 3 ms, camera 10 ms
     names = model.state_labels
-    for system in ("camera", "fingertip_pose", "joint_rate_filter", "command_delay", "motor_lag"):
+    for system in ("camera", "object_filter", "joint_rate_filter", "command_delay", "motor_lag"):
         assert any(n.startswith(f"{system}[") for n in names), system
     assert analyse_stability(model).stable
 

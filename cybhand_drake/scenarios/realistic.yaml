@@ -25,9 +25,9 @@
 # delays and with one control period more (benchmarks/realistic_gains.py): of the
 # pairs stable as shipped, the one closest to stable with the extra delay.
 gains:
-  kp: 1000.0
-  kd: 100.0
-  ki: 2000.0
+  kp: 1500.0
+  kd: 150.0
+  ki: 3000.0
   force_integral_gain: 20.0
 uncertainty:
   object_mass_scale: 1.3
