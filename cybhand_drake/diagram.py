@@ -98,8 +98,10 @@ class ClosedLoop:
         perturbation: the run's random draws of the uncertainty (link-length errors,
             encoder offsets), for the record.
         loggers: name → VectorLogSink: "state", "measured_state" (what the controller
-            sees), "torque" (applied), "torque_commanded", with the object-state filter
-            "estimate" (its posterior as the controller last read it) and those of LOGGED_SIGNALS;
+            sees), "torque" (applied), "torque_commanded", with sensors "state_at_control"
+            (the true state when the controller last read its sensors), with the
+            object-state filter "estimate" (its posterior as the controller last read it),
+            and those of LOGGED_SIGNALS;
             "contacts" → the :class:`~cybhand_drake.systems.contact_sensor.ContactLog`
             (the same ``FindLog`` reading: fingertip forces, then their components).
         events: (time [s], action(root context)) the simulation runs at that time, in
@@ -311,9 +313,12 @@ def add_loggers(loop: ClosedLoop, measured, applied, commanded) -> None:
             of the applied and the commanded joint torques.
     """
     builder, config, state = loop.builder, loop.config, loop.plant.get_state_output_port()
+    estimates = {}
     if measured.get_system() is not loop.plant:  # a loop with sensors
         measured = _held(loop, "measured_state_log", measured)
-    estimates = {}
+        # The true state at the same instants, to judge the estimate by (the plant's own
+        # log, sampled after its step, is a plant step later).
+        estimates["state_at_control"] = _held(loop, "state_at_control_log", state)
     if builder.HasSubsystemNamed("object_filter"):
         estimates["estimate"] = _held(loop, "estimate_log", builder.GetSubsystemByName("object_filter").GetOutputPort("estimate"))
     outputs = {

@@ -313,30 +313,24 @@ def object_estimate_figure(logs: pd.DataFrame, settle_s: float = 0.0) -> Figure 
     Four panels: the estimated position's error p̂ − p per axis [mm] and the
     rotation's δθ (R = exp([δθ]×) R̂) per axis [mrad], each in the band ±3σ the filter
     gave itself; the pose's NEES against its χ²(6) 95 % band; the identified mass
-    [g] (±σ) and centre of mass [mm] in O. The estimate is logged as the controller
-    read it, at its last update (up to a control period before the sample).
+    [g] (±σ) and centre of mass [mm] in O. The estimate is the one the controller
+    read at its last update, against the true pose of that instant.
     """
-    from cybhand_drake.estimation import pose_error
     from cybhand_drake.simulation import NEES_BAND
 
     if "pose_estimate_nees [-]" not in logs:
         return None
     t = _time(logs)
-    true = [_column(logs, f"quat_WO_{a} [-]") for a in "wxyz"] + [_column(logs, f"p_WO_{a} [m]") for a in AXES]
-    believed = [_column(logs, f"quat_WO_{a}_measured [-]") for a in "wxyz"] + [_column(logs, f"p_WO_{a}_measured [m]") for a in AXES]
-    true, believed = np.array(true).T, np.array(believed).T
-    # pose_error gives truth against estimate; the panels show the estimate against the truth.
-    errors = -np.array([pose_error(x[:4], x[4:], y[:4], y[4:]) for x, y in zip(true, believed)]).reshape(-1, 6)
     fig = Figure(figsize=(11, 7), dpi=DPI, layout="constrained")
     axes = fig.subplots(2, 2, sharex=True)
-    for ax, block, scale, name, unit, sigma in (
-        (axes[0, 0], slice(3, 6), MM_PER_M, "Position estimate p̂ − p", "[mm]", "sigma_p_WO_{} [m]"),
-        (axes[0, 1], slice(0, 3), 1e3, "Rotation estimate δθ (R̂ against R)", "[mrad]", "sigma_rotation_{} [rad]"),
+    for ax, quantity, scale, name, unit, si in (
+        (axes[0, 0], "p_WO", MM_PER_M, "Position estimate p̂ − p", "[mm]", "m"),
+        (axes[0, 1], "rotation", 1e3, "Rotation estimate δθ (R̂ against R)", "[mrad]", "rad"),
     ):
-        for k, (axis, color) in enumerate(zip(AXES, AXIS_COLORS)):
-            band = 3 * scale * _column(logs, sigma.format(f"{axis}_estimated"))
+        for axis, color in zip(AXES, AXIS_COLORS):
+            band = 3 * scale * _column(logs, f"sigma_{quantity}_{axis}_estimated [{si}]")
             ax.fill_between(t, -band, band, color=color, alpha=0.12, linewidth=0)
-            ax.plot(t, scale * errors[:, block][:, k], color=color, label=axis)
+            ax.plot(t, scale * _column(logs, f"{quantity}_{axis}_estimate_error [{si}]"), color=color, label=axis)
         _shade_settle(ax, settle_s)
         ax.set_title(f"{name}, and ±3σ of the filter")
         ax.set_ylabel(unit)

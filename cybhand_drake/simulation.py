@@ -240,9 +240,12 @@ def logs_frame(loop: ClosedLoop, context) -> pd.DataFrame:
         columns[f"p_WO_{axis}_measured [m]"] = measured[hand.object_position_q[i]]
     for i, axis in enumerate("wxyz"):
         columns[f"quat_WO_{axis}_measured [-]"] = measured[hand.object_quaternion_q[i]]
-    columns["pose_estimate_error [m]"] = np.linalg.norm(measured[hand.object_position_q] - p, axis=0)
+    # The estimate against the true pose at the instant the controller read it.
+    truth = logs["state_at_control"].data() if "state_at_control" in logs else x
+    p_read, quat_read = truth[hand.object_position_q], truth[hand.object_quaternion_q]
+    columns["pose_estimate_error [m]"] = np.linalg.norm(measured[hand.object_position_q] - p_read, axis=0)
     if "estimate" in logs:
-        columns.update(_estimate_columns(logs["estimate"].data(), quat, p))
+        columns.update(_estimate_columns(logs["estimate"].data(), quat_read, p_read))
     forces, components = logs["contacts"].data()[:12], logs["contacts"].data()[12:]
     mu = hand.geometry.mu
     for i, finger in enumerate(FINGERS):
@@ -260,9 +263,10 @@ def logs_frame(loop: ClosedLoop, context) -> pd.DataFrame:
 
 
 def _estimate_columns(estimate: np.ndarray, quat: np.ndarray, p: np.ndarray) -> dict:
-    """Log columns of the object-state filter's posterior (columns of samples) against the true pose.
+    """Log columns of the object-state filter's posterior (columns of samples) against the true pose (quat, p) then.
 
-    The pose's standard deviations, its normalised estimation error squared (NEES) over
+    The estimate's errors (δθ of R̂ against R, p̂ − p), the pose's standard deviations,
+    its normalised estimation error squared (NEES) over
     the six pose errors (δθ, δp) of :func:`cybhand_drake.estimation.pose_error`, the
     identified load and its mass's standard deviation, and the kinematic offset b_p.
     """
@@ -273,6 +277,10 @@ def _estimate_columns(estimate: np.ndarray, quat: np.ndarray, p: np.ndarray) -> 
     nees = np.array([e @ np.linalg.solve(P, e) for e, P in zip(errors, covariance)]) if n else np.zeros(0)
     load = estimate[MEMORY["load"]]
     columns = {}
+    for i, axis in enumerate("xyz"):  # the estimate against the truth: the opposite of pose_error's
+        columns[f"rotation_{axis}_estimate_error [rad]"] = -errors[:, i] if n else np.zeros(0)
+    for i, axis in enumerate("xyz"):
+        columns[f"p_WO_{axis}_estimate_error [m]"] = -errors[:, 3 + i] if n else np.zeros(0)
     for i, axis in enumerate("xyz"):
         columns[f"sigma_rotation_{axis}_estimated [rad]"] = sigma[i]
     for i, axis in enumerate("xyz"):
@@ -383,7 +391,7 @@ def compute_metrics(logs: pd.DataFrame, loop: ClosedLoop, wall_time: float, stat
         "wall_time_s": wall_time,
         "real_time_factor": sim_time / wall_time if wall_time > 0 else None,
     }
-    metrics.update(estimate_metrics(logs, settle, loop.config.control_period))
+    metrics.update(estimate_metrics(logs, settle))
     reasons = []
     if not len(position):
         reasons.append(f"the position and orientation errors: the run ended before settle_s = {settle:g} s")
@@ -404,11 +412,11 @@ def compute_metrics(logs: pd.DataFrame, loop: ClosedLoop, wall_time: float, stat
 NEES_BAND = tuple(float(v) for v in stats.chi2.ppf([0.025, 0.975], 6))
 
 
-def estimate_metrics(logs: pd.DataFrame, settle_s: float, control_period: float) -> dict:
+def estimate_metrics(logs: pd.DataFrame, settle_s: float) -> dict:
     """How well the controller's picture of the object matched it, from ``settle_s`` [s] on.
 
-    Counted on the log samples at control updates, where the logged estimate is the
-    one the controller read at that instant (between updates it is up to a period old).
+    Each log sample holds the estimate the controller last read and the true pose at
+    that instant (:func:`~cybhand_drake.diagram.add_loggers`).
 
     Returns:
         ``pose_estimate_rms_error_m`` (the estimated position against the true one,
@@ -418,12 +426,10 @@ def estimate_metrics(logs: pd.DataFrame, settle_s: float, control_period: float)
         identified at the end: ``identified_object_mass_kg``, its standard deviation
         ``identified_object_mass_sd_kg``, ``identified_object_com_m`` (in O, m).
     """
-    t = logs["t [s]"].to_numpy()
-    steps = t / control_period
-    aligned = (np.abs(steps - np.round(steps)) < 1e-6) & (t >= settle_s)
-    metrics = {"pose_estimate_rms_error_m": rms(logs["pose_estimate_error [m]"].to_numpy()[aligned]) if aligned.any() else None}
+    settled = logs["t [s]"].to_numpy() >= settle_s
+    metrics = {"pose_estimate_rms_error_m": rms(logs["pose_estimate_error [m]"].to_numpy()[settled]) if settled.any() else None}
     if "pose_estimate_nees [-]" in logs and len(logs):
-        nees = logs["pose_estimate_nees [-]"].to_numpy()[aligned]
+        nees = logs["pose_estimate_nees [-]"].to_numpy()[settled]
         lo, hi = NEES_BAND
         metrics["estimate_consistency"] = float(np.mean((nees > lo) & (nees < hi))) if len(nees) else None
         last = logs.iloc[-1]

@@ -13,6 +13,7 @@ from cybhand_drake.errors import ConfigError
 from cybhand_drake.estimation import MEMORY, fingertip_measurements, load_step, rolling_twist_map
 from cybhand_drake.grasp_math import grasp_map, quaternion_product, right_pseudoinverse, small_rotation_quaternion
 from cybhand_drake.scenarios import scenario_path
+from cybhand_drake.figures import object_estimate_figure
 from cybhand_drake.simulation import NEES_BAND, simulate
 from cybhand_drake.systems.object_filter import filter_settings
 
@@ -124,6 +125,11 @@ def test_filter_is_consistent_and_identifies_the_load_in_the_realistic_loop():
     assert m["pose_estimate_rms_error_m"] < 2.5e-4
     nees = result.logs["pose_estimate_nees [-]"].to_numpy()
     assert np.all(np.isfinite(nees)) and NEES_BAND[0] < np.median(nees) < NEES_BAND[1]
+    # The estimate's figure: the errors the metrics count, inside the ±3σ band most of the time.
+    logs = result.logs[result.logs["t [s]"] >= config.simulation.settle_s]
+    inside = np.abs(logs["p_WO_x_estimate_error [m]"]) <= 3 * logs["sigma_p_WO_x_estimated [m]"]
+    assert inside.mean() > 0.9
+    assert object_estimate_figure(result.logs, config.simulation.settle_s) is not None
 
 
 def test_steady_gain_filter_keeps_no_covariance():

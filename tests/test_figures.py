@@ -164,7 +164,8 @@ def test_comparison_overlays_runs_with_their_rms_error(run, loop):
 def test_save_figures_writes_readable_pngs(run, tmp_path):
     logs, mu = run
     paths = figures.save_figures(logs, tmp_path / "figures", mu=mu, settle_s=SETTLE)
-    assert sorted(p.name for p in paths) == sorted(f"{name}.png" for name in figures.FIGURES)
+    # The ideal loop has no object-state filter, so no figure of its estimate.
+    assert sorted(p.name for p in paths) == sorted(f"{name}.png" for name in figures.FIGURES if name != "object_estimate")
     for path in paths:
         header = path.read_bytes()[:24]
         assert header[:8] == b"\x89PNG\r\n\x1a\n"
