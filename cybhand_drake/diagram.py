@@ -236,7 +236,6 @@ def build_closed_loop(
     B = plant.MakeActuationMatrix()[hand.hand_v, :]
     to_actuation = builder.AddNamedSystem("joint_torque_to_actuation", MatrixGain(B.T))
 
-    state = plant.get_state_output_port()
     offsets = draw_joint_offsets(config.uncertainty, config.seed)
     initial_states = {}
     measured, estimator = add_sensing(builder, config, plant, hand, grasp, offsets, initial_states, noise)
