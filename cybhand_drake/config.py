@@ -383,7 +383,7 @@ class SensingConfig:
             raise ConfigError(f"sensing.identify_object must be true or false, got {shown(self.identify_object)}")
         if self.identify_object and self.object_pose_source != "filter":
             raise ConfigError(
-                f"sensing.identify_object needs sensing.object_pose_source: filter, got {self.object_pose_source!r}"
+                f"sensing.identify_object needs sensing.object_pose_source: filter (the pose source is {self.object_pose_source!r})"
             )
         for name in ("joint_angle_noise", "joint_angle_resolution", "velocity_filter_hz", "camera_latency_s",
                      "camera_position_noise", "camera_orientation_noise", "force_noise"):  # fmt: skip
