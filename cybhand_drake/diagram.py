@@ -34,6 +34,7 @@ from pydrake.systems.primitives import LogVectorOutput, MatrixGain, Multiplexer,
 
 from cybhand_drake.config import ScenarioConfig
 from cybhand_drake.errors import ConfigError
+from cybhand_drake.estimation import LOGGED
 from cybhand_drake.grasp import Grasp, place_fingers, plan_grasp
 from cybhand_drake.hand import FINGERS, ContactGeometry, HandModel
 from cybhand_drake.models import draw_link_length_errors, make_model_plant, make_plant
@@ -100,7 +101,8 @@ class ClosedLoop:
         loggers: name → VectorLogSink: "state", "measured_state" (what the controller
             sees), "torque" (applied), "torque_commanded", with sensors "state_at_control"
             (the true state when the controller last read its sensors), with the
-            object-state filter "estimate" (its posterior as the controller last read it),
+            object-state filter "estimate" (what of its posterior :data:`~cybhand_drake.estimation.LOGGED`
+            names, as the controller last read it),
             and those of LOGGED_SIGNALS;
             "contacts" → the :class:`~cybhand_drake.systems.contact_sensor.ContactLog`
             (the same ``FindLog`` reading: fingertip forces, then their components).
@@ -319,7 +321,13 @@ def add_loggers(loop: ClosedLoop, measured, applied, commanded) -> None:
         # log, sampled after its step, is a plant step later).
         estimates["state_at_control"] = _held(loop, "state_at_control_log", state)
     if builder.HasSubsystemNamed("object_filter"):
-        estimates["estimate"] = _held(loop, "estimate_log", builder.GetSubsystemByName("object_filter").GetOutputPort("estimate"))
+        estimate = builder.GetSubsystemByName("object_filter").GetOutputPort("estimate")
+        rows = np.concatenate(list(LOGGED.values()))
+        select = np.zeros((len(rows), estimate.size()))
+        select[np.arange(len(rows)), rows] = 1.0
+        logged = builder.AddNamedSystem("estimate_logged", MatrixGain(select))
+        builder.Connect(estimate, logged.get_input_port())
+        estimates["estimate"] = _held(loop, "estimate_log", logged.get_output_port())
     outputs = {
         "state": state,
         "measured_state": measured,

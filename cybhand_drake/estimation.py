@@ -73,6 +73,8 @@ from cybhand_drake.kernels import _grasp_map, contact_forces, finger_kinematics,
 
 __all__ = [
     "ERROR_SIZE",
+    "LOGGED",
+    "LOGGED_SLICES",
     "MEMORY",
     "MEMORY_SIZE",
     "NOISE",
@@ -104,6 +106,22 @@ MEMORY_SIZE = int(_STARTS[-1])
 _POSE, _TWIST, _OFFSET, _LOAD = 0, 7, 13, 19
 _WRENCH, _NORMAL, _FRAME_TIME, _TIME, _WINDOW, _COV = 23, 29, 33, 34, 35, 45
 _LOAD_COV = _COV + ERROR_SIZE * ERROR_SIZE
+
+#: What of the memory a run logs (a selection of it, in this order): name → its indices
+#: in the memory. The pose, twist, offset and load, the pose's 6 × 6 covariance block
+#: (row-major) and the mass's variance.
+_POSE_BLOCK = (MEMORY["covariance"].start + ERROR_SIZE * np.arange(6)[:, None] + np.arange(6)).ravel()
+LOGGED = {
+    "pose": np.arange(MEMORY["pose"].start, MEMORY["pose"].stop),
+    "twist": np.arange(MEMORY["twist"].start, MEMORY["twist"].stop),
+    "offset": np.arange(MEMORY["offset"].start, MEMORY["offset"].stop),
+    "load": np.arange(MEMORY["load"].start, MEMORY["load"].stop),
+    "pose_covariance": _POSE_BLOCK,
+    "mass_variance": np.array([MEMORY["load_covariance"].start]),
+}
+#: Where each of LOGGED lies in the logged selection.
+LOGGED_SLICES = {name: slice(int(a), int(a) + len(v)) for (name, v), a in
+                 zip(LOGGED.items(), np.cumsum([0] + [len(v) for v in LOGGED.values()]))}  # fmt: skip
 
 #: The filter's noise parameters (:func:`filter_step`'s ``noise``), in order.
 NOISE = (

@@ -26,7 +26,7 @@ from cybhand_drake.atomic import replacing, write_json
 from cybhand_drake.diagram import ClosedLoop
 from cybhand_drake.errors import GraspError
 from cybhand_drake.grasp import check_reachable
-from cybhand_drake.estimation import ERROR_SIZE, MEMORY, pose_error
+from cybhand_drake.estimation import LOGGED_SLICES, pose_error
 from cybhand_drake.grasp_math import grasp_map, internal_force, null_space_projector
 from cybhand_drake.hand import FINGERS
 from cybhand_drake.systems.trajectory import desired_twist
@@ -263,7 +263,7 @@ def logs_frame(loop: ClosedLoop, context) -> pd.DataFrame:
 
 
 def _estimate_columns(estimate: np.ndarray, quat: np.ndarray, p: np.ndarray) -> dict:
-    """Log columns of the object-state filter's posterior (columns of samples) against the true pose (quat, p) then.
+    """Log columns of the object-state filter's logged posterior (:data:`~cybhand_drake.estimation.LOGGED`, columns of samples) against the true pose (quat, p) then.
 
     The estimate's errors (δθ of R̂ against R, p̂ − p), the pose's standard deviations,
     its normalised estimation error squared (NEES) over
@@ -271,11 +271,12 @@ def _estimate_columns(estimate: np.ndarray, quat: np.ndarray, p: np.ndarray) -> 
     identified load and its mass's standard deviation, and the kinematic offset b_p.
     """
     n = estimate.shape[1]
-    covariance = estimate[MEMORY["covariance"]].T.reshape(n, ERROR_SIZE, ERROR_SIZE)[:, :6, :6]
+    covariance = estimate[LOGGED_SLICES["pose_covariance"]].T.reshape(n, 6, 6)
     sigma = np.sqrt(np.maximum(np.diagonal(covariance, axis1=1, axis2=2), 0.0)).T
-    errors = np.array([pose_error(quat[:, k], p[:, k], estimate[0:4, k], estimate[4:7, k]) for k in range(n)])
+    pose = estimate[LOGGED_SLICES["pose"]]
+    errors = np.array([pose_error(quat[:, k], p[:, k], pose[0:4, k], pose[4:7, k]) for k in range(n)])
     nees = np.array([e @ np.linalg.solve(P, e) for e, P in zip(errors, covariance)]) if n else np.zeros(0)
-    load = estimate[MEMORY["load"]]
+    load = estimate[LOGGED_SLICES["load"]]
     columns = {}
     for i, axis in enumerate("xyz"):  # the estimate against the truth: the opposite of pose_error's
         columns[f"rotation_{axis}_estimate_error [rad]"] = -errors[:, i] if n else np.zeros(0)
@@ -287,11 +288,11 @@ def _estimate_columns(estimate: np.ndarray, quat: np.ndarray, p: np.ndarray) -> 
         columns[f"sigma_p_WO_{axis}_estimated [m]"] = sigma[3 + i]
     columns["pose_estimate_nees [-]"] = nees
     columns["object_mass_identified [kg]"] = load[0]
-    columns["object_mass_identified_sd [kg]"] = np.sqrt(estimate[MEMORY["load_covariance"].start])
+    columns["object_mass_identified_sd [kg]"] = np.sqrt(estimate[LOGGED_SLICES["mass_variance"].start])
     for i, axis in enumerate("xyz"):
         columns[f"object_com_{axis}_identified [m]"] = load[1 + i] / load[0]
     for i, axis in enumerate("xyz"):
-        columns[f"kinematic_offset_{axis} [m]"] = estimate[MEMORY["offset"].start + 3 + i]
+        columns[f"kinematic_offset_{axis} [m]"] = estimate[LOGGED_SLICES["offset"].start + 3 + i]
     return columns
 
 
