@@ -5,7 +5,9 @@ realistic scenario (noise off) is linearised over its common period about the gr
 held at rest, once as shipped and once with one more control period of command
 delay (the delay margin); modes slower than the analysis's ``NEUTRAL_RATE`` count as neutral. The
 chosen gains are, among the pairs stable as shipped, those stable with the extra delay whose slowest mode decays fastest; when no pair
-holds the extra delay, the one that comes closest (the slowest growth with it).
+holds the extra delay, the stable pair whose slowest mode decays fastest as shipped (the margin the loop has; the pair that
+merely comes closest with the extra delay can sit on the edge as shipped: with the object-state filter (1500, 150) decays at
+0.002 s⁻¹ and dropped 7 of 180 grasps of the robustness study's draws, light objects on low friction).
 
     python benchmarks/realistic_gains.py [--kp 500,1000,1500,2000,3000] [--kd 60,100,150,200,300] [--json bench-results/realistic_gains.json]
 """
@@ -52,7 +54,7 @@ def gain_map(kps, kds) -> dict:
     if robust:
         chosen, rule = min(robust, key=lambda r: r["rate_per_s"]), "stable with one more period of delay, fastest decay"
     elif stable:
-        chosen, rule = min(stable, key=lambda r: r["rate_with_extra_delay_per_s"]), "closest to stable with one more period of delay"
+        chosen, rule = min(stable, key=lambda r: r["rate_per_s"]), "none holds one more period of delay: the fastest decay as shipped"
     else:
         chosen, rule = None, "no pair on the grid is stable"
     return {"grid": rows, "chosen": chosen, "rule": rule}

@@ -22,12 +22,12 @@
 # identified in the grasp (identify_object) for Eq. 11's F_b.
 #
 # Gains: from this scenario's linearisation over a Kp × Kd grid (Ki = 2 Kp) with its
-# delays and with one control period more (benchmarks/realistic_gains.py): of the
-# pairs stable as shipped, the one closest to stable with the extra delay.
+# delays and with one control period more (benchmarks/realistic_gains.py): no pair
+# holds the extra delay; of those stable as shipped, the one that decays fastest.
 gains:
-  kp: 1500.0
+  kp: 1000.0
   kd: 150.0
-  ki: 3000.0
+  ki: 2000.0
   force_integral_gain: 20.0
 uncertainty:
   object_mass_scale: 1.3
