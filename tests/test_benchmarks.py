@@ -22,7 +22,8 @@ REQUIRED = [
 
 
 def test_quick_benchmark_writes_positive_finite_figures(tmp_path):
-    subprocess.run([sys.executable, str(BENCHMARKS / "bench.py"), "--quick", "--out", str(tmp_path)], check=True, timeout=120)
+    # A fresh clone compiles the kernels (numba) in the benchmark's first processes: minutes on a busy machine.
+    subprocess.run([sys.executable, str(BENCHMARKS / "bench.py"), "--quick", "--out", str(tmp_path)], check=True, timeout=360)
     result = json.loads((tmp_path / "bench.json").read_text())
     for key in REQUIRED:
         assert isinstance(result[key], float) and math.isfinite(result[key]) and result[key] > 0, key
