@@ -248,6 +248,18 @@ def test_wilson_intervals_match_the_closed_form_values(kept, runs, low, high):
     assert wilson_interval(kept, runs) == pytest.approx((low, high), abs=1e-4)
 
 
+@pytest.mark.parametrize("runs", [10, 60, 200])
+def test_every_grasp_kept_draws_its_interval(runs):
+    """All kept (or none): the bound is exactly 1 (or 0), and the figure's error bars are not negative."""
+    from cybhand_drake.studies.report import kept_rate_figure
+
+    assert wilson_interval(runs, runs)[1] == 1.0 and wilson_interval(0, runs)[0] == 0.0
+    low, high = wilson_interval(runs, runs)
+    rates = pd.DataFrame({"controller": ["analytic"], "kept_rate": [1.0], "kept_rate_low95": [low], "kept_rate_high95": [high],
+                          "runs": [runs], "ok": [runs]})  # fmt: skip
+    kept_rate_figure(rates)
+
+
 def test_sweep_report_rewrites_the_report_of_a_folder(tiny, capsys):
     _, out, _ = tiny
     (out / "report.md").unlink()

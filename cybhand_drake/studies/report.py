@@ -44,7 +44,10 @@ def wilson_interval(kept: int, runs: int, z: float = Z95) -> tuple[float, float]
     p = kept / runs
     centre = (p + z * z / (2 * runs)) / (1 + z * z / runs)
     half = z * math.sqrt(p * (1 - p) / runs + z * z / (4 * runs * runs)) / (1 + z * z / runs)
-    return max(0.0, centre - half), min(1.0, centre + half)
+    # At p = 0 or 1 a bound is exactly 0 or 1 (centre ∓ half rounds to a hair inside it).
+    low = 0.0 if kept == 0 else max(0.0, centre - half)
+    high = 1.0 if kept == runs else min(1.0, centre + half)
+    return low, high
 
 
 def kept_rates(table: pd.DataFrame, by: list[str]) -> pd.DataFrame:
