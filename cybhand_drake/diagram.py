@@ -99,8 +99,9 @@ class ClosedLoop:
         perturbation: the run's random draws of the uncertainty (link-length errors,
             encoder offsets), for the record.
         loggers: name → VectorLogSink: "state", "measured_state" (what the controller
-            sees), "torque" (applied), "torque_commanded", with sensors "state_at_control"
-            (the true state when the controller last read its sensors), with the
+            sees), "torque" (applied), "torque_commanded", with sensors "pose_at_control"
+            (the object's true pose, quaternion and p_WO, when the controller last read
+            its sensors), with the
             object-state filter "estimate" (what of its posterior :data:`~cybhand_drake.estimation.LOGGED`
             names, as the controller last read it),
             and those of LOGGED_SIGNALS;
@@ -317,9 +318,15 @@ def add_loggers(loop: ClosedLoop, measured, applied, commanded) -> None:
     estimates = {}
     if measured.get_system() is not loop.plant:  # a loop with sensors
         measured = _held(loop, "measured_state_log", measured)
-        # The true state at the same instants, to judge the estimate by (the plant's own
+        # The true pose at the same instants, to judge the estimate by (the plant's own
         # log, sampled after its step, is a plant step later).
-        estimates["state_at_control"] = _held(loop, "state_at_control_log", state)
+        hand = loop.hand
+        rows = np.r_[hand.object_quaternion_q, hand.object_position_q]
+        select = np.zeros((7, state.size()))
+        select[np.arange(7), rows] = 1.0
+        pose = builder.AddNamedSystem("pose_at_control", MatrixGain(select))
+        builder.Connect(state, pose.get_input_port())
+        estimates["pose_at_control"] = _held(loop, "pose_at_control_log", pose.get_output_port())
     if builder.HasSubsystemNamed("object_filter"):
         estimate = builder.GetSubsystemByName("object_filter").GetOutputPort("estimate")
         rows = np.concatenate(list(LOGGED.values()))

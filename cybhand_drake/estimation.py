@@ -81,6 +81,7 @@ __all__ = [
     "filter_step",
     "fingertip_measurements",
     "initial_memory",
+    "pose_covariance",
     "load_step",
     "rolling_twist_map",
     "pose_error",
@@ -108,20 +109,30 @@ _WRENCH, _NORMAL, _FRAME_TIME, _TIME, _WINDOW, _COV = 23, 29, 33, 34, 35, 45
 _LOAD_COV = _COV + ERROR_SIZE * ERROR_SIZE
 
 #: What of the memory a run logs (a selection of it, in this order): name → its indices
-#: in the memory. The pose, twist, offset and load, the pose's 6 × 6 covariance block
-#: (row-major) and the mass's variance.
-_POSE_BLOCK = (MEMORY["covariance"].start + ERROR_SIZE * np.arange(6)[:, None] + np.arange(6)).ravel()
+#: in the memory. The pose, the offset's position part, the load, the pose's 6 × 6
+#: covariance block (its upper triangle, row by row) and the mass's variance.
+_UPPER = np.triu_indices(6)
 LOGGED = {
     "pose": np.arange(MEMORY["pose"].start, MEMORY["pose"].stop),
-    "twist": np.arange(MEMORY["twist"].start, MEMORY["twist"].stop),
-    "offset": np.arange(MEMORY["offset"].start, MEMORY["offset"].stop),
+    "offset_position": np.arange(MEMORY["offset"].start + 3, MEMORY["offset"].stop),
     "load": np.arange(MEMORY["load"].start, MEMORY["load"].stop),
-    "pose_covariance": _POSE_BLOCK,
+    "pose_covariance": MEMORY["covariance"].start + ERROR_SIZE * _UPPER[0] + _UPPER[1],
     "mass_variance": np.array([MEMORY["load_covariance"].start]),
 }
 #: Where each of LOGGED lies in the logged selection.
 LOGGED_SLICES = {name: slice(int(a), int(a) + len(v)) for (name, v), a in
                  zip(LOGGED.items(), np.cumsum([0] + [len(v) for v in LOGGED.values()]))}  # fmt: skip
+
+
+def pose_covariance(logged) -> np.ndarray:
+    """(n, 6, 6) the pose covariances of logged samples (columns of a LOGGED selection, (size, n))."""
+    upper = np.asarray(logged)[LOGGED_SLICES["pose_covariance"]]
+    n = upper.shape[1]
+    out = np.zeros((n, 6, 6))
+    out[:, _UPPER[0], _UPPER[1]] = upper.T
+    out[:, _UPPER[1], _UPPER[0]] = upper.T
+    return out
+
 
 #: The filter's noise parameters (:func:`filter_step`'s ``noise``), in order.
 NOISE = (

@@ -26,7 +26,7 @@ from cybhand_drake.atomic import replacing, write_json
 from cybhand_drake.diagram import ClosedLoop
 from cybhand_drake.errors import GraspError
 from cybhand_drake.grasp import check_reachable
-from cybhand_drake.estimation import LOGGED_SLICES, pose_error
+from cybhand_drake.estimation import LOGGED_SLICES, pose_covariance, pose_error
 from cybhand_drake.grasp_math import grasp_map, internal_force, null_space_projector
 from cybhand_drake.hand import FINGERS
 from cybhand_drake.systems.trajectory import desired_twist
@@ -241,8 +241,11 @@ def logs_frame(loop: ClosedLoop, context) -> pd.DataFrame:
     for i, axis in enumerate("wxyz"):
         columns[f"quat_WO_{axis}_measured [-]"] = measured[hand.object_quaternion_q[i]]
     # The estimate against the true pose at the instant the controller read it.
-    truth = logs["state_at_control"].data() if "state_at_control" in logs else x
-    p_read, quat_read = truth[hand.object_position_q], truth[hand.object_quaternion_q]
+    if "pose_at_control" in logs:  # (quaternion, p_WO) held at the control updates
+        pose_read = logs["pose_at_control"].data()
+        quat_read, p_read = pose_read[:4], pose_read[4:7]
+    else:
+        p_read, quat_read = p, quat
     columns["pose_estimate_error [m]"] = np.linalg.norm(measured[hand.object_position_q] - p_read, axis=0)
     if "estimate" in logs:
         columns.update(_estimate_columns(logs["estimate"].data(), quat_read, p_read))
@@ -271,7 +274,7 @@ def _estimate_columns(estimate: np.ndarray, quat: np.ndarray, p: np.ndarray) -> 
     identified load and its mass's standard deviation, and the kinematic offset b_p.
     """
     n = estimate.shape[1]
-    covariance = estimate[LOGGED_SLICES["pose_covariance"]].T.reshape(n, 6, 6)
+    covariance = pose_covariance(estimate)
     sigma = np.sqrt(np.maximum(np.diagonal(covariance, axis1=1, axis2=2), 0.0)).T
     pose = estimate[LOGGED_SLICES["pose"]]
     errors = np.array([pose_error(quat[:, k], p[:, k], pose[0:4, k], pose[4:7, k]) for k in range(n)])
@@ -292,7 +295,7 @@ def _estimate_columns(estimate: np.ndarray, quat: np.ndarray, p: np.ndarray) -> 
     for i, axis in enumerate("xyz"):
         columns[f"object_com_{axis}_identified [m]"] = load[1 + i] / load[0]
     for i, axis in enumerate("xyz"):
-        columns[f"kinematic_offset_{axis} [m]"] = estimate[LOGGED_SLICES["offset"].start + 3 + i]
+        columns[f"kinematic_offset_{axis} [m]"] = estimate[LOGGED_SLICES["offset_position"].start + i]
     return columns
 
 
