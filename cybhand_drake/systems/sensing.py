@@ -11,7 +11,10 @@ from these parts (:func:`add_sensing`):
   (:func:`rate_filter`, C++), or the true rates;
 - :class:`FingertipPoseEstimator`: the object's pose and twist from the measured joint
   motion, with :class:`ObjectPoseCamera`'s late, noisy frames correcting it when the
-  scenario has a camera;
+  scenario has a camera (pose source "camera" or "fingertips");
+- or, for the pose source "filter", :class:`~cybhand_drake.systems.object_filter.ObjectStateFilter`:
+  a Kalman filter of the object's state (and load) from the fingertips, the rolling
+  rates and the camera's frames;
 - the true object pose and twist, or the true joint angles or rates, where no sensor is
   configured, selected from the plant's state by C++ gains.
 
