@@ -96,8 +96,7 @@ def _offset_covariance(hand, memory, angles, noise, sigma_length, sigma_offset) 
     """
     parameters = hand.parameters
     H, _, _ = fingertip_measurements(memory, angles, noise, *parameters.geometric, hand.geometry.tip_radius)
-    _, p_WB, a_W, o_W = finger_kinematics(angles, parameters.X_PF, parameters.axis, parameters.X_MB)
-    R_WB = finger_kinematics(angles, parameters.X_PF, parameters.axis, parameters.X_MB)[0]
+    R_WB, p_WB, a_W, o_W = finger_kinematics(angles, parameters.X_PF, parameters.axis, parameters.X_MB)
     variances = np.empty(4)
     for i in range(4):
         p_WS = p_WB[i, 2] + R_WB[i, 2] @ parameters.p_TipS
