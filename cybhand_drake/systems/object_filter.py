@@ -133,7 +133,7 @@ def filter_settings(config, hand, grasp) -> FilterSettings:
     sigma_offset = uncertainty.joint_offset_error
     half = np.asarray(hand.geometry.object_half_size, float)
     radius = float(np.max(half))
-    camera = sensing.object_pose_source == "filter" and sensing.camera_rate_hz > 0
+    camera = sensing.object_pose_source == "filter"  # the "filter" source always fuses the camera
     identify = sensing.identify_object
     from cybhand_drake.systems.sensing import filter_pole  # (sensing builds this module's filter)
 
@@ -218,9 +218,10 @@ def ObjectStateFilter_(T):
             steady: run with the constant gains of :func:`steady_state_gains` and keep
                 no covariance (for linearisation).
 
-        Input ports: ``joint_angles`` (12) [rad], ``joint_rates`` (12) [rad/s], ``object_reference`` (18: u_d, u̇_d,
-        ü_d); with a camera, ``camera_frame`` (15, :class:`~cybhand_drake.systems.sensing.ObjectPoseCamera`'s
-        ``frame``); identifying the load, ``contact_torques`` (12) [N m], the measured τ_c.
+        Input ports: ``joint_angles`` (12) [rad], ``joint_rates`` (12) [rad/s],
+        ``contact_torques`` (12) [N m] (the measured τ_c: the prediction's wrench and the
+        load's readings, used by the update only); with a camera, ``camera_frame`` (15,
+        :class:`~cybhand_drake.systems.sensing.ObjectPoseCamera`'s ``frame``).
 
         Output port ``estimate``: the posterior, laid out as
         :data:`cybhand_drake.estimation.MEMORY` (the first :data:`STEADY_SIZE` entries
@@ -247,7 +248,6 @@ def ObjectStateFilter_(T):
                 self._pose_q = np.r_[hand.object_quaternion_q, hand.object_position_q]
                 self._gains = steady_state_gains(hand, settings, np.asarray(x0, float)[hand.hand_q], period, frame_period)
             self._no_frame = np.r_[np.zeros(14), -np.inf]
-            self._period = period
             self._angles = self.DeclareVectorInputPort("joint_angles", 12)
             self._rates = self.DeclareVectorInputPort("joint_rates", 12)
             self._camera = self.DeclareVectorInputPort("camera_frame", 15) if settings.camera else None
