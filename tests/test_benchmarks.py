@@ -22,8 +22,9 @@ REQUIRED = [
 
 
 def test_quick_benchmark_writes_positive_finite_figures(tmp_path):
-    # A fresh clone compiles the kernels (numba) in the benchmark's first processes: minutes on a busy machine.
-    subprocess.run([sys.executable, str(BENCHMARKS / "bench.py"), "--quick", "--out", str(tmp_path)], check=True, timeout=360)
+    # A fresh clone compiles the kernels (numba) in the benchmark's first processes: 6 min
+    # from a cold cache on a quiet 2-core machine, more on a busy one.
+    subprocess.run([sys.executable, str(BENCHMARKS / "bench.py"), "--quick", "--out", str(tmp_path)], check=True, timeout=1200)
     result = json.loads((tmp_path / "bench.json").read_text())
     for key in REQUIRED:
         assert isinstance(result[key], float) and math.isfinite(result[key]) and result[key] > 0, key
