@@ -39,6 +39,7 @@ from cybhand_drake.grasp import SINGULAR_SIGMA, full_positions, min_singular_val
 from cybhand_drake.models import model_digest
 from cybhand_drake.npz import read_npz, write_npz
 from cybhand_drake.systems.mapper import analytic_joint_motion
+from cybhand_drake.systems.trajectory import random_direction, draw_segment, segment_offset
 
 __all__ = ["PatternSet", "generate_patterns", "load_patterns", "rotation_vector", "ARRAYS"]
 
@@ -152,31 +153,6 @@ class _Kinematics:
         return bool(min_singular_values(hand, self.context).min() >= SINGULAR_SIGMA)
 
 
-def _random_direction(rng, scale, single_axis: bool) -> np.ndarray:
-    """A unit direction in range-scaled pose space, times the range ``scale`` (6,)."""
-    if single_axis:
-        d = np.zeros(6)
-        d[rng.integers(6)] = rng.choice([-1.0, 1.0])
-    else:
-        d = rng.standard_normal(6)
-        d /= np.linalg.norm(d)
-    return d * scale
-
-
-def _trajectory(rng, config: PatternConfig, scale):
-    """Parameters and pose-offset function of one random trajectory over one period."""
-    period = float(rng.uniform(*config.period_range))
-    if rng.uniform() < config.sinusoid_fraction:
-        amplitude = rng.uniform(0.2, 1.0) * _random_direction(rng, scale, single_axis=rng.uniform() < 0.3)
-        return {"kind": "sinusoid", "amplitude": amplitude.tolist(), "period": period}, lambda t: amplitude * np.sin(
-            2 * np.pi * t / period
-        )
-    target = rng.uniform() ** (1 / 6) * _random_direction(rng, scale, single_axis=False)
-    return {"kind": "displacement", "amplitude": target.tolist(), "period": period}, lambda t: target * (
-        1 - np.cos(2 * np.pi * t / period)
-    ) / 2
-
-
 def _rollout(kin: _Kinematics, offset, period: float, dt: float):
     """Drive the hand along rest + offset(t) by the inverse Jacobian; rows or None if it fails."""
     steps = int(round(period / dt))
@@ -198,13 +174,13 @@ def _rollout(kin: _Kinematics, offset, period: float, dt: float):
 
 def _configuration(kin: _Kinematics, rng, config: PatternConfig, scale):
     """One sampled grasp configuration and a random small motion; None if unreachable."""
-    u = kin.rest + rng.uniform() ** (1 / 6) * _random_direction(rng, scale, single_axis=False)
+    u = kin.rest + rng.uniform() ** (1 / 6) * random_direction(rng, scale, single_axis=False)
     try:
         theta = solve_fingers(kin.hand, kin.context, _pose(u), kin.grasp.p_OS, kin.grasp.q_hand)
     except GraspError:
         return None
     # Steps as large as the fastest trajectory's: 2π (range) / (shortest period) · Δt.
-    du = rng.uniform() * 2 * np.pi * config.time_step / config.period_range[0] * _random_direction(rng, scale, False)
+    du = rng.uniform() * 2 * np.pi * config.time_step / config.period_range[0] * random_direction(rng, scale, False)
     dtheta = kin.joint_map(theta, u) @ du
     return {"theta": theta, "u": u, "du": du, "dtheta_prev": dtheta, "dtheta": dtheta}
 
@@ -225,7 +201,8 @@ def _make(task):
     rng = np.random.default_rng([seed, 0 if kind == "trajectory" else 1, index])
     if kind == "configuration":
         return kind, None, _configuration(kin, rng, config, scale)
-    params, offset = _trajectory(rng, config, scale)
+    params = draw_segment(rng, scale, config.period_range, config.sinusoid_fraction)
+    offset = lambda t: segment_offset(params["kind"], params["amplitude"], params["period"], t)[0]  # noqa: E731
     return kind, params, _rollout(kin, offset, params["period"], config.time_step)
 
 

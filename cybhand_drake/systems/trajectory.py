@@ -36,6 +36,10 @@ __all__ = [
     "REFERENCE",
     "SinusoidReference",
     "TrajectoryReference",
+    "ExplorationReference",
+    "segment_offset",
+    "draw_segment",
+    "random_direction",
     "ObjectTrajectorySource",
     "ObjectTrajectorySource_",
     "sinusoid_source",
@@ -101,6 +105,87 @@ class TrajectoryReference:
     def __call__(self, t: float):
         """(u, u̇, ü), each (6,), at time t [s]."""
         return self.trajectory.value(t)[:, 0], self._dot.value(t)[:, 0], self._ddot.value(t)[:, 0]
+
+
+def segment_offset(kind: str, amplitude, period: float, t: float):
+    """(δu, δu̇, δü), each (6,), of one exploration segment at time t ∈ [0, T] of it.
+
+    A "sinusoid" is a sin(2π t / T); a "displacement" goes to a and back,
+    a (1 − cos(2π t / T)) / 2. Both are zero at t = 0 and t = T; the displacement's rate
+    is zero there too, the sinusoid's is 2π a / T (a step, as the paper's sinusoid has
+    at its start).
+
+    Args:
+        kind: "sinusoid" or "displacement"; amplitude: a (6,) [m, rad]; period: T [s].
+    """
+    a, w = np.asarray(amplitude, float), 2 * np.pi / period
+    phase = 2 * np.pi * t / period
+    s, c = np.sin(phase), np.cos(phase)
+    if kind == "sinusoid":
+        return s * a, (c * w) * a, (-s * w * w) * a
+    return (0.5 * (1 - c)) * a, (0.5 * s * w) * a, (0.5 * c * w * w) * a
+
+
+def draw_segment(rng, scale, period_range, sinusoid_fraction: float) -> dict:
+    """One random segment {"kind", "amplitude" (6,), "period" [s]} inside a range.
+
+    A sinusoid (share ``sinusoid_fraction``) on a random direction, a third of them
+    on a single axis, of 0.2–1 times the range; else a displacement to a random pose
+    in the range (uniform in its volume).
+
+    Args:
+        rng: a numpy Generator; scale: (6,) the range on each pose coordinate [m, rad];
+        period_range: (shortest, longest) period [s].
+    """
+    period = float(rng.uniform(*period_range))
+    if rng.uniform() < sinusoid_fraction:
+        amplitude = rng.uniform(0.2, 1.0) * random_direction(rng, scale, single_axis=rng.uniform() < 0.3)
+        return {"kind": "sinusoid", "amplitude": amplitude.tolist(), "period": period}
+    target = rng.uniform() ** (1 / 6) * random_direction(rng, scale, single_axis=False)
+    return {"kind": "displacement", "amplitude": target.tolist(), "period": period}
+
+
+def random_direction(rng, scale, single_axis: bool) -> np.ndarray:
+    """A unit direction in range-scaled pose space, times the range ``scale`` (6,)."""
+    if single_axis:
+        d = np.zeros(6)
+        d[rng.integers(6)] = rng.choice([-1.0, 1.0])
+    else:
+        d = rng.standard_normal(6)
+        d /= np.linalg.norm(d)
+    return d * scale
+
+
+class ExplorationReference:
+    """Exploration about a rest pose: random segments back to back, each a sinusoid or a displacement.
+
+    The segments are drawn as the training patterns' trajectories are
+    (:func:`draw_segment`): each returns to the rest
+    pose at its end. After the last segment the pose stays at rest.
+
+    Attributes:
+        offset: u_0 (6,), the rest pose [m, rad].
+        segments: ({"kind", "amplitude" (6,), "period" [s]}, …) in time order.
+    """
+
+    def __init__(self, offset, segments):
+        self.offset = np.asarray(offset, float)
+        self.segments = [dict(s) for s in segments]
+        self._starts = np.cumsum([0.0] + [s["period"] for s in self.segments])
+
+    @property
+    def duration(self) -> float:
+        """Time the segments take [s]."""
+        return float(self._starts[-1])
+
+    def __call__(self, t: float):
+        """(u, u̇, ü), each (6,), at time t [s]."""
+        k = int(np.searchsorted(self._starts, t, side="right")) - 1
+        if k < 0 or k >= len(self.segments):
+            return self.offset.copy(), np.zeros(6), np.zeros(6)
+        segment = self.segments[k]
+        du, du_dot, du_ddot = segment_offset(segment["kind"], segment["amplitude"], segment["period"], t - self._starts[k])
+        return self.offset + du, du_dot, du_ddot
 
 
 @TemplateSystem.define("ObjectTrajectorySource_", T_list=SCALARS)
