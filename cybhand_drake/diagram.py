@@ -109,6 +109,8 @@ class ClosedLoop:
             (the same ``FindLog`` reading: fingertip forces, then their components).
         events: (time [s], action(root context)) the simulation runs at that time, in
             time order (the scenario's mass changes).
+        columns: logger name → column names, for the signals a script logs itself
+            (:meth:`log_port`); the logs table has them after its own.
     """
 
     config: ScenarioConfig
@@ -129,7 +131,28 @@ class ClosedLoop:
     perturbation: dict = field(default_factory=dict)
     loggers: dict[str, VectorLogSink] = field(default_factory=dict)
     events: list = field(default_factory=list)
+    columns: dict[str, list[str]] = field(default_factory=dict)
     diagram: Diagram | None = None
+
+    def log_port(self, name: str, port, columns: list[str]) -> VectorLogSink:
+        """Log an output port at the scenario's log period, as columns of the logs table.
+
+        Args:
+            name: the logger's name (not one of ``loggers``'); port: a vector output port
+                of a system in ``builder``; columns: one "name [unit]" per element.
+
+        Raises:
+            ConfigError: the loop is built, the name is taken, or the columns do not match the port.
+        """
+        if self.builder is None:
+            raise ConfigError("the loop is already built: make it with build_closed_loop(config, build=False)")
+        if name in self.loggers:
+            raise ConfigError(f"the loop already logs {name!r}")
+        if len(columns) != port.size():
+            raise ConfigError(f"{name}: {len(columns)} column names for a port of size {port.size()}")
+        self.loggers[name] = LogVectorOutput(port, self.builder, self.config.simulation.log_period)
+        self.columns[name] = list(columns)
+        return self.loggers[name]
 
     def build(self) -> "ClosedLoop":
         """Finish the diagram (after any additions a script made to ``builder``)."""

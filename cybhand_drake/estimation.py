@@ -273,7 +273,7 @@ def _contact_row(m, i, R_WB, p_WB, a_W, o_W, noise, p_TipS, box, half_size, tip_
         less the penetration its last measured pressing force makes (whose measurement
         is then 0); its noise variance [m²]).
     """
-    p_WS = p_WB[i, 2] + np.array(_mv(R_WB[i, 2], p_TipS))
+    p_WS = p_WB[i, 2] + np.array(_mv(R_WB[i, 2], p_TipS[i]))
     b = m[_OFFSET : _OFFSET + 6]
     R = np.empty((3, 3))
     quaternion_rotation(_quaternion_product(_small_rotation(b[0:3]), m[_POSE : _POSE + 4]), R)

@@ -105,7 +105,7 @@ def solve_fingers(hand: HandModel, context, X_WO: RigidTransform, p_OS, q_guess,
         for _ in range(max_iter):
             positions[hand.hand_q] = q
             plant.SetPositions(context, positions)
-            err = target - plant.CalcPointsPositions(context, frame, hand.geometry.p_TipS, hand.world_frame)[:, 0]
+            err = target - plant.CalcPointsPositions(context, frame, hand.geometry.p_TipS[i], hand.world_frame)[:, 0]
             if np.linalg.norm(err) < tol:
                 break
             J = hand.finger_jacobians(context, _sphere_centres(hand))[i]
@@ -160,7 +160,7 @@ def min_singular_values(hand: HandModel, context) -> np.ndarray:
 
 def _sphere_centres(hand: HandModel) -> np.ndarray:
     """(4, 3) fingertip sphere centres S_i in their distal-link frames [m]."""
-    return np.tile(hand.geometry.p_TipS, (4, 1))
+    return hand.geometry.p_TipS
 
 
 def place_fingers(plant, scene_graph, grasp: Grasp, tol: float = 1e-10, max_iter: int = 50) -> np.ndarray:

@@ -39,7 +39,7 @@ class ContactGeometry:
 
     Attributes:
         tip_radius: ρ, radius of every fingertip sphere [m].
-        p_TipS: (3,) centre of the fingertip sphere in its distal-link frame [m].
+        p_TipS: (4, 3) centre of each finger's fingertip sphere in its distal-link frame [m].
         object_shape: "sphere" or "box".
         object_half_size: (3,) half extents of the object (for a sphere, its radius on each axis) [m].
         mu: Coulomb friction coefficient of a fingertip–object pair, combined as Drake does.
@@ -77,9 +77,9 @@ class ContactGeometry:
             if not isinstance(shape, Sphere):
                 raise ModelError(f"fingertip of {finger} must be a sphere, got {type(shape).__name__}")
             tips.append((shape.radius(), inspector.GetPoseInFrame(gid).translation(), gid))
-        radius, p_TipS, tip_gid = tips[0]
-        if any(abs(r - radius) > 1e-12 or np.linalg.norm(p - p_TipS) > 1e-12 for r, p, _ in tips):
-            raise ModelError("the four fingertip spheres must be identical")
+        radius, _, tip_gid = tips[0]
+        if any(abs(r - radius) > 1e-12 for r, _, _ in tips):
+            raise ModelError("the four fingertip spheres must have one radius")
 
         obj_body = object_body(plant)
         if np.linalg.norm(obj_body.default_spatial_inertia().get_com()) > 1e-9:
@@ -108,7 +108,7 @@ class ContactGeometry:
             k.append(props.GetProperty("material", "point_contact_stiffness"))
         return cls(
             tip_radius=radius,
-            p_TipS=np.asarray(p_TipS),
+            p_TipS=np.array([p for _, p, _ in tips]),
             object_shape=kind,
             object_half_size=half,
             mu=2 * mu[0] * mu[1] / (mu[0] + mu[1]),
@@ -336,7 +336,7 @@ class HandModel:
         poses = np.array([self.plant.EvalBodyPoseInWorld(context, body).GetAsMatrix4() for body in self._pose_bodies])
         R_WO, p_WO = poses[0, :3, :3], poses[0, :3, 3]
         R_WTip, p_WTip = poses[1:, :3, :3], poses[1:, :3, 3]
-        p_WS = p_WTip + R_WTip @ self.geometry.p_TipS
+        p_WS = p_WTip + (R_WTip @ self.geometry.p_TipS[:, :, None])[:, :, 0]
         p_OC, n_O = self.geometry.surface_point((p_WS - p_WO) @ R_WO)
         p_WC = p_WO + p_OC @ R_WO.T
         p_TipC = (R_WTip.transpose(0, 2, 1) @ (p_WC - p_WTip)[:, :, None])[:, :, 0]

@@ -82,7 +82,7 @@ class HandParameters:
             (the palm is welded to the world), in the previous link's frame after it [m].
         axis: (4, 3, 3) joint axes, in F (= in M) [-].
         X_MB: (4, 3, 4, 4) pose of each link's body frame in its joint's child frame M [m].
-        p_TipS: (3,) fingertip sphere centre in the distal-link frame [m].
+        p_TipS: (4, 3) each finger's fingertip sphere centre in its distal-link frame [m].
         box: whether the object is a box (else a sphere); half_size: (3,) its half extents [m].
         mass: (4, 3) link masses [kg]; com: (4, 3, 3) centres of mass in B [m];
         inertia: (4, 3, 3, 3) rotational inertias about the centre of mass, in B [kg m²].
@@ -151,7 +151,7 @@ class HandParameters:
             X_PF=stack(X_PF, (4, 3, 4, 4)),
             axis=stack(axis, (4, 3, 3)),
             X_MB=stack(X_MB, (4, 3, 4, 4)),
-            p_TipS=stack(geometry.p_TipS, (3,)),
+            p_TipS=stack(geometry.p_TipS, (4, 3)),
             box=geometry.object_shape == "box",
             half_size=stack(geometry.object_half_size, (3,)),
             mass=stack(mass, (4, 3)),
@@ -357,7 +357,7 @@ def grasp_contacts(q, R_WB, p_WB, a_W, o_W, p_TipS, box, half_size):
     Args:
         q: plant positions; the object's quaternion and position are read from them.
         R_WB, p_WB, a_W, o_W: :func:`finger_kinematics` of q.
-        p_TipS: (3,) sphere centre in the distal-link frame [m].
+        p_TipS: (4, 3) each finger's sphere centre in its distal-link frame [m].
         box: False for a spherical object (radius half_size[0]), True for a box.
         half_size: (3,) the object's half extents [m].
 
@@ -373,7 +373,7 @@ def grasp_contacts(q, R_WB, p_WB, a_W, o_W, p_TipS, box, half_size):
     r = np.empty((4, 3))
     kappa = np.empty((4, 3, 3))
     for i in range(4):
-        p_WS = _add(_t(p_WB[i, 2]), _mv(R_WB[i, 2], p_TipS))
+        p_WS = _add(_t(p_WB[i, 2]), _mv(R_WB[i, 2], p_TipS[i]))
         p_OS = _mtv(R_WO, _sub(p_WS, p_WO))
         if box:
             p_OC = (

@@ -183,7 +183,8 @@ def logs_frame(loop: ClosedLoop, context) -> pd.DataFrame:
 
     Columns: time; object position, quaternion and roll-pitch-yaw; desired pose;
     position and orientation errors; object twist; joint angles, rates and torques;
-    per-finger contact force (in W), pressing and tangential force, friction ratio.
+    per-finger contact force (in W), pressing and tangential force, friction ratio;
+    then the signals a script logged (:meth:`~cybhand_drake.diagram.ClosedLoop.log_port`).
     A step that failed part-way can leave some loggers one sample ahead of the
     others; the table ends at the last sample they all have.
     """
@@ -262,6 +263,8 @@ def logs_frame(loop: ClosedLoop, context) -> pd.DataFrame:
         with np.errstate(divide="ignore", invalid="ignore"):
             columns[f"friction_ratio_{name} [-]"] = np.where(normal > CONTACT_THRESHOLD, tangential / (mu * normal), np.nan)
     columns["internal_force_error [N]"] = _internal_force_error(loop, x, forces)
+    for name, names in loop.columns.items():
+        columns.update(zip(names, logs[name].data()))
     return pd.DataFrame(columns)
 
 

@@ -99,7 +99,7 @@ def _offset_covariance(hand, memory, angles, noise, sigma_length, sigma_offset) 
     R_WB, p_WB, a_W, o_W = finger_kinematics(angles, parameters.X_PF, parameters.axis, parameters.X_MB)
     variances = np.empty(4)
     for i in range(4):
-        p_WS = p_WB[i, 2] + R_WB[i, 2] @ parameters.p_TipS
+        p_WS = p_WB[i, 2] + R_WB[i, 2] @ parameters.p_TipS[i]
         links = [o_W[i, 2] - o_W[i, 1], p_WS - o_W[i, 2]]
         J = np.column_stack([np.cross(a_W[i, j], p_WS - o_W[i, j]) for j in range(3)])
         cov = sigma_length**2 * sum(np.outer(l, l) for l in links) + sigma_offset**2 * J @ J.T
