@@ -95,6 +95,8 @@ def _scenario(args) -> ScenarioConfig:
         base["controller"] = args.controller
     if args.checkpoint is not None:
         base["checkpoint"] = args.checkpoint
+    if getattr(args, "calibration", None) is not None:
+        base["calibration"] = args.calibration
     overrides = {
         ("trajectory", "amplitude"): args.amplitude,
         ("trajectory", "period"): args.period,
@@ -148,6 +150,39 @@ def _simulate(args) -> int:
     if args.stop.signum is not None:
         return EXIT_SIGNAL_BASE + args.stop.signum
     return EXIT_FAILED_RUN if result.status != "ok" else 0
+
+
+def _collect(args) -> int:
+    from cybhand_drake.calibration import collect
+
+    config = _scenario(args)
+
+    def progress(t, end):
+        args.stop.check()
+        if not args.quiet and int(t * 100) % 100 == 0:
+            print(f"collecting {t:6.2f} / {end:.2f} s", file=sys.stderr, flush=True)
+
+    with args.stop.deferred():
+        result = collect(config, args.duration, args.seed, args.out, progress=progress)
+    print(json.dumps({"status": result.status, "samples": len(result.logs), "out": str(args.out)}))
+    if result.status != "ok":
+        print(f"cybhand: {result.status}: {result.message} (what was collected is in {args.out})", file=sys.stderr)
+    if args.stop.signum is not None:
+        return EXIT_SIGNAL_BASE + args.stop.signum
+    return EXIT_FAILED_RUN if result.status != "ok" else 0
+
+
+def _calibrate(args) -> int:
+    from cybhand_drake.calibration import calibrate, comparison_table
+
+    calibration = calibrate(args.dir)
+    out = calibration.save(args.out or Path(args.dir) / "calibration.yaml")
+    rms = ", ".join(f"{1e3 * r:.3f}" for r in calibration.residual_rms_m)
+    print(f"calibrated from {calibration.frames} camera frames; residual RMS per finger {rms} mm; written to {out}")
+    table = comparison_table(calibration, args.dir)
+    if table is not None:
+        print(table)
+    return 0
 
 
 def _pattern_config(args) -> PatternConfig:
@@ -292,6 +327,7 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--config", help="scenario YAML/JSON file (command-line options override it)")
     sim.add_argument("--controller", choices=CONTROLLERS, help="inverse-Jacobian mapper (default analytic)")
     sim.add_argument("--checkpoint", help="network checkpoint of the neural controller (default: the shipped one)")
+    sim.add_argument("--calibration", help="a kinematic calibration (cybhand calibrate) for the controller's model")
     sim.add_argument(
         "--amplitude",
         nargs=6,
@@ -372,6 +408,21 @@ def _parser() -> argparse.ArgumentParser:
     sweep_report = commands.add_parser("sweep-report", help="summary, figures and report.md of a study's folder")
     sweep_report.add_argument("dir", help="the folder a cybhand sweep wrote")
     sweep_report.set_defaults(run=_sweep_report)
+
+    col = commands.add_parser("collect", help="run the hand through exploration motions and log what its sensors give")
+    col.add_argument("--scenario", help="a shipped scenario (cybhand scenarios) or a scenario file (its seed draws the hand)")
+    col.add_argument("--config", help="scenario YAML/JSON file")
+    col.add_argument("--duration", type=float, default=60.0, help="seconds of exploration (default 60)")
+    col.add_argument("--seed", type=int, default=0, help="seed of the exploration motions (default 0)")
+    col.add_argument("--out", required=True, help="folder for sensors.parquet, truth.parquet, truth.json, collect.json")
+    col.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    col.set_defaults(run=_collect, controller=None, checkpoint=None, amplitude=None, period=None, object=None,
+                     time_step=None, kp=None, kd=None, ki=None)  # fmt: skip
+
+    cal = commands.add_parser("calibrate", help="identify link lengths and encoder offsets from a collect folder")
+    cal.add_argument("dir", help="the folder cybhand collect wrote (its truth files are not read)")
+    cal.add_argument("--out", help="calibration YAML (default DIR/calibration.yaml)")
+    cal.set_defaults(run=_calibrate)
 
     scen = commands.add_parser("scenarios", help="list the shipped scenarios")
     scen.set_defaults(run=_scenarios)

@@ -522,12 +522,16 @@ class ScenarioConfig(_Serialisable):
             trained network, see :mod:`cybhand_drake.learning.network`).
         checkpoint: the network checkpoint of the "neural" controller; None for the
             one the package ships.
+        calibration: a kinematic calibration of the hand (``cybhand calibrate``'s YAML,
+            :mod:`cybhand_drake.calibration`): the controller's model takes its link
+            lengths, and its encoder readings its zero offsets; None: the SDF's model.
         faults: what goes wrong during the run (:class:`FaultConfig`); none by default.
         seed: seed for every random draw the scenario makes.
     """
 
     controller: str = "analytic"
     checkpoint: str | None = None
+    calibration: str | None = None
     plant: PlantConfig = field(default_factory=PlantConfig)
     grasp: GraspConfig = field(default_factory=GraspConfig)
     gains: GainsConfig = field(default_factory=GainsConfig)
@@ -543,6 +547,8 @@ class ScenarioConfig(_Serialisable):
         _choice("controller", self.controller, CONTROLLERS)
         if self.checkpoint is not None and (not isinstance(self.checkpoint, str) or not self.checkpoint or "\0" in self.checkpoint):
             raise ConfigError(f"checkpoint must be a file path or null, got {shown(self.checkpoint)}")
+        if self.calibration is not None and (not isinstance(self.calibration, str) or not self.calibration or "\0" in self.calibration):
+            raise ConfigError(f"calibration must be a file path or null, got {shown(self.calibration)}")
         _count("seed", self.seed, 0, SEED_LIMIT - 1)
         for name, section in _SECTIONS.items():
             if not isinstance(getattr(self, name), section):
@@ -782,11 +788,47 @@ def read_yaml(path: str | Path, what: str):
         raise ConfigError(f"{what} {path} is not valid YAML/JSON: {first}") from None
 
 
+#: How many scenario files a chain of ``base:`` keys may pass through.
+BASE_DEPTH = 8
+
+
 def load_scenario(path: str | Path) -> ScenarioConfig:
     """Read a scenario from a YAML or JSON file.
 
+    A file may name another scenario as ``base: NAME_OR_FILE`` (a shipped name, or a
+    path relative to the file's folder): its own settings then go over the base's,
+    section by section (a list, such as ``faults``, replaces the base's whole).
+
     Raises:
-        ConfigError: the file is missing, unparsable, or holds invalid values.
+        ConfigError: the file is missing, unparsable, or holds invalid values, or its
+            bases are missing or go round in a circle.
     """
+    return ScenarioConfig.from_dict(_scenario_data(Path(path), ()))
+
+
+def _scenario_data(path: Path, chain: tuple) -> dict:
     data = read_yaml(path, "config file")
-    return ScenarioConfig.from_dict({} if data is None else data)
+    data = {} if data is None else data
+    if not isinstance(data, dict) or "base" not in data:
+        return data
+    data = dict(data)
+    base = data.pop("base")
+    if not isinstance(base, str) or not base or "\0" in base:
+        raise ConfigError(f"{path}: base must be a scenario name or file, got {shown(base)}")
+    from cybhand_drake.scenarios import scenario_path  # the shipped names live there
+
+    relative = path.parent / base
+    base_path = relative if relative.suffix in (".yaml", ".yml", ".json") and relative.is_file() else scenario_path(base)
+    if len(chain) >= BASE_DEPTH or base_path.resolve() in chain:
+        raise ConfigError(f"{path}: its bases go round in a circle or deeper than {BASE_DEPTH} files")
+    return _merged(_scenario_data(base_path, chain + (path.resolve(),)), data)
+
+
+def _merged(base, over):
+    """``over``'s settings over ``base``'s, dictionaries merged key by key."""
+    if not isinstance(base, dict) or not isinstance(over, dict):
+        return over
+    out = dict(base)
+    for key, value in over.items():
+        out[key] = _merged(base.get(key), value)
+    return out

@@ -32,6 +32,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput, MatrixGain, Multiplexer, VectorLogSink, ZeroOrderHold
 
+from cybhand_drake.calibration import load_calibration, model_uncertainty
 from cybhand_drake.config import ScenarioConfig
 from cybhand_drake.errors import ConfigError
 from cybhand_drake.estimation import LOGGED
@@ -191,17 +192,24 @@ class ClosedLoop:
 def make_hand(config: ScenarioConfig, plant=None, scene_graph=None) -> tuple[HandModel, Grasp]:
     """The controller's hand model and the initial grasp of a scenario.
 
+    The model is the SDF's, or with the scenario's ``calibration`` the SDF with the
+    identified link lengths.
+
     Args:
         plant, scene_graph: the simulated plant whose SceneGraph holds the contact
-            geometry; default: a plant made for this purpose alone.
+            geometry (when the model is the SDF's); default: a plant made for this purpose alone.
 
     Raises:
         ModelError, GraspError: the models cannot be loaded or the grasp is unreachable.
     """
+    change = None
+    if config.calibration is not None:  # the model is the calibrated hand, whatever the simulated one is
+        change = model_uncertainty(load_calibration(config.calibration, config.grasp.object))
+        plant = None
     if plant is None:
-        plant, scene_graph = make_plant(config.plant, config.grasp.object, DiagramBuilder())
+        plant, scene_graph = make_plant(config.plant, config.grasp.object, DiagramBuilder(), change)
     geometry = ContactGeometry.from_scene(plant, scene_graph)
-    model_plant = make_model_plant(config.grasp.object)
+    model_plant = make_model_plant(config.grasp.object, change)
     hand = HandModel(model_plant, geometry)
     return hand, plan_grasp(hand, model_plant.CreateDefaultContext(), config.grasp)
 
@@ -243,8 +251,8 @@ def build_closed_loop(
     """
     builder = DiagramBuilder()
     plant, scene_graph = make_plant(config.plant, config.grasp.object, builder, config.uncertainty, config.seed)
-    perturbed = config.uncertainty.plant_differs
-    # The controller's model is always the nominal SDF, whatever the simulated plant is.
+    perturbed = config.uncertainty.plant_differs or config.calibration is not None
+    # The controller's model is the nominal SDF (or a calibration's), whatever the simulated plant is.
     hand, grasp = make_hand(config) if perturbed else make_hand(config, plant, scene_graph)
     initial_q = place_fingers(plant, scene_graph, grasp) if perturbed else grasp.q
 

@@ -266,13 +266,21 @@ def _perturb_object(obj: ET.Element, uncertainty: UncertaintyConfig) -> None:
     _set_numbers(pose, values)
 
 
-def make_model_plant(object_name: str) -> MultibodyPlant:
+def make_model_plant(object_name: str, change: UncertaintyConfig | None = None) -> MultibodyPlant:
     """The controller's own model of hand and object: the same SDF, continuous, no geometry.
 
     The controller and the mapper compute kinematics and dynamics on this plant, never
     on the simulated one; its state has the same layout as the simulated plant's.
+
+    Args:
+        change: the SDF changed so (:func:`perturbed_models`; a calibration's link
+            lengths, :func:`~cybhand_drake.calibration.model_uncertainty`); default: as it is.
     """
     plant = MultibodyPlant(0.0)
-    add_scene(plant, object_name)
+    if change is None or not change.plant_differs:
+        add_scene(plant, object_name)
+    else:
+        with perturbed_models(change, object_name) as (package_dir, object_file):
+            add_scene(plant, object_name, package_dir, object_file)
     plant.Finalize()
     return plant

@@ -6,7 +6,8 @@ itself and none of these systems is in the loop. Otherwise
 the mapper read, in the plant's own layout (q_h, quaternion, p_WO, Θ̇_h, ω_WO, v_WO),
 from these parts (:func:`add_sensing`):
 
-- :class:`Encoders`: Θ_h + zero offset + white noise, rounded to the encoder step; the
+- :class:`Encoders`: Θ_h + zero offset + white noise, rounded to the encoder step, less
+  a calibration's identified offsets when the scenario has one; the
   joint rates as the readings' finite differences through a first-order low-pass
   (:func:`rate_filter`, C++), or the true rates;
 - :class:`FingertipPoseEstimator`: the object's pose and twist from the measured joint
@@ -43,6 +44,7 @@ from pydrake.systems.primitives import (
 )
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from cybhand_drake.calibration import encoder_zero
 from cybhand_drake.config import CAMERA_SOURCES
 from cybhand_drake.grasp_math import quaternion_error, quaternion_product, small_rotation_quaternion
 from cybhand_drake.kernels import estimator_motion, estimator_update
@@ -111,7 +113,7 @@ class NoiseStream:
 @TemplateSystem.define("Encoders_", T_list=SCALARS)
 def Encoders_(T):
     class Impl(LeafSystem_[T]):
-        """The hand's joint encoders: y = step · round((Θ_h + offset + σ n_k) / step).
+        """The hand's joint encoders: y = step · round((Θ_h + offset + σ n_k) / step) − zero.
 
         n_k is unit Gaussian noise, a new sample every control period (its stream of the
         scenario seed, :class:`NoiseStream`). In AutoDiffXd the reading is Θ_h + offset
@@ -121,16 +123,18 @@ def Encoders_(T):
             nx: size of the plant state; angles: (12,) indices of Θ_h in it.
             offsets: (12,) zero offsets [rad]; sigma: noise σ [rad] (0: none);
             step: resolution [rad] (0: none); period: the noise's sample period [s];
-            seed: the scenario seed.
+            seed: the scenario seed; zero: (12,) what the controller takes off each
+            reading, a calibration's identified offsets (:func:`~cybhand_drake.calibration.encoder_zero`) [rad].
 
         Input port ``plant_state``; output port ``angles`` (12) [rad].
         """
 
-        def _construct(self, nx, angles, offsets, sigma, step, period, seed, converter=None):
+        def _construct(self, nx, angles, offsets, sigma, step, period, seed, zero=np.zeros(12), converter=None):
             LeafSystem_[T].__init__(self, converter)
-            self._args = (nx, angles, offsets, sigma, step, period, seed)
+            self._args = (nx, angles, offsets, sigma, step, period, seed, zero)
             self._angles = np.asarray(angles)
             self._offsets = np.asarray(offsets, float)
+            self._zero = np.asarray(zero, float)
             self._noise = NoiseStream(12, seed, NOISE_STREAMS["encoder_noise"]) if sigma > 0 else None
             self._input = self.DeclareVectorInputPort("plant_state", nx)
             prerequisites = {self._input.ticket()} | ({self.time_ticket()} if sigma > 0 else set())
@@ -140,14 +144,14 @@ def Encoders_(T):
             Impl._construct(self, *other._args, converter=converter)
 
         def _calc(self, context, output: BasicVector_[T]):
-            _, _, _, sigma, step, period, _ = self._args
+            _, _, _, sigma, step, period, _, _ = self._args
             reading = self._input.Eval(context)[self._angles] + self._offsets
             if T is float:
                 if self._noise is not None:
                     reading = reading + sigma * self._noise.at(context.get_time(), period)
                 if step > 0:
                     reading = np.round(reading / step) * step
-            output.SetFromVector(reading)
+            output.SetFromVector(reading - self._zero)
 
     return Impl
 
@@ -340,7 +344,8 @@ def add_sensing(builder, config, plant, hand, grasp, offsets, initial_states: di
     """
     sensing = config.sensing
     state = plant.get_state_output_port()
-    encoders = sensing.encoders or np.any(offsets != 0)
+    zero = encoder_zero(config)
+    encoders = sensing.encoders or np.any(offsets != 0) or np.any(zero != 0)
     if not encoders and sensing.object_pose_source == "true":
         return state, None
     nq, nv = hand.nq, hand.nv
@@ -351,7 +356,7 @@ def add_sensing(builder, config, plant, hand, grasp, offsets, initial_states: di
     if encoders:
         sigma = sensing.joint_angle_noise if noise else 0.0
         step = sensing.joint_angle_resolution
-        reader = builder.AddNamedSystem("encoders", Encoders(nq + nv, hand.hand_q, offsets, sigma, step, period, config.seed))
+        reader = builder.AddNamedSystem("encoders", Encoders(nq + nv, hand.hand_q, offsets, sigma, step, period, config.seed, zero))
         builder.Connect(state, reader.get_input_port())
         angles = reader.get_output_port()
         if sensing.velocity_filter_hz > 0:
@@ -359,7 +364,7 @@ def add_sensing(builder, config, plant, hand, grasp, offsets, initial_states: di
             builder.Connect(angles, rates_system.get_input_port())
             rates = rates_system.get_output_port()
             # At rest on the first (noise-free) reading.
-            initial_states["joint_rate_filter"] = np.r_[np.asarray(x0[hand.hand_q]) + offsets, np.zeros(12)]
+            initial_states["joint_rate_filter"] = np.r_[np.asarray(x0[hand.hand_q]) + offsets - zero, np.zeros(12)]
         else:
             rates = _select(builder, "true_joint_rates", state, nq + hand.hand_v)
     else:

@@ -1,0 +1,446 @@
+"""Kinematic calibration of the hand from its own sensor logs: collect, fit, apply.
+
+1. :func:`collect` runs a scenario's closed loop through random exploration motions
+   about the grasp (:class:`~cybhand_drake.systems.trajectory.ExplorationReference`)
+   and writes what the hand's sensors gave to ``DIR/sensors.parquet``: the encoder
+   readings as the controller read them, every camera frame with the time it was
+   taken, the commanded joint torques and the force sensors' contact torques. The
+   simulator's truth (the run's whole log, and the hand's true link-length errors and
+   encoder offsets) goes to ``DIR/truth.parquet`` and ``DIR/truth.json``, for
+   evaluation only: :func:`calibrate` never reads them.
+2. :func:`calibrate` identifies each finger's two link lengths (as relative errors
+   of the SDF's) and three encoder zero offsets by nonlinear least squares
+   (``scipy.optimize.least_squares``). Under the grasp every fingertip sphere touches
+   the object, so its centre, where the finger's kinematics put it from the encoder
+   readings, lies one tip radius from the object's surface, where the camera saw the
+   object at the same instant (the readings interpolated to the frame's time stamp).
+   This holds exactly while the fingertips roll on the object, as they do; it
+   says nothing of where on the object a fingertip touches, so no contact place is
+   a parameter. The residual is that signed distance less the tip radius, per
+   finger and frame; the fingers are fitted one by one (they share no parameter).
+   A weak prior (σ = :data:`PRIOR_SD`) keeps directions the motion does not excite
+   at the SDF's values; the uncertainties are the fit's covariance.
+3. A scenario's ``calibration: FILE`` puts the identified values into the
+   controller: its model plant (and so the mapper, G, κ_h, Eq. 11 and the estimator)
+   has the identified link lengths, and the encoder readings have the identified
+   offsets taken off (:func:`model_uncertainty`, :func:`encoder_zero`).
+
+The pressing forces' penetration (a few hundredths of a millimetre at this hand's
+contact stiffness) and the fingertips' small change of radius under load are left
+out of the residual.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import yaml
+from pydrake.math import RigidTransform, RollPitchYaw
+
+from cybhand_drake.atomic import replacing, write_json, write_text
+from cybhand_drake.config import CAMERA_SOURCES, PatternConfig, ScenarioConfig, UncertaintyConfig, read_yaml
+from cybhand_drake.errors import ConfigError, GraspError, shown
+from cybhand_drake.grasp import check_reachable
+from cybhand_drake.hand import FINGERS
+from cybhand_drake.models import model_digest
+
+__all__ = [
+    "SENSORS",
+    "TRUTH",
+    "PRIOR_SD",
+    "Calibration",
+    "collect",
+    "exploration",
+    "read_sensors",
+    "calibrate",
+    "load_calibration",
+    "model_uncertainty",
+    "encoder_zero",
+    "tip_centres",
+    "comparison_table",
+]
+
+#: What the hand's sensors gave, and the simulator's truth (evaluation only), in a collect folder.
+SENSORS, TRUTH, TRUTH_META, COLLECT_META = "sensors.parquet", "truth.parquet", "truth.json", "collect.json"
+#: σ of the prior on each finger's (proximal length error, distal length error [-],
+#: three encoder offsets [rad]): wide against any plausible error, so it only holds
+#: directions the data leave open.
+PRIOR_SD = np.array([0.1, 0.1, 0.1, 0.1, 0.1])
+#: The residuals' σ the first fit assumes, before it measures their spread [m].
+INITIAL_NOISE = 1e-3
+#: Stream of the collect seed the exploration segments are drawn from.
+EXPLORATION_STREAM = 7
+#: Draws of a segment before an unreachable one is an error.
+SEGMENT_TRIES = 50
+#: Camera frame columns in sensors.parquet: the pose as taken, and when.
+CAMERA_COLUMNS = [f"camera_quat_WO_{a} [-]" for a in "wxyz"] + [f"camera_p_WO_{a} [m]" for a in "xyz"] + ["camera_time [s]"]
+
+
+# -- collect ----------------------------------------------------------------------------
+def exploration(hand, grasp, duration: float, seed: int, patterns: PatternConfig | None = None):
+    """Random exploration about a grasp for ``duration`` [s], every segment checked reachable on ``hand``.
+
+    Segments are drawn as the training patterns' trajectories (``patterns``' range,
+    periods and share of sinusoids; default :class:`~cybhand_drake.config.PatternConfig`)
+    from the stream [seed, EXPLORATION_STREAM]; one the fingers cannot follow is drawn again.
+
+    Returns:
+        an :class:`~cybhand_drake.systems.trajectory.ExplorationReference`.
+
+    Raises:
+        GraspError: no reachable segment in SEGMENT_TRIES draws.
+    """
+    from cybhand_drake.systems.trajectory import ExplorationReference, draw_segment, segment_offset
+
+    patterns = patterns or PatternConfig()
+    rng = np.random.default_rng([seed, EXPLORATION_STREAM])
+    scale = np.r_[np.full(3, patterns.max_translation), np.full(3, patterns.max_rotation)]
+    rest = np.r_[grasp.X_WO.translation(), RollPitchYaw(grasp.X_WO.rotation()).vector()]
+    context = hand.plant.CreateDefaultContext()
+    hand.plant.SetPositions(context, grasp.q)
+    segments, total = [], 0.0
+    while total < duration:
+        for _ in range(SEGMENT_TRIES):
+            segment = draw_segment(rng, scale, patterns.period_range, patterns.sinusoid_fraction)
+            times = np.linspace(0.0, segment["period"], 40)
+            offsets = [segment_offset(segment["kind"], segment["amplitude"], segment["period"], t)[0] for t in times]
+            poses = [RigidTransform(RollPitchYaw(rest[3:] + d[3:]), rest[:3] + d[:3]) for d in offsets]
+            try:
+                check_reachable(hand, context, grasp, poses, times)
+            except GraspError:
+                continue
+            break
+        else:
+            raise GraspError(f"no reachable exploration segment in {SEGMENT_TRIES} draws (range {patterns.max_translation} m, "
+                             f"{patterns.max_rotation} rad)")  # fmt: skip
+        segments.append(segment)
+        total += segment["period"]
+    return ExplorationReference(rest, segments)
+
+
+def _source(builder, port):
+    """The output port that feeds an input port of a system in ``builder``."""
+    system, index = builder.connection_map()[(port.get_system(), port.get_index())]
+    return system.get_output_port(index)
+
+
+def collect(config: ScenarioConfig, duration: float, seed: int, out, progress=None, patterns: PatternConfig | None = None):
+    """Run the closed loop through exploration motions and write the sensors' logs to ``out``.
+
+    The scenario's own seed keeps its hand and noise; ``seed`` draws the motions. The
+    logs are sampled at the control period, when the controller reads its sensors.
+
+    Writes:
+        ``sensors.parquet`` (t [s]; ``q_<joint>_reading [rad]``; the camera's last
+        delivered frame, :data:`CAMERA_COLUMNS`; ``tau_<joint>_commanded [N*m]``;
+        ``tau_contact_<joint>_reading [N*m]``, the force sensors' contact torques),
+        ``truth.parquet`` (the run's whole log, :func:`~cybhand_drake.simulation.logs_frame`),
+        ``truth.json`` (the hand's link-length errors and encoder offsets) and
+        ``collect.json`` (scenario, seeds, segments, status, package versions).
+
+    Returns:
+        the :class:`~cybhand_drake.simulation.SimulationResult`.
+
+    Raises:
+        ConfigError: the scenario has no encoders or no camera, or ``duration`` is not positive.
+        GraspError: the exploration cannot be made reachable.
+    """
+    from cybhand_drake.diagram import build_closed_loop, make_hand
+    from cybhand_drake.simulation import environment, simulate
+
+    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
+        raise ConfigError(f"collect duration must be a positive number of seconds, got {shown(duration)}")
+    if config.sensing.object_pose_source not in CAMERA_SOURCES:
+        raise ConfigError(f"collecting for a calibration needs a camera: sensing.object_pose_source is "
+                          f"{config.sensing.object_pose_source!r}, not one of {sorted(CAMERA_SOURCES)}")  # fmt: skip
+    config = dataclasses.replace(
+        config, calibration=None,
+        simulation=dataclasses.replace(config.simulation, duration=float(duration), log_period=config.control_period),
+    )  # fmt: skip
+    reference = exploration(*make_hand(config), duration, seed, patterns)
+    loop = build_closed_loop(config, reference=reference, build=False)
+    builder, hand = loop.builder, loop.hand
+    if not builder.HasSubsystemNamed("encoders"):
+        raise ConfigError("collecting for a calibration needs encoders (sensing.joint_angle_noise or uncertainty.joint_offset_error)")
+    names = hand.joint_names
+    view = builder.GetSubsystemByName("measured_state")
+    loop.log_port("encoder_readings", _source(builder, view.get_input_port(0)), [f"q_{n}_reading [rad]" for n in names])
+    estimator = builder.GetSubsystemByName("object_filter" if builder.HasSubsystemNamed("object_filter") else "fingertip_pose")
+    frame = _source(builder, estimator.GetInputPort("camera_frame"))
+    loop.log_port("camera_frames", frame, CAMERA_COLUMNS[:7] + [f"camera_recorded_estimate_{k} [-]" for k in range(7)] + CAMERA_COLUMNS[7:])
+    contact = _source(builder, builder.GetSubsystemByName(f"{loop.controller.get_name()}_integral_update").GetInputPort("w_in"))
+    loop.log_port("contact_torque_readings", contact, [f"tau_contact_{n}_reading [N*m]" for n in names])
+    loop.build()
+    result = simulate(loop, progress=progress)
+    logs = result.logs
+    sensors = ["t [s]"] + [f"q_{n}_reading [rad]" for n in names] + CAMERA_COLUMNS
+    sensors += [f"tau_{n}_commanded [N*m]" for n in names] + [f"tau_contact_{n}_reading [N*m]" for n in names]
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    with replacing(out / SENSORS) as tmp:
+        logs[sensors].to_parquet(tmp, index=False)
+    with replacing(out / TRUTH) as tmp:
+        logs.drop(columns=[c for c in sensors if c != "t [s]"]).to_parquet(tmp, index=False)
+    write_json(out / TRUTH_META, {"link_length_error": loop.perturbation["link_length_error"],
+                                  "joint_offset_rad": loop.perturbation["joint_offset_rad"]})  # fmt: skip
+    write_json(out / COLLECT_META, {
+        "scenario": config.to_dict(), "exploration_seed": seed, "duration_s": float(duration),
+        "segments": reference.segments, "status": result.status, "message": result.message,
+        "model": model_digest(config.grasp.object), "environment": environment(),
+    })  # fmt: skip
+    return result
+
+
+# -- the sensors' logs ------------------------------------------------------------------
+def read_sensors(folder) -> tuple[pd.DataFrame, ScenarioConfig, dict]:
+    """The sensors' table of a collect folder, its scenario and its record.
+
+    Raises:
+        ConfigError: the folder, its sensors.parquet or collect.json is missing,
+            unreadable, truncated, or lacks a column.
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise ConfigError(f"collect folder not found: {folder}")
+    for name in (SENSORS, COLLECT_META):
+        if not (folder / name).is_file():
+            raise ConfigError(f"{folder} holds no {name}: make it with `cybhand collect --out {folder}`")
+    try:
+        record = json.loads((folder / COLLECT_META).read_text(encoding="utf-8"))
+        config = ScenarioConfig.from_dict(record["scenario"])
+    except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError) as err:
+        raise ConfigError(f"{folder / COLLECT_META} is not a collect record: {type(err).__name__}") from None
+    try:
+        table = pd.read_parquet(folder / SENSORS)
+    except Exception as err:  # pyarrow raises several kinds for a damaged file
+        first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        raise ConfigError(f"cannot read {folder / SENSORS}: {first[:200]}") from None
+    from cybhand_drake.diagram import make_hand
+
+    joints = make_hand(dataclasses.replace(config, calibration=None))[0].joint_names
+    needed = ["t [s]"] + [f"q_{n}_reading [rad]" for n in joints] + CAMERA_COLUMNS
+    missing = [c for c in needed if c not in table.columns]
+    if missing:
+        raise ConfigError(f"{folder / SENSORS} lacks {len(missing)} column(s), the first {missing[0]!r}")
+    if not np.all(np.isfinite(table[needed].to_numpy(float))):
+        raise ConfigError(f"{folder / SENSORS} holds NaN or infinite readings")
+    return table, config, record
+
+
+def _frames(table: pd.DataFrame, joints: list[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each distinct camera frame (taken after the start) with the encoder readings at its time stamp.
+
+    Returns:
+        (readings (K, 12) [rad], linearly interpolated between the control samples;
+        R_WO (K, 3, 3); p_WO (K, 3) [m]).
+    """
+    t = table["t [s]"].to_numpy(float)
+    stamps = table["camera_time [s]"].to_numpy(float)
+    keep = np.r_[True, np.diff(stamps) != 0] & (stamps >= t[0]) & (stamps <= t[-1])
+    rows = np.flatnonzero(keep)
+    taken = stamps[rows]
+    readings = table[[f"q_{n}_reading [rad]" for n in joints]].to_numpy(float)
+    theta = np.column_stack([np.interp(taken, t, readings[:, j]) for j in range(readings.shape[1])])
+    quat = table[CAMERA_COLUMNS[:4]].to_numpy(float)[rows]
+    quat /= np.linalg.norm(quat, axis=1, keepdims=True)
+    w, x, y, z = quat.T
+    R = np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+    ], 1)  # fmt: skip
+    return theta, R, table[CAMERA_COLUMNS[4:7]].to_numpy(float)[rows]
+
+
+# -- the model ----------------------------------------------------------------------------
+def _rotations(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
+    """(N, 3, 3) rotations by ``angles`` (N,) about the unit ``axis`` (3,) (Rodrigues, as Drake's revolute joint)."""
+    x, y, z = axis
+    c, s = np.cos(angles), np.sin(angles)
+    t = 1 - c
+    return np.stack([
+        np.stack([c + x * x * t, x * y * t - z * s, x * z * t + y * s], -1),
+        np.stack([y * x * t + z * s, c + y * y * t, y * z * t - x * s], -1),
+        np.stack([z * x * t - y * s, z * y * t + x * s, c + z * z * t], -1),
+    ], 1)  # fmt: skip
+
+
+def tip_centres(parameters, finger: int, theta: np.ndarray, proximal: float = 0.0, distal: float = 0.0) -> np.ndarray:
+    """Fingertip sphere centres of one finger in W over many postures, with its link lengths scaled.
+
+    The proximal link (the distal joint's offset on it) is × (1 + ``proximal``), the
+    distal link (the sphere's offset on it) × (1 + ``distal``): what
+    :func:`~cybhand_drake.models.perturbed_models` does to the SDF.
+
+    Args:
+        parameters: the nominal model's :class:`~cybhand_drake.kernels.HandParameters`.
+        finger: 0 … 3; theta: (N, 3) its joint angles [rad].
+
+    Returns:
+        (N, 3) p_WS [m].
+    """
+    n = len(theta)
+    R = np.broadcast_to(np.eye(3), (n, 3, 3))
+    p = np.zeros((n, 3))
+    for j in range(3):
+        X_PF, X_MB = parameters.X_PF[finger, j], parameters.X_MB[finger, j]
+        offset = X_PF[:3, 3] * (1.0 + proximal if j == 2 else 1.0)
+        p = p + R @ offset if j else np.broadcast_to(offset, (n, 3)).copy()
+        R = (R @ X_PF[:3, :3]) if j else np.broadcast_to(X_PF[:3, :3], (n, 3, 3))
+        R = R @ _rotations(parameters.axis[finger, j], theta[:, j])
+        p = p + R @ X_MB[:3, 3]
+        R = R @ X_MB[:3, :3]
+    return p + R @ (parameters.p_TipS[finger] * (1.0 + distal))
+
+
+def _signed_distance(points: np.ndarray, box: bool, half_size: np.ndarray) -> np.ndarray:
+    """Signed distance (N,) of points (N, 3) in the object's frame from its surface [m]."""
+    if not box:
+        return np.linalg.norm(points, axis=1) - half_size[0]
+    q = np.abs(points) - half_size
+    return np.linalg.norm(np.maximum(q, 0.0), axis=1) + np.minimum(q.max(axis=1), 0.0)
+
+
+# -- calibration --------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Calibration:
+    """Identified kinematics of a hand, and how well the data determined them.
+
+    Attributes:
+        link_length_error: (8,) relative errors of the SDF's link lengths, finger 1
+            proximal, distal, finger 2 … [-] (as ``uncertainty.link_length_error``).
+        link_length_sd: (8,) their standard deviations from the fit [-].
+        joint_offset: (12,) encoder zero offsets, in the hand's joint order [rad].
+        joint_offset_sd: (12,) their standard deviations [rad].
+        residual_rms_m: (4,) RMS residual distance per finger after the fit [m].
+        frames: camera frames used.
+        model: the SDF digests of the hand and object it was made for (:func:`~cybhand_drake.models.model_digest`).
+        object: the object's name; source: the collect folder it came from.
+    """
+
+    link_length_error: tuple
+    link_length_sd: tuple
+    joint_offset: tuple
+    joint_offset_sd: tuple
+    residual_rms_m: tuple
+    frames: int
+    model: dict
+    object: str
+    source: str
+
+    def save(self, path) -> Path:
+        """Write the calibration as YAML (atomically)."""
+        data = {k: (list(v) if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(self).items()}
+        return write_text(path, "# Kinematic calibration of the hand (cybhand calibrate).\n" + yaml.safe_dump(data, sort_keys=False))
+
+
+def load_calibration(path, object_name: str | None = None) -> Calibration:
+    """Read a calibration file and check it is for this hand (and ``object_name``'s object).
+
+    Raises:
+        ConfigError: the file is missing or malformed, or made for another hand or object.
+    """
+    data = read_yaml(path, "calibration file")
+    fields = [f.name for f in dataclasses.fields(Calibration)]
+    if not isinstance(data, dict) or sorted(data) != sorted(fields):
+        raise ConfigError(f"calibration file {path} is not a calibration (it needs the keys {fields})")
+    sizes = {"link_length_error": 8, "link_length_sd": 8, "joint_offset": 12, "joint_offset_sd": 12, "residual_rms_m": 4}
+    for key, size in sizes.items():
+        values = data[key]
+        if not isinstance(values, list) or len(values) != size or not all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in values
+        ):
+            raise ConfigError(f"calibration file {path}: {key} must be {size} finite numbers, got {shown(values)}")
+        data[key] = tuple(float(v) for v in values)
+    if any(not -0.5 < e < 0.5 for e in data["link_length_error"]):
+        raise ConfigError(f"calibration file {path}: link_length_error values must lie in (-0.5, 0.5)")
+    if not isinstance(data["object"], str) or not isinstance(data["model"], dict):
+        raise ConfigError(f"calibration file {path}: object must be a name and model the SDF digests")
+    name = data["object"] if object_name is None else object_name
+    if data["model"] != model_digest(name) or (object_name is not None and object_name != data["object"]):
+        raise ConfigError(f"calibration file {path} was made for another hand or object (its model digests differ from {name!r}'s)")
+    return Calibration(**data)
+
+
+def model_uncertainty(calibration: Calibration) -> UncertaintyConfig:
+    """The SDF change that makes the controller's model of a calibration: its link lengths, nothing else."""
+    return UncertaintyConfig(link_length_error=tuple(calibration.link_length_error))
+
+
+def encoder_zero(config: ScenarioConfig) -> np.ndarray:
+    """(12,) what the controller takes off the encoder readings [rad]: a calibration's offsets, else zero."""
+    if config.calibration is None:
+        return np.zeros(12)
+    return np.asarray(load_calibration(config.calibration, config.grasp.object).joint_offset)
+
+
+def calibrate(folder) -> Calibration:
+    """Identify the hand's link lengths and encoder offsets from a collect folder's sensors (module docstring).
+
+    Raises:
+        ConfigError: the folder's data are missing, malformed, or too few (fewer than 50 camera frames).
+    """
+    from scipy.optimize import least_squares
+
+    from cybhand_drake.diagram import make_hand
+
+    table, config, _ = read_sensors(folder)
+    hand = make_hand(dataclasses.replace(config, calibration=None))[0]
+    parameters, geometry = hand.parameters, hand.geometry
+    theta, R_WO, p_WO = _frames(table, hand.joint_names)
+    if len(theta) < 50:
+        raise ConfigError(f"{Path(folder) / SENSORS} holds {len(theta)} camera frames; a calibration needs at least 50")
+    errors, offsets, error_sd, offset_sd, residuals = [], [], [], [], []
+    for i in range(len(FINGERS)):
+        angles = theta[:, 3 * i : 3 * i + 3]
+
+        def residual(x, sigma, angles=angles, i=i):
+            p_WS = tip_centres(parameters, i, angles - x[2:], x[0], x[1])
+            p_OS = np.einsum("kji,kj->ki", R_WO, p_WS - p_WO)
+            gaps = _signed_distance(p_OS, parameters.box, parameters.half_size) - geometry.tip_radius
+            return np.r_[gaps / sigma, x / PRIOR_SD]
+
+        # The data's noise is not known before the fit: fit at a guess, then at the
+        # residuals' own spread, from there.
+        x, sigma = np.zeros(5), INITIAL_NOISE
+        for _ in range(2):
+            fit = least_squares(residual, x, args=(sigma,), x_scale=PRIOR_SD, method="lm")
+            x = fit.x
+            sigma = float(np.sqrt(np.mean((fit.fun[: len(angles)] * sigma) ** 2)))
+        fit = least_squares(residual, x, args=(sigma,), x_scale=PRIOR_SD, method="lm")
+        sd = np.sqrt(np.diag(np.linalg.inv(fit.jac.T @ fit.jac)))
+        errors += list(fit.x[:2])
+        error_sd += list(sd[:2])
+        offsets += list(fit.x[2:])
+        offset_sd += list(sd[2:])
+        residuals.append(float(np.sqrt(np.mean((fit.fun[: len(angles)] * sigma) ** 2))))
+    return Calibration(
+        link_length_error=tuple(float(v) for v in errors), link_length_sd=tuple(float(v) for v in error_sd),
+        joint_offset=tuple(float(v) for v in offsets), joint_offset_sd=tuple(float(v) for v in offset_sd),
+        residual_rms_m=tuple(residuals), frames=len(theta), model=model_digest(config.grasp.object),
+        object=config.grasp.object, source=str(Path(folder).resolve()),
+    )  # fmt: skip
+
+
+def comparison_table(calibration: Calibration, folder) -> str | None:
+    """A Markdown table of identified against true values, when the collect folder has its truth file; else None."""
+    path = Path(folder) / TRUTH_META
+    if not path.is_file():
+        return None
+    truth = json.loads(path.read_text(encoding="utf-8"))
+    lines = ["| parameter | true | identified | ± sd | error |", "|---|---|---|---|---|"]
+    for k in range(8):
+        finger, link = k // 2 + 1, ("proximal", "distal")[k % 2]
+        true, got, sd = truth["link_length_error"][k], calibration.link_length_error[k], calibration.link_length_sd[k]
+        lines.append(f"| finger {finger} {link} length error [%] | {100 * true:+.2f} | {100 * got:+.2f} | {100 * sd:.2f} | {100 * (got - true):+.2f} |")
+    names = [f"finger {k // 3 + 1} {('abduction', 'proximal', 'distal')[k % 3]} offset [mrad]" for k in range(12)]
+    for k, name in enumerate(names):
+        true, got, sd = truth["joint_offset_rad"][k], calibration.joint_offset[k], calibration.joint_offset_sd[k]
+        lines.append(f"| {name} | {1e3 * true:+.2f} | {1e3 * got:+.2f} | {1e3 * sd:.2f} | {1e3 * (got - true):+.2f} |")
+    return "\n".join(lines)
