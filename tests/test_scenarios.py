@@ -39,3 +39,31 @@ def test_cli_lists_scenarios_and_refuses_both_sources(capsys, tmp_path):
     path.write_text("{}\n")
     assert main(["simulate", "--quiet", "--scenario", "ideal", "--config", str(path), "--out", str(tmp_path)]) == 2
     assert capsys.readouterr().err.strip() == "cybhand: error: give --scenario or --config, not both"
+
+
+def test_a_scenario_takes_its_base_and_changes_only_what_it_names(tmp_path):
+    realistic, miscalibrated = resolve_scenario("realistic"), resolve_scenario("miscalibrated")
+    assert miscalibrated.uncertainty.link_length_error == 0.03 and miscalibrated.uncertainty.joint_offset_error == 0.02
+    assert miscalibrated.sensing == realistic.sensing and miscalibrated.gains == realistic.gains
+    assert miscalibrated.uncertainty.object_mass_scale == realistic.uncertainty.object_mass_scale
+    occluded = resolve_scenario("miscalibrated_occluded")
+    assert occluded.uncertainty == miscalibrated.uncertainty and occluded.seed == miscalibrated.seed
+    assert [f.kind for f in occluded.faults] == ["camera_dropout"] and occluded.simulation.duration == 10.0
+    # A base by a path relative to the file; a list replaces the base's whole.
+    (tmp_path / "a.yaml").write_text("base: occluded.yaml\nfaults: []\ntrajectory: {period: 3.0}\n")
+    (tmp_path / "occluded.yaml").write_text("base: miscalibrated_occluded\n")
+    mine = resolve_scenario(str(tmp_path / "a.yaml"))
+    assert mine.faults == () and mine.trajectory.period == 3.0 and mine.uncertainty == miscalibrated.uncertainty
+
+
+def test_bases_in_a_circle_or_missing_are_one_line_errors(tmp_path):
+    (tmp_path / "a.yaml").write_text("base: b.yaml\n")
+    (tmp_path / "b.yaml").write_text("base: a.yaml\n")
+    with pytest.raises(ConfigError, match="circle"):
+        resolve_scenario(str(tmp_path / "a.yaml"))
+    (tmp_path / "c.yaml").write_text("base: teapot\n")
+    with pytest.raises(ConfigError, match="unknown scenario 'teapot'"):
+        resolve_scenario(str(tmp_path / "c.yaml"))
+    (tmp_path / "d.yaml").write_text("base: [1, 2]\n")
+    with pytest.raises(ConfigError, match="base must be a scenario name or file"):
+        resolve_scenario(str(tmp_path / "d.yaml"))

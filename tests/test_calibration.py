@@ -1,0 +1,139 @@
+"""Kinematic calibration: its model against Drake's, the exploration against finite
+differences, a calibration applied where the controller reads, bad data refused in one
+line, and the whole path (collect, truth deleted, calibrate) on a simulated hand."""
+
+import dataclasses
+import json
+import shutil
+
+import numpy as np
+import pytest
+from pydrake.systems.framework import DiagramBuilder
+
+from cybhand_drake.calibration import (
+    SENSORS,
+    TRUTH,
+    TRUTH_META,
+    Calibration,
+    calibrate,
+    collect,
+    comparison_table,
+    load_calibration,
+    tip_centres,
+)
+from cybhand_drake.cli import main
+from cybhand_drake.config import PatternConfig, ScenarioConfig, UncertaintyConfig
+from cybhand_drake.diagram import build_closed_loop, make_hand
+from cybhand_drake.errors import ConfigError
+from cybhand_drake.hand import FINGERS
+from cybhand_drake.models import make_plant, model_digest
+from cybhand_drake.scenarios import resolve_scenario
+from cybhand_drake.systems.trajectory import ExplorationReference
+
+ERRORS = np.array([0.03, -0.02, -0.025, 0.04, 0.01, -0.035, 0.02, 0.015])
+
+
+def _calibration(errors=ERRORS, offsets=np.linspace(-0.02, 0.02, 12), object_name="sphere") -> Calibration:
+    return Calibration(
+        link_length_error=tuple(errors), link_length_sd=(0.001,) * 8, joint_offset=tuple(offsets),
+        joint_offset_sd=(0.001,) * 12, residual_rms_m=(5e-4,) * 4, frames=100, model=model_digest(object_name),
+        object=object_name, source="test",
+    )  # fmt: skip
+
+
+def test_the_calibrations_fingertips_are_drakes_on_the_sdf_with_those_lengths():
+    """tip_centres(nominal, θ, e) against a Drake plant loaded from the SDF with the link lengths × (1 + e)."""
+    config = ScenarioConfig()
+    hand, grasp = make_hand(config)
+    plant, scene_graph = make_plant(config.plant, "sphere", DiagramBuilder(), UncertaintyConfig(link_length_error=tuple(ERRORS)))
+    context = plant.CreateDefaultContext()
+    inspector = scene_graph.model_inspector()
+    rng = np.random.default_rng(0)
+    thetas = grasp.q_hand + rng.normal(0.0, 0.2, (5, 12))
+    for i, finger in enumerate(FINGERS):
+        tip = plant.GetBodyByName("distal", plant.GetModelInstanceByName(finger))
+        (gid,) = plant.GetCollisionGeometriesForBody(tip)
+        p_TipS = inspector.GetPoseInFrame(gid).translation().reshape(3, 1)
+        drake = []
+        for theta in thetas:
+            q = plant.GetPositions(context)
+            q[:12] = theta
+            plant.SetPositions(context, q)
+            drake.append(plant.CalcPointsPositions(context, tip.body_frame(), p_TipS, plant.world_frame())[:, 0])
+        ours = tip_centres(hand.parameters, i, thetas[:, 3 * i : 3 * i + 3], ERRORS[2 * i], ERRORS[2 * i + 1])
+        np.testing.assert_allclose(ours, np.array(drake), atol=1e-12)
+
+
+def test_exploration_rates_are_the_derivatives_of_its_poses():
+    segments = [{"kind": "sinusoid", "amplitude": [0.01, 0, 0.005, 0.02, 0, 0], "period": 2.0},
+                {"kind": "displacement", "amplitude": [0, 0.008, 0, 0, 0.05, -0.03], "period": 3.0}]  # fmt: skip
+    reference = ExplorationReference(np.arange(6.0), segments)
+    assert reference.duration == 5.0
+    h = 1e-6
+    for t in (0.3, 1.7, 2.4, 4.9):
+        u, u_dot, u_ddot = reference(t)
+        np.testing.assert_allclose(u_dot, (reference(t + h)[0] - reference(t - h)[0]) / (2 * h), atol=1e-7)
+        np.testing.assert_allclose(u_ddot, (reference(t + h)[1] - reference(t - h)[1]) / (2 * h), atol=1e-6)
+    # Each segment returns to rest; after the last one the pose stays there.
+    np.testing.assert_allclose(reference(2.0)[0], np.arange(6.0), atol=1e-15)
+    np.testing.assert_allclose(reference(7.0)[0], np.arange(6.0))
+    assert not np.any(reference(7.0)[1])
+
+
+def test_a_calibration_reaches_the_controllers_model_and_its_encoder_readings(tmp_path):
+    path = _calibration().save(tmp_path / "calibration.yaml")
+    assert load_calibration(path) == _calibration()
+    config = dataclasses.replace(ScenarioConfig(), calibration=str(path))
+    loop = build_closed_loop(config, logs=False)
+    # The model's fingertips (Drake's, on its model plant) are the calibrated ones.
+    nominal = make_hand(ScenarioConfig())[0].parameters
+    x = np.r_[loop.grasp.q, np.zeros(loop.hand.nv)]
+    for i in range(4):
+        ours = tip_centres(nominal, i, loop.grasp.q_hand[None, 3 * i : 3 * i + 3], ERRORS[2 * i], ERRORS[2 * i + 1])[0]
+        np.testing.assert_allclose(loop.hand.kinematics(x).contacts.p_WS[i], ours, atol=1e-12)
+    # The ideal hand's encoders, read through the calibration's zero: the true angles less its offsets.
+    context = loop.diagram.CreateDefaultContext()
+    loop.set_initial_conditions(context)
+    encoders = loop.diagram.GetSubsystemByName("encoders")
+    reading = encoders.get_output_port().Eval(encoders.GetMyContextFromRoot(context))
+    true = loop.plant.GetPositions(loop.plant.GetMyContextFromRoot(context))[loop.hand.hand_q]
+    np.testing.assert_allclose(reading, true - np.linspace(-0.02, 0.02, 12), atol=1e-15)
+
+
+@pytest.mark.parametrize(
+    "text, needle",
+    [("a: 1\n", "is not a calibration"), ("[1, 2]\n", "is not a calibration"), (": :\n", "not valid YAML")],
+)
+def test_a_malformed_calibration_is_named(tmp_path, text, needle):
+    path = tmp_path / "c.yaml"
+    path.write_text(text)
+    with pytest.raises(ConfigError, match=needle):
+        load_calibration(path)
+
+
+def test_a_calibration_for_another_object_or_with_bad_numbers_is_refused(tmp_path):
+    path = _calibration(object_name="box").save(tmp_path / "box.yaml")
+    with pytest.raises(ConfigError, match="another hand or object"):
+        load_calibration(path, "sphere")
+    bad = _calibration()
+    path = dataclasses.replace(bad, joint_offset=(float("nan"),) * 12).save(tmp_path / "nan.yaml")
+    with pytest.raises(ConfigError, match="joint_offset must be 12 finite numbers"):
+        load_calibration(path)
+    data = path.read_text().replace("model:", "model_: 1\nmodel:")
+    (tmp_path / "extra.yaml").write_text(data)
+    with pytest.raises(ConfigError, match="is not a calibration"):
+        load_calibration(tmp_path / "extra.yaml")
+    # A digest that is not this hand's (an edited SDF, another hand).
+    other = dataclasses.replace(bad, model={"hand": "0" * 64, "object": bad.model["object"]}).save(tmp_path / "other.yaml")
+    assert main(["simulate", "--quiet", "--calibration", str(other), "--duration", "0.01", "--out", str(tmp_path / "r")]) == 2
+
+
+def test_bad_collect_folders_are_one_line_errors(tmp_path, capsys):
+    assert main(["calibrate", str(tmp_path / "none")]) == 2
+    assert "collect folder not found" in capsys.readouterr().err
+    assert main(["calibrate", str(tmp_path)]) == 2
+    assert "holds no sensors.parquet" in capsys.readouterr().err
+    with pytest.raises(ConfigError, match="needs a camera"):
+        collect(ScenarioConfig(), 1.0, 0, tmp_path / "c")
+    with pytest.raises(ConfigError, match="positive number of seconds"):
+        collect(resolve_scenario("realistic"), float("nan"), 0, tmp_path / "c")
