@@ -69,9 +69,12 @@ __all__ = [
 #: What the hand's sensors gave, and the simulator's truth (evaluation only), in a collect folder.
 SENSORS, TRUTH, TRUTH_META, COLLECT_META = "sensors.parquet", "truth.parquet", "truth.json", "collect.json"
 #: σ of the prior on each finger's (proximal length error, distal length error [-],
-#: three encoder offsets [rad]): wide against any plausible error, so it only holds
-#: directions the data leave open.
-PRIOR_SD = np.array([0.1, 0.1, 0.1, 0.1, 0.1])
+#: three encoder offsets [rad]): a maker's tolerance (lengths within 5 %, encoder zeros
+#: within 50 mrad), which holds the directions the data leave open near the SDF's
+#: values. Measured on `miscalibrated` (benchmarks/calibration.py): at σ = 0.1 the
+#: unexcited directions wander (distal lengths off by up to 8 %) and the camera-lost
+#: run is 0.240 mm RMS, at 0.05 it is 0.194 mm.
+PRIOR_SD = np.array([0.05, 0.05, 0.05, 0.05, 0.05])
 #: The residuals' σ the first fit assumes, before it measures their spread [m].
 INITIAL_NOISE = 1e-3
 #: Stream of the collect seed the exploration segments are drawn from.
@@ -336,7 +339,8 @@ class Calibration:
 
     def save(self, path) -> Path:
         """Write the calibration as YAML (atomically)."""
-        data = {k: (list(v) if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(self).items()}
+        data = {k: ([float(x) for x in v] if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(self).items()}
+        data["frames"] = int(self.frames)
         return write_text(path, "# Kinematic calibration of the hand (cybhand calibrate).\n" + yaml.safe_dump(data, sort_keys=False))
 
 
@@ -380,8 +384,11 @@ def encoder_zero(config: ScenarioConfig) -> np.ndarray:
     return np.asarray(load_calibration(config.calibration, config.grasp.object).joint_offset)
 
 
-def calibrate(folder) -> Calibration:
+def calibrate(folder, seconds: float | None = None) -> Calibration:
     """Identify the hand's link lengths and encoder offsets from a collect folder's sensors (module docstring).
+
+    Args:
+        seconds: use only the first ``seconds`` of the logs (a learning curve); default: all.
 
     Raises:
         ConfigError: the folder's data are missing, malformed, or too few (fewer than 50 camera frames).
@@ -391,6 +398,8 @@ def calibrate(folder) -> Calibration:
     from cybhand_drake.diagram import make_hand
 
     table, config, _ = read_sensors(folder)
+    if seconds is not None:
+        table = table[table["t [s]"] <= seconds]
     hand = make_hand(dataclasses.replace(config, calibration=None))[0]
     parameters, geometry = hand.parameters, hand.geometry
     theta, R_WO, p_WO = _frames(table, hand.joint_names)

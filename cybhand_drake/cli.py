@@ -175,7 +175,7 @@ def _collect(args) -> int:
 def _calibrate(args) -> int:
     from cybhand_drake.calibration import calibrate, comparison_table
 
-    calibration = calibrate(args.dir)
+    calibration = calibrate(args.dir, args.seconds)
     out = calibration.save(args.out or Path(args.dir) / "calibration.yaml")
     rms = ", ".join(f"{1e3 * r:.3f}" for r in calibration.residual_rms_m)
     print(f"calibrated from {calibration.frames} camera frames; residual RMS per finger {rms} mm; written to {out}")
@@ -422,6 +422,7 @@ def _parser() -> argparse.ArgumentParser:
     cal = commands.add_parser("calibrate", help="identify link lengths and encoder offsets from a collect folder")
     cal.add_argument("dir", help="the folder cybhand collect wrote (its truth files are not read)")
     cal.add_argument("--out", help="calibration YAML (default DIR/calibration.yaml)")
+    cal.add_argument("--seconds", type=float, help="use only the first SECONDS of the logs (default: all)")
     cal.set_defaults(run=_calibrate)
 
     scen = commands.add_parser("scenarios", help="list the shipped scenarios")

@@ -1,0 +1,125 @@
+"""The calibration from the hand's own logs, measured: a learning curve and the models side by side.
+
+1. ``cybhand collect`` on ``miscalibrated`` (the realistic hand, links 3 %, encoder
+   offsets 0.02 rad) for the longest exploration of the curve.
+2. ``cybhand calibrate`` of its first T seconds, for each T of the curve (timed).
+3. Every model (the SDF's, and each calibration) on ``miscalibrated`` (camera) and
+   ``miscalibrated_occluded`` (camera lost from 1 s on), 10 s each, on the paper's
+   trajectory and two not in the exploration: RMS and max position error, RMS
+   orientation error, internal-force error, pose-estimate error.
+
+    python benchmarks/calibration.py [--out bench-results] [--curve 5,15,60] [--workers 2]
+
+Writes ``OUT/calibration/`` (the collect folder and the calibrations),
+``OUT/calibration.json`` and ``OUT/calibration.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+from cybhand_drake.atomic import write_json, write_text
+from cybhand_drake.calibration import calibrate, collect, comparison_table
+from cybhand_drake.config import TrajectoryConfig
+from cybhand_drake.diagram import build_closed_loop
+from cybhand_drake.scenarios import resolve_scenario
+from cybhand_drake.simulation import environment, simulate
+
+#: The trajectories: the paper's, and two the exploration did not draw (amplitudes [m, rad], period [s]).
+TRAJECTORIES = {
+    "paper": TrajectoryConfig(),
+    "x and roll, 3 s": TrajectoryConfig(amplitude=(0.008, 0.0, 0.0, 0.05, 0.0, 0.0), period=3.0),
+    "z and yaw, 4 s": TrajectoryConfig(amplitude=(0.0, 0.0, 0.012, 0.0, 0.0, 0.06), period=4.0),
+}
+SCENARIOS = {"camera": "miscalibrated", "camera lost at 1 s": "miscalibrated_occluded"}
+#: Simulated time of every comparison run [s].
+DURATION = 10.0
+METRICS = {
+    "rms_position_error_m": ("RMS position [mm]", 1e3),
+    "max_position_error_m": ("max position [mm]", 1e3),
+    "rms_orientation_error_rad": ("RMS orientation [mrad]", 1e3),
+    "rms_internal_force_error_n": ("internal force [N]", 1.0),
+    "pose_estimate_rms_error_m": ("pose estimate [mm]", 1e3),
+}
+
+
+def _run(task) -> dict:
+    scenario, trajectory, calibration = task
+    config = resolve_scenario(SCENARIOS[scenario])
+    config = dataclasses.replace(config, trajectory=TRAJECTORIES[trajectory], calibration=calibration,
+                                 simulation=dataclasses.replace(config.simulation, duration=DURATION))  # fmt: skip
+    result = simulate(build_closed_loop(config))
+    return {"scenario": scenario, "trajectory": trajectory, "calibration": calibration, "status": result.status,
+            **{k: result.metrics.get(k) for k in METRICS}}  # fmt: skip
+
+
+def run(out: Path, curve: list[float], workers: int) -> dict:
+    """Collect, calibrate along the curve, compare; return (and write) the results."""
+    folder = out / "calibration"
+    start = time.perf_counter()
+    collected = collect(resolve_scenario("miscalibrated"), max(curve), 0, folder / "collect")
+    collect_wall = time.perf_counter() - start
+    calibrations, curve_rows = {"SDF (nominal)": None}, []
+    for seconds in curve:
+        start = time.perf_counter()
+        calibration = calibrate(folder / "collect", seconds)
+        wall = time.perf_counter() - start
+        name = f"calibrated, {seconds:g} s"
+        calibrations[name] = str(calibration.save(folder / f"calibration_{seconds:g}s.yaml"))
+        curve_rows.append({"seconds": seconds, "frames": calibration.frames, "calibrate_wall_s": wall,
+                           "residual_rms_m": list(calibration.residual_rms_m)})  # fmt: skip
+    tasks = [(s, t, c) for s in SCENARIOS for t in TRAJECTORIES for c in calibrations.values()]
+    with ProcessPoolExecutor(workers) as pool:
+        rows = list(pool.map(_run, tasks))
+    names = {v: k for k, v in calibrations.items()}
+    for row in rows:
+        row["model"] = names[row["calibration"]]
+    result = {
+        "collect": {"seconds": max(curve), "wall_s": collect_wall, "status": collected.status},
+        "curve": curve_rows, "runs": rows, "duration_s": DURATION,
+        "identified_vs_true": comparison_table(calibrate(folder / "collect"), folder / "collect"),
+        "environment": environment(),
+    }  # fmt: skip
+    write_json(out / "calibration.json", result)
+    write_text(out / "calibration.md", markdown(result))
+    return result
+
+
+def markdown(result: dict) -> str:
+    """The tables of a run: the models side by side, per scenario and trajectory."""
+    lines = [f"Collected {result['collect']['seconds']:g} s of exploration in {result['collect']['wall_s']:.0f} s; "
+             "calibration of the first T seconds:", "", "| T [s] | frames | calibrate [s] | residual RMS per finger [mm] |",
+             "|---|---|---|---|"]  # fmt: skip
+    for row in result["curve"]:
+        residual = ", ".join(f"{1e3 * r:.3f}" for r in row["residual_rms_m"])
+        lines.append(f"| {row['seconds']:g} | {row['frames']} | {row['calibrate_wall_s']:.1f} | {residual} |")
+    for scenario in SCENARIOS:
+        for trajectory in TRAJECTORIES:
+            lines += ["", f"{scenario}, {trajectory} trajectory, {result['duration_s']:g} s:", "",
+                      "| model | " + " | ".join(label for label, _ in METRICS.values()) + " |",
+                      "|---|" + "---|" * len(METRICS)]  # fmt: skip
+            for row in result["runs"]:
+                if row["scenario"] == scenario and row["trajectory"] == trajectory:
+                    cells = [f"{row[k] * scale:.3f}" if row[k] is not None else "–" for k, (_, scale) in METRICS.items()]
+                    lines.append(f"| {row['model']}{'' if row['status'] == 'ok' else ' (' + row['status'] + ')'} | " + " | ".join(cells) + " |")
+    lines += ["", "Identified against true (all the exploration):", "", result["identified_vs_true"] or ""]
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default="bench-results", type=Path)
+    parser.add_argument("--curve", default="5,15,60", help="seconds of exploration the calibrations use, comma-separated")
+    parser.add_argument("--workers", type=int, default=2)
+    args = parser.parse_args()
+    result = run(args.out, [float(v) for v in args.curve.split(",")], args.workers)
+    print(markdown(result))
+
+
+if __name__ == "__main__":
+    main()
