@@ -18,8 +18,9 @@
    says nothing of where on the object a fingertip touches, so no contact place is
    a parameter. The residual is that signed distance less the tip radius, per
    finger and frame; the fingers are fitted one by one (they share no parameter).
-   A weak prior (σ = :data:`PRIOR_SD`) keeps directions the motion does not excite
-   at the SDF's values; the uncertainties are the fit's covariance.
+   A prior of a maker's tolerance (σ = :data:`PRIOR_SD`) keeps the directions the
+   motion does not excite near the SDF's values; the uncertainties are the fit's
+   covariance, the residuals' spread measured by the fit itself.
 3. A scenario's ``calibration: FILE`` puts the identified values into the
    controller: its model plant (and so the mapper, G, κ_h, Eq. 11 and the estimator)
    has the identified link lengths, and the encoder readings have the identified
@@ -322,6 +323,7 @@ class Calibration:
         joint_offset: (12,) encoder zero offsets, in the hand's joint order [rad].
         joint_offset_sd: (12,) their standard deviations [rad].
         residual_rms_m: (4,) RMS residual distance per finger after the fit [m].
+        nominal_residual_rms_m: (4,) the same with the SDF's kinematics [m].
         frames: camera frames used.
         model: the SDF digests of the hand and object it was made for (:func:`~cybhand_drake.models.model_digest`).
         object: the object's name; source: the collect folder it came from.
@@ -332,6 +334,7 @@ class Calibration:
     joint_offset: tuple
     joint_offset_sd: tuple
     residual_rms_m: tuple
+    nominal_residual_rms_m: tuple
     frames: int
     model: dict
     object: str
@@ -354,7 +357,8 @@ def load_calibration(path, object_name: str | None = None) -> Calibration:
     fields = [f.name for f in dataclasses.fields(Calibration)]
     if not isinstance(data, dict) or sorted(data) != sorted(fields):
         raise ConfigError(f"calibration file {path} is not a calibration (it needs the keys {fields})")
-    sizes = {"link_length_error": 8, "link_length_sd": 8, "joint_offset": 12, "joint_offset_sd": 12, "residual_rms_m": 4}
+    sizes = {"link_length_error": 8, "link_length_sd": 8, "joint_offset": 12, "joint_offset_sd": 12, "residual_rms_m": 4,
+             "nominal_residual_rms_m": 4}  # fmt: skip
     for key, size in sizes.items():
         values = data[key]
         if not isinstance(values, list) or len(values) != size or not all(
@@ -405,7 +409,7 @@ def calibrate(folder, seconds: float | None = None) -> Calibration:
     theta, R_WO, p_WO = _frames(table, hand.joint_names)
     if len(theta) < 50:
         raise ConfigError(f"{Path(folder) / SENSORS} holds {len(theta)} camera frames; a calibration needs at least 50")
-    errors, offsets, error_sd, offset_sd, residuals = [], [], [], [], []
+    errors, offsets, error_sd, offset_sd, residuals, nominal = [], [], [], [], [], []
     for i in range(len(FINGERS)):
         angles = theta[:, 3 * i : 3 * i + 3]
 
@@ -418,6 +422,7 @@ def calibrate(folder, seconds: float | None = None) -> Calibration:
         # The data's noise is not known before the fit: fit at a guess, then at the
         # residuals' own spread, from there.
         x, sigma = np.zeros(5), INITIAL_NOISE
+        nominal.append(float(np.sqrt(np.mean((residual(x, 1.0)[: len(angles)]) ** 2))))
         for _ in range(2):
             fit = least_squares(residual, x, args=(sigma,), x_scale=PRIOR_SD, method="lm")
             x = fit.x
@@ -432,7 +437,7 @@ def calibrate(folder, seconds: float | None = None) -> Calibration:
     return Calibration(
         link_length_error=tuple(float(v) for v in errors), link_length_sd=tuple(float(v) for v in error_sd),
         joint_offset=tuple(float(v) for v in offsets), joint_offset_sd=tuple(float(v) for v in offset_sd),
-        residual_rms_m=tuple(residuals), frames=len(theta), model=model_digest(config.grasp.object),
+        residual_rms_m=tuple(residuals), nominal_residual_rms_m=tuple(nominal), frames=len(theta), model=model_digest(config.grasp.object),
         object=config.grasp.object, source=str(Path(folder).resolve()),
     )  # fmt: skip
 

@@ -178,7 +178,9 @@ def _calibrate(args) -> int:
     calibration = calibrate(args.dir, args.seconds)
     out = calibration.save(args.out or Path(args.dir) / "calibration.yaml")
     rms = ", ".join(f"{1e3 * r:.3f}" for r in calibration.residual_rms_m)
-    print(f"calibrated from {calibration.frames} camera frames; residual RMS per finger {rms} mm; written to {out}")
+    nominal = ", ".join(f"{1e3 * r:.3f}" for r in calibration.nominal_residual_rms_m)
+    print(f"calibrated from {calibration.frames} camera frames; fingertip-to-surface residual RMS per finger "
+          f"{rms} mm (the SDF's kinematics: {nominal} mm); written to {out}")
     table = comparison_table(calibration, args.dir)
     if table is not None:
         print(table)

@@ -36,7 +36,7 @@ ERRORS = np.array([0.03, -0.02, -0.025, 0.04, 0.01, -0.035, 0.02, 0.015])
 def _calibration(errors=ERRORS, offsets=np.linspace(-0.02, 0.02, 12), object_name="sphere") -> Calibration:
     return Calibration(
         link_length_error=tuple(errors), link_length_sd=(0.001,) * 8, joint_offset=tuple(offsets),
-        joint_offset_sd=(0.001,) * 12, residual_rms_m=(5e-4,) * 4, frames=100, model=model_digest(object_name),
+        joint_offset_sd=(0.001,) * 12, residual_rms_m=(5e-4,) * 4, nominal_residual_rms_m=(1e-3,) * 4, frames=100, model=model_digest(object_name),
         object=object_name, source="test",
     )  # fmt: skip
 
@@ -137,3 +137,38 @@ def test_bad_collect_folders_are_one_line_errors(tmp_path, capsys):
         collect(ScenarioConfig(), 1.0, 0, tmp_path / "c")
     with pytest.raises(ConfigError, match="positive number of seconds"):
         collect(resolve_scenario("realistic"), float("nan"), 0, tmp_path / "c")
+
+
+@pytest.mark.slow
+def test_collect_then_calibrate_without_the_truth_fits_the_hand_to_the_cameras_noise(tmp_path, capsys):
+    """3 s of exploration on the miscalibrated hand; the truth files deleted before calibrating.
+
+    Oracles: the residual after the fit is the camera's position noise (σ 0.5 mm: the
+    sphere's distance from a fingertip sees nothing of its attitude), the SDF's is
+    larger; the directions the motion excites most (proximal lengths, abduction
+    offsets) come out within 4 σ of the hand's true errors.
+    """
+    folder = tmp_path / "collect"
+    assert main(["collect", "--scenario", "miscalibrated", "--duration", "3", "--seed", "1", "--quiet", "--out", str(folder)]) == 0
+    truth = json.loads((folder / TRUTH_META).read_text())
+    (folder / TRUTH).unlink()
+    (folder / TRUTH_META).unlink()
+    sensors = __import__("pandas").read_parquet(folder / SENSORS)
+    assert not any("_desired" in c or c.startswith("p_WO_") or c.startswith("f_") for c in sensors.columns)
+    calibration = calibrate(folder)
+    assert comparison_table(calibration, folder) is None
+    assert calibration.frames >= 290
+    sigma = resolve_scenario("miscalibrated").sensing.camera_position_noise
+    residual, nominal = np.array(calibration.residual_rms_m), np.array(calibration.nominal_residual_rms_m)
+    assert np.all((0.8 * sigma < residual) & (residual < 1.3 * sigma)), residual
+    assert np.all(nominal > residual) and nominal.mean() > 1.5 * residual.mean(), (nominal, residual)
+    proximal = np.arange(0, 8, 2)
+    got, sd = np.array(calibration.link_length_error)[proximal], np.array(calibration.link_length_sd)[proximal]
+    assert np.all(np.abs(got - np.array(truth["link_length_error"])[proximal]) < 4 * sd), (got, sd)
+    abduction = np.arange(0, 12, 3)
+    got, sd = np.array(calibration.joint_offset)[abduction], np.array(calibration.joint_offset_sd)[abduction]
+    assert np.all(np.abs(got - np.array(truth["joint_offset_rad"])[abduction]) < 4 * sd), (got, sd)
+    # The command line writes what the library returns.
+    assert main(["calibrate", str(folder), "--out", str(tmp_path / "c.yaml")]) == 0
+    assert load_calibration(tmp_path / "c.yaml") == calibration
+    assert "written to" in capsys.readouterr().out
