@@ -23,7 +23,10 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-from cybhand_drake.atomic import write_json, write_text
+import numpy as np
+from matplotlib.figure import Figure
+
+from cybhand_drake.atomic import replacing, write_json, write_text
 from cybhand_drake.calibration import calibrate, collect, comparison_table
 from cybhand_drake.config import TrajectoryConfig
 from cybhand_drake.diagram import build_closed_loop
@@ -73,6 +76,15 @@ def run(out: Path, curve: list[float], workers: int) -> dict:
         calibrations[name] = str(calibration.save(folder / f"calibration_{seconds:g}s.yaml"))
         curve_rows.append({"seconds": seconds, "frames": calibration.frames, "calibrate_wall_s": wall,
                            "residual_rms_m": list(calibration.residual_rms_m)})  # fmt: skip
+    last = calibrate(folder / "collect")
+    truth = json.loads((folder / "collect" / "truth.json").read_text())
+    parameters = {
+        "names": [f"{k // 2 + 1} {('proximal', 'distal')[k % 2]}" for k in range(8)]
+                 + [f"{k // 3 + 1} {('abduction', 'proximal', 'distal')[k % 3]}" for k in range(12)],
+        "true": truth["link_length_error"] + truth["joint_offset_rad"],
+        "identified": list(last.link_length_error + last.joint_offset),
+        "sd": list(last.link_length_sd + last.joint_offset_sd),
+    }  # fmt: skip
     tasks = [(s, t, c) for s in SCENARIOS for t in TRAJECTORIES for c in calibrations.values()]
     with ProcessPoolExecutor(workers) as pool:
         rows = list(pool.map(_run, tasks))
@@ -82,12 +94,55 @@ def run(out: Path, curve: list[float], workers: int) -> dict:
     result = {
         "collect": {"seconds": max(curve), "wall_s": collect_wall, "status": collected.status},
         "curve": curve_rows, "runs": rows, "duration_s": DURATION,
-        "identified_vs_true": comparison_table(calibrate(folder / "collect"), folder / "collect"),
+        "identified_vs_true": comparison_table(last, folder / "collect"), "parameters": parameters,
         "environment": environment(),
     }  # fmt: skip
     write_json(out / "calibration.json", result)
     write_text(out / "calibration.md", markdown(result))
+    save_figure(figure(result), out / "calibration.png")
     return result
+
+
+def figure(result: dict) -> Figure:
+    """Error against seconds of exploration with the camera lost (position, orientation), and the models' parameter errors."""
+    fig = Figure(figsize=(17, 4.6), dpi=120, layout="constrained")
+    position, orientation, lengths, offsets = fig.subplots(1, 4, width_ratios=[1, 1, 0.8, 1.1])
+    seconds = [row["seconds"] for row in result["curve"]]
+    colors = ("tab:blue", "tab:orange", "tab:green")
+    for axis, key, scale, label in ((position, "rms_position_error_m", 1e3, "RMS position error [mm]"),
+                                    (orientation, "rms_orientation_error_rad", 1e3, "RMS orientation error [mrad]")):  # fmt: skip
+        for color, trajectory in zip(colors, TRAJECTORIES):
+            rows = {r["model"]: r for r in result["runs"] if r["scenario"] == "camera lost at 1 s" and r["trajectory"] == trajectory}
+            curve = [rows[f"calibrated, {s:g} s"][key] * scale for s in seconds]
+            axis.plot(seconds, curve, "o-", color=color, label=f"{trajectory}: calibrated")
+            axis.axhline(rows["SDF (nominal)"][key] * scale, color=color, ls="--", lw=1, label=f"{trajectory}: SDF's model")
+        axis.set(xscale="log", xlabel="seconds of exploration the calibration saw", ylabel=label, ylim=(0, None))
+        axis.set_xticks(seconds, [f"{s:g}" for s in seconds])
+        axis.minorticks_off()
+        axis.grid(alpha=0.3)
+    position.set_title("camera lost at 1 s, 10 s runs", loc="left")
+    orientation.legend(fontsize=7, loc="upper right")
+    p = result["parameters"]
+    error = np.array(p["identified"]) - np.array(p["true"])
+    for axis, rows, scale, unit in ((lengths, slice(0, 8), 100.0, "link length error [%]"),
+                                    (offsets, slice(8, 20), 1e3, "encoder offset [mrad]")):  # fmt: skip
+        k = np.arange(rows.stop - rows.start)
+        axis.errorbar(k, error[rows] * scale, yerr=2 * np.array(p["sd"][rows]) * scale, fmt="o", color="k", capsize=3,
+                      label="calibrated: identified − true, ±2σ")  # fmt: skip
+        axis.scatter(k, -np.array(p["true"][rows]) * scale, marker="x", color="tab:red", label="the SDF's: 0 − true", zorder=3)
+        axis.axhline(0, color="0.5", lw=0.8)
+        axis.set_xticks(k, p["names"][rows], rotation=60, fontsize=7)
+        axis.set(ylabel=f"{unit}, model − hand")
+        axis.grid(alpha=0.3)
+    lengths.set_title(f"the model's errors, {max(seconds):g} s of exploration", loc="left")
+    lengths.legend(fontsize=7, loc="lower left")
+    return fig
+
+
+def save_figure(fig: Figure, path: Path) -> None:
+    """Write a figure as PNG, whole or not at all."""
+    with replacing(path) as tmp:
+        fig.savefig(tmp, format="png")
 
 
 def markdown(result: dict) -> str:

@@ -167,6 +167,7 @@ def collect(config: ScenarioConfig, duration: float, seed: int, out, progress=No
         config, calibration=None,
         simulation=dataclasses.replace(config.simulation, duration=float(duration), log_period=config.control_period),
     )  # fmt: skip
+    patterns = patterns or PatternConfig()
     reference = exploration(*make_hand(config), duration, seed, patterns)
     loop = build_closed_loop(config, reference=reference, build=False)
     builder, hand = loop.builder, loop.hand
@@ -195,6 +196,7 @@ def collect(config: ScenarioConfig, duration: float, seed: int, out, progress=No
                                   "joint_offset_rad": loop.perturbation["joint_offset_rad"]})  # fmt: skip
     write_json(out / COLLECT_META, {
         "scenario": config.to_dict(), "exploration_seed": seed, "duration_s": float(duration),
+        "exploration_range": {"max_translation_m": patterns.max_translation, "max_rotation_rad": patterns.max_rotation},
         "segments": reference.segments, "status": result.status, "message": result.message,
         "model": model_digest(config.grasp.object), "environment": environment(),
     })  # fmt: skip

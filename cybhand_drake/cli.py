@@ -163,7 +163,8 @@ def _collect(args) -> int:
             print(f"collecting {t:6.2f} / {end:.2f} s", file=sys.stderr, flush=True)
 
     with args.stop.deferred():
-        result = collect(config, args.duration, args.seed, args.out, progress=progress)
+        patterns = PatternConfig(max_translation=args.max_translation, max_rotation=args.max_rotation)
+        result = collect(config, args.duration, args.seed, args.out, progress=progress, patterns=patterns)
     print(json.dumps({"status": result.status, "samples": len(result.logs), "out": str(args.out)}))
     if result.status != "ok":
         print(f"cybhand: {result.status}: {result.message} (what was collected is in {args.out})", file=sys.stderr)
@@ -416,6 +417,10 @@ def _parser() -> argparse.ArgumentParser:
     col.add_argument("--config", help="scenario YAML/JSON file")
     col.add_argument("--duration", type=float, default=60.0, help="seconds of exploration (default 60)")
     col.add_argument("--seed", type=int, default=0, help="seed of the exploration motions (default 0)")
+    col.add_argument("--max-translation", type=float, default=PatternConfig.max_translation,
+                     help=f"the motions' translation range [m] (default {PatternConfig.max_translation})")
+    col.add_argument("--max-rotation", type=float, default=PatternConfig.max_rotation,
+                     help=f"the motions' rotation range [rad] (default {PatternConfig.max_rotation})")  # fmt: skip
     col.add_argument("--out", required=True, help="folder for sensors.parquet, truth.parquet, truth.json, collect.json")
     col.add_argument("--quiet", action="store_true", help="no progress on stderr")
     col.set_defaults(run=_collect, controller=None, checkpoint=None, amplitude=None, period=None, object=None,
