@@ -134,5 +134,5 @@ def test_degenerate_inputs_give_non_finite_values_not_exceptions():
     q[12] = 1.0
     R = np.broadcast_to(np.eye(3), (4, 3, 3, 3)).copy()
     p = np.zeros((4, 3, 3))
-    _, n_W, _, _ = kernels.grasp_contacts(q, R, p, np.zeros((4, 3, 3)), p, np.zeros(3), False, np.full(3, 0.03))
+    _, n_W, _, _ = kernels.grasp_contacts(q, R, p, np.zeros((4, 3, 3)), p, np.zeros((4, 3)), False, np.full(3, 0.03))
     assert not np.isfinite(n_W).all()
