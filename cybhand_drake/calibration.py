@@ -239,11 +239,11 @@ def read_sensors(folder) -> tuple[pd.DataFrame, ScenarioConfig, dict]:
     return table, config, record
 
 
-def _frames(table: pd.DataFrame, joints: list[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _frames(table: pd.DataFrame, joints: list[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Each distinct camera frame (taken after the start) with the encoder readings at its time stamp.
 
     Returns:
-        (readings (K, 12) [rad], linearly interpolated between the control samples;
+        (the times the frames were taken (K,) [s]; readings (K, 12) [rad], linearly interpolated between the control samples;
         R_WO (K, 3, 3); p_WO (K, 3) [m]).
     """
     t = table["t [s]"].to_numpy(float)
@@ -261,7 +261,7 @@ def _frames(table: pd.DataFrame, joints: list[str]) -> tuple[np.ndarray, np.ndar
         np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
         np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
     ], 1)  # fmt: skip
-    return theta, R, table[CAMERA_COLUMNS[4:7]].to_numpy(float)[rows]
+    return taken, theta, R, table[CAMERA_COLUMNS[4:7]].to_numpy(float)[rows]
 
 
 # -- the model ----------------------------------------------------------------------------
@@ -408,7 +408,7 @@ def calibrate(folder, seconds: float | None = None) -> Calibration:
         table = table[table["t [s]"] <= seconds]
     hand = make_hand(dataclasses.replace(config, calibration=None))[0]
     parameters, geometry = hand.parameters, hand.geometry
-    theta, R_WO, p_WO = _frames(table, hand.joint_names)
+    _, theta, R_WO, p_WO = _frames(table, hand.joint_names)
     if len(theta) < 50:
         raise ConfigError(f"{Path(folder) / SENSORS} holds {len(theta)} camera frames; a calibration needs at least 50")
     errors, offsets, error_sd, offset_sd, residuals, nominal = [], [], [], [], [], []

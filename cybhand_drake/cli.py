@@ -228,11 +228,25 @@ def _train(args) -> int:
     config = TrainingConfig.paper() if args.preset == "paper" else TrainingConfig()
     overrides = {"max_epochs": args.epochs, "time_limit_s": args.time_limit, "features": args.features}
     config = TrainingConfig(**(config.to_dict() | {k: v for k, v in overrides.items() if v is not None}))
+    data, test_data = args.data, args.test_data
+    if args.from_logs is not None:
+        from cybhand_drake.learning.from_logs import patterns_from_logs
+
+        if data is not None or test_data is not None:
+            raise ConfigError("give --from-logs or --data/--test-data, not both")
+        train_set, held_out, fit = patterns_from_logs(args.from_logs, args.seed)
+        data = train_set.save(Path(args.out) / "patterns_train.npz")
+        test_data = held_out.save(Path(args.out) / "patterns_test.npz")
+        if not args.quiet:
+            (p, r), (p0, r0) = fit.held_out_residual, fit.model_held_out_residual
+            print(f"forward map from {fit.windows[0]} windows of the logs; on {fit.windows[1]} held out it leaves "
+                  f"{1e3 * p:.3f} mm, {1e3 * r:.2f} mrad RMS (the SDF's model {1e3 * p0:.3f} mm, {1e3 * r0:.2f} mrad)",
+                  file=sys.stderr)  # fmt: skip
     summary = run_training(
         config,
         args.out,
-        data=args.data,
-        test_data=args.test_data,
+        data=data,
+        test_data=test_data,
         patterns=_pattern_config(args),
         seed=args.seed,
         workers=args.workers,
@@ -369,6 +383,7 @@ def _parser() -> argparse.ArgumentParser:
     train.add_argument("--preset", choices=("default", "paper"), default="default", help="network and learning rule")
     train.add_argument("--data", help="training pattern file (default: make them, with --seed)")
     train.add_argument("--test-data", help="held-out pattern file (default: make them, with --seed + 1)")
+    train.add_argument("--from-logs", metavar="DIR", help="learn from a cybhand collect folder's sensor logs, not from the model")
     train.add_argument("--features", choices=("joint", "eq14"), help="feature set (default joint)")
     train.add_argument("--epochs", type=int, help="maximum epochs")
     train.add_argument("--time-limit", type=float, help="training time budget [s]")

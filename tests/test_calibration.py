@@ -8,6 +8,7 @@ import shutil
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 from pydrake.systems.framework import DiagramBuilder
 
 from cybhand_drake.calibration import (
@@ -26,6 +27,8 @@ from cybhand_drake.config import PatternConfig, ScenarioConfig, UncertaintyConfi
 from cybhand_drake.diagram import build_closed_loop, make_hand
 from cybhand_drake.errors import ConfigError
 from cybhand_drake.hand import FINGERS
+from cybhand_drake.learning.from_logs import fit_forward_map
+from cybhand_drake.learning.network import load_checkpoint
 from cybhand_drake.models import make_plant, model_digest
 from cybhand_drake.scenarios import resolve_scenario
 from cybhand_drake.systems.trajectory import ExplorationReference
@@ -139,25 +142,39 @@ def test_bad_collect_folders_are_one_line_errors(tmp_path, capsys):
         collect(resolve_scenario("realistic"), float("nan"), 0, tmp_path / "c")
 
 
+@pytest.fixture(scope="module")
+def collected(tmp_path_factory):
+    """16 s of exploration on the miscalibrated hand (its truth files kept aside, as the test of each use says)."""
+    folder = tmp_path_factory.mktemp("collect") / "hand"
+    assert main(["collect", "--scenario", "miscalibrated", "--duration", "16", "--seed", "1", "--quiet", "--out", str(folder)]) == 0
+    return folder
+
+
+def _without_truth(collected, tmp_path):
+    """A copy of the collect folder with its truth files deleted, and the truth."""
+    folder = tmp_path / "hand"
+    shutil.copytree(collected, folder)
+    truth = json.loads((folder / TRUTH_META).read_text())
+    (folder / TRUTH).unlink()
+    (folder / TRUTH_META).unlink()
+    return folder, truth
+
+
 @pytest.mark.slow
-def test_collect_then_calibrate_without_the_truth_fits_the_hand_to_the_cameras_noise(tmp_path, capsys):
-    """3 s of exploration on the miscalibrated hand; the truth files deleted before calibrating.
+def test_collect_then_calibrate_without_the_truth_fits_the_hand_to_the_cameras_noise(collected, tmp_path, capsys):
+    """The truth files deleted before calibrating.
 
     Oracles: the residual after the fit is the camera's position noise (σ 0.5 mm: the
     sphere's distance from a fingertip sees nothing of its attitude), the SDF's is
     larger; the directions the motion excites most (proximal lengths, abduction
     offsets) come out within 4 σ of the hand's true errors.
     """
-    folder = tmp_path / "collect"
-    assert main(["collect", "--scenario", "miscalibrated", "--duration", "3", "--seed", "1", "--quiet", "--out", str(folder)]) == 0
-    truth = json.loads((folder / TRUTH_META).read_text())
-    (folder / TRUTH).unlink()
-    (folder / TRUTH_META).unlink()
+    folder, truth = _without_truth(collected, tmp_path)
     sensors = __import__("pandas").read_parquet(folder / SENSORS)
     assert not any("_desired" in c or c.startswith("p_WO_") or c.startswith("f_") for c in sensors.columns)
     calibration = calibrate(folder)
     assert comparison_table(calibration, folder) is None
-    assert calibration.frames >= 290
+    assert calibration.frames >= 1590
     sigma = resolve_scenario("miscalibrated").sensing.camera_position_noise
     residual, nominal = np.array(calibration.residual_rms_m), np.array(calibration.nominal_residual_rms_m)
     assert np.all((0.8 * sigma < residual) & (residual < 1.3 * sigma)), residual
@@ -168,7 +185,44 @@ def test_collect_then_calibrate_without_the_truth_fits_the_hand_to_the_cameras_n
     abduction = np.arange(0, 12, 3)
     got, sd = np.array(calibration.joint_offset)[abduction], np.array(calibration.joint_offset_sd)[abduction]
     assert np.all(np.abs(got - np.array(truth["joint_offset_rad"])[abduction]) < 4 * sd), (got, sd)
-    # The command line writes what the library returns.
+    # The command line writes what the library returns; --seconds takes the logs' start.
     assert main(["calibrate", str(folder), "--out", str(tmp_path / "c.yaml")]) == 0
     assert load_calibration(tmp_path / "c.yaml") == calibration
     assert "written to" in capsys.readouterr().out
+    assert calibrate(folder, seconds=4.0).frames in range(395, 405)
+
+
+@pytest.mark.slow
+def test_a_network_learns_from_the_logs_alone_and_its_checkpoint_names_them(collected, tmp_path):
+    folder, _ = _without_truth(collected, tmp_path)
+    out = tmp_path / "net"
+    assert main(["train", "--from-logs", str(folder), "--epochs", "2", "--quiet", "--out", str(out)]) == 0
+    network = load_checkpoint(out / "network.npz")
+    provenance = network.metadata["patterns"]
+    assert provenance["logs"] == str(folder.resolve())
+    forward = provenance["forward_map"]
+    # The forward map's held-out residual is the camera's noise on a window's two ends, as the SDF's model's is.
+    floor = np.sqrt(2) * np.array([5e-4, 1e-2])
+    assert np.all(np.array(forward["held_out_residual_m_rad"]) < 1.3 * floor)
+    assert np.all(np.array(forward["model_held_out_residual_m_rad"]) > 0.9 * floor)
+    assert main(["train", "--from-logs", str(folder), "--data", "x.npz", "--quiet", "--out", str(out)]) == 2
+
+
+def test_the_forward_map_and_its_inverse_recover_a_known_linear_hand():
+    """Δu = F ΔΘ with F known and ΔΘ in a 6-dimensional subspace B: the fit finds F, N = C Fᵀ(F C Fᵀ)⁻¹ inverts it inside B."""
+    rng = np.random.default_rng(3)
+    B = np.linalg.qr(rng.normal(size=(12, 6)))[0]
+    F_true = rng.normal(size=(6, 12)) * np.r_[np.full(3, 0.02), np.full(3, 0.1)][:, None]
+    t = np.arange(3000) * 0.01
+    s = np.column_stack([0.05 * np.sin(2 * np.pi * t / (1.3 + 0.7 * k) + k) for k in range(6)])
+    theta = 0.3 + s @ B.T
+    u = (theta - 0.3) @ F_true.T  # rotations of a few hundredths of a radian: increments add to 1 %
+    R = Rotation.from_rotvec(u[:, 3:]).as_matrix()
+    fit = fit_forward_map(t, theta, R, u[:, :3], np.r_[np.full(3, 1e-4), np.full(3, 1e-3)])
+    F = fit.forward(theta[::500])
+    # F is seen only on the grasp's motions: F B is what the data fix.
+    np.testing.assert_allclose(F @ B, np.broadcast_to(F_true @ B, (len(F), 6, 6)), atol=0.05 * np.abs(F_true @ B).max())
+    N = fit.inverse(theta[::500])
+    np.testing.assert_allclose(F @ N, np.broadcast_to(np.eye(6), (len(N), 6, 6)), atol=1e-9)
+    outside = N - B @ (B.T @ N)  # the part of N's joint motions outside the grasp's subspace
+    assert np.abs(outside).max() < 0.02 * np.abs(N).max()

@@ -1,0 +1,248 @@
+"""The network from the hand: the mapper's training patterns made from a collect folder's sensor logs.
+
+The paper's network learns "the nonlinear functional relating the entire hand joints
+positions and displacements to object displacement". Here it learns it from what the
+hand's sensors gave (:func:`cybhand_drake.calibration.collect`), never from the model.
+
+Two things rule the data out as the paper's patterns directly. 10 ms of motion is a
+tenth of a millimetre, under the camera's noise (0.5 mm, 0.01 rad), so increments must
+be long (:data:`WINDOW_S`). Fitted as ΔΘ = N Δu, the noise in the input Δu would then
+flatten N. And the joint angles are no function of the object's pose: the fingertips
+roll, so a pose is reached with other joint angles each time (a fit Θ = g(u) leaves
+30 mrad).
+
+So the map is learned forward, with the precise quantity as its input:
+
+1. **The forward map, Δu = F(Θ) ΔΘ.** Over windows of :data:`WINDOW_S`, the camera's
+   displacement Δu = (Δp [m], Δr [rad], Δr the rotation vector of R_b R_aᵀ) against the
+   encoders' ΔΘ. F (6 × 12) is the linear least-squares F₀ of all windows plus a torch
+   MLP of Θ at the window's middle (:data:`FORWARD_HIDDEN`, its last layer starting at
+   zero), fitted by least squares weighted by the camera's σ and stopped where a fifth
+   of the fitted windows, held back, stop improving (at F₀ itself when they never do).
+   The camera's noise is in the target, where it averages out; the encoders' noise on
+   ΔΘ is small against a window's motion.
+2. **Its inverse on the motions the grasp allows.** Only joint motions that keep the
+   fingertips on the object occur: a 6-dimensional subspace of the 12, which F alone
+   does not see. N = C Fᵀ (F C Fᵀ)⁻¹, C the covariance of the observed ΔΘ (12 × 12, of
+   rank 6 but for the noise), is the inverse of F whose joint motions lie in that
+   subspace (F N = I).
+3. **The mapper's patterns.** At each frame's encoder readings Θ_k, a random small
+   displacement Δu (as the sampled configurations of
+   :mod:`cybhand_drake.learning.patterns` draw it) and ΔΘ = N(Θ_k) Δu: the patterns
+   :func:`~cybhand_drake.learning.training.run_training` takes, so the network is the
+   one the paper describes, only taught by the hand.
+
+The last :data:`HELD_OUT_SHARE` of the exploration's time is held out of the fit; F's
+residual there is reported beside the SDF's model's (the inverse of its κ_h⁻¹Gᵀ at the
+same joint angles and camera pose) in :class:`ForwardMapFit`.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from pydrake.math import RollPitchYaw, RotationMatrix
+
+from cybhand_drake.config import PatternConfig
+from cybhand_drake.errors import ConfigError
+from cybhand_drake.learning.patterns import ARRAYS, PatternSet, rotation_vector
+from cybhand_drake.models import model_digest
+from cybhand_drake.systems.trajectory import random_direction
+
+__all__ = ["ForwardMapFit", "fit_forward_map", "patterns_from_logs", "HELD_OUT_SHARE", "WINDOW_S", "FORWARD_HIDDEN"]
+
+#: Share of the exploration's time (its end) held out of the fit.
+HELD_OUT_SHARE = 0.2
+#: Length of the windows the displacements are taken over [s], and the stride between their starts [s].
+WINDOW_S, STRIDE_S = 0.3, 0.05
+#: Hidden widths of the forward map's MLP (tanh), and the full-batch Adam steps and rate that fit it.
+FORWARD_HIDDEN = (32, 32)
+FORWARD_STEPS, FORWARD_RATE, CHECK_EVERY = 1500, 3e-3, 25
+#: Displacements drawn per camera frame for the mapper's patterns.
+DISPLACEMENTS_PER_FRAME = 2
+
+
+@dataclass
+class ForwardMapFit:
+    """The fitted forward map Δu = F(Θ) ΔΘ, its inverse, and how well it predicts held-out windows.
+
+    Attributes:
+        model: the torch module: normalised Θ → F − F₀ (6 × 12, rows divided by ``sigma``).
+        linear: F₀ (6, 12), rows divided by ``sigma``.
+        theta_mean, theta_scale: Θ's normalisation [rad]; sigma: (6,) the camera's σ per
+            row of Δu [m, rad] (the rows' weights); covariance: C (12, 12) of the observed ΔΘ [rad²].
+        held_out_residual: RMS of the camera's Δu less F ΔΘ on the held-out windows,
+            (position [m], rotation [rad]); model_held_out_residual: the same for the SDF's model.
+        windows: (fitted, held out).
+    """
+
+    model: torch.nn.Module
+    linear: np.ndarray
+    theta_mean: np.ndarray
+    theta_scale: np.ndarray
+    sigma: np.ndarray
+    covariance: np.ndarray
+    held_out_residual: tuple = (0.0, 0.0)
+    model_held_out_residual: tuple = (0.0, 0.0)
+    windows: tuple = (0, 0)
+
+    def forward(self, theta: np.ndarray) -> np.ndarray:
+        """F (N, 6, 12) at joint angles Θ (N, 12) [m/rad, rad/rad]."""
+        with torch.no_grad():
+            z = torch.as_tensor((theta - self.theta_mean) / self.theta_scale, dtype=torch.float64)
+            return (self.model(z).reshape(-1, 6, 12).numpy() + self.linear) * self.sigma[:, None]
+
+    def inverse(self, theta: np.ndarray) -> np.ndarray:
+        """N (N, 12, 6) at Θ (N, 12): F's inverse whose joint motions are the grasp's, C Fᵀ (F C Fᵀ)⁻¹."""
+        F = self.forward(theta)
+        CFt = self.covariance @ F.transpose(0, 2, 1)
+        return CFt @ np.linalg.inv(F @ CFt)
+
+
+def _windows(t: np.ndarray, theta: np.ndarray, R_WO: np.ndarray, p_WO: np.ndarray):
+    """(Θ at the middle (M, 12), ΔΘ (M, 12), Δu (M, 6), start times (M,)) of overlapping windows."""
+    period = np.median(np.diff(t))
+    n, stride = max(2, int(round(WINDOW_S / period))), max(1, int(round(STRIDE_S / period)))
+    a = np.arange(0, len(t) - n, stride)
+    b = a + n
+    du = np.array([np.r_[p_WO[j] - p_WO[i], rotation_vector(R_WO[j] @ R_WO[i].T)] for i, j in zip(a, b)])
+    return (theta[a] + theta[b]) / 2, theta[b] - theta[a], du, t[a]
+
+
+def _mlp(widths) -> torch.nn.Module:
+    layers = []
+    for a, b in zip(widths[:-1], widths[1:]):
+        layers += [torch.nn.Linear(a, b, dtype=torch.float64), torch.nn.Tanh()]
+    return torch.nn.Sequential(*layers[:-1])
+
+
+def fit_forward_map(t, theta, R_WO, p_WO, sigma, seed: int = 0, baseline=None) -> ForwardMapFit:
+    """Fit F on the windows starting in the first 1 − HELD_OUT_SHARE of the time, and measure it on the rest.
+
+    Args:
+        t: (K,) the frames' times [s]; theta: (K, 12) encoder readings at them [rad];
+            R_WO, p_WO: the camera's poses (K, 3, 3), (K, 3) [m]; sigma: (6,) the camera's σ
+            per row of Δu (√2 × a frame's: a window's ends are two frames) [m, rad].
+        baseline: optional callable (Θ (12,), index of the window's start frame) ↦ the SDF's
+            model's F (6, 12), for its held-out residual.
+    """
+    middle, dtheta, du, starts = _windows(t, theta, R_WO, p_WO)
+    cut = t[0] + (t[-1] - t[0]) * (1 - HELD_OUT_SHARE)
+    train, held = starts + WINDOW_S <= cut, starts >= cut
+    mean, scale = middle[train].mean(0), middle[train].std(0) + 1e-9
+    sigma = np.asarray(sigma, float)
+    linear = np.linalg.lstsq(dtheta[train], du[train] / sigma, rcond=None)[0].T
+    fit = ForwardMapFit(None, linear, mean, scale, sigma, np.cov(dtheta[train].T), windows=(int(train.sum()), int(held.sum())))
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        torch.manual_seed(seed)
+        model = _mlp((12, *FORWARD_HIDDEN, 72))
+        with torch.no_grad():  # start at F₀
+            model[-1].weight.zero_()
+            model[-1].bias.zero_()
+        F0 = torch.as_tensor(linear)
+        rows = np.flatnonzero(train)
+        check = np.zeros(len(rows), bool)
+        check[np.random.default_rng([seed, 13]).permutation(len(rows))[: len(rows) // 5]] = True
+
+        def loss(part):
+            z = torch.as_tensor((middle[part] - mean) / scale)
+            predicted = torch.einsum("nij,nj->ni", model(z).reshape(-1, 6, 12) + F0, torch.as_tensor(dtheta[part]))
+            return torch.mean((predicted - torch.as_tensor(du[part] / sigma)) ** 2)
+
+        optimiser = torch.optim.Adam(model.parameters(), lr=FORWARD_RATE)
+        with torch.no_grad():
+            best = (float(loss(rows[check])), copy.deepcopy(model.state_dict()))
+        for step in range(1, FORWARD_STEPS + 1):
+            optimiser.zero_grad()
+            loss(rows[~check]).backward()
+            optimiser.step()
+            if step % CHECK_EVERY == 0:
+                with torch.no_grad():
+                    held_back = float(loss(rows[check]))
+                if held_back < best[0]:
+                    best = (held_back, copy.deepcopy(model.state_dict()))
+        model.load_state_dict(best[1])
+    finally:
+        torch.set_num_threads(threads)
+    fit.model = model.eval()
+
+    def residual(F):
+        r = du[held] - np.einsum("nij,nj->ni", F, dtheta[held])
+        return float(np.sqrt(np.mean(r[:, :3] ** 2))), float(np.sqrt(np.mean(r[:, 3:] ** 2)))
+
+    fit.held_out_residual = residual(fit.forward(middle[held]))
+    if baseline is not None:
+        indices = np.flatnonzero(held)
+        fit.model_held_out_residual = residual(np.array([baseline(middle[k], k) for k in indices]))
+    return fit
+
+
+def patterns_from_logs(folder, seed: int = 0) -> tuple[PatternSet, PatternSet, ForwardMapFit]:
+    """Training and held-out patterns of the mapper from a collect folder (module docstring).
+
+    Returns:
+        (training patterns at the fitted frames, held-out patterns at the held-out
+        frames, the forward map's fit). Their metadata name the logs.
+
+    Raises:
+        ConfigError: the folder's data are missing or malformed, or too few frames.
+    """
+    from cybhand_drake.calibration import _frames, read_sensors
+    from cybhand_drake.learning.patterns import _Kinematics
+    from cybhand_drake.simulation import environment
+
+    start = time.perf_counter()
+    table, config, record = read_sensors(folder)
+    config = dataclasses.replace(config, calibration=None)
+    kin = _Kinematics(config)
+    t, theta, R_WO, p_WO = _frames(table, kin.hand.joint_names)
+    if t[-1] - t[0] < 10 * WINDOW_S / HELD_OUT_SHARE:
+        raise ConfigError(f"{Path(folder)} holds {t[-1] - t[0]:.1f} s of camera frames; a network needs at least "
+                          f"{10 * WINDOW_S / HELD_OUT_SHARE:g} s of exploration")  # fmt: skip
+    sensing = config.sensing
+    sigma = np.sqrt(2) * np.r_[np.full(3, sensing.camera_position_noise), np.full(3, sensing.camera_orientation_noise)]
+    sigma = np.where(sigma > 0, sigma, 1e-4)
+
+    def baseline(theta_mid, k):  # the SDF's model: the inverse of its κ_h⁻¹Gᵀ at the window's start pose
+        u = np.r_[p_WO[k], RollPitchYaw(RotationMatrix(R_WO[k])).vector()]
+        return np.linalg.pinv(kin.joint_map(theta_mid, u))
+
+    step = max(1, int(round(STRIDE_S / np.median(np.diff(t)))))
+    fit = fit_forward_map(t, theta, R_WO, p_WO, sigma, seed, baseline=lambda th, k: baseline(th, k * step))
+    patterns = PatternConfig(trajectories=0, configurations=len(theta) * DISPLACEMENTS_PER_FRAME)
+    scale = np.r_[np.full(3, patterns.max_translation), np.full(3, patterns.max_rotation)]
+    rng = np.random.default_rng([seed, 11])
+    N = fit.inverse(theta)
+    rows = {k: [] for k in ARRAYS}
+    for k in range(len(theta)):
+        for _ in range(DISPLACEMENTS_PER_FRAME):
+            du = rng.uniform() * 2 * np.pi * patterns.time_step / patterns.period_range[0] * random_direction(rng, scale, False)
+            rows["theta"].append(theta[k])
+            rows["u"].append(np.r_[p_WO[k], RollPitchYaw(RotationMatrix(R_WO[k])).vector()])
+            rows["du"].append(du)
+            rows["dtheta"].append(N[k] @ du)
+            rows["dtheta_prev"].append(N[k] @ du)
+            rows["group"].append(k)
+    arrays = {k: np.array(v) for k, v in rows.items()}
+    held_out = t[arrays["group"]] >= t[0] + (t[-1] - t[0]) * (1 - HELD_OUT_SHARE)
+    metadata = {
+        "patterns": patterns.to_dict(), "scenario": config.to_dict(), "seed": seed,
+        "model_digest": model_digest(config.grasp.object), "rest_pose": kin.rest.tolist(),
+        "logs": str(Path(folder).resolve()), "exploration_seed": record.get("exploration_seed"),
+        "forward_map": {"held_out_residual_m_rad": list(fit.held_out_residual),
+                        "model_held_out_residual_m_rad": list(fit.model_held_out_residual),
+                        "camera_sigma_m_rad": [float(sigma[0]), float(sigma[3])], "windows": list(fit.windows),
+                        "window_s": WINDOW_S, "hidden": list(FORWARD_HIDDEN), "seconds": time.perf_counter() - start},
+        "environment": environment(),
+    }  # fmt: skip
+    train_set = PatternSet({k: v[~held_out] for k, v in arrays.items()}, metadata)
+    test_set = PatternSet({k: v[held_out] for k, v in arrays.items()}, metadata)
+    return train_set, test_set, fit
