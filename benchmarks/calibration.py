@@ -2,8 +2,10 @@
 
 1. ``cybhand collect`` on ``miscalibrated`` (the realistic hand, links 3 %, encoder
    offsets 0.02 rad) for the longest exploration of the curve.
-2. ``cybhand calibrate`` of its first T seconds, for each T of the curve (timed).
-3. Every model (the SDF's, and each calibration) on ``miscalibrated`` (camera) and
+2. ``cybhand calibrate`` of its first T seconds, for each T of the curve, and
+   ``cybhand train --from-logs`` of the same where T is long enough (both timed).
+3. Every model (the SDF's, each calibration, the shipped network taught by the model,
+   each network taught by the hand) on ``miscalibrated`` (camera) and
    ``miscalibrated_occluded`` (camera lost from 1 s on), 10 s each, on the paper's
    trajectory and two not in the exploration: RMS and max position error, RMS
    orientation error, internal-force error, pose-estimate error.
@@ -23,6 +25,10 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
+import subprocess
+import sys
+import warnings
+
 import numpy as np
 from matplotlib.figure import Figure
 
@@ -30,8 +36,11 @@ from cybhand_drake.atomic import replacing, write_json, write_text
 from cybhand_drake.calibration import calibrate, collect, comparison_table
 from cybhand_drake.config import TrajectoryConfig
 from cybhand_drake.diagram import build_closed_loop
+from cybhand_drake.learning.from_logs import HELD_OUT_SHARE, WINDOW_S
+from cybhand_drake.learning.network import load_checkpoint
 from cybhand_drake.scenarios import resolve_scenario
 from cybhand_drake.simulation import environment, simulate
+from cybhand_drake.systems.neural import OutOfDistributionWarning
 
 #: The trajectories: the paper's, and two the exploration did not draw (amplitudes [m, rad], period [s]).
 TRAJECTORIES = {
@@ -52,30 +61,51 @@ METRICS = {
 
 
 def _run(task) -> dict:
-    scenario, trajectory, calibration = task
+    scenario, trajectory, model, changes = task
     config = resolve_scenario(SCENARIOS[scenario])
-    config = dataclasses.replace(config, trajectory=TRAJECTORIES[trajectory], calibration=calibration,
+    config = dataclasses.replace(config, trajectory=TRAJECTORIES[trajectory], **changes,
                                  simulation=dataclasses.replace(config.simulation, duration=DURATION))  # fmt: skip
-    result = simulate(build_closed_loop(config))
-    return {"scenario": scenario, "trajectory": trajectory, "calibration": calibration, "status": result.status,
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", OutOfDistributionWarning)
+        result = simulate(build_closed_loop(config))
+    return {"scenario": scenario, "trajectory": trajectory, "model": model, "status": result.status,
             **{k: result.metrics.get(k) for k in METRICS}}  # fmt: skip
 
 
-def run(out: Path, curve: list[float], workers: int) -> dict:
-    """Collect, calibrate along the curve, compare; return (and write) the results."""
+def run_child_cli(args: list[str]) -> None:
+    """``cybhand ARGS`` in a child process (training sets its own torch threads), or fail with its error."""
+    child = subprocess.run([sys.executable, "-m", "cybhand_drake.cli", *args], capture_output=True, text=True)
+    if child.returncode != 0:
+        raise RuntimeError(f"cybhand {' '.join(args)} failed: {child.stderr.strip()[-500:]}")
+
+
+def run(out: Path, curve: list[float], workers: int, reuse: bool = False) -> dict:
+    """Collect (or, with ``reuse``, take the collect folder a former run left), calibrate and train along the curve, compare."""
     folder = out / "calibration"
     start = time.perf_counter()
-    collected = collect(resolve_scenario("miscalibrated"), max(curve), 0, folder / "collect")
+    record = folder / "collect" / "collect.json"
+    if reuse and record.is_file():
+        collected = json.loads(record.read_text())
+    else:
+        collected = {"status": collect(resolve_scenario("miscalibrated"), max(curve), 0, folder / "collect").status}
     collect_wall = time.perf_counter() - start
-    calibrations, curve_rows = {"SDF (nominal)": None}, []
+    models = {"SDF (nominal)": {}, "network from the model": {"controller": "neural"}}
+    curve_rows = []
     for seconds in curve:
         start = time.perf_counter()
         calibration = calibrate(folder / "collect", seconds)
         wall = time.perf_counter() - start
-        name = f"calibrated, {seconds:g} s"
-        calibrations[name] = str(calibration.save(folder / f"calibration_{seconds:g}s.yaml"))
-        curve_rows.append({"seconds": seconds, "frames": calibration.frames, "calibrate_wall_s": wall,
-                           "residual_rms_m": list(calibration.residual_rms_m)})  # fmt: skip
+        models[f"calibrated, {seconds:g} s"] = {"calibration": str(calibration.save(folder / f"calibration_{seconds:g}s.yaml"))}
+        row = {"seconds": seconds, "frames": calibration.frames, "calibrate_wall_s": wall,
+               "residual_rms_m": list(calibration.residual_rms_m)}  # fmt: skip
+        if seconds >= 10 * WINDOW_S / HELD_OUT_SHARE:
+            start = time.perf_counter()
+            net = folder / f"network_{seconds:g}s"
+            run_child_cli(["train", "--from-logs", str(folder / "collect"), "--seconds", str(seconds), "--quiet", "--out", str(net)])
+            row["train_wall_s"] = time.perf_counter() - start
+            row["forward_map"] = load_checkpoint(net / "network.npz").metadata["patterns"]["forward_map"]
+            models[f"network from the hand, {seconds:g} s"] = {"controller": "neural", "checkpoint": str(net / "network.npz")}
+        curve_rows.append(row)
     last = calibrate(folder / "collect")
     truth = json.loads((folder / "collect" / "truth.json").read_text())
     parameters = {
@@ -85,14 +115,11 @@ def run(out: Path, curve: list[float], workers: int) -> dict:
         "identified": list(last.link_length_error + last.joint_offset),
         "sd": list(last.link_length_sd + last.joint_offset_sd),
     }  # fmt: skip
-    tasks = [(s, t, c) for s in SCENARIOS for t in TRAJECTORIES for c in calibrations.values()]
+    tasks = [(s, t, name, changes) for s in SCENARIOS for t in TRAJECTORIES for name, changes in models.items()]
     with ProcessPoolExecutor(workers) as pool:
         rows = list(pool.map(_run, tasks))
-    names = {v: k for k, v in calibrations.items()}
-    for row in rows:
-        row["model"] = names[row["calibration"]]
     result = {
-        "collect": {"seconds": max(curve), "wall_s": collect_wall, "status": collected.status},
+        "collect": {"seconds": max(curve), "wall_s": collect_wall, "status": collected["status"], "reused": bool(reuse and "environment" in collected)},
         "curve": curve_rows, "runs": rows, "duration_s": DURATION,
         "identified_vs_true": comparison_table(last, folder / "collect"), "parameters": parameters,
         "environment": environment(),
@@ -115,6 +142,9 @@ def figure(result: dict) -> Figure:
             rows = {r["model"]: r for r in result["runs"] if r["scenario"] == "camera lost at 1 s" and r["trajectory"] == trajectory}
             curve = [rows[f"calibrated, {s:g} s"][key] * scale for s in seconds]
             axis.plot(seconds, curve, "o-", color=color, label=f"{trajectory}: calibrated")
+            nets = [s for s in seconds if f"network from the hand, {s:g} s" in rows]
+            axis.plot(nets, [rows[f"network from the hand, {s:g} s"][key] * scale for s in nets], "s:", color=color,
+                      label=f"{trajectory}: network from the hand")  # fmt: skip
             axis.axhline(rows["SDF (nominal)"][key] * scale, color=color, ls="--", lw=1, label=f"{trajectory}: SDF's model")
         axis.set(xscale="log", xlabel="seconds of exploration the calibration saw", ylabel=label, ylim=(0, None))
         axis.set_xticks(seconds, [f"{s:g}" for s in seconds])
@@ -153,6 +183,15 @@ def markdown(result: dict) -> str:
     for row in result["curve"]:
         residual = ", ".join(f"{1e3 * r:.3f}" for r in row["residual_rms_m"])
         lines.append(f"| {row['seconds']:g} | {row['frames']} | {row['calibrate_wall_s']:.1f} | {residual} |")
+    lines += ["", "The network from the hand, from the same first T seconds (its forward map's residual on held-out "
+              "windows, the SDF's model's, and the camera's noise floor, position [mm] / rotation [mrad]):", "",
+              "| T [s] | train --from-logs [s] | network | SDF's model | camera floor |", "|---|---|---|---|---|"]  # fmt: skip
+    for row in result["curve"]:
+        if "forward_map" in row:
+            f = row["forward_map"]
+            cells = [f"{1e3 * f[k][0]:.3f} / {1e3 * f[k][1]:.2f}" for k in
+                     ("held_out_residual_m_rad", "model_held_out_residual_m_rad", "camera_sigma_m_rad")]  # fmt: skip
+            lines.append(f"| {row['seconds']:g} | {row['train_wall_s']:.0f} | " + " | ".join(cells) + " |")
     for scenario in SCENARIOS:
         for trajectory in TRAJECTORIES:
             lines += ["", f"{scenario}, {trajectory} trajectory, {result['duration_s']:g} s:", "",
@@ -171,8 +210,9 @@ def main() -> None:
     parser.add_argument("--out", default="bench-results", type=Path)
     parser.add_argument("--curve", default="5,15,60", help="seconds of exploration the calibrations use, comma-separated")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--reuse", action="store_true", help="take OUT/calibration/collect from a former run instead of collecting")
     args = parser.parse_args()
-    result = run(args.out, [float(v) for v in args.curve.split(",")], args.workers)
+    result = run(args.out, [float(v) for v in args.curve.split(",")], args.workers, args.reuse)
     print(markdown(result))
 
 

@@ -234,7 +234,7 @@ def _train(args) -> int:
 
         if data is not None or test_data is not None:
             raise ConfigError("give --from-logs or --data/--test-data, not both")
-        train_set, held_out, fit = patterns_from_logs(args.from_logs, args.seed)
+        train_set, held_out, fit = patterns_from_logs(args.from_logs, args.seed, args.seconds)
         data = train_set.save(Path(args.out) / "patterns_train.npz")
         test_data = held_out.save(Path(args.out) / "patterns_test.npz")
         if not args.quiet:
@@ -384,6 +384,7 @@ def _parser() -> argparse.ArgumentParser:
     train.add_argument("--data", help="training pattern file (default: make them, with --seed)")
     train.add_argument("--test-data", help="held-out pattern file (default: make them, with --seed + 1)")
     train.add_argument("--from-logs", metavar="DIR", help="learn from a cybhand collect folder's sensor logs, not from the model")
+    train.add_argument("--seconds", type=float, help="with --from-logs: only the logs' first SECONDS (default: all)")
     train.add_argument("--features", choices=("joint", "eq14"), help="feature set (default joint)")
     train.add_argument("--epochs", type=int, help="maximum epochs")
     train.add_argument("--time-limit", type=float, help="training time budget [s]")

@@ -22,10 +22,10 @@ So the map is learned forward, with the precise quantity as its input:
    The camera's noise is in the target, where it averages out; the encoders' noise on
    ΔΘ is small against a window's motion.
 2. **Its inverse on the motions the grasp allows.** Only joint motions that keep the
-   fingertips on the object occur: a 6-dimensional subspace of the 12, which F alone
-   does not see. N = C Fᵀ (F C Fᵀ)⁻¹, C the covariance of the observed ΔΘ (12 × 12, of
-   rank 6 but for the noise), is the inverse of F whose joint motions lie in that
-   subspace (F N = I).
+   fingertips on the object occur: a 6-dimensional subspace of the 12 that turns with
+   the posture, and that F alone does not see. At a posture, U (12 × 6) spans the
+   principal directions of the ΔΘ observed in the :data:`NEIGHBOURS` windows nearest
+   to it, and N = U (F U)⁻¹ is the inverse of F whose joint motions lie there (F N = I).
 3. **The mapper's patterns.** At each frame's encoder readings Θ_k, a random small
    displacement Δu (as the sampled configurations of
    :mod:`cybhand_drake.learning.patterns` draw it) and ΔΘ = N(Θ_k) Δu: the patterns
@@ -60,10 +60,16 @@ __all__ = ["ForwardMapFit", "fit_forward_map", "patterns_from_logs", "HELD_OUT_S
 #: Share of the exploration's time (its end) held out of the fit.
 HELD_OUT_SHARE = 0.2
 #: Length of the windows the displacements are taken over [s], and the stride between their starts [s].
-WINDOW_S, STRIDE_S = 0.3, 0.05
+WINDOW_S, STRIDE_S = 1.5, 0.05
 #: Hidden widths of the forward map's MLP (tanh), and the full-batch Adam steps and rate that fit it.
 FORWARD_HIDDEN = (32, 32)
 FORWARD_STEPS, FORWARD_RATE, CHECK_EVERY = 1500, 3e-3, 25
+#: Joint-motion directions the data excite less than this share of the most excited are left out of F₀.
+RCOND = 0.05
+#: The shortest exploration a network is made from [s] (its last fifth held out).
+MINIMUM_S = 15.0
+#: Windows whose joint motions span the grasp's subspace at a posture (the nearest in Θ).
+NEIGHBOURS = 120
 #: Displacements drawn per camera frame for the mapper's patterns.
 DISPLACEMENTS_PER_FRAME = 2
 
@@ -76,7 +82,8 @@ class ForwardMapFit:
         model: the torch module: normalised Θ → F − F₀ (6 × 12, rows divided by ``sigma``).
         linear: F₀ (6, 12), rows divided by ``sigma``.
         theta_mean, theta_scale: Θ's normalisation [rad]; sigma: (6,) the camera's σ per
-            row of Δu [m, rad] (the rows' weights); covariance: C (12, 12) of the observed ΔΘ [rad²].
+            row of Δu [m, rad] (the rows' weights); middles, motions: Θ at the fitted
+            windows' middles and their ΔΘ (M, 12) [rad], whose neighbours span the grasp's subspace.
         held_out_residual: RMS of the camera's Δu less F ΔΘ on the held-out windows,
             (position [m], rotation [rad]); model_held_out_residual: the same for the SDF's model.
         windows: (fitted, held out).
@@ -87,7 +94,8 @@ class ForwardMapFit:
     theta_mean: np.ndarray
     theta_scale: np.ndarray
     sigma: np.ndarray
-    covariance: np.ndarray
+    middles: np.ndarray
+    motions: np.ndarray
     held_out_residual: tuple = (0.0, 0.0)
     model_held_out_residual: tuple = (0.0, 0.0)
     windows: tuple = (0, 0)
@@ -98,11 +106,20 @@ class ForwardMapFit:
             z = torch.as_tensor((theta - self.theta_mean) / self.theta_scale, dtype=torch.float64)
             return (self.model(z).reshape(-1, 6, 12).numpy() + self.linear) * self.sigma[:, None]
 
+    def subspace(self, theta: np.ndarray) -> np.ndarray:
+        """U (N, 12, 6): the principal directions of the joint motions observed nearest each Θ (N, 12)."""
+        k = min(NEIGHBOURS, len(self.middles))
+        scaled = self.middles / self.theta_scale
+        out = np.empty((len(theta), 12, 6))
+        for n, th in enumerate(theta / self.theta_scale):
+            nearest = np.argpartition(np.sum((scaled - th) ** 2, axis=1), k - 1)[:k]
+            out[n] = np.linalg.svd(self.motions[nearest].T, full_matrices=False)[0][:, :6]
+        return out
+
     def inverse(self, theta: np.ndarray) -> np.ndarray:
-        """N (N, 12, 6) at Θ (N, 12): F's inverse whose joint motions are the grasp's, C Fᵀ (F C Fᵀ)⁻¹."""
-        F = self.forward(theta)
-        CFt = self.covariance @ F.transpose(0, 2, 1)
-        return CFt @ np.linalg.inv(F @ CFt)
+        """N (N, 12, 6) at Θ (N, 12): F's inverse whose joint motions are the grasp's, U (F U)⁻¹."""
+        U = self.subspace(theta)
+        return U @ np.linalg.inv(self.forward(theta) @ U)
 
 
 def _windows(t: np.ndarray, theta: np.ndarray, R_WO: np.ndarray, p_WO: np.ndarray):
@@ -137,8 +154,8 @@ def fit_forward_map(t, theta, R_WO, p_WO, sigma, seed: int = 0, baseline=None) -
     train, held = starts + WINDOW_S <= cut, starts >= cut
     mean, scale = middle[train].mean(0), middle[train].std(0) + 1e-9
     sigma = np.asarray(sigma, float)
-    linear = np.linalg.lstsq(dtheta[train], du[train] / sigma, rcond=None)[0].T
-    fit = ForwardMapFit(None, linear, mean, scale, sigma, np.cov(dtheta[train].T), windows=(int(train.sum()), int(held.sum())))
+    linear = np.linalg.lstsq(dtheta[train], du[train] / sigma, rcond=RCOND)[0].T
+    fit = ForwardMapFit(None, linear, mean, scale, sigma, middle[train], dtheta[train], windows=(int(train.sum()), int(held.sum())))
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
@@ -185,8 +202,11 @@ def fit_forward_map(t, theta, R_WO, p_WO, sigma, seed: int = 0, baseline=None) -
     return fit
 
 
-def patterns_from_logs(folder, seed: int = 0) -> tuple[PatternSet, PatternSet, ForwardMapFit]:
+def patterns_from_logs(folder, seed: int = 0, seconds: float | None = None) -> tuple[PatternSet, PatternSet, ForwardMapFit]:
     """Training and held-out patterns of the mapper from a collect folder (module docstring).
+
+    Args:
+        seconds: use only the first ``seconds`` of the logs (a learning curve); default: all.
 
     Returns:
         (training patterns at the fitted frames, held-out patterns at the held-out
@@ -201,12 +221,14 @@ def patterns_from_logs(folder, seed: int = 0) -> tuple[PatternSet, PatternSet, F
 
     start = time.perf_counter()
     table, config, record = read_sensors(folder)
+    if seconds is not None:
+        table = table[table["t [s]"] <= seconds]
     config = dataclasses.replace(config, calibration=None)
     kin = _Kinematics(config)
     t, theta, R_WO, p_WO = _frames(table, kin.hand.joint_names)
-    if t[-1] - t[0] < 10 * WINDOW_S / HELD_OUT_SHARE:
+    if t[-1] - t[0] < MINIMUM_S:
         raise ConfigError(f"{Path(folder)} holds {t[-1] - t[0]:.1f} s of camera frames; a network needs at least "
-                          f"{10 * WINDOW_S / HELD_OUT_SHARE:g} s of exploration")  # fmt: skip
+                          f"{MINIMUM_S:g} s of exploration")  # fmt: skip
     sensing = config.sensing
     sigma = np.sqrt(2) * np.r_[np.full(3, sensing.camera_position_noise), np.full(3, sensing.camera_orientation_noise)]
     sigma = np.where(sigma > 0, sigma, 1e-4)
