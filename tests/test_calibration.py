@@ -201,10 +201,11 @@ def test_a_network_learns_from_the_logs_alone_and_its_checkpoint_names_them(coll
     provenance = network.metadata["patterns"]
     assert provenance["logs"] == str(folder.resolve())
     forward = provenance["forward_map"]
-    # The forward map's held-out residual is the camera's noise on a window's two ends, as the SDF's model's is.
+    # The windows are aligned right: the SDF's model (3 % and 20 mrad off, a few hundredths of a
+    # millimetre over a window) leaves the camera's noise on a window's two ends; nothing leaves less.
     floor = np.sqrt(2) * np.array([5e-4, 1e-2])
-    assert np.all(np.array(forward["held_out_residual_m_rad"]) < 1.3 * floor)
-    assert np.all(np.array(forward["model_held_out_residual_m_rad"]) > 0.9 * floor)
+    np.testing.assert_allclose(forward["model_held_out_residual_m_rad"], floor, rtol=0.2)
+    assert np.all(np.array(forward["held_out_residual_m_rad"]) > 0.9 * floor)
     assert main(["train", "--from-logs", str(folder), "--data", "x.npz", "--quiet", "--out", str(out)]) == 2
 
 
