@@ -145,8 +145,13 @@ def _simulate(args) -> int:
         if replay is not None:
             replay.write_html(out / "replay.html")
     print(json.dumps(result.metrics, indent=2, allow_nan=False))
+    return _exit_status(args, result, "logs so far")
+
+
+def _exit_status(args, result, kept: str) -> int:
+    """The exit status of a run (0, EXIT_FAILED_RUN, or 128 + the stopping signal), its failure said on stderr."""
     if result.status != "ok":
-        print(f"cybhand: {result.status}: {result.message} (logs so far in {args.out})", file=sys.stderr)
+        print(f"cybhand: {result.status}: {result.message} ({kept} in {args.out})", file=sys.stderr)
     if args.stop.signum is not None:
         return EXIT_SIGNAL_BASE + args.stop.signum
     return EXIT_FAILED_RUN if result.status != "ok" else 0
@@ -166,11 +171,7 @@ def _collect(args) -> int:
         patterns = PatternConfig(max_translation=args.max_translation, max_rotation=args.max_rotation)
         result = collect(config, args.duration, args.seed, args.out, progress=progress, patterns=patterns)
     print(json.dumps({"status": result.status, "samples": len(result.logs), "out": str(args.out)}))
-    if result.status != "ok":
-        print(f"cybhand: {result.status}: {result.message} (what was collected is in {args.out})", file=sys.stderr)
-    if args.stop.signum is not None:
-        return EXIT_SIGNAL_BASE + args.stop.signum
-    return EXIT_FAILED_RUN if result.status != "ok" else 0
+    return _exit_status(args, result, "what was collected")
 
 
 def _calibrate(args) -> int:
