@@ -36,7 +36,7 @@ from cybhand_drake.atomic import replacing, write_json, write_text
 from cybhand_drake.calibration import calibrate, collect, comparison_table
 from cybhand_drake.config import TrajectoryConfig
 from cybhand_drake.diagram import build_closed_loop
-from cybhand_drake.learning.from_logs import HELD_OUT_SHARE, WINDOW_S
+from cybhand_drake.learning.from_logs import MINIMUM_S
 from cybhand_drake.learning.network import load_checkpoint
 from cybhand_drake.scenarios import resolve_scenario
 from cybhand_drake.simulation import environment, simulate
@@ -98,7 +98,7 @@ def run(out: Path, curve: list[float], workers: int, reuse: bool = False) -> dic
         models[f"calibrated, {seconds:g} s"] = {"calibration": str(calibration.save(folder / f"calibration_{seconds:g}s.yaml"))}
         row = {"seconds": seconds, "frames": calibration.frames, "calibrate_wall_s": wall,
                "residual_rms_m": list(calibration.residual_rms_m)}  # fmt: skip
-        if seconds >= 10 * WINDOW_S / HELD_OUT_SHARE:
+        if seconds >= MINIMUM_S:
             start = time.perf_counter()
             net = folder / f"network_{seconds:g}s"
             run_child_cli(["train", "--from-logs", str(folder / "collect"), "--seconds", str(seconds), "--quiet", "--out", str(net)])

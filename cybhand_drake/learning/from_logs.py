@@ -55,7 +55,7 @@ from cybhand_drake.learning.patterns import ARRAYS, PatternSet, rotation_vector
 from cybhand_drake.models import model_digest
 from cybhand_drake.systems.trajectory import random_direction
 
-__all__ = ["ForwardMapFit", "fit_forward_map", "patterns_from_logs", "HELD_OUT_SHARE", "WINDOW_S", "FORWARD_HIDDEN"]
+__all__ = ["ForwardMapFit", "fit_forward_map", "patterns_from_logs", "HELD_OUT_SHARE", "WINDOW_S", "FORWARD_HIDDEN", "MINIMUM_S"]
 
 #: Share of the exploration's time (its end) held out of the fit.
 HELD_OUT_SHARE = 0.2
