@@ -101,10 +101,14 @@ def run(out: Path, curve: list[float], workers: int, reuse: bool = False) -> dic
         if seconds >= MINIMUM_S:
             start = time.perf_counter()
             net = folder / f"network_{seconds:g}s"
-            run_child_cli(["train", "--from-logs", str(folder / "collect"), "--seconds", str(seconds), "--quiet", "--out", str(net)])
+            try:
+                run_child_cli(["train", "--from-logs", str(folder / "collect"), "--seconds", str(seconds), "--quiet", "--out", str(net)])
+            except RuntimeError as err:  # too little data for a network: said in the table
+                row["train_error"] = str(err).split("error: ")[-1]
+            else:
+                row["forward_map"] = load_checkpoint(net / "network.npz").metadata["patterns"]["forward_map"]
+                models[f"network from the hand, {seconds:g} s"] = {"controller": "neural", "checkpoint": str(net / "network.npz")}
             row["train_wall_s"] = time.perf_counter() - start
-            row["forward_map"] = load_checkpoint(net / "network.npz").metadata["patterns"]["forward_map"]
-            models[f"network from the hand, {seconds:g} s"] = {"controller": "neural", "checkpoint": str(net / "network.npz")}
         curve_rows.append(row)
     last = calibrate(folder / "collect")
     truth = json.loads((folder / "collect" / "truth.json").read_text())
@@ -187,6 +191,8 @@ def markdown(result: dict) -> str:
               "windows, the SDF's model's, and the camera's noise floor, position [mm] / rotation [mrad]):", "",
               "| T [s] | train --from-logs [s] | network | SDF's model | camera floor |", "|---|---|---|---|---|"]  # fmt: skip
     for row in result["curve"]:
+        if "train_error" in row:
+            lines.append(f"| {row['seconds']:g} | {row['train_wall_s']:.0f} | {row['train_error']} | | |")
         if "forward_map" in row:
             f = row["forward_map"]
             cells = [f"{1e3 * f[k][0]:.3f} / {1e3 * f[k][1]:.2f}" for k in

@@ -12,6 +12,7 @@ from scipy.spatial.transform import Rotation
 from pydrake.systems.framework import DiagramBuilder
 
 from cybhand_drake.calibration import (
+    CAMERA_COLUMNS,
     SENSORS,
     TRUTH,
     TRUTH_META,
@@ -193,20 +194,62 @@ def test_collect_then_calibrate_without_the_truth_fits_the_hand_to_the_cameras_n
 
 
 @pytest.mark.slow
-def test_a_network_learns_from_the_logs_alone_and_its_checkpoint_names_them(collected, tmp_path):
+def test_sixteen_seconds_of_logs_are_refused_for_a_network_in_one_line(collected, tmp_path, capsys):
     folder, _ = _without_truth(collected, tmp_path)
+    assert main(["train", "--from-logs", str(folder), "--quiet", "--out", str(tmp_path / "net")]) == 2
+    assert "collect a longer exploration" in capsys.readouterr().err
+    assert main(["train", "--from-logs", str(folder), "--data", "x.npz", "--quiet", "--out", str(tmp_path / "net")]) == 2
+
+
+def _linear_hand_logs(collected, tmp_path, rng):
+    """A collect folder whose sensors are a known linear hand's: Θ = Θ₀ + B s(t), Δu = F ΔΘ, 60 s at 100 Hz.
+
+    Returns (folder, B (12, 6), F (6, 12)).
+    """
+    folder, _ = _without_truth(collected, tmp_path)
+    table = __import__("pandas").read_parquet(folder / SENSORS)
+    joints = [c for c in table.columns if c.startswith("q_") and c.endswith("_reading [rad]")]
+    B = np.linalg.qr(rng.normal(size=(12, 6)))[0]
+    F = rng.normal(size=(6, 12)) * np.r_[np.full(3, 0.03), np.full(3, 0.6)][:, None]  # ±10 mm, ±0.1 rad as explored
+    t = np.arange(6000) * 0.01
+    s = np.column_stack([0.05 * np.sin(2 * np.pi * t / (1.3 + 0.7 * k) + k) for k in range(6)])
+    theta0 = table[joints].to_numpy()[0]
+    theta = theta0 + s @ B.T
+    u = np.cumsum(np.r_[np.zeros((1, 6)), np.diff(theta, axis=0) @ F.T], axis=0)  # world-frame increments F ΔΘ
+    p = table[CAMERA_COLUMNS[4:7]].to_numpy()[0] + u[:, :3] + rng.normal(0, 5e-4, (len(t), 3))
+    steps = Rotation.from_rotvec(np.diff(u[:, 3:], axis=0))
+    attitude = [Rotation.identity()]
+    for step in steps:
+        attitude.append(step * attitude[-1])
+    R = Rotation.from_rotvec(rng.normal(0, 1e-2, (len(t), 3))) * Rotation.concatenate(attitude)
+    quat = R.as_quat()[:, [3, 0, 1, 2]]
+    columns = {"t [s]": t, **dict(zip(joints, theta.T)), **dict(zip(CAMERA_COLUMNS[:4], quat.T)),
+               **dict(zip(CAMERA_COLUMNS[4:7], p.T)), "camera_time [s]": t}  # fmt: skip
+    __import__("pandas").DataFrame(columns).to_parquet(folder / SENSORS, index=False)
+    return folder, B, F
+
+
+@pytest.mark.slow
+def test_a_network_from_a_known_hands_logs_maps_as_that_hand_and_names_its_logs(collected, tmp_path):
+    """The logs of a linear hand (camera noise 0.5 mm, 10 mrad, 60 s): the network's N is the hand's B (F B)⁻¹.
+
+    To 12.5 % (measured; bound 20 %): 60 s of this camera fix the forward map to its noise
+    floor, but its inverse amplifies what is left. The miscalibrated hand's kinematic error
+    is 3 %, which is why a network from 60 s of logs does not beat the SDF's model there.
+    """
+    folder, B, F = _linear_hand_logs(collected, tmp_path, np.random.default_rng(5))
     out = tmp_path / "net"
-    assert main(["train", "--from-logs", str(folder), "--epochs", "2", "--quiet", "--out", str(out)]) == 0
+    assert main(["train", "--from-logs", str(folder), "--epochs", "60", "--quiet", "--out", str(out)]) == 0
     network = load_checkpoint(out / "network.npz")
     provenance = network.metadata["patterns"]
     assert provenance["logs"] == str(folder.resolve())
-    forward = provenance["forward_map"]
-    # The windows are aligned right: the SDF's model (3 % and 20 mrad off, a few hundredths of a
-    # millimetre over a window) leaves the camera's noise on a window's two ends; nothing leaves less.
     floor = np.sqrt(2) * np.array([5e-4, 1e-2])
-    np.testing.assert_allclose(forward["model_held_out_residual_m_rad"], floor, rtol=0.2)
-    assert np.all(np.array(forward["held_out_residual_m_rad"]) > 0.9 * floor)
-    assert main(["train", "--from-logs", str(folder), "--data", "x.npz", "--quiet", "--out", str(out)]) == 2
+    np.testing.assert_allclose(provenance["forward_map"]["held_out_residual_m_rad"], floor, rtol=0.15)
+    theta = __import__("pandas").read_parquet(folder / SENSORS).filter(like="_reading").to_numpy()[::1500]
+    true = B @ np.linalg.inv(F @ B)
+    for th in theta:
+        N = network.joint_maps(th[None])[0]
+        assert np.linalg.norm(N - true) < 0.2 * np.linalg.norm(true), np.linalg.norm(N - true) / np.linalg.norm(true)
 
 
 def test_the_forward_map_and_its_inverse_recover_a_known_linear_hand():

@@ -66,6 +66,8 @@ FORWARD_HIDDEN = (32, 32)
 FORWARD_STEPS, FORWARD_RATE, CHECK_EVERY = 1500, 3e-3, 25
 #: Joint-motion directions the data excite less than this share of the most excited are left out of F₀.
 RCOND = 0.05
+#: The largest condition number of F U (rows in units of the camera's noise) an inverse is taken of.
+MAX_CONDITION = 1e4
 #: The shortest exploration a network is made from [s] (its last fifth held out).
 MINIMUM_S = 15.0
 #: Windows whose joint motions span the grasp's subspace at a posture (the nearest in Θ).
@@ -117,9 +119,19 @@ class ForwardMapFit:
         return out
 
     def inverse(self, theta: np.ndarray) -> np.ndarray:
-        """N (N, 12, 6) at Θ (N, 12): F's inverse whose joint motions are the grasp's, U (F U)⁻¹."""
+        """N (N, 12, 6) at Θ (N, 12): F's inverse whose joint motions are the grasp's, U (F U)⁻¹.
+
+        Raises:
+            ConfigError: at some Θ, F U does not have six directions the data separate
+                from the camera's noise (condition number above :data:`MAX_CONDITION`).
+        """
         U = self.subspace(theta)
-        return U @ np.linalg.inv(self.forward(theta) @ U)
+        FU = self.forward(theta) @ U
+        sigma = np.linalg.svd(FU / self.sigma[:, None], compute_uv=False)  # rows in units of the camera's noise
+        if np.any(sigma[:, -1] * MAX_CONDITION < sigma[:, 0]):
+            raise ConfigError("the logs do not move the object in six directions the fit can tell from the camera's "
+                              "noise; collect a longer exploration")  # fmt: skip
+        return U @ np.linalg.inv(FU)
 
 
 def _windows(t: np.ndarray, theta: np.ndarray, R_WO: np.ndarray, p_WO: np.ndarray):
