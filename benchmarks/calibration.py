@@ -150,12 +150,12 @@ def figure(result: dict) -> Figure:
             axis.plot(nets, [rows[f"network from the hand, {s:g} s"][key] * scale for s in nets], "s:", color=color,
                       label=f"{trajectory}: network from the hand")  # fmt: skip
             axis.axhline(rows["SDF (nominal)"][key] * scale, color=color, ls="--", lw=1, label=f"{trajectory}: SDF's model")
-        axis.set(xscale="log", xlabel="seconds of exploration the calibration saw", ylabel=label, ylim=(0, None))
+        axis.set(xscale="log", xlabel="seconds of the hand's logs it learned from", ylabel=label, ylim=(0, None))
         axis.set_xticks(seconds, [f"{s:g}" for s in seconds])
         axis.minorticks_off()
         axis.grid(alpha=0.3)
     position.set_title("camera lost at 1 s, 10 s runs", loc="left")
-    orientation.legend(fontsize=7, loc="upper right")
+    fig.legend(*orientation.get_legend_handles_labels(), fontsize=7, loc="outside lower left", ncol=3)
     p = result["parameters"]
     error = np.array(p["identified"]) - np.array(p["true"])
     for axis, rows, scale, unit in ((lengths, slice(0, 8), 100.0, "link length error [%]"),
