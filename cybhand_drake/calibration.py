@@ -54,11 +54,14 @@ from cybhand_drake.models import model_digest
 __all__ = [
     "SENSORS",
     "TRUTH",
+    "TRUTH_META",
+    "CAMERA_COLUMNS",
     "PRIOR_SD",
     "Calibration",
     "collect",
     "exploration",
     "read_sensors",
+    "camera_frames",
     "calibrate",
     "load_calibration",
     "model_uncertainty",
@@ -239,7 +242,7 @@ def read_sensors(folder) -> tuple[pd.DataFrame, ScenarioConfig, dict]:
     return table, config, record
 
 
-def _frames(table: pd.DataFrame, joints: list[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def camera_frames(table: pd.DataFrame, joints: list[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Each distinct camera frame (taken after the start) with the encoder readings at its time stamp.
 
     Returns:
@@ -408,7 +411,7 @@ def calibrate(folder, seconds: float | None = None) -> Calibration:
         table = table[table["t [s]"] <= seconds]
     hand = make_hand(dataclasses.replace(config, calibration=None))[0]
     parameters, geometry = hand.parameters, hand.geometry
-    _, theta, R_WO, p_WO = _frames(table, hand.joint_names)
+    _, theta, R_WO, p_WO = camera_frames(table, hand.joint_names)
     if len(theta) < 50:
         raise ConfigError(f"{Path(folder) / SENSORS} holds {len(theta)} camera frames; a calibration needs at least 50")
     errors, offsets, error_sd, offset_sd, residuals, nominal = [], [], [], [], [], []

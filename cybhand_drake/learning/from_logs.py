@@ -227,7 +227,7 @@ def patterns_from_logs(folder, seed: int = 0, seconds: float | None = None) -> t
     Raises:
         ConfigError: the folder's data are missing or malformed, or too few frames.
     """
-    from cybhand_drake.calibration import _frames, read_sensors
+    from cybhand_drake.calibration import camera_frames, read_sensors
     from cybhand_drake.learning.patterns import _Kinematics
     from cybhand_drake.simulation import environment
 
@@ -237,7 +237,7 @@ def patterns_from_logs(folder, seed: int = 0, seconds: float | None = None) -> t
         table = table[table["t [s]"] <= seconds]
     config = dataclasses.replace(config, calibration=None)
     kin = _Kinematics(config)
-    t, theta, R_WO, p_WO = _frames(table, kin.hand.joint_names)
+    t, theta, R_WO, p_WO = camera_frames(table, kin.hand.joint_names)
     if t[-1] - t[0] < MINIMUM_S - 0.1:  # the last frames of a collect of MINIMUM_S seconds end a frame or two short
         raise ConfigError(f"{Path(folder)} holds {t[-1] - t[0]:.1f} s of camera frames; a network needs at least "
                           f"{MINIMUM_S:g} s of exploration")  # fmt: skip
