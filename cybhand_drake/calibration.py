@@ -141,7 +141,9 @@ def collect(config: ScenarioConfig, duration: float, seed: int, out, progress=No
     """Run the closed loop through exploration motions and write the sensors' logs to ``out``.
 
     The scenario's own seed keeps its hand and noise; ``seed`` draws the motions. The
-    logs are sampled at the control period, when the controller reads its sensors.
+    logs are sampled at the control period, when the controller reads its sensors. A
+    scenario's ``calibration`` is left out: the readings are the encoders' own, as a
+    calibration must see them.
 
     Writes:
         ``sensors.parquet`` (t [s]; ``q_<joint>_reading [rad]``; the camera's last
