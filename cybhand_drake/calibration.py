@@ -43,6 +43,7 @@ import numpy as np
 import pandas as pd
 import yaml
 from pydrake.math import RigidTransform, RollPitchYaw
+from scipy.spatial.transform import Rotation
 
 from cybhand_drake.atomic import replacing, write_json, write_text
 from cybhand_drake.config import CAMERA_SOURCES, PatternConfig, ScenarioConfig, UncertaintyConfig, read_yaml
@@ -259,29 +260,11 @@ def camera_frames(table: pd.DataFrame, joints: list[str]) -> tuple[np.ndarray, n
     readings = table[[f"q_{n}_reading [rad]" for n in joints]].to_numpy(float)
     theta = np.column_stack([np.interp(taken, t, readings[:, j]) for j in range(readings.shape[1])])
     quat = table[CAMERA_COLUMNS[:4]].to_numpy(float)[rows]
-    quat /= np.linalg.norm(quat, axis=1, keepdims=True)
-    w, x, y, z = quat.T
-    R = np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-    ], 1)  # fmt: skip
+    R = Rotation.from_quat(quat, scalar_first=True).as_matrix()  # normalises each (w, x, y, z)
     return taken, theta, R, table[CAMERA_COLUMNS[4:7]].to_numpy(float)[rows]
 
 
 # -- the model ----------------------------------------------------------------------------
-def _rotations(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
-    """(N, 3, 3) rotations by ``angles`` (N,) about the unit ``axis`` (3,) (Rodrigues, as Drake's revolute joint)."""
-    x, y, z = axis
-    c, s = np.cos(angles), np.sin(angles)
-    t = 1 - c
-    return np.stack([
-        np.stack([c + x * x * t, x * y * t - z * s, x * z * t + y * s], -1),
-        np.stack([y * x * t + z * s, c + y * y * t, y * z * t - x * s], -1),
-        np.stack([z * x * t - y * s, z * y * t + x * s, c + z * z * t], -1),
-    ], 1)  # fmt: skip
-
-
 def tip_centres(parameters, finger: int, theta: np.ndarray, proximal: float = 0.0, distal: float = 0.0) -> np.ndarray:
     """Fingertip sphere centres of one finger in W over many postures, with its link lengths scaled.
 
@@ -304,7 +287,7 @@ def tip_centres(parameters, finger: int, theta: np.ndarray, proximal: float = 0.
         offset = X_PF[:3, 3] * (1.0 + proximal if j == 2 else 1.0)
         p = p + R @ offset if j else np.broadcast_to(offset, (n, 3)).copy()
         R = (R @ X_PF[:3, :3]) if j else np.broadcast_to(X_PF[:3, :3], (n, 3, 3))
-        R = R @ _rotations(parameters.axis[finger, j], theta[:, j])
+        R = R @ Rotation.from_rotvec(np.outer(theta[:, j], parameters.axis[finger, j])).as_matrix()  # Drake's revolute joint
         p = p + R @ X_MB[:3, 3]
         R = R @ X_MB[:3, :3]
     return p + R @ (parameters.p_TipS[finger] * (1.0 + distal))
