@@ -40,7 +40,7 @@ from cybhand_drake.grasp import Grasp, place_fingers, plan_grasp
 from cybhand_drake.hand import FINGERS, ContactGeometry, HandModel
 from cybhand_drake.models import draw_link_length_errors, make_model_plant, make_plant
 from cybhand_drake.systems.actuation import add_actuation, add_joint_friction
-from cybhand_drake.systems.sensing import add_force_noise, add_sensing, draw_joint_offsets
+from cybhand_drake.systems.sensing import add_force_noise, add_sensing, draw_joint_offsets, select_rows
 from cybhand_drake.systems.contact_sensor import ContactLog, FingertipForceSensor
 from cybhand_drake.systems.controller import ComputedTorqueController, add_controller
 from cybhand_drake.systems.disturbance import ObjectPush
@@ -351,21 +351,13 @@ def add_loggers(loop: ClosedLoop, measured, applied, commanded) -> None:
         measured = _held(loop, "measured_state_log", measured)
         # The true pose at the same instants, to judge the estimate by (the plant's own
         # log, sampled after its step, is a plant step later).
-        hand = loop.hand
-        rows = np.r_[hand.object_quaternion_q, hand.object_position_q]
-        select = np.zeros((7, state.size()))
-        select[np.arange(7), rows] = 1.0
-        pose = builder.AddNamedSystem("pose_at_control", MatrixGain(select))
-        builder.Connect(state, pose.get_input_port())
-        estimates["pose_at_control"] = _held(loop, "pose_at_control_log", pose.get_output_port())
+        rows = np.r_[loop.hand.object_quaternion_q, loop.hand.object_position_q]
+        pose = select_rows(builder, "pose_at_control", state, rows)
+        estimates["pose_at_control"] = _held(loop, "pose_at_control_log", pose)
     if builder.HasSubsystemNamed("object_filter"):
         estimate = builder.GetSubsystemByName("object_filter").GetOutputPort("estimate")
-        rows = np.concatenate(list(LOGGED.values()))
-        select = np.zeros((len(rows), estimate.size()))
-        select[np.arange(len(rows)), rows] = 1.0
-        logged = builder.AddNamedSystem("estimate_logged", MatrixGain(select))
-        builder.Connect(estimate, logged.get_input_port())
-        estimates["estimate"] = _held(loop, "estimate_log", logged.get_output_port())
+        logged = select_rows(builder, "estimate_logged", estimate, np.concatenate(list(LOGGED.values())))
+        estimates["estimate"] = _held(loop, "estimate_log", logged)
     outputs = {
         "state": state,
         "measured_state": measured,

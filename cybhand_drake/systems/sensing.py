@@ -66,6 +66,7 @@ __all__ = [
     "add_force_noise",
     "add_sensing",
     "draw_joint_offsets",
+    "select_rows",
     "filter_pole",
 ]
 
@@ -316,12 +317,12 @@ def SampledNoise_(T):
 SampledNoise = SampledNoise_[None]
 
 
-def _select(builder, name: str, state, rows) -> object:
-    """A C++ gain picking ``rows`` of the plant's state output."""
-    selector = np.zeros((len(rows), state.size()))
+def select_rows(builder, name: str, port, rows) -> object:
+    """A C++ gain picking ``rows`` of a vector output port; returns the gain's output port."""
+    selector = np.zeros((len(rows), port.size()))
     selector[np.arange(len(rows)), rows] = 1.0
     gain = builder.AddNamedSystem(name, MatrixGain(selector))
-    builder.Connect(state, gain.get_input_port())
+    builder.Connect(port, gain.get_input_port())
     return gain.get_output_port()
 
 
@@ -366,10 +367,10 @@ def add_sensing(builder, config, plant, hand, grasp, offsets, initial_states: di
             # At rest on the first (noise-free) reading.
             initial_states["joint_rate_filter"] = np.r_[np.asarray(x0[hand.hand_q]) + offsets - zero, np.zeros(12)]
         else:
-            rates = _select(builder, "true_joint_rates", state, nq + hand.hand_v)
+            rates = select_rows(builder, "true_joint_rates", state, nq + hand.hand_v)
     else:
-        angles = _select(builder, "true_joint_angles", state, hand.hand_q)
-        rates = _select(builder, "true_joint_rates", state, nq + hand.hand_v)
+        angles = select_rows(builder, "true_joint_angles", state, hand.hand_q)
+        rates = select_rows(builder, "true_joint_rates", state, nq + hand.hand_v)
     estimator = None
     if sensing.object_pose_source in ("camera", "fingertips"):
         camera_on = sensing.object_pose_source == "camera"
@@ -400,8 +401,8 @@ def add_sensing(builder, config, plant, hand, grasp, offsets, initial_states: di
         builder.Connect(pose, camera.GetInputPort("estimate"))
         builder.Connect(camera.GetOutputPort("frame"), estimator.GetInputPort("camera_frame"))
     elif sensing.object_pose_source == "true":
-        pose = _select(builder, "true_object_pose", state, pose_q)
-        twist = _select(builder, "true_object_twist", state, twist_v)
+        pose = select_rows(builder, "true_object_pose", state, pose_q)
+        twist = select_rows(builder, "true_object_twist", state, twist_v)
     view = builder.AddNamedSystem("measured_state", Multiplexer([12, 7, 12, 6]))
     for i, port in enumerate((angles, pose, rates, twist)):
         builder.Connect(port, view.get_input_port(i))
