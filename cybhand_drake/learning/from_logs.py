@@ -8,8 +8,7 @@ Two things rule the data out as the paper's patterns directly. 10 ms of motion i
 tenth of a millimetre, under the camera's noise (0.5 mm, 0.01 rad), so increments must
 be long (:data:`WINDOW_S`). Fitted as ΔΘ = N Δu, the noise in the input Δu would then
 flatten N. And the joint angles are no function of the object's pose: the fingertips
-roll, so a pose is reached with other joint angles each time (a fit Θ = g(u) leaves
-30 mrad).
+roll, so a pose is reached with other joint angles each time.
 
 So the map is learned forward, with the precise quantity as its input:
 
