@@ -134,13 +134,13 @@ class ForwardMapFit:
 
 
 def _windows(t: np.ndarray, theta: np.ndarray, R_WO: np.ndarray, p_WO: np.ndarray):
-    """(Θ at the middle (M, 12), ΔΘ (M, 12), Δu (M, 6), start times (M,)) of overlapping windows."""
+    """(Θ at the middle (M, 12), ΔΘ (M, 12), Δu (M, 6), the frames they start at (M,)) of overlapping windows."""
     period = np.median(np.diff(t))
     n, stride = max(2, int(round(WINDOW_S / period))), max(1, int(round(STRIDE_S / period)))
     a = np.arange(0, len(t) - n, stride)
     b = a + n
     du = np.array([np.r_[p_WO[j] - p_WO[i], rotation_vector(R_WO[j] @ R_WO[i].T)] for i, j in zip(a, b)])
-    return (theta[a] + theta[b]) / 2, theta[b] - theta[a], du, t[a]
+    return (theta[a] + theta[b]) / 2, theta[b] - theta[a], du, a
 
 
 def _mlp(widths) -> torch.nn.Module:
@@ -148,6 +148,11 @@ def _mlp(widths) -> torch.nn.Module:
     for a, b in zip(widths[:-1], widths[1:]):
         layers += [torch.nn.Linear(a, b, dtype=torch.float64), torch.nn.Tanh()]
     return torch.nn.Sequential(*layers[:-1])
+
+
+def held_out_start(t: np.ndarray) -> float:
+    """The time [s] from which frames (of times t [s]) are held out: the last HELD_OUT_SHARE of them."""
+    return t[0] + (t[-1] - t[0]) * (1 - HELD_OUT_SHARE)
 
 
 def fit_forward_map(t, theta, R_WO, p_WO, sigma, seed: int = 0, baseline=None) -> ForwardMapFit:
@@ -160,9 +165,9 @@ def fit_forward_map(t, theta, R_WO, p_WO, sigma, seed: int = 0, baseline=None) -
         baseline: optional callable (Θ (12,), index of the window's start frame) ↦ the SDF's
             model's F (6, 12), for its held-out residual.
     """
-    middle, dtheta, du, starts = _windows(t, theta, R_WO, p_WO)
-    cut = t[0] + (t[-1] - t[0]) * (1 - HELD_OUT_SHARE)
-    train, held = starts + WINDOW_S <= cut, starts >= cut
+    middle, dtheta, du, first = _windows(t, theta, R_WO, p_WO)
+    cut = held_out_start(t)
+    train, held = t[first] + WINDOW_S <= cut, t[first] >= cut
     mean, scale = middle[train].mean(0), middle[train].std(0) + 1e-9
     sigma = np.asarray(sigma, float)
     linear = np.linalg.lstsq(dtheta[train], du[train] / sigma, rcond=RCOND)[0].T
@@ -208,8 +213,7 @@ def fit_forward_map(t, theta, R_WO, p_WO, sigma, seed: int = 0, baseline=None) -
 
     fit.held_out_residual = residual(fit.forward(middle[held]))
     if baseline is not None:
-        indices = np.flatnonzero(held)
-        fit.model_held_out_residual = residual(np.array([baseline(middle[k], k) for k in indices]))
+        fit.model_held_out_residual = residual(np.array([baseline(middle[k], first[k]) for k in np.flatnonzero(held)]))
     return fit
 
 
@@ -244,12 +248,12 @@ def patterns_from_logs(folder, seed: int = 0, seconds: float | None = None) -> t
     sigma = np.sqrt(2) * np.r_[np.full(3, sensing.camera_position_noise), np.full(3, sensing.camera_orientation_noise)]
     sigma = np.where(sigma > 0, sigma, 1e-4)
 
-    def baseline(theta_mid, k):  # the SDF's model: the inverse of its κ_h⁻¹Gᵀ at the window's start pose
-        u = np.r_[p_WO[k], RollPitchYaw(RotationMatrix(R_WO[k])).vector()]
-        return np.linalg.pinv(kin.joint_map(theta_mid, u))
+    poses = np.array([np.r_[p, RollPitchYaw(RotationMatrix(R)).vector()] for R, p in zip(R_WO, p_WO)])
 
-    step = max(1, int(round(STRIDE_S / np.median(np.diff(t)))))
-    fit = fit_forward_map(t, theta, R_WO, p_WO, sigma, seed, baseline=lambda th, k: baseline(th, k * step))
+    def baseline(theta_mid, k):  # the SDF's model: the inverse of its κ_h⁻¹Gᵀ at the window's start pose
+        return np.linalg.pinv(kin.joint_map(theta_mid, poses[k]))
+
+    fit = fit_forward_map(t, theta, R_WO, p_WO, sigma, seed, baseline=baseline)
     patterns = PatternConfig(trajectories=0, configurations=len(theta) * DISPLACEMENTS_PER_FRAME)
     scale = np.r_[np.full(3, patterns.max_translation), np.full(3, patterns.max_rotation)]
     rng = np.random.default_rng([seed, 11])
@@ -259,13 +263,13 @@ def patterns_from_logs(folder, seed: int = 0, seconds: float | None = None) -> t
         for _ in range(DISPLACEMENTS_PER_FRAME):
             du = rng.uniform() * 2 * np.pi * patterns.time_step / patterns.period_range[0] * random_direction(rng, scale, False)
             rows["theta"].append(theta[k])
-            rows["u"].append(np.r_[p_WO[k], RollPitchYaw(RotationMatrix(R_WO[k])).vector()])
+            rows["u"].append(poses[k])
             rows["du"].append(du)
             rows["dtheta"].append(N[k] @ du)
             rows["dtheta_prev"].append(N[k] @ du)
             rows["group"].append(k)
     arrays = {k: np.array(v) for k, v in rows.items()}
-    held_out = t[arrays["group"]] >= t[0] + (t[-1] - t[0]) * (1 - HELD_OUT_SHARE)
+    held_out = t[arrays["group"]] >= held_out_start(t)
     metadata = {
         "patterns": patterns.to_dict(), "scenario": config.to_dict(), "seed": seed,
         "model_digest": model_digest(config.grasp.object), "rest_pose": kin.rest.tolist(),
