@@ -60,6 +60,23 @@ def gain_map(kps, kds) -> dict:
     return {"grid": rows, "chosen": chosen, "rule": rule}
 
 
+def table(result: dict) -> str:
+    """Markdown of a ``realistic_gains.json``: Kp × Kd, S(table)/U(nstable) as shipped then with the extra delay, and the slowest rate [1/s]."""
+    grid = result["grid"]
+    kps, kds = sorted({r["kp"] for r in grid}), sorted({r["kd"] for r in grid})
+    chosen = result["chosen"]
+    cells = {(r["kp"], r["kd"]): r for r in grid}
+
+    def cell(kp, kd) -> str:
+        r = cells[(kp, kd)]
+        text = f"{'S' if r['stable'] else 'U'}{'S' if r['stable_with_extra_delay'] else 'U'} {r['rate_per_s']:+.3g}"
+        return f"**{text}**" if chosen and (chosen["kp"], chosen["kd"]) == (kp, kd) else text
+
+    lines = ["| Kp \\ Kd [s⁻², s⁻¹] | " + " | ".join(f"{kd:g}" for kd in kds) + " |", "|" + "---|" * (len(kds) + 1)]
+    lines += [f"| {kp:g} | " + " | ".join(cell(kp, kd) for kd in kds) + " |" for kp in kps]
+    return "\n".join(lines)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--kp", default="500,1000,1500,2000,3000")

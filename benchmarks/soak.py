@@ -116,6 +116,21 @@ def cases(name: str, duration: float, period: float) -> dict:
     }
 
 
+def table(summary: dict) -> str:
+    """Markdown of a ``soak.json``: one row per scenario and run."""
+    lines = [f"| {summary['duration_s']:g} s | status, contacts | RMS position error, first window → last | resident memory after warm-up → peak | growth (bound {summary['bounds']['memory_growth']:.0%}) | wall | checks |",
+             "|---|---|---|---|---|---|---|"]  # fmt: skip
+    for name, runs in summary["scenarios"].items():
+        for case, outcome in runs.items():
+            f = outcome["figures"]
+            failed = [k for k, ok in outcome["checks"].items() if not ok]
+            lines.append(f"| `{name}`, {case} | {f['status']}, {f['min_active_contacts']} | "
+                         f"{f['rms_position_error_first_window_m'] * 1e6:.3g} µm → {f['rms_position_error_last_window_m'] * 1e6:.3g} µm | "
+                         f"{f['rss_after_warm_up_MB']:.1f} → {f['rss_peak_MB']:.1f} MB | {f['memory_growth'] * 100:+.1f} % | "
+                         f"{f['wall_time_s']:.0f} s | {'pass' if not failed else '**fail**: ' + ', '.join(failed)} |")  # fmt: skip
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", action="append", help="a shipped scenario or a file (repeatable; default ideal and realistic)")

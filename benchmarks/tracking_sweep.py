@@ -35,24 +35,34 @@ CASES = {
 }
 
 
+def row(name: str, m: dict) -> str:
+    """One case's Markdown row: errors in µm and µrad after the settle time."""
+    return (
+        f"| {name} | {m['rms_position_error_m'] * 1e6:.2f} | {m['max_position_error_m'] * 1e6:.2f} | "
+        f"{m['rms_orientation_error_rad'] * 1e6:.2f} | {m['min_active_contacts']} | "
+        f"{m['max_friction_ratio']:.3f} | {m['max_joint_torque_Nm']:.3f} |"
+    )
+
+
+HEADER = ["| case | RMS pos [µm] | max pos [µm] | RMS orient [µrad] | contacts | max friction ratio | max torque [N·m] |",
+          "|---|---|---|---|---|---|---|"]  # fmt: skip
+
+
+def table(result: dict) -> str:
+    """Markdown of a ``tracking_sweep.json``: one row per case."""
+    return "\n".join(HEADER + [row(name, case["metrics"]) for name, case in result["cases"].items()])
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="bench-results")
     args = parser.parse_args()
-    rows = ["| case | RMS pos [µm] | max pos [µm] | RMS orient [µrad] | contacts | max friction ratio | max torque [N·m] |",
-            "|---|---|---|---|---|---|---|"]  # fmt: skip
     results = {}
-    print("\n".join(rows), flush=True)
+    print("\n".join(HEADER), flush=True)
     for name, (config, duration) in CASES.items():
         m = simulate(build_closed_loop(config), duration=duration).metrics
         results[name] = {"config": config.to_dict(), "duration_s": duration, "metrics": m}
-        row = (
-            f"| {name} | {m['rms_position_error_m'] * 1e6:.2f} | {m['max_position_error_m'] * 1e6:.2f} | "
-            f"{m['rms_orientation_error_rad'] * 1e6:.2f} | {m['min_active_contacts']} | "
-            f"{m['max_friction_ratio']:.3f} | {m['max_joint_torque_Nm']:.3f} |"
-        )
-        rows.append(row)
-        print(row, flush=True)
+        print(row(name, m), flush=True)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "tracking_sweep.json").write_text(json.dumps({"cases": results, "environment": environment()}, indent=2))

@@ -1,0 +1,116 @@
+"""Refresh the data behind the documentation's results tables: docs/results/data/.
+
+Runs each command whose results the pages show, into ``--work`` (default
+``bench-results/docs``), and copies the JSON (and the studies' summaries and figures) it wrote into
+``docs/results/data/``, where the docs' table hook reads them (``docs/hooks/tables.py``).
+Each step is one of :data:`STEPS`; ``--only`` picks some, ``--reuse`` keeps a step's
+work folder when it is already there. On 2 cores the whole refresh takes about an
+hour, most of it the robustness study (``--robustness-samples`` draws × 3 mappers).
+
+    python benchmarks/docs_data.py [--only reproduce,faults] [--reuse] [--robustness-samples 60]
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import yaml
+
+from cybhand_drake.studies import shipped_studies
+from cybhand_drake.studies.spec import study_path
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT / "docs" / "results" / "data"
+HERE = Path(__file__).resolve().parent
+CLI = [sys.executable, "-m", "cybhand_drake.cli"]
+#: The files of a reproduce folder the report reads.
+REPRODUCE_FILES = ("config.json", "environment.json", "timings.json", "networks/*/evaluation.json", "runs/*/metrics.json",
+                   "linearization/*/summary.json")  # fmt: skip
+
+
+def _run(args: list[str]) -> None:
+    print("docs_data:", " ".join(str(a) for a in args), file=sys.stderr, flush=True)
+    subprocess.run([str(a) for a in args], check=True, cwd=ROOT)
+
+
+def _copy(source: Path, target: Path) -> None:
+    target.parent.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(source, target)
+
+
+def reproduce(work: Path, reuse: bool, samples: int) -> None:
+    if not (reuse and (work / "report.md").exists()):
+        _run(CLI + ["reproduce", "--out", work, "--quiet"])
+    for pattern in REPRODUCE_FILES:
+        for path in work.glob(pattern):
+            _copy(path, DATA / "reproduce" / path.relative_to(work))
+
+
+def _benchmark(script: str, json_name: str, *, out_flag: str = "--out"):
+    """A step that runs ``benchmarks/SCRIPT`` and copies its JSON."""
+
+    def step(work: Path, reuse: bool, samples: int) -> None:
+        if not (reuse and (work / json_name).exists()):
+            target = work if out_flag == "--out" else work / json_name
+            _run([sys.executable, HERE / script, out_flag, target])
+        _copy(work / json_name, DATA / json_name)
+
+    return step
+
+
+def _study(name: str):
+    """A step that runs the shipped study NAME (the robustness study with ``samples`` draws) and copies its summary."""
+
+    def step(work: Path, reuse: bool, samples: int) -> None:
+        if not (reuse and (work / "summary.csv").exists()):
+            spec = yaml.safe_load(study_path(name).read_text())
+            if "samples" in spec:
+                spec["samples"] = samples
+            with tempfile.TemporaryDirectory() as tmp:
+                path = Path(tmp) / f"{name}.yaml"
+                path.write_text(f"# {shipped_studies()[name]}\n" + yaml.safe_dump(spec, sort_keys=False))
+                _run(CLI + ["sweep", path, "--out", work, "--quiet"])
+        for path in [work / "summary.csv", work / "study.yaml", *sorted((work / "figures").glob("*.png"))]:
+            _copy(path, DATA / "studies" / name / path.relative_to(work))
+
+    return step
+
+
+#: Step name → what it runs.
+STEPS = {
+    "reproduce": reproduce,
+    "tracking_sweep": _benchmark("tracking_sweep.py", "tracking_sweep.json"),
+    "faults": _benchmark("faults.py", "faults.json"),
+    "pose_sources": _benchmark("pose_sources.py", "pose_sources.json", out_flag="--json"),
+    "realistic_gains": _benchmark("realistic_gains.py", "realistic_gains.json", out_flag="--json"),
+    "soak": _benchmark("soak.py", "soak.json"),
+    "bench": _benchmark("bench.py", "bench.json"),
+    "workspace": _study("workspace"),
+    "gains": _study("gains"),
+    "robustness": _study("robustness"),
+}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--only", help=f"comma-separated steps (default all: {','.join(STEPS)})")
+    parser.add_argument("--work", type=Path, default=ROOT / "bench-results" / "docs", help="folder of the runs")
+    parser.add_argument("--reuse", action="store_true", help="keep a step's results when its folder has them")
+    parser.add_argument("--robustness-samples", type=int, default=60, help="draws of the robustness study (default 60)")
+    args = parser.parse_args()
+    names = args.only.split(",") if args.only else list(STEPS)
+    unknown = sorted(set(names) - set(STEPS))
+    if unknown:
+        parser.error(f"unknown steps {unknown}; known: {', '.join(STEPS)}")
+    for name in names:
+        STEPS[name](args.work / name, args.reuse, args.robustness_samples)
+    print(f"docs_data: {', '.join(names)} in {DATA}", file=sys.stderr)
+
+
+if __name__ == "__main__":
+    main()

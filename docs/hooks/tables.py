@@ -1,0 +1,102 @@
+"""MkDocs hook: the results pages' tables, drawn at build time from the JSON the commands wrote.
+
+A page line ``<!-- table: NAME -->`` is replaced by the table NAME of :data:`TABLES`,
+rendered by the same function that prints it when its command runs (the reproduce
+report, the benchmarks' ``table``/``markdown``, the studies' ``grid_table``) from the
+files in ``docs/results/data/``, which ``python benchmarks/docs_data.py`` refreshes. An
+unknown name or a missing file fails the build: a table cannot go stale or vanish
+silently.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import re
+import sys
+from pathlib import Path
+
+import pandas as pd
+import yaml
+from mkdocs.exceptions import PluginError
+
+ROOT = Path(__file__).resolve().parents[2]
+DATA = ROOT / "docs" / "results" / "data"
+MARK = re.compile(r"^<!-- table: ([\w.-]+) -->$", re.MULTILINE)
+
+
+def _json(name: str):
+    return json.loads((DATA / name).read_text())
+
+
+@functools.cache
+def _benchmark(name: str):
+    """A module of ``benchmarks/`` (a folder of scripts, not a package)."""
+    if str(ROOT / "benchmarks") not in sys.path:
+        sys.path.insert(0, str(ROOT / "benchmarks"))
+    return __import__(name)
+
+
+def _reproduce(table: str) -> str:
+    from cybhand_drake.reproduce import report_tables
+
+    return report_tables(DATA / "reproduce")[table]
+
+
+def _summary(name: str) -> tuple[pd.DataFrame, str]:
+    """A study's summary table and the metric its spec names."""
+    folder = DATA / "studies" / name
+    spec = yaml.safe_load((folder / "study.yaml").read_text())["spec"]
+    return pd.read_csv(folder / "summary.csv"), spec.get("metric", "rms_position_error_m")
+
+
+def _study(name: str, x: str, y: str, controller: str, scale: float) -> str:
+    from cybhand_drake.studies.report import grid_table
+
+    summary, metric = _summary(name)
+    return grid_table(summary, x, y, metric, controller, scale)
+
+
+def _study_controllers(name: str) -> str:
+    """Per controller: runs, grasp kept with its Wilson interval, the metric's median, 95th percentile and worst."""
+    summary, metric = _summary(name)
+    lines = [f"| mapper | grasp kept (95 % interval) | {metric} median | 95th pct | worst |", "|---|---|---|---|---|"]
+    for r in summary.itertuples(index=False):
+        r = r._asdict()
+        lines.append(f"| {r['controller']} | {r['ok']} / {r['runs']} = {r['kept_rate']:.2f} ({r['kept_rate_low95']:.2f}–{r['kept_rate_high95']:.2f}) | "
+                     f"{r[f'{metric}_median'] * 1e3:.3f} mm | {r[f'{metric}_q95'] * 1e3:.3f} mm | {r[f'{metric}_max'] * 1e3:.3f} mm |")  # fmt: skip
+    return "\n".join(lines)
+
+
+#: Table name → the function that draws it.
+TABLES = {
+    "reproduce.training": lambda: _reproduce("training"),
+    "reproduce.ideal": lambda: _reproduce("ideal"),
+    "reproduce.realistic": lambda: _reproduce("realistic"),
+    "reproduce.linearization": lambda: _reproduce("linearization"),
+    "tracking_sweep": lambda: _benchmark("tracking_sweep").table(_json("tracking_sweep.json")),
+    "pose_sources": lambda: _benchmark("pose_sources").table(_json("pose_sources.json")),
+    "realistic_gains": lambda: _benchmark("realistic_gains").table(_json("realistic_gains.json")),
+    "soak": lambda: _benchmark("soak").table(_json("soak.json")),
+    "faults": lambda: _benchmark("faults").table(_json("faults.json")),
+    "faults.three_fingers": lambda: _benchmark("faults").three_fingers_table(_json("faults.json")),
+    "bench": lambda: _benchmark("bench").markdown(_json("bench.json")),
+    "study.workspace": lambda: _study("workspace", "trajectory.amplitude[1]", "trajectory.period", "analytic", 1e6),
+    "study.gains": lambda: _study("gains", "gains.kd", "gains.kp", "analytic", 1e3),
+    "study.robustness": lambda: _study_controllers("robustness"),
+}
+
+
+def on_page_markdown(markdown: str, page, config, files) -> str:
+    """Replace every table mark of the page by its table."""
+
+    def table(match: re.Match) -> str:
+        name = match.group(1)
+        if name not in TABLES:
+            raise PluginError(f"{page.file.src_path}: unknown table {name!r} (known: {', '.join(TABLES)})")
+        try:
+            return TABLES[name]()
+        except FileNotFoundError as err:
+            raise PluginError(f"{page.file.src_path}: table {name!r} needs {err.filename}: run python benchmarks/docs_data.py") from None
+
+    return MARK.sub(table, markdown)
