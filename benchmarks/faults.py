@@ -73,7 +73,10 @@ def _outcome(m: dict) -> str:
 
 
 def _um(v) -> str:
-    return "–" if v is None else f"{v * 1e6:.3g} µm"
+    """A length [m] in µm, or in mm from 1 mm on."""
+    if v is None:
+        return "–"
+    return f"{v * 1e6:.3g} µm" if v < 1e-3 else f"{v * 1e3:.3g} mm"
 
 
 def table(result: dict) -> str:

@@ -290,9 +290,10 @@ def _linearize(args) -> int:
 
 
 def _reproduce(args) -> int:
-    from cybhand_drake.reproduce import reproduce
+    from cybhand_drake.reproduce import quick_requested, reproduce
 
-    summary = reproduce(args.out, seed=args.seed, quick=args.quick, workers=args.workers, progress=not args.quiet)
+    quick = args.quick or quick_requested()
+    summary = reproduce(args.out, seed=args.seed, quick=quick, workers=args.workers, progress=not args.quiet)
     brief = {
         "report": str(Path(args.out) / "report.md"),
         "held_out_relative_error": {n: e["held_out"]["relative_error"] for n, e in summary["training"].items()},
@@ -368,7 +369,7 @@ def _parser() -> argparse.ArgumentParser:
     rep = commands.add_parser("reproduce", help="the paper's experiment end to end: patterns, training, runs, linearisation, report")
     rep.add_argument("--out", default="results", help="output folder (default results)")
     rep.add_argument("--seed", type=int, default=0, help="seed of every random draw (default 0)")
-    rep.add_argument("--quick", action="store_true", help="a smoke run of every step (not the experiment)")
+    rep.add_argument("--quick", action="store_true", help="a smoke run of every step, not the experiment (also: CYBHAND_QUICK=1 in the environment)")
     rep.add_argument("--workers", type=int, default=2, help="processes making patterns (default 2)")
     rep.add_argument("--quiet", action="store_true", help="no progress on stderr")
     rep.set_defaults(run=_reproduce)

@@ -34,7 +34,7 @@ from cybhand_drake.diagram import build_closed_loop
 from cybhand_drake.scenarios import resolve_scenario
 from cybhand_drake.simulation import environment, simulate, write_results
 
-__all__ = ["reproduce", "experiment", "quick_requested", "QUICK", "QUICK_ENVIRONMENT"]
+__all__ = ["reproduce", "experiment", "quick_requested", "report_tables", "write_report", "QUICK", "QUICK_ENVIRONMENT"]
 
 #: --quick: a smoke run of every step, minutes shorter (not the experiment).
 QUICK = {
@@ -207,21 +207,30 @@ def _table(header, rows) -> str:
     return "\n".join(lines)
 
 
-def write_report(out_dir) -> dict:
-    """Write ``report.md`` from the files of a reproduce folder; returns the numbers it shows."""
-    out = Path(out_dir)
-    config = _read(out / "config.json")
-    evaluations = {n: _read(out / "networks" / n / "evaluation.json") for n in ("default", "paper")}
-    metrics = {n: _read(out / "runs" / n / "metrics.json") for n in IDEAL_RUNS}
-    realistic = {n: _read(out / "runs" / n / "metrics.json") for n in REALISTIC_RUNS}
-    linear = {n: _read(out / "linearization" / n / "summary.json") for n in ("analytic", "neural")}
-    timings = _read(out / "timings.json")
-    default = evaluations["default"]
-    patterns = default["train_patterns"] + default["validation_patterns"]
-    held_out = default["held_out"]["patterns"]
-    scenario = config["scenario"]
-    duration = scenario["simulation"]["duration"]
-    step_ms = 1e3 * scenario["plant"]["time_step"]
+def _results(out: Path) -> dict:
+    """The JSON files of a reproduce folder, read."""
+    return {
+        "config": _read(out / "config.json"),
+        "training": {n: _read(out / "networks" / n / "evaluation.json") for n in ("default", "paper")},
+        "runs": {n: _read(out / "runs" / n / "metrics.json") for n in IDEAL_RUNS + REALISTIC_RUNS},
+        "linearization": {n: _read(out / "linearization" / n / "summary.json") for n in ("analytic", "neural")},
+        "timings": _read(out / "timings.json"),
+    }
+
+
+def report_tables(out_dir) -> dict[str, str]:
+    """The report's Markdown tables (``training``, ``ideal``, ``realistic``, ``linearization``) from a reproduce folder's JSON files.
+
+    ``report.md`` and the documentation's reproduction page are both drawn from these.
+    """
+    return _tables(_results(Path(out_dir)))
+
+
+def _tables(results: dict) -> dict[str, str]:
+    evaluations, linear, runs = results["training"], results["linearization"], results["runs"]
+    metrics = {n: runs[n] for n in IDEAL_RUNS}
+    realistic = {n: runs[n] for n in REALISTIC_RUNS}
+    step_ms = 1e3 * results["config"]["scenario"]["plant"]["time_step"]
 
     def pct(v):
         return f"{100 * v:.2f} %"
@@ -266,7 +275,6 @@ def write_report(out_dir) -> dict:
         ]
         for name, s in linear.items()
     ]
-    ratio = metrics["neural"]["rms_position_error_m"] / metrics["analytic"]["rms_position_error_m"]
 
     def mm(v):
         return "-" if v is None else f"{v * 1e3:.3f}"
@@ -285,6 +293,25 @@ def write_report(out_dir) -> dict:
          f"{metrics[name.removeprefix('realistic_')]['rms_position_error_m'] * 1e6:.3g}" if name != "realistic_dls" else "-"]
         for name, m in realistic.items()
     ]  # fmt: skip
+    return {
+        "training": _table(["network", "architecture, optimiser", "epochs", "training time", "held-out error", "median", "95th pct"], training_rows),
+        "ideal": _table(["mapper", "status", "RMS position error [µm]", "max [µm]", "RMS orientation error [µrad]", "min contacts", "max friction ratio", "max torque [N·m]", "× real time"], run_rows),
+        "realistic": _table(["mapper", "status", "RMS position error [mm]", "max [mm]", "RMS orientation error [mrad]", "RMS estimate error [mm]", "estimate consistency", "identified mass [g]", "min contacts", "saturated share", "max slip [mm]", "RMS internal force error [N]", "ideal RMS [µm]"], realistic_rows),
+        "linearization": _table(["mapper", "stable", f"model (per {step_ms:g} ms step)", "spectral radius, regulated modes", "all modes", "neutral modes", "states", "wall time"], linear_rows),
+    }  # fmt: skip
+
+
+def write_report(out_dir) -> dict:
+    """Write ``report.md`` from the files of a reproduce folder; returns the numbers it shows."""
+    out = Path(out_dir)
+    results = _results(out)
+    tables = _tables(results)
+    config, timings, metrics = results["config"], results["timings"], results["runs"]
+    default = results["training"]["default"]
+    patterns = default["train_patterns"] + default["validation_patterns"]
+    held_out = default["held_out"]["patterns"]
+    duration = config["scenario"]["simulation"]["duration"]
+    ratio = metrics["neural"]["rms_position_error_m"] / metrics["analytic"]["rms_position_error_m"]
     text = f"""# Reproduction of the CYBHAND neural hand controller
 
 Seed {config['seed']}{' (quick smoke run: not the experiment)' if config['quick'] else ''}; configuration in
@@ -298,7 +325,7 @@ JSON files of this folder. Total time {timings['total_s']:.0f} s.
 from {config['held_out_patterns']['trajectories']} untrained trajectories. Relative error is
 ‖ΔΘ_pred − ΔΘ_true‖ / ‖ΔΘ_true‖ over the held-out set (median and 95th percentile: per pattern).
 
-{_table(["network", "architecture, optimiser", "epochs", "training time", "held-out error", "median", "95th pct"], training_rows)}
+{tables["training"]}
 
 The paper trained for "nearly up to three hours" and reports no error figure.
 Figures: `figures/fig3a_patterns.png`, `figures/fig3b_error_histogram.png`,
@@ -308,7 +335,7 @@ Figures: `figures/fig3a_patterns.png`, `figures/fig3b_error_histogram.png`,
 
 Errors after {config['scenario']['simulation']['settle_s']} s of start-up.
 
-{_table(["mapper", "status", "RMS position error [µm]", "max [µm]", "RMS orientation error [µrad]", "min contacts", "max friction ratio", "max torque [N·m]", "× real time"], run_rows)}
+{tables["ideal"]}
 
 The neural controller's RMS error is {ratio:.2f}× the analytic one's. The paper shows its
 Fig. 4 without numbers. Figures per run in `runs/<mapper>/` (`fig4a_joint_displacements.png`,
@@ -323,13 +350,13 @@ object, friction and links differ from the controller's model, the sensors are n
 and late, the motors limited and lagging; errors are of the true pose. The controller
 believes the object-state filter and identifies the load (the simulated object is 65 g).
 
-{_table(["mapper", "status", "RMS position error [mm]", "max [mm]", "RMS orientation error [mrad]", "RMS estimate error [mm]", "estimate consistency", "identified mass [g]", "min contacts", "saturated share", "max slip [mm]", "RMS internal force error [N]", "ideal RMS [µm]"], realistic_rows)}
+{tables["realistic"]}
 
 Figure: `figures/position_error_realistic.png`; runs in `runs/realistic_<mapper>/`.
 
 ## Linearisation of the closed loop at rest
 
-{_table(["mapper", "stable", f"model (per {step_ms:g} ms step)", "spectral radius, regulated modes", "all modes", "neutral modes", "states", "wall time"], linear_rows)}
+{tables["linearization"]}
 
 Neutral modes (|λ| within a few 1e-6 of 1) move the state along the set of resting grasps:
 fingertips rolling over the object and force-integral directions the update never reaches.
@@ -337,4 +364,4 @@ fingertips rolling over the object and force-integral directions the update neve
 faster than 0.05 s⁻¹ (see `cybhand_drake/analysis/stability.py`). Eigenvalues, Bode plot and (analytic) the Kp × Kd stability map in `linearization/<mapper>/`.
 """
     write_text(out / "report.md", text)
-    return {"training": evaluations, "runs": metrics | realistic, "linearization": linear, "timings": timings}
+    return {k: results[k] for k in ("training", "runs", "linearization", "timings")}

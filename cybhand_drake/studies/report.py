@@ -28,7 +28,7 @@ from cybhand_drake.studies.engine import SPEC_FILE
 
 __all__ = [
     "Z95", "MIN_RANKED", "wilson_interval", "kept_rates", "parameter_ranking", "summarise", "heatmap_figure", "kept_rate_figure",
-    "quantile_figure", "parameter_figure", "ranking_figure", "write_report",
+    "quantile_figure", "parameter_figure", "ranking_figure", "grid_table", "write_report",
 ]  # fmt: skip
 
 #: The two-sided 95 % normal quantile.
@@ -263,6 +263,32 @@ def _markdown_table(frame: pd.DataFrame) -> str:
     return "\n".join(lines)
 
 
+def grid_table(summary: pd.DataFrame, x: str, y: str, metric: str, controller: str, scale: float = 1.0) -> str:
+    """Markdown: the metric's median over ``y`` (rows) × ``x`` (columns) for one controller, from a study's summary.
+
+    A cell whose runs all stopped early says how (``object_dropped``, ``failed``, …)
+    instead; one that kept some of its runs gives the median over those, with the count
+    kept. ``scale`` multiplies the metric (1e6 for µm from m).
+    """
+    rows = summary[summary["controller"] == controller]
+    xs, ys = sorted(rows[x].unique()), sorted(rows[y].unique(), reverse=True)
+    statuses = ("object_dropped", "simulation_failed", "failed")
+
+    def cell(x_value, y_value) -> str:
+        found = rows[(rows[x] == x_value) & (rows[y] == y_value)]
+        if found.empty:
+            return ""
+        r = found.iloc[0]
+        if r["ok"] == 0:
+            return ", ".join(f"{s}" for s in statuses if r[s]) or "no runs"
+        median = f"{r[f'{metric}_median'] * scale:.3g}"
+        return median if r["ok"] == r["runs"] else f"{median} ({r['ok']} of {r['runs']} kept)"
+
+    lines = [f"| {y} \\ {x} | " + " | ".join(_label(v) for v in xs) + " |", "|" + "---|" * (len(xs) + 1)]
+    lines += [f"| {_label(yv)} | " + " | ".join(cell(xv, yv) for xv in xs) + " |" for yv in ys]
+    return "\n".join(lines)
+
+
 def write_report(out_dir: str | Path) -> Path:
     """Summarise a study's folder: ``summary.parquet``, ``summary.csv``, ``ranking.csv``, ``figures/`` and ``report.md``.
 
@@ -337,6 +363,10 @@ def write_report(out_dir: str | Path) -> Path:
     ]
     if len(summary):
         lines += [f"## Per controller{' and grid cell' if grid_keys else ''} (`summary.csv`)", "", _markdown_table(summary), ""]
+    if len(summary) and len(grid_keys) >= 2:
+        for controller in sorted(summary["controller"].unique()):
+            lines += [f"## {metric}, median over {grid_keys[1]} × {grid_keys[0]}, {controller}", "",
+                      grid_table(summary, grid_keys[0], grid_keys[1], metric, controller), ""]
     if len(ranking):
         columns = ["controller", "key", "runs", "rho_metric", "rho_metric_low95", "rho_metric_high95", "rho_kept", "rho_kept_low95", "rho_kept_high95"]
         lines += ["## Swept keys ranked by effect (`ranking.csv`)", "",
