@@ -163,7 +163,9 @@ class GraspConfig:
     """The grasp the hand starts in.
 
     Attributes:
-        object: an object name (an SDF in ``sdf/objects/``) or a path to an SDF file.
+        object: an object name (an SDF in ``sdf/objects/``), a path to an SDF file, or a
+            value: ``sphere:DIAMETER[:MASS]`` or ``box:X,Y,Z[:MASS]`` [m, kg], made from the
+            shipped object of that shape (its density when no mass is given).
         object_position: p_WO, the object's centre of mass at rest in the world (palm) frame [m].
         contact_elevation: angle of each contact normal above the object's horizontal
             mid-plane [rad]; negative puts the fingertips below the equator, so that the

@@ -21,6 +21,7 @@ from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant, Multibody
 from pydrake.systems.framework import DiagramBuilder
 
 from cybhand_drake.config import PlantConfig, UncertaintyConfig
+from cybhand_drake.atomic import replacing
 from cybhand_drake.errors import ModelError
 
 __all__ = [
@@ -28,6 +29,7 @@ __all__ = [
     "models_dir",
     "object_names",
     "resolve_object",
+    "OBJECT_SHAPES",
     "add_scene",
     "make_plant",
     "make_model_plant",
@@ -55,8 +57,71 @@ def object_names() -> list[str]:
     return sorted(p.stem for p in (models_dir() / "objects").glob("*.sdf"))
 
 
+#: Object shapes that can be given as a value → the number of sizes they take.
+OBJECT_SHAPES = {"sphere": 1, "box": 3}
+_VALUE_FORM = "sphere:DIAMETER[:MASS] or box:X,Y,Z[:MASS] (m, kg)"
+
+
+def _object_value(value: str) -> Path:
+    """The SDF of an object given as a value, ``sphere:DIAMETER[:MASS]`` or ``box:X,Y,Z[:MASS]`` [m, kg].
+
+    Made from the shipped object of that shape (its surface properties, and its density
+    when no mass is given), with the size, mass and the uniform solid's inertia about
+    its centre replaced, and written once to a cache folder under a name that is the
+    value's digest.
+
+    Raises:
+        ModelError: the sizes or the mass are not positive numbers, or too few or many.
+    """
+    shape, _, rest = value.partition(":")
+    parts = rest.split(":")
+    try:
+        sizes = np.array([float(v) for v in parts[0].split(",")])
+        mass = float(parts[1]) if len(parts) == 2 else None
+    except ValueError:
+        raise ModelError(f"object {value!r}: sizes and mass must be numbers, as in {_VALUE_FORM}") from None
+    if len(parts) > 2 or len(sizes) != OBJECT_SHAPES[shape]:
+        raise ModelError(f"object {value!r}: a {shape} takes {OBJECT_SHAPES[shape]} size(s) and an optional mass: {_VALUE_FORM}")
+    if not (np.all(np.isfinite(sizes)) and np.all(sizes > 0) and np.all(sizes <= 1.0)):
+        raise ModelError(f"object {value!r}: sizes must be positive and at most 1 m")
+    if mass is not None and not (np.isfinite(mass) and 0 < mass <= 100.0):
+        raise ModelError(f"object {value!r}: the mass must be positive and at most 100 kg")
+    sdf = _read_sdf(models_dir() / "objects" / f"{shape}.sdf")
+    geometries = sdf.findall(f".//geometry/{shape}")
+    if shape == "sphere":
+        radius = 0.5 * sizes[0]
+        volume, template_volume = 4 / 3 * np.pi * radius**3, 4 / 3 * np.pi * float(geometries[0].find("radius").text) ** 3
+    else:
+        volume, template_volume = float(np.prod(sizes)), float(np.prod(_numbers(geometries[0].find("size"))))
+    mass_element = sdf.find(".//inertial/mass")
+    mass = mass if mass is not None else float(mass_element.text) / template_volume * volume
+    _set_numbers(mass_element, mass)
+    if shape == "sphere":
+        moments = np.full(3, 0.4 * mass * radius**2)
+        for geometry in geometries:
+            _set_numbers(geometry.find("radius"), radius)
+    else:
+        x, y, z = sizes**2
+        moments = mass / 12 * np.array([y + z, x + z, x + y])
+        for geometry in geometries:
+            _set_numbers(geometry.find("size"), sizes)
+    inertia = sdf.find(".//inertial/inertia")
+    for axis, moment in zip(("ixx", "iyy", "izz"), moments):
+        _set_numbers(inertia.find(axis), moment)
+    text = ET.tostring(sdf, encoding="unicode")
+    path = Path(tempfile.gettempdir()) / "cybhand_drake-objects" / f"{shape}-{hashlib.sha256(text.encode()).hexdigest()[:16]}.sdf"
+    if not path.is_file():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with replacing(path) as tmp:
+            _write_sdf(sdf, tmp)
+    return path
+
+
 def resolve_object(name_or_path: str) -> str:
-    """Turn an object name or an SDF path into a file path, or fail clearly."""
+    """Turn an object name, an SDF path or a value (``sphere:0.045``, ``box:0.05,0.04,0.03:0.06``) into a file path, or fail clearly."""
+    shape = name_or_path.partition(":")[0]
+    if shape in OBJECT_SHAPES and ":" in name_or_path:
+        return str(_object_value(name_or_path))
     path = Path(name_or_path)
     if path.suffix in (".sdf", ".urdf", ".xml"):
         if not path.is_file():
@@ -64,7 +129,7 @@ def resolve_object(name_or_path: str) -> str:
         return str(path.resolve())
     shipped = models_dir() / "objects" / f"{name_or_path}.sdf"
     if not shipped.is_file():
-        raise ModelError(f"unknown object {name_or_path!r}; choose one of {object_names()} or give an .sdf path")
+        raise ModelError(f"unknown object {name_or_path!r}; choose one of {object_names()}, give an .sdf path, or {_VALUE_FORM}")
     return str(shipped)
 
 
