@@ -211,6 +211,26 @@ def markdown(result: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def side_by_side(result: dict, scenario: str) -> str:
+    """Markdown: per trajectory, RMS / max position [mm] / RMS orientation [mrad] of the SDF's model, the network from the
+    model, and the calibration and the network from the longest exploration, on one scenario of :data:`SCENARIOS`."""
+    longest = f"{result['collect']['seconds']:g} s"
+    columns = ["SDF (nominal)", "network from the model", f"calibrated, {longest}", f"network from the hand, {longest}"]
+    runs = {(r["trajectory"], r["model"]): r for r in result["runs"] if r["scenario"] == scenario}
+
+    def cell(r) -> str:
+        if r is None:
+            return "–"
+        if r["status"] != "ok":
+            return r["status"]
+        return " / ".join(f"{r[k] * 1e3:.3f}" if k != "rms_orientation_error_rad" else f"{r[k] * 1e3:.1f}"
+                          for k in ("rms_position_error_m", "max_position_error_m", "rms_orientation_error_rad"))  # fmt: skip
+
+    lines = [f"| {scenario}: RMS / max [mm] / orientation [mrad] | " + " | ".join(columns) + " |", "|---|" + "---|" * len(columns)]
+    lines += [f"| {t} | " + " | ".join(cell(runs.get((t, c))) for c in columns) + " |" for t in TRAJECTORIES]
+    return "\n".join(lines)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="bench-results", type=Path)

@@ -63,6 +63,13 @@ def _benchmark(script: str, json_name: str, *, out_flag: str = "--out"):
     return step
 
 
+def calibration(work: Path, reuse: bool, samples: int) -> None:
+    if not (reuse and (work / "calibration.json").exists()):
+        _run([sys.executable, HERE / "calibration.py", "--out", work] + (["--reuse"] if reuse else []))
+    for file in ("calibration.json", "calibration.png"):
+        _copy(work / file, DATA / file)
+
+
 def _study(name: str):
     """A step that runs the shipped study NAME (the robustness study with ``samples`` draws) and copies its summary."""
 
@@ -93,6 +100,7 @@ STEPS = {
     "workspace": _study("workspace"),
     "gains": _study("gains"),
     "robustness": _study("robustness"),
+    "calibration": calibration,
 }
 
 
