@@ -36,8 +36,10 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
@@ -48,9 +50,14 @@ from scipy.spatial.transform import Rotation
 from cybhand_drake.atomic import replacing, write_json, write_text
 from cybhand_drake.config import CAMERA_SOURCES, PatternConfig, ScenarioConfig, UncertaintyConfig, read_yaml
 from cybhand_drake.errors import ConfigError, GraspError, shown
-from cybhand_drake.grasp import check_reachable
-from cybhand_drake.hand import FINGERS
+from cybhand_drake.grasp import Grasp, check_reachable
+from cybhand_drake.hand import FINGERS, HandModel
+from cybhand_drake.kernels import HandParameters
 from cybhand_drake.models import model_digest
+
+if TYPE_CHECKING:  # for the annotations only (imported where they are used, or they import this module)
+    from cybhand_drake.simulation import SimulationResult
+    from cybhand_drake.systems.trajectory import ExplorationReference
 
 __all__ = [
     "SENSORS",
@@ -91,12 +98,21 @@ CAMERA_COLUMNS = [f"camera_quat_WO_{a} [-]" for a in "wxyz"] + [f"camera_p_WO_{a
 
 
 # -- collect ----------------------------------------------------------------------------
-def exploration(hand, grasp, duration: float, seed: int, patterns: PatternConfig | None = None):
+def exploration(
+    hand: HandModel, grasp: Grasp, duration: float, seed: int, patterns: PatternConfig | None = None
+) -> ExplorationReference:
     """Random exploration about a grasp for ``duration`` [s], every segment checked reachable on ``hand``.
 
     Segments are drawn as the training patterns' trajectories (``patterns``' range,
     periods and share of sinusoids; default :class:`~cybhand_drake.config.PatternConfig`)
     from the stream [seed, EXPLORATION_STREAM]; one the fingers cannot follow is drawn again.
+
+    Args:
+        hand: the hand model the segments are checked on.
+        grasp: the grasp at rest that the motions are about.
+        duration: the exploration's length [s].
+        seed: the seed of the segments' draws.
+        patterns: the range, periods and share of sinusoids; default ``PatternConfig()``.
 
     Returns:
         an :class:`~cybhand_drake.systems.trajectory.ExplorationReference`.
@@ -138,7 +154,10 @@ def _source(builder, port):
     return system.get_output_port(index)
 
 
-def collect(config: ScenarioConfig, duration: float, seed: int, out, progress=None, patterns: PatternConfig | None = None):
+def collect(
+    config: ScenarioConfig, duration: float, seed: int, out: str | Path,
+    progress: Callable[[float, float], None] | None = None, patterns: PatternConfig | None = None,
+) -> SimulationResult:  # fmt: skip
     """Run the closed loop through exploration motions and write the sensors' logs to ``out``.
 
     The scenario's own seed keeps its hand and noise; ``seed`` draws the motions. The
@@ -153,6 +172,14 @@ def collect(config: ScenarioConfig, duration: float, seed: int, out, progress=No
         ``truth.parquet`` (the run's whole log, :func:`~cybhand_drake.simulation.logs_frame`),
         ``truth.json`` (the hand's link-length errors and encoder offsets) and
         ``collect.json`` (scenario, seeds, segments, status, package versions).
+
+    Args:
+        config: the scenario (its hand, sensors and noise).
+        duration: seconds of exploration [s].
+        seed: the seed of the exploration motions.
+        out: the output folder.
+        progress: optional callable(t_now, t_end) [s], as :func:`~cybhand_drake.simulation.simulate` takes.
+        patterns: the motions' range, periods and share of sinusoids; default ``PatternConfig()``.
 
     Returns:
         the :class:`~cybhand_drake.simulation.SimulationResult`.
@@ -265,7 +292,9 @@ def camera_frames(table: pd.DataFrame, joints: list[str]) -> tuple[np.ndarray, n
 
 
 # -- the model ----------------------------------------------------------------------------
-def tip_centres(parameters, finger: int, theta: np.ndarray, proximal: float = 0.0, distal: float = 0.0) -> np.ndarray:
+def tip_centres(
+    parameters: HandParameters, finger: int, theta: np.ndarray, proximal: float = 0.0, distal: float = 0.0
+) -> np.ndarray:
     """Fingertip sphere centres of one finger in W over many postures, with its link lengths scaled.
 
     The proximal link (the distal joint's offset on it) is × (1 + ``proximal``), the
@@ -274,7 +303,10 @@ def tip_centres(parameters, finger: int, theta: np.ndarray, proximal: float = 0.
 
     Args:
         parameters: the nominal model's :class:`~cybhand_drake.kernels.HandParameters`.
-        finger: 0 … 3; theta: (N, 3) its joint angles [rad].
+        finger: 0 … 3.
+        theta: (N, 3) its joint angles [rad].
+        proximal: the proximal link's relative length error [-].
+        distal: the distal link's relative length error [-].
 
     Returns:
         (N, 3) p_WS [m].

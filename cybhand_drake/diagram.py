@@ -24,12 +24,14 @@ faults has none of them.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.math import RollPitchYaw
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.geometry import SceneGraph
+from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem, OutputPort
 from pydrake.systems.primitives import LogVectorOutput, MatrixGain, Multiplexer, VectorLogSink, ZeroOrderHold
 
 from cybhand_drake.calibration import load_calibration, model_uncertainty
@@ -135,12 +137,13 @@ class ClosedLoop:
     columns: dict[str, list[str]] = field(default_factory=dict)
     diagram: Diagram | None = None
 
-    def log_port(self, name: str, port, columns: list[str]) -> VectorLogSink:
+    def log_port(self, name: str, port: OutputPort, columns: list[str]) -> VectorLogSink:
         """Log an output port at the scenario's log period, as columns of the logs table.
 
         Args:
-            name: the logger's name (not one of ``loggers``'); port: a vector output port
-                of a system in ``builder``; columns: one "name [unit]" per element.
+            name: the logger's name (not one of ``loggers``').
+            port: a vector output port of a system in ``builder``.
+            columns: one "name [unit]" per element.
 
         Raises:
             ConfigError: the loop is built, the name is taken, or the columns do not match the port.
@@ -189,15 +192,19 @@ class ClosedLoop:
             own.SetDiscreteState(0, np.tile(value, own.get_discrete_state(0).size() // len(value)))
 
 
-def make_hand(config: ScenarioConfig, plant=None, scene_graph=None) -> tuple[HandModel, Grasp]:
+def make_hand(
+    config: ScenarioConfig, plant: MultibodyPlant | None = None, scene_graph: SceneGraph | None = None
+) -> tuple[HandModel, Grasp]:
     """The controller's hand model and the initial grasp of a scenario.
 
     The model is the SDF's, or with the scenario's ``calibration`` the SDF with the
     identified link lengths.
 
     Args:
-        plant, scene_graph: the simulated plant whose SceneGraph holds the contact
-            geometry (when the model is the SDF's); default: a plant made for this purpose alone.
+        config: the scenario.
+        plant: the simulated plant, whose SceneGraph holds the contact geometry (when the
+            model is the SDF's); default: a plant made for this purpose alone.
+        scene_graph: that plant's SceneGraph.
 
     Raises:
         ModelError, GraspError: the models cannot be loaded or the grasp is unreachable.
@@ -230,7 +237,13 @@ def make_mapper(name: str, hand: HandModel, config: ScenarioConfig):
 
 
 def build_closed_loop(
-    config: ScenarioConfig, *, reference=None, mapper=None, build: bool = True, noise: bool = True, logs: bool = True
+    config: ScenarioConfig,
+    *,
+    reference: Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None,
+    mapper: LeafSystem | None = None,
+    build: bool = True,
+    noise: bool = True,
+    logs: bool = True,
 ) -> ClosedLoop:
     """Assemble the closed loop of a scenario.
 
@@ -332,7 +345,7 @@ def build_closed_loop(
     return loop.build() if build else loop
 
 
-def add_loggers(loop: ClosedLoop, measured, applied, commanded) -> None:
+def add_loggers(loop: ClosedLoop, measured: OutputPort, applied: OutputPort, commanded: OutputPort) -> None:
     """The loop's loggers (``loop.loggers``), one sample every log period from t = 0.
 
     The measured state of a loop with sensors (and the object-state filter's posterior)
@@ -342,8 +355,10 @@ def add_loggers(loop: ClosedLoop, measured, applied, commanded) -> None:
     sensors (and shows what the controller saw, not a reading it never took).
 
     Args:
-        measured, applied, commanded: output ports of the state the controller sees and
-            of the applied and the commanded joint torques.
+        loop: a loop not yet built.
+        measured: the output port of the state the controller sees.
+        applied: the output port of the applied joint torques.
+        commanded: the output port of the commanded joint torques.
     """
     builder, config, state = loop.builder, loop.config, loop.plant.get_state_output_port()
     estimates = {}
@@ -408,7 +423,7 @@ def add_object_push(loop: ClosedLoop, f_W, start: float, duration: float) -> Obj
     return push
 
 
-def insert_system(loop: ClosedLoop, system, *inputs: tuple[str, str], name: str | None = None):
+def insert_system(loop: ClosedLoop, system: LeafSystem, *inputs: tuple[str, str], name: str | None = None) -> LeafSystem:
     """Put ``system`` (one vector input, one vector output) on the signal that feeds the given inputs.
 
     A sensor or actuator model of one's own goes into the loop so: whatever feeds
@@ -420,7 +435,9 @@ def insert_system(loop: ClosedLoop, system, *inputs: tuple[str, str], name: str 
 
     Args:
         loop: a loop not yet built (``build_closed_loop(config, build=False)``).
+        system: the system to insert (one vector input, one vector output).
         inputs: (system name, input port name) pairs, all fed by the same output.
+        name: the system's name in the diagram; default its own, or "inserted".
 
     Returns:
         the added system.

@@ -374,7 +374,10 @@ def _rolling_update(m, P, angles, rates, noise, X_PF, axis, X_MB, p_TipS, box, h
 
 
 @njit(cache=True, error_model="numpy")
-def load_step(memory, dt, angles, contact_torque, noise, gravity, X_PF, axis, X_MB, p_TipS, box, half_size):
+def load_step(
+    memory: np.ndarray, dt: float, angles: np.ndarray, contact_torque: np.ndarray, noise: np.ndarray, gravity: np.ndarray,
+    X_PF: np.ndarray, axis: np.ndarray, X_MB: np.ndarray, p_TipS: np.ndarray, box: bool, half_size: np.ndarray,
+) -> np.ndarray:  # fmt: skip
     """The memory with the measured wrench stored and, identifying, the load window advanced by dt [s].
 
     At the window's end θ = (m, m c_O) is updated. Run in the filter's discrete update,
@@ -384,9 +387,19 @@ def load_step(memory, dt, angles, contact_torque, noise, gravity, X_PF, axis, X_
     torque the controller applies).
 
     Args:
-        memory: (MEMORY_SIZE,) a posterior; dt: the time the window advances [s];
-        angles: (12,) measured joint angles [rad]; contact_torque: (12,) measured τ_c [N m];
-        noise, X_PF … half_size: as :func:`filter_step`; gravity: (3,) [m/s²].
+        memory: (MEMORY_SIZE,) a posterior.
+        dt: the time the window advances [s].
+        angles: (12,) measured joint angles [rad].
+        contact_torque: (12,) measured τ_c [N m].
+        noise: (10,) the values of :data:`NOISE`.
+        gravity: (3,) [m/s²].
+        X_PF: (4, 3, 4, 4) joint parent frames; with the five below,
+            :attr:`cybhand_drake.kernels.HandParameters.geometric`.
+        axis: (4, 3, 3) joint axes.
+        X_MB: (4, 3, 4, 4) link body frames.
+        p_TipS: (4, 3) fingertip sphere centres in the distal links [m].
+        box: whether the object is a box (else a sphere).
+        half_size: (3,) the object's half extents [m].
 
     Returns:
         (MEMORY_SIZE,) the memory after the step.
@@ -455,19 +468,31 @@ def load_step(memory, dt, angles, contact_torque, noise, gravity, X_PF, axis, X_
 
 
 @njit(cache=True, error_model="numpy")
-def filter_step(memory, t, angles, rates, frame, noise, dynamics, X_PF, axis, X_MB, p_TipS, box, half_size, tip_radius):
+def filter_step(
+    memory: np.ndarray, t: float, angles: np.ndarray, rates: np.ndarray, frame: np.ndarray, noise: np.ndarray,
+    dynamics: np.ndarray,
+    X_PF: np.ndarray, axis: np.ndarray, X_MB: np.ndarray, p_TipS: np.ndarray, box: bool, half_size: np.ndarray,
+    tip_radius: float,
+) -> np.ndarray:  # fmt: skip
     """The filter's posterior at time t from its memory (the posterior at its own time t_k).
 
     Args:
         memory: (MEMORY_SIZE,) the last posterior (see :data:`MEMORY`).
         t: now [s]; at t_k itself the memory is returned unchanged (a measurement is used once).
-        angles: (12,) measured joint angles [rad]; rates: (12,) measured joint rates
-            [rad/s]; frame: (15,) the camera's latest
-            delivered frame (pose, the estimate recorded with it, its time [s]), or
-            time −∞ for none.
-        noise: (10,) the values of :data:`NOISE`; dynamics: (12,) gravity g (3,)
-            [m/s²], the object's rotational inertia about O in O (3 × 3 row-major) [kg m²].
-        X_PF … half_size: :attr:`cybhand_drake.kernels.HandParameters.geometric`;
+        angles: (12,) measured joint angles [rad].
+        rates: (12,) measured joint rates [rad/s].
+        frame: (15,) the camera's latest delivered frame (pose, the estimate recorded
+            with it, its time [s]), or time −∞ for none.
+        noise: (10,) the values of :data:`NOISE`.
+        dynamics: (12,) gravity g (3,) [m/s²], the object's rotational inertia about O
+            in O (3 × 3 row-major) [kg m²].
+        X_PF: (4, 3, 4, 4) joint parent frames; with the five below,
+            :attr:`cybhand_drake.kernels.HandParameters.geometric`.
+        axis: (4, 3, 3) joint axes.
+        X_MB: (4, 3, 4, 4) link body frames.
+        p_TipS: (4, 3) fingertip sphere centres in the distal links [m].
+        box: whether the object is a box (else a sphere).
+        half_size: (3,) the object's half extents [m].
         tip_radius: ρ_t [m].
 
     Returns:
@@ -494,12 +519,17 @@ def filter_step(memory, t, angles, rates, frame, noise, dynamics, X_PF, axis, X_
     return out
 
 
-def initial_memory(pose, covariance, load, load_covariance, t0: float = 0.0) -> np.ndarray:
-    """The filter's memory at the start: the object at rest at ``pose`` (7,), no frame used yet.
+def initial_memory(
+    pose: np.ndarray, covariance: np.ndarray, load: np.ndarray, load_covariance: np.ndarray, t0: float = 0.0
+) -> np.ndarray:
+    """The filter's memory at the start: the object at rest at ``pose``, no frame used yet.
 
     Args:
-        covariance: (18, 18) of the error state; load: (4,) θ = (m [kg], m c_O [kg m]);
+        pose: (7,) the object's pose: quaternion w x y z, p_WO [m].
+        covariance: (18, 18) of the error state.
+        load: (4,) θ = (m [kg], m c_O [kg m]).
         load_covariance: (4, 4).
+        t0: the posterior's time t_k [s].
     """
     memory = np.zeros(MEMORY_SIZE)
     memory[MEMORY["pose"]] = pose

@@ -9,11 +9,15 @@ moving the object moves the targets rigidly with it.
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from pydrake.geometry import SceneGraph
 from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable
+from pydrake.systems.framework import Context
 
 from cybhand_drake.config import GraspConfig
 from cybhand_drake.errors import GraspError
@@ -42,7 +46,7 @@ class Grasp:
     q: np.ndarray
 
 
-def plan_grasp(hand: HandModel, context, config: GraspConfig, rpy=(0.0, 0.0, 0.0)) -> Grasp:
+def plan_grasp(hand: HandModel, context: Context, config: GraspConfig, rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> Grasp:
     """Joint angles that put every fingertip on the object at ``config.object_position``.
 
     Args:
@@ -81,15 +85,22 @@ def full_positions(hand: HandModel, q_hand, X_WO: RigidTransform) -> np.ndarray:
     return q
 
 
-def solve_fingers(hand: HandModel, context, X_WO: RigidTransform, p_OS, q_guess, tol=1e-9, max_iter=50):
+def solve_fingers(
+    hand: HandModel, context: Context, X_WO: RigidTransform, p_OS: np.ndarray, q_guess: np.ndarray, tol: float = 1e-9,
+    max_iter: int = 50,
+) -> np.ndarray:
     """Inverse kinematics of the four fingers: fingertip centres S_i at X_WO · p_OS_i.
 
     Newton's method on each finger's 3×3 Jacobian (the fingers are independent).
 
     Args:
+        hand: a float HandModel.
+        context: a context of ``hand.plant`` (its positions are overwritten).
         X_WO: object pose.
         p_OS: (4, 3) target sphere centres in O [m].
         q_guess: (12,) starting joint angles [rad].
+        tol: the largest distance left between a sphere centre and its target [m].
+        max_iter: Newton steps per finger at most.
 
     Returns:
         (12,) joint angles [rad].
@@ -128,10 +139,13 @@ def solve_fingers(hand: HandModel, context, X_WO: RigidTransform, p_OS, q_guess,
     return q
 
 
-def check_reachable(hand: HandModel, context, grasp: Grasp, poses, times) -> np.ndarray:
+def check_reachable(hand: HandModel, context: Context, grasp: Grasp, poses: Iterable[RigidTransform],
+                    times: Sequence[float]) -> np.ndarray:
     """Check that the fingers can follow the object through a sequence of poses.
 
     Args:
+        hand: a float HandModel.
+        context: a context of ``hand.plant`` (its positions are overwritten).
         grasp: the initial grasp (its fingertip placement is kept fixed in O).
         poses: iterable of RigidTransform X_WO along the trajectory.
         times: matching times [s], for the message.
@@ -163,7 +177,8 @@ def _sphere_centres(hand: HandModel) -> np.ndarray:
     return hand.geometry.p_TipS
 
 
-def place_fingers(plant, scene_graph, grasp: Grasp, tol: float = 1e-10, max_iter: int = 50) -> np.ndarray:
+def place_fingers(plant: MultibodyPlant, scene_graph: SceneGraph, grasp: Grasp, tol: float = 1e-10,
+                  max_iter: int = 50) -> np.ndarray:
     """The simulated plant's positions (nq,) that put its own fingertip centres where the grasp wants them.
 
     A perturbed plant (other link lengths) starts from the grasp the controller planned
@@ -173,8 +188,11 @@ def place_fingers(plant, scene_graph, grasp: Grasp, tol: float = 1e-10, max_iter
     is at the planned centre X_WO · p_OS_i, with the planned squeeze's penetration.
 
     Args:
-        plant, scene_graph: the simulated plant and its SceneGraph.
+        plant: the simulated plant.
+        scene_graph: its SceneGraph.
         grasp: the grasp planned on the nominal model.
+        tol: the largest distance left between a sphere centre and its target [m].
+        max_iter: Newton steps per finger at most.
 
     Raises:
         GraspError: a finger of the simulated hand does not reach its contact.

@@ -37,7 +37,7 @@ __all__ = [
 ]
 
 
-def skew(r):
+def skew(r: np.ndarray) -> np.ndarray:
     """The matrix [r]× with [r]× a = r × a.
 
     Args:
@@ -63,7 +63,7 @@ def cross(a, b):
     return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
-def grasp_map(r):
+def grasp_map(r: np.ndarray) -> np.ndarray:
     """The grasp map G = [G_1 … G_4] of Eq. 2, with G_i = [I₃; [r_i]×].
 
     G maps the stacked contact forces φ to the net wrench on the object about O,
@@ -94,7 +94,7 @@ except ImportError:  # another numpy layout: always go through np.linalg.solve
     _lapack_solve = None
 
 
-def solve(a, b):
+def solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Solve a x = b for square, well-conditioned a, in any scalar type.
 
     Floats go to LAPACK (stacks of systems at once); object arrays (AutoDiffXd) go
@@ -104,6 +104,9 @@ def solve(a, b):
     Args:
         a: array of shape (n, n), or (k, n, n) for a stack.
         b: array of shape (n,) or (n, m), or (k, n, m) for a stack.
+
+    Returns:
+        x, of b's shape.
     """
     if a.dtype != object and b.dtype != object:
         if _lapack_solve is not None and a.dtype == b.dtype == np.float64 and b.ndim == a.ndim:
@@ -136,7 +139,7 @@ def solve(a, b):
     return x[:, 0] if vector else x
 
 
-def right_pseudoinverse(g):
+def right_pseudoinverse(g: np.ndarray) -> np.ndarray:
     """G⁺ = Gᵀ (G Gᵀ)⁻¹, the minimum-norm right inverse of a full-row-rank G.
 
     Args:
@@ -148,10 +151,14 @@ def right_pseudoinverse(g):
     return solve(g @ g.T, g).T
 
 
-def null_space_projector(g, g_pinv=None):
+def null_space_projector(g: np.ndarray, g_pinv: np.ndarray | None = None) -> np.ndarray:
     """P = I − G⁺G, the orthogonal projector onto the null space η of G.
 
     Forces in its range squeeze the object without moving it: G P = 0.
+
+    Args:
+        g: array of shape (m, n), m ≤ n, rank m.
+        g_pinv: G⁺ if it is at hand (:func:`right_pseudoinverse`); None computes it.
 
     Returns:
         array of shape (n, n).
@@ -160,7 +167,7 @@ def null_space_projector(g, g_pinv=None):
     return np.eye(g.shape[1]) - g_pinv @ g
 
 
-def internal_force(normals, magnitude, projector):
+def internal_force(normals: np.ndarray, magnitude: float, projector: np.ndarray) -> np.ndarray:
     """The commanded internal force φ_cd of Eq. 11.
 
     Each fingertip pushes along the inward contact normal with the given magnitude;
@@ -179,7 +186,7 @@ def internal_force(normals, magnitude, projector):
     return projector @ (-magnitude * normals.reshape(-1))
 
 
-def block_diag_solve(blocks, b):
+def block_diag_solve(blocks: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Solve blockdiag(blocks) x = b for square blocks of equal size.
 
     The hand Jacobian κ_h is block diagonal, one 3×3 block per finger, so κ_h⁻¹ is
@@ -188,6 +195,9 @@ def block_diag_solve(blocks, b):
     Args:
         blocks: array of shape (n, k, k).
         b: array of shape (n·k,) or (n·k, m).
+
+    Returns:
+        x, of b's shape.
     """
     n, k, _ = blocks.shape
     parts = [solve(blocks[i], b[i * k : (i + 1) * k]) for i in range(n)]
@@ -213,7 +223,7 @@ def dls_damping(sigma_min: float, threshold: float, max_damping: float) -> float
     return max_damping * np.sqrt(1.0 - (sigma_min / threshold) ** 2)
 
 
-def friction_ratio(force, normal, mu):
+def friction_ratio(force: np.ndarray, normal: np.ndarray, mu: float) -> float:
     """Tangential over μ times normal force: inside the friction cone while ≤ 1.
 
     Args:
@@ -249,7 +259,7 @@ def small_rotation_quaternion(theta):
     return q / np.sqrt(q @ q)
 
 
-def quaternion_error(q_desired, q_actual):
+def quaternion_error(q_desired: np.ndarray, q_actual: np.ndarray) -> np.ndarray:
     """Rotation error vector e_R, in W, of the attitude (w, x, y, z) quaternions.
 
     e_R = 2 sgn(w_e) v_e with (w_e, v_e) = q_d ⊗ q_a⁻¹: the smooth quaternion-feedback
@@ -257,7 +267,8 @@ def quaternion_error(q_desired, q_actual):
     well defined in any scalar type.
 
     Args:
-        q_desired, q_actual: arrays of shape (4,), unit quaternions.
+        q_desired: array of shape (4,), the desired unit quaternion q_d.
+        q_actual: array of shape (4,), the actual unit quaternion q_a.
 
     Returns:
         array of shape (3,) [rad].

@@ -19,6 +19,7 @@ import numpy as np
 from pydrake.geometry import Box, Sphere
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable
+from pydrake.systems.framework import Context
 
 from cybhand_drake.errors import ModelError
 from cybhand_drake.grasp_math import grasp_map, solve
@@ -115,7 +116,7 @@ class ContactGeometry:
             stiffness=k[0] * k[1] / (k[0] + k[1]),
         )
 
-    def surface_point(self, p_OS):
+    def surface_point(self, p_OS: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Closest points of the object surface to points S outside it, and the outward normals.
 
         Args:
@@ -314,7 +315,7 @@ class HandModel:
             self._last = (key, result)
         return result
 
-    def rolling_twist(self, x, rates):
+    def rolling_twist(self, x: np.ndarray, rates: np.ndarray) -> np.ndarray:
         """u̇ = (v_WO, ω_WO) (6,) that joint rates imply when no contact slips, at plant state x's configuration.
 
         Each contact's fingertip material point moves with the object, κ_i Θ̇_i =
@@ -322,7 +323,11 @@ class HandModel:
         u̇ = (G Gᵀ)⁻¹ G κ_h Θ̇ (any scalar type).
 
         Args:
-            x: plant state (nq + nv,) (its positions are read); rates: (12,) Θ̇_h [rad/s].
+            x: plant state (nq + nv,) (its positions are read).
+            rates: (12,) Θ̇_h [rad/s].
+
+        Returns:
+            (6,) u̇ = (v_WO [m/s], ω_WO [rad/s]).
         """
         kinematics = self.kinematics(x)
         kappa = kinematics.kappa
@@ -342,11 +347,15 @@ class HandModel:
         p_TipC = (R_WTip.transpose(0, 2, 1) @ (p_WC - p_WTip)[:, :, None])[:, :, 0]
         return Contacts(p_WC=p_WC, n_W=n_O @ R_WO.T, r=p_WC - p_WO, p_TipC=p_TipC, p_WS=p_WS)
 
-    def finger_jacobians(self, context, p_TipC):
+    def finger_jacobians(self, context: Context, p_TipC: np.ndarray) -> np.ndarray:
         """κ_i, the 3×3 translational Jacobians of the fingertip points C_i, in W.
 
         Block i maps finger i's joint rates (abduction, proximal, distal) to the
         velocity of its material point at C_i; κ_h is their block diagonal.
+
+        Args:
+            context: a context of ``plant`` at the configuration.
+            p_TipC: (4, 3) the points C_i in each fingertip's frame [m].
 
         Returns:
             array of shape (4, 3, 3) [m/rad].
@@ -359,8 +368,12 @@ class HandModel:
             blocks.append(J[:, cols])
         return np.array(blocks)
 
-    def jacobian_bias(self, context, p_TipC):
+    def jacobian_bias(self, context: Context, p_TipC: np.ndarray) -> np.ndarray:
         """κ̇_h Θ̇_h, the acceleration of each point C_i at zero joint acceleration, in W.
+
+        Args:
+            context: a context of ``plant`` at the configuration and velocities.
+            p_TipC: (4, 3) the points C_i in each fingertip's frame [m].
 
         Returns:
             array of shape (4, 3) [m/s²].

@@ -83,8 +83,10 @@ class HandParameters:
         axis: (4, 3, 3) joint axes, in F (= in M) [-].
         X_MB: (4, 3, 4, 4) pose of each link's body frame in its joint's child frame M [m].
         p_TipS: (4, 3) each finger's fingertip sphere centre in its distal-link frame [m].
-        box: whether the object is a box (else a sphere); half_size: (3,) its half extents [m].
-        mass: (4, 3) link masses [kg]; com: (4, 3, 3) centres of mass in B [m];
+        box: whether the object is a box (else a sphere).
+        half_size: (3,) the object's half extents [m].
+        mass: (4, 3) link masses [kg].
+        com: (4, 3, 3) centres of mass in B [m].
         inertia: (4, 3, 3, 3) rotational inertias about the centre of mass, in B [kg m²].
         reflected_inertia: (4, 3) actuator rotor inertias reflected to the joints [kg m²].
         gravity: (3,) gravity acceleration in W [m/s²].
@@ -303,12 +305,16 @@ def quaternion_rotation(q, out):
 
 # -- kinematics ---------------------------------------------------------------------------
 @njit(cache=True, error_model="numpy")
-def finger_kinematics(q, X_PF, axis, X_MB):
+def finger_kinematics(
+    q: np.ndarray, X_PF: np.ndarray, axis: np.ndarray, X_MB: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Forward kinematics of the four fingers.
 
     Args:
         q: plant positions (the 12 hand joint angles first) [rad].
-        X_PF, axis, X_MB: the :class:`HandParameters` arrays.
+        X_PF: (4, 3, 4, 4) joint parent frames (:class:`HandParameters`).
+        axis: (4, 3, 3) joint axes (:class:`HandParameters`).
+        X_MB: (4, 3, 4, 4) link body frames (:class:`HandParameters`).
 
     Returns:
         (R_WB (4, 3, 3, 3), p_WB (4, 3, 3) [m], a_W (4, 3, 3) joint axes in W,
@@ -348,7 +354,10 @@ def finger_kinematics(q, X_PF, axis, X_MB):
 
 
 @njit(cache=True, error_model="numpy")
-def grasp_contacts(q, R_WB, p_WB, a_W, o_W, p_TipS, box, half_size):
+def grasp_contacts(
+    q: np.ndarray, R_WB: np.ndarray, p_WB: np.ndarray, a_W: np.ndarray, o_W: np.ndarray, p_TipS: np.ndarray,
+    box: bool, half_size: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
     """Contact points of the fingertip spheres on the object, and the finger Jacobians.
 
     As :meth:`cybhand_drake.hand.HandModel.contacts`: C_i is the point of the object
@@ -356,7 +365,10 @@ def grasp_contacts(q, R_WB, p_WB, a_W, o_W, p_TipS, box, half_size):
 
     Args:
         q: plant positions; the object's quaternion and position are read from them.
-        R_WB, p_WB, a_W, o_W: :func:`finger_kinematics` of q.
+        R_WB: link rotations, from :func:`finger_kinematics` of q.
+        p_WB: link positions [m], from it.
+        a_W: joint axes in W, from it.
+        o_W: joint origins in W [m], from it.
         p_TipS: (4, 3) each finger's sphere centre in its distal-link frame [m].
         box: False for a spherical object (radius half_size[0]), True for a box.
         half_size: (3,) the object's half extents [m].
@@ -398,7 +410,7 @@ def grasp_contacts(q, R_WB, p_WB, a_W, o_W, p_TipS, box, half_size):
 
 
 @njit(cache=True, error_model="numpy")
-def contact_bias(v, a_W, o_W, p_WC):
+def contact_bias(v: np.ndarray, a_W: np.ndarray, o_W: np.ndarray, p_WC: np.ndarray) -> np.ndarray:
     """κ̇_i Θ̇_i: acceleration of the fingertip material point at C_i at zero joint acceleration.
 
     For the chain of finger i with joint rates θ̇_j, axes a_j and origins o_j (in W),
@@ -407,6 +419,9 @@ def contact_bias(v, a_W, o_W, p_WC):
 
     Args:
         v: plant velocities (the 12 hand joint rates first) [rad/s].
+        a_W: (4, 3, 3) joint axes in W (:func:`finger_kinematics`).
+        o_W: (4, 3, 3) joint origins in W [m] (:func:`finger_kinematics`).
+        p_WC: (4, 3) contact points in W [m] (:func:`grasp_contacts`).
 
     Returns:
         (4, 3) [m/s²] in W.
@@ -430,7 +445,9 @@ def contact_bias(v, a_W, o_W, p_WC):
 
 
 @njit(cache=True, error_model="numpy")
-def joint_motion(v, kappa, r, bias, threshold, max_damping):
+def joint_motion(
+    v: np.ndarray, kappa: np.ndarray, r: np.ndarray, bias: np.ndarray, threshold: float, max_damping: float
+) -> tuple[np.ndarray, np.ndarray]:
     """N = κ_h⁻¹ Gᵀ and b = κ_h⁻¹ (Ġᵀ u̇ − κ̇_h Θ̇_h), finger by finger.
 
     As :func:`cybhand_drake.systems.mapper.joint_motion`: with ``max_damping`` > 0 each
@@ -439,8 +456,11 @@ def joint_motion(v, kappa, r, bias, threshold, max_damping):
 
     Args:
         v: plant velocities (ω_WO read from them) [rad/s].
-        kappa, r: from :func:`grasp_contacts`; bias: from :func:`contact_bias`.
-        threshold: ε [m/rad]; max_damping: λ_max [m/rad], 0 for the exact inverse.
+        kappa: (4, 3, 3) finger Jacobians κ_i [m/rad], from :func:`grasp_contacts`.
+        r: (4, 3) contact lever arms [m], from :func:`grasp_contacts`.
+        bias: (4, 3) κ̇_i Θ̇_i [m/s²], from :func:`contact_bias`.
+        threshold: ε [m/rad].
+        max_damping: λ_max [m/rad], 0 for the exact inverse.
 
     Returns:
         (N (12, 6), b (12,)).
@@ -488,7 +508,10 @@ def mapper_motion(x, X_PF, axis, X_MB, p_TipS, box, half_size, threshold, max_da
 
 # -- dynamics ----------------------------------------------------------------------------
 @njit(cache=True, error_model="numpy")
-def hand_inverse_dynamics(R_WB, p_WB, a_W, o_W, v, vdot, mass, com, inertia, reflected_inertia, gravity):
+def hand_inverse_dynamics(
+    R_WB: np.ndarray, p_WB: np.ndarray, a_W: np.ndarray, o_W: np.ndarray, v: np.ndarray, vdot: np.ndarray,
+    mass: np.ndarray, com: np.ndarray, inertia: np.ndarray, reflected_inertia: np.ndarray, gravity: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
     """M_h Θ̈_h + N_h(Θ, Θ̇) and the gravity torques, by recursive Newton–Euler.
 
     Each finger is a chain from the fixed palm; the object is a separate free body,
@@ -497,9 +520,17 @@ def hand_inverse_dynamics(R_WB, p_WB, a_W, o_W, v, vdot, mass, com, inertia, ref
     damping) and ``CalcGravityGeneralizedForces``.
 
     Args:
-        R_WB, p_WB, a_W, o_W: :func:`finger_kinematics`.
-        v: plant velocities (hand joint rates first) [rad/s]; vdot: (12,) Θ̈_h [rad/s²].
-        mass, com, inertia, reflected_inertia, gravity: the :class:`HandParameters` arrays.
+        R_WB: link rotations (:func:`finger_kinematics`).
+        p_WB: link positions [m] (:func:`finger_kinematics`).
+        a_W: joint axes in W (:func:`finger_kinematics`).
+        o_W: joint origins in W [m] (:func:`finger_kinematics`).
+        v: plant velocities (hand joint rates first) [rad/s].
+        vdot: (12,) Θ̈_h [rad/s²].
+        mass: (4, 3) link masses [kg] (:class:`HandParameters`).
+        com: (4, 3, 3) link centres of mass [m] (:class:`HandParameters`).
+        inertia: (4, 3, 3, 3) link rotational inertias [kg m²] (:class:`HandParameters`).
+        reflected_inertia: (4, 3) rotor inertias at the joints [kg m²] (:class:`HandParameters`).
+        gravity: (3,) gravity in W [m/s²].
 
     Returns:
         (inertial (12,), gravity_torque (12,)) [N m].
@@ -612,7 +643,7 @@ def _quaternion_error(desired, actual):
 
 
 @njit(cache=True)
-def rpy_to_angular(rpy, rpy_dot, rpy_ddot):
+def rpy_to_angular(rpy: np.ndarray, rpy_dot: np.ndarray, rpy_ddot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """World-frame angular velocity and acceleration from roll-pitch-yaw rates.
 
     ω_W = E(rpy) rpẏ with E = [[cψ cθ, −sψ, 0], [sψ cθ, cψ, 0], [−sθ, 0, 1]] for
@@ -620,7 +651,9 @@ def rpy_to_angular(rpy, rpy_dot, rpy_ddot):
     is the same text for AutoDiffXd object arrays.
 
     Args:
-        rpy, rpy_dot, rpy_ddot: (3,) angles [rad], rates [rad/s], accelerations [rad/s²].
+        rpy: (3,) roll, pitch, yaw [rad].
+        rpy_dot: (3,) their rates [rad/s].
+        rpy_ddot: (3,) their accelerations [rad/s²].
 
     Returns:
         (ω_W (3,) [rad/s], α_W (3,) [rad/s²]).
@@ -642,7 +675,7 @@ def rpy_to_angular(rpy, rpy_dot, rpy_ddot):
 
 
 @njit(cache=True)
-def network_features(x, joint, time_step):
+def network_features(x: np.ndarray, joint: bool, time_step: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The state features s a network reads at plant state x, their rate ṡ, and the object twist.
 
     ``joint`` features: s = Θ_h, ṡ = Θ̇_h. Otherwise (the paper's Eq. 14 features)
@@ -653,8 +686,9 @@ def network_features(x, joint, time_step):
     for float; ``network_features.py_func`` is the same text for AutoDiffXd object arrays.
 
     Args:
-        x: plant state (nq + nv,); joint: which feature set; time_step: Δt of the
-            training patterns [s] (Eq. 14 features only).
+        x: plant state (nq + nv,).
+        joint: the ``joint`` feature set (else the Eq. 14 one).
+        time_step: Δt of the training patterns [s] (Eq. 14 features only).
 
     Returns:
         (s, ṡ, u̇ = (v_WO [m/s], ω_WO [rad/s]) (6,)).
@@ -694,26 +728,40 @@ def _grasp_map(r):
 
 @njit(cache=True, error_model="numpy")
 def eq11(
-    x, reference, motion, integral,
-    X_PF, axis, X_MB, p_TipS, box, half_size,
-    mass, com, inertia, reflected_inertia, gravity,
-    object_inertia, gains, joint_damping, period, active=None, load=None,
-):  # fmt: skip
+    x: np.ndarray, reference: np.ndarray, motion: np.ndarray, integral: np.ndarray,
+    X_PF: np.ndarray, axis: np.ndarray, X_MB: np.ndarray, p_TipS: np.ndarray, box: bool, half_size: np.ndarray,
+    mass: np.ndarray, com: np.ndarray, inertia: np.ndarray, reflected_inertia: np.ndarray, gravity: np.ndarray,
+    object_inertia: np.ndarray, gains: np.ndarray, joint_damping: np.ndarray, period: float,
+    active: np.ndarray | None = None, load: np.ndarray | None = None,
+) -> np.ndarray:  # fmt: skip
     """Every term of the controller's Eq. 11 at one set of inputs, stacked as :data:`TERMS`.
 
     The float twin of :func:`cybhand_drake.systems.controller.eq11_terms`, which states
     the equations; a test checks that the two agree.
 
     Args:
-        x: plant state (nq + nv,); reference: (18,) the desired pose u_d (position [m],
-            roll-pitch-yaw [rad]) and its first and second time derivatives, stacked; the
-            angular rates become ω_WO and α_WO here (:func:`rpy_to_angular`).
+        x: plant state (nq + nv,).
+        reference: (18,) the desired pose u_d (position [m], roll-pitch-yaw [rad]) and
+            its first and second time derivatives, stacked; the angular rates become
+            ω_WO and α_WO here (:func:`rpy_to_angular`).
         motion: (84,) a mapper's ``joint_motion``: N row-major, then the joint
-            acceleration bias b; integral: (18,) the controller's integral states.
-        X_PF … half_size: :attr:`HandParameters.geometric`; mass … object_inertia:
-            :attr:`HandParameters.inertial`.
+            acceleration bias b.
+        integral: (18,) the controller's integral states.
+        X_PF: (4, 3, 4, 4) joint parent frames; with the five below, :attr:`HandParameters.geometric`.
+        axis: (4, 3, 3) joint axes (:class:`HandParameters`).
+        X_MB: (4, 3, 4, 4) link body frames (:class:`HandParameters`).
+        p_TipS: (4, 3) fingertip sphere centres in the distal links [m] (:class:`HandParameters`).
+        box: whether the object is a box (else a sphere).
+        half_size: (3,) the object's half extents [m].
+        mass: (4, 3) link masses [kg]; with the five below, :attr:`HandParameters.inertial`.
+        com: (4, 3, 3) link centres of mass [m].
+        inertia: (4, 3, 3, 3) link rotational inertias [kg m²].
+        reflected_inertia: (4, 3) rotor inertias at the joints [kg m²].
+        gravity: (3,) gravity in W [m/s²].
+        object_inertia: (10,) the object's mass [kg] and rotational inertia about O [kg m²].
         gains: (20,) K_p, K_d, K_i (6 each), Z_i, squeeze force per finger [N].
-        joint_damping: (12,) [N m s/rad]; period: the integral states' update period h [s].
+        joint_damping: (12,) [N m s/rad].
+        period: the integral states' update period h [s].
         active: None (every finger grasps), or (4,) 1 for a finger in the grasp and 0
             for one out of it: G, G⁺ and P_η are then those of the fingers in it (a
             finger out has zero columns in G, zero rows in G⁺ and zero rows and columns
@@ -837,7 +885,7 @@ def _integral_next(integral, e, phi_cd, P, kappa, period):
 
 
 @njit(cache=True, error_model="numpy")
-def contact_forces(kappa, contact_torque):
+def contact_forces(kappa: np.ndarray, contact_torque: np.ndarray) -> np.ndarray:
     """The force each fingertip applies to the object, from the joint torques its contact causes.
 
     With one contact per fingertip, the torque the contact force f_i on fingertip i
@@ -845,7 +893,8 @@ def contact_forces(kappa, contact_torque):
     is φ_i = −f_i = −κ_i⁻ᵀ τ_c,i: what a hand with joint torque sensing measures.
 
     Args:
-        kappa: (4, 3, 3) finger Jacobians κ_i [m/rad]; contact_torque: (12,) τ_c [N m].
+        kappa: (4, 3, 3) finger Jacobians κ_i [m/rad].
+        contact_torque: (12,) τ_c [N m].
 
     Returns:
         (12,) φ, the fingertips' forces on the object in W [N].
@@ -860,7 +909,10 @@ def contact_forces(kappa, contact_torque):
 
 
 @njit(cache=True, error_model="numpy")
-def object_twist_from_joints(q, joint_rates, X_PF, axis, X_MB, p_TipS, box, half_size):
+def object_twist_from_joints(
+    q: np.ndarray, joint_rates: np.ndarray,
+    X_PF: np.ndarray, axis: np.ndarray, X_MB: np.ndarray, p_TipS: np.ndarray, box: bool, half_size: np.ndarray,
+) -> np.ndarray:  # fmt: skip
     """The object's twist that the fingertip contacts' motion implies, u̇ = (G Gᵀ)⁻¹ G κ_h Θ̇.
 
     With no slip each contact point moves with the object, κ_i Θ̇_i = v_WO + ω_WO × r_i;
@@ -868,8 +920,14 @@ def object_twist_from_joints(q, joint_rates, X_PF, axis, X_MB, p_TipS, box, half
     :meth:`cybhand_drake.systems.sensing.FingertipPoseEstimator.twist`'s Drake path).
 
     Args:
-        q: plant positions (the hand's joint angles and the object's pose as estimated);
-        joint_rates: (12,) Θ̇_h [rad/s]; X_PF … half_size: :attr:`HandParameters.geometric`.
+        q: plant positions (the hand's joint angles and the object's pose as estimated).
+        joint_rates: (12,) Θ̇_h [rad/s].
+        X_PF: (4, 3, 4, 4) joint parent frames; with the five below, :attr:`HandParameters.geometric`.
+        axis: (4, 3, 3) joint axes (:class:`HandParameters`).
+        X_MB: (4, 3, 4, 4) link body frames (:class:`HandParameters`).
+        p_TipS: (4, 3) fingertip sphere centres in the distal links [m] (:class:`HandParameters`).
+        box: whether the object is a box (else a sphere).
+        half_size: (3,) the object's half extents [m].
 
     Returns:
         (6,) (ω_WO [rad/s], v_WO [m/s]), the plant's velocity order.
@@ -891,7 +949,10 @@ def object_twist_from_joints(q, joint_rates, X_PF, axis, X_MB, p_TipS, box, half
 
 
 @njit(cache=True, error_model="numpy")
-def estimator_motion(q_rest, angles, rates, pose, X_PF, axis, X_MB, p_TipS, box, half_size):
+def estimator_motion(
+    q_rest: np.ndarray, angles: np.ndarray, rates: np.ndarray, pose: np.ndarray,
+    X_PF: np.ndarray, axis: np.ndarray, X_MB: np.ndarray, p_TipS: np.ndarray, box: bool, half_size: np.ndarray,
+) -> np.ndarray:  # fmt: skip
     """The fingertip pose estimator's output: its pose, then the twist the measured joint motion implies there.
 
     The float twin of :class:`cybhand_drake.systems.sensing.FingertipPoseEstimator`'s
@@ -899,8 +960,16 @@ def estimator_motion(q_rest, angles, rates, pose, X_PF, axis, X_MB, p_TipS, box,
 
     Args:
         q_rest: plant positions (nq,) the estimate fills in: the hand's joint angles
-            replaced by ``angles`` (12,) [rad], the object's pose by ``pose`` (7,: w x y z, p_WO [m]).
-        rates: (12,) measured Θ̇_h [rad/s]; X_PF … half_size: :attr:`HandParameters.geometric`.
+            replaced by ``angles``, the object's pose by ``pose``.
+        angles: (12,) measured joint angles [rad].
+        rates: (12,) measured Θ̇_h [rad/s].
+        pose: (7,) the estimated pose: w x y z, p_WO [m].
+        X_PF: (4, 3, 4, 4) joint parent frames; with the five below, :attr:`HandParameters.geometric`.
+        axis: (4, 3, 3) joint axes (:class:`HandParameters`).
+        X_MB: (4, 3, 4, 4) link body frames (:class:`HandParameters`).
+        p_TipS: (4, 3) fingertip sphere centres in the distal links [m] (:class:`HandParameters`).
+        box: whether the object is a box (else a sphere).
+        half_size: (3,) the object's half extents [m].
 
     Returns:
         (13,) the pose (7), then (ω_WO [rad/s], v_WO [m/s]) (:func:`object_twist_from_joints`).
@@ -936,7 +1005,7 @@ def _small_rotation(theta):
 
 
 @njit(cache=True, error_model="numpy")
-def estimator_update(memory, twist, period, gain, frame):
+def estimator_update(memory: np.ndarray, twist: np.ndarray, period: float, gain: float, frame: np.ndarray) -> np.ndarray:
     """The fingertip pose estimator's state one control period on.
 
     The float twin of :class:`cybhand_drake.systems.sensing.FingertipPoseEstimator`'s
@@ -946,7 +1015,9 @@ def estimator_update(memory, twist, period, gain, frame):
 
     Args:
         memory: (8,) the pose estimate (w x y z, p_WO [m]) and the time of the last frame used [s].
-        twist: (6,) (ω_WO [rad/s], v_WO [m/s]); period: h [s]; gain: the camera's share (0: no camera).
+        twist: (6,) (ω_WO [rad/s], v_WO [m/s]).
+        period: h [s].
+        gain: the camera's share (0: no camera).
         frame: (15,) the camera's frame (pose, the estimate recorded with it, its time [s]); read only with a camera.
 
     Returns:

@@ -7,6 +7,7 @@ the ``sdf/`` folder of a checkout or its copy inside an installed wheel.
 from __future__ import annotations
 
 import contextlib
+from collections.abc import Iterator
 import hashlib
 import shutil
 import tempfile
@@ -159,7 +160,7 @@ def draw_link_length_errors(uncertainty: UncertaintyConfig, seed: int) -> np.nda
 
 
 @contextlib.contextmanager
-def perturbed_models(uncertainty: UncertaintyConfig, object_name: str, seed: int = 0):
+def perturbed_models(uncertainty: UncertaintyConfig, object_name: str, seed: int = 0) -> Iterator[tuple[Path, str]]:
     """A temporary copy of the model package with the scenario's uncertainty applied to the SDF.
 
     Changed, in the copy only:
@@ -173,6 +174,11 @@ def perturbed_models(uncertainty: UncertaintyConfig, object_name: str, seed: int
     - link lengths: finger i's proximal link (the distal joint's offset) and distal link
       (the fingertip sphere's offset) × (1 + e), e from :func:`draw_link_length_errors`;
       each finger gets its own copy of the finger model.
+
+    Args:
+        uncertainty: the scenario's uncertainty.
+        object_name: an object name or SDF path (``grasp.object``).
+        seed: the scenario's seed, from which the link-length errors are drawn.
 
     Yields:
         (package folder holding ``package.xml``, path of the object's SDF).

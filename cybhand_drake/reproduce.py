@@ -64,12 +64,19 @@ def quick_requested() -> bool:
     return os.environ.get(QUICK_ENVIRONMENT, "") == "1"
 
 
-def experiment(seed: int = 0, quick: bool = False):
-    """The experiment's configurations.
+def experiment(
+    seed: int = 0, quick: bool = False
+) -> tuple[PatternConfig, dict[str, TrainingConfig], ScenarioConfig]:
+    """The experiment's configurations, shortened as in :data:`QUICK` when ``quick``.
+
+    Args:
+        seed: the seed of every random draw.
+        quick: a smoke run's configurations.
 
     Returns:
-        (PatternConfig, {"default": TrainingConfig, "paper": TrainingConfig},
-        ScenarioConfig of the paper's case), shortened as in :data:`QUICK` when ``quick``.
+        The patterns' configuration.
+        The two networks' configurations, {"default": …, "paper": …}.
+        The paper's scenario.
     """
     patterns = PatternConfig(**QUICK["patterns"]) if quick else PatternConfig()
     networks = {"default": TrainingConfig(), "paper": TrainingConfig.paper()}

@@ -71,7 +71,7 @@ def _log_edges(values):
     return 10 ** np.r_[first, mid, last]
 
 
-def plot_stability_map(sweep: GainSweep, dt: float, *, default=None, path=None):
+def plot_stability_map(sweep: GainSweep, dt: float, *, default: tuple[float, float] | None = None, path=None):
     """Slowest regulated rate ln(ρ)/dt over Kp × Kd, each cell marked S (stable) or U.
 
     Args:
@@ -155,7 +155,7 @@ def plot_step_response(model: LinearModel, *, duration: float = 0.3, path=None):
     return _save(fig, path)
 
 
-def plot_linear_check(model: LinearModel, predicted, nonlinear, *, path=None):
+def plot_linear_check(model: LinearModel, predicted: np.ndarray, nonlinear: np.ndarray, *, path=None):
     """The object pose after a perturbation: linear prediction (dashed) against the nonlinear loop (solid).
 
     Args:

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.systems.framework import Context
 from scipy.optimize import linprog
 from scipy.spatial import ConvexHull, QhullError
 
@@ -84,11 +85,12 @@ def holding_forces(hand: HandModel, contacts, squeeze_force: float) -> np.ndarra
     return phi.reshape(4, 3)
 
 
-def friction_margins(forces, normals, mu: float):
+def friction_margins(forces: np.ndarray, normals: np.ndarray, mu: float) -> tuple[np.ndarray, np.ndarray]:
     """(ratio (4,), angular margin (4,) [deg]) of contact forces against their friction cones.
 
     Args:
-        forces: (4, 3) forces on the object [N]; normals: (4, 3) outward object normals.
+        forces: (4, 3) forces on the object [N].
+        normals: (4, 3) outward object normals.
         mu: Coulomb friction coefficient.
     """
     ratios = np.array([friction_ratio(f, n, mu) for f, n in zip(forces, normals)])
@@ -114,7 +116,9 @@ def _cone_wrenches(r, normals, mu: float, edges: int, length: float) -> np.ndarr
     return np.array(columns).T
 
 
-def force_closure(r, normals, mu: float, *, edges: int = 8, length: float | None = None):
+def force_closure(
+    r: np.ndarray, normals: np.ndarray, mu: float, *, edges: int = 8, length: float | None = None
+) -> tuple[bool, float, float]:
     """Force-closure test of frictional point contacts with linearised cones.
 
     The grasp is force closure when the cone-edge wrenches W positively span R⁶: W has
@@ -124,13 +128,14 @@ def force_closure(r, normals, mu: float, *, edges: int = 8, length: float | None
     convex hull of the edge wrenches (torques scaled by 1/length).
 
     Args:
-        r: (4, 3) contact points relative to O, in W [m]; normals: (4, 3) outward normals.
+        r: (4, 3) contact points relative to O, in W [m].
+        normals: (4, 3) outward normals.
         mu: Coulomb friction coefficient.
         edges: edges per linearised cone.
         length: torque scale [m]; default the largest |r_i|.
 
     Returns:
-        (closure: bool, margin s: float, epsilon [N]: float).
+        Whether the grasp is force closure, the LP's margin s, and the Ferrari–Canny ε [N].
     """
     r, normals = np.asarray(r, float), np.asarray(normals, float)
     length = float(np.max(np.linalg.norm(r, axis=1))) if length is None else length
@@ -156,11 +161,15 @@ def force_closure(r, normals, mu: float, *, edges: int = 8, length: float | None
     return closure, margin, epsilon
 
 
-def analyse_grasp(hand: HandModel, context, x, *, squeeze_force: float, forces=None, edges: int = 8) -> GraspQuality:
+def analyse_grasp(
+    hand: HandModel, context: Context, x: np.ndarray, *, squeeze_force: float, forces: np.ndarray | None = None,
+    edges: int = 8,
+) -> GraspQuality:  # fmt: skip
     """Every grasp figure at plant state x.
 
     Args:
-        hand: a float HandModel; context: a context of its plant (overwritten with x).
+        hand: a float HandModel.
+        context: a context of its plant (overwritten with x).
         x: (nq + nv,) plant state.
         squeeze_force: commanded squeeze per finger [N], for the default forces.
         forces: (4, 3) or (12,) fingertip forces on the object in W [N] (measured, for

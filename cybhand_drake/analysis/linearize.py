@@ -61,6 +61,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, InitializeAutoDiff
 from pydrake.systems.analysis import Simulator, Simulator_
+from pydrake.systems.framework import LeafSystem
 from pydrake.systems.primitives import Adder, MatrixGain
 
 from cybhand_drake.config import CAMERA_SOURCES, ScenarioConfig
@@ -186,7 +187,7 @@ def _period(loop: ClosedLoop) -> float | None:
 
 
 # -- the loop to linearise -------------------------------------------------------------------
-def build_linearization_loop(config: ScenarioConfig, mapper=None) -> ClosedLoop:
+def build_linearization_loop(config: ScenarioConfig, mapper: LeafSystem | None = None) -> ClosedLoop:
     """The closed loop of ``config`` held at its rest pose, with the inputs of :data:`INPUTS`.
 
     The trajectory is replaced by the constant rest pose (zero amplitude) and the
@@ -281,12 +282,14 @@ def find_operating_point(loop: ClosedLoop, settle_s: float = 0.3) -> OperatingPo
     return operating_point_at(loop, x, float(context.get_time()), settle_s)
 
 
-def operating_point_at(loop: ClosedLoop, x, t: float = 0.0, settle_s: float = 0.0) -> OperatingPoint:
+def operating_point_at(loop: ClosedLoop, x: np.ndarray, t: float = 0.0, settle_s: float = 0.0) -> OperatingPoint:
     """An OperatingPoint at discrete state x of ``loop`` (a linearisation loop), with its residual.
 
     Args:
+        loop: a loop from :func:`build_linearization_loop`.
         x: (55,) concatenated discrete state.
-        t: time [s]; settle_s: how x was reached [s] (for the record).
+        t: time [s].
+        settle_s: how x was reached [s] (for the record).
     """
     diagram = loop.diagram
     context = diagram.CreateDefaultContext()
@@ -326,7 +329,7 @@ def _layout(loop: ClosedLoop, nx: int):
     return quat, in_x, in_xi, theta
 
 
-def tangent_to_state(loop: ClosedLoop, x_star, xi) -> np.ndarray:
+def tangent_to_state(loop: ClosedLoop, x_star: np.ndarray, xi: np.ndarray) -> np.ndarray:
     """x = φ(ξ): the discrete state at tangent coordinates ξ (a displacement from x*).
 
     Args:
@@ -362,7 +365,7 @@ def state_to_tangent(loop: ClosedLoop, x_star, x) -> np.ndarray:
     return xi
 
 
-def grasp_perturbation(loop: ClosedLoop, x_star, dp_WO, dtheta_WO) -> np.ndarray:
+def grasp_perturbation(loop: ClosedLoop, x_star: np.ndarray, dp_WO: np.ndarray, dtheta_WO: np.ndarray) -> np.ndarray:
     """Tangent displacement that moves the held object, fingers following without slip.
 
     The object is displaced by δp, δθ and the hand joints by Θ_h = N δu with
@@ -596,7 +599,7 @@ def continuous_eigenvalues(model: LinearModel) -> np.ndarray:
     return np.log(model.eigenvalues().astype(complex)) / model.dt
 
 
-def nonlinear_response(loop: ClosedLoop, operating_point: OperatingPoint, xi0, steps: int) -> np.ndarray:
+def nonlinear_response(loop: ClosedLoop, operating_point: OperatingPoint, xi0: np.ndarray, steps: int) -> np.ndarray:
     """What the nonlinear loop does with a perturbation ξ_0, to compare with :meth:`LinearModel.predict`.
 
     The loop is stepped from x* and from φ(ξ_0) side by side, inputs at zero; the

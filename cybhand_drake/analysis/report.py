@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import time
 import warnings
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -23,14 +24,16 @@ from cybhand_drake.analysis.stability import actuator_margins, analyse_stability
 __all__ = ["analyse_scenario"]
 
 
-def analyse_scenario(config: ScenarioConfig, *, settle_s: float = 0.3, sweep_kp=None, sweep_kd=None,
-                     out_dir=None, margins: bool = True) -> dict:
+def analyse_scenario(config: ScenarioConfig, *, settle_s: float = 0.3, sweep_kp: Sequence[float] | None = None,
+                     sweep_kd: Sequence[float] | None = None, out_dir: str | Path | None = None,
+                     margins: bool = True) -> dict:  # fmt: skip
     """Linearise the scenario's loop at rest and analyse it.
 
     Args:
         config: the scenario (its ``controller`` picks the mapper, its gains the PID).
         settle_s: settling time of the operating point [s].
-        sweep_kp, sweep_kd: grids for a Kp × Kd stability map [s⁻², s⁻¹]; None skips it.
+        sweep_kp: the Kp grid of a Kp × Kd stability map [s⁻²]; None (or no ``sweep_kd``) skips the map.
+        sweep_kd: its Kd grid [s⁻¹].
         out_dir: if given, write A, B, C, D (``linear_model.npz``), ``summary.json`` and
             the figures (``eigenvalues.png``, ``bode.png``, ``stability_map.png``).
         margins: also linearise from the actuators to compute their margins.

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import dataclasses
 import warnings
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -206,8 +207,9 @@ def with_gains(config: ScenarioConfig, kp: float | None = None, kd: float | None
     return dataclasses.replace(config, gains=gains)
 
 
-def gain_sweep(config: ScenarioConfig, kp_values, kd_values, *, operating_point: OperatingPoint | None = None,
-               neutral_rate: float = NEUTRAL_RATE, progress=None) -> GainSweep:
+def gain_sweep(config: ScenarioConfig, kp_values: Sequence[float], kd_values: Sequence[float], *,
+               operating_point: OperatingPoint | None = None, neutral_rate: float = NEUTRAL_RATE,
+               progress: Callable[[int, int], None] | None = None) -> GainSweep:  # fmt: skip
     """Linearise the loop at every (Kp, Kd) of a grid and classify it.
 
     All grid points are linearised at one operating point: the grasp settled under the
@@ -217,7 +219,8 @@ def gain_sweep(config: ScenarioConfig, kp_values, kd_values, *, operating_point:
 
     Args:
         config: the scenario (Ki, the mapper, the plant and the grasp come from it).
-        kp_values, kd_values: the grid [s⁻², s⁻¹].
+        kp_values: the grid's Kp values [s⁻²].
+        kd_values: its Kd values [s⁻¹].
         operating_point: default :func:`find_operating_point` of ``config``'s loop.
         progress: optional callable(done, total).
     """

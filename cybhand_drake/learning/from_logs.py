@@ -41,6 +41,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -155,13 +156,20 @@ def held_out_start(t: np.ndarray) -> float:
     return t[0] + (t[-1] - t[0]) * (1 - HELD_OUT_SHARE)
 
 
-def fit_forward_map(t, theta, R_WO, p_WO, sigma, seed: int = 0, baseline=None) -> ForwardMapFit:
+def fit_forward_map(
+    t: np.ndarray, theta: np.ndarray, R_WO: np.ndarray, p_WO: np.ndarray, sigma: np.ndarray, seed: int = 0,
+    baseline: Callable[[np.ndarray, int], np.ndarray] | None = None,
+) -> ForwardMapFit:  # fmt: skip
     """Fit F on the windows starting in the first 1 − HELD_OUT_SHARE of the time, and measure it on the rest.
 
     Args:
-        t: (K,) the frames' times [s]; theta: (K, 12) encoder readings at them [rad];
-            R_WO, p_WO: the camera's poses (K, 3, 3), (K, 3) [m]; sigma: (6,) the camera's σ
-            per row of Δu (√2 × a frame's: a window's ends are two frames) [m, rad].
+        t: (K,) the frames' times [s].
+        theta: (K, 12) encoder readings at them [rad].
+        R_WO: (K, 3, 3) the camera's orientations.
+        p_WO: (K, 3) the camera's positions [m].
+        sigma: (6,) the camera's σ per row of Δu (√2 × a frame's: a window's ends are
+            two frames) [m, rad].
+        seed: the seed of the fit's random draws.
         baseline: optional callable (Θ (12,), index of the window's start frame) ↦ the SDF's
             model's F (6, 12), for its held-out residual.
     """

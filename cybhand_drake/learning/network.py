@@ -205,11 +205,12 @@ class Network:
         return z
 
     # -- one sample, any scalar ----------------------------------------------------------
-    def joint_map(self, s, s_dot, twist):
+    def joint_map(self, s: np.ndarray, s_dot: np.ndarray, twist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """N (12, 6) and bias b = (∂N/∂s ṡ) u̇ (12,) at one state; any scalar type.
 
         Args:
-            s: state features (n,); s_dot: their time derivative (n,) [units/s].
+            s: state features (n,).
+            s_dot: their time derivative (n,) [units/s].
             twist: the object twist u̇ = (v_WO, ω_WO) (6,) [m/s, rad/s].
         """
         args = (s, s_dot, twist, self.state_mean, self.state_scale, self.motion_mean, self.motion_scale, self.output_scale)

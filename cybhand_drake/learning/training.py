@@ -246,12 +246,14 @@ def held_out_config(config: PatternConfig) -> PatternConfig:
     return dataclasses.replace(config, trajectories=max(10, config.trajectories // 5), configurations=0)
 
 
-def recorded_source(meta: dict, path, patterns: PatternConfig, seed: int) -> tuple[PatternConfig, ScenarioConfig | None, int]:
+def recorded_source(meta: dict, path: str | Path, patterns: PatternConfig, seed: int) -> tuple[PatternConfig, ScenarioConfig | None, int]:
     """The pattern configuration, scenario and seed a pattern file's metadata records.
 
     Args:
-        meta: the file's metadata; path: the file, for messages.
-        patterns, seed: what to take where the metadata records none.
+        meta: the file's metadata.
+        path: the file, for messages.
+        patterns: the pattern configuration to take where the metadata records none.
+        seed: the seed to take where the metadata records none.
 
     Raises:
         ConfigError: the metadata records them in a form this version does not read.
@@ -278,10 +280,10 @@ def recorded_source(meta: dict, path, patterns: PatternConfig, seed: int) -> tup
 
 def run_training(
     config: TrainingConfig,
-    out_dir,
+    out_dir: str | Path,
     *,
-    data=None,
-    test_data=None,
+    data: str | Path | None = None,
+    test_data: str | Path | None = None,
     patterns: PatternConfig | None = None,
     seed: int = 0,
     workers: int = 1,
@@ -297,10 +299,19 @@ def run_training(
     analogues (:func:`cybhand_drake.learning.figures.save_training_figures`).
 
     Args:
-        data, test_data: pattern files; None: make them with ``patterns`` (seeds
-            ``seed`` and ``seed + 1``; the held-out set from :func:`held_out_config`).
-            A held-out set made for a given training file follows that file's own
-            pattern configuration, scenario and seed (+ 1), not ``patterns``.
+        config: the network and how it is trained.
+        out_dir: the output folder.
+        data: the training pattern file; None: make them with ``patterns`` and ``seed``.
+        test_data: the held-out pattern file; None: make them (seed ``seed + 1``, the
+            configuration of :func:`held_out_config`). A held-out set made for a given
+            training file follows that file's own pattern configuration, scenario and
+            seed (+ 1), not ``patterns``.
+        patterns: the configuration of the patterns it makes; default ``PatternConfig()``.
+        seed: the seed of the patterns, the split and the weights.
+        workers: processes making patterns.
+        save_patterns: also write the pattern files it made.
+        figures: also draw the Fig. 3 analogues and the learning curve.
+        progress: progress on stderr.
 
     Returns:
         The summary written to ``evaluation.json``.

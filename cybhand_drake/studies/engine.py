@@ -16,8 +16,12 @@ import os
 import sys
 from contextlib import contextmanager, nullcontext
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import yaml
+
+if TYPE_CHECKING:  # distributed is imported when a study runs, not with this module
+    from distributed import Client
 
 from cybhand_drake.errors import ConfigError
 from cybhand_drake.studies import dataset
@@ -97,7 +101,7 @@ def _error_text(error: BaseException) -> str:
 
 
 def run_study(study: Study, out: str | Path, *, workers: int | None = None, scheduler: str | None = None,
-              client=None, keep_logs: bool = False, progress: bool = True) -> dict:
+              client: Client | None = None, keep_logs: bool = False, progress: bool = True) -> dict:
     """Run what is missing of a study into ``out`` (``out/runs/``, one file per run).
 
     Args:

@@ -18,6 +18,7 @@ saturation on the plant's joint rates into its applied generalized forces.
 from __future__ import annotations
 
 import numpy as np
+from pydrake.systems.framework import DiagramBuilder, OutputPort
 from pydrake.systems.primitives import DiscreteTimeDelay, LinearSystem, MatrixGain, Saturation, ZeroOrderHold
 
 from cybhand_drake.config import ScenarioConfig
@@ -31,17 +32,18 @@ __all__ = ["COULOMB_SLIP_SPEED", "add_actuation", "add_joint_friction"]
 COULOMB_SLIP_SPEED = 0.05
 
 
-def add_actuation(builder, config: ScenarioConfig, torque_port):
+def add_actuation(builder: DiagramBuilder, config: ScenarioConfig, torque_port: OutputPort) -> tuple[OutputPort, OutputPort]:
     """Add the scenario's hold, delay, motor lag and torque limit after ``torque_port``.
 
     Args:
         builder: the loop's DiagramBuilder.
+        config: the scenario (its ``actuation`` section, the control period).
         torque_port: the controller's commanded joint torque (12) [N m].
 
     Returns:
-        (commanded, applied): the output ports of the command as the motors receive
-        it (held and delayed) and of the torque they apply (lagged and limited); both
-        are ``torque_port`` itself when the scenario has no actuation model.
+        The output port of the command as the motors receive it (held and delayed).
+        The output port of the torque they apply (lagged and limited); both are
+            ``torque_port`` itself when the scenario has no actuation model.
     """
     actuation = config.actuation
     commanded = torque_port

@@ -51,7 +51,7 @@ import numpy as np
 from pydrake.math import RollPitchYaw_
 from pydrake.multibody.tree import MultibodyForces_
 from pydrake.common import RandomDistribution
-from pydrake.systems.framework import BasicVector_, LeafSystem_
+from pydrake.systems.framework import BasicVector_, DiagramBuilder, LeafSystem, LeafSystem_
 from pydrake.systems.primitives import Demultiplexer, LinearTransformDensity, ZeroOrderHold
 from pydrake.systems.scalar_conversion import TemplateSystem
 
@@ -323,7 +323,7 @@ class ControllerPorts:
     torque: object
 
 
-def add_controller(builder, controller, period: float, name: str = "controller") -> ControllerPorts:
+def add_controller(builder: DiagramBuilder, controller: LeafSystem, period: float, name: str = "controller") -> ControllerPorts:
     """Add a controller and the C++ systems that keep its integral states.
 
         controller ──control_terms──> Demultiplexer ──τ_h──> (the returned ``torque``)

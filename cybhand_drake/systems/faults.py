@@ -33,6 +33,7 @@ from typing import Callable
 
 import numpy as np
 from pydrake.systems.primitives import Multiplexer, TrajectoryLinearSystem, TrajectorySource, ZeroOrderHold
+from pydrake.systems.framework import DiagramBuilder, OutputPort
 from pydrake.trajectories import PiecewisePolynomial
 
 from cybhand_drake.config import FaultConfig
@@ -130,10 +131,12 @@ def add_sensor_dropouts(builder, faults: tuple[FaultConfig, ...]) -> None:
             rewire(builder, source, held, inputs)
 
 
-def add_channel_faults(builder, faults: tuple[FaultConfig, ...], signal: str, port):
+def add_channel_faults(builder: DiagramBuilder, faults: tuple[FaultConfig, ...], signal: str, port: OutputPort) -> OutputPort:
     """Gate the finger channels of ``port`` for each fault on ``signal``.
 
     Args:
+        builder: the loop's DiagramBuilder.
+        faults: the scenario's faults (those of other signals are left alone).
         signal: "measured" (the contact torques the controller reads: force_sensor_stuck,
             force_sensor_zero) or "applied" (the motors' torque: finger_limp).
         port: (12,) output port in the hand's joint order [N m].

@@ -17,8 +17,10 @@ acceleration without an algebraic loop.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
-from pydrake.systems.framework import BasicVector_, LeafSystem_
+from pydrake.systems.framework import BasicVector_, Context, InputPort, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from cybhand_drake.grasp_math import dls_damping, skew, solve
@@ -45,7 +47,9 @@ def split_joint_motion(stacked):
     return stacked[:72].reshape(12, 6), stacked[72:]
 
 
-def analytic_joint_motion(hand: HandModel, context, x, damping=None):
+def analytic_joint_motion(
+    hand: HandModel, context: Context, x: np.ndarray, damping: tuple[float, float] | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """N = κ_h⁻¹ Gᵀ and b = κ_h⁻¹ (Ġᵀ u̇ − κ̇_h Θ̇_h), finger by finger.
 
     For finger i with contact lever arm r_i, Ġ_iᵀ u̇ = ω × (ω × r_i) is the
@@ -61,7 +65,7 @@ def analytic_joint_motion(hand: HandModel, context, x, damping=None):
             :func:`cybhand_drake.grasp_math.dls_damping`.
 
     Returns:
-        (N (12, 6), b (12,)).
+        N (12, 6) and b (12,).
     """
     contacts = hand.contacts(context, x)
     return joint_motion(hand, GraspKinematics(context, contacts, hand.finger_jacobians(context, contacts.p_TipC)), x, damping)
@@ -89,10 +93,14 @@ def joint_motion(hand: HandModel, kinematics: GraspKinematics, x, damping=None):
 _IDENTITIES = np.broadcast_to(np.eye(3), (4, 3, 3))
 
 
-def declare_mapper_ports(system, T, nx: int, calc_motion):
+def declare_mapper_ports(
+    system: LeafSystem_, T: type, nx: int, calc_motion: Callable[[Context, np.ndarray], np.ndarray]
+) -> InputPort:
     """Declare the ports every mapper has, on a LeafSystem_[T] under construction.
 
     Args:
+        system: the mapper, in its constructor.
+        T: its scalar type (float or AutoDiffXd).
         nx: size of the plant state.
         calc_motion: ``(context, x) -> (84,)`` the stacked N and b (any scalar type:
             float, or AutoDiffXd objects) at the plant state x on the input port.

@@ -40,7 +40,7 @@ def default_checkpoint() -> Path:
     return Path(__file__).resolve().parent.parent / "data" / "network.npz"
 
 
-def load_mapper_network(path, grasp: GraspConfig) -> Network:
+def load_mapper_network(path: str | Path | None, grasp: GraspConfig) -> Network:
     """Load a checkpoint for a scenario's hand and grasp, or fail clearly.
 
     Args:

@@ -32,9 +32,10 @@ systems exist in float and AutoDiffXd.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
-from pydrake.systems.framework import BasicVector_, LeafSystem_
+from pydrake.systems.framework import BasicVector_, DiagramBuilder, LeafSystem_, OutputPort
 from pydrake.systems.primitives import (
     Adder,
     Demultiplexer,
@@ -50,6 +51,13 @@ from cybhand_drake.grasp_math import quaternion_error, quaternion_product, small
 from cybhand_drake.kernels import estimator_motion, estimator_update
 from cybhand_drake.systems._scalar import SCALARS, as_scalar, values_of
 from cybhand_drake.systems.object_filter import ObjectStateFilter, filter_settings
+
+if TYPE_CHECKING:  # for the annotations only
+    from pydrake.multibody.plant import MultibodyPlant
+
+    from cybhand_drake.config import ScenarioConfig
+    from cybhand_drake.grasp import Grasp
+    from cybhand_drake.hand import HandModel
 
 __all__ = [
     "Encoders",
@@ -326,22 +334,28 @@ def select_rows(builder, name: str, port, rows) -> object:
     return gain.get_output_port()
 
 
-def add_sensing(builder, config, plant, hand, grasp, offsets, initial_states: dict, noise: bool = True):
+def add_sensing(
+    builder: DiagramBuilder, config: ScenarioConfig, plant: MultibodyPlant, hand: HandModel, grasp: Grasp,
+    offsets: np.ndarray, initial_states: dict, noise: bool = True,
+) -> tuple[OutputPort, FingertipPoseEstimator | ObjectStateFilter | None]:  # fmt: skip
     """Add the scenario's sensors between ``plant`` and the controller; return the port of what it sees, and the estimator.
 
     Args:
+        builder: the loop's DiagramBuilder.
         config: the scenario (its ``sensing`` section, the control period).
-        hand: the controller's HandModel (the plant's state layout); grasp: the planned grasp.
+        plant: the simulated plant.
+        hand: the controller's HandModel (the plant's state layout).
+        grasp: the planned grasp.
         offsets: (12,) encoder zero offsets [rad] (:func:`draw_joint_offsets`).
         initial_states: filled with {system name: discrete state at the start} for the
             C++ systems added here that need one (the rate filter at rest).
         noise: add the noise sources (False for linearisation).
 
     Returns:
-        (an output port in the plant's state layout (nq + nv): the plant's own state
-        port when every sensor is ideal, else a Multiplexer of the sensors' outputs;
-        the object's estimator, a FingertipPoseEstimator or an ObjectStateFilter whose
-        ``object_reference`` and ``contact_torques`` inputs the caller connects, or None).
+        An output port in the plant's state layout (nq + nv), the plant's own state
+            port when every sensor is ideal, else a Multiplexer of the sensors' outputs.
+        The object's estimator, a FingertipPoseEstimator or an ObjectStateFilter whose
+            ``object_reference`` and ``contact_torques`` inputs the caller connects, or None.
     """
     sensing = config.sensing
     state = plant.get_state_output_port()

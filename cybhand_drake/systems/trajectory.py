@@ -126,7 +126,9 @@ def segment_offset(kind: str, amplitude, period: float, t: float):
     return (0.5 * (1 - c)) * a, (0.5 * s * w) * a, (0.5 * c * w * w) * a
 
 
-def draw_segment(rng, scale, period_range, sinusoid_fraction: float) -> dict:
+def draw_segment(
+    rng: np.random.Generator, scale: np.ndarray, period_range: tuple[float, float], sinusoid_fraction: float
+) -> dict:
     """One random segment {"kind", "amplitude" (6,), "period" [s]} inside a range.
 
     A sinusoid (share ``sinusoid_fraction``) on a random direction, a third of them
@@ -134,8 +136,10 @@ def draw_segment(rng, scale, period_range, sinusoid_fraction: float) -> dict:
     in the range (uniform in its volume).
 
     Args:
-        rng: a numpy Generator; scale: (6,) the range on each pose coordinate [m, rad];
+        rng: a numpy Generator.
+        scale: (6,) the range on each pose coordinate [m, rad].
         period_range: (shortest, longest) period [s].
+        sinusoid_fraction: the share of sinusoids.
     """
     period = float(rng.uniform(*period_range))
     if rng.uniform() < sinusoid_fraction:
