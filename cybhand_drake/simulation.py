@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import platform
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
@@ -21,6 +22,7 @@ from pydrake.common.eigen_geometry import Quaternion
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.common import RandomGenerator
 from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import Context
 
 from cybhand_drake.atomic import replacing, write_json
 from cybhand_drake.diagram import ClosedLoop
@@ -31,12 +33,42 @@ from cybhand_drake.grasp_math import grasp_map, internal_force, null_space_proje
 from cybhand_drake.hand import FINGERS
 from cybhand_drake.systems.trajectory import desired_twist
 
-__all__ = ["SimulationResult", "check_trajectory", "simulate", "first_nonfinite_signal", "logs_frame", "settled_errors", "rms", "compute_metrics", "write_results", "environment"]
+__all__ = ["SimulationResult", "check_trajectory", "simulate", "first_nonfinite_signal", "logs_frame", "settled_errors", "rms", "compute_metrics", "write_results", "environment", "METRICS"]
 
 #: Simulated time between drop checks [s].
 CHECK_INTERVAL = 0.01
 #: A fingertip pressing with less than this counts as out of contact [N].
 CONTACT_THRESHOLD = 1e-3
+
+#: Every key of a run's metrics (:attr:`SimulationResult.metrics`, metrics.json) → what it
+#: is, with its unit, in the order a run writes them. A key marked "only ..." is there
+#: only then; every other key is in every run's metrics. A figure that cannot be had
+#: (NaN or infinite, or a run that ended before ``settle_s``) is None (JSON null), and
+#: ``null_reason`` says why. :func:`simulate` refuses to return a key not declared here.
+METRICS = {
+    "status": 'how the run ended: "ok", "object_dropped", "simulation_failed" or "interrupted"',
+    "rms_position_error_m": "RMS of the object's position error ‖p_WO,d − p_WO‖ from settle_s on [m]",
+    "max_position_error_m": "largest position error from settle_s on [m]",
+    "rms_orientation_error_rad": "RMS of the object's orientation error (the angle of the rotation from the desired orientation to the true one) from settle_s on [rad]",
+    "max_orientation_error_rad": "largest orientation error from settle_s on [rad]",
+    "min_active_contacts": "fewest fingertips pressing on the object (normal force above 1 mN) at a log sample, over the whole run [-]",
+    "max_friction_ratio": "largest tangential / (μ · normal) force of a pressing fingertip over the whole run; 1 is the edge of the friction cone [-]",
+    "max_joint_torque_Nm": "largest magnitude of an applied joint torque over the whole run [N m]",
+    "rms_internal_force_error_n": "RMS of ‖P_η φ − φ_cd‖, the fingertip forces' internal part against the commanded squeeze, from settle_s on [N]",
+    "max_slip_m": "largest distance a fingertip's contact point slid over the object (∫ slip speed dt, per finger) [m]",
+    "settle_s": "start-up time left out of the error figures (simulation.settle_s) [s]",
+    "sim_time_s": "simulated time reached (less than the duration when the run stopped early) [s]",
+    "wall_time_s": "wall-clock time of the simulation loop [s]",
+    "real_time_factor": "simulated time / wall-clock time [-]",
+    "pose_estimate_rms_error_m": "RMS distance of the object position the controller read from the true one, from settle_s on, whatever the pose source [m]",
+    "estimate_consistency": "share of the samples from settle_s on whose pose NEES lies in the χ² 95 % band of 6 degrees of freedom (only with sensing.object_pose_source: filter) [-]",
+    "identified_object_mass_kg": "the object's mass the filter identified, at the end of the run (only with the filter) [kg]",
+    "identified_object_mass_sd_kg": "standard deviation of that mass estimate (only with the filter) [kg]",
+    "identified_object_com_m": "the object's centre of mass the filter identified, [x, y, z] in its frame O, at the end of the run (only with the filter) [m]",
+    "null_reason": "why a figure is None (only when one is)",
+    "saturated_fraction": "share of the logged samples with a commanded joint torque at its limit (the actuation's torque_limit or the SDF's effort) [-]",
+    "message": "why the run stopped, one line naming the time and the cause (only when status is not \"ok\")",
+}
 
 
 @dataclass
@@ -80,7 +112,9 @@ def check_trajectory(loop: ClosedLoop, duration: float, samples: int = 100) -> n
     return check_reachable(loop.hand, context, loop.grasp, poses, times)
 
 
-def simulate(loop: ClosedLoop, duration: float | None = None, progress=None) -> SimulationResult:
+def simulate(
+    loop: ClosedLoop, duration: float | None = None, progress: Callable[[float, float], None] | None = None
+) -> SimulationResult:
     """Simulate the closed loop from its initial grasp.
 
     Every CHECK_INTERVAL of simulated time the run is checked: it stops with status
@@ -152,13 +186,27 @@ def simulate(loop: ClosedLoop, duration: float | None = None, progress=None) -> 
     metrics["saturated_fraction"] = saturated_fraction(loop, logs)
     if message:
         metrics["message"] = message
-    return SimulationResult(status=status, message=message, logs=logs, metrics=metrics)
+    return SimulationResult(status=status, message=message, logs=logs, metrics=_declared(metrics))
 
 
-def first_nonfinite_signal(loop: ClosedLoop, context) -> str | None:
+def _declared(metrics: dict) -> dict:
+    """The metrics in :data:`METRICS`' order.
+
+    Raises:
+        RuntimeError: a key that :data:`METRICS` does not declare (a metric added
+            without its description).
+    """
+    undeclared = sorted(set(metrics) - set(METRICS))
+    if undeclared:
+        raise RuntimeError(f"metrics {undeclared} are not declared in cybhand_drake.simulation.METRICS")
+    return {key: metrics[key] for key in METRICS if key in metrics}
+
+
+def first_nonfinite_signal(loop: ClosedLoop, context: Context) -> str | None:
     """The first NaN or infinite value among the plant state, joint torques and fingertip forces.
 
     Args:
+        loop: the loop.
         context: the diagram's root context.
 
     Returns:
@@ -178,7 +226,7 @@ def first_nonfinite_signal(loop: ClosedLoop, context) -> str | None:
     return None
 
 
-def logs_frame(loop: ClosedLoop, context) -> pd.DataFrame:
+def logs_frame(loop: ClosedLoop, context: Context) -> pd.DataFrame:
     """The loggers' records as one table, one column per signal, named "name [unit]".
 
     Columns: time; object position, quaternion and roll-pitch-yaw; desired pose;
@@ -366,10 +414,8 @@ def compute_metrics(logs: pd.DataFrame, loop: ClosedLoop, wall_time: float, stat
     the dict is strict JSON.
 
     Returns:
-        dict with status, rms_position_error_m, max_position_error_m,
-        rms_orientation_error_rad, max_orientation_error_rad, min_active_contacts,
-        max_friction_ratio, max_joint_torque_Nm, settle_s, sim_time_s, wall_time_s,
-        real_time_factor, and null_reason when a figure is None for that cause.
+        the keys of :data:`METRICS` from ``status`` to ``real_time_factor``, those of
+        :func:`estimate_metrics`, and ``null_reason`` when a figure is None.
     """
     settle = loop.config.simulation.settle_s
     t = logs["t [s]"].to_numpy()
