@@ -4,12 +4,12 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test bench fuzz soak install clean
+.PHONY: run test docs bench fuzz soak install clean
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -c constraints.txt -e '.[test]'
+	$(BIN)/pip install --quiet -c constraints.txt -e '.[test,docs]'
 	touch $(STAMP)
 
 install: $(STAMP)
@@ -22,8 +22,13 @@ run: $(STAMP)
 test: $(STAMP)
 	$(BIN)/pytest -q -n 2 --dist loadfile
 
+## The documentation site into site/ (open site/index.html); the reference pages are generated from the code.
+## The two variables silence notices that MkDocs plugins print about MkDocs' future (not build warnings).
+docs: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 DISABLE_MKDOCS_2_WARNING=true $(BIN)/mkdocs build --strict --site-dir site
+
 clean:
-	rm -rf $(VENV) results bench-results
+	rm -rf $(VENV) results bench-results site
 
 ## Hostile input files (not part of the tests, a few minutes): 2,000 damaged files per reader; prints the count tried per reader.
 fuzz: $(STAMP)
