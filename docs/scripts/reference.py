@@ -574,7 +574,10 @@ def logs_page() -> str:
     placeholders = {}
     for entry in signals.values():
         for key, values in entry["values"].items():
-            placeholders.setdefault(key, values)
+            known = placeholders.setdefault(key, [])
+            known += [v for v in values if v not in known]
+    if "axis" in placeholders:  # w only for the quaternions' first component
+        placeholders["axis"] = sorted(placeholders["axis"], key="wxyz".index)
     out = [
         "# Log columns\n",
         GENERATED.format(
