@@ -2,7 +2,7 @@
 
 Runs each command whose results the pages show, into ``--work`` (default
 ``bench-results/docs``), and copies the JSON (and the studies' summaries and figures) it wrote into
-``docs/results/data/``, where the docs' table hook reads them (``docs/hooks/tables.py``).
+``docs/results/data/``, where the docs build reads them (``docs/scripts/results.py``).
 Each step is one of :data:`STEPS`; ``--only`` picks some, ``--reuse`` keeps a step's
 work folder when it is already there. On 2 cores the whole refresh takes about an
 hour, most of it the robustness study (``--robustness-samples`` draws × 3 mappers).

@@ -1,28 +1,25 @@
-"""MkDocs hook: the results pages' tables, drawn at build time from the JSON the commands wrote.
+"""The results pages' tables, drawn at every build from the JSON the commands wrote.
 
-A page line ``<!-- table: NAME -->`` is replaced by the table NAME of :data:`TABLES`,
-rendered by the same function that prints it when its command runs (the reproduce
-report, the benchmarks' ``table``/``markdown``, the studies' ``grid_table``) from the
-files in ``docs/results/data/``, which ``python benchmarks/docs_data.py`` refreshes. An
-unknown name or a missing file fails the build: a table cannot go stale or vanish
-silently.
+A page line ``<!-- reference: results NAME -->`` is replaced (:mod:`reference`) by the
+table NAME of :data:`TABLES`, rendered by the same function that prints it when its
+command runs (the reproduce report, the benchmarks' ``table``/``markdown``, the studies'
+``grid_table``) from the files in ``docs/results/data/``, which
+``python benchmarks/docs_data.py`` refreshes. An unknown name or a missing file fails
+the build: a table cannot go stale or vanish silently.
 """
 
 from __future__ import annotations
 
 import functools
 import json
-import re
 import sys
 from pathlib import Path
 
 import pandas as pd
 import yaml
-from mkdocs.exceptions import PluginError
 
 ROOT = Path(__file__).resolve().parents[2]
 DATA = ROOT / "docs" / "results" / "data"
-MARK = re.compile(r"^<!-- table: ([\w.-]+) -->$", re.MULTILINE)
 
 
 def _json(name: str):
@@ -90,16 +87,15 @@ TABLES = {
 }
 
 
-def on_page_markdown(markdown: str, page, config, files) -> str:
-    """Replace every table mark of the page by its table."""
+def table(name: str) -> str:
+    """The table NAME of :data:`TABLES`.
 
-    def table(match: re.Match) -> str:
-        name = match.group(1)
-        if name not in TABLES:
-            raise PluginError(f"{page.file.src_path}: unknown table {name!r} (known: {', '.join(TABLES)})")
-        try:
-            return TABLES[name]()
-        except FileNotFoundError as err:
-            raise PluginError(f"{page.file.src_path}: table {name!r} needs {err.filename}: run python benchmarks/docs_data.py") from None
-
-    return MARK.sub(table, markdown)
+    Raises:
+        KeyError: an unknown name, or a data file that is missing (the message says how to make it).
+    """
+    if name not in TABLES:
+        raise KeyError(f"no results table {name!r}; the tables are {list(TABLES)}")
+    try:
+        return TABLES[name]()
+    except FileNotFoundError as err:
+        raise KeyError(f"results table {name!r} needs {err.filename}: run python benchmarks/docs_data.py") from None
