@@ -1,0 +1,34 @@
+name: workspace
+runs: 40
+plan: 704041862c4a652a
+spec:
+  scenario: ideal
+  set:
+    trajectory.amplitude:
+    - 0
+    - 0
+    - 0
+    - 0
+    - 0
+    - 0
+  grid:
+    trajectory.amplitude[1]:
+    - 0.005
+    - 0.01
+    - 0.015
+    - 0.02
+    - 0.025
+    trajectory.period:
+    - 0.1
+    - 0.15
+    - 0.2
+    - 0.3
+    - 0.5
+    - 1.0
+    - 2.0
+    - 5.0
+  controllers:
+  - analytic
+  duration: 5.0
+  seed: 0
+  metric: rms_position_error_m
