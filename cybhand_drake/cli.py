@@ -19,6 +19,7 @@ import warnings
 from contextlib import contextmanager
 from pathlib import Path
 
+from cybhand_drake import __version__
 from cybhand_drake.config import CONTROLLERS, PAPER_AMPLITUDE, PatternConfig, ScenarioConfig, TrainingConfig, load_scenario
 from cybhand_drake.errors import ConfigError, CybhandError
 from cybhand_drake.scenarios import resolve_scenario, shipped_scenarios
@@ -29,6 +30,27 @@ EXIT_USAGE = 2
 EXIT_FAILED_RUN = 3
 #: Exit status of a command stopped by a signal: 128 + the signal's number (the shell's convention).
 EXIT_SIGNAL_BASE = 128
+
+DESCRIPTION = """\
+The CYBHAND neural multi-finger hand controller, simulated in Drake.
+
+A four-fingered hand grasps an object and moves it along a reference
+trajectory under a Cartesian computed-torque law, with the hand's inverse
+Jacobian computed analytically, by damped least squares or by a trained
+network. Run the closed loop, analyse its stability, sweep its parameters,
+train the network, calibrate the hand, or reproduce the paper's experiment;
+each command's --help gives its options."""
+
+EPILOG = """\
+examples:
+  cybhand simulate                        the paper's trajectory, analytic mapper
+  cybhand simulate --scenario realistic   a hand that is not its model
+  cybhand linearize --controller neural   stability of the neural loop at rest
+  cybhand reproduce --out results         the paper's experiment end to end
+
+exit status: 0 done; 2 bad input (one line on stderr); 3 a run that dropped
+the object or failed numerically (its logs written); 128 + N stopped by
+signal N (130 for Ctrl-C)."""
 
 
 class _Interrupted(KeyboardInterrupt):
@@ -337,10 +359,17 @@ def _sweep_report(args) -> int:
     return 0
 
 
+def _command(commands, name: str, summary: str) -> argparse.ArgumentParser:
+    """A subcommand whose one-line summary is both its entry in ``cybhand --help`` and its own help's description."""
+    return commands.add_parser(name, help=summary, description=summary)
+
+
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="cybhand", description=__doc__.splitlines()[0])
-    commands = parser.add_subparsers(dest="command", required=True)
-    sim = commands.add_parser("simulate", help="simulate the closed loop and write logs and metrics")
+    parser = argparse.ArgumentParser(prog="cybhand", description=DESCRIPTION, epilog=EPILOG,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action="version", version=f"cybhand {__version__}")
+    commands = parser.add_subparsers(dest="command", required=True, title="commands", metavar="COMMAND")
+    sim = _command(commands, "simulate", "simulate the closed loop and write logs and metrics")
     sim.add_argument("--scenario", help="a shipped scenario (cybhand scenarios) or a scenario file")
     sim.add_argument("--config", help="scenario YAML/JSON file (command-line options override it)")
     sim.add_argument("--controller", choices=CONTROLLERS, help="inverse-Jacobian mapper (default analytic)")
@@ -365,39 +394,10 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--replay", action="store_true", help="also write replay.html, a 3-D replay that opens offline")
     sim.set_defaults(run=_simulate)
 
-    rep = commands.add_parser("reproduce", help="the paper's experiment end to end: patterns, training, runs, linearisation, report")
-    rep.add_argument("--out", default="results", help="output folder (default results)")
-    rep.add_argument("--seed", type=int, default=0, help="seed of every random draw (default 0)")
-    rep.add_argument("--quick", action="store_true", help="a smoke run of every step (not the experiment)")
-    rep.add_argument("--workers", type=int, default=2, help="processes making patterns (default 2)")
-    rep.add_argument("--quiet", action="store_true", help="no progress on stderr")
-    rep.set_defaults(run=_reproduce)
+    scen = _command(commands, "scenarios", "list the shipped scenarios")
+    scen.set_defaults(run=_scenarios)
 
-    data = commands.add_parser("generate-data", help="make training patterns for the neural mapper")
-    _add_pattern_options(data)
-    data.add_argument("--seed", type=int, default=0, help="seed of every random draw (default 0)")
-    data.add_argument("--out", default="results/patterns.npz", help="pattern file (default results/patterns.npz)")
-    data.add_argument("--quiet", action="store_true", help="no progress on stderr")
-    data.set_defaults(run=_generate_data)
-
-    train = commands.add_parser("train", help="train the neural mapper (making its patterns unless --data is given)")
-    train.add_argument("--preset", choices=("default", "paper"), default="default", help="network and learning rule")
-    train.add_argument("--data", help="training pattern file (default: make them, with --seed)")
-    train.add_argument("--test-data", help="held-out pattern file (default: make them, with --seed + 1)")
-    train.add_argument("--from-logs", metavar="DIR", help="learn from a cybhand collect folder's sensor logs, not from the model")
-    train.add_argument("--seconds", type=float, help="with --from-logs: only the logs' first SECONDS (default: all)")
-    train.add_argument("--features", choices=("joint", "eq14"), help="feature set (default joint)")
-    train.add_argument("--epochs", type=int, help="maximum epochs")
-    train.add_argument("--time-limit", type=float, help="training time budget [s]")
-    train.add_argument("--seed", type=int, default=0, help="seed of patterns, split and weights (default 0)")
-    train.add_argument("--save-patterns", action="store_true", help="also write the patterns it made")
-    train.add_argument("--figures", action="store_true", help="also draw the Fig. 3 analogues and the learning curve")
-    train.add_argument("--out", default="results/train", help="output folder (default results/train)")
-    train.add_argument("--quiet", action="store_true", help="no progress on stderr")
-    _add_pattern_options(train)
-    train.set_defaults(run=_train)
-
-    lin = commands.add_parser("linearize", help="linearise the closed loop at rest and analyse its stability")
+    lin = _command(commands, "linearize", "linearise the closed loop at rest and analyse its stability")
     lin.add_argument("--scenario", help="a shipped scenario (cybhand scenarios) or a scenario file")
     lin.add_argument("--config", help="scenario YAML/JSON file (command-line options override it)")
     lin.add_argument("--controller", choices=CONTROLLERS, help="inverse-Jacobian mapper (default analytic)")
@@ -415,7 +415,7 @@ def _parser() -> argparse.ArgumentParser:
     lin.add_argument("--out", help="folder for A, B, C, D (linear_model.npz), summary.json and the figures")
     lin.set_defaults(run=_linearize, amplitude=None, period=None, duration=None)
 
-    sweep = commands.add_parser("sweep", help="a study of many runs (grid, Monte Carlo) on Dask: table, figures, report")
+    sweep = _command(commands, "sweep", "a study of many runs (grid, Monte Carlo) on Dask: table, figures, report")
     sweep.add_argument("spec", nargs="?", help="a shipped study (cybhand sweep --list) or a study YAML file")
     sweep.add_argument("--out", help="output folder: runs/ (one Parquet file per run), summary, figures, report.md")
     sweep.add_argument("--workers", type=int, help="worker processes of the embedded cluster (default: one per core)")
@@ -425,11 +425,35 @@ def _parser() -> argparse.ArgumentParser:
     sweep.add_argument("--quiet", action="store_true", help="no progress on stderr")
     sweep.set_defaults(run=_sweep)
 
-    sweep_report = commands.add_parser("sweep-report", help="summary, figures and report.md of a study's folder")
+    sweep_report = _command(commands, "sweep-report", "summary, figures and report.md of a study's folder")
     sweep_report.add_argument("dir", help="the folder a cybhand sweep wrote")
     sweep_report.set_defaults(run=_sweep_report)
 
-    col = commands.add_parser("collect", help="run the hand through exploration motions and log what its sensors give")
+    data = _command(commands, "generate-data", "make training patterns for the neural mapper")
+    _add_pattern_options(data)
+    data.add_argument("--seed", type=int, default=0, help="seed of every random draw (default 0)")
+    data.add_argument("--out", default="results/patterns.npz", help="pattern file (default results/patterns.npz)")
+    data.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    data.set_defaults(run=_generate_data)
+
+    train = _command(commands, "train", "train the neural mapper (making its patterns unless --data is given)")
+    train.add_argument("--preset", choices=("default", "paper"), default="default", help="network and learning rule")
+    train.add_argument("--data", help="training pattern file (default: make them, with --seed)")
+    train.add_argument("--test-data", help="held-out pattern file (default: make them, with --seed + 1)")
+    train.add_argument("--from-logs", metavar="DIR", help="learn from a cybhand collect folder's sensor logs, not from the model")
+    train.add_argument("--seconds", type=float, help="with --from-logs: only the logs' first SECONDS (default: all)")
+    train.add_argument("--features", choices=("joint", "eq14"), help="feature set (default joint)")
+    train.add_argument("--epochs", type=int, help="maximum epochs")
+    train.add_argument("--time-limit", type=float, help="training time budget [s]")
+    train.add_argument("--seed", type=int, default=0, help="seed of patterns, split and weights (default 0)")
+    train.add_argument("--save-patterns", action="store_true", help="also write the patterns it made")
+    train.add_argument("--figures", action="store_true", help="also draw the Fig. 3 analogues and the learning curve")
+    train.add_argument("--out", default="results/train", help="output folder (default results/train)")
+    train.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    _add_pattern_options(train)
+    train.set_defaults(run=_train)
+
+    col = _command(commands, "collect", "run the hand through exploration motions and log what its sensors give")
     col.add_argument("--scenario", help="a shipped scenario (cybhand scenarios) or a scenario file (its seed draws the hand)")
     col.add_argument("--config", help="scenario YAML/JSON file")
     col.add_argument("--duration", type=float, default=60.0, help="seconds of exploration (default 60)")
@@ -443,14 +467,19 @@ def _parser() -> argparse.ArgumentParser:
     col.set_defaults(run=_collect, controller=None, checkpoint=None, amplitude=None, period=None, object=None,
                      time_step=None, kp=None, kd=None, ki=None)  # fmt: skip
 
-    cal = commands.add_parser("calibrate", help="identify link lengths and encoder offsets from a collect folder")
+    cal = _command(commands, "calibrate", "identify link lengths and encoder offsets from a collect folder")
     cal.add_argument("dir", help="the folder cybhand collect wrote (its truth files are not read)")
     cal.add_argument("--out", help="calibration YAML (default DIR/calibration.yaml)")
     cal.add_argument("--seconds", type=float, help="use only the first SECONDS of the logs (default: all)")
     cal.set_defaults(run=_calibrate)
 
-    scen = commands.add_parser("scenarios", help="list the shipped scenarios")
-    scen.set_defaults(run=_scenarios)
+    rep = _command(commands, "reproduce", "the paper's experiment end to end: patterns, training, runs, linearisation, report")
+    rep.add_argument("--out", default="results", help="output folder (default results)")
+    rep.add_argument("--seed", type=int, default=0, help="seed of every random draw (default 0)")
+    rep.add_argument("--quick", action="store_true", help="a smoke run of every step (not the experiment)")
+    rep.add_argument("--workers", type=int, default=2, help="processes making patterns (default 2)")
+    rep.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    rep.set_defaults(run=_reproduce)
     return parser
 
 

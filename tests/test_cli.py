@@ -8,7 +8,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from cybhand_drake.cli import EXIT_FAILED_RUN, EXIT_USAGE, main
+from cybhand_drake import __version__
+from cybhand_drake.cli import EXIT_FAILED_RUN, EXIT_USAGE, _parser, main
 from cybhand_drake.learning.network import load_checkpoint
 
 
@@ -21,6 +22,33 @@ def _fails(capsys, argv, *needles):
     for needle in needles:
         assert needle in err, err
     return err
+
+
+def _exits_cleanly(capsys, argv) -> str:
+    """Run the CLI on an option argparse answers itself (--help, --version): exit status 0, its stdout."""
+    with pytest.raises(SystemExit) as stop:
+        main(argv)
+    assert stop.value.code == 0
+    return capsys.readouterr().out
+
+
+def test_version_prints_the_package_version(capsys):
+    assert _exits_cleanly(capsys, ["--version"]) == f"cybhand {__version__}\n"
+
+
+def test_help_says_what_the_tool_is_lists_the_commands_and_gives_examples(capsys):
+    text = _exits_cleanly(capsys, ["--help"])
+    assert "The CYBHAND neural multi-finger hand controller, simulated in Drake." in text
+    assert "thin layer" not in text and "``" not in text
+    for example in ("cybhand simulate ", "cybhand simulate --scenario realistic", "cybhand reproduce --out results"):
+        assert f"\n  {example}" in text, example
+    assert "exit status: 0 done; 2 bad input" in text
+    subcommands = next(action for action in _parser()._actions if action.choices)
+    assert list(subcommands.choices) == ["simulate", "scenarios", "linearize", "sweep", "sweep-report", "generate-data",
+                                         "train", "collect", "calibrate", "reproduce"]  # fmt: skip
+    for name, command in subcommands.choices.items():
+        assert command.description and "\n" not in command.description, name
+        assert name in text
 
 
 @pytest.fixture
