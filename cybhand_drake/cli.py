@@ -43,10 +43,10 @@ each command's --help gives its options."""
 
 EPILOG = """\
 examples:
-  cybhand simulate                        the paper's trajectory, analytic mapper
-  cybhand simulate --scenario realistic   a hand that is not its model
-  cybhand linearize --controller neural   stability of the neural loop at rest
-  cybhand reproduce --out results         the paper's experiment end to end
+  cybhand simulate                                the paper's trajectory
+  cybhand simulate --scenario realistic --seed 3  a hand that is not its model
+  cybhand linearize --controller neural           the neural loop's stability
+  cybhand reproduce --out results                 the paper's experiment
 
 exit status: 0 done; 2 bad input (one line on stderr); 3 a run that dropped
 the object or failed numerically (its logs written); 128 + N stopped by
@@ -119,6 +119,8 @@ def _scenario(args) -> ScenarioConfig:
         base["checkpoint"] = args.checkpoint
     if getattr(args, "calibration", None) is not None:
         base["calibration"] = args.calibration
+    if args.scenario_seed is not None:
+        base["seed"] = args.scenario_seed
     overrides = {
         ("trajectory", "amplitude"): args.amplitude,
         ("trajectory", "period"): args.period,
@@ -389,6 +391,8 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--kp", type=_gains, help="Kp [1/s^2], one value or six comma-separated")
     sim.add_argument("--kd", type=_gains, help="Kd [1/s], one value or six comma-separated")
     sim.add_argument("--ki", type=_gains, help="Ki [1/s^3], one value or six comma-separated")
+    sim.add_argument("--seed", type=int, dest="scenario_seed",
+                     help="seed of the scenario's random draws: model errors, sensor noise (default: the scenario's)")
     sim.add_argument("--out", default="results/simulate", help="output folder (default results/simulate)")
     sim.add_argument("--quiet", action="store_true", help="no progress on stderr")
     sim.add_argument("--replay", action="store_true", help="also write replay.html, a 3-D replay that opens offline")
@@ -407,6 +411,8 @@ def _parser() -> argparse.ArgumentParser:
     lin.add_argument("--kp", type=_gains, help="Kp [1/s^2], one value or six comma-separated")
     lin.add_argument("--kd", type=_gains, help="Kd [1/s], one value or six comma-separated")
     lin.add_argument("--ki", type=_gains, help="Ki [1/s^3], one value or six comma-separated")
+    lin.add_argument("--seed", type=int, dest="scenario_seed",
+                     help="seed of the scenario's random draws: the plant's model errors (default: the scenario's)")
     lin.add_argument("--settle", type=float, default=0.3, help="settling time of the operating point [s] (default 0.3)")
     lin.add_argument("--sweep-kp", type=_grid, help="Kp grid of a stability map, comma-separated [1/s^2]")
     lin.add_argument("--sweep-kd", type=_grid, help="Kd grid of a stability map, comma-separated [1/s]")
@@ -465,7 +471,7 @@ def _parser() -> argparse.ArgumentParser:
     col.add_argument("--out", required=True, help="folder for sensors.parquet, truth.parquet, truth.json, collect.json")
     col.add_argument("--quiet", action="store_true", help="no progress on stderr")
     col.set_defaults(run=_collect, controller=None, checkpoint=None, amplitude=None, period=None, object=None,
-                     time_step=None, kp=None, kd=None, ki=None)  # fmt: skip
+                     time_step=None, kp=None, kd=None, ki=None, scenario_seed=None)  # fmt: skip
 
     cal = _command(commands, "calibrate", "identify link lengths and encoder offsets from a collect folder")
     cal.add_argument("dir", help="the folder cybhand collect wrote (its truth files are not read)")

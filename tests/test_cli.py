@@ -10,6 +10,7 @@ import pytest
 
 from cybhand_drake import __version__
 from cybhand_drake.cli import EXIT_FAILED_RUN, EXIT_USAGE, _parser, main
+from cybhand_drake.config import load_scenario
 from cybhand_drake.learning.network import load_checkpoint
 
 
@@ -70,6 +71,7 @@ def malformed_sdf(tmp_path):
         (["--time-step", "0.1"], ["plant.time_step"]),
         (["--amplitude", "0", "0.05", "0", "0", "0", "0"], ["trajectory unreachable", "finger"]),
         (["--config", "/nonexistent/scenario.yaml"], ["config file not found"]),
+        (["--seed", "-1"], ["seed must be in [0, 4294967295], got -1"]),
     ],
 )
 def test_bad_input_is_one_line(capsys, tmp_path, extra, needles):
@@ -129,6 +131,13 @@ def test_simulate_writes_logs_config_and_metrics(tmp_path):
     assert "amplitude" in config and "seed" in config
     env = json.loads((out / "environment.json").read_text())
     assert env["packages"]["drake"] and "seed" in env
+
+
+def test_seed_is_the_scenarios_and_recorded_with_the_run(tmp_path):
+    out = tmp_path / "run"
+    assert main(["simulate", "--quiet", "--seed", "5", "--duration", "0.2", "--out", str(out)]) == 0
+    assert load_scenario(out / "config.yaml").seed == 5
+    assert json.loads((out / "environment.json").read_text())["seed"] == 5
 
 
 def test_neural_controller_writes_the_same_metrics_as_the_analytic_one(tmp_path):

@@ -152,9 +152,10 @@ def test_a_non_equilibrium_operating_point_warns_and_still_linearises():
 
 
 def test_cli_linearize_json_and_files(capsys, tmp_path):
-    assert main(["linearize", "--json", "--no-margins", "--out", str(tmp_path),
+    assert main(["linearize", "--json", "--no-margins", "--seed", "5", "--out", str(tmp_path),
                  "--sweep-kp", "10000", "--sweep-kd", "200,3000"]) == 0
     summary = json.loads(capsys.readouterr().out)
+    assert summary["seed"] == 5
     assert summary["stable"] is True and summary["time_domain"] == "discrete"
     assert summary["num_states"] == 54 == len(summary["eigenvalues"])
     assert summary["spectral_radius"] > 0 and summary["wall_time_s"] < 5.0

@@ -36,7 +36,7 @@ def analyse_scenario(config: ScenarioConfig, *, settle_s: float = 0.3, sweep_kp=
         margins: also linearise from the actuators to compute their margins.
 
     Returns:
-        the JSON-ready summary: stable, time_domain, spectral_radius, num_states,
+        the JSON-ready summary: controller, seed (the scenario's), stable, time_domain, spectral_radius, num_states,
         eigenvalues, wall_time_s, and the rest of the analysis.
     """
     start = time.perf_counter()
@@ -49,6 +49,7 @@ def analyse_scenario(config: ScenarioConfig, *, settle_s: float = 0.3, sweep_kp=
     report = analyse_stability(model)
     summary = {
         "controller": config.controller,
+        "seed": config.seed,
         "stable": report.stable,
         "time_domain": model.time_domain,
         "dt_s": model.dt,
