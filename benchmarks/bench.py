@@ -71,7 +71,8 @@ def run(out: Path, sizes: dict) -> dict:
             tmp / "training.json",
         )  # fmt: skip
         _, run_rss, run_wall = run_child(
-            ["-m", "cybhand_drake.cli", "simulate", "--duration", str(sizes["memory_duration"]), "--out", str(tmp / "run")],
+            ["-m", "cybhand_drake.cli", "simulate", "--duration", str(sizes["memory_duration"]), "--settle", "0",
+             "--out", str(tmp / "run")],
             tmp / "run" / "metrics.json",
         )
         sweep, sweep_rss, _ = run_child(

@@ -32,7 +32,9 @@ __all__ = ["measure"]
 
 
 def _batch(runs: int, duration: float, seed: int) -> Study:
-    return Study.from_spec({"samples": runs, "duration": duration, "seed": seed}, name="sweep_cost")
+    # A cost: no error figure is read, so no start-up is left out (a --quick run is shorter than the default one).
+    return Study.from_spec({"set": {"simulation.settle_s": 0.0}, "samples": runs, "duration": duration, "seed": seed},
+                           name="sweep_cost")
 
 
 def _warm(client) -> None:

@@ -169,9 +169,10 @@ def collect(config: ScenarioConfig, duration: float, seed: int, out, progress=No
     if config.sensing.object_pose_source not in CAMERA_SOURCES:
         raise ConfigError(f"collecting for a calibration needs a camera: sensing.object_pose_source is "
                           f"{config.sensing.object_pose_source!r}, not one of {sorted(CAMERA_SOURCES)}")  # fmt: skip
+    # No error figure is read from the exploration: no start-up to leave out of one (a short collect is not refused).
     config = dataclasses.replace(
         config, calibration=None,
-        simulation=dataclasses.replace(config.simulation, duration=float(duration), log_period=config.control_period),
+        simulation=dataclasses.replace(config.simulation, duration=float(duration), settle_s=0.0, log_period=config.control_period),
     )  # fmt: skip
     patterns = patterns or PatternConfig()
     reference = exploration(*make_hand(config), duration, seed, patterns)

@@ -125,6 +125,7 @@ def _scenario(args) -> ScenarioConfig:
         ("trajectory", "amplitude"): args.amplitude,
         ("trajectory", "period"): args.period,
         ("simulation", "duration"): args.duration,
+        ("simulation", "settle_s"): args.settle_s,
         ("grasp", "object"): args.object,
         ("plant", "time_step"): args.time_step,
         ("gains", "kp"): args.kp,
@@ -386,6 +387,8 @@ def _parser() -> argparse.ArgumentParser:
     )
     sim.add_argument("--period", type=float, help="sinusoid period [s] (default 5)")
     sim.add_argument("--duration", type=float, help="simulated time [s] (default 5)")
+    sim.add_argument("--settle", type=float, dest="settle_s",
+                     help="start-up time left out of the error figures [s] (default 0.5); shorter than --duration")
     sim.add_argument("--object", help="object name (sphere, box) or an SDF path")
     sim.add_argument("--time-step", type=float, help="plant time step [s] (default 0.001)")
     sim.add_argument("--kp", type=_gains, help="Kp [1/s^2], one value or six comma-separated")
@@ -419,7 +422,7 @@ def _parser() -> argparse.ArgumentParser:
     lin.add_argument("--no-margins", action="store_true", help="skip the actuator margins")
     lin.add_argument("--json", action="store_true", help="print the whole summary as JSON")
     lin.add_argument("--out", help="folder for A, B, C, D (linear_model.npz), summary.json and the figures")
-    lin.set_defaults(run=_linearize, amplitude=None, period=None, duration=None)
+    lin.set_defaults(run=_linearize, amplitude=None, period=None, duration=None, settle_s=None)
 
     sweep = _command(commands, "sweep", "a study of many runs (grid, Monte Carlo) on Dask: table, figures, report")
     sweep.add_argument("spec", nargs="?", help="a shipped study (cybhand sweep --list) or a study YAML file")
@@ -471,7 +474,7 @@ def _parser() -> argparse.ArgumentParser:
     col.add_argument("--out", required=True, help="folder for sensors.parquet, truth.parquet, truth.json, collect.json")
     col.add_argument("--quiet", action="store_true", help="no progress on stderr")
     col.set_defaults(run=_collect, controller=None, checkpoint=None, amplitude=None, period=None, object=None,
-                     time_step=None, kp=None, kd=None, ki=None, scenario_seed=None)  # fmt: skip
+                     time_step=None, kp=None, kd=None, ki=None, scenario_seed=None, settle_s=None)  # fmt: skip
 
     cal = _command(commands, "calibrate", "identify link lengths and encoder offsets from a collect folder")
     cal.add_argument("dir", help="the folder cybhand collect wrote (its truth files are not read)")

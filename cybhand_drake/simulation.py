@@ -24,7 +24,7 @@ from pydrake.systems.analysis import Simulator
 
 from cybhand_drake.atomic import replacing, write_json
 from cybhand_drake.diagram import ClosedLoop
-from cybhand_drake.errors import GraspError
+from cybhand_drake.errors import ConfigError, GraspError
 from cybhand_drake.grasp import check_reachable
 from cybhand_drake.estimation import LOGGED_SLICES, pose_covariance, pose_error
 from cybhand_drake.grasp_math import grasp_map, internal_force, null_space_projector
@@ -96,9 +96,16 @@ def simulate(loop: ClosedLoop, duration: float | None = None, progress=None) -> 
         loop: a built ClosedLoop.
         duration: simulated time [s]; default from the scenario.
         progress: optional callable(t_now, t_end) [s], called at every check.
+
+    Raises:
+        ConfigError: ``duration`` is not longer than ``simulation.settle_s``, the start-up
+            left out of the error figures, so the run could give none (refused before it runs).
     """
     config = loop.config.simulation
     duration = config.duration if duration is None else duration
+    if not duration > config.settle_s:
+        raise ConfigError(f"the run ({duration:g} s) is not longer than settle_s ({config.settle_s:g} s): no error figure "
+                          "could be computed; give a duration > settle_s (--duration) or a shorter simulation.settle_s (--settle)")
     context = loop.diagram.CreateDefaultContext()
     # The loop's noise is drawn from the scenario's seed when it is built; a script's own
     # random sources (Drake's RandomSource) draw from it here. (This also resets the

@@ -107,7 +107,7 @@ def test_simulate_writes_logs_config_and_metrics(tmp_path):
     """The installed console script, end to end, on a short run."""
     out = tmp_path / "run"
     proc = subprocess.run(
-        [sys.executable, "-m", "cybhand_drake.cli", "simulate", "--quiet", "--duration", "0.3", "--out", str(out)],
+        [sys.executable, "-m", "cybhand_drake.cli", "simulate", "--quiet", "--duration", "0.3", "--settle", "0.1", "--out", str(out)],
         capture_output=True,
         text=True,
         timeout=300,
@@ -133,9 +133,17 @@ def test_simulate_writes_logs_config_and_metrics(tmp_path):
     assert env["packages"]["drake"] and "seed" in env
 
 
+def test_a_run_no_longer_than_its_settle_time_is_refused_and_writes_nothing(capsys, tmp_path):
+    out = tmp_path / "run"
+    err = _fails(capsys, ["simulate", "--quiet", "--duration", "0.2", "--out", str(out)])
+    assert err == ("cybhand: error: the run (0.2 s) is not longer than settle_s (0.5 s): no error figure could be computed; "
+                   "give a duration > settle_s (--duration) or a shorter simulation.settle_s (--settle)")
+    assert not out.exists()
+
+
 def test_seed_is_the_scenarios_and_recorded_with_the_run(tmp_path):
     out = tmp_path / "run"
-    assert main(["simulate", "--quiet", "--seed", "5", "--duration", "0.2", "--out", str(out)]) == 0
+    assert main(["simulate", "--quiet", "--seed", "5", "--duration", "0.2", "--settle", "0.1", "--out", str(out)]) == 0
     assert load_scenario(out / "config.yaml").seed == 5
     assert json.loads((out / "environment.json").read_text())["seed"] == 5
 
@@ -144,7 +152,7 @@ def test_neural_controller_writes_the_same_metrics_as_the_analytic_one(tmp_path)
     keys = {}
     for controller in ("analytic", "neural"):
         out = tmp_path / controller
-        assert main(["simulate", "--quiet", "--controller", controller, "--duration", "0.2", "--out", str(out)]) == 0
+        assert main(["simulate", "--quiet", "--controller", controller, "--duration", "0.2", "--settle", "0.1", "--out", str(out)]) == 0
         keys[controller] = set(json.loads((out / "metrics.json").read_text()))
     assert keys["neural"] == keys["analytic"]
 

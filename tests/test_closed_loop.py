@@ -10,6 +10,7 @@ import pytest
 
 from cybhand_drake.config import GainsConfig, GraspConfig, ScenarioConfig, SimulationConfig, TrajectoryConfig
 from cybhand_drake.diagram import build_closed_loop
+from cybhand_drake.errors import ConfigError
 from cybhand_drake.simulation import simulate
 
 MM, DEG = 1e-3, np.pi / 180
@@ -79,6 +80,14 @@ def test_box_is_tracked():
     _assert_tracks(_run(2.0, grasp=GraspConfig(object="box")).metrics)
 
 
+def test_a_run_no_longer_than_settle_s_is_refused_before_it_runs(loop):
+    """It could give no error figure: every one counts from settle_s on."""
+    checks = []
+    with pytest.raises(ConfigError, match=r"^the run \(0.5 s\) is not longer than settle_s \(0.5 s\): no error figure"):
+        simulate(loop, duration=0.5, progress=lambda t, end: checks.append(t))
+    assert checks == []
+
+
 def test_unstable_gains_drop_the_object_and_keep_the_logs():
     gains = GainsConfig(kp=(1e6,) * 6, kd=(0,) * 6, ki=(0,) * 6)
     result = _run(2.0, gains=gains, simulation=SimulationConfig(duration=2.0))
@@ -90,7 +99,7 @@ def test_unstable_gains_drop_the_object_and_keep_the_logs():
 
 
 def test_too_weak_a_squeeze_drops_the_object():
-    result = _run(0.5, grasp=GraspConfig(squeeze_force=0.02))
+    result = _run(0.5, grasp=GraspConfig(squeeze_force=0.02), simulation=SimulationConfig(settle_s=0.2))
     assert result.status == "object_dropped"
 
 

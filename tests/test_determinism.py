@@ -15,7 +15,7 @@ ONE_THREAD = {name: "1" for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", 
 
 
 def _run(out, env):
-    argv = [sys.executable, "-m", "cybhand_drake.cli", "simulate", "--quiet", "--duration", "0.3", "--out", str(out)]
+    argv = [sys.executable, "-m", "cybhand_drake.cli", "simulate", "--quiet", "--duration", "0.3", "--settle", "0.1", "--out", str(out)]
     proc = subprocess.run(argv, capture_output=True, text=True, timeout=300, env={**os.environ, **env})
     assert proc.returncode == 0, proc.stderr
     return pd.read_parquet(out / "logs.parquet")

@@ -7,7 +7,7 @@ import pytest
 
 from cybhand_drake.analysis.figures import plot_linear_check, plot_step_response
 from cybhand_drake.cli import EXIT_USAGE, main
-from cybhand_drake.config import CONTROLLERS, ScenarioConfig, TrajectoryConfig
+from cybhand_drake.config import CONTROLLERS, ScenarioConfig, SimulationConfig, TrajectoryConfig
 from cybhand_drake.diagram import build_closed_loop
 from cybhand_drake.errors import ConfigError
 from cybhand_drake.analysis.linearize import (
@@ -106,7 +106,7 @@ def test_default_gains_are_stable_and_the_unstable_ones_drop_the_object(linear):
     unstable = set(sweep.unstable_gains())
     # Continuous Routh (Kd Kp > Ki) fails at (1e2, 10); the 1 ms step fails at Kd dt > 2.
     assert {(1e2, 10.0), (1e4, 3000.0), (1e2, 3000.0)} <= unstable and (1e4, 200.0) not in unstable
-    still = ScenarioConfig(trajectory=TrajectoryConfig(amplitude=(0.0,) * 6))
+    still = ScenarioConfig(trajectory=TrajectoryConfig(amplitude=(0.0,) * 6), simulation=SimulationConfig(settle_s=0.2))
     for kp, kd in [(1e2, 10.0), (1e4, 3000.0)]:
         result = simulate(build_closed_loop(with_gains(still, kp, kd)), duration=1.5)
         assert result.status != "ok", (kp, kd, result.metrics)

@@ -6,12 +6,14 @@ import re
 import pytest
 
 from cybhand_drake.cli import main
-from cybhand_drake.config import ScenarioConfig
+from cybhand_drake.config import ScenarioConfig, SimulationConfig
 from cybhand_drake.diagram import build_closed_loop
 from cybhand_drake.errors import ResultsError
 from cybhand_drake.replay import DESIRED_POSE_PATH, PUBLISH_PERIOD, attach_replay, record_replay
 
 DURATION = 0.3  # [s]
+#: The scenario replayed: the paper's, its error figures from 0.1 s on (the run is shorter than the default start-up).
+SCENARIO = ScenarioConfig(simulation=SimulationConfig(settle_s=0.1))
 #: Commands to the viewer are inlined as base64 msgpack in data: URLs.
 COMMAND = re.compile(r'fetch\("data:application/octet-binary;base64,([A-Za-z0-9+/=]+)"\)')
 
@@ -19,7 +21,7 @@ COMMAND = re.compile(r'fetch\("data:application/octet-binary;base64,([A-Za-z0-9+
 @pytest.fixture(scope="module")
 def replay_html(tmp_path_factory):
     path = tmp_path_factory.mktemp("replay") / "replay.html"
-    result, written = record_replay(ScenarioConfig(), path, duration=DURATION)
+    result, written = record_replay(SCENARIO, path, duration=DURATION)
     assert result.status == "ok" and written == path
     return path.read_text()
 
@@ -62,12 +64,12 @@ def test_replay_needs_an_unbuilt_loop_and_an_existing_folder(tmp_path):
     with pytest.raises(ResultsError, match="before the loop is built"):
         attach_replay(build_closed_loop(ScenarioConfig()))
     with pytest.raises(ResultsError, match="does not exist"):
-        record_replay(ScenarioConfig(), tmp_path / "missing" / "replay.html", duration=DURATION)
+        record_replay(SCENARIO, tmp_path / "missing" / "replay.html", duration=DURATION)
 
 
 def test_cli_writes_the_replay_next_to_the_logs(tmp_path, capsys):
     out = tmp_path / "run"
-    assert main(["simulate", "--quiet", "--duration", "0.1", "--replay", "--out", str(out)]) == 0
+    assert main(["simulate", "--quiet", "--duration", "0.1", "--settle", "0.05", "--replay", "--out", str(out)]) == 0
     capsys.readouterr()
     assert (out / "logs.csv").is_file()
     assert b"/drake/visualizer/object/object" in _animation((out / "replay.html").read_text())

@@ -269,7 +269,7 @@ def test_sweep_report_rewrites_the_report_of_a_folder(tiny, capsys):
 
 
 def test_a_run_whose_worker_dies_is_tried_on_another_then_is_a_failed_row(client, tmp_path):
-    study = Study.from_spec({"grid": {"simulation.duration": [0.3, 6.0]}}, name="killed")
+    study = Study.from_spec({"set": {"simulation.settle_s": 0.1}, "grid": {"simulation.duration": [0.3, 6.0]}}, name="killed")
     long_key = f"run-{study.runs[1].run_id}"
     killed = []
 

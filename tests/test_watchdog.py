@@ -46,7 +46,7 @@ class NaNMapper(LeafSystem):
 
 
 def _loop_with_fault(raises: bool):
-    loop = build_closed_loop(ScenarioConfig(simulation=SimulationConfig(duration=0.5)), build=False)
+    loop = build_closed_loop(ScenarioConfig(simulation=SimulationConfig(duration=0.6)), build=False)
     fault = loop.builder.AddNamedSystem("fault", GeneralizedForceFault(loop.plant.num_velocities(), raises))
     loop.builder.Connect(fault.get_output_port(), loop.plant.get_applied_generalized_force_input_port())
     return loop.build()
