@@ -146,13 +146,12 @@ def _gains(text: str):
 def _simulate(args) -> int:
     from cybhand_drake.diagram import build_closed_loop
     from cybhand_drake.replay import attach_replay
-    from cybhand_drake.simulation import check_trajectory, simulate, write_results
+    from cybhand_drake.simulation import simulate, write_results
 
     config = _scenario(args)
     loop = build_closed_loop(config, build=False)
     replay = attach_replay(loop) if args.replay else None
     loop.build()
-    check_trajectory(loop, config.simulation.duration)
 
     def progress(t, end):
         if not args.quiet and int(t * 100) % 50 == 0:

@@ -84,6 +84,8 @@ class ClosedLoop:
         hand: HandModel on the controller's model plant (float).
         grasp: the initial grasp.
         reference: the callable t ↦ (u, u̇, ü) the source follows.
+        reference_from_config: the reference is the scenario's trajectory (``build_closed_loop``
+            made it), which :func:`~cybhand_drake.simulation.simulate` checks reachable before it runs.
         source: the trajectory source (a C++ diagram for a sinusoid, see
             :func:`~cybhand_drake.systems.trajectory.trajectory_source`).
         mapper, controller, sensor: the LeafSystems.
@@ -133,6 +135,7 @@ class ClosedLoop:
     loggers: dict[str, VectorLogSink] = field(default_factory=dict)
     events: list = field(default_factory=list)
     columns: dict[str, list[str]] = field(default_factory=dict)
+    reference_from_config: bool = False
     diagram: Diagram | None = None
 
     def log_port(self, name: str, port, columns: list[str]) -> VectorLogSink:
@@ -238,7 +241,8 @@ def build_closed_loop(
         config: the scenario.
         reference: a callable t ↦ (u, u̇, ü) for the trajectory source (see
             :mod:`cybhand_drake.systems.trajectory`); default: the configured sinusoid
-            about the initial pose.
+            about the initial pose (which :func:`~cybhand_drake.simulation.simulate`
+            checks reachable; a reference given here is the caller's to check).
         mapper: an inverse-Jacobian mapper system; default: ``make_mapper(config.controller)``.
         build: build the diagram now; pass False to add systems to ``loop.builder``
             first and call ``loop.build()`` afterwards.
@@ -256,7 +260,8 @@ def build_closed_loop(
     hand, grasp = make_hand(config) if perturbed else make_hand(config, plant, scene_graph)
     initial_q = place_fingers(plant, scene_graph, grasp) if perturbed else grasp.q
 
-    if reference is None:
+    reference_from_config = reference is None
+    if reference_from_config:
         rest = np.r_[grasp.X_WO.translation(), RollPitchYaw(grasp.X_WO.rotation()).vector()]
         reference = SinusoidReference.from_config(config.trajectory, rest)
     source = builder.AddNamedSystem("trajectory_source", trajectory_source(reference))
@@ -310,6 +315,7 @@ def build_closed_loop(
         hand=hand,
         grasp=grasp,
         reference=reference,
+        reference_from_config=reference_from_config,
         source=source,
         mapper=mapper,
         controller=controller,

@@ -83,6 +83,9 @@ def check_trajectory(loop: ClosedLoop, duration: float, samples: int = 100) -> n
 def simulate(loop: ClosedLoop, duration: float | None = None, progress=None) -> SimulationResult:
     """Simulate the closed loop from its initial grasp.
 
+    Before it runs, it refuses a ``duration`` that could give no error figure and, when
+    the loop follows the scenario's trajectory (``loop.reference_from_config``), one the
+    fingers cannot follow over ``duration`` (:func:`check_trajectory`).
     Every CHECK_INTERVAL of simulated time the run is checked: it stops with status
     "simulation_failed" when the plant state, the joint torques or the fingertip
     forces are not finite (see :func:`first_nonfinite_signal`) or the solver fails,
@@ -99,13 +102,16 @@ def simulate(loop: ClosedLoop, duration: float | None = None, progress=None) -> 
 
     Raises:
         ConfigError: ``duration`` is not longer than ``simulation.settle_s``, the start-up
-            left out of the error figures, so the run could give none (refused before it runs).
+            left out of the error figures, so the run could give none.
+        GraspError: the scenario's trajectory is unreachable, naming the first time a finger cannot follow.
     """
     config = loop.config.simulation
     duration = config.duration if duration is None else duration
     if not duration > config.settle_s:
         raise ConfigError(f"the run ({duration:g} s) is not longer than settle_s ({config.settle_s:g} s): no error figure "
                           "could be computed; give a duration > settle_s (--duration) or a shorter simulation.settle_s (--settle)")
+    if loop.reference_from_config:
+        check_trajectory(loop, duration)
     context = loop.diagram.CreateDefaultContext()
     # The loop's noise is drawn from the scenario's seed when it is built; a script's own
     # random sources (Drake's RandomSource) draw from it here. (This also resets the

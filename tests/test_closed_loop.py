@@ -5,13 +5,17 @@ errors after the start-up transient, all four contacts kept, forces inside the
 friction cones.
 """
 
+import re
+
 import numpy as np
 import pytest
+from pydrake.math import RollPitchYaw
 
 from cybhand_drake.config import GainsConfig, GraspConfig, ScenarioConfig, SimulationConfig, TrajectoryConfig
-from cybhand_drake.diagram import build_closed_loop
-from cybhand_drake.errors import ConfigError
+from cybhand_drake.diagram import build_closed_loop, make_hand
+from cybhand_drake.errors import ConfigError, GraspError
 from cybhand_drake.simulation import simulate
+from cybhand_drake.systems.trajectory import SinusoidReference
 
 MM, DEG = 1e-3, np.pi / 180
 
@@ -86,6 +90,29 @@ def test_a_run_no_longer_than_settle_s_is_refused_before_it_runs(loop):
     with pytest.raises(ConfigError, match=r"^the run \(0.5 s\) is not longer than settle_s \(0.5 s\): no error figure"):
         simulate(loop, duration=0.5, progress=lambda t, end: checks.append(t))
     assert checks == []
+
+
+#: 30 mm along y, three times the paper's: beyond the fingers' reach.
+UNREACHABLE = TrajectoryConfig(amplitude=(0.0, 0.03, 0.0, 0.0, 0.0, 0.0))
+
+
+def test_an_unreachable_trajectory_is_refused_before_any_simulated_time():
+    loop = build_closed_loop(ScenarioConfig(trajectory=UNREACHABLE))
+    checks = []
+    needle = "trajectory unreachable at t = 0.76 s: cybhand::finger_1 needs ['finger_1_abduction'] beyond the joint limits"
+    with pytest.raises(GraspError, match="^" + re.escape(needle)):
+        simulate(loop, progress=lambda t, end: checks.append(t))
+    assert checks == []
+
+
+def test_a_reference_of_ones_own_is_not_checked_against_the_scenarios_trajectory():
+    """The scenario's trajectory is out of reach, but the loop follows another reference (here the grasp held still)."""
+    config = ScenarioConfig(trajectory=UNREACHABLE, simulation=SimulationConfig(duration=0.2, settle_s=0.1))
+    _, grasp = make_hand(config)
+    rest = np.r_[grasp.X_WO.translation(), RollPitchYaw(grasp.X_WO.rotation()).vector()]
+    still = SinusoidReference(offset=tuple(rest), amplitude=(0.0,) * 6, period=1.0)
+    result = simulate(build_closed_loop(config, reference=still))
+    assert result.status == "ok" and result.metrics["sim_time_s"] == pytest.approx(0.2)
 
 
 def test_unstable_gains_drop_the_object_and_keep_the_logs():

@@ -19,7 +19,7 @@ from pathlib import Path
 
 from cybhand_drake.config import ScenarioConfig
 from cybhand_drake.diagram import build_closed_loop
-from cybhand_drake.simulation import check_trajectory, simulate, write_results
+from cybhand_drake.simulation import simulate, write_results
 
 __all__ = ["run_one", "failed_row", "worker_name"]
 
@@ -46,15 +46,15 @@ def run_one(task: dict, logs_dir: str | None = None) -> dict:
         metrics [s]) and ``worker``.
 
     Raises:
-        CybhandError: the scenario cannot be built or its trajectory is unreachable
-            (the study records a failed row).
+        CybhandError: the scenario cannot be built, or :func:`~cybhand_drake.simulation.simulate`
+            refuses it (an unreachable trajectory, a run no longer than settle_s): the study
+            records a failed row.
     """
     start = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")  # every run records its own, not only a process's first
         config = ScenarioConfig.from_dict(task["scenario"])
         loop = build_closed_loop(config)
-        check_trajectory(loop, config.simulation.duration)
         result = simulate(loop)
         if logs_dir is not None:
             write_results(result, loop, Path(logs_dir) / task["columns"]["run_id"])
