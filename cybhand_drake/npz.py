@@ -13,6 +13,8 @@ from cybhand_drake.errors import ConfigError, shown
 __all__ = ["read_npz", "write_npz"]
 
 HEADER = "header"
+#: How a zip archive, so an npz, starts: a file's local header, or the end record of an empty archive.
+ZIP_STARTS = (b"PK\x03\x04", b"PK\x05\x06")
 
 
 def write_npz(path: str | Path, header: dict, arrays: dict[str, np.ndarray]) -> Path:
@@ -43,12 +45,20 @@ def read_npz(path: str | Path, kind: str, fmt: str) -> tuple[dict, dict[str, np.
     (bool, integer or float) of at least one dimension; no pickled objects are loaded.
 
     Raises:
-        ConfigError: the file is missing, unreadable (damaged, cut short, not an npz),
-            of another format, or holds an array that is not numeric.
+        ConfigError: the file is missing, not an npz archive (a text file, an empty
+            one, a ``.npy``), unreadable (damaged, cut short), of another format, or
+            holds an array that is not numeric.
     """
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"{kind} not found: {path}")
+    try:
+        with path.open("rb") as file:
+            start = file.read(len(ZIP_STARTS[0]))
+    except OSError as err:
+        raise ConfigError(f"{path} is not a readable {kind} ({err.strerror})") from None
+    if start not in ZIP_STARTS:  # np.load would read it as a .npy, or refuse it as a pickle
+        raise ConfigError(f"{path} is not a {kind} (not an npz archive)")
     try:
         with np.load(path, allow_pickle=False) as data:
             if not hasattr(data, "files") or HEADER not in data.files:

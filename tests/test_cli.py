@@ -158,19 +158,23 @@ def test_neural_controller_writes_the_same_metrics_as_the_analytic_one(tmp_path)
 
 
 @pytest.mark.parametrize(
-    "content, needles",
+    "name, content, message",
     [
-        (None, ["checkpoint not found"]),
-        (b"garbage, not a zip archive", ["not a readable network checkpoint"]),
+        ("network.npz", None, "network checkpoint not found: {}"),
+        ("notes.txt", b"weights: see the lab book\n", "{} is not a network checkpoint (not an npz archive)"),
+        ("empty.npz", b"", "{} is not a network checkpoint (not an npz archive)"),
+        ("noise.npz", bytes(range(256)) * 4, "{} is not a network checkpoint (not an npz archive)"),
+        ("cut.npz", b"PK\x03\x04 then nothing of a zip", "{} is not a readable network checkpoint (BadZipFile: File is not a zip file)"),
     ],
-    ids=["missing", "corrupted"],
+    ids=["missing", "text", "empty", "random_bytes", "cut_zip"],
 )
-def test_bad_checkpoint_is_one_line(capsys, tmp_path, content, needles):
-    path = tmp_path / "network.npz"
+def test_bad_checkpoint_is_one_line(capsys, tmp_path, name, content, message):
+    path = tmp_path / name
     if content is not None:
         path.write_bytes(content)
     argv = ["simulate", "--quiet", "--controller", "neural", "--checkpoint", str(path), "--out", str(tmp_path / "o")]
-    _fails(capsys, argv, str(path), *needles)
+    assert _fails(capsys, argv) == "cybhand: error: " + message.format(path)
+    assert not (tmp_path / "o").exists()
 
 
 def test_training_on_an_empty_or_missing_pattern_file_is_one_line(capsys, tmp_path):

@@ -97,7 +97,7 @@ def test_pattern_files_round_trip_and_bad_files_are_refused(tmp_path, small_patt
         load_patterns(tmp_path / "none.npz")
     broken = tmp_path / "broken.npz"
     broken.write_bytes(b"not a zip file")
-    with pytest.raises(ConfigError, match="not a readable pattern file"):
+    with pytest.raises(ConfigError, match=r"broken.npz is not a pattern file \(not an npz archive\)$"):
         load_patterns(broken)
     empty = small_patterns.subset(np.zeros(len(small_patterns), bool))
     with pytest.raises(ConfigError, match="holds no patterns"):
