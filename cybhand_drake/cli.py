@@ -145,6 +145,7 @@ def _gains(text: str):
 
 def _simulate(args) -> int:
     from cybhand_drake.diagram import build_closed_loop
+    from cybhand_drake.progress import RunProgress
     from cybhand_drake.replay import attach_replay
     from cybhand_drake.simulation import simulate, write_results
 
@@ -153,18 +154,15 @@ def _simulate(args) -> int:
     replay = attach_replay(loop) if args.replay else None
     loop.build()
 
-    def progress(t, end):
-        if not args.quiet and int(t * 100) % 50 == 0:
-            print(f"\rsimulating {t:5.2f} / {end:.2f} s", end="", file=sys.stderr, flush=True)
+    progress = RunProgress("simulating", enabled=not args.quiet)
 
     def check(t, end):
         args.stop.check()
         progress(t, end)
 
     with args.stop.deferred():
-        result = simulate(loop, progress=check)
-        if not args.quiet:
-            print(file=sys.stderr)
+        with progress:
+            result = simulate(loop, progress=check)
         out = write_results(result, loop, args.out)
         if replay is not None:
             replay.write_html(out / "replay.html")
@@ -183,17 +181,18 @@ def _exit_status(args, result, kept: str) -> int:
 
 def _collect(args) -> int:
     from cybhand_drake.calibration import collect
+    from cybhand_drake.progress import RunProgress
 
     config = _scenario(args)
+    progress = RunProgress("collecting", enabled=not args.quiet)
 
-    def progress(t, end):
+    def check(t, end):
         args.stop.check()
-        if not args.quiet and int(t * 100) % 100 == 0:
-            print(f"collecting {t:6.2f} / {end:.2f} s", file=sys.stderr, flush=True)
+        progress(t, end)
 
-    with args.stop.deferred():
+    with args.stop.deferred(), progress:
         patterns = PatternConfig(max_translation=args.max_translation, max_rotation=args.max_rotation)
-        result = collect(config, args.duration, args.seed, args.out, progress=progress, patterns=patterns)
+        result = collect(config, args.duration, args.seed, args.out, progress=check, patterns=patterns)
     print(json.dumps({"status": result.status, "samples": len(result.logs), "out": str(args.out)}))
     return _exit_status(args, result, "what was collected")
 

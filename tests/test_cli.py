@@ -1,6 +1,7 @@
 """The command line: files it writes, and one-line errors for bad input."""
 
 import json
+import re
 import subprocess
 import sys
 
@@ -134,8 +135,9 @@ def test_simulate_writes_logs_config_and_metrics(tmp_path):
 
 
 def test_a_run_no_longer_than_its_settle_time_is_refused_and_writes_nothing(capsys, tmp_path):
+    """Refused before it starts: the error is the one line on stderr, progress or not."""
     out = tmp_path / "run"
-    err = _fails(capsys, ["simulate", "--quiet", "--duration", "0.2", "--out", str(out)])
+    err = _fails(capsys, ["simulate", "--duration", "0.2", "--out", str(out)])
     assert err == ("cybhand: error: the run (0.2 s) is not longer than settle_s (0.5 s): no error figure could be computed; "
                    "give a duration > settle_s (--duration) or a shorter simulation.settle_s (--settle)")
     assert not out.exists()
@@ -146,6 +148,19 @@ def test_seed_is_the_scenarios_and_recorded_with_the_run(tmp_path):
     assert main(["simulate", "--quiet", "--seed", "5", "--duration", "0.2", "--settle", "0.1", "--out", str(out)]) == 0
     assert load_scenario(out / "config.yaml").seed == 5
     assert json.loads((out / "environment.json").read_text())["seed"] == 5
+
+
+def test_progress_in_a_log_file_is_whole_lines(tmp_path):
+    """stderr to a file, not a terminal: no carriage return, every line whole, the last one the run's end."""
+    log = tmp_path / "stderr.log"
+    argv = [sys.executable, "-m", "cybhand_drake.cli", "simulate", "--duration", "0.3", "--settle", "0.1", "--out", str(tmp_path / "run")]
+    with log.open("w") as stderr:
+        assert subprocess.run(argv, stdout=subprocess.DEVNULL, stderr=stderr, timeout=300).returncode == 0
+    text = log.read_text()
+    assert "\r" not in text and text.endswith("\n")
+    lines = text.splitlines()
+    assert all(re.fullmatch(r"simulating +\d\.\d\d / 0\.30 s", line) for line in lines), lines
+    assert 2 <= len(lines) <= 12 and lines[-1] == "simulating   0.30 / 0.30 s"
 
 
 def test_neural_controller_writes_the_same_metrics_as_the_analytic_one(tmp_path):

@@ -30,7 +30,6 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw
-from tqdm import tqdm
 
 from cybhand_drake.config import PatternConfig, ScenarioConfig
 from cybhand_drake.diagram import make_hand
@@ -38,6 +37,7 @@ from cybhand_drake.errors import ConfigError, GraspError
 from cybhand_drake.grasp import SINGULAR_SIGMA, full_positions, min_singular_values, solve_fingers
 from cybhand_drake.models import model_digest
 from cybhand_drake.npz import read_npz, write_npz
+from cybhand_drake.progress import progress_bar
 from cybhand_drake.systems.mapper import analytic_joint_motion
 from cybhand_drake.systems.trajectory import random_direction, draw_segment, segment_offset
 
@@ -231,7 +231,7 @@ def generate_patterns(
     scenario = scenario or ScenarioConfig()
     tasks = [("trajectory", i, seed, config) for i in range(config.trajectories)]
     tasks += [("configuration", j, seed, config) for j in range(config.configurations)]
-    bar = tqdm(total=len(tasks), desc="patterns", disable=not progress, unit="task")
+    bar = progress_bar(total=len(tasks), desc="patterns", enabled=progress, unit="task")
     if workers > 1:
         pool = multiprocessing.get_context("spawn").Pool(workers, _init_worker, (scenario.to_dict(),))
         # Trajectories cost a few hundred configurations each: hand them out one by one.

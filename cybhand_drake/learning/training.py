@@ -22,13 +22,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import torch
-from tqdm import tqdm
 
 from cybhand_drake.atomic import replacing, write_text
 from cybhand_drake.config import PatternConfig, ScenarioConfig, TrainingConfig
 from cybhand_drake.errors import ConfigError, shown
 from cybhand_drake.learning.network import Network, state_features
 from cybhand_drake.learning.patterns import PatternSet
+from cybhand_drake.progress import progress_bar
 
 __all__ = ["train", "evaluate", "run_training", "held_out_config", "relative_error", "split_patterns", "TorchNetwork"]
 
@@ -181,7 +181,7 @@ def _train(patterns: PatternSet, config: TrainingConfig, seed: int, progress: bo
     ]
     best = (np.inf, None, 0)
     start = time.perf_counter()
-    bar = tqdm(range(config.max_epochs), desc=f"training {config.architecture}", disable=not progress, unit="epoch")
+    bar = progress_bar(range(config.max_epochs), desc=f"training {config.architecture}", enabled=progress, unit="epoch")
     for epoch in bar:
         model.train()
         order = torch.randperm(len(train_set[0]), generator=generator)

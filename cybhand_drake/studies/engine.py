@@ -140,14 +140,14 @@ def run_study(study: Study, out: str | Path, *, workers: int | None = None, sche
 
 def _execute(client, pending, runs_dir: Path, schema, logs_dir, summary: dict, progress: bool) -> None:
     from distributed import as_completed
-    from tqdm import tqdm
+
+    from cybhand_drake.progress import progress_bar
 
     columns = {f"run-{run.run_id}": run.columns() for run in pending}
     futures = [client.submit(run_one, {"columns": run.columns(), "scenario": run.scenario}, logs_dir,
                              key=f"run-{run.run_id}", retries=1) for run in pending]
     total = summary["runs"]
-    with tqdm(total=total, initial=summary["already"], unit="run", disable=not progress, file=sys.stderr,
-              dynamic_ncols=True) as bar:
+    with progress_bar(total=total, initial=summary["already"], unit="run", enabled=progress, dynamic_ncols=True) as bar:
         for future in as_completed(futures):
             if future.status == "finished":
                 row = future.result()
