@@ -19,6 +19,7 @@ import warnings
 from contextlib import contextmanager
 from pathlib import Path
 
+from cybhand_drake import __version__
 from cybhand_drake.config import CONTROLLERS, PAPER_AMPLITUDE, PatternConfig, ScenarioConfig, TrainingConfig, load_scenario
 from cybhand_drake.errors import ConfigError, CybhandError
 from cybhand_drake.scenarios import resolve_scenario, shipped_scenarios
@@ -29,6 +30,27 @@ EXIT_USAGE = 2
 EXIT_FAILED_RUN = 3
 #: Exit status of a command stopped by a signal: 128 + the signal's number (the shell's convention).
 EXIT_SIGNAL_BASE = 128
+
+DESCRIPTION = """\
+The CYBHAND neural multi-finger hand controller, simulated in Drake.
+
+A four-fingered hand grasps an object and moves it along a reference
+trajectory under a Cartesian computed-torque law, with the hand's inverse
+Jacobian computed analytically, by damped least squares or by a trained
+network. Run the closed loop, analyse its stability, sweep its parameters,
+train the network, calibrate the hand, or reproduce the paper's experiment;
+each command's --help gives its options."""
+
+EPILOG = """\
+examples:
+  cybhand simulate                                the paper's trajectory
+  cybhand simulate --scenario realistic --seed 3  a hand that is not its model
+  cybhand linearize --controller neural           the neural loop's stability
+  cybhand reproduce --out results                 the paper's experiment
+
+exit status: 0 done; 2 bad input (one line on stderr); 3 a run that dropped
+the object or failed numerically (its logs written); 128 + N stopped by
+signal N (130 for Ctrl-C)."""
 
 
 class _Interrupted(KeyboardInterrupt):
@@ -97,10 +119,13 @@ def _scenario(args) -> ScenarioConfig:
         base["checkpoint"] = args.checkpoint
     if getattr(args, "calibration", None) is not None:
         base["calibration"] = args.calibration
+    if args.scenario_seed is not None:
+        base["seed"] = args.scenario_seed
     overrides = {
         ("trajectory", "amplitude"): args.amplitude,
         ("trajectory", "period"): args.period,
         ("simulation", "duration"): args.duration,
+        ("simulation", "settle_s"): args.settle_s,
         ("grasp", "object"): args.object,
         ("plant", "time_step"): args.time_step,
         ("gains", "kp"): args.kp,
@@ -120,27 +145,24 @@ def _gains(text: str):
 
 def _simulate(args) -> int:
     from cybhand_drake.diagram import build_closed_loop
+    from cybhand_drake.progress import RunProgress
     from cybhand_drake.replay import attach_replay
-    from cybhand_drake.simulation import check_trajectory, simulate, write_results
+    from cybhand_drake.simulation import simulate, write_results
 
     config = _scenario(args)
     loop = build_closed_loop(config, build=False)
     replay = attach_replay(loop) if args.replay else None
     loop.build()
-    check_trajectory(loop, config.simulation.duration)
 
-    def progress(t, end):
-        if not args.quiet and int(t * 100) % 50 == 0:
-            print(f"\rsimulating {t:5.2f} / {end:.2f} s", end="", file=sys.stderr, flush=True)
+    progress = RunProgress("simulating", enabled=not args.quiet)
 
     def check(t, end):
         args.stop.check()
         progress(t, end)
 
     with args.stop.deferred():
-        result = simulate(loop, progress=check)
-        if not args.quiet:
-            print(file=sys.stderr)
+        with progress:
+            result = simulate(loop, progress=check)
         out = write_results(result, loop, args.out)
         if replay is not None:
             replay.write_html(out / "replay.html")
@@ -159,17 +181,18 @@ def _exit_status(args, result, kept: str) -> int:
 
 def _collect(args) -> int:
     from cybhand_drake.calibration import collect
+    from cybhand_drake.progress import RunProgress
 
     config = _scenario(args)
+    progress = RunProgress("collecting", enabled=not args.quiet)
 
-    def progress(t, end):
+    def check(t, end):
         args.stop.check()
-        if not args.quiet and int(t * 100) % 100 == 0:
-            print(f"collecting {t:6.2f} / {end:.2f} s", file=sys.stderr, flush=True)
+        progress(t, end)
 
-    with args.stop.deferred():
+    with args.stop.deferred(), progress:
         patterns = PatternConfig(max_translation=args.max_translation, max_rotation=args.max_rotation)
-        result = collect(config, args.duration, args.seed, args.out, progress=progress, patterns=patterns)
+        result = collect(config, args.duration, args.seed, args.out, progress=check, patterns=patterns)
     print(json.dumps({"status": result.status, "samples": len(result.logs), "out": str(args.out)}))
     return _exit_status(args, result, "what was collected")
 
@@ -338,10 +361,17 @@ def _sweep_report(args) -> int:
     return 0
 
 
+def _command(commands, name: str, summary: str) -> argparse.ArgumentParser:
+    """A subcommand whose one-line summary is both its entry in ``cybhand --help`` and its own help's description."""
+    return commands.add_parser(name, help=summary, description=summary)
+
+
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="cybhand", description=__doc__.splitlines()[0])
-    commands = parser.add_subparsers(dest="command", required=True)
-    sim = commands.add_parser("simulate", help="simulate the closed loop and write logs and metrics")
+    parser = argparse.ArgumentParser(prog="cybhand", description=DESCRIPTION, epilog=EPILOG,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action="version", version=f"cybhand {__version__}")
+    commands = parser.add_subparsers(dest="command", required=True, title="commands", metavar="COMMAND")
+    sim = _command(commands, "simulate", "simulate the closed loop and write logs and metrics")
     sim.add_argument("--scenario", help="a shipped scenario (cybhand scenarios) or a scenario file")
     sim.add_argument("--config", help="scenario YAML/JSON file (command-line options override it)")
     sim.add_argument("--controller", choices=CONTROLLERS, help="inverse-Jacobian mapper (default analytic)")
@@ -356,32 +386,65 @@ def _parser() -> argparse.ArgumentParser:
     )
     sim.add_argument("--period", type=float, help="sinusoid period [s] (default 5)")
     sim.add_argument("--duration", type=float, help="simulated time [s] (default 5)")
+    sim.add_argument("--settle", type=float, dest="settle_s",
+                     help="start-up time left out of the error figures [s] (default 0.5); shorter than --duration")
     sim.add_argument("--object", help="object: a name (sphere, box), an SDF path, or a value sphere:DIAMETER[:MASS] or box:X,Y,Z[:MASS] [m, kg]")
     sim.add_argument("--time-step", type=float, help="plant time step [s] (default 0.001)")
     sim.add_argument("--kp", type=_gains, help="Kp [1/s^2], one value or six comma-separated")
     sim.add_argument("--kd", type=_gains, help="Kd [1/s], one value or six comma-separated")
     sim.add_argument("--ki", type=_gains, help="Ki [1/s^3], one value or six comma-separated")
+    sim.add_argument("--seed", type=int, dest="scenario_seed",
+                     help="seed of the scenario's random draws: model errors, sensor noise (default: the scenario's)")
     sim.add_argument("--out", default="results/simulate", help="output folder (default results/simulate)")
     sim.add_argument("--quiet", action="store_true", help="no progress on stderr")
     sim.add_argument("--replay", action="store_true", help="also write replay.html, a 3-D replay that opens offline")
     sim.set_defaults(run=_simulate)
 
-    rep = commands.add_parser("reproduce", help="the paper's experiment end to end: patterns, training, runs, linearisation, report")
-    rep.add_argument("--out", default="results", help="output folder (default results)")
-    rep.add_argument("--seed", type=int, default=0, help="seed of every random draw (default 0)")
-    rep.add_argument("--quick", action="store_true", help="a smoke run of every step, not the experiment (also: CYBHAND_QUICK=1 in the environment)")
-    rep.add_argument("--workers", type=int, default=2, help="processes making patterns (default 2)")
-    rep.add_argument("--quiet", action="store_true", help="no progress on stderr")
-    rep.set_defaults(run=_reproduce)
+    scen = _command(commands, "scenarios", "list the shipped scenarios")
+    scen.set_defaults(run=_scenarios)
 
-    data = commands.add_parser("generate-data", help="make training patterns for the neural mapper")
+    lin = _command(commands, "linearize", "linearise the closed loop at rest and analyse its stability")
+    lin.add_argument("--scenario", help="a shipped scenario (cybhand scenarios) or a scenario file")
+    lin.add_argument("--config", help="scenario YAML/JSON file (command-line options override it)")
+    lin.add_argument("--controller", choices=CONTROLLERS, help="inverse-Jacobian mapper (default analytic)")
+    lin.add_argument("--checkpoint", help="network checkpoint of the neural controller (default: the shipped one)")
+    lin.add_argument("--object", help="object: a name (sphere, box), an SDF path, or a value sphere:DIAMETER[:MASS] or box:X,Y,Z[:MASS] [m, kg]")
+    lin.add_argument("--time-step", type=float, help="plant time step [s] (default 0.001)")
+    lin.add_argument("--kp", type=_gains, help="Kp [1/s^2], one value or six comma-separated")
+    lin.add_argument("--kd", type=_gains, help="Kd [1/s], one value or six comma-separated")
+    lin.add_argument("--ki", type=_gains, help="Ki [1/s^3], one value or six comma-separated")
+    lin.add_argument("--seed", type=int, dest="scenario_seed",
+                     help="seed of the scenario's random draws: the plant's model errors (default: the scenario's)")
+    lin.add_argument("--settle", type=float, default=0.3, help="settling time of the operating point [s] (default 0.3)")
+    lin.add_argument("--sweep-kp", type=_grid, help="Kp grid of a stability map, comma-separated [1/s^2]")
+    lin.add_argument("--sweep-kd", type=_grid, help="Kd grid of a stability map, comma-separated [1/s]")
+    lin.add_argument("--no-margins", action="store_true", help="skip the actuator margins")
+    lin.add_argument("--json", action="store_true", help="print the whole summary as JSON")
+    lin.add_argument("--out", help="folder for A, B, C, D (linear_model.npz), summary.json and the figures")
+    lin.set_defaults(run=_linearize, amplitude=None, period=None, duration=None, settle_s=None)
+
+    sweep = _command(commands, "sweep", "a study of many runs (grid, Monte Carlo) on Dask: table, figures, report")
+    sweep.add_argument("spec", nargs="?", help="a shipped study (cybhand sweep --list) or a study YAML file")
+    sweep.add_argument("--out", help="output folder: runs/ (one Parquet file per run), summary, figures, report.md")
+    sweep.add_argument("--workers", type=int, help="worker processes of the embedded cluster (default: one per core)")
+    sweep.add_argument("--scheduler", help="address of an existing Dask scheduler, e.g. tcp://host:8786")
+    sweep.add_argument("--keep-logs", action="store_true", help="also keep each run's folder (logs, metrics) in OUT/logs/")
+    sweep.add_argument("--list", action="store_true", help="list the shipped studies")
+    sweep.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    sweep.set_defaults(run=_sweep)
+
+    sweep_report = _command(commands, "sweep-report", "summary, figures and report.md of a study's folder")
+    sweep_report.add_argument("dir", help="the folder a cybhand sweep wrote")
+    sweep_report.set_defaults(run=_sweep_report)
+
+    data = _command(commands, "generate-data", "make training patterns for the neural mapper")
     _add_pattern_options(data)
     data.add_argument("--seed", type=int, default=0, help="seed of every random draw (default 0)")
     data.add_argument("--out", default="results/patterns.npz", help="pattern file (default results/patterns.npz)")
     data.add_argument("--quiet", action="store_true", help="no progress on stderr")
     data.set_defaults(run=_generate_data)
 
-    train = commands.add_parser("train", help="train the neural mapper (making its patterns unless --data is given)")
+    train = _command(commands, "train", "train the neural mapper (making its patterns unless --data is given)")
     train.add_argument("--preset", choices=("default", "paper"), default="default", help="network and learning rule")
     train.add_argument("--data", help="training pattern file (default: make them, with --seed)")
     train.add_argument("--test-data", help="held-out pattern file (default: make them, with --seed + 1)")
@@ -398,39 +461,7 @@ def _parser() -> argparse.ArgumentParser:
     _add_pattern_options(train)
     train.set_defaults(run=_train)
 
-    lin = commands.add_parser("linearize", help="linearise the closed loop at rest and analyse its stability")
-    lin.add_argument("--scenario", help="a shipped scenario (cybhand scenarios) or a scenario file")
-    lin.add_argument("--config", help="scenario YAML/JSON file (command-line options override it)")
-    lin.add_argument("--controller", choices=CONTROLLERS, help="inverse-Jacobian mapper (default analytic)")
-    lin.add_argument("--checkpoint", help="network checkpoint of the neural controller (default: the shipped one)")
-    lin.add_argument("--object", help="object: a name (sphere, box), an SDF path, or a value sphere:DIAMETER[:MASS] or box:X,Y,Z[:MASS] [m, kg]")
-    lin.add_argument("--time-step", type=float, help="plant time step [s] (default 0.001)")
-    lin.add_argument("--kp", type=_gains, help="Kp [1/s^2], one value or six comma-separated")
-    lin.add_argument("--kd", type=_gains, help="Kd [1/s], one value or six comma-separated")
-    lin.add_argument("--ki", type=_gains, help="Ki [1/s^3], one value or six comma-separated")
-    lin.add_argument("--settle", type=float, default=0.3, help="settling time of the operating point [s] (default 0.3)")
-    lin.add_argument("--sweep-kp", type=_grid, help="Kp grid of a stability map, comma-separated [1/s^2]")
-    lin.add_argument("--sweep-kd", type=_grid, help="Kd grid of a stability map, comma-separated [1/s]")
-    lin.add_argument("--no-margins", action="store_true", help="skip the actuator margins")
-    lin.add_argument("--json", action="store_true", help="print the whole summary as JSON")
-    lin.add_argument("--out", help="folder for A, B, C, D (linear_model.npz), summary.json and the figures")
-    lin.set_defaults(run=_linearize, amplitude=None, period=None, duration=None)
-
-    sweep = commands.add_parser("sweep", help="a study of many runs (grid, Monte Carlo) on Dask: table, figures, report")
-    sweep.add_argument("spec", nargs="?", help="a shipped study (cybhand sweep --list) or a study YAML file")
-    sweep.add_argument("--out", help="output folder: runs/ (one Parquet file per run), summary, figures, report.md")
-    sweep.add_argument("--workers", type=int, help="worker processes of the embedded cluster (default: one per core)")
-    sweep.add_argument("--scheduler", help="address of an existing Dask scheduler, e.g. tcp://host:8786")
-    sweep.add_argument("--keep-logs", action="store_true", help="also keep each run's folder (logs, metrics) in OUT/logs/")
-    sweep.add_argument("--list", action="store_true", help="list the shipped studies")
-    sweep.add_argument("--quiet", action="store_true", help="no progress on stderr")
-    sweep.set_defaults(run=_sweep)
-
-    sweep_report = commands.add_parser("sweep-report", help="summary, figures and report.md of a study's folder")
-    sweep_report.add_argument("dir", help="the folder a cybhand sweep wrote")
-    sweep_report.set_defaults(run=_sweep_report)
-
-    col = commands.add_parser("collect", help="run the hand through exploration motions and log what its sensors give")
+    col = _command(commands, "collect", "run the hand through exploration motions and log what its sensors give")
     col.add_argument("--scenario", help="a shipped scenario (cybhand scenarios) or a scenario file (its seed draws the hand)")
     col.add_argument("--config", help="scenario YAML/JSON file")
     col.add_argument("--duration", type=float, default=60.0, help="seconds of exploration (default 60)")
@@ -442,16 +473,21 @@ def _parser() -> argparse.ArgumentParser:
     col.add_argument("--out", required=True, help="folder for sensors.parquet, truth.parquet, truth.json, collect.json")
     col.add_argument("--quiet", action="store_true", help="no progress on stderr")
     col.set_defaults(run=_collect, controller=None, checkpoint=None, amplitude=None, period=None, object=None,
-                     time_step=None, kp=None, kd=None, ki=None)  # fmt: skip
+                     time_step=None, kp=None, kd=None, ki=None, scenario_seed=None, settle_s=None)  # fmt: skip
 
-    cal = commands.add_parser("calibrate", help="identify link lengths and encoder offsets from a collect folder")
+    cal = _command(commands, "calibrate", "identify link lengths and encoder offsets from a collect folder")
     cal.add_argument("dir", help="the folder cybhand collect wrote (its truth files are not read)")
     cal.add_argument("--out", help="calibration YAML (default DIR/calibration.yaml)")
     cal.add_argument("--seconds", type=float, help="use only the first SECONDS of the logs (default: all)")
     cal.set_defaults(run=_calibrate)
 
-    scen = commands.add_parser("scenarios", help="list the shipped scenarios")
-    scen.set_defaults(run=_scenarios)
+    rep = _command(commands, "reproduce", "the paper's experiment end to end: patterns, training, runs, linearisation, report")
+    rep.add_argument("--out", default="results", help="output folder (default results)")
+    rep.add_argument("--seed", type=int, default=0, help="seed of every random draw (default 0)")
+    rep.add_argument("--quick", action="store_true", help="a smoke run of every step, not the experiment (also: CYBHAND_QUICK=1 in the environment)")
+    rep.add_argument("--workers", type=int, default=2, help="processes making patterns (default 2)")
+    rep.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    rep.set_defaults(run=_reproduce)
     return parser
 
 

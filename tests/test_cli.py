@@ -1,6 +1,7 @@
 """The command line: files it writes, and one-line errors for bad input."""
 
 import json
+import re
 import subprocess
 import sys
 
@@ -8,7 +9,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from cybhand_drake.cli import EXIT_FAILED_RUN, EXIT_USAGE, main
+from cybhand_drake import __version__
+from cybhand_drake.cli import EXIT_FAILED_RUN, EXIT_USAGE, _parser, main
+from cybhand_drake.config import load_scenario
 from cybhand_drake.learning.network import load_checkpoint
 
 
@@ -21,6 +24,33 @@ def _fails(capsys, argv, *needles):
     for needle in needles:
         assert needle in err, err
     return err
+
+
+def _exits_cleanly(capsys, argv) -> str:
+    """Run the CLI on an option argparse answers itself (--help, --version): exit status 0, its stdout."""
+    with pytest.raises(SystemExit) as stop:
+        main(argv)
+    assert stop.value.code == 0
+    return capsys.readouterr().out
+
+
+def test_version_prints_the_package_version(capsys):
+    assert _exits_cleanly(capsys, ["--version"]) == f"cybhand {__version__}\n"
+
+
+def test_help_says_what_the_tool_is_lists_the_commands_and_gives_examples(capsys):
+    text = _exits_cleanly(capsys, ["--help"])
+    assert "The CYBHAND neural multi-finger hand controller, simulated in Drake." in text
+    assert "thin layer" not in text and "``" not in text
+    for example in ("cybhand simulate ", "cybhand simulate --scenario realistic", "cybhand reproduce --out results"):
+        assert f"\n  {example}" in text, example
+    assert "exit status: 0 done; 2 bad input" in text
+    subcommands = next(action for action in _parser()._actions if action.choices)
+    assert list(subcommands.choices) == ["simulate", "scenarios", "linearize", "sweep", "sweep-report", "generate-data",
+                                         "train", "collect", "calibrate", "reproduce"]  # fmt: skip
+    for name, command in subcommands.choices.items():
+        assert command.description and "\n" not in command.description, name
+        assert name in text
 
 
 @pytest.fixture
@@ -42,6 +72,7 @@ def malformed_sdf(tmp_path):
         (["--time-step", "0.1"], ["plant.time_step"]),
         (["--amplitude", "0", "0.05", "0", "0", "0", "0"], ["trajectory unreachable", "finger"]),
         (["--config", "/nonexistent/scenario.yaml"], ["config file not found"]),
+        (["--seed", "-1"], ["seed must be in [0, 4294967295], got -1"]),
     ],
 )
 def test_bad_input_is_one_line(capsys, tmp_path, extra, needles):
@@ -77,7 +108,7 @@ def test_simulate_writes_logs_config_and_metrics(tmp_path):
     """The installed console script, end to end, on a short run."""
     out = tmp_path / "run"
     proc = subprocess.run(
-        [sys.executable, "-m", "cybhand_drake.cli", "simulate", "--quiet", "--duration", "0.3", "--out", str(out)],
+        [sys.executable, "-m", "cybhand_drake.cli", "simulate", "--quiet", "--duration", "0.3", "--settle", "0.1", "--out", str(out)],
         capture_output=True,
         text=True,
         timeout=300,
@@ -103,29 +134,62 @@ def test_simulate_writes_logs_config_and_metrics(tmp_path):
     assert env["packages"]["drake"] and "seed" in env
 
 
+def test_a_run_no_longer_than_its_settle_time_is_refused_and_writes_nothing(capsys, tmp_path):
+    """Refused before it starts: the error is the one line on stderr, progress or not."""
+    out = tmp_path / "run"
+    err = _fails(capsys, ["simulate", "--duration", "0.2", "--out", str(out)])
+    assert err == ("cybhand: error: the run (0.2 s) is not longer than settle_s (0.5 s): no error figure could be computed; "
+                   "give a duration > settle_s (--duration) or a shorter simulation.settle_s (--settle)")
+    assert not out.exists()
+
+
+def test_seed_is_the_scenarios_and_recorded_with_the_run(tmp_path):
+    out = tmp_path / "run"
+    assert main(["simulate", "--quiet", "--seed", "5", "--duration", "0.2", "--settle", "0.1", "--out", str(out)]) == 0
+    assert load_scenario(out / "config.yaml").seed == 5
+    assert json.loads((out / "environment.json").read_text())["seed"] == 5
+
+
+def test_progress_in_a_log_file_is_whole_lines(tmp_path):
+    """stderr to a file, not a terminal: no carriage return, every line whole, the last one the run's end."""
+    log = tmp_path / "stderr.log"
+    argv = [sys.executable, "-m", "cybhand_drake.cli", "simulate", "--duration", "0.3", "--settle", "0.1", "--out", str(tmp_path / "run")]
+    with log.open("w") as stderr:
+        assert subprocess.run(argv, stdout=subprocess.DEVNULL, stderr=stderr, timeout=300).returncode == 0
+    text = log.read_text()
+    assert "\r" not in text and text.endswith("\n")
+    lines = text.splitlines()
+    assert all(re.fullmatch(r"simulating +\d\.\d\d / 0\.30 s", line) for line in lines), lines
+    assert 2 <= len(lines) <= 12 and lines[-1] == "simulating   0.30 / 0.30 s"
+
+
 def test_neural_controller_writes_the_same_metrics_as_the_analytic_one(tmp_path):
     keys = {}
     for controller in ("analytic", "neural"):
         out = tmp_path / controller
-        assert main(["simulate", "--quiet", "--controller", controller, "--duration", "0.2", "--out", str(out)]) == 0
+        assert main(["simulate", "--quiet", "--controller", controller, "--duration", "0.2", "--settle", "0.1", "--out", str(out)]) == 0
         keys[controller] = set(json.loads((out / "metrics.json").read_text()))
     assert keys["neural"] == keys["analytic"]
 
 
 @pytest.mark.parametrize(
-    "content, needles",
+    "name, content, message",
     [
-        (None, ["checkpoint not found"]),
-        (b"garbage, not a zip archive", ["not a readable network checkpoint"]),
+        ("network.npz", None, "network checkpoint not found: {}"),
+        ("notes.txt", b"weights: see the lab book\n", "{} is not a network checkpoint (not an npz archive)"),
+        ("empty.npz", b"", "{} is not a network checkpoint (not an npz archive)"),
+        ("noise.npz", bytes(range(256)) * 4, "{} is not a network checkpoint (not an npz archive)"),
+        ("cut.npz", b"PK\x03\x04 then nothing of a zip", "{} is not a readable network checkpoint (BadZipFile: File is not a zip file)"),
     ],
-    ids=["missing", "corrupted"],
+    ids=["missing", "text", "empty", "random_bytes", "cut_zip"],
 )
-def test_bad_checkpoint_is_one_line(capsys, tmp_path, content, needles):
-    path = tmp_path / "network.npz"
+def test_bad_checkpoint_is_one_line(capsys, tmp_path, name, content, message):
+    path = tmp_path / name
     if content is not None:
         path.write_bytes(content)
     argv = ["simulate", "--quiet", "--controller", "neural", "--checkpoint", str(path), "--out", str(tmp_path / "o")]
-    _fails(capsys, argv, str(path), *needles)
+    assert _fails(capsys, argv) == "cybhand: error: " + message.format(path)
+    assert not (tmp_path / "o").exists()
 
 
 def test_training_on_an_empty_or_missing_pattern_file_is_one_line(capsys, tmp_path):
