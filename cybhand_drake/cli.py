@@ -388,7 +388,7 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--duration", type=float, help="simulated time [s] (default 5)")
     sim.add_argument("--settle", type=float, dest="settle_s",
                      help="start-up time left out of the error figures [s] (default 0.5); shorter than --duration")
-    sim.add_argument("--object", help="object: a name (sphere, box), an SDF path, or a value sphere:DIAMETER[:MASS] or box:X,Y,Z[:MASS] [m, kg]")
+    sim.add_argument("--object", help="object: a name (sphere, box), an SDF path, or a value sphere:DIAMETER[:MASS] or box:X,Y,Z[:MASS] in m and kg")
     sim.add_argument("--time-step", type=float, help="plant time step [s] (default 0.001)")
     sim.add_argument("--kp", type=_gains, help="Kp [1/s^2], one value or six comma-separated")
     sim.add_argument("--kd", type=_gains, help="Kd [1/s], one value or six comma-separated")
@@ -408,7 +408,7 @@ def _parser() -> argparse.ArgumentParser:
     lin.add_argument("--config", help="scenario YAML/JSON file (command-line options override it)")
     lin.add_argument("--controller", choices=CONTROLLERS, help="inverse-Jacobian mapper (default analytic)")
     lin.add_argument("--checkpoint", help="network checkpoint of the neural controller (default: the shipped one)")
-    lin.add_argument("--object", help="object: a name (sphere, box), an SDF path, or a value sphere:DIAMETER[:MASS] or box:X,Y,Z[:MASS] [m, kg]")
+    lin.add_argument("--object", help="object: a name (sphere, box), an SDF path, or a value sphere:DIAMETER[:MASS] or box:X,Y,Z[:MASS] in m and kg")
     lin.add_argument("--time-step", type=float, help="plant time step [s] (default 0.001)")
     lin.add_argument("--kp", type=_gains, help="Kp [1/s^2], one value or six comma-separated")
     lin.add_argument("--kd", type=_gains, help="Kd [1/s], one value or six comma-separated")

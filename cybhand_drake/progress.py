@@ -9,6 +9,7 @@ tenth of the total and at the end.
 from __future__ import annotations
 
 import sys
+from typing import Any, Iterable, TextIO
 
 from tqdm import tqdm
 
@@ -47,12 +48,13 @@ class _LogBar(tqdm):
         super().close()
 
 
-def progress_bar(iterable=None, *, enabled: bool = True, file=None, **options) -> tqdm:
+def progress_bar(iterable: Iterable | None = None, *, enabled: bool = True, file: TextIO | None = None, **options: Any) -> tqdm:
     """A tqdm progress bar on ``file`` (default stderr): redrawn in place on a terminal, whole lines in a log.
 
     Args:
         iterable: what the bar iterates over, as tqdm's.
         enabled: False makes a bar that writes nothing.
+        file: where the bar is written (default stderr).
         options: tqdm's other options (total, desc, unit, bar_format, ...).
     """
     file = sys.stderr if file is None else file
