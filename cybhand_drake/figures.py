@@ -4,7 +4,7 @@ The first four are the analogue of Fig. 4 a–d of the CYBHAND paper:
 
 * :func:`joint_displacement_figure`: Fig. 4-a, ΔΘ_h, the 12 joint angles relative to the initial grasp;
 * :func:`object_error_figure`: Fig. 4-b, the object's Cartesian error and its rate;
-* :func:`joint_torque_figure`: Fig. 4-c, the joint torques τ;
+* :func:`joint_torque_figure`: Fig. 4-c, the joint torques τ commanded (and applied, where the actuation changes them);
 * :func:`object_velocity_figure`: Fig. 4-d, desired and actual object velocities.
 
 and then :func:`friction_cone_figure` (contact forces against their Coulomb cones),
@@ -115,18 +115,24 @@ def _fit_to_settled(ax, t: np.ndarray, series, settle_s: float) -> bool:
     return bool(np.nanmin(everything) < lo - pad or np.nanmax(everything) > hi + pad)
 
 
-def _per_finger_figure(logs: pd.DataFrame, prefix: str, unit: str, scale, ylabel: str, title: str) -> Figure:
-    """A 2×2 grid, one panel per finger, each with its three joints' ``prefix`` columns."""
+def _per_finger_figure(logs: pd.DataFrame, prefix: str, unit: str, series, ylabel: str, title: str) -> Figure:
+    """A 2×2 grid, one panel per finger, with lines for each of its three joints' ``prefix`` columns.
+
+    Args:
+        series: column name ↦ [(label suffix, values, line style)], the lines drawn
+            for that joint, in its colour, labelled "<joint><suffix>".
+    """
     t = _time(logs)
     columns = _finger_joint_columns(logs, prefix, unit)
     fig = Figure(figsize=(10, 6.5), dpi=DPI, layout="constrained")
     axes = fig.subplots(2, 2, sharex=True, sharey=True)
     for ax, finger, joints in zip(axes.flat, FINGER_NAMES, columns):
         for (label, column), color in zip(joints, JOINT_COLORS):
-            ax.plot(t, scale(logs[column].to_numpy(dtype=float)), color=color, label=label)
+            for suffix, values, style in series(column):
+                ax.plot(t, values, color=color, linestyle=style, label=f"{label}{suffix}")
         ax.set_title(finger.replace("_", " "))
         ax.grid(True, alpha=0.3)
-        ax.legend(loc="best", fontsize="small")
+        ax.legend(loc="best", fontsize="small", ncols=1 + (len(ax.get_lines()) > 3))
     for ax in axes[-1]:
         ax.set_xlabel("time [s]")
     for ax in axes[:, 0]:
@@ -140,21 +146,40 @@ def joint_displacement_figure(logs: pd.DataFrame) -> Figure:
 
     One panel per finger with its abduction, proximal and distal flexion joints [deg].
     """
-    return _per_finger_figure(
-        logs,
-        "q",
-        "[rad]",
-        lambda q: np.degrees(q - q[0]),
-        "ΔΘ [deg]",
-        "Joint displacements from the initial grasp (Fig. 4-a)",
-    )
+
+    def series(column):
+        q = _column(logs, column)
+        return [("", np.degrees(q - q[0]), "-")]
+
+    return _per_finger_figure(logs, "q", "[rad]", series, "ΔΘ [deg]", "Joint displacements from the initial grasp (Fig. 4-a)")
 
 
 def joint_torque_figure(logs: pd.DataFrame) -> Figure:
-    """Fig. 4-c: τ, the torque the controller commands at each joint [N·m], one panel per finger."""
-    return _per_finger_figure(
-        logs, "tau", "[N*m]", lambda tau: tau, "τ [N·m]", "Joint torques commanded by the controller (Fig. 4-c)"
+    """Fig. 4-c: τ, the torque the controller commands at each joint [N·m], one panel per finger.
+
+    Where the actuation (command hold, delay, motor lag, torque limit) makes the torque
+    the plant receives differ from the command anywhere in the run, each joint has two
+    lines: "<joint> commanded" (solid) and "<joint> applied" (dashed). In an ideal loop
+    the two columns are equal and each joint has one line, "<joint>".
+    """
+    applied = [column for joints in _finger_joint_columns(logs, "tau", "[N*m]") for _, column in joints]
+    commanded = {column: column.removesuffix(" [N*m]") + "_commanded [N*m]" for column in applied}
+    _require(logs, commanded.values())
+    command, torque = logs[list(commanded.values())].to_numpy(dtype=float), logs[applied].to_numpy(dtype=float)
+    differ = not np.array_equal(command, torque, equal_nan=True)
+
+    def series(column):
+        command = _column(logs, commanded[column])
+        if not differ:
+            return [("", command, "-")]
+        return [(" commanded", command, "-"), (" applied", _column(logs, column), "--")]
+
+    title = (
+        "Joint torques commanded by the controller (solid) and applied by the actuators (dashed) (Fig. 4-c)"
+        if differ
+        else "Joint torques commanded by the controller, applied as commanded (Fig. 4-c)"
     )
+    return _per_finger_figure(logs, "tau", "[N*m]", series, "τ [N·m]", title)
 
 
 def object_error_figure(logs: pd.DataFrame, settle_s: float = 0.0) -> Figure:

@@ -1,12 +1,17 @@
 """Figures: the plotted lines are the logged quantities, recomputed here from the raw columns."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 from pydrake.common.eigen_geometry import Quaternion
 from pydrake.math import RollPitchYaw, RotationMatrix
 
 from cybhand_drake import figures
+from cybhand_drake.config import SimulationConfig
+from cybhand_drake.diagram import build_closed_loop
 from cybhand_drake.errors import ResultsError
+from cybhand_drake.scenarios import resolve_scenario
 from cybhand_drake.simulation import CONTACT_THRESHOLD, compute_metrics, simulate
 
 DURATION = 0.6  # [s], long enough to pass a 0.2 s settle window
@@ -49,15 +54,47 @@ def test_joint_displacements_are_angles_relative_to_the_grasp_in_degrees(run):
     assert max(np.max(np.abs(line.get_ydata())) for ax in fig.axes for line in ax.get_lines()) > 0.1
 
 
-def test_joint_torques_are_the_commanded_torques(run):
+def test_joint_torques_of_an_ideal_loop_are_one_line_a_joint_commanded_and_applied_alike(run):
     logs, _ = run
     fig = figures.joint_torque_figure(logs)
     t = logs["t [s]"].to_numpy()
     for ax, finger in zip(fig.axes, FINGERS):
         lines = _lines(ax)
+        assert sorted(lines) == sorted(j.replace("_", " ") for j in JOINTS)
         for joint in JOINTS:
-            _assert_line(lines[joint.replace("_", " ")], t, logs[f"tau_{finger}_{joint} [N*m]"])
-    assert "[N·m]" in fig.axes[0].get_ylabel()
+            commanded = logs[f"tau_{finger}_{joint}_commanded [N*m]"]
+            np.testing.assert_array_equal(commanded, logs[f"tau_{finger}_{joint} [N*m]"])  # no actuation model
+            _assert_line(lines[joint.replace("_", " ")], t, commanded)
+    assert "[N·m]" in fig.axes[0].get_ylabel() and "applied as commanded" in fig.get_suptitle()
+
+
+@pytest.fixture(scope="module")
+def realistic_logs():
+    """Logs of 0.3 s of the realistic scenario: its 3 ms command hold, one period of delay and 50 Hz motors."""
+    config = dataclasses.replace(resolve_scenario("realistic"), simulation=SimulationConfig(duration=0.3, settle_s=0.1))
+    result = simulate(build_closed_loop(config))
+    assert result.status == "ok", result.message
+    return result.logs
+
+
+def test_joint_torques_are_the_commanded_torques_with_the_applied_ones_beside_them(realistic_logs):
+    logs = realistic_logs
+    fig = figures.joint_torque_figure(logs)
+    t = logs["t [s]"].to_numpy()
+    for ax, finger in zip(fig.axes, FINGERS):
+        lines = _lines(ax)
+        assert sorted(lines) == sorted(f"{j.replace('_', ' ')} {kind}" for j in JOINTS for kind in ("commanded", "applied"))
+        for joint in JOINTS:
+            commanded = logs[f"tau_{finger}_{joint}_commanded [N*m]"].to_numpy()
+            applied = logs[f"tau_{finger}_{joint} [N*m]"].to_numpy()
+            # The actuation stands between: the applied torque lags the command by a few mN·m
+            # (2.6–6.4 mN·m at most per joint in this run, against commands of up to 0.12 N·m).
+            assert np.abs(commanded - applied).max() > 1e-3
+            command_line, applied_line = lines[f"{joint.replace('_', ' ')} commanded"], lines[f"{joint.replace('_', ' ')} applied"]
+            _assert_line(command_line, t, commanded)
+            _assert_line(applied_line, t, applied)
+            assert (command_line.get_linestyle(), applied_line.get_linestyle()) == ("-", "--")
+    assert "commanded by the controller (solid)" in fig.get_suptitle() and "applied by the actuators (dashed)" in fig.get_suptitle()
 
 
 def test_object_error_lines_equal_errors_recomputed_from_the_pose_columns(run):
@@ -178,6 +215,7 @@ def test_save_figures_writes_readable_pngs(run, tmp_path):
     [
         (figures.joint_displacement_figure, "q_finger_2_distal_flexion [rad]", "'q_finger_2_<joint> [rad]' for finger_2, found 2"),
         (figures.joint_torque_figure, "tau_finger_4_abduction [N*m]", "'tau_finger_4_<joint> [N*m]' for finger_4, found 2"),
+        (figures.joint_torque_figure, "tau_finger_1_distal_flexion_commanded [N*m]", "'tau_finger_1_distal_flexion_commanded [N*m]'"),
         (lambda logs: figures.object_error_figure(logs), "v_WO_y_desired [m/s]", "'v_WO_y_desired [m/s]'"),
         (figures.object_velocity_figure, "w_WO_z [rad/s]", "'w_WO_z [rad/s]'"),
         (lambda logs: figures.friction_cone_figure(logs, 1.0), "f_finger_3_tangential [N]", "'f_finger_3_tangential [N]'"),
