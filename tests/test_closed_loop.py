@@ -12,18 +12,44 @@ from cybhand_drake.config import GainsConfig, GraspConfig, ScenarioConfig, Simul
 from cybhand_drake.diagram import build_closed_loop
 from cybhand_drake.simulation import simulate
 
-MM, DEG = 1e-3, np.pi / 180
+
+#: Tracking figures after start-up, (RMS position error [m], max position error [m], RMS
+#: orientation error [rad]), per case, as measured by these runs (Linux x86-64, the pinned
+#: constraints.txt). The simulation is deterministic: on one machine they are bit-reproducible;
+#: REL leaves room for another platform's floating point and still fails a 10 % regression.
+#: A deliberate change of the model or the controller re-measures them (print the metrics).
+#: The paper case's are the regression anchor that tests/test_realism.py pins to 1e-6.
+TRACKED = {
+    "paper": (2.161288e-07, 9.321351e-07, 5.591173e-07),
+    "x15mm-2s": (1.292475e-06, 2.608315e-06, 6.972064e-06),
+    "y15mm-10s": (2.166767e-07, 6.259046e-07, 3.098223e-07),
+    "z15mm-3s": (7.929853e-07, 2.214159e-06, 0.0),  # a translation along the grasp's axis turns it not at all
+    "roll0.1-2s": (2.387313e-08, 4.735925e-08, 8.232476e-06),
+    "pitch0.1-5s": (1.506464e-08, 4.390260e-08, 2.809443e-06),
+    "yaw0.1-4s": (1.504748e-08, 4.363841e-08, 3.392213e-06),
+    "all-axes-3s": (6.426748e-07, 1.724203e-06, 4.104412e-06),
+    "still": (9.965358e-09, 4.281176e-08, 0.0),
+    "dls": (3.687561e-07, 9.321351e-07, 6.952670e-07),
+    "box": (3.508722e-07, 8.923857e-07, 8.361439e-07),
+    "neural-paper": (2.156633e-07, 9.326383e-07, 5.629949e-07),
+    "neural-mixed-3.3s": (5.111375e-07, 1.408640e-06, 3.282478e-06),
+    "neural-z-pitch-7.1s": (2.349538e-07, 6.896105e-07, 1.182086e-06),
+    "neural-x-roll-yaw-2.4s": (4.834323e-07, 1.134996e-06, 4.632495e-06),
+}
+REL = 0.03
 
 
 def _run(duration, **sections):
     return simulate(build_closed_loop(ScenarioConfig(**sections)), duration=duration)
 
 
-def _assert_tracks(metrics, rms=0.1 * MM, peak=0.3 * MM, rms_angle=0.1 * DEG):
+def _assert_tracks(metrics, case):
+    """The run kept its grasp and tracked as measured: TRACKED[case] within REL."""
+    rms, peak, rms_angle = TRACKED[case]
     assert metrics["status"] == "ok"
-    assert metrics["rms_position_error_m"] <= rms
-    assert metrics["max_position_error_m"] <= peak
-    assert metrics["rms_orientation_error_rad"] <= rms_angle
+    assert metrics["rms_position_error_m"] == pytest.approx(rms, rel=REL)
+    assert metrics["max_position_error_m"] == pytest.approx(peak, rel=REL)
+    assert metrics["rms_orientation_error_rad"] == pytest.approx(rms_angle, rel=REL)
     assert metrics["min_active_contacts"] == 4
     assert metrics["max_friction_ratio"] <= 1.0
 
@@ -31,13 +57,15 @@ def _assert_tracks(metrics, rms=0.1 * MM, peak=0.3 * MM, rms_angle=0.1 * DEG):
 @pytest.mark.slow
 def test_paper_trajectory_is_tracked(loop):
     result = simulate(loop)
-    _assert_tracks(result.metrics)
+    _assert_tracks(result.metrics, "paper")
     logs = result.logs
-    # The object really travelled the paper's path: ±10 mm in y, ±5 mm in z.
+    # The object really travelled the paper's path, ±10 mm in y and ±5 mm in z (peaks at 1.25 s and
+    # 3.75 s, on the log's 5 ms grid), each peak within the run's largest error.
     y = logs["p_WO_y [m]"] - logs["p_WO_y [m]"].iloc[0]
     z = logs["p_WO_z [m]"] - logs["p_WO_z [m]"].iloc[0]
-    assert y.max() == pytest.approx(0.010, abs=0.1 * MM) and y.min() == pytest.approx(-0.010, abs=0.1 * MM)
-    assert z.max() == pytest.approx(0.005, abs=0.1 * MM) and z.min() == pytest.approx(-0.005, abs=0.1 * MM)
+    off = (1 + REL) * TRACKED["paper"][1]
+    assert y.max() == pytest.approx(0.010, abs=off) and y.min() == pytest.approx(-0.010, abs=off)
+    assert z.max() == pytest.approx(0.005, abs=off) and z.min() == pytest.approx(-0.005, abs=off)
     assert result.metrics["sim_time_s"] == pytest.approx(5.0, abs=0.01)
 
 
@@ -55,28 +83,30 @@ def test_paper_trajectory_is_tracked(loop):
     ],
     ids=["x15mm-2s", "y15mm-10s", "z15mm-3s", "roll0.1-2s", "pitch0.1-5s", "yaw0.1-4s", "all-axes-3s"],
 )
-def test_other_sinusoids_are_tracked(amplitude, period):
+def test_other_sinusoids_are_tracked(amplitude, period, request):
     result = _run(2.5, trajectory=TrajectoryConfig(amplitude=amplitude, period=period))
-    _assert_tracks(result.metrics)
+    _assert_tracks(result.metrics, request.node.callspec.id)
 
 
 @pytest.mark.slow
 def test_holding_still_does_not_drift():
     result = _run(5.0, trajectory=TrajectoryConfig(amplitude=(0,) * 6))
-    _assert_tracks(result.metrics)
+    _assert_tracks(result.metrics, "still")
     start = result.logs[["p_WO_x [m]", "p_WO_y [m]", "p_WO_z [m]"]].iloc[0].to_numpy()
     drift = np.linalg.norm(result.logs[["p_WO_x [m]", "p_WO_y [m]", "p_WO_z [m]"]].to_numpy() - start, axis=1)
-    assert drift.max() <= 0.05 * MM
+    # The most it moves is in the start-up's first step: 0.3027 µm at 5 ms, measured (after
+    # start-up its drift is the position error above, 43 nm at most).
+    assert drift.max() == pytest.approx(3.026838e-07, rel=REL)
 
 
 @pytest.mark.slow
 def test_damped_least_squares_controller_tracks():
-    _assert_tracks(_run(2.0, controller="dls").metrics)
+    _assert_tracks(_run(2.0, controller="dls").metrics, "dls")
 
 
 @pytest.mark.slow
 def test_box_is_tracked():
-    _assert_tracks(_run(2.0, grasp=GraspConfig(object="box")).metrics)
+    _assert_tracks(_run(2.0, grasp=GraspConfig(object="box")).metrics, "box")
 
 
 def test_unstable_gains_drop_the_object_and_keep_the_logs():
@@ -95,11 +125,11 @@ def test_too_weak_a_squeeze_drops_the_object():
 
 
 @pytest.mark.slow
-def test_neural_controller_tracks_the_paper_trajectory_as_well_as_the_analytic_one(loop):
-    analytic = simulate(loop).metrics
+def test_neural_controller_tracks_the_paper_trajectory_as_well_as_the_analytic_one():
     neural = _run(5.0, controller="neural").metrics
-    _assert_tracks(neural, rms=0.2 * MM)
-    assert neural["rms_position_error_m"] <= 2 * analytic["rms_position_error_m"]
+    _assert_tracks(neural, "neural-paper")
+    # Within 1 % of the analytic loop's anchor (0.2157 against 0.2161 µm measured).
+    assert neural["rms_position_error_m"] == pytest.approx(TRACKED["paper"][0], rel=0.01)
 
 
 @pytest.mark.slow
@@ -112,13 +142,14 @@ def test_neural_controller_tracks_the_paper_trajectory_as_well_as_the_analytic_o
     ],
     ids=["mixed-3.3s", "z-pitch-7.1s", "x-roll-yaw-2.4s"],
 )
-def test_neural_controller_tracks_untrained_sinusoids(amplitude, period):
+def test_neural_controller_tracks_untrained_sinusoids(amplitude, period, request):
     """Axes, amplitudes and periods no training trajectory had, inside the trained range."""
     trajectory = TrajectoryConfig(amplitude=amplitude, period=period)
     neural = _run(2.5, controller="neural", trajectory=trajectory).metrics
     analytic = _run(2.5, trajectory=trajectory).metrics
-    _assert_tracks(neural, rms=0.2 * MM)
-    assert neural["rms_position_error_m"] <= 2 * analytic["rms_position_error_m"]
+    _assert_tracks(neural, f"neural-{request.node.callspec.id}")
+    # As well as the exact inverse Jacobian, within 1 % (0.02–0.15 % apart measured).
+    assert neural["rms_position_error_m"] == pytest.approx(analytic["rms_position_error_m"], rel=0.01)
 
 
 def test_neural_controller_warns_outside_its_training_range():

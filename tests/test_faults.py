@@ -164,7 +164,8 @@ def test_camera_dropout_freezes_every_camera_output_and_the_grasp_holds():
     _held_then_free(times, values, slice(None))
     result = _simulated(config)
     assert result.status == "ok"
-    assert result.metrics["max_position_error_m"] < 1e-3  # 0.42 mm measured
+    # 16.56 µm measured (deterministic: bit-reproducible on one machine, 3 % for other platforms).
+    assert result.metrics["max_position_error_m"] == pytest.approx(1.656062e-05, rel=0.03)
 
 
 def test_encoder_dropout_freezes_the_measured_joint_angles_and_the_grasp_holds():
@@ -210,7 +211,8 @@ def test_a_limp_finger_gives_no_torque_and_three_fingers_hold_the_object():
     torque = logs[[c for c in logs.columns if c.startswith("tau_finger_2_") and "commanded" not in c]].to_numpy()
     assert np.all(torque[t >= START] == 0) and np.abs(torque[t < START]).max() > 1e-3
     assert result.status == "ok" and result.metrics["min_active_contacts"] == 3
-    assert result.metrics["max_position_error_m"] < 5e-6  # 1.1 µm measured
+    # 2.369 µm measured (deterministic: bit-reproducible on one machine, 3 % for other platforms).
+    assert result.metrics["max_position_error_m"] == pytest.approx(2.369016e-06, rel=0.03)
 
 
 def test_push_from_the_scenario_is_the_push_a_script_adds():
