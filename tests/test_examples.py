@@ -86,8 +86,9 @@ def test_own_trajectory_is_followed(tmp_path):
 def test_a_push_moves_the_object_along_the_force_and_the_loop_pulls_it_back(tmp_path):
     """0.3 N along +y from 0.6 s for 0.2 s, on the paper's case, 1.2 s in all."""
     stdout = _run("push_the_object.py", "--duration", "1.2", cwd=tmp_path)
-    without = re.search(r"^without the push: ok, max position error ([0-9.]+) µm, fewest fingertips in contact 4$", stdout, re.MULTILINE)
-    pushed = re.search(r"^with the push: ok, max position error ([0-9.]+) µm, fewest fingertips in contact 4$", stdout, re.MULTILINE)
+    line = r"^{}: ok, max position error ([0-9.]+) µm, fewest fingertips in contact 4$"
+    without = re.search(line.format("without the push"), stdout, re.MULTILINE)
+    pushed = re.search(line.format("with the push"), stdout, re.MULTILINE)
     assert without and pushed, stdout
     assert float(without.group(1)) == pytest.approx(0.9321351, rel=REL)  # the anchor: the largest error comes before 1 s
     peak = _number(stdout, "largest displacement along the force", "µm")
