@@ -4,7 +4,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test bench fuzz soak install clean
+.PHONY: run test test-fast bench fuzz soak install clean
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
@@ -21,6 +21,10 @@ run: $(STAMP)
 ## The tests on both cores, a test file per worker (its fixtures built once).
 test: $(STAMP)
 	$(BIN)/pytest -q -n 2 --dist loadfile
+
+## The tests that take under about 10 s each (those marked slow left out), for a quick run while developing.
+test-fast: $(STAMP)
+	$(BIN)/pytest -q -n 2 --dist loadfile -m "not slow"
 
 clean:
 	rm -rf $(VENV) results bench-results

@@ -6,6 +6,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 BENCHMARKS = Path(__file__).resolve().parent.parent / "benchmarks"
 
 #: Keys every bench.json holds (see benchmarks/bench.py).
@@ -21,6 +23,7 @@ REQUIRED = [
 ]  # fmt: skip
 
 
+@pytest.mark.slow
 def test_quick_benchmark_writes_positive_finite_figures(tmp_path):
     # A fresh clone compiles the kernels (numba) in the benchmark's first processes: 6 min
     # from a cold cache on a quiet 2-core machine, more on a busy one.

@@ -54,7 +54,6 @@ def _assert_tracks(metrics, case):
     assert metrics["max_friction_ratio"] <= 1.0
 
 
-@pytest.mark.slow
 def test_paper_trajectory_is_tracked(loop):
     result = simulate(loop)
     _assert_tracks(result.metrics, "paper")
@@ -69,7 +68,6 @@ def test_paper_trajectory_is_tracked(loop):
     assert result.metrics["sim_time_s"] == pytest.approx(5.0, abs=0.01)
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize(
     "amplitude, period",
     [
@@ -88,7 +86,6 @@ def test_other_sinusoids_are_tracked(amplitude, period, request):
     _assert_tracks(result.metrics, request.node.callspec.id)
 
 
-@pytest.mark.slow
 def test_holding_still_does_not_drift():
     result = _run(5.0, trajectory=TrajectoryConfig(amplitude=(0,) * 6))
     _assert_tracks(result.metrics, "still")
@@ -99,12 +96,10 @@ def test_holding_still_does_not_drift():
     assert drift.max() == pytest.approx(3.026838e-07, rel=REL)
 
 
-@pytest.mark.slow
 def test_damped_least_squares_controller_tracks():
     _assert_tracks(_run(2.0, controller="dls").metrics, "dls")
 
 
-@pytest.mark.slow
 def test_box_is_tracked():
     _assert_tracks(_run(2.0, grasp=GraspConfig(object="box")).metrics, "box")
 
@@ -124,7 +119,6 @@ def test_too_weak_a_squeeze_drops_the_object():
     assert result.status == "object_dropped"
 
 
-@pytest.mark.slow
 def test_neural_controller_tracks_the_paper_trajectory_as_well_as_the_analytic_one():
     neural = _run(5.0, controller="neural").metrics
     _assert_tracks(neural, "neural-paper")
@@ -132,7 +126,6 @@ def test_neural_controller_tracks_the_paper_trajectory_as_well_as_the_analytic_o
     assert neural["rms_position_error_m"] == pytest.approx(TRACKED["paper"][0], rel=0.01)
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize(
     "amplitude, period",
     [

@@ -106,7 +106,6 @@ def test_filter_settings_refused_where_they_cannot_hold():
     ScenarioConfig.from_dict({"sensing": FILTERED, "faults": [{"kind": "camera_dropout", "start": 1.0}]})
 
 
-@pytest.mark.slow
 def test_filter_is_consistent_and_identifies_the_load_in_the_realistic_loop():
     """The realistic hand (which believes the filter): NEES in its χ² band, the load found, the estimate within 0.25 mm."""
     base = load_scenario(scenario_path("realistic"))

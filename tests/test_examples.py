@@ -103,6 +103,7 @@ def test_a_push_moves_the_object_along_the_force_and_the_loop_pulls_it_back(tmp_
     assert "at t = 0.660 s" in stdout
 
 
+@pytest.mark.slow
 def test_linearised_paper_loop_is_stable_with_the_pid_integral_pole_dominant(tmp_path):
     """The slowest regulated mode is the PID's: a root of s³ + Kd s² + Kp s + Ki, per step e^{s dt}.
 

@@ -59,6 +59,7 @@ def _spec_file(tmp_path, spec, name="spec.yaml") -> Path:
     return path
 
 
+@pytest.mark.slow
 def test_a_tiny_sweep_writes_one_row_per_run_and_keeps_the_others_when_one_fails(tiny):
     study, out, outcome = tiny
     assert outcome["runs"] == outcome["ran"] == 4 and outcome["failed"] == 1 and outcome["already"] == 0
@@ -89,6 +90,7 @@ def test_a_tiny_sweep_writes_one_row_per_run_and_keeps_the_others_when_one_fails
     assert set(direct.columns) == set(table.columns) and len(direct) == 4
 
 
+@pytest.mark.slow
 def test_the_report_says_what_ran_and_draws_its_figures(tiny):
     _, out, _ = tiny
     report = (out / "report.md").read_text()
@@ -103,6 +105,7 @@ def test_the_report_says_what_ran_and_draws_its_figures(tiny):
         assert (out / "figures" / name).stat().st_size > 1000
 
 
+@pytest.mark.slow
 def test_a_rerun_runs_nothing(tiny, client):
     study, out, _ = tiny
     before = {p.name: p.stat().st_mtime_ns for p in (out / "runs").iterdir()}
@@ -111,6 +114,7 @@ def test_a_rerun_runs_nothing(tiny, client):
     assert {p.name: p.stat().st_mtime_ns for p in (out / "runs").iterdir()} == before
 
 
+@pytest.mark.slow
 def test_the_same_spec_and_seed_give_the_same_table(tiny, client, tmp_path):
     study, out, _ = tiny
     run_study(Study.from_spec(TINY, name="tiny"), tmp_path, client=client, progress=False)
@@ -121,12 +125,14 @@ def test_the_same_spec_and_seed_give_the_same_table(tiny, client, tmp_path):
     assert other.runs[0].values["trajectory.period"] != study.runs[0].values["trajectory.period"]
 
 
+@pytest.mark.slow
 def test_a_folder_of_another_spec_is_refused(tiny, client):
     _, out, _ = tiny
     with pytest.raises(ConfigError, match="holds results of another spec"):
         run_study(Study.from_spec(TINY | {"seed": 9}, name="tiny"), out, client=client, progress=False)
 
 
+@pytest.mark.slow
 def test_a_folder_of_the_same_spec_made_into_other_scenarios_is_refused(tiny, client, tmp_path):
     study, out, _ = tiny
     shutil.copytree(out, tmp_path / "copy")
@@ -136,6 +142,7 @@ def test_a_folder_of_the_same_spec_made_into_other_scenarios_is_refused(tiny, cl
         run_study(study, tmp_path / "copy", client=client, progress=False)
 
 
+@pytest.mark.slow
 def test_killed_halfway_then_resumed_every_run_is_there_exactly_once(tmp_path):
     spec = _spec_file(tmp_path, {"grid": {"trajectory.period": [2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0]}, "duration": 1.0})
     out = tmp_path / "out"
@@ -163,6 +170,7 @@ def test_killed_halfway_then_resumed_every_run_is_there_exactly_once(tmp_path):
     assert (out / "report.md").is_file()
 
 
+@pytest.mark.slow
 def test_ctrl_c_stops_the_sweep_with_status_130_and_keeps_what_it_did(tmp_path):
     spec = _spec_file(tmp_path, {"grid": {"trajectory.period": [2.0, 3.0, 4.0, 5.0, 6.0, 7.0]}, "duration": 1.0})
     out = tmp_path / "out"
@@ -263,6 +271,7 @@ def test_every_grasp_kept_draws_its_interval(runs):
     kept_rate_figure(rates)
 
 
+@pytest.mark.slow
 def test_sweep_report_rewrites_the_report_of_a_folder(tiny, capsys):
     _, out, _ = tiny
     (out / "report.md").unlink()
@@ -271,6 +280,7 @@ def test_sweep_report_rewrites_the_report_of_a_folder(tiny, capsys):
     assert yaml.safe_load((out / "study.yaml").read_text())["runs"] == 4
 
 
+@pytest.mark.slow
 def test_a_run_whose_worker_dies_is_tried_on_another_then_is_a_failed_row(client, tmp_path):
     study = Study.from_spec({"grid": {"simulation.duration": [0.3, 6.0]}}, name="killed")
     long_key = f"run-{study.runs[1].run_id}"
@@ -334,6 +344,7 @@ def test_the_ranking_puts_first_the_key_the_metric_follows():
     assert few["rho_metric"] == pytest.approx(1.0) and math.isnan(few["rho_metric_low95"])
 
 
+@pytest.mark.slow
 def test_a_run_s_warnings_are_in_its_row_and_the_report(client, tmp_path):
     spec = {"set": {"grasp.squeeze_force": 3.0, "simulation.settle_s": 0.1}, "controllers": ["neural"], "duration": 0.3}
     run_study(Study.from_spec(spec, name="warned"), tmp_path, client=client, progress=False)

@@ -79,6 +79,7 @@ def test_sampled_configurations_are_grasps_that_move_with_the_object(loop, small
         assert drift(0.1) <= 0.02 * drift(1.0) + 2e-9
 
 
+@pytest.mark.slow
 def test_patterns_are_reproducible_and_independent_of_the_worker_count(small_patterns):
     again = generate_patterns(SMALL, seed=5, progress=False, workers=2)
     for name, values in small_patterns.arrays.items():

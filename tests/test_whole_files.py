@@ -15,7 +15,6 @@ from cybhand_drake.atomic import is_partial
 from cybhand_drake.cli import EXIT_SIGNAL_BASE
 from cybhand_drake.config import load_scenario
 
-pytestmark = pytest.mark.slow
 
 #: The files of a run, each with a reader that fails on a cut-short file.
 READERS = {
@@ -41,6 +40,7 @@ def _wait_for(condition, timeout=120.0, poll=0.0005):
         time.sleep(poll)
 
 
+@pytest.mark.slow
 def test_a_run_killed_while_it_writes_leaves_only_whole_files(tmp_path):
     """SIGKILL at random moments of the writing (which takes some 0.1 s), five times."""
     rng = random.Random(os.environ.get("CYBHAND_KILL_SEED", 14))
