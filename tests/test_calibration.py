@@ -252,6 +252,7 @@ def test_a_network_from_a_known_hands_logs_maps_as_that_hand_and_names_its_logs(
         assert np.linalg.norm(N - true) < 0.2 * np.linalg.norm(true), np.linalg.norm(N - true) / np.linalg.norm(true)
 
 
+@pytest.mark.slow
 def test_the_forward_map_and_its_inverse_recover_a_known_linear_hand():
     """Δu = F ΔΘ with F known and ΔΘ in a 6-dimensional subspace B: the fit finds F, N = C Fᵀ(F C Fᵀ)⁻¹ inverts it inside B."""
     rng = np.random.default_rng(3)

@@ -73,6 +73,7 @@ def test_dropping_gains_exit_nonzero_and_keep_the_logs(capsys, tmp_path):
     assert 0 < logs["t [s]"].iloc[-1] < 2.0
 
 
+@pytest.mark.slow
 def test_simulate_writes_logs_config_and_metrics(tmp_path):
     """The installed console script, end to end, on a short run."""
     out = tmp_path / "run"
@@ -140,6 +141,7 @@ def test_training_on_an_empty_or_missing_pattern_file_is_one_line(capsys, tmp_pa
     _fails(capsys, ["generate-data", "--quiet", "--out", str(blocked / "patterns.npz")], "cannot write", str(blocked))
 
 
+@pytest.mark.slow
 def test_generate_data_and_train_write_their_files(capsys, tmp_path):
     data = tmp_path / "patterns.npz"
     argv = ["--quiet", "--trajectories", "2", "--configurations", "30", "--periods", "2", "2.5", "--workers", "1"]

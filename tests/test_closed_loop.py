@@ -119,6 +119,7 @@ def test_too_weak_a_squeeze_drops_the_object():
     assert result.status == "object_dropped"
 
 
+@pytest.mark.slow
 def test_neural_controller_tracks_the_paper_trajectory_as_well_as_the_analytic_one():
     neural = _run(5.0, controller="neural").metrics
     _assert_tracks(neural, "neural-paper")
@@ -126,6 +127,7 @@ def test_neural_controller_tracks_the_paper_trajectory_as_well_as_the_analytic_o
     assert neural["rms_position_error_m"] == pytest.approx(TRACKED["paper"][0], rel=0.01)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "amplitude, period",
     [

@@ -151,6 +151,7 @@ def test_a_non_equilibrium_operating_point_warns_and_still_linearises():
     assert np.all(np.isfinite(model.A))
 
 
+@pytest.mark.slow
 def test_cli_linearize_json_and_files(capsys, tmp_path):
     assert main(["linearize", "--json", "--no-margins", "--out", str(tmp_path),
                  "--sweep-kp", "10000", "--sweep-kd", "200,3000"]) == 0

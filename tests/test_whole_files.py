@@ -63,6 +63,7 @@ def test_a_run_killed_while_it_writes_leaves_only_whole_files(tmp_path):
     print(f"\n{cut_short} of 5 runs killed before all their files were written")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("signum, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)], ids=["SIGINT", "SIGTERM"])
 def test_a_signal_stops_a_run_which_writes_its_logs_with_status_interrupted(tmp_path, signum, code):
     out, stderr = tmp_path / "run", tmp_path / "stderr.txt"
