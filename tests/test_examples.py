@@ -118,7 +118,7 @@ def test_linearised_paper_loop_is_stable_with_the_pid_integral_pole_dominant(tmp
     gains = ScenarioConfig().gains
     roots = np.roots([1.0, gains.kd[0], gains.kp[0], gains.ki[0]])
     slowest = roots[np.argmax(roots.real)].real
-    radius = _number(stdout, "regulated spectral radius", "(")
+    radius = float(re.search(r"^regulated spectral radius: ([0-9.]+) \(", stdout, re.MULTILINE).group(1))
     assert radius == pytest.approx(np.exp(slowest * 1e-3), abs=1e-5)
     rates = [float(r) for r in re.findall(r"^  ([-+0-9.]+) 1/s", stdout, re.MULTILINE)]
     assert len(rates) == 3 and rates[0] == pytest.approx(slowest, rel=5e-3)
