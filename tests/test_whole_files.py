@@ -15,7 +15,6 @@ from cybhand_drake.atomic import is_partial
 from cybhand_drake.cli import EXIT_SIGNAL_BASE
 from cybhand_drake.config import load_scenario
 
-pytestmark = pytest.mark.slow
 
 #: The files of a run, each with a reader that fails on a cut-short file.
 READERS = {
@@ -41,6 +40,7 @@ def _wait_for(condition, timeout=120.0, poll=0.0005):
         time.sleep(poll)
 
 
+@pytest.mark.slow
 def test_a_run_killed_while_it_writes_leaves_only_whole_files(tmp_path):
     """SIGKILL at random moments of the writing (which takes some 0.1 s), five times."""
     rng = random.Random(os.environ.get("CYBHAND_KILL_SEED", 14))
@@ -63,6 +63,7 @@ def test_a_run_killed_while_it_writes_leaves_only_whole_files(tmp_path):
     print(f"\n{cut_short} of 5 runs killed before all their files were written")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("signum, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)], ids=["SIGINT", "SIGTERM"])
 def test_a_signal_stops_a_run_which_writes_its_logs_with_status_interrupted(tmp_path, signum, code):
     out, stderr = tmp_path / "run", tmp_path / "stderr.txt"
