@@ -33,9 +33,14 @@ REPRODUCE_FILES = ("config.json", "environment.json", "timings.json", "networks/
                    "linearization/*/summary.json")  # fmt: skip
 
 
-def _run(args: list[str]) -> None:
+def _run(args: list[str], findings: bool = False) -> None:
+    """Run a command; with ``findings``, exit status 1 is a check that failed (its results are written), not an error."""
     print("docs_data:", " ".join(str(a) for a in args), file=sys.stderr, flush=True)
-    subprocess.run([str(a) for a in args], check=True, cwd=ROOT)
+    status = subprocess.run([str(a) for a in args], cwd=ROOT).returncode
+    if status == 1 and findings:
+        print("docs_data: a check failed; its results are shown as they are", file=sys.stderr)
+    elif status != 0:
+        raise SystemExit(f"docs_data: {' '.join(str(a) for a in args)} failed with exit status {status}")
 
 
 def _copy(source: Path, target: Path) -> None:
@@ -51,13 +56,13 @@ def reproduce(work: Path, reuse: bool, samples: int) -> None:
             _copy(path, DATA / "reproduce" / path.relative_to(work))
 
 
-def _benchmark(script: str, json_name: str, *, out_flag: str = "--out"):
-    """A step that runs ``benchmarks/SCRIPT`` and copies its JSON."""
+def _benchmark(script: str, json_name: str, *, out_flag: str = "--out", findings: bool = False):
+    """A step that runs ``benchmarks/SCRIPT`` and copies its JSON (``findings``: see :func:`_run`)."""
 
     def step(work: Path, reuse: bool, samples: int) -> None:
         if not (reuse and (work / json_name).exists()):
             target = work if out_flag == "--out" else work / json_name
-            _run([sys.executable, HERE / script, out_flag, target])
+            _run([sys.executable, HERE / script, out_flag, target], findings)
         _copy(work / json_name, DATA / json_name)
 
     return step
@@ -95,7 +100,7 @@ STEPS = {
     "faults": _benchmark("faults.py", "faults.json"),
     "pose_sources": _benchmark("pose_sources.py", "pose_sources.json", out_flag="--json"),
     "realistic_gains": _benchmark("realistic_gains.py", "realistic_gains.json", out_flag="--json"),
-    "soak": _benchmark("soak.py", "soak.json"),
+    "soak": _benchmark("soak.py", "soak.json", findings=True),
     "bench": _benchmark("bench.py", "bench.json"),
     "workspace": _study("workspace"),
     "gains": _study("gains"),
