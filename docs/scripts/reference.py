@@ -360,47 +360,33 @@ def _first_comments(path: Path) -> str:
     return "\n".join(lines).strip()
 
 
+def _shipped(heading: str, intro: str, shipped: dict[str, str], path_of, key: str) -> str:
+    """A section listing shipped files: name, the file's ``key`` value, its description; then each file, collapsed."""
+    rows, files = [], []
+    for name, description in shipped.items():
+        path = path_of(name)
+        data = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
+        value = data.get(key) if isinstance(data, dict) else None
+        rows.append([code(name), code(value) if value else "", cell(description)])
+        files.append(_collapsed(f"{name}.yaml", path))
+    return "\n".join([f"## {heading}\n", intro, table(["name", key, "what"], rows), *files])
+
+
 def _shipped_scenarios() -> str:
     from cybhand_drake.scenarios import scenario_path, shipped_scenarios
 
-    rows, files = [], []
-    for name, description in shipped_scenarios().items():
-        path = scenario_path(name)
-        data = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
-        base = data.get("base") if isinstance(data, dict) else None
-        rows.append([code(name), code(base) if base else "", cell(description)])
-        files.append(_collapsed(f"{name}.yaml", path))
-    return "\n".join(
-        [
-            "## Shipped scenarios\n",
-            "`cybhand scenarios` lists them; `--scenario NAME` and a study's `scenario:` take the name,\n"
-            "`base: NAME` starts a file from one. The files are in `cybhand_drake/scenarios/`.\n",
-            table(["name", "base", "what"], rows),
-            *files,
-        ]
-    )
+    intro = ("`cybhand scenarios` lists them; `--scenario NAME` and a study's `scenario:` take the name,\n"
+             "`base: NAME` starts a file from one. The files are in `cybhand_drake/scenarios/`.\n")  # fmt: skip
+    return _shipped("Shipped scenarios", intro, shipped_scenarios(), scenario_path, "base")
 
 
 def _shipped_studies() -> str:
     from cybhand_drake.studies import shipped_studies
     from cybhand_drake.studies.spec import study_path
 
-    rows, files = [], []
-    for name, description in shipped_studies().items():
-        path = study_path(name)
-        data = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
-        scenario = data.get("scenario", "") if isinstance(data, dict) else ""
-        rows.append([code(name), code(scenario) if scenario else "", cell(description)])
-        files.append(_collapsed(f"{name}.yaml", path))
-    return "\n".join(
-        [
-            "## Shipped studies\n",
-            "`cybhand sweep --list` lists them, `cybhand sweep NAME --out DIR` runs one. The files are in\n"
-            "`cybhand_drake/studies/`.\n",
-            table(["name", "scenario", "what"], rows),
-            *files,
-        ]
-    )
+    intro = ("`cybhand sweep --list` lists them, `cybhand sweep NAME --out DIR` runs one. The files are in\n"
+             "`cybhand_drake/studies/`.\n")  # fmt: skip
+    return _shipped("Shipped studies", intro, shipped_studies(), study_path, "scenario")
 
 
 def _collapsed(title: str, path: Path) -> str:
