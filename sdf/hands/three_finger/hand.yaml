@@ -1,0 +1,15 @@
+# A three-finger hand of our own design, three joints per finger, at the scale of the Shadow DEX-EE (sdf/README.md)
+name: three_finger
+model: three_finger.sdf
+packages: {three_finger: .}
+palm:
+  link: palm
+  pose: {xyz: [0, 0, 0], rpy: [0, 0, 0]}
+fingers:
+  - {name: finger_1, tip: finger_1::distal}
+  - {name: finger_2, tip: finger_2::distal}
+  - {name: finger_3, tip: finger_3::distal}
+grasp:
+  object_position: [0, 0, 0.16]
+  contact_elevation: -0.35
+  joint_guess: [0, -1.0, 1.0]
