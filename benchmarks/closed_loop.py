@@ -24,18 +24,17 @@ from pathlib import Path
 import numpy as np
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
-from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, MatrixGain, Multiplexer, TrajectorySource
+from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, MatrixGain, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
 from common import spread
 from cybhand_drake.config import CONTROLLERS, ScenarioConfig
-from cybhand_drake.diagram import build_closed_loop
-from cybhand_drake.hand import FINGERS
+from cybhand_drake.diagram import build_closed_loop, joint_contact_torques
 from cybhand_drake.models import make_plant
-from cybhand_drake.kernels import TERMS_SIZE, TORQUE
+from cybhand_drake.kernels import term_layout
 from cybhand_drake.systems.contact_sensor import ContactLog
-from cybhand_drake.systems.controller import INTEGRAL_SIZE, add_controller
-from cybhand_drake.systems.mapper import JOINT_MOTION_SIZE
+from cybhand_drake.systems.controller import add_controller, integral_size
+from cybhand_drake.systems.mapper import joint_motion_size
 from cybhand_drake.systems.trajectory import REFERENCE, trajectory_source
 
 
@@ -97,14 +96,10 @@ def python_floor(config: ScenarioConfig, torque: np.ndarray):
     plant, _ = make_plant(config.plant, config.grasp.object, builder)
     nx = plant.num_multibody_states()
     source = builder.AddSystem(trajectory_source(loop.reference))
-    mapper = builder.AddSystem(_ConstantMapper(nx))
-    control = add_controller(builder, _ConstantController(nx, torque), config.plant.time_step)
+    mapper = builder.AddSystem(_ConstantMapper(nx, loop.hand.n))
+    control = add_controller(builder, _ConstantController(nx, loop.hand.F, torque), config.plant.time_step)
     controller = control.controller
     contacts = builder.AddSystem(ContactLog(loop.hand, config.simulation.log_period))
-    contact_torques = builder.AddSystem(Multiplexer([3] * len(FINGERS)))
-    for i, finger in enumerate(FINGERS):
-        port = plant.get_generalized_contact_forces_output_port(plant.GetModelInstanceByName(finger))
-        builder.Connect(port, contact_torques.get_input_port(i))
     B = plant.MakeActuationMatrix()[loop.hand.hand_v, :]
     to_actuation = builder.AddSystem(MatrixGain(B.T))
     state = plant.get_state_output_port()
@@ -113,7 +108,7 @@ def python_floor(config: ScenarioConfig, torque: np.ndarray):
     builder.Connect(source.GetOutputPort(REFERENCE), controller.GetInputPort("object_reference"))
     builder.Connect(mapper.get_output_port(0), controller.GetInputPort("joint_motion"))
     builder.Connect(plant.get_contact_results_output_port(), contacts.get_input_port())
-    builder.Connect(contact_torques.get_output_port(), control.contact_torques)
+    builder.Connect(joint_contact_torques(builder, plant, loop.hand), control.contact_torques)
     builder.Connect(control.torque, to_actuation.get_input_port())
     builder.Connect(to_actuation.get_output_port(), plant.get_actuation_input_port())
     for port in (state, source.GetOutputPort(REFERENCE), control.torque):
@@ -127,24 +122,27 @@ def python_floor(config: ScenarioConfig, torque: np.ndarray):
 
 
 class _ConstantMapper(LeafSystem):
-    def __init__(self, nx):
+    def __init__(self, nx, n):
         super().__init__()
+        self._size = joint_motion_size(n)
         self._state = self.DeclareVectorInputPort("plant_state", nx)
-        self.DeclareVectorOutputPort("joint_motion", JOINT_MOTION_SIZE, self._output, {self._state.ticket()})
+        self.DeclareVectorOutputPort("joint_motion", self._size, self._output, {self._state.ticket()})
 
     def _output(self, context, out):
         self._state.Eval(context)
-        out.SetFromVector(np.zeros(JOINT_MOTION_SIZE))
+        out.SetFromVector(np.zeros(self._size))
 
 
 class _ConstantController(LeafSystem):
-    def __init__(self, nx, torque):
+    def __init__(self, nx, fingers, torque):
         super().__init__()
-        sizes = (("plant_state", nx), ("object_reference", 18), ("joint_motion", JOINT_MOTION_SIZE), ("integral", INTEGRAL_SIZE))
+        layout = term_layout(fingers)
+        sizes = (("plant_state", nx), ("object_reference", 18), ("joint_motion", joint_motion_size(3 * fingers)),
+                 ("integral", integral_size(fingers)))  # fmt: skip
         self._inputs = [self.DeclareVectorInputPort(name, size) for name, size in sizes]
-        self._terms = np.zeros(TERMS_SIZE)
-        self._terms[TORQUE] = torque
-        self.DeclareVectorOutputPort("control_terms", TERMS_SIZE, self._output, {port.ticket() for port in self._inputs})
+        self._terms = np.zeros(layout.size)
+        self._terms[layout.torque] = torque
+        self.DeclareVectorOutputPort("control_terms", layout.size, self._output, {port.ticket() for port in self._inputs})
 
     def _output(self, context, out):
         for port in self._inputs:

@@ -81,7 +81,7 @@ def logged_states(duration: float) -> tuple[object, np.ndarray, np.ndarray]:
 def torch_twin(network: Network) -> TorchNetwork:
     """The network's layers in a float64 TorchNetwork (normalised units)."""
     hidden = [W.shape[0] for W, _ in network.layers[:-1]]
-    model = TorchNetwork(network.architecture, network.num_state_features, hidden).double()
+    model = TorchNetwork(network.architecture, network.num_state_features, hidden, network.joints).double()
     with torch.no_grad():
         for linear, (W, c) in zip(model.linears, network.layers):
             linear.weight.copy_(torch.from_numpy(W))

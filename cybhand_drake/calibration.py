@@ -51,8 +51,9 @@ from cybhand_drake.atomic import replacing, write_json, write_text
 from cybhand_drake.config import CAMERA_SOURCES, PatternConfig, ScenarioConfig, UncertaintyConfig, read_yaml
 from cybhand_drake.errors import ConfigError, GraspError, shown
 from cybhand_drake.grasp import Grasp, check_reachable
-from cybhand_drake.hand import FINGERS, HandModel
+from cybhand_drake.hand import HandModel
 from cybhand_drake.kernels import HandParameters
+from cybhand_drake.hands import DEFAULT_HAND
 from cybhand_drake.models import model_digest
 
 if TYPE_CHECKING:  # for the annotations only (imported where they are used, or they import this module)
@@ -232,7 +233,7 @@ def collect(
         "scenario": config.to_dict(), "exploration_seed": seed, "duration_s": float(duration),
         "exploration_range": {"max_translation_m": patterns.max_translation, "max_rotation_rad": patterns.max_rotation},
         "segments": reference.segments, "status": result.status, "message": result.message,
-        "model": model_digest(config.grasp.object), "environment": environment(),
+        "model": model_digest(config.grasp.object, config.grasp.hand), "environment": environment(),
     })  # fmt: skip
     return result
 
@@ -370,7 +371,7 @@ class Calibration:
         return write_text(path, "# Kinematic calibration of the hand (cybhand calibrate).\n" + yaml.safe_dump(data, sort_keys=False))
 
 
-def load_calibration(path, object_name: str | None = None) -> Calibration:
+def load_calibration(path, object_name: str | None = None, hand: str = DEFAULT_HAND) -> Calibration:
     """Read a calibration file and check it is for this hand (and ``object_name``'s object).
 
     Raises:
@@ -394,7 +395,7 @@ def load_calibration(path, object_name: str | None = None) -> Calibration:
     if not isinstance(data["object"], str) or not isinstance(data["model"], dict):
         raise ConfigError(f"calibration file {path}: object must be a name and model the SDF digests")
     name = data["object"] if object_name is None else object_name
-    if data["model"] != model_digest(name) or (object_name is not None and object_name != data["object"]):
+    if data["model"] != model_digest(name, hand) or (object_name is not None and object_name != data["object"]):
         raise ConfigError(f"calibration file {path} was made for another hand or object (its model digests differ from {name!r}'s)")
     return Calibration(**data)
 
@@ -404,11 +405,11 @@ def model_uncertainty(calibration: Calibration) -> UncertaintyConfig:
     return UncertaintyConfig(link_length_error=tuple(calibration.link_length_error))
 
 
-def encoder_zero(config: ScenarioConfig) -> np.ndarray:
-    """(12,) what the controller takes off the encoder readings [rad]: a calibration's offsets, else zero."""
+def encoder_zero(config: ScenarioConfig, joints: int) -> np.ndarray:
+    """(n,) what the controller takes off the encoder readings of a hand of n joints [rad]: a calibration's offsets, else zero."""
     if config.calibration is None:
-        return np.zeros(12)
-    return np.asarray(load_calibration(config.calibration, config.grasp.object).joint_offset)
+        return np.zeros(joints)
+    return np.asarray(load_calibration(config.calibration, config.grasp.object, config.grasp.hand).joint_offset)
 
 
 def calibrate(folder, seconds: float | None = None) -> Calibration:
@@ -433,7 +434,7 @@ def calibrate(folder, seconds: float | None = None) -> Calibration:
     if len(theta) < 50:
         raise ConfigError(f"{Path(folder) / SENSORS} holds {len(theta)} camera frames; a calibration needs at least 50")
     errors, offsets, error_sd, offset_sd, residuals, nominal = [], [], [], [], [], []
-    for i in range(len(FINGERS)):
+    for i in range(hand.F):
         angles = theta[:, 3 * i : 3 * i + 3]
 
         def residual(x, sigma, angles=angles, i=i):
@@ -460,7 +461,7 @@ def calibrate(folder, seconds: float | None = None) -> Calibration:
     return Calibration(
         link_length_error=tuple(float(v) for v in errors), link_length_sd=tuple(float(v) for v in error_sd),
         joint_offset=tuple(float(v) for v in offsets), joint_offset_sd=tuple(float(v) for v in offset_sd),
-        residual_rms_m=tuple(residuals), nominal_residual_rms_m=tuple(nominal), frames=len(theta), model=model_digest(config.grasp.object),
+        residual_rms_m=tuple(residuals), nominal_residual_rms_m=tuple(nominal), frames=len(theta), model=model_digest(config.grasp.object, config.grasp.hand),
         object=config.grasp.object, source=str(Path(folder).resolve()),
     )  # fmt: skip
 

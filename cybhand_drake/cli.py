@@ -127,6 +127,7 @@ def _scenario(args) -> ScenarioConfig:
         ("simulation", "duration"): args.duration,
         ("simulation", "settle_s"): args.settle_s,
         ("grasp", "object"): args.object,
+        ("grasp", "hand"): args.hand,
         ("plant", "time_step"): args.time_step,
         ("gains", "kp"): args.kp,
         ("gains", "kd"): args.kd,
@@ -136,6 +137,10 @@ def _scenario(args) -> ScenarioConfig:
         if value is not None:
             base[section][key] = list(value) if isinstance(value, list) else value
     return ScenarioConfig.from_dict(base)
+
+
+#: Help of every ``--hand`` option.
+HAND_HELP = "a shipped hand (cybhand hands) or a hand.yaml path (default: the scenario's, cybhand)"
 
 
 def _gains(text: str):
@@ -235,12 +240,17 @@ def _add_pattern_options(parser) -> None:
     group.add_argument("--workers", type=int, default=2, help="processes making patterns (default 2)")
 
 
+def _hand_scenario(args) -> ScenarioConfig | None:
+    """The default scenario on ``--hand``'s hand (None without ``--hand``)."""
+    return None if args.hand is None else ScenarioConfig.from_dict({"grasp": {"hand": args.hand}})
+
+
 def _generate_data(args) -> int:
     from cybhand_drake.learning.patterns import generate_patterns
 
     config = _pattern_config(args)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)  # fail before the work, not after it
-    patterns = generate_patterns(config, seed=args.seed, progress=not args.quiet, workers=args.workers)
+    patterns = generate_patterns(config, _hand_scenario(args), seed=args.seed, progress=not args.quiet, workers=args.workers)
     path = patterns.save(args.out)
     print(json.dumps({"patterns": len(patterns), "file": str(path), "rejected": patterns.metadata["rejected"]}))
     return 0
@@ -272,6 +282,7 @@ def _train(args) -> int:
         data=data,
         test_data=test_data,
         patterns=_pattern_config(args),
+        scenario=_hand_scenario(args),
         seed=args.seed,
         workers=args.workers,
         save_patterns=args.save_patterns,
@@ -388,6 +399,7 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--duration", type=float, help="simulated time [s] (default 5)")
     sim.add_argument("--settle", type=float, dest="settle_s",
                      help="start-up time left out of the error figures [s] (default 0.5); shorter than --duration")
+    sim.add_argument("--hand", help=HAND_HELP)
     sim.add_argument("--object", help="object: a name (sphere, box), an SDF path, or a value sphere:DIAMETER[:MASS] or box:X,Y,Z[:MASS] in m and kg")
     sim.add_argument("--time-step", type=float, help="plant time step [s] (default 0.001)")
     sim.add_argument("--kp", type=_gains, help="Kp [1/s^2], one value or six comma-separated")
@@ -403,11 +415,15 @@ def _parser() -> argparse.ArgumentParser:
     scen = _command(commands, "scenarios", "list the shipped scenarios")
     scen.set_defaults(run=_scenarios)
 
+    hands = _command(commands, "hands", "list the shipped hands")
+    hands.set_defaults(run=_hands)
+
     lin = _command(commands, "linearize", "linearise the closed loop at rest and analyse its stability")
     lin.add_argument("--scenario", help="a shipped scenario (cybhand scenarios) or a scenario file")
     lin.add_argument("--config", help="scenario YAML/JSON file (command-line options override it)")
     lin.add_argument("--controller", choices=CONTROLLERS, help="inverse-Jacobian mapper (default analytic)")
     lin.add_argument("--checkpoint", help="network checkpoint of the neural controller (default: the shipped one)")
+    lin.add_argument("--hand", help=HAND_HELP)
     lin.add_argument("--object", help="object: a name (sphere, box), an SDF path, or a value sphere:DIAMETER[:MASS] or box:X,Y,Z[:MASS] in m and kg")
     lin.add_argument("--time-step", type=float, help="plant time step [s] (default 0.001)")
     lin.add_argument("--kp", type=_gains, help="Kp [1/s^2], one value or six comma-separated")
@@ -439,6 +455,7 @@ def _parser() -> argparse.ArgumentParser:
 
     data = _command(commands, "generate-data", "make training patterns for the neural mapper")
     _add_pattern_options(data)
+    data.add_argument("--hand", help=HAND_HELP)
     data.add_argument("--seed", type=int, default=0, help="seed of every random draw (default 0)")
     data.add_argument("--out", default="results/patterns.npz", help="pattern file (default results/patterns.npz)")
     data.add_argument("--quiet", action="store_true", help="no progress on stderr")
@@ -450,6 +467,7 @@ def _parser() -> argparse.ArgumentParser:
     train.add_argument("--test-data", help="held-out pattern file (default: make them, with --seed + 1)")
     train.add_argument("--from-logs", metavar="DIR", help="learn from a cybhand collect folder's sensor logs, not from the model")
     train.add_argument("--seconds", type=float, help="with --from-logs: only the logs' first SECONDS (default: all)")
+    train.add_argument("--hand", help=HAND_HELP)
     train.add_argument("--features", choices=("joint", "eq14"), help="feature set (default joint)")
     train.add_argument("--epochs", type=int, help="maximum epochs")
     train.add_argument("--time-limit", type=float, help="training time budget [s]")
@@ -472,7 +490,7 @@ def _parser() -> argparse.ArgumentParser:
                      help=f"the motions' rotation range [rad] (default {PatternConfig.max_rotation})")  # fmt: skip
     col.add_argument("--out", required=True, help="folder for sensors.parquet, truth.parquet, truth.json, collect.json")
     col.add_argument("--quiet", action="store_true", help="no progress on stderr")
-    col.set_defaults(run=_collect, controller=None, checkpoint=None, amplitude=None, period=None, object=None,
+    col.set_defaults(run=_collect, controller=None, checkpoint=None, amplitude=None, period=None, object=None, hand=None,
                      time_step=None, kp=None, kd=None, ki=None, scenario_seed=None, settle_s=None)  # fmt: skip
 
     cal = _command(commands, "calibrate", "identify link lengths and encoder offsets from a collect folder")
@@ -494,6 +512,14 @@ def _parser() -> argparse.ArgumentParser:
 def _scenarios(args) -> int:
     for name, description in shipped_scenarios().items():
         print(f"{name:12s} {description}")
+    return 0
+
+
+def _hands(args) -> int:
+    from cybhand_drake.hands import hand_path, shipped_hands
+
+    for name, description in shipped_hands().items():
+        print(f"{name:14s} {description}  ({hand_path(name)})")
     return 0
 
 

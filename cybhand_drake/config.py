@@ -63,7 +63,7 @@ FAULT_SETTINGS = {
     "mass_change": ("scale",),
 }
 FAULT_KINDS = tuple(FAULT_SETTINGS)
-_SETTING_TEXT = {"finger": "finger (1–4)", "force": "force [fx, fy, fz] in N", "scale": "scale (mass after / before)"}
+_SETTING_TEXT = {"finger": "finger (1 to the hand's fingers)", "force": "force [fx, fy, fz] in N", "scale": "scale (mass after / before)"}
 
 
 #: Seeds are whole numbers in [0, SEED_LIMIT) (what every random generator used here takes).
@@ -163,33 +163,44 @@ class GraspConfig:
     """The grasp the hand starts in.
 
     Attributes:
+        hand: a shipped hand's name (``cybhand hands`` lists them) or the path of a hand
+            description, its ``hand.yaml`` or the folder holding it (:mod:`cybhand_drake.hands`).
         object: an object name (an SDF in ``sdf/objects/``), a path to an SDF file, or a
             value: ``sphere:DIAMETER[:MASS]`` or ``box:X,Y,Z[:MASS]`` [m, kg], made from the
             shipped object of that shape (its density when no mass is given).
-        object_position: p_WO, the object's centre of mass at rest in the world (palm) frame [m].
+        object_position: p_WO, the object's centre of mass at rest in the world frame [m];
+            None: the hand description's.
         contact_elevation: angle of each contact normal above the object's horizontal
             mid-plane [rad]; negative puts the fingertips below the equator, so that the
-            squeeze helps carry the weight.
+            squeeze helps carry the weight. None: the hand description's.
         squeeze_force: commanded internal (grasp) force per finger along its contact
             normal [N]; this is φ_cd of Eq. 11.
-        joint_guess: (abduction, proximal, distal) joint angles that seed the grasp
-            inverse kinematics of every finger [rad].
+        joint_guess: one finger's joint angles, palm to tip, that seed the grasp inverse
+            kinematics of every finger [rad]; None: the hand description's.
     """
 
+    hand: str = "cybhand"
     object: str = "sphere"
-    object_position: tuple[float, float, float] = (0.0, 0.0, 0.085)
-    contact_elevation: float = -0.35
+    object_position: tuple[float, float, float] | None = None
+    contact_elevation: float | None = None
     squeeze_force: float = 2.0
-    joint_guess: tuple[float, float, float] = (0.0, -0.4, 1.6)
+    joint_guess: tuple[float, ...] | None = None
 
     def __post_init__(self):
+        if not isinstance(self.hand, str) or not self.hand or "\0" in self.hand:
+            raise ConfigError(f"grasp.hand must be a hand name or a hand.yaml path, got {shown(self.hand)}")
         if not isinstance(self.object, str) or not self.object or "\0" in self.object:
             raise ConfigError(f"grasp.object must be an object name or an SDF path, got {shown(self.object)}")
-        object.__setattr__(self, "object_position", _finite("grasp.object_position", self.object_position, size=3))
-        object.__setattr__(self, "joint_guess", _finite("grasp.joint_guess", self.joint_guess, size=3))
-        _finite("grasp.contact_elevation", self.contact_elevation)
-        if abs(self.contact_elevation) >= math.pi / 2:
-            raise ConfigError("grasp.contact_elevation must lie strictly between -pi/2 and pi/2")
+        if self.object_position is not None:
+            object.__setattr__(self, "object_position", _finite("grasp.object_position", self.object_position, size=3))
+        if self.joint_guess is not None:
+            if not isinstance(self.joint_guess, (list, tuple)) or len(self.joint_guess) < 3:
+                raise ConfigError(f"grasp.joint_guess must be a list of a finger's joint angles, got {shown(self.joint_guess)}")
+            object.__setattr__(self, "joint_guess", _finite("grasp.joint_guess", self.joint_guess, size=len(self.joint_guess)))
+        if self.contact_elevation is not None:
+            _finite("grasp.contact_elevation", self.contact_elevation)
+            if abs(self.contact_elevation) >= math.pi / 2:
+                raise ConfigError("grasp.contact_elevation must lie strictly between -pi/2 and pi/2")
         _finite("grasp.squeeze_force", self.squeeze_force, positive=True)
 
 
@@ -445,7 +456,7 @@ class FaultConfig:
             object's mass jumps).
         start: when the fault begins [s].
         duration: how long it lasts [s]; None: for good.
-        finger: the finger, 1–4 (force_sensor_stuck, force_sensor_zero, finger_limp only).
+        finger: the finger, from 1 in the hand's order (force_sensor_stuck, force_sensor_zero, finger_limp only).
         force: f_W, the force on the object's centre of mass, in W [N] (push only).
         scale: simulated object mass after the jump / before it [-] (mass_change only);
             the rotational inertia scales with it.
@@ -471,7 +482,7 @@ class FaultConfig:
             if given and name not in needs:
                 raise ConfigError(f"{name} is not a setting of a {kind} fault (it takes {('start', 'duration') + needs})")
         if self.finger is not None:
-            _count(f"{kind} finger", self.finger, 1, 4)
+            _count(f"{kind} finger", self.finger, 1, 64)
         if self.force is not None:
             object.__setattr__(self, "force", _finite(f"{kind} force", self.force, size=3))
         if self.scale is not None:

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from pydrake.math import RollPitchYaw
 from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import ModelInstanceIndex
 from pydrake.geometry import SceneGraph
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem, OutputPort
 from pydrake.systems.primitives import LogVectorOutput, MatrixGain, Multiplexer, VectorLogSink, ZeroOrderHold
@@ -39,7 +40,8 @@ from cybhand_drake.config import ScenarioConfig
 from cybhand_drake.errors import ConfigError
 from cybhand_drake.estimation import LOGGED
 from cybhand_drake.grasp import Grasp, place_fingers, plan_grasp
-from cybhand_drake.hand import FINGERS, ContactGeometry, HandModel
+from cybhand_drake.hand import ContactGeometry, HandModel
+from cybhand_drake.hands import load_hand
 from cybhand_drake.models import draw_link_length_errors, make_model_plant, make_plant
 from cybhand_drake.systems.actuation import add_actuation, add_joint_friction
 from cybhand_drake.systems.sensing import add_force_noise, add_sensing, draw_joint_offsets, select_rows
@@ -59,6 +61,7 @@ __all__ = [
     "insert_system",
     "make_hand",
     "make_mapper",
+    "joint_contact_torques",
     "LOGGED_SIGNALS",
 ]
 
@@ -214,14 +217,36 @@ def make_hand(
     """
     change = None
     if config.calibration is not None:  # the model is the calibrated hand, whatever the simulated one is
-        change = model_uncertainty(load_calibration(config.calibration, config.grasp.object))
+        change = model_uncertainty(load_calibration(config.calibration, config.grasp.object, config.grasp.hand))
         plant = None
+    described = load_hand(config.grasp.hand)
     if plant is None:
-        plant, scene_graph = make_plant(config.plant, config.grasp.object, DiagramBuilder(), change)
-    geometry = ContactGeometry.from_scene(plant, scene_graph)
-    model_plant = make_model_plant(config.grasp.object, change)
+        plant, scene_graph = make_plant(config.plant, config.grasp.object, DiagramBuilder(), change, hand=described)
+    geometry = ContactGeometry.from_scene(plant, scene_graph, described)
+    model_plant = make_model_plant(config.grasp.object, change, described)
     hand = HandModel(model_plant, geometry)
     return hand, plan_grasp(hand, model_plant.CreateDefaultContext(), config.grasp)
+
+
+def joint_contact_torques(builder: DiagramBuilder, plant: MultibodyPlant, hand: HandModel):
+    """τ_c (n,), the joint torques the contacts cause, in the hand's joint order: an output port.
+
+    The plant gives them per model instance; the hand's instances are stacked, and
+    picked into the hand's order when that is not already theirs.
+    """
+    nv = plant.num_velocities()
+    instances = [ModelInstanceIndex(i) for i in range(plant.num_model_instances())]
+    instances = [m for m in instances if plant.num_velocities(m) > 0 and m != hand.object_body.model_instance()]
+    order = np.concatenate([plant.GetVelocitiesFromArray(m, np.arange(nv, dtype=float)) for m in instances]).astype(int)
+    stacked = builder.AddNamedSystem("joint_contact_torques", Multiplexer([plant.num_velocities(m) for m in instances]))
+    for i, m in enumerate(instances):
+        builder.Connect(plant.get_generalized_contact_forces_output_port(m), stacked.get_input_port(i))
+    if np.array_equal(order, hand.hand_v):
+        return stacked.get_output_port()
+    pick = builder.AddNamedSystem("joint_contact_torques_in_hand_order", MatrixGain(
+        (hand.hand_v[:, None] == order[None, :]).astype(float)))  # fmt: skip
+    builder.Connect(stacked.get_output_port(), pick.get_input_port())
+    return pick.get_output_port()
 
 
 def make_mapper(name: str, hand: HandModel, config: ScenarioConfig):
@@ -267,11 +292,15 @@ def build_closed_loop(
         ModelError, GraspError: the models cannot be loaded or the grasp is unreachable.
     """
     builder = DiagramBuilder()
-    plant, scene_graph = make_plant(config.plant, config.grasp.object, builder, config.uncertainty, config.seed)
+    described = load_hand(config.grasp.hand)
+    plant, scene_graph = make_plant(config.plant, config.grasp.object, builder, config.uncertainty, config.seed, described)
     perturbed = config.uncertainty.plant_differs or config.calibration is not None
     # The controller's model is the nominal SDF (or a calibration's), whatever the simulated plant is.
     hand, grasp = make_hand(config) if perturbed else make_hand(config, plant, scene_graph)
-    initial_q = place_fingers(plant, scene_graph, grasp) if perturbed else grasp.q
+    initial_q = place_fingers(plant, scene_graph, grasp, described) if perturbed else grasp.q
+    for fault in config.faults:
+        if fault.finger is not None and fault.finger > hand.F:
+            raise ConfigError(f"fault {fault.kind} names finger {fault.finger}; hand {described.name!r} has {hand.F} fingers")
 
     reference_from_config = reference is None
     if reference_from_config:
@@ -288,7 +317,7 @@ def build_closed_loop(
     B = plant.MakeActuationMatrix()[hand.hand_v, :]
     to_actuation = builder.AddNamedSystem("joint_torque_to_actuation", MatrixGain(B.T))
 
-    offsets = draw_joint_offsets(config.uncertainty, config.seed)
+    offsets = draw_joint_offsets(config.uncertainty, config.seed, hand.n)
     initial_states = {}
     measured, estimator = add_sensing(builder, config, plant, hand, grasp, offsets, initial_states, noise)
     builder.Connect(measured, mapper.GetInputPort("plant_state"))
@@ -296,12 +325,7 @@ def build_closed_loop(
     builder.Connect(source.GetOutputPort(REFERENCE), controller.GetInputPort("object_reference"))
     builder.Connect(mapper.GetOutputPort("joint_motion"), controller.GetInputPort("joint_motion"))
     builder.Connect(plant.get_contact_results_output_port(), sensor.GetInputPort("contact_results"))
-    # τ_c finger by finger (one model instance each, joints in the hand's order).
-    contact_torques = builder.AddNamedSystem("joint_contact_torques", Multiplexer([3] * len(FINGERS)))
-    for i, finger in enumerate(FINGERS):
-        port = plant.get_generalized_contact_forces_output_port(plant.GetModelInstanceByName(finger))
-        builder.Connect(port, contact_torques.get_input_port(i))
-    measured_contact = add_force_noise(builder, config, hand, grasp, contact_torques.get_output_port(), noise)
+    measured_contact = add_force_noise(builder, config, hand, grasp, joint_contact_torques(builder, plant, hand), noise)
     measured_contact = add_channel_faults(builder, config.faults, "measured", measured_contact)
     builder.Connect(measured_contact, control.contact_torques)
     if config.sensing.object_pose_source == "filter":
@@ -311,7 +335,7 @@ def build_closed_loop(
             builder.Connect(load, controller.GetInputPort("object_load"))
     commanded, applied = add_actuation(builder, config, control.torque)
     applied = add_channel_faults(builder, config.faults, "applied", applied)
-    active = finger_active_source(builder, config.faults)
+    active = finger_active_source(builder, config.faults, hand.F)
     if active is not None:
         builder.Connect(active, controller.GetInputPort("active_fingers"))
     add_sensor_dropouts(builder, config.faults)

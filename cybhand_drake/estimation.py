@@ -77,6 +77,7 @@ __all__ = [
     "LOGGED_SLICES",
     "MEMORY",
     "MEMORY_SIZE",
+    "FILTER_FINGERS",
     "NOISE",
     "filter_step",
     "fingertip_measurements",
@@ -89,6 +90,8 @@ __all__ = [
 
 #: Size of the error state (δθ, δp, δω, δv, δb_θ, δb_p).
 ERROR_SIZE = 18
+#: The fingers the filter is written for (its memory holds one pressing force per finger).
+FILTER_FINGERS = 4
 #: Layout of the filter's memory, the ObjectStateFilter's discrete state and output:
 #: name → slice. pose (7: w x y z, p_WO [m]), twist (6: ω_WO, v_WO), offset (6: b_θ
 #: [rad], b_p [m]), load (4: m [kg], m c_O [kg m]), the measured wrench on the object
@@ -98,7 +101,7 @@ ERROR_SIZE = 18
 #: ∫Σ r × φ dt [N s, N m s], its start velocity v_WO [m/s], its length [s]), the
 #: error covariance (18 × 18, row-major), the load covariance (4 × 4).
 _SIZES = (
-    ("pose", 7), ("twist", 6), ("offset", 6), ("load", 4), ("wrench", 6), ("normal_forces", 4), ("frame_time", 1), ("time", 1),
+    ("pose", 7), ("twist", 6), ("offset", 6), ("load", 4), ("wrench", 6), ("normal_forces", FILTER_FINGERS), ("frame_time", 1), ("time", 1),
     ("window", 10), ("covariance", ERROR_SIZE * ERROR_SIZE), ("load_covariance", 16),
 )  # fmt: skip
 _STARTS = np.cumsum([0] + [n for _, n in _SIZES])

@@ -27,7 +27,6 @@ from matplotlib.figure import Figure
 
 from cybhand_drake.atomic import replacing
 from cybhand_drake.errors import ResultsError
-from cybhand_drake.hand import FINGERS
 from cybhand_drake.simulation import rms, settled_errors
 
 __all__ = [
@@ -42,12 +41,11 @@ __all__ = [
     "save_figures",
 ]
 
-#: Finger names as they appear in the log columns ("finger_1", …), in FINGERS order.
-FINGER_NAMES = tuple(f.split("::")[-1] for f in FINGERS)
 AXES = "xyz"
 AXIS_COLORS = ("tab:red", "tab:green", "tab:blue")
-JOINT_COLORS = ("tab:purple", "tab:orange", "tab:cyan")
-FINGER_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red")
+#: Colours of a finger's joints, palm to tip, and of the fingers; line styles of the fingers (all cycled).
+JOINT_COLORS = ("tab:purple", "tab:orange", "tab:cyan", "tab:olive", "tab:brown")
+FINGER_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple")
 FINGER_STYLES = ("-", "--", ":", "-.")
 #: Scale factors from the logs' SI units to the plotted units.
 UM_PER_M = 1e6
@@ -70,18 +68,35 @@ def _column(logs: pd.DataFrame, name: str) -> np.ndarray:
     return logs[name].to_numpy(dtype=float)
 
 
+def finger_names(logs: pd.DataFrame) -> list[str]:
+    """The fingers' names, in the hand's order, from the logs' ``f_NAME_normal [N]`` columns.
+
+    Raises:
+        ResultsError: the logs have no such columns.
+    """
+    suffix = "_normal [N]"
+    names = [c[2 : -len(suffix)] for c in logs.columns if c.startswith("f_") and c.endswith(suffix)]
+    if not names:
+        raise ResultsError("the logs lack the fingertip force columns 'f_<finger>_normal [N]'; expected a table written by logs_frame")
+    return names
+
+
+def _cycled(values, i: int):
+    return values[i % len(values)]
+
+
 def _finger_joint_columns(logs: pd.DataFrame, prefix: str, unit: str) -> list[list[tuple[str, str]]]:
-    """Per finger, the (joint label, column) of its three joints, e.g. ("abduction", "q_finger_1_abduction [rad]")."""
+    """Per finger, the (joint label, column) of its joints, e.g. ("abduction", "q_finger_1_abduction [rad]")."""
     per_finger = []
-    for finger in FINGER_NAMES:
+    for finger in finger_names(logs):
         head = f"{prefix}_{finger}_"
         found = [
             (c[len(head) : -len(unit) - 1].replace("_", " "), c)
             for c in logs.columns
             if c.startswith(head) and c.endswith(f" {unit}") and not c.endswith((f"_measured {unit}", f"_commanded {unit}"))
         ]
-        if len(found) != 3:
-            raise ResultsError(f"the logs need 3 columns '{head}<joint> {unit}' for {finger}, found {len(found)}")
+        if len(found) < 3:
+            raise ResultsError(f"the logs need a column '{head}<joint> {unit}' per joint of {finger} (3 or more), found {len(found)}")
         per_finger.append(found)
     return per_finger
 
@@ -116,7 +131,7 @@ def _fit_to_settled(ax, t: np.ndarray, series, settle_s: float) -> bool:
 
 
 def _per_finger_figure(logs: pd.DataFrame, prefix: str, unit: str, series, ylabel: str, title: str) -> Figure:
-    """A 2×2 grid, one panel per finger, with lines for each of its three joints' ``prefix`` columns.
+    """A grid of two columns, one panel per finger, with lines for each of its joints' ``prefix`` columns.
 
     Args:
         series: column name ↦ [(label suffix, values, line style)], the lines drawn
@@ -124,10 +139,14 @@ def _per_finger_figure(logs: pd.DataFrame, prefix: str, unit: str, series, ylabe
     """
     t = _time(logs)
     columns = _finger_joint_columns(logs, prefix, unit)
-    fig = Figure(figsize=(10, 6.5), dpi=DPI, layout="constrained")
-    axes = fig.subplots(2, 2, sharex=True, sharey=True)
-    for ax, finger, joints in zip(axes.flat, FINGER_NAMES, columns):
-        for (label, column), color in zip(joints, JOINT_COLORS):
+    rows = (len(columns) + 1) // 2
+    fig = Figure(figsize=(10, 3.25 * rows), dpi=DPI, layout="constrained")
+    axes = fig.subplots(rows, 2, sharex=True, sharey=True, squeeze=False)
+    for ax in axes.flat[len(columns) :]:
+        ax.set_visible(False)
+    for ax, finger, joints in zip(axes.flat, finger_names(logs), columns):
+        for k, (label, column) in enumerate(joints):
+            color = _cycled(JOINT_COLORS, k)
             for suffix, values, style in series(column):
                 ax.plot(t, values, color=color, linestyle=style, label=f"{label}{suffix}")
         ax.set_title(finger.replace("_", " "))
@@ -271,12 +290,14 @@ def friction_cone_figure(logs: pd.DataFrame, mu: float) -> Figure:
         raise ResultsError(f"the friction coefficient mu must be positive, got {mu}")
     t = _time(logs)
     fig = Figure(figsize=(12, 7), dpi=DPI, layout="constrained")
-    grid = fig.add_gridspec(2, 4, height_ratios=(1.2, 1))
-    normal = [_column(logs, f"f_{f}_normal [N]") for f in FINGER_NAMES]
-    tangential = [_column(logs, f"f_{f}_tangential [N]") for f in FINGER_NAMES]
-    ratio = [_column(logs, f"friction_ratio_{f} [-]") for f in FINGER_NAMES]
+    fingers = finger_names(logs)
+    grid = fig.add_gridspec(2, len(fingers), height_ratios=(1.2, 1))
+    normal = [_column(logs, f"f_{f}_normal [N]") for f in fingers]
+    tangential = [_column(logs, f"f_{f}_tangential [N]") for f in fingers]
+    ratio = [_column(logs, f"friction_ratio_{f} [-]") for f in fingers]
     f_max = 1.15 * max(float(np.nanmax(n)) if len(n) else 0.0 for n in normal) or 1.0
-    for i, (finger, f_n, f_t, color) in enumerate(zip(FINGER_NAMES, normal, tangential, FINGER_COLORS)):
+    for i, (finger, f_n, f_t) in enumerate(zip(fingers, normal, tangential)):
+        color = _cycled(FINGER_COLORS, i)
         ax = fig.add_subplot(grid[0, i], sharey=fig.axes[0] if i else None)
         ax.fill_between([0, f_max], [0, mu * f_max], mu * f_max, color="0.9", label="outside cone")
         ax.plot([0, f_max], [0, mu * f_max], "k--", label=f"μ·f_n, μ = {mu:.2f}")
@@ -291,8 +312,8 @@ def friction_cone_figure(logs: pd.DataFrame, mu: float) -> Figure:
             ax.legend(loc="upper left", fontsize="small")
     ax = fig.add_subplot(grid[1, :])
     # Line styles tell apart fingers whose ratios coincide (symmetric grasps).
-    for finger, r, color, style in zip(FINGER_NAMES, ratio, FINGER_COLORS, FINGER_STYLES):
-        ax.plot(t, r, color=color, linestyle=style, label=finger.replace("_", " "))
+    for i, (finger, r) in enumerate(zip(fingers, ratio)):
+        ax.plot(t, r, color=_cycled(FINGER_COLORS, i), linestyle=_cycled(FINGER_STYLES, i), label=finger.replace("_", " "))
     ax.axhline(1.0, color="k", linewidth=2, alpha=0.6, label="cone boundary (slip)")
     ax.set_ylim(0, 1.1)
     ax.set_xlabel("time [s]")

@@ -1,8 +1,8 @@
 """Placing the grasp: fingertip targets on the object, finger inverse kinematics, reach checks.
 
 The grasp puts fingertip i on the object surface where the ray from the object's
-centre towards finger i's knuckle (azimuth of the knuckle, elevation from the
-config) leaves it, pressed in by the penetration that carries the commanded
+centre towards finger i's first joint (or at the azimuth the hand's description gives
+it; elevation from the config or the description) leaves it, pressed in by the penetration that carries the commanded
 squeeze at the pair's contact stiffness. Contacts are fixed in the object frame, so
 moving the object moves the targets rigidly with it.
 """
@@ -21,7 +21,8 @@ from pydrake.systems.framework import Context
 
 from cybhand_drake.config import GraspConfig
 from cybhand_drake.errors import GraspError
-from cybhand_drake.hand import FINGERS, HandModel
+from cybhand_drake.hand import HandModel, tip_spheres
+from cybhand_drake.hands import HandDescription, finger_chains
 
 __all__ = ["Grasp", "plan_grasp", "solve_fingers", "check_reachable", "place_fingers"]
 
@@ -35,8 +36,8 @@ class Grasp:
 
     Attributes:
         X_WO: object pose in the world.
-        p_OS: (4, 3) fingertip sphere centres in the object frame O [m].
-        q_hand: (12,) hand joint angles [rad].
+        p_OS: (F, 3) fingertip sphere centres in the object frame O [m].
+        q_hand: (n,) hand joint angles [rad].
         q: (nq,) full plant positions (hand, object quaternion, object position).
     """
 
@@ -52,7 +53,7 @@ def plan_grasp(hand: HandModel, context: Context, config: GraspConfig, rpy: tupl
     Args:
         hand: a float HandModel.
         context: a context of ``hand.plant`` (its positions are overwritten).
-        config: the grasp parameters.
+        config: the grasp parameters; those it leaves None are the hand description's.
         rpy: object roll, pitch, yaw at rest [rad].
 
     Raises:
@@ -60,19 +61,26 @@ def plan_grasp(hand: HandModel, context: Context, config: GraspConfig, rpy: tupl
     """
     plant = hand.plant
     geometry = hand.geometry
-    X_WO = RigidTransform(RollPitchYaw(rpy), np.asarray(config.object_position, float))
+    described = hand.description
+    position = described.object_position if config.object_position is None else config.object_position
+    el = described.contact_elevation if config.contact_elevation is None else config.contact_elevation
+    guess = np.array(described.joint_guess if config.joint_guess is None else [config.joint_guess] * hand.F)
+    if guess.shape != (hand.F, hand.J):
+        raise GraspError(f"grasp.joint_guess has {guess.shape[1]} angles; the fingers of hand {described.name!r} have {hand.J} joints")
+    X_WO = RigidTransform(RollPitchYaw(rpy), np.asarray(position, float))
     penetration = config.squeeze_force / geometry.stiffness
     p_OS = []
-    for joint_index in range(0, 12, 3):
-        knuckle = hand.joints[joint_index].child_body()
-        p_WK = plant.EvalBodyPoseInWorld(context, knuckle).translation()
-        azimuth = np.arctan2(p_WK[1] - X_WO.translation()[1], p_WK[0] - X_WO.translation()[0])
-        el = config.contact_elevation
+    for i, cols in enumerate(hand.finger_v):
+        if described.contact_azimuth is not None:
+            azimuth = described.contact_azimuth[i]
+        else:
+            p_WK = plant.EvalBodyPoseInWorld(context, hand.joints[cols[0]].child_body()).translation()
+            azimuth = np.arctan2(p_WK[1] - X_WO.translation()[1], p_WK[0] - X_WO.translation()[0])
         d_W = np.array([np.cos(azimuth) * np.cos(el), np.sin(azimuth) * np.cos(el), np.sin(el)])
         p_OC, n_O = geometry.surface_point_towards(X_WO.rotation().inverse().multiply(d_W))
         p_OS.append(p_OC + (geometry.tip_radius - penetration) * n_O)
     p_OS = np.array(p_OS)
-    q_hand = solve_fingers(hand, context, X_WO, p_OS, np.tile(config.joint_guess, 4))
+    q_hand = solve_fingers(hand, context, X_WO, p_OS, guess.ravel())
     return Grasp(X_WO=X_WO, p_OS=p_OS, q_hand=q_hand, q=full_positions(hand, q_hand, X_WO))
 
 
@@ -89,21 +97,21 @@ def solve_fingers(
     hand: HandModel, context: Context, X_WO: RigidTransform, p_OS: np.ndarray, q_guess: np.ndarray, tol: float = 1e-9,
     max_iter: int = 50,
 ) -> np.ndarray:
-    """Inverse kinematics of the four fingers: fingertip centres S_i at X_WO · p_OS_i.
+    """Inverse kinematics of the fingers: fingertip centres S_i at X_WO · p_OS_i.
 
-    Newton's method on each finger's 3×3 Jacobian (the fingers are independent).
+    Newton's method (least squares) on each finger's 3 × J Jacobian (the fingers are independent).
 
     Args:
         hand: a float HandModel.
         context: a context of ``hand.plant`` (its positions are overwritten).
         X_WO: object pose.
-        p_OS: (4, 3) target sphere centres in O [m].
-        q_guess: (12,) starting joint angles [rad].
+        p_OS: (F, 3) target sphere centres in O [m].
+        q_guess: (n,) starting joint angles [rad].
         tol: the largest distance left between a sphere centre and its target [m].
         max_iter: Newton steps per finger at most.
 
     Returns:
-        (12,) joint angles [rad].
+        (n,) joint angles [rad].
 
     Raises:
         GraspError: a finger does not converge, leaves its joint limits, or ends singular.
@@ -124,16 +132,16 @@ def solve_fingers(
             q[cols] += np.clip(step, -0.3, 0.3)
         else:
             raise GraspError(
-                f"{FINGERS[i]} cannot reach its contact at {np.round(target, 4).tolist()} m "
+                f"{hand.fingers[i]} cannot reach its contact at {np.round(target, 4).tolist()} m "
                 f"(residual {np.linalg.norm(err) * 1e3:.2f} mm)"
             )
         lo, hi = hand.joint_lower[cols], hand.joint_upper[cols]
         if np.any(q[cols] < lo) or np.any(q[cols] > hi):
-            bad = [hand.joint_names[c] for c in cols if not lo[c % 3] <= q[c] <= hi[c % 3]]
-            raise GraspError(f"{FINGERS[i]} needs {bad} beyond the joint limits to reach its contact")
+            bad = [hand.joint_names[c] for k, c in enumerate(cols) if not lo[k] <= q[c] <= hi[k]]
+            raise GraspError(f"{hand.fingers[i]} needs {bad} beyond the joint limits to reach its contact")
     positions[hand.hand_q] = q
     plant.SetPositions(context, positions)
-    for finger, sigma in zip(FINGERS, min_singular_values(hand, context)):
+    for finger, sigma in zip(hand.fingers, min_singular_values(hand, context)):
         if sigma < SINGULAR_SIGMA:
             raise GraspError(f"{finger} reaches its contact only in a singular posture (σ_min {sigma:.1e} m/rad)")
     return q
@@ -151,7 +159,7 @@ def check_reachable(hand: HandModel, context: Context, grasp: Grasp, poses: Iter
         times: matching times [s], for the message.
 
     Returns:
-        (len(poses), 4) smallest singular value of each finger Jacobian [m/rad].
+        (len(poses), F) smallest singular value of each finger Jacobian [m/rad].
 
     Raises:
         GraspError: naming the first time at which a finger cannot follow.
@@ -168,22 +176,22 @@ def check_reachable(hand: HandModel, context: Context, grasp: Grasp, poses: Iter
 
 
 def min_singular_values(hand: HandModel, context) -> np.ndarray:
-    """(4,) smallest singular value of each fingertip-centre Jacobian at ``context`` [m/rad]."""
+    """(F,) smallest singular value of each fingertip-centre Jacobian at ``context`` [m/rad]."""
     return np.linalg.svd(hand.finger_jacobians(context, _sphere_centres(hand)), compute_uv=False)[:, -1]
 
 
 def _sphere_centres(hand: HandModel) -> np.ndarray:
-    """(4, 3) fingertip sphere centres S_i in their distal-link frames [m]."""
+    """(F, 3) fingertip sphere centres S_i in their distal-link frames [m]."""
     return hand.geometry.p_TipS
 
 
-def place_fingers(plant: MultibodyPlant, scene_graph: SceneGraph, grasp: Grasp, tol: float = 1e-10,
-                  max_iter: int = 50) -> np.ndarray:
+def place_fingers(plant: MultibodyPlant, scene_graph: SceneGraph, grasp: Grasp, hand: HandDescription,
+                  tol: float = 1e-10, max_iter: int = 50) -> np.ndarray:
     """The simulated plant's positions (nq,) that put its own fingertip centres where the grasp wants them.
 
     A perturbed plant (other link lengths) starts from the grasp the controller planned
     on its nominal model, as a real hand closes on the object: the object at the
-    grasp's pose, and each finger of the simulated plant solved (Newton on its 3×3
+    grasp's pose, and each finger of the simulated plant solved (Newton on its 3 × J
     Jacobian) so that its sphere centre, wherever that sphere sits on its distal link,
     is at the planned centre X_WO · p_OS_i, with the planned squeeze's penetration.
 
@@ -191,32 +199,29 @@ def place_fingers(plant: MultibodyPlant, scene_graph: SceneGraph, grasp: Grasp, 
         plant: the simulated plant.
         scene_graph: its SceneGraph.
         grasp: the grasp planned on the nominal model.
+        hand: the description of the hand in the plant.
         tol: the largest distance left between a sphere centre and its target [m].
         max_iter: Newton steps per finger at most.
 
     Raises:
         GraspError: a finger of the simulated hand does not reach its contact.
     """
-    inspector = scene_graph.model_inspector()
+    p_TipS = [centre for _, centre, _ in tip_spheres(plant, scene_graph, hand)]
     context = plant.CreateDefaultContext()
     q = grasp.q.copy()
     plant.SetPositions(context, q)
     world = plant.world_frame()
-    for i, finger in enumerate(FINGERS):
-        instance = plant.GetModelInstanceByName(finger)
-        tip = plant.GetBodyByName("distal", instance)
-        (gid,) = plant.GetCollisionGeometriesForBody(tip)
-        p_TipS = inspector.GetPoseInFrame(gid).translation().reshape(3, 1)
-        joints = sorted((plant.get_joint(j) for j in plant.GetJointIndices(instance)), key=lambda j: j.position_start())
-        cols = [j.position_start() for j in joints if j.num_positions() == 1]
+    for i, (finger, chain) in enumerate(zip(hand.finger_names, finger_chains(plant, hand))):
+        tip = chain[-1].child_body()
+        cols = [j.position_start() for j in chain]
         target = grasp.X_WO.multiply(grasp.p_OS[i])
         for _ in range(max_iter):
             plant.SetPositions(context, q)
-            err = target - plant.CalcPointsPositions(context, tip.body_frame(), p_TipS, world)[:, 0]
+            err = target - plant.CalcPointsPositions(context, tip.body_frame(), p_TipS[i], world)[:, 0]
             if np.linalg.norm(err) < tol:
                 break
             J = plant.CalcJacobianTranslationalVelocity(
-                context, JacobianWrtVariable.kQDot, tip.body_frame(), p_TipS, world, world
+                context, JacobianWrtVariable.kQDot, tip.body_frame(), p_TipS[i], world, world
             )[:, cols]
             q[cols] += np.clip(np.linalg.lstsq(J, err, rcond=None)[0], -0.3, 0.3)
         else:

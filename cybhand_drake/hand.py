@@ -5,9 +5,14 @@ radius or mass is repeated in Python). ``ContactGeometry`` is read once from the
 simulated plant's SceneGraph; ``HandModel`` evaluates kinematics on any plant built
 from the same scene, in float or AutoDiffXd.
 
-Frames: W world (the palm frame: palm top face at z = 0, fingers along ±x, ±y);
-O the object's body frame, at its centre of mass; Tip_i the distal link of finger i;
-S_i the centre of its fingertip sphere; C_i the contact point.
+Which links are the palm and the fingertips is the hand's description
+(:mod:`cybhand_drake.hands`); F is its number of fingers, each of J revolute joints,
+and every stacked vector runs finger by finger in the description's order.
+
+Frames: W world (for the default hand the palm frame: palm top face at z = 0, fingers
+along ±x, ±y); O the object's body frame, at its centre of mass; Tip_i the distal link
+of finger i (the child link of its last joint); S_i the centre of its fingertip sphere;
+C_i the contact point.
 """
 
 from __future__ import annotations
@@ -23,15 +28,15 @@ from pydrake.systems.framework import Context
 
 from cybhand_drake.errors import ModelError
 from cybhand_drake.grasp_math import grasp_map, solve
+from cybhand_drake.hands import DEFAULT_HAND, HandDescription, finger_chains, load_hand
 from cybhand_drake.kernels import HandParameters
 from cybhand_drake.models import OBJECT_INSTANCE
 from cybhand_drake.systems._scalar import elements, sqrt
 
-__all__ = ["FINGERS", "ContactGeometry", "Contacts", "GraspKinematics", "HandModel", "quaternion_to_rotation"]
+__all__ = ["JOINTS_PER_FINGER", "ContactGeometry", "Contacts", "GraspKinematics", "HandModel", "quaternion_to_rotation", "tip_spheres"]
 
-#: Model-instance names of the four fingers, in the order used for every stacked vector.
-FINGERS = tuple(f"cybhand::finger_{i}" for i in range(1, 5))
-TIP_BODY = "distal"
+#: Revolute joints per finger that the controller's kernels take.
+JOINTS_PER_FINGER = 3
 
 
 @dataclass(frozen=True)
@@ -39,14 +44,16 @@ class ContactGeometry:
     """Contact-relevant geometry of the scene, read from the SDF via SceneGraph.
 
     Attributes:
+        hand: the hand's description.
         tip_radius: ρ, radius of every fingertip sphere [m].
-        p_TipS: (4, 3) centre of each finger's fingertip sphere in its distal-link frame [m].
+        p_TipS: (F, 3) centre of each finger's fingertip sphere in its distal-link frame [m].
         object_shape: "sphere" or "box".
         object_half_size: (3,) half extents of the object (for a sphere, its radius on each axis) [m].
         mu: Coulomb friction coefficient of a fingertip–object pair, combined as Drake does.
         stiffness: point-contact stiffness of a fingertip–object pair, in series [N/m].
     """
 
+    hand: HandDescription
     tip_radius: float
     p_TipS: np.ndarray
     object_shape: str
@@ -55,13 +62,18 @@ class ContactGeometry:
     stiffness: float
 
     @classmethod
-    def from_scene(cls, plant: MultibodyPlant, scene_graph) -> "ContactGeometry":
+    def from_scene(cls, plant: MultibodyPlant, scene_graph, hand: HandDescription | None = None) -> "ContactGeometry":
         """Read the fingertip spheres and the object's collision shape.
 
+        Args:
+            hand: the description of the hand in the plant (default: the default hand).
+
         Raises:
-            ModelError: the object has no single sphere or box collision geometry, or
-                the fingertips are not identical spheres.
+            ModelError: the hand's links do not form its fingers (:func:`~cybhand_drake.hands.finger_chains`),
+                a tip link has no single collision sphere, the fingertips are not
+                identical spheres, or the object has no single sphere or box collision geometry.
         """
+        hand = hand or load_hand(DEFAULT_HAND)
         inspector = scene_graph.model_inspector()
 
         def only_geometry(body, what):
@@ -70,17 +82,10 @@ class ContactGeometry:
                 raise ModelError(f"{what} must have exactly one collision geometry, found {len(ids)}")
             return ids[0]
 
-        tips = []
-        for finger in FINGERS:
-            body = plant.GetBodyByName(TIP_BODY, plant.GetModelInstanceByName(finger))
-            gid = only_geometry(body, f"fingertip of {finger}")
-            shape = inspector.GetShape(gid)
-            if not isinstance(shape, Sphere):
-                raise ModelError(f"fingertip of {finger} must be a sphere, got {type(shape).__name__}")
-            tips.append((shape.radius(), inspector.GetPoseInFrame(gid).translation(), gid))
+        tips = tip_spheres(plant, scene_graph, hand)
         radius, _, tip_gid = tips[0]
         if any(abs(r - radius) > 1e-12 for r, _, _ in tips):
-            raise ModelError("the four fingertip spheres must have one radius")
+            raise ModelError(f"the fingertip spheres of hand {hand.name!r} must have one radius")
 
         obj_body = object_body(plant)
         if np.linalg.norm(obj_body.default_spatial_inertia().get_com()) > 1e-9:
@@ -108,6 +113,7 @@ class ContactGeometry:
                 raise ModelError("fingertips and object need drake:point_contact_stiffness")
             k.append(props.GetProperty("material", "point_contact_stiffness"))
         return cls(
+            hand=hand,
             tip_radius=radius,
             p_TipS=np.array([p for _, p, _ in tips]),
             object_shape=kind,
@@ -153,9 +159,38 @@ def _clamp(x, lo, hi):
     return lo if x < lo else hi if x > hi else x
 
 
-def _prefixed_name(plant, joint) -> str:
-    finger = plant.GetModelInstanceName(joint.model_instance()).split("::")[-1]
+def _prefixed_name(finger: str, joint) -> str:
     return joint.name() if joint.name().startswith(finger) else f"{finger}_{joint.name()}"
+
+
+def tip_spheres(plant: MultibodyPlant, scene_graph, hand: HandDescription, chains=None) -> list[tuple]:
+    """(radius [m], centre S_i in the distal link (3,) [m], geometry id) of each finger's fingertip sphere.
+
+    The distal link is the child of the finger's last joint; a tip link welded below it
+    has its sphere's centre expressed in the distal link.
+
+    Raises:
+        ModelError: a tip link has no single collision geometry, or it is not a sphere.
+    """
+    inspector = scene_graph.model_inspector()
+    chains = chains if chains is not None else finger_chains(plant, hand)
+    context = plant.CreateDefaultContext()
+    tips = []
+    for finger, chain in zip(hand.fingers, chains):
+        prefix, _, link = finger.tip.rpartition("::")
+        body = plant.GetBodyByName(link, plant.GetModelInstanceByName(f"{hand.name}::{prefix}" if prefix else hand.name))
+        ids = plant.GetCollisionGeometriesForBody(body)
+        if len(ids) != 1:
+            raise ModelError(f"the tip link {finger.tip!r} of finger {finger.name!r} must have exactly one collision geometry, found {len(ids)}")
+        shape = inspector.GetShape(ids[0])
+        if not isinstance(shape, Sphere):
+            raise ModelError(f"the fingertip of finger {finger.name!r} must be a sphere, got {type(shape).__name__}")
+        p_TS = inspector.GetPoseInFrame(ids[0]).translation()
+        distal = chain[-1].child_body()
+        if body.index() != distal.index():  # a tip link welded below the distal link: S in the distal link
+            p_TS = plant.CalcRelativeTransform(context, distal.body_frame(), body.body_frame()).multiply(p_TS)
+        tips.append((shape.radius(), p_TS, ids[0]))
+    return tips
 
 
 def object_body(plant: MultibodyPlant):
@@ -182,7 +217,7 @@ def quaternion_to_rotation(q):
 
 @dataclass
 class Contacts:
-    """The four fingertip contacts at one configuration, all (4, 3), in W unless noted.
+    """The fingertip contacts at one configuration, all (F, 3), in W unless noted.
 
     Attributes:
         p_WC: contact points, on the object surface [m].
@@ -205,8 +240,8 @@ class GraspKinematics:
 
     Attributes:
         context: the model plant's context, holding that state.
-        contacts: the four fingertip contacts.
-        kappa: κ_i (4, 3, 3), the translational Jacobians of the points C_i in W [m/rad].
+        contacts: the fingertip contacts.
+        kappa: κ_i (F, 3, J), the translational Jacobians of the points C_i in W [m/rad].
     """
 
     context: object
@@ -226,19 +261,24 @@ class HandModel:
         self.plant = plant
         self.geometry = geometry
         self.world_frame = plant.world_frame()
-        self.tip_frames = [plant.GetBodyByName(TIP_BODY, plant.GetModelInstanceByName(f)).body_frame() for f in FINGERS]
+        #: the hand's description.
+        self.description = geometry.hand
+        chains = finger_chains(plant, self.description)
+        for finger, chain in zip(self.description.fingers, chains):
+            if len(chain) != JOINTS_PER_FINGER:
+                raise ModelError(f"finger {finger.name!r} has {len(chain)} joints; the controller takes fingers of {JOINTS_PER_FINGER} so far")
+        #: the fingers' names, in the order of every stacked vector.
+        self.fingers = self.description.finger_names
+        #: F, the number of fingers; J, the joints per finger; n = F J, the hand's joints.
+        self.F, self.J = len(chains), JOINTS_PER_FINGER
+        self.n = self.F * self.J
+        self.tip_frames = [chain[-1].child_body().body_frame() for chain in chains]
         self.tip_bodies = [f.body() for f in self.tip_frames]
-        self.joints = []
-        for finger in FINGERS:
-            joints = [plant.get_joint(j) for j in plant.GetJointIndices(plant.GetModelInstanceByName(finger))]
-            joints = sorted((j for j in joints if j.num_velocities() == 1), key=lambda j: j.velocity_start())
-            if len(joints) != 3:
-                raise ModelError(f"{finger} must have 3 revolute joints, found {len(joints)}")
-            self.joints.extend(joints)
-        #: (12,) velocity indices of the hand joints, finger by finger: (abduction, proximal, distal).
+        self.joints = [joint for chain in chains for joint in chain]
+        #: (n,) velocity indices of the hand joints, finger by finger, palm to tip.
         self.hand_v = np.array([j.velocity_start() for j in self.joints])
         self.hand_q = np.array([j.position_start() for j in self.joints])
-        self.finger_v = self.hand_v.reshape(4, 3)
+        self.finger_v = self.hand_v.reshape(self.F, self.J)
         body = object_body(plant)
         self.object_body = body
         self._pose_bodies = [body] + self.tip_bodies
@@ -250,8 +290,8 @@ class HandModel:
         self.object_linear_v = np.arange(vstart + 3, vstart + 6)
         self.nq = plant.num_positions()
         self.nv = plant.num_velocities()
-        expected = np.r_[np.arange(12), np.arange(12, 18)]
-        if not (np.array_equal(self.hand_v, expected[:12]) and vstart == 12 and start == 12):
+        n = self.n
+        if not (np.array_equal(self.hand_v, np.arange(n)) and np.array_equal(self.hand_q, np.arange(n)) and vstart == n and start == n):
             raise ModelError("unexpected state layout: hand joints must come before the object")
         inertia = body.default_spatial_inertia()
         #: object mass [kg] and rotational inertia about O in O [kg m²], from the SDF.
@@ -260,8 +300,8 @@ class HandModel:
         self.joint_lower = np.array([j.position_lower_limits()[0] for j in self.joints])
         self.joint_upper = np.array([j.position_upper_limits()[0] for j in self.joints])
         self.joint_damping = np.array([j.default_damping() for j in self.joints])
-        #: (12,) joint names, each prefixed by its finger: "finger_1_abduction", ….
-        self.joint_names = [_prefixed_name(plant, j) for j in self.joints]
+        #: (n,) joint names, each prefixed by its finger: "finger_1_abduction", ….
+        self.joint_names = [_prefixed_name(f, j) for f, chain in zip(self.fingers, chains) for j in chain]
         self.gravity = plant.gravity_field().gravity_vector()
         self._converted = {}
         self._context = plant.CreateDefaultContext()
@@ -319,25 +359,25 @@ class HandModel:
         """u̇ = (v_WO, ω_WO) (6,) that joint rates imply when no contact slips, at plant state x's configuration.
 
         Each contact's fingertip material point moves with the object, κ_i Θ̇_i =
-        v_WO + ω_WO × r_i; this is the least-squares solution over the four contacts,
+        v_WO + ω_WO × r_i; this is the least-squares solution over the contacts,
         u̇ = (G Gᵀ)⁻¹ G κ_h Θ̇ (any scalar type).
 
         Args:
             x: plant state (nq + nv,) (its positions are read).
-            rates: (12,) Θ̇_h [rad/s].
+            rates: (n,) Θ̇_h [rad/s].
 
         Returns:
             (6,) u̇ = (v_WO [m/s], ω_WO [rad/s]).
         """
         kinematics = self.kinematics(x)
         kappa = kinematics.kappa
-        v_C = np.concatenate([kappa[i] @ rates[3 * i : 3 * i + 3] for i in range(4)])
+        v_C = np.concatenate([kappa[i] @ rates[cols] for i, cols in enumerate(self.finger_v)])
         G = grasp_map(kinematics.contacts.r)
         return solve(G @ G.T, G @ v_C)
 
     def contacts(self, context, x) -> Contacts:
         """Contact points and normals for the configuration in ``context`` (state x)."""
-        # One array of the object's and the four distal links' poses: fewer small copies.
+        # One array of the object's and the distal links' poses: fewer small copies.
         poses = np.array([self.plant.EvalBodyPoseInWorld(context, body).GetAsMatrix4() for body in self._pose_bodies])
         R_WO, p_WO = poses[0, :3, :3], poses[0, :3, 3]
         R_WTip, p_WTip = poses[1:, :3, :3], poses[1:, :3, 3]
@@ -348,17 +388,17 @@ class HandModel:
         return Contacts(p_WC=p_WC, n_W=n_O @ R_WO.T, r=p_WC - p_WO, p_TipC=p_TipC, p_WS=p_WS)
 
     def finger_jacobians(self, context: Context, p_TipC: np.ndarray) -> np.ndarray:
-        """κ_i, the 3×3 translational Jacobians of the fingertip points C_i, in W.
+        """κ_i, the 3 × J translational Jacobians of the fingertip points C_i, in W.
 
-        Block i maps finger i's joint rates (abduction, proximal, distal) to the
+        Block i maps finger i's joint rates (palm to tip) to the
         velocity of its material point at C_i; κ_h is their block diagonal.
 
         Args:
             context: a context of ``plant`` at the configuration.
-            p_TipC: (4, 3) the points C_i in each fingertip's frame [m].
+            p_TipC: (F, 3) the points C_i in each fingertip's frame [m].
 
         Returns:
-            array of shape (4, 3, 3) [m/rad].
+            array of shape (F, 3, J) [m/rad].
         """
         blocks = []
         for frame, p, cols in zip(self.tip_frames, p_TipC, self.finger_v):
@@ -373,10 +413,10 @@ class HandModel:
 
         Args:
             context: a context of ``plant`` at the configuration and velocities.
-            p_TipC: (4, 3) the points C_i in each fingertip's frame [m].
+            p_TipC: (F, 3) the points C_i in each fingertip's frame [m].
 
         Returns:
-            array of shape (4, 3) [m/s²].
+            array of shape (F, 3) [m/s²].
         """
         return np.array(
             [

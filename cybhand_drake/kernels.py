@@ -37,6 +37,7 @@ finger i (knuckle, proximal, distal), F_ij / M_ij the joint frames on parent and
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -46,12 +47,9 @@ from cybhand_drake.errors import ModelError
 
 __all__ = [
     "HandParameters",
-    "TERMS",
-    "TERMS_SIZE",
-    "TERM_SLICES",
-    "TORQUE",
-    "INTEGRAL_BASE",
-    "INTEGRAL_GAIN",
+    "TermLayout",
+    "term_layout",
+    "terms",
     "contact_bias",
     "contact_forces",
     "eq11",
@@ -68,27 +66,29 @@ __all__ = [
     "rpy_to_angular",
 ]
 
-#: State layout the kernels read (checked by :class:`cybhand_drake.hand.HandModel`):
-#: q = (Θ_h (12), quaternion w x y z, p_WO), v = (Θ̇_h (12), ω_WO, v_WO).
-_QUAT, _POS, _NQ, _OMEGA, _VEL = 12, 16, 19, 12, 15
+#: State layout the kernels read (checked by :class:`cybhand_drake.hand.HandModel`), for a
+#: hand of n = 3F joints: q = (Θ_h (n), quaternion w x y z, p_WO), v = (Θ̇_h (n), ω_WO, v_WO).
+#: Every kernel takes F from the shape of its parameters (numba compiles one version for all F).
 
 
 @dataclass(frozen=True)
 class HandParameters:
     """Kinematic, inertial and contact parameters of hand and object, from a float plant.
 
+    F is the number of fingers, each of three revolute joints.
+
     Attributes:
-        X_PF: (4, 3, 4, 4) pose of each joint's parent frame F: in W for the first joint
+        X_PF: (F, 3, 4, 4) pose of each joint's parent frame F: in W for the first joint
             (the palm is welded to the world), in the previous link's frame after it [m].
-        axis: (4, 3, 3) joint axes, in F (= in M) [-].
-        X_MB: (4, 3, 4, 4) pose of each link's body frame in its joint's child frame M [m].
-        p_TipS: (4, 3) each finger's fingertip sphere centre in its distal-link frame [m].
+        axis: (F, 3, 3) joint axes, in F (= in M) [-].
+        X_MB: (F, 3, 4, 4) pose of each link's body frame in its joint's child frame M [m].
+        p_TipS: (F, 3) each finger's fingertip sphere centre in its distal-link frame [m].
         box: whether the object is a box (else a sphere).
         half_size: (3,) the object's half extents [m].
-        mass: (4, 3) link masses [kg].
-        com: (4, 3, 3) centres of mass in B [m].
-        inertia: (4, 3, 3, 3) rotational inertias about the centre of mass, in B [kg m²].
-        reflected_inertia: (4, 3) actuator rotor inertias reflected to the joints [kg m²].
+        mass: (F, 3) link masses [kg].
+        com: (F, 3, 3) centres of mass in B [m].
+        inertia: (F, 3, 3, 3) rotational inertias about the centre of mass, in B [kg m²].
+        reflected_inertia: (F, 3) actuator rotor inertias reflected to the joints [kg m²].
         gravity: (3,) gravity acceleration in W [m/s²].
         object_inertia: (10,) object mass [kg], then its rotational inertia about O in O,
             row-major [kg m²].
@@ -112,11 +112,12 @@ class HandParameters:
         """Read the parameters of a float :class:`~cybhand_drake.hand.HandModel`'s plant.
 
         Raises:
-            ModelError: the plant is not 12 hand joints and one free object, or a finger
+            ModelError: the plant is not the hand's 3F joints and one free object, or a finger
                 is not a serial chain from a link welded to the world to its distal link.
         """
-        if (hand.nq, hand.nv) != (_NQ, _NQ - 1):
-            raise ModelError(f"the kernels need 12 hand joints and one free object, got nq = {hand.nq}, nv = {hand.nv}")
+        F = hand.F
+        if (hand.nq, hand.nv) != (3 * F + 7, 3 * F + 6):
+            raise ModelError(f"the kernels need {3 * F} hand joints and one free object, got nq = {hand.nq}, nv = {hand.nv}")
         plant = hand.plant
         context = plant.CreateDefaultContext()
         welded = {int(b.index()) for b in plant.GetBodiesWeldedTo(plant.world_body())}
@@ -125,7 +126,7 @@ class HandParameters:
             actuator = plant.get_joint_actuator(index)
             reflected[int(actuator.joint().index())] = actuator.default_reflected_inertia()
         X_PF, axis, X_MB, mass, com, inertia, rotor = [], [], [], [], [], [], []
-        for finger, joints in enumerate(np.reshape(hand.joints, (4, 3))):
+        for finger, joints in enumerate(np.reshape(hand.joints, (F, 3))):
             parent = joints[0].parent_body()
             if int(parent.index()) not in welded:
                 raise ModelError(f"finger {finger + 1}'s first joint must hang from a link welded to the world")
@@ -150,16 +151,16 @@ class HandParameters:
 
         geometry = hand.geometry
         return cls(
-            X_PF=stack(X_PF, (4, 3, 4, 4)),
-            axis=stack(axis, (4, 3, 3)),
-            X_MB=stack(X_MB, (4, 3, 4, 4)),
-            p_TipS=stack(geometry.p_TipS, (4, 3)),
+            X_PF=stack(X_PF, (F, 3, 4, 4)),
+            axis=stack(axis, (F, 3, 3)),
+            X_MB=stack(X_MB, (F, 3, 4, 4)),
+            p_TipS=stack(geometry.p_TipS, (F, 3)),
             box=geometry.object_shape == "box",
             half_size=stack(geometry.object_half_size, (3,)),
-            mass=stack(mass, (4, 3)),
-            com=stack(com, (4, 3, 3)),
-            inertia=stack(inertia, (4, 3, 3, 3)),
-            reflected_inertia=stack(rotor, (4, 3)),
+            mass=stack(mass, (F, 3)),
+            com=stack(com, (F, 3, 3)),
+            inertia=stack(inertia, (F, 3, 3, 3)),
+            reflected_inertia=stack(rotor, (F, 3)),
             gravity=stack(hand.gravity, (3,)),
             object_inertia=stack(np.r_[hand.object_mass, np.ravel(hand.I_O)], (10,)),
         )
@@ -308,26 +309,27 @@ def quaternion_rotation(q, out):
 def finger_kinematics(
     q: np.ndarray, X_PF: np.ndarray, axis: np.ndarray, X_MB: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Forward kinematics of the four fingers.
+    """Forward kinematics of the F fingers.
 
     Args:
-        q: plant positions (the 12 hand joint angles first) [rad].
-        X_PF: (4, 3, 4, 4) joint parent frames (:class:`HandParameters`).
-        axis: (4, 3, 3) joint axes (:class:`HandParameters`).
-        X_MB: (4, 3, 4, 4) link body frames (:class:`HandParameters`).
+        q: plant positions (the 3F hand joint angles first) [rad].
+        X_PF: (F, 3, 4, 4) joint parent frames (:class:`HandParameters`).
+        axis: (F, 3, 3) joint axes (:class:`HandParameters`).
+        X_MB: (F, 3, 4, 4) link body frames (:class:`HandParameters`).
 
     Returns:
-        (R_WB (4, 3, 3, 3), p_WB (4, 3, 3) [m], a_W (4, 3, 3) joint axes in W,
-        o_W (4, 3, 3) joint origins in W [m]), link by link.
+        (R_WB (F, 3, 3, 3), p_WB (F, 3, 3) [m], a_W (F, 3, 3) joint axes in W,
+        o_W (F, 3, 3) joint origins in W [m]), link by link.
     """
-    R_WB = np.empty((4, 3, 3, 3))
-    p_WB = np.empty((4, 3, 3))
-    a_W = np.empty((4, 3, 3))
-    o_W = np.empty((4, 3, 3))
+    F = X_PF.shape[0]
+    R_WB = np.empty((F, 3, 3, 3))
+    p_WB = np.empty((F, 3, 3))
+    a_W = np.empty((F, 3, 3))
+    o_W = np.empty((F, 3, 3))
     R_WF = np.empty((3, 3))
     R_FM = np.empty((3, 3))
     R_WM = np.empty((3, 3))
-    for i in range(4):
+    for i in range(F):
         for j in range(3):
             X = X_PF[i, j]
             if j == 0:
@@ -369,22 +371,23 @@ def grasp_contacts(
         p_WB: link positions [m], from it.
         a_W: joint axes in W, from it.
         o_W: joint origins in W [m], from it.
-        p_TipS: (4, 3) each finger's sphere centre in its distal-link frame [m].
+        p_TipS: (F, 3) each finger's sphere centre in its distal-link frame [m].
         box: False for a spherical object (radius half_size[0]), True for a box.
         half_size: (3,) the object's half extents [m].
 
     Returns:
-        (p_WC, n_W, r (4, 3) contact points, outward normals and lever arms p_WC − p_WO,
-        κ (4, 3, 3) translational Jacobians of the fingertip material points at C_i [m/rad]).
+        (p_WC, n_W, r (F, 3) contact points, outward normals and lever arms p_WC − p_WO,
+        κ (F, 3, 3) translational Jacobians of the fingertip material points at C_i [m/rad]).
     """
+    F = p_TipS.shape[0]
     R_WO = np.empty((3, 3))
-    quaternion_rotation(q[_QUAT : _QUAT + 4], R_WO)
-    p_WO = _t(q[_POS : _POS + 3])
-    p_WC = np.empty((4, 3))
-    n_W = np.empty((4, 3))
-    r = np.empty((4, 3))
-    kappa = np.empty((4, 3, 3))
-    for i in range(4):
+    quaternion_rotation(q[3 * F : 3 * F + 4], R_WO)
+    p_WO = _t(q[3 * F + 4 : 3 * F + 7])
+    p_WC = np.empty((F, 3))
+    n_W = np.empty((F, 3))
+    r = np.empty((F, 3))
+    kappa = np.empty((F, 3, 3))
+    for i in range(F):
         p_WS = _add(_t(p_WB[i, 2]), _mv(R_WB[i, 2], p_TipS[i]))
         p_OS = _mtv(R_WO, _sub(p_WS, p_WO))
         if box:
@@ -418,16 +421,17 @@ def contact_bias(v: np.ndarray, a_W: np.ndarray, o_W: np.ndarray, p_WC: np.ndarr
     (ω_{j−1} × a_j) × (p_C − o_j) + a_j × (v_C − v_{o_j}).
 
     Args:
-        v: plant velocities (the 12 hand joint rates first) [rad/s].
-        a_W: (4, 3, 3) joint axes in W (:func:`finger_kinematics`).
-        o_W: (4, 3, 3) joint origins in W [m] (:func:`finger_kinematics`).
-        p_WC: (4, 3) contact points in W [m] (:func:`grasp_contacts`).
+        v: plant velocities (the 3F hand joint rates first) [rad/s].
+        a_W: (F, 3, 3) joint axes in W (:func:`finger_kinematics`).
+        o_W: (F, 3, 3) joint origins in W [m] (:func:`finger_kinematics`).
+        p_WC: (F, 3) contact points in W [m] (:func:`grasp_contacts`).
 
     Returns:
-        (4, 3) [m/s²] in W.
+        (F, 3) [m/s²] in W.
     """
-    out = np.empty((4, 3))
-    for i in range(4):
+    F = p_WC.shape[0]
+    out = np.empty((F, 3))
+    for i in range(F):
         p_C = _t(p_WC[i])
         s0 = _scale(_t(a_W[i, 0]), v[3 * i])  # a_j θ̇_j: joint j's share of the angular velocity
         s1 = _scale(_t(a_W[i, 1]), v[3 * i + 1])
@@ -456,23 +460,24 @@ def joint_motion(
 
     Args:
         v: plant velocities (ω_WO read from them) [rad/s].
-        kappa: (4, 3, 3) finger Jacobians κ_i [m/rad], from :func:`grasp_contacts`.
-        r: (4, 3) contact lever arms [m], from :func:`grasp_contacts`.
-        bias: (4, 3) κ̇_i Θ̇_i [m/s²], from :func:`contact_bias`.
+        kappa: (F, 3, 3) finger Jacobians κ_i [m/rad], from :func:`grasp_contacts`.
+        r: (F, 3) contact lever arms [m], from :func:`grasp_contacts`.
+        bias: (F, 3) κ̇_i Θ̇_i [m/s²], from :func:`contact_bias`.
         threshold: ε [m/rad].
         max_damping: λ_max [m/rad], 0 for the exact inverse.
 
     Returns:
-        (N (12, 6), b (12,)).
+        (N (3F, 6), b (3F,)).
     """
-    omega = _t(v[_OMEGA : _OMEGA + 3])
+    F = kappa.shape[0]
+    omega = _t(v[3 * F : 3 * F + 3])
     w2 = _dot(omega, omega)
-    N = np.empty((12, 6))
-    b = np.empty(12)
+    N = np.empty((3 * F, 6))
+    b = np.empty(3 * F)
     rhs = np.zeros((3, 7))
     for k in range(3):
         rhs[k, k] = 1.0
-    for i in range(4):
+    for i in range(F):
         x, y, z = r[i, 0], r[i, 1], r[i, 2]
         # [G_iᵀ | ω × (ω × r_i) − κ̇_i Θ̇_i] = [I | −[r_i]× | …]
         rhs[0, 4], rhs[0, 5] = z, -y
@@ -495,14 +500,15 @@ def joint_motion(
 
 @njit(cache=True, error_model="numpy")
 def mapper_motion(x, X_PF, axis, X_MB, p_TipS, box, half_size, threshold, max_damping):
-    """The analytic mapper's outputs at plant state x in one call: (N row-major (72,), b (12,)) stacked, (84,)."""
-    q, v = x[:_NQ], x[_NQ:]
+    """The analytic mapper's outputs at plant state x in one call: (N row-major (18F,), b (3F,)) stacked, (21F,)."""
+    n = 3 * p_TipS.shape[0]
+    q, v = x[: n + 7], x[n + 7 :]
     R_WB, p_WB, a_W, o_W = finger_kinematics(q, X_PF, axis, X_MB)
     p_WC, _, r, kappa = grasp_contacts(q, R_WB, p_WB, a_W, o_W, p_TipS, box, half_size)
     N, b = joint_motion(v, kappa, r, contact_bias(v, a_W, o_W, p_WC), threshold, max_damping)
-    out = np.empty(84)
-    out[:72] = N.ravel()
-    out[72:] = b
+    out = np.empty(7 * n)
+    out[: 6 * n] = N.ravel()
+    out[6 * n :] = b
     return out
 
 
@@ -525,25 +531,26 @@ def hand_inverse_dynamics(
         a_W: joint axes in W (:func:`finger_kinematics`).
         o_W: joint origins in W [m] (:func:`finger_kinematics`).
         v: plant velocities (hand joint rates first) [rad/s].
-        vdot: (12,) Θ̈_h [rad/s²].
-        mass: (4, 3) link masses [kg] (:class:`HandParameters`).
-        com: (4, 3, 3) link centres of mass [m] (:class:`HandParameters`).
-        inertia: (4, 3, 3, 3) link rotational inertias [kg m²] (:class:`HandParameters`).
-        reflected_inertia: (4, 3) rotor inertias at the joints [kg m²] (:class:`HandParameters`).
+        vdot: (3F,) Θ̈_h [rad/s²].
+        mass: (F, 3) link masses [kg] (:class:`HandParameters`).
+        com: (F, 3, 3) link centres of mass [m] (:class:`HandParameters`).
+        inertia: (F, 3, 3, 3) link rotational inertias [kg m²] (:class:`HandParameters`).
+        reflected_inertia: (F, 3) rotor inertias at the joints [kg m²] (:class:`HandParameters`).
         gravity: (3,) gravity in W [m/s²].
 
     Returns:
-        (inertial (12,), gravity_torque (12,)) [N m].
+        (inertial (3F,), gravity_torque (3F,)) [N m].
     """
-    inertial = np.empty(12)
-    gravity_torque = np.empty(12)
+    F = mass.shape[0]
+    inertial = np.empty(3 * F)
+    gravity_torque = np.empty(3 * F)
     g = _t(gravity)
     I_W = np.empty((3, 3))
     tmp = np.empty((3, 3))
     c = np.empty((3, 3))
     f = np.empty((3, 3))
     n = np.empty((3, 3))
-    for i in range(4):
+    for i in range(F):
         omega = (0.0, 0.0, 0.0)
         omega_dot = (0.0, 0.0, 0.0)
         a_o = (0.0, 0.0, 0.0)  # acceleration of joint origin o_j (fixed on the palm for j = 0)
@@ -583,34 +590,67 @@ def hand_inverse_dynamics(
 
 
 # -- Eq. 11 ------------------------------------------------------------------------------
-#: The terms :func:`eq11` returns, in order, with their shapes (see
-#: :class:`cybhand_drake.systems.controller.ControlTerms`).
-TERMS = (
-    ("pose_error", (6,)),
-    ("twist_error", (6,)),
-    ("object_acceleration", (6,)),
-    ("joint_acceleration", (12,)),
-    ("object_wrench", (6,)),
-    ("grasp_map", (6, 12)),
-    ("pseudoinverse", (12, 6)),
-    ("null_projector", (12, 12)),
-    ("internal_force", (12,)),
-    ("fingertip_force", (12,)),
-    ("finger_jacobians", (4, 3, 3)),
-    ("integral_next_base", (18,)),
-    ("integral_gain_transposed", (12, 18)),
-    ("torque", (12,)),
-)
-_OFFSETS = np.cumsum([0] + [int(np.prod(shape)) for _, shape in TERMS])
-#: (name, shape, start, end) of each term in :func:`eq11`'s output.
-TERM_SLICES = tuple((name, shape, int(a), int(b)) for (name, shape), a, b in zip(TERMS, _OFFSETS[:-1], _OFFSETS[1:]))
-(_E, _EDOT, _UDDOT, _QDDOT, _WRENCH, _G, _GPINV, _P, _PHICD, _PHI, _KAPPA, _IBASE, _IGAIN, _TAU, _SIZE) = (int(o) for o in _OFFSETS)
-#: Size of :func:`eq11`'s output, and where in it the joint torque τ_h lies (the last 12).
-TERMS_SIZE = _SIZE
-TORQUE = slice(_TAU, _SIZE)
-#: Where the next integral's affine map in the measured contact torques lies: c (18), then Dᵀ (12 × 18).
-INTEGRAL_BASE = slice(_IBASE, _IGAIN)
-INTEGRAL_GAIN = slice(_IGAIN, _TAU)
+def terms(F: int) -> tuple[tuple[str, tuple[int, ...]], ...]:
+    """The terms :func:`eq11` returns for a hand of F fingers (n = 3F joints), in order, with their shapes.
+
+    See :class:`cybhand_drake.systems.controller.ControlTerms`.
+    """
+    n = 3 * F
+    return (
+        ("pose_error", (6,)),
+        ("twist_error", (6,)),
+        ("object_acceleration", (6,)),
+        ("joint_acceleration", (n,)),
+        ("object_wrench", (6,)),
+        ("grasp_map", (6, n)),
+        ("pseudoinverse", (n, 6)),
+        ("null_projector", (n, n)),
+        ("internal_force", (n,)),
+        ("fingertip_force", (n,)),
+        ("finger_jacobians", (F, 3, 3)),
+        ("integral_next_base", (6 + n,)),
+        ("integral_gain_transposed", (n, 6 + n)),
+        ("torque", (n,)),
+    )
+
+
+@dataclass(frozen=True)
+class TermLayout:
+    """Where each term lies in :func:`eq11`'s output for a hand of F fingers.
+
+    Attributes:
+        slices: (name, shape, start, end) of each term, in :func:`terms` order.
+        size: the output's size.
+        torque: the slice of the joint torque τ_h (the last 3F).
+        integral_base: the slice of the next integral's affine map's offset c (6 + 3F).
+        integral_gain: the slice of its matrix Dᵀ (3F × (6 + 3F)).
+    """
+
+    slices: tuple
+    size: int
+    torque: slice
+    integral_base: slice
+    integral_gain: slice
+
+
+@functools.lru_cache(maxsize=None)
+def term_layout(F: int) -> TermLayout:
+    """The :class:`TermLayout` of a hand of F fingers (the compiled :func:`eq11` computes the same offsets)."""
+    offsets = np.cumsum([0] + [int(np.prod(shape)) for _, shape in terms(F)])
+    slices = tuple((name, shape, int(a), int(b)) for (name, shape), a, b in zip(terms(F), offsets[:-1], offsets[1:]))
+    where = {name: slice(a, b) for name, _, a, b in slices}
+    return TermLayout(slices, int(offsets[-1]), where["torque"], where["integral_next_base"], where["integral_gain_transposed"])
+
+
+@njit(cache=True)
+def _term_offsets(F):
+    """The offsets of :func:`terms`' terms (and the size, last) in :func:`eq11`'s output, compiled."""
+    n = 3 * F
+    sizes = np.array([6, 6, 6, n, 6, 6 * n, 6 * n, n * n, n, n, 9 * F, 6 + n, n * (6 + n), n])
+    out = np.zeros(15, np.int64)
+    for k in range(14):
+        out[k + 1] = out[k] + sizes[k]
+    return out
 
 
 @njit(cache=True, error_model="numpy")
@@ -686,19 +726,20 @@ def network_features(x: np.ndarray, joint: bool, time_step: float) -> tuple[np.n
     for float; ``network_features.py_func`` is the same text for AutoDiffXd object arrays.
 
     Args:
-        x: plant state (nq + nv,).
+        x: plant state (nq + nv,) of a hand of n joints (nq = n + 7, nv = n + 6).
         joint: the ``joint`` feature set (else the Eq. 14 one).
         time_step: Δt of the training patterns [s] (Eq. 14 features only).
 
     Returns:
         (s, ṡ, u̇ = (v_WO [m/s], ω_WO [rad/s]) (6,)).
     """
-    q, v = x[:_NQ], x[_NQ:]
-    omega = v[_OMEGA : _OMEGA + 3]
-    twist = np.concatenate((v[_VEL : _VEL + 3], omega))
+    n = (x.shape[0] - 13) // 2
+    q, v = x[: n + 7], x[n + 7 :]
+    omega = v[n : n + 3]
+    twist = np.concatenate((v[n + 3 : n + 6], omega))
     if joint:
-        return q[:12].copy(), v[:12].copy(), twist
-    w, a, b, c = q[_QUAT], q[_QUAT + 1], q[_QUAT + 2], q[_QUAT + 3]
+        return q[:n].copy(), v[:n].copy(), twist
+    w, a, b, c = q[n], q[n + 1], q[n + 2], q[n + 3]
     n2 = w * w + a * a + b * b + c * c
     r00, r10, r20 = 1 - 2 * (b * b + c * c) / n2, 2 * (a * b + w * c) / n2, 2 * (a * c - w * b) / n2
     r21, r22 = 2 * (b * c + w * a) / n2, 1 - 2 * (a * a + b * b) / n2
@@ -707,16 +748,17 @@ def network_features(x: np.ndarray, joint: bool, time_step: float) -> tuple[np.n
     sp, cp, sy, cy = np.sin(pitch), np.cos(pitch), np.sin(yaw), np.cos(yaw)
     turn = (cy * omega[0] + sy * omega[1]) / cp
     rates = np.array([turn, -sy * omega[0] + cy * omega[1], sp * turn + omega[2]])
-    s = np.concatenate((q[_POS : _POS + 3], np.array([roll, pitch, yaw]), time_step * v[:12]))
-    s_dot = np.concatenate((v[_VEL : _VEL + 3], rates, np.zeros(12)))
+    s = np.concatenate((q[n + 4 : n + 7], np.array([roll, pitch, yaw]), time_step * v[:n]))
+    s_dot = np.concatenate((v[n + 3 : n + 6], rates, np.zeros(n)))
     return s, s_dot, twist
 
 
 @njit(cache=True, error_model="numpy")
 def _grasp_map(r):
-    """G (6, 12) of the lever arms r (4, 3): the compiled twin of :func:`cybhand_drake.grasp_math.grasp_map`."""
-    G = np.zeros((6, 12))
-    for i in range(4):
+    """G (6, 3F) of the lever arms r (F, 3): the compiled twin of :func:`cybhand_drake.grasp_math.grasp_map`."""
+    F = r.shape[0]
+    G = np.zeros((6, 3 * F))
+    for i in range(F):
         rx, ry, rz = r[i, 0], r[i, 1], r[i, 2]
         for k in range(3):
             G[k, 3 * i + k] = 1.0
@@ -734,7 +776,7 @@ def eq11(
     object_inertia: np.ndarray, gains: np.ndarray, joint_damping: np.ndarray, period: float,
     active: np.ndarray | None = None, load: np.ndarray | None = None,
 ) -> np.ndarray:  # fmt: skip
-    """Every term of the controller's Eq. 11 at one set of inputs, stacked as :data:`TERMS`.
+    """Every term of the controller's Eq. 11 at one set of inputs, stacked as :func:`terms`.
 
     The float twin of :func:`cybhand_drake.systems.controller.eq11_terms`, which states
     the equations; a test checks that the two agree.
@@ -744,25 +786,25 @@ def eq11(
         reference: (18,) the desired pose u_d (position [m], roll-pitch-yaw [rad]) and
             its first and second time derivatives, stacked; the angular rates become
             ω_WO and α_WO here (:func:`rpy_to_angular`).
-        motion: (84,) a mapper's ``joint_motion``: N row-major, then the joint
+        motion: (21F,) a mapper's ``joint_motion``: N row-major, then the joint
             acceleration bias b.
-        integral: (18,) the controller's integral states.
-        X_PF: (4, 3, 4, 4) joint parent frames; with the five below, :attr:`HandParameters.geometric`.
-        axis: (4, 3, 3) joint axes (:class:`HandParameters`).
-        X_MB: (4, 3, 4, 4) link body frames (:class:`HandParameters`).
-        p_TipS: (4, 3) fingertip sphere centres in the distal links [m] (:class:`HandParameters`).
+        integral: (6 + 3F,) the controller's integral states.
+        X_PF: (F, 3, 4, 4) joint parent frames; with the five below, :attr:`HandParameters.geometric`.
+        axis: (F, 3, 3) joint axes (:class:`HandParameters`).
+        X_MB: (F, 3, 4, 4) link body frames (:class:`HandParameters`).
+        p_TipS: (F, 3) fingertip sphere centres in the distal links [m] (:class:`HandParameters`).
         box: whether the object is a box (else a sphere).
         half_size: (3,) the object's half extents [m].
-        mass: (4, 3) link masses [kg]; with the five below, :attr:`HandParameters.inertial`.
-        com: (4, 3, 3) link centres of mass [m].
-        inertia: (4, 3, 3, 3) link rotational inertias [kg m²].
-        reflected_inertia: (4, 3) rotor inertias at the joints [kg m²].
+        mass: (F, 3) link masses [kg]; with the five below, :attr:`HandParameters.inertial`.
+        com: (F, 3, 3) link centres of mass [m].
+        inertia: (F, 3, 3, 3) link rotational inertias [kg m²].
+        reflected_inertia: (F, 3) rotor inertias at the joints [kg m²].
         gravity: (3,) gravity in W [m/s²].
         object_inertia: (10,) the object's mass [kg] and rotational inertia about O [kg m²].
         gains: (20,) K_p, K_d, K_i (6 each), Z_i, squeeze force per finger [N].
-        joint_damping: (12,) [N m s/rad].
+        joint_damping: (3F,) [N m s/rad].
         period: the integral states' update period h [s].
-        active: None (every finger grasps), or (4,) 1 for a finger in the grasp and 0
+        active: None (every finger grasps), or (F,) 1 for a finger in the grasp and 0
             for one out of it: G, G⁺ and P_η are then those of the fingers in it (a
             finger out has zero columns in G, zero rows in G⁺ and zero rows and columns
             in P_η), and its force φ_i and torque τ_i are zero.
@@ -771,10 +813,13 @@ def eq11(
             moment gains (R_WO m c_O) × (a − g).
 
     Returns:
-        (396,) the terms of :data:`TERMS`, each flattened row-major.
+        the terms of :func:`terms` (:func:`term_layout` of F), each flattened row-major.
     """
+    F = p_TipS.shape[0]
+    n = 3 * F
+    (_E, _EDOT, _UDDOT, _QDDOT, _WRENCH, _G, _GPINV, _P, _PHICD, _PHI, _KAPPA, _IBASE, _IGAIN, _TAU, _SIZE) = _term_offsets(F)
     out = np.empty(_SIZE)
-    q, v = x[:_NQ], x[_NQ:]
+    q, v = x[: n + 7], x[n + 7 :]
     u_d, u_dot_d, u_ddot_d = reference[:6], reference[6:12], reference[12:18]
     R_WB, p_WB, a_W, o_W = finger_kinematics(q, X_PF, axis, X_MB)
     _, n_W, r, kappa = grasp_contacts(q, R_WB, p_WB, a_W, o_W, p_TipS, box, half_size)
@@ -782,39 +827,39 @@ def eq11(
     # Grasp map, pseudo-inverse G⁺ = Gᵀ (G Gᵀ)⁻¹, null-space projector, commanded squeeze.
     G = _grasp_map(r)
     if active is not None:
-        for i in range(4):
+        for i in range(F):
             if active[i] < 0.5:
                 G[:, 3 * i : 3 * i + 3] = 0.0
     G_pinv = _solve(G @ G.T, G).T.copy()
-    P = np.eye(12) - G_pinv @ G
+    P = np.eye(n) - G_pinv @ G
     if active is not None:
-        for i in range(4):
+        for i in range(F):
             if active[i] < 0.5:
                 P[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] = 0.0
     squeeze = gains[19]
     phi_cd = P @ (-squeeze * n_W.ravel())
 
     # Pose and twist errors; the rotation error is the quaternion error of grasp_math.
-    quat = q[_QUAT : _QUAT + 4]
+    quat = q[n : n + 4]
     norm = np.sqrt(quat[0] ** 2 + quat[1] ** 2 + quat[2] ** 2 + quat[3] ** 2)
     wa, xa, ya, za = quat[0] / norm, quat[1] / norm, quat[2] / norm, quat[3] / norm
     e = np.empty(6)
-    e[:3] = u_d[:3] - q[_POS : _POS + 3]
+    e[:3] = u_d[:3] - q[n + 4 : n + 7]
     e[3:] = _quaternion_error(_rpy_quaternion(u_d[3:]), (wa, xa, ya, za))
     omega_d, alpha_d = rpy_to_angular(u_d[3:], u_dot_d[3:], u_ddot_d[3:])
     e_dot = np.empty(6)
-    e_dot[:3] = u_dot_d[:3] - v[_VEL : _VEL + 3]
-    e_dot[3:] = omega_d - v[_OMEGA : _OMEGA + 3]
+    e_dot[:3] = u_dot_d[:3] - v[n + 3 : n + 6]
+    e_dot[3:] = omega_d - v[n : n + 3]
 
     u_ddot = np.empty(6)
     u_ddot[:3] = u_ddot_d[:3]
     u_ddot[3:] = alpha_d
     u_ddot += gains[:6] * e + gains[6:12] * e_dot + gains[12:18] * integral[:6]
-    q_ddot = motion[:72].reshape(12, 6) @ u_ddot + motion[72:]
+    q_ddot = motion[: 6 * n].reshape(n, 6) @ u_ddot + motion[6 * n :]
     R = np.empty((3, 3))
     quaternion_rotation(quat, R)
     I_W = R @ object_inertia[1:].reshape(3, 3) @ R.T
-    omega = _t(v[_OMEGA : _OMEGA + 3])
+    omega = _t(v[n : n + 3])
     wrench = np.empty(6)
     object_mass = object_inertia[0] if load is None else load[0]
     for k in range(3):
@@ -828,12 +873,12 @@ def eq11(
     inertial, gravity_torque = hand_inverse_dynamics(
         R_WB, p_WB, a_W, o_W, v, q_ddot, mass, com, inertia, reflected_inertia, gravity
     )
-    tau = inertial - gravity_torque + joint_damping * v[:12]
-    for i in range(4):  # κ_iᵀ φ_i, finger by finger
+    tau = inertial - gravity_torque + joint_damping * v[:n]
+    for i in range(F):  # κ_iᵀ φ_i, finger by finger
         for j in range(3):
             tau[3 * i + j] += kappa[i, 0, j] * phi[3 * i] + kappa[i, 1, j] * phi[3 * i + 1] + kappa[i, 2, j] * phi[3 * i + 2]
     if active is not None:
-        for i in range(4):
+        for i in range(F):
             if active[i] < 0.5:
                 phi[3 * i : 3 * i + 3] = 0.0
                 tau[3 * i : 3 * i + 3] = 0.0
@@ -864,20 +909,22 @@ def _integral_next(integral, e, phi_cd, P, kappa, period):
     so ∫ₙ₊₁ = c + D τ_c with c = ∫ₙ + h (e, φ_cd) and D = h [0; P_η blockdiag(κ_i⁻ᵀ)].
 
     Returns:
-        (c (18,), Dᵀ (12, 18)): Dᵀ row-major is D column-major, as Drake's
+        (c (6 + 3F,), Dᵀ (3F, 6 + 3F)): Dᵀ row-major is D column-major, as Drake's
         ``LinearTransformDensity`` reads its matrix input.
     """
-    base = np.empty(18)
-    gain_T = np.empty((12, 18))
+    F = kappa.shape[0]
+    n = 3 * F
+    base = np.empty(6 + n)
+    gain_T = np.empty((n, 6 + n))
     for k in range(6):
         base[k] = integral[k] + period * e[k]
-    for i in range(12):
+    for i in range(n):
         base[6 + i] = integral[6 + i] + period * phi_cd[i]
     gain_T[:, :6] = 0.0
-    for f in range(4):
+    for f in range(F):
         inverse_T = _solve(kappa[f].T.copy(), np.eye(3))  # κ_f⁻ᵀ
         for c in range(3):
-            for i in range(12):
+            for i in range(n):
                 gain_T[3 * f + c, 6 + i] = period * (
                     P[i, 3 * f] * inverse_T[0, c] + P[i, 3 * f + 1] * inverse_T[1, c] + P[i, 3 * f + 2] * inverse_T[2, c]
                 )
@@ -893,15 +940,16 @@ def contact_forces(kappa: np.ndarray, contact_torque: np.ndarray) -> np.ndarray:
     is φ_i = −f_i = −κ_i⁻ᵀ τ_c,i: what a hand with joint torque sensing measures.
 
     Args:
-        kappa: (4, 3, 3) finger Jacobians κ_i [m/rad].
-        contact_torque: (12,) τ_c [N m].
+        kappa: (F, 3, 3) finger Jacobians κ_i [m/rad].
+        contact_torque: (3F,) τ_c [N m].
 
     Returns:
-        (12,) φ, the fingertips' forces on the object in W [N].
+        (3F,) φ, the fingertips' forces on the object in W [N].
     """
-    out = np.empty(12)
+    F = kappa.shape[0]
+    out = np.empty(3 * F)
     tau = np.empty((3, 1))
-    for i in range(4):
+    for i in range(F):
         for j in range(3):
             tau[j, 0] = -contact_torque[3 * i + j]
         out[3 * i : 3 * i + 3] = _solve(kappa[i].T.copy(), tau)[:, 0]
@@ -916,16 +964,16 @@ def object_twist_from_joints(
     """The object's twist that the fingertip contacts' motion implies, u̇ = (G Gᵀ)⁻¹ G κ_h Θ̇.
 
     With no slip each contact point moves with the object, κ_i Θ̇_i = v_WO + ω_WO × r_i;
-    this is its least-squares solution over the four contacts (the float twin of
+    this is its least-squares solution over the contacts (the float twin of
     :meth:`cybhand_drake.systems.sensing.FingertipPoseEstimator.twist`'s Drake path).
 
     Args:
         q: plant positions (the hand's joint angles and the object's pose as estimated).
-        joint_rates: (12,) Θ̇_h [rad/s].
-        X_PF: (4, 3, 4, 4) joint parent frames; with the five below, :attr:`HandParameters.geometric`.
-        axis: (4, 3, 3) joint axes (:class:`HandParameters`).
-        X_MB: (4, 3, 4, 4) link body frames (:class:`HandParameters`).
-        p_TipS: (4, 3) fingertip sphere centres in the distal links [m] (:class:`HandParameters`).
+        joint_rates: (3F,) Θ̇_h [rad/s].
+        X_PF: (F, 3, 4, 4) joint parent frames; with the five below, :attr:`HandParameters.geometric`.
+        axis: (F, 3, 3) joint axes (:class:`HandParameters`).
+        X_MB: (F, 3, 4, 4) link body frames (:class:`HandParameters`).
+        p_TipS: (F, 3) fingertip sphere centres in the distal links [m] (:class:`HandParameters`).
         box: whether the object is a box (else a sphere).
         half_size: (3,) the object's half extents [m].
 
@@ -935,8 +983,9 @@ def object_twist_from_joints(
     R_WB, p_WB, a_W, o_W = finger_kinematics(q, X_PF, axis, X_MB)
     _, _, r, kappa = grasp_contacts(q, R_WB, p_WB, a_W, o_W, p_TipS, box, half_size)
     G = _grasp_map(r)
-    v_C = np.empty(12)
-    for i in range(4):
+    F = r.shape[0]
+    v_C = np.empty(3 * F)
+    for i in range(F):
         for k in range(3):
             v_C[3 * i + k] = (
                 kappa[i, k, 0] * joint_rates[3 * i] + kappa[i, k, 1] * joint_rates[3 * i + 1] + kappa[i, k, 2] * joint_rates[3 * i + 2]
@@ -961,23 +1010,24 @@ def estimator_motion(
     Args:
         q_rest: plant positions (nq,) the estimate fills in: the hand's joint angles
             replaced by ``angles``, the object's pose by ``pose``.
-        angles: (12,) measured joint angles [rad].
-        rates: (12,) measured Θ̇_h [rad/s].
+        angles: (3F,) measured joint angles [rad].
+        rates: (3F,) measured Θ̇_h [rad/s].
         pose: (7,) the estimated pose: w x y z, p_WO [m].
-        X_PF: (4, 3, 4, 4) joint parent frames; with the five below, :attr:`HandParameters.geometric`.
-        axis: (4, 3, 3) joint axes (:class:`HandParameters`).
-        X_MB: (4, 3, 4, 4) link body frames (:class:`HandParameters`).
-        p_TipS: (4, 3) fingertip sphere centres in the distal links [m] (:class:`HandParameters`).
+        X_PF: (F, 3, 4, 4) joint parent frames; with the five below, :attr:`HandParameters.geometric`.
+        axis: (F, 3, 3) joint axes (:class:`HandParameters`).
+        X_MB: (F, 3, 4, 4) link body frames (:class:`HandParameters`).
+        p_TipS: (F, 3) fingertip sphere centres in the distal links [m] (:class:`HandParameters`).
         box: whether the object is a box (else a sphere).
         half_size: (3,) the object's half extents [m].
 
     Returns:
         (13,) the pose (7), then (ω_WO [rad/s], v_WO [m/s]) (:func:`object_twist_from_joints`).
     """
+    n = angles.shape[0]
     q = q_rest.copy()
-    q[:12] = angles
-    q[_QUAT : _QUAT + 4] = pose[:4]
-    q[_POS : _POS + 3] = pose[4:7]
+    q[:n] = angles
+    q[n : n + 4] = pose[:4]
+    q[n + 4 : n + 7] = pose[4:7]
     out = np.empty(13)
     out[:7] = pose
     out[7:] = object_twist_from_joints(q, rates, X_PF, axis, X_MB, p_TipS, box, half_size)

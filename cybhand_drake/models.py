@@ -1,7 +1,8 @@
 """Where the SDF models live and how they become a MultibodyPlant.
 
-The models are reached by ``package://cybhand_drake/...`` URLs. The package's root is
-the ``sdf/`` folder of a checkout or its copy inside an installed wheel.
+The shipped models live in the ``sdf/`` folder of a checkout or its copy inside an
+installed wheel: the hands in ``sdf/hands/NAME/`` (each described by its ``hand.yaml``,
+:mod:`cybhand_drake.hands`), the objects in ``sdf/objects/``.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from pydrake.systems.framework import DiagramBuilder
 from cybhand_drake.config import PlantConfig, UncertaintyConfig
 from cybhand_drake.atomic import replacing
 from cybhand_drake.errors import ModelError
+from cybhand_drake.hands import DEFAULT_HAND, HandDescription, load_hand, weld_palm
 
 __all__ = [
     "model_digest",
@@ -38,8 +40,6 @@ __all__ = [
     "perturbed_models",
 ]
 
-PACKAGE = "cybhand_drake"
-HAND_DIRECTIVES = f"package://{PACKAGE}/scenes/hand.dmd.yaml"
 #: Model instance name of the grasped object in every plant.
 OBJECT_INSTANCE = "object"
 
@@ -134,39 +134,41 @@ def resolve_object(name_or_path: str) -> str:
     return str(shipped)
 
 
-def model_digest(object_name: str) -> dict[str, str]:
+def model_digest(object_name: str, hand: HandDescription | str = DEFAULT_HAND) -> dict[str, str]:
     """SHA-256 digests of the hand's model files and of the object's, to tie results to a model.
 
     Returns:
-        {"hand": hex digest of the hand, finger and scene files, "object": hex digest of the object file}.
+        {"hand": hex digest of the hand's description and model files
+        (:meth:`~cybhand_drake.hands.HandDescription.digest`), "object": hex digest of the object file}.
     """
-    root = models_dir()
-    hand = hashlib.sha256()
-    for name in ("cybhand.sdf", "cybhand_finger.sdf", "scenes/hand.dmd.yaml"):
-        hand.update((root / name).read_bytes())
-    return {"hand": hand.hexdigest(), "object": hashlib.sha256(Path(resolve_object(object_name)).read_bytes()).hexdigest()}
+    hand = _description(hand)
+    return {"hand": hand.digest(), "object": hashlib.sha256(Path(resolve_object(object_name)).read_bytes()).hexdigest()}
 
 
-def add_scene(plant: MultibodyPlant, object_name: str, package_dir: Path | None = None, object_file: str | None = None) -> None:
-    """Add the hand (palm welded to the world) and the free object to a plant.
+def _description(hand: HandDescription | str) -> HandDescription:
+    return hand if isinstance(hand, HandDescription) else load_hand(hand)
+
+
+def add_scene(plant: MultibodyPlant, object_name: str, hand: HandDescription | str = DEFAULT_HAND, object_file: str | None = None) -> None:
+    """Add the hand (palm welded to the world where its description says) and the free object to a plant.
 
     Args:
-        package_dir: the model package to read (default: the shipped ``sdf/``), for
-            example a perturbed copy from :func:`perturbed_models`.
+        hand: the hand's description or a shipped hand's name; a perturbed copy from
+            :func:`perturbed_models` is a description too.
         object_file: the object's SDF (default: ``resolve_object(object_name)``).
 
     Raises:
-        ModelError: the object is unknown, or a model file is missing or malformed.
+        ModelError: the object or the hand is unknown, or a model file is missing or malformed.
     """
+    hand = _description(hand)
     object_file = object_file or resolve_object(object_name)
     parser = Parser(plant)
-    parser.package_map().AddPackageXml(str((package_dir or models_dir()) / "package.xml"))
+    for name, folder in hand.packages:
+        parser.package_map().Add(name, str(folder))
     directives = LoadModelDirectivesFromString(
         f"""
 directives:
-- add_directives:
-    file: {HAND_DIRECTIVES}
-- add_model:
+{hand.directives()}- add_model:
     name: {OBJECT_INSTANCE}
     file: {Path(object_file).as_uri()}
 """
@@ -175,11 +177,13 @@ directives:
         ProcessModelDirectives(directives, plant, parser)
     except (RuntimeError, ValueError) as err:
         first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
-        raise ModelError(f"cannot load the scene with object {object_name!r}: {first}") from None
+        raise ModelError(f"cannot load the hand {hand.name!r} with object {object_name!r}: {first}") from None
+    weld_palm(plant, hand)
 
 
 def make_plant(
-    config: PlantConfig, object_name: str, builder: DiagramBuilder, uncertainty: UncertaintyConfig | None = None, seed: int = 0
+    config: PlantConfig, object_name: str, builder: DiagramBuilder, uncertainty: UncertaintyConfig | None = None, seed: int = 0,
+    hand: HandDescription | str = DEFAULT_HAND,
 ) -> tuple[MultibodyPlant, SceneGraph]:
     """The simulated plant: discrete, point contact with Coulomb friction.
 
@@ -189,6 +193,7 @@ def make_plant(
     Args:
         uncertainty: how the simulated plant differs from the SDF (default: not at all),
             with its random draws from ``seed`` (see :func:`perturbed_models`).
+        hand: the hand's description or a shipped hand's name.
     """
     plant_config = MultibodyPlantConfig(
         time_step=config.time_step,
@@ -199,10 +204,10 @@ def make_plant(
     )
     plant, scene_graph = AddMultibodyPlant(plant_config, builder)
     if uncertainty is None or not uncertainty.plant_differs:
-        add_scene(plant, object_name)
+        add_scene(plant, object_name, hand)
     else:
-        with perturbed_models(uncertainty, object_name, seed) as (package_dir, object_file):
-            add_scene(plant, object_name, package_dir, object_file)
+        with perturbed_models(uncertainty, object_name, seed, hand) as (changed, object_file):
+            add_scene(plant, object_name, changed, object_file)
     plant.Finalize()
     return plant, scene_graph
 
@@ -225,8 +230,10 @@ def draw_link_length_errors(uncertainty: UncertaintyConfig, seed: int) -> np.nda
 
 
 @contextlib.contextmanager
-def perturbed_models(uncertainty: UncertaintyConfig, object_name: str, seed: int = 0) -> Iterator[tuple[Path, str]]:
-    """A temporary copy of the model package with the scenario's uncertainty applied to the SDF.
+def perturbed_models(
+    uncertainty: UncertaintyConfig, object_name: str, seed: int = 0, hand: HandDescription | str = DEFAULT_HAND
+) -> Iterator[tuple[HandDescription, str]]:
+    """A temporary copy of the hand's folder and of the object with the scenario's uncertainty applied to the SDF.
 
     Changed, in the copy only:
 
@@ -238,36 +245,50 @@ def perturbed_models(uncertainty: UncertaintyConfig, object_name: str, seed: int
     - joint damping × ``joint_damping_scale``;
     - link lengths: finger i's proximal link (the distal joint's offset) and distal link
       (the fingertip sphere's offset) × (1 + e), e from :func:`draw_link_length_errors`;
-      each finger gets its own copy of the finger model.
+      each finger gets its own copy of the finger model. This needs a hand whose
+      fingers are included models with links ``distal`` (as the default hand's).
 
     Args:
         uncertainty: the scenario's uncertainty.
         object_name: an object name or SDF path (``grasp.object``).
         seed: the scenario's seed, from which the link-length errors are drawn.
+        hand: the hand's description or a shipped hand's name.
 
     Yields:
-        (package folder holding ``package.xml``, path of the object's SDF).
+        (the description of the changed copy of the hand, path of the object's SDF).
+
+    Raises:
+        ModelError: link-length errors asked of a hand whose fingers are not included models.
     """
-    source = models_dir()
+    hand = _description(hand)
     errors = draw_link_length_errors(uncertainty, seed)
     with tempfile.TemporaryDirectory(prefix="cybhand-plant-") as tmp:
         root = Path(tmp)
-        shutil.copytree(source, root, dirs_exist_ok=True)
-        hand = _read_sdf(source / "cybhand.sdf")
-        for k, include in enumerate(hand.iter("include")):
+        shutil.copytree(hand.folder, root / "hand")
+        changed = hand.relocated(root / "hand")
+        model = _read_sdf(hand.model)
+        includes = list(model.iter("include"))
+        if np.any(errors) and len(includes) != len(hand.fingers):
+            raise ModelError(f"link-length errors need a hand whose fingers are included models; {hand.name!r} has {len(includes)} includes")
+        packages = dict(changed.packages)
+        for k, include in enumerate(includes):
             uri = include.find("uri")
-            finger = _read_sdf(source / "cybhand_finger.sdf")
+            package, _, relative = uri.text.removeprefix("package://").partition("/")
+            if package not in packages:
+                raise ModelError(f"{hand.path}: include {uri.text!r} names no package of the description")
+            finger = _read_sdf(packages[package] / relative)
             _perturb_finger(finger, uncertainty, errors[2 * k], errors[2 * k + 1])
-            name = f"cybhand_finger_{k + 1}.sdf"
-            _write_sdf(finger, root / name)
-            uri.text = f"package://{PACKAGE}/{name}"
-        _scale_damping(hand, uncertainty.joint_damping_scale)
-        _write_sdf(hand, root / "cybhand.sdf")
+            name = f"{Path(relative).stem}_{k + 1}.sdf"
+            _write_sdf(finger, packages[package] / Path(relative).with_name(name))
+            uri.text = f"package://{package}/{Path(relative).with_name(name).as_posix()}"
+        _scale_friction(model, uncertainty.friction_scale)
+        _scale_damping(model, uncertainty.joint_damping_scale)
+        _write_sdf(model, changed.model)
         obj = _read_sdf(Path(resolve_object(object_name)))
         _perturb_object(obj, uncertainty)
         object_file = root / "perturbed_object.sdf"
         _write_sdf(obj, object_file)
-        yield root, str(object_file)
+        yield changed, str(object_file)
 
 
 # Element trees of SDF text: the drake: tags carry no namespace declaration, so they are
@@ -337,7 +358,7 @@ def _perturb_object(obj: ET.Element, uncertainty: UncertaintyConfig) -> None:
     _set_numbers(pose, values)
 
 
-def make_model_plant(object_name: str, change: UncertaintyConfig | None = None) -> MultibodyPlant:
+def make_model_plant(object_name: str, change: UncertaintyConfig | None = None, hand: HandDescription | str = DEFAULT_HAND) -> MultibodyPlant:
     """The controller's own model of hand and object: the same SDF, continuous, no geometry.
 
     The controller and the mapper compute kinematics and dynamics on this plant, never
@@ -346,12 +367,13 @@ def make_model_plant(object_name: str, change: UncertaintyConfig | None = None) 
     Args:
         change: the SDF changed so (:func:`perturbed_models`; a calibration's link
             lengths, :func:`~cybhand_drake.calibration.model_uncertainty`); default: as it is.
+        hand: the hand's description or a shipped hand's name.
     """
     plant = MultibodyPlant(0.0)
     if change is None or not change.plant_differs:
-        add_scene(plant, object_name)
+        add_scene(plant, object_name, hand)
     else:
-        with perturbed_models(change, object_name) as (package_dir, object_file):
-            add_scene(plant, object_name, package_dir, object_file)
+        with perturbed_models(change, object_name, 0, hand) as (changed, object_file):
+            add_scene(plant, object_name, changed, object_file)
     plant.Finalize()
     return plant

@@ -30,7 +30,6 @@ from cybhand_drake.errors import ConfigError, GraspError
 from cybhand_drake.grasp import check_reachable
 from cybhand_drake.estimation import LOGGED_SLICES, pose_covariance, pose_error
 from cybhand_drake.grasp_math import grasp_map, internal_force, null_space_projector
-from cybhand_drake.hand import FINGERS
 from cybhand_drake.systems.trajectory import desired_twist
 
 __all__ = ["SimulationResult", "check_trajectory", "simulate", "first_nonfinite_signal", "logs_frame", "settled_errors", "rms", "compute_metrics", "write_results", "environment", "METRICS"]
@@ -95,7 +94,7 @@ def check_trajectory(loop: ClosedLoop, duration: float, samples: int = 100) -> n
     the contacts fixed on the object.
 
     Returns:
-        (samples, 4) smallest singular value of each finger Jacobian [m/rad].
+        (samples, F) smallest singular value of each finger Jacobian [m/rad].
 
     Raises:
         GraspError: naming the first time a finger cannot follow.
@@ -180,7 +179,7 @@ def simulate(
                 break
             p_WO = loop.plant.GetFreeBodyPose(plant_context, loop.hand.object_body).translation()
             error = np.linalg.norm(loop.source.GetOutputPort("object_pose_desired").Eval(source_context)[:3] - p_WO)
-            pressing = loop.sensor.GetOutputPort("contact_force_components").Eval(sensor_context)[:4]
+            pressing = loop.sensor.GetOutputPort("contact_force_components").Eval(sensor_context)[: loop.hand.F]
             active = int(np.sum(pressing > CONTACT_THRESHOLD))
             if error > config.drop_distance or active < config.min_contacts:
                 status = "object_dropped"
@@ -229,7 +228,7 @@ def first_nonfinite_signal(loop: ClosedLoop, context: Context) -> str | None:
         ("the plant state", loop.plant.get_state_output_port(), loop.plant.GetStateNames(True)),
         ("the joint torque", loop.controller.GetOutputPort("joint_torque"), [f"tau_{n}" for n in loop.hand.joint_names]),
         ("the fingertip force", loop.sensor.GetOutputPort("fingertip_forces"),
-         [f"f_{f.split('::')[-1]}_{axis}" for f in FINGERS for axis in "xyz"]),
+         [f"f_{f}_{axis}" for f in loop.hand.fingers for axis in "xyz"]),
     ]  # fmt: skip
     for what, port, names in signals:
         value = port.Eval(port.get_system().GetMyContextFromRoot(context))
@@ -311,16 +310,16 @@ def logs_frame(loop: ClosedLoop, context: Context) -> pd.DataFrame:
     columns["pose_estimate_error [m]"] = np.linalg.norm(measured[hand.object_position_q] - p_read, axis=0)
     if "estimate" in logs:
         columns.update(_estimate_columns(logs["estimate"].data(), quat_read, p_read))
-    forces, components = logs["contacts"].data()[:12], logs["contacts"].data()[12:]
+    F = hand.F
+    forces, components = logs["contacts"].data()[: 3 * F], logs["contacts"].data()[3 * F :]
     mu = hand.geometry.mu
-    for i, finger in enumerate(FINGERS):
-        name = finger.split("::")[-1]
+    for i, name in enumerate(hand.fingers):
         for j, axis in enumerate("xyz"):
             columns[f"f_{name}_{axis} [N]"] = forces[3 * i + j]
-        normal, tangential = components[i], components[4 + i]
+        normal, tangential = components[i], components[F + i]
         columns[f"f_{name}_normal [N]"] = normal
         columns[f"f_{name}_tangential [N]"] = tangential
-        columns[f"slip_speed_{name} [m/s]"] = components[8 + i]
+        columns[f"slip_speed_{name} [m/s]"] = components[2 * F + i]
         with np.errstate(divide="ignore", invalid="ignore"):
             columns[f"friction_ratio_{name} [-]"] = np.where(normal > CONTACT_THRESHOLD, tangential / (mu * normal), np.nan)
     columns["internal_force_error [N]"] = _internal_force_error(loop, x, forces)
@@ -367,7 +366,7 @@ def _internal_force_error(loop: ClosedLoop, x: np.ndarray, forces: np.ndarray) -
     """‖P_η φ − φ_cd‖ per sample [N]: the true fingertip forces' internal part against the commanded squeeze.
 
     P_η and φ_cd from the controller's model at the true state of each sample (plant
-    state columns x, forces (12, n) on the object in W).
+    state columns x, forces (3F, n) on the object in W).
     """
     hand, squeeze = loop.hand, loop.config.grasp.squeeze_force
     errors = np.empty(x.shape[1])

@@ -27,7 +27,6 @@ from cybhand_drake.cli import main
 from cybhand_drake.config import PatternConfig, ScenarioConfig, UncertaintyConfig
 from cybhand_drake.diagram import build_closed_loop, make_hand
 from cybhand_drake.errors import ConfigError
-from cybhand_drake.hand import FINGERS
 from cybhand_drake.learning.from_logs import fit_forward_map
 from cybhand_drake.learning.network import load_checkpoint
 from cybhand_drake.models import make_plant, model_digest
@@ -54,8 +53,8 @@ def test_the_calibrations_fingertips_are_drakes_on_the_sdf_with_those_lengths():
     inspector = scene_graph.model_inspector()
     rng = np.random.default_rng(0)
     thetas = grasp.q_hand + rng.normal(0.0, 0.2, (5, 12))
-    for i, finger in enumerate(FINGERS):
-        tip = plant.GetBodyByName("distal", plant.GetModelInstanceByName(finger))
+    for i, finger in enumerate(hand.fingers):
+        tip = plant.GetBodyByName("distal", plant.GetModelInstanceByName(f"cybhand::{finger}"))
         (gid,) = plant.GetCollisionGeometriesForBody(tip)
         p_TipS = inspector.GetPoseInFrame(gid).translation().reshape(3, 1)
         drake = []

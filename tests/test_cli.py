@@ -46,7 +46,7 @@ def test_help_says_what_the_tool_is_lists_the_commands_and_gives_examples(capsys
         assert f"\n  {example}" in text, example
     assert "exit status: 0 done; 2 bad input" in text
     subcommands = next(action for action in _parser()._actions if action.choices)
-    assert list(subcommands.choices) == ["simulate", "scenarios", "linearize", "sweep", "sweep-report", "generate-data",
+    assert list(subcommands.choices) == ["simulate", "scenarios", "hands", "linearize", "sweep", "sweep-report", "generate-data",
                                          "train", "collect", "calibrate", "reproduce"]  # fmt: skip
     for name, command in subcommands.choices.items():
         assert command.description and "\n" not in command.description, name
@@ -196,7 +196,7 @@ def test_bad_checkpoint_is_one_line(capsys, tmp_path, name, content, message):
 def test_training_on_an_empty_or_missing_pattern_file_is_one_line(capsys, tmp_path):
     from cybhand_drake.learning.patterns import ARRAYS, PatternSet
 
-    empty = PatternSet({k: np.zeros((0, c) if c else 0) for k, (c, _) in ARRAYS.items()}).save(tmp_path / "empty.npz")
+    empty = PatternSet({k: np.zeros((0, 12 if c == "n" else c) if c else 0) for k, (c, _) in ARRAYS.items()}).save(tmp_path / "empty.npz")
     _fails(capsys, ["train", "--quiet", "--data", str(empty), "--test-data", str(empty), "--out", str(tmp_path)], "holds no patterns")
     _fails(capsys, ["train", "--quiet", "--data", str(tmp_path / "none.npz"), "--out", str(tmp_path)], "pattern file not found")
     _fails(capsys, ["generate-data", "--quiet", "--trajectories", "0", "--configurations", "0"], "patterns need")

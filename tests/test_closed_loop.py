@@ -124,7 +124,7 @@ UNREACHABLE = TrajectoryConfig(amplitude=(0.0, 0.03, 0.0, 0.0, 0.0, 0.0))
 def test_an_unreachable_trajectory_is_refused_before_any_simulated_time():
     loop = build_closed_loop(ScenarioConfig(trajectory=UNREACHABLE))
     checks = []
-    needle = "trajectory unreachable at t = 0.76 s: cybhand::finger_1 needs ['finger_1_abduction'] beyond the joint limits"
+    needle = "trajectory unreachable at t = 0.76 s: finger_1 needs ['finger_1_abduction'] beyond the joint limits"
     with pytest.raises(GraspError, match="^" + re.escape(needle)):
         simulate(loop, progress=lambda t, end: checks.append(t))
     assert checks == []

@@ -12,7 +12,7 @@ from cybhand_drake.cli import EXIT_FAILED_RUN, main
 from cybhand_drake.config import FAULT_KINDS, ScenarioConfig, SimulationConfig, load_scenario
 from cybhand_drake.diagram import add_object_push, build_closed_loop
 from cybhand_drake.errors import ConfigError
-from cybhand_drake.kernels import TERMS, eq11
+from cybhand_drake.kernels import eq11, terms
 from cybhand_drake.simulation import simulate
 from cybhand_drake.systems.controller import ComputedTorqueController, ControlTerms
 from cybhand_drake.systems.mapper import joint_motion
@@ -41,8 +41,8 @@ def _window(logs, column):
         ({"kind": "push", "force": [0, 1, 0]}, r"faults\[0\]: a fault needs start"),
         ({"kind": "push", "start": 0.1}, r"a push fault needs force \[fx, fy, fz\] in N"),
         ({"kind": "push", "start": 0.1, "force": [0, 1]}, r"push force needs 3 values"),
-        ({"kind": "finger_limp", "start": 0.1}, r"a finger_limp fault needs finger \(1–4\)"),
-        ({"kind": "finger_limp", "start": 0.1, "finger": 5}, r"finger_limp finger must be in \[1, 4\]"),
+        ({"kind": "finger_limp", "start": 0.1}, r"a finger_limp fault needs finger \(1 to the hand's fingers\)"),
+        ({"kind": "finger_limp", "start": 0.1, "finger": 0}, r"finger_limp finger must be in \[1, 64\]"),
         ({"kind": "mass_change", "start": 0.1, "scale": 2.0, "finger": 1}, r"finger is not a setting of a mass_change"),
         ({"kind": "mass_change", "start": 0.1, "scale": -1.0}, r"mass_change scale must be positive"),
         ({"kind": "force_sensor_zero", "start": -0.1, "finger": 1}, r"start must not be negative"),
@@ -104,7 +104,7 @@ def test_three_finger_terms_balance_the_wrench_with_the_contacts_left(loop):
         active[out] = 0.0
         compiled = ControlTerms.from_stacked(eq11(*args, active))
         reference = controller._eq11_terms(x, np.r_[u_d, u_dot_d, u_ddot_d], N, b, integral, active)
-        for name, _ in TERMS:
+        for name, _ in terms(4):
             np.testing.assert_allclose(getattr(compiled, name), getattr(reference, name), atol=1e-12, rtol=1e-10, err_msg=name)
         rows = slice(3 * out, 3 * out + 3)
         G, G_pinv, P = compiled.grasp_map, compiled.pseudoinverse, compiled.null_projector

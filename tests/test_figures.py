@@ -213,8 +213,8 @@ def test_save_figures_writes_readable_pngs(run, tmp_path):
 @pytest.mark.parametrize(
     "draw, column, needle",
     [
-        (figures.joint_displacement_figure, "q_finger_2_distal_flexion [rad]", "'q_finger_2_<joint> [rad]' for finger_2, found 2"),
-        (figures.joint_torque_figure, "tau_finger_4_abduction [N*m]", "'tau_finger_4_<joint> [N*m]' for finger_4, found 2"),
+        (figures.joint_displacement_figure, "q_finger_2_distal_flexion [rad]", "'q_finger_2_<joint> [rad]' per joint of finger_2 (3 or more), found 2"),
+        (figures.joint_torque_figure, "tau_finger_4_abduction [N*m]", "'tau_finger_4_<joint> [N*m]' per joint of finger_4 (3 or more), found 2"),
         (figures.joint_torque_figure, "tau_finger_1_distal_flexion_commanded [N*m]", "'tau_finger_1_distal_flexion_commanded [N*m]'"),
         (lambda logs: figures.object_error_figure(logs), "v_WO_y_desired [m/s]", "'v_WO_y_desired [m/s]'"),
         (figures.object_velocity_figure, "w_WO_z [rad/s]", "'w_WO_z [rad/s]'"),

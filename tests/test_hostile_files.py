@@ -305,7 +305,7 @@ def seeds(tmp_path_factory) -> dict[str, bytes]:
     ScenarioConfig(controller="neural").save(folder / "scenario.yaml")
     rng = np.random.default_rng(0)
     rows = 20
-    arrays = {k: rng.normal(size=(rows, c)) if c else np.arange(rows) % 3 for k, (c, _) in ARRAYS.items()}
+    arrays = {k: rng.normal(size=(rows, 12 if c == "n" else c)) if c else np.arange(rows) % 3 for k, (c, _) in ARRAYS.items()}
     PatternSet(arrays, {"seed": 0, "patterns": {"trajectories": 3, "configurations": 5}}).save(folder / "patterns.npz")
     study = {"scenario": "ideal", "set": {"simulation.settle_s": 0.1}, "grid": {"trajectory.period": [2.0, 4.0]},
              "random": {"uncertainty.object_mass_scale": {"uniform": [0.8, 1.2]}}, "samples": 2,

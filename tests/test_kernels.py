@@ -8,7 +8,7 @@ from pydrake.multibody.tree import MultibodyForces
 from cybhand_drake import kernels
 from cybhand_drake.config import GraspConfig, ScenarioConfig
 from cybhand_drake.diagram import make_hand
-from cybhand_drake.kernels import TERMS, eq11
+from cybhand_drake.kernels import eq11, terms
 from cybhand_drake.systems.controller import ComputedTorqueController, ControlTerms
 from cybhand_drake.systems.mapper import joint_motion
 
@@ -109,7 +109,7 @@ def test_eq11_kernel_equals_the_drake_path_term_by_term(hand_and_states):
         compiled = ControlTerms.from_stacked(eq11(x, desired, np.r_[N.ravel(), b], integral, *controller._kernel_args))
         reference = controller._eq11_terms(x, desired, N, b, integral)
         assert np.isfinite(compiled._stacked).all()
-        for name, shape in TERMS:
+        for name, shape in terms(4):
             value = getattr(compiled, name)
             assert value.shape == shape
             np.testing.assert_allclose(value, getattr(reference, name), atol=1e-12, rtol=1e-10, err_msg=name)

@@ -18,7 +18,7 @@ from pydrake.systems.framework import DiagramBuilder
 
 from cybhand_drake.config import PlantConfig
 from cybhand_drake.errors import ModelError
-from cybhand_drake.hand import FINGERS, ContactGeometry
+from cybhand_drake.hand import ContactGeometry
 from cybhand_drake.models import OBJECT_INSTANCE, add_scene, make_plant, object_names, resolve_object
 
 #: Relative tolerance of SDF density and rotational inertia against the oracle.
@@ -30,6 +30,8 @@ HAND_DENSITY = 1500.0
 OBJECT_DENSITY = {"sphere": 442.0, "box": 480.0}
 
 #: (scene object, model instance, link, documented density) of every link checked.
+#: Model instances of the default hand's fingers.
+FINGERS = tuple(f"cybhand::finger_{i}" for i in range(1, 5))
 LINKS = (
     [("sphere", "cybhand", "palm", HAND_DENSITY)]
     + [("sphere", finger, link, HAND_DENSITY) for finger in FINGERS for link in ("knuckle", "proximal", "distal")]
@@ -149,7 +151,7 @@ def test_malformed_object_file_is_a_model_error(tmp_path):
     path = tmp_path / "truncated.sdf"
     text = Path(resolve_object("sphere")).read_text()
     path.write_text(text[: len(text) // 2])
-    with pytest.raises(ModelError, match="cannot load the scene"):
+    with pytest.raises(ModelError, match="cannot load the hand 'cybhand' with object"):
         add_scene(MultibodyPlant(0.0), str(path))
 
 

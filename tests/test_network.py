@@ -10,16 +10,16 @@ from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoD
 from pydrake.systems.analysis import Simulator
 
 from cybhand_drake.errors import ConfigError
-from cybhand_drake.learning.network import FEATURE_NAMES, Network, load_checkpoint
+from cybhand_drake.learning.network import Network, feature_names, load_checkpoint
 from cybhand_drake.learning.training import TorchNetwork
 
 
 def _random_network(architecture, features="joint", seed=0, hidden=(9, 7)):
     """A network with random weights and non-trivial normalisation, through its torch twin."""
     rng = np.random.default_rng(seed)
-    n = len(FEATURE_NAMES[features])
+    n = len(feature_names(features, 12))
     torch.manual_seed(seed)
-    model = TorchNetwork(architecture, n, hidden)
+    model = TorchNetwork(architecture, n, hidden, 12)
     bilinear = architecture == "bilinear"
     net = Network(
         features=features,

@@ -1,7 +1,7 @@
 """Grasp analysis at any configuration: finger Jacobians, singularity, friction cones, force closure.
 
 Nomenclature of the paper: σ_i1 ≥ σ_i2 ≥ σ_i3 are the singular values of finger i's
-Jacobian κ_i (3×3, contact point C_i, in W) [m/rad]; κ_h = blockdiag(κ_1 … κ_4).
+Jacobian κ_i (3×3, contact point C_i, in W) [m/rad]; κ_h = blockdiag(κ_1 … κ_F).
 Because κ_h is block diagonal, its singular values are the union of the fingers',
 so its condition number is max σ / min σ over all fingers, and its smallest singular
 value is the spectral-norm distance from κ_h to the nearest singular matrix
@@ -37,15 +37,17 @@ __all__ = [
 class GraspQuality:
     """Quality figures of one grasp configuration.
 
+    For a hand of F fingers of three joints:
+
     Attributes:
-        sigma: (4, 3) σ_i1 ≥ σ_i2 ≥ σ_i3 of each finger Jacobian [m/rad].
-        manipulability: (4,) w_i = σ_i1 σ_i2 σ_i3 = |det κ_i| [m³/rad³].
-        hand_manipulability: |det κ_h| = Π w_i [m¹²/rad¹²].
+        sigma: (F, 3) σ_i1 ≥ σ_i2 ≥ σ_i3 of each finger Jacobian [m/rad].
+        manipulability: (F,) w_i = σ_i1 σ_i2 σ_i3 = |det κ_i| [m³/rad³].
+        hand_manipulability: |det κ_h| = Π w_i [m^3F/rad^3F].
         condition_number: κ(κ_h) = max σ / min σ over all fingers.
         distance_to_singularity: min σ over all fingers [m/rad].
-        forces: (4, 3) fingertip forces on the object, in W, the margins were computed for [N].
-        friction_ratio: (4,) tangential / (μ · pressing) force, ≤ 1 inside the cone.
-        friction_margin_deg: (4,) half-angle of the cone, atan μ, minus the force's angle
+        forces: (F, 3) fingertip forces on the object, in W, the margins were computed for [N].
+        friction_ratio: (F,) tangential / (μ · pressing) force, ≤ 1 inside the cone.
+        friction_margin_deg: (F,) half-angle of the cone, atan μ, minus the force's angle
             from the inward normal [deg]; negative outside the cone.
         force_closure: whether the frictional contacts can resist every wrench.
         closure_margin: the force-closure LP's margin (> 0 for closure), see :func:`force_closure`.
@@ -76,21 +78,21 @@ def holding_forces(hand: HandModel, contacts, squeeze_force: float) -> np.ndarra
     the null space of G.
 
     Returns:
-        (4, 3) forces on the object, in W [N].
+        (F, 3) forces on the object, in W [N].
     """
     G = grasp_map(contacts.r)
     G_pinv = right_pseudoinverse(G)
     wrench = np.r_[-hand.object_mass * hand.gravity, np.zeros(3)]
     phi = G_pinv @ wrench + internal_force(contacts.n_W, squeeze_force, null_space_projector(G, G_pinv))
-    return phi.reshape(4, 3)
+    return phi.reshape(-1, 3)
 
 
 def friction_margins(forces: np.ndarray, normals: np.ndarray, mu: float) -> tuple[np.ndarray, np.ndarray]:
-    """(ratio (4,), angular margin (4,) [deg]) of contact forces against their friction cones.
+    """(ratio (F,), angular margin (F,) [deg]) of contact forces against their friction cones.
 
     Args:
-        forces: (4, 3) forces on the object [N].
-        normals: (4, 3) outward object normals.
+        forces: (F, 3) forces on the object [N].
+        normals: (F, 3) outward object normals.
         mu: Coulomb friction coefficient.
     """
     ratios = np.array([friction_ratio(f, n, mu) for f, n in zip(forces, normals)])
@@ -99,7 +101,7 @@ def friction_margins(forces: np.ndarray, normals: np.ndarray, mu: float) -> tupl
 
 
 def _cone_wrenches(r, normals, mu: float, edges: int, length: float) -> np.ndarray:
-    """(6, 4·edges) wrenches of unit forces along the edges of the linearised friction cones.
+    """(6, F·edges) wrenches of unit forces along the edges of the linearised friction cones.
 
     Torques are divided by ``length`` so that force and torque share units [N].
     """
@@ -128,8 +130,8 @@ def force_closure(
     convex hull of the edge wrenches (torques scaled by 1/length).
 
     Args:
-        r: (4, 3) contact points relative to O, in W [m].
-        normals: (4, 3) outward normals.
+        r: (F, 3) contact points relative to O, in W [m].
+        normals: (F, 3) outward normals.
         mu: Coulomb friction coefficient.
         edges: edges per linearised cone.
         length: torque scale [m]; default the largest |r_i|.
@@ -172,7 +174,7 @@ def analyse_grasp(
         context: a context of its plant (overwritten with x).
         x: (nq + nv,) plant state.
         squeeze_force: commanded squeeze per finger [N], for the default forces.
-        forces: (4, 3) or (12,) fingertip forces on the object in W [N] (measured, for
+        forces: (F, 3) or (3F,) fingertip forces on the object in W [N] (measured, for
             example); default :func:`holding_forces`.
         edges: edges per linearised friction cone.
     """
@@ -180,7 +182,7 @@ def analyse_grasp(
     contacts = hand.contacts(context, x)
     sigma = np.linalg.svd(hand.finger_jacobians(context, contacts.p_TipC), compute_uv=False)
     w = np.prod(sigma, axis=1)
-    forces = holding_forces(hand, contacts, squeeze_force) if forces is None else np.asarray(forces, float).reshape(4, 3)
+    forces = holding_forces(hand, contacts, squeeze_force) if forces is None else np.asarray(forces, float).reshape(-1, 3)
     mu = hand.geometry.mu
     ratios, angle_margin = friction_margins(forces, contacts.n_W, mu)
     closure, margin, epsilon = force_closure(contacts.r, contacts.n_W, mu, edges=edges)
@@ -204,7 +206,7 @@ class TrajectorySingularity:
     """Finger singular values along a desired object trajectory.
 
     Attributes:
-        times: (n,) [s]; sigma: (n, 4, 3) σ_i1..σ_i3 at each time [m/rad].
+        times: (n,) [s]; sigma: (n, F, 3) σ_i1..σ_i3 at each time [m/rad].
         distance: (n,) min σ over the fingers, the distance to singularity [m/rad].
         condition_number: (n,) κ(κ_h).
         closest_time: when the distance is smallest [s]; closest_finger: which finger (0–3).

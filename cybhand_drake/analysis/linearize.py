@@ -4,7 +4,9 @@ The loop is a discrete-time system. The plant (MultibodyPlant, time step h) and 
 controller's integrals are two discrete state groups updated by periodic events of
 the same period h and offset 0, so one period of the whole loop is one map
 
-    x_{k+1} = f(x_k, w_k),    x = (q (19), v (18), ∫e (6), ∫(φ_cd − P_η φ_m) (12)),
+    x_{k+1} = f(x_k, w_k),    x = (q (n + 7), v (n + 6), ∫e (6), ∫(φ_cd − P_η φ_m) (n)),
+
+for a hand of n joints (12 for the default hand: 55 states),
 
 evaluated by :meth:`System.EvalUniquePeriodicDiscreteUpdate` exactly as the Simulator
 does it. A loop of a realistic scenario has more discrete states (encoder and camera
@@ -24,7 +26,7 @@ three degrees of freedom. Differentiating in the raw quaternion adds a direction
 norm) that the dynamics never use, with a spurious eigenvalue at 1. The linear model
 therefore uses the minimal coordinates
 
-    ξ = (Θ_h (12) [rad], δθ_WO (3) [rad], p_WO (3) [m], v (18), ∫e (6), ∫φ (12), the rest),  54 or more,
+    ξ = (Θ_h (n) [rad], δθ_WO (3) [rad], p_WO (3) [m], v (n + 6), ∫e (6), ∫φ (n), the rest),  3n + 18 or more,
 
 where δθ_WO is the world-frame rotation perturbation, R_WO = exp([δθ]×) R_WO*, mapped
 to the quaternion by q = normalise(1, δθ/2) ⊗ q* (first-order exact) and back by
@@ -36,7 +38,7 @@ differentiate with respect to it, :func:`build_linearization_loop` builds the lo
 with a constant reference at the rest pose and puts an adder between the source and
 the controller; its second operand is the diagram input ``object_pose_offset``
 (Δx, Δy, Δz [m], Δroll, Δpitch, Δyaw [rad]), zero at the operating point. A second
-exported input, ``joint_torque_disturbance`` (12) [N m], is added to the controller's
+exported input, ``joint_torque_disturbance`` (n) [N m], is added to the controller's
 torque before the plant and serves the loop-at-a-time margins at the actuators.
 
 Operating point. Regularised friction cannot hold a load without slip, so a grasp
@@ -87,7 +89,7 @@ __all__ = [
     "tangent_to_state",
     "state_to_tangent",
     "grasp_perturbation",
-    "TANGENT",
+    "tangent_blocks",
     "tangent_names",
     "linearize",
     "continuous_eigenvalues",
@@ -95,27 +97,28 @@ __all__ = [
 ]
 
 #: Exported inputs of a linearisation loop: name → (system, input port it is added to,
-#: size, its first entry in that port): the object pose offset adds to u_d, the first six
-#: entries of the controller's reference (u_d, u̇_d, ü_d).
+#: size (None: the whole port), its first entry in that port): the object pose offset adds
+#: to u_d, the first six entries of the controller's reference (u_d, u̇_d, ü_d).
 INPUTS = {
     "object_pose_offset": ("controller", "object_reference", 6, 0),
-    "joint_torque_disturbance": ("joint_torque_to_actuation", "u0", 12, 0),
+    "joint_torque_disturbance": ("joint_torque_to_actuation", "u0", None, 0),
 }
 #: Outputs a linear model can be asked for. State selections are tangent indices;
 #: "joint_torque" is the controller's torque output [N m].
 OUTPUTS = ("object_pose", "object_twist", "joint_angles", "joint_torque", "state")
 
-#: Blocks of the tangent coordinates ξ (54,); the plant's state layout is checked by HandModel.
-TANGENT = {
-    "joint_angles": slice(0, 12),  # Θ_h [rad]
-    "object_rotation": slice(12, 15),  # δθ_WO [rad]
-    "object_position": slice(15, 18),  # p_WO [m]
-    "joint_rates": slice(18, 30),  # Θ̇_h [rad/s]
-    "object_angular_velocity": slice(30, 33),  # ω_WO [rad/s]
-    "object_velocity": slice(33, 36),  # v_WO [m/s]
-    "pose_integral": slice(36, 42),  # ∫e dt [m s, rad s]
-    "force_integral": slice(42, 54),  # ∫(φ_cd − P_η φ_m) dt [N s]
-}
+def tangent_blocks(n: int) -> dict[str, slice]:
+    """Blocks of the tangent coordinates ξ (3n + 18,) of a hand of n joints; the plant's state layout is checked by HandModel."""
+    return {
+        "joint_angles": slice(0, n),  # Θ_h [rad]
+        "object_rotation": slice(n, n + 3),  # δθ_WO [rad]
+        "object_position": slice(n + 3, n + 6),  # p_WO [m]
+        "joint_rates": slice(n + 6, 2 * n + 6),  # Θ̇_h [rad/s]
+        "object_angular_velocity": slice(2 * n + 6, 2 * n + 9),  # ω_WO [rad/s]
+        "object_velocity": slice(2 * n + 9, 2 * n + 12),  # v_WO [m/s]
+        "pose_integral": slice(2 * n + 12, 2 * n + 18),  # ∫e dt [m s, rad s]
+        "force_integral": slice(2 * n + 18, 3 * n + 18),  # ∫(φ_cd − P_η φ_m) dt [N s]
+    }
 
 #: Default bound on ‖f(x*) − x*‖∞ per step (mixed units: rad, m, rad/s, m/s, integrals).
 #: Drake's Linearize uses 1e-6; the friction creep of a held grasp sits right at that.
@@ -205,6 +208,7 @@ def build_linearization_loop(config: ScenarioConfig, mapper: LeafSystem | None =
     sources = builder.connection_map()
     for name, (dst, dst_port, size, first) in INPUTS.items():
         inp = builder.GetSubsystemByName(dst).GetInputPort(dst_port)
+        size = inp.size() if size is None else size
         system, index = sources[(inp.get_system(), inp.get_index())]
         out = system.get_output_port(index)
         builder.Disconnect(out, inp)
@@ -226,8 +230,9 @@ def build_linearization_loop(config: ScenarioConfig, mapper: LeafSystem | None =
 def _fix_inputs(diagram, context, values: dict | None = None) -> None:
     """Fix every exported input at zero, or at ``values[name]`` where given."""
     values = values or {}
-    for name, (_, _, size, _) in INPUTS.items():
-        diagram.GetInputPort(name).FixValue(context, values.get(name, np.zeros(size)))
+    for name in INPUTS:
+        port = diagram.GetInputPort(name)
+        port.FixValue(context, values.get(name, np.zeros(port.size())))
 
 
 @dataclass
@@ -236,8 +241,8 @@ class OperatingPoint:
 
     Attributes:
         t: time of the operating point [s] (the reference is constant, so only for the record).
-        x: (55,) concatenated discrete state (plant q (19), v (18), then the integrals (18)).
-        residual: (54,) c = f(x*) − x* in tangent coordinates, one step.
+        x: (3n + 19,) concatenated discrete state (plant q (n + 7), v (n + 6), then the integrals (6 + n)), and the rest.
+        residual: (3n + 18,) c = f(x*) − x* in tangent coordinates, one step.
         settle_s: simulated time spent reaching x from the planned grasp [s].
     """
 
@@ -287,7 +292,7 @@ def operating_point_at(loop: ClosedLoop, x: np.ndarray, t: float = 0.0, settle_s
 
     Args:
         loop: a loop from :func:`build_linearization_loop`.
-        x: (55,) concatenated discrete state.
+        x: (3n + 19,) concatenated discrete state.
         t: time [s].
         settle_s: how x was reached [s] (for the record).
     """
@@ -324,7 +329,7 @@ def _layout(loop: ClosedLoop, nx: int):
     hand = loop.hand
     quat = hand.object_quaternion_q
     in_x = np.r_[hand.hand_q, hand.object_position_q, hand.nq + np.arange(nx - hand.nq)]
-    theta = np.arange(nx - 1)[TANGENT["object_rotation"]]
+    theta = np.arange(nx - 1)[tangent_blocks(hand.n)["object_rotation"]]
     in_xi = np.delete(np.arange(nx - 1), theta)
     return quat, in_x, in_xi, theta
 
@@ -333,12 +338,12 @@ def tangent_to_state(loop: ClosedLoop, x_star: np.ndarray, xi: np.ndarray) -> np
     """x = φ(ξ): the discrete state at tangent coordinates ξ (a displacement from x*).
 
     Args:
-        x_star: (55,) the operating point's discrete state (float).
-        xi: (54,) tangent displacement (float or AutoDiffXd), laid out as in the module
+        x_star: (3n + 19,) the operating point's discrete state (float).
+        xi: (3n + 18,) tangent displacement (float or AutoDiffXd), laid out as in the module
             docstring; ξ = 0 gives x*.
 
     Returns:
-        (55,) discrete state, in ξ's scalar type.
+        (3n + 19,) discrete state, in ξ's scalar type.
     """
     x_star = np.asarray(x_star, float)
     quat, in_x, in_xi, theta = _layout(loop, len(x_star))
@@ -354,7 +359,7 @@ def state_to_tangent(loop: ClosedLoop, x_star, x) -> np.ndarray:
     The quaternion's norm drops out, so unnormalised quaternions map consistently.
 
     Returns:
-        (54,) in x's scalar type.
+        (3n + 18,) in x's scalar type.
     """
     x_star = np.asarray(x_star, float)
     quat, in_x, in_xi, theta = _layout(loop, len(x_star))
@@ -374,12 +379,12 @@ def grasp_perturbation(loop: ClosedLoop, x_star: np.ndarray, dp_WO: np.ndarray, 
     penetration at rest is tens of µm) and leave the linear regime at once.
 
     Args:
-        x_star: (55,) operating point.
+        x_star: (3n + 19,) operating point.
         dp_WO: (3,) object position change in W [m].
         dtheta_WO: (3,) object rotation change in W [rad].
 
     Returns:
-        (54,) tangent displacement ξ.
+        (3n + 18,) tangent displacement ξ.
     """
     hand = loop.hand
     x_plant = np.asarray(x_star, float)[: hand.nq + hand.nv]
@@ -387,16 +392,17 @@ def grasp_perturbation(loop: ClosedLoop, x_star: np.ndarray, dp_WO: np.ndarray, 
     hand.plant.SetPositionsAndVelocities(context, x_plant)
     N, _ = analytic_joint_motion(hand, context, x_plant)
     xi = np.zeros(len(x_star) - 1)
-    xi[TANGENT["joint_angles"]] = N @ np.r_[dp_WO, dtheta_WO]
-    xi[TANGENT["object_rotation"]] = dtheta_WO
-    xi[TANGENT["object_position"]] = dp_WO
+    blocks = tangent_blocks(hand.n)
+    xi[blocks["joint_angles"]] = N @ np.r_[dp_WO, dtheta_WO]
+    xi[blocks["object_rotation"]] = dtheta_WO
+    xi[blocks["object_position"]] = dp_WO
     return xi
 
 
 def tangent_names(loop: ClosedLoop) -> list[str]:
-    """Names with units of the tangent coordinates (54, then the sensors' and actuators' states), for tables and mode reports."""
+    """Names with units of the tangent coordinates (3n + 18, then the sensors' and actuators' states), for tables and mode reports."""
     joints = loop.hand.joint_names
-    fingers = [f"finger_{i}" for i in range(1, 5)]
+    fingers = loop.hand.fingers
     return (
         [f"q_{n} [rad]" for n in joints]
         + [f"dtheta_WO_{a} [rad]" for a in "xyz"]
@@ -430,13 +436,13 @@ class LinearModel:
     """ξ_{k+1} = A ξ_k + B w_k,  y_k = C ξ_k + D w_k, per time step dt, about an operating point.
 
     Attributes:
-        A: (54, 54) state matrix in tangent coordinates (see the module docstring).
-        B: (54, m) input matrix of the chosen input.
-        C: (p, 54), D: (p, m): the chosen output.
+        A: (nξ, nξ) state matrix in tangent coordinates (see the module docstring).
+        B: (nξ, m) input matrix of the chosen input.
+        C: (p, nξ), D: (p, m): the chosen output.
         dt: time step [s]; the model is discrete-time.
         input_name, output_name: what w and y are (see INPUTS, OUTPUTS).
         input_labels, output_labels: per-channel names with units.
-        state_labels: (54,) tangent coordinate names with units.
+        state_labels: (nξ,) tangent coordinate names with units.
         operating_point: the OperatingPoint.
         is_equilibrium: ‖f(x*) − x*‖∞ ≤ tolerance.
         wall_time_s: time to differentiate the loop (building and settling excluded) [s].
@@ -486,14 +492,16 @@ class LinearModel:
 def _output_rows(loop: ClosedLoop, output: str):
     """(C selection for a state output (rows of ξ), labels) or (None, labels) for joint_torque."""
     names = tangent_names(loop)
+    blocks = tangent_blocks(loop.hand.n)
+    core = np.arange(3 * loop.hand.n + 18)
     if output == "object_pose":
-        idx = np.r_[np.arange(54)[TANGENT["object_position"]], np.arange(54)[TANGENT["object_rotation"]]]
+        idx = np.r_[core[blocks["object_position"]], core[blocks["object_rotation"]]]
     elif output == "object_twist":
-        idx = np.r_[np.arange(54)[TANGENT["object_velocity"]], np.arange(54)[TANGENT["object_angular_velocity"]]]
+        idx = np.r_[core[blocks["object_velocity"]], core[blocks["object_angular_velocity"]]]
     elif output == "joint_angles":
-        idx = np.arange(54)[TANGENT["joint_angles"]]
+        idx = core[blocks["joint_angles"]]
     elif output == "state":
-        idx = np.arange(54)
+        idx = core
     elif output == "joint_torque":
         return None, [f"tau_{n} [N*m]" for n in loop.hand.joint_names]
     else:
@@ -518,8 +526,8 @@ def linearize(
 ) -> LinearModel:
     """Linearise the whole closed loop (plant, mapper, controller with its integrals).
 
-    One step of the AutoDiffXd loop is evaluated with derivatives seeded on the 54
-    tangent coordinates and the chosen input, so A and B are exact Jacobians of the
+    One step of the AutoDiffXd loop is evaluated with derivatives seeded on the 3n + 18
+    tangent coordinates (and those of the sensors' and actuators' states) and the chosen input, so A and B are exact Jacobians of the
     nonlinear one-step map; C and D likewise for the chosen output.
 
     Args:
@@ -549,7 +557,7 @@ def linearize(
     diagram_ad = diagram.ToAutoDiffXd()
     context = diagram_ad.CreateDefaultContext()
     context.SetTime(op.t)
-    n, m = len(op.x) - 1, INPUTS[input][2]
+    n, m = len(op.x) - 1, diagram.GetInputPort(input).size()
     seeded = InitializeAutoDiff(np.zeros(n + m))[:, 0]
     xi, w = seeded[:n], seeded[n:]
     _fix_inputs(diagram_ad, context, {input: w})
@@ -609,11 +617,11 @@ def nonlinear_response(loop: ClosedLoop, operating_point: OperatingPoint, xi0: n
     Args:
         loop: a loop from :func:`build_linearization_loop`.
         operating_point: x* and its time.
-        xi0: (54,) tangent perturbation (for example from :func:`grasp_perturbation`).
+        xi0: (3n + 18,) tangent perturbation (for example from :func:`grasp_perturbation`).
         steps: number of time steps.
 
     Returns:
-        (steps + 1, 54) ξ_k of the perturbed run minus ξ_k of the nominal one, k = 0 … steps.
+        (steps + 1, 3n + 18) ξ_k of the perturbed run minus ξ_k of the nominal one, k = 0 … steps.
     """
     diagram = loop.diagram
     context = diagram.CreateDefaultContext()

@@ -18,7 +18,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from cybhand_drake.atomic import replacing
-from cybhand_drake.learning.network import JOINT_NAMES, Network, state_features
+from cybhand_drake.learning.network import Network, joint_names, state_features
 from cybhand_drake.learning.patterns import PatternSet
 
 __all__ = ["patterns_figure", "error_histogram_figure", "prediction_figure", "learning_curve_figure", "save_training_figures"]
@@ -30,8 +30,8 @@ SHOWN_JOINTS = ("theta_22", "theta_13")
 POSE_LABELS = ("x", "y", "z", "roll", "pitch", "yaw")
 
 
-def _joint(name: str) -> int:
-    return JOINT_NAMES.index(name)
+def _joint(name: str, n: int) -> int:
+    return joint_names(n).index(name)
 
 
 def _label(name: str) -> str:
@@ -48,14 +48,15 @@ def patterns_figure(patterns: PatternSet, trajectories: int = 3) -> Figure:
     for k in range(3):
         ax_t.plot(index, a["du"][rows, k] * MICRO, label=f"Δ{POSE_LABELS[k]}")
         ax_r.plot(index, a["du"][rows, 3 + k] * MICRO, label=f"Δr$_{POSE_LABELS[k][0]}$")
-    for j in range(12):
+    n = a["dtheta"].shape[1]
+    for j in range(n):
         ax_j.plot(index, a["dtheta"][rows, j] * MICRO, lw=0.8)
     for boundary in np.flatnonzero(np.diff(a["group"][rows])) + 0.5:
         for ax in (ax_t, ax_r, ax_j):
             ax.axvline(boundary, color="0.6", lw=0.8, ls="--")
     ax_t.set_ylabel("Δp [µm]")
     ax_r.set_ylabel("Δr [µrad]")
-    ax_j.set_ylabel("ΔΘ [µrad] (12 joints)")
+    ax_j.set_ylabel(f"ΔΘ [µrad] ({n} joints)")
     ax_j.set_xlabel("pattern")
     ax_t.legend(ncol=3, fontsize="small")
     ax_r.legend(ncol=3, fontsize="small")
@@ -71,7 +72,7 @@ def _predictions(network: Network, patterns: PatternSet) -> np.ndarray:
 
 def error_histogram_figure(networks: dict[str, Network], patterns: PatternSet, joint: str = "theta_33") -> Figure:
     """Fig. 3-b: histogram of the error of one output joint [µrad] on held-out patterns, per network."""
-    j = _joint(joint)
+    j = _joint(joint, patterns.arrays["dtheta"].shape[1])
     fig = Figure(figsize=(7, 4.5), dpi=DPI, layout="constrained")
     ax = fig.subplots()
     errors = {name: (_predictions(net, patterns)[:, j] - patterns.arrays["dtheta"][:, j]) * MICRO for name, net in networks.items()}
@@ -98,7 +99,7 @@ def prediction_figure(networks: dict[str, Network], patterns: PatternSet, trajec
     axes = fig.subplots(1, 2)
     predictions = {name: _predictions(net, subset) for name, net in networks.items()}
     for ax, joint, letter in zip(axes, SHOWN_JOINTS, "cd"):
-        j = _joint(joint)
+        j = _joint(joint, subset.arrays["dtheta"].shape[1])
         ax.plot(t, subset.arrays["dtheta"][:, j] * MICRO, color="k", lw=2.5, alpha=0.4, label="actual (inverse Jacobian)")
         for name, predicted in predictions.items():
             ax.plot(t, predicted[:, j] * MICRO, lw=1, label=f"{name} network")

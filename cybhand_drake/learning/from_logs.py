@@ -14,15 +14,15 @@ So the map is learned forward, with the precise quantity as its input:
 
 1. **The forward map, Δu = F(Θ) ΔΘ.** Over windows of :data:`WINDOW_S`, the camera's
    displacement Δu = (Δp [m], Δr [rad], Δr the rotation vector of R_b R_aᵀ) against the
-   encoders' ΔΘ. F (6 × 12) is the linear least-squares F₀ of all windows plus a torch
+   encoders' ΔΘ. F (6 × n, n the hand's joints) is the linear least-squares F₀ of all windows plus a torch
    MLP of Θ at the window's middle (:data:`FORWARD_HIDDEN`, its last layer starting at
    zero), fitted by least squares weighted by the camera's σ and stopped where a fifth
    of the fitted windows, held back, stop improving (at F₀ itself when they never do).
    The camera's noise is in the target, where it averages out; the encoders' noise on
    ΔΘ is small against a window's motion.
 2. **Its inverse on the motions the grasp allows.** Only joint motions that keep the
-   fingertips on the object occur: a 6-dimensional subspace of the 12 that turns with
-   the posture, and that F alone does not see. At a posture, U (12 × 6) spans the
+   fingertips on the object occur: a 6-dimensional subspace of the n that turns with
+   the posture, and that F alone does not see. At a posture, U (n × 6) spans the
    principal directions of the ΔΘ observed in the :data:`NEIGHBOURS` windows nearest
    to it, and N = U (F U)⁻¹ is the inverse of F whose joint motions lie there (F N = I).
 3. **The mapper's patterns.** At each frame's encoder readings Θ_k, a random small
@@ -81,11 +81,11 @@ class ForwardMapFit:
     """The fitted forward map Δu = F(Θ) ΔΘ, its inverse, and how well it predicts held-out windows.
 
     Attributes:
-        model: the torch module: normalised Θ → F − F₀ (6 × 12, rows divided by ``sigma``).
-        linear: F₀ (6, 12), rows divided by ``sigma``.
+        model: the torch module: normalised Θ → F − F₀ (6 × n, rows divided by ``sigma``).
+        linear: F₀ (6, n), rows divided by ``sigma``.
         theta_mean, theta_scale: Θ's normalisation [rad]; sigma: (6,) the camera's σ per
             row of Δu [m, rad] (the rows' weights); middles, motions: Θ at the fitted
-            windows' middles and their ΔΘ (M, 12) [rad], whose neighbours span the grasp's subspace.
+            windows' middles and their ΔΘ (M, n) [rad], whose neighbours span the grasp's subspace.
         held_out_residual: RMS of the camera's Δu less F ΔΘ on the held-out windows,
             (position [m], rotation [rad]); model_held_out_residual: the same for the SDF's model.
         windows: (fitted, held out).
@@ -103,23 +103,23 @@ class ForwardMapFit:
     windows: tuple = (0, 0)
 
     def forward(self, theta: np.ndarray) -> np.ndarray:
-        """F (N, 6, 12) at joint angles Θ (N, 12) [m/rad, rad/rad]."""
+        """F (N, 6, n) at joint angles Θ (N, n) [m/rad, rad/rad]."""
         with torch.no_grad():
             z = torch.as_tensor((theta - self.theta_mean) / self.theta_scale, dtype=torch.float64)
-            return (self.model(z).reshape(-1, 6, 12).numpy() + self.linear) * self.sigma[:, None]
+            return (self.model(z).reshape(-1, 6, theta.shape[1]).numpy() + self.linear) * self.sigma[:, None]
 
     def subspace(self, theta: np.ndarray) -> np.ndarray:
-        """U (N, 12, 6): the principal directions of the joint motions observed nearest each Θ (N, 12)."""
+        """U (N, n, 6): the principal directions of the joint motions observed nearest each Θ (N, n)."""
         k = min(NEIGHBOURS, len(self.middles))
         scaled = self.middles / self.theta_scale
-        out = np.empty((len(theta), 12, 6))
+        out = np.empty((len(theta), theta.shape[1], 6))
         for n, th in enumerate(theta / self.theta_scale):
             nearest = np.argpartition(np.sum((scaled - th) ** 2, axis=1), k - 1)[:k]
             out[n] = np.linalg.svd(self.motions[nearest].T, full_matrices=False)[0][:, :6]
         return out
 
     def inverse(self, theta: np.ndarray) -> np.ndarray:
-        """N (N, 12, 6) at Θ (N, 12): F's inverse whose joint motions are the grasp's, U (F U)⁻¹.
+        """N (N, n, 6) at Θ (N, n): F's inverse whose joint motions are the grasp's, U (F U)⁻¹.
 
         Raises:
             ConfigError: at some Θ, F U does not have six directions the data separate
@@ -135,7 +135,7 @@ class ForwardMapFit:
 
 
 def _windows(t: np.ndarray, theta: np.ndarray, R_WO: np.ndarray, p_WO: np.ndarray):
-    """(Θ at the middle (M, 12), ΔΘ (M, 12), Δu (M, 6), the frames they start at (M,)) of overlapping windows."""
+    """(Θ at the middle (M, n), ΔΘ (M, n), Δu (M, 6), the frames they start at (M,)) of overlapping windows."""
     period = np.median(np.diff(t))
     n, stride = max(2, int(round(WINDOW_S / period))), max(1, int(round(STRIDE_S / period)))
     a = np.arange(0, len(t) - n, stride)
@@ -164,14 +164,14 @@ def fit_forward_map(
 
     Args:
         t: (K,) the frames' times [s].
-        theta: (K, 12) encoder readings at them [rad].
+        theta: (K, n) encoder readings at them [rad].
         R_WO: (K, 3, 3) the camera's orientations.
         p_WO: (K, 3) the camera's positions [m].
         sigma: (6,) the camera's σ per row of Δu (√2 × a frame's: a window's ends are
             two frames) [m, rad].
         seed: the seed of the fit's random draws.
-        baseline: optional callable (Θ (12,), index of the window's start frame) ↦ the SDF's
-            model's F (6, 12), for its held-out residual.
+        baseline: optional callable (Θ (n,), index of the window's start frame) ↦ the SDF's
+            model's F (6, n), for its held-out residual.
     """
     middle, dtheta, du, first = _windows(t, theta, R_WO, p_WO)
     cut = held_out_start(t)
@@ -184,7 +184,8 @@ def fit_forward_map(
     torch.set_num_threads(1)
     try:
         torch.manual_seed(seed)
-        model = _mlp((12, *FORWARD_HIDDEN, 72))
+        n = dtheta.shape[1]
+        model = _mlp((n, *FORWARD_HIDDEN, 6 * n))
         with torch.no_grad():  # start at F₀
             model[-1].weight.zero_()
             model[-1].bias.zero_()
@@ -195,7 +196,7 @@ def fit_forward_map(
 
         def loss(part):
             z = torch.as_tensor((middle[part] - mean) / scale)
-            predicted = torch.einsum("nij,nj->ni", model(z).reshape(-1, 6, 12) + F0, torch.as_tensor(dtheta[part]))
+            predicted = torch.einsum("nij,nj->ni", model(z).reshape(-1, 6, n) + F0, torch.as_tensor(dtheta[part]))
             return torch.mean((predicted - torch.as_tensor(du[part] / sigma)) ** 2)
 
         optimiser = torch.optim.Adam(model.parameters(), lr=FORWARD_RATE)
@@ -280,7 +281,7 @@ def patterns_from_logs(folder, seed: int = 0, seconds: float | None = None) -> t
     held_out = t[arrays["group"]] >= held_out_start(t)
     metadata = {
         "patterns": patterns.to_dict(), "scenario": config.to_dict(), "seed": seed,
-        "model_digest": model_digest(config.grasp.object), "rest_pose": kin.rest.tolist(),
+        "model_digest": model_digest(config.grasp.object, config.grasp.hand), "rest_pose": kin.rest.tolist(),
         "logs": str(Path(folder).resolve()), "exploration_seed": record.get("exploration_seed"),
         "forward_map": {"held_out_residual_m_rad": list(fit.held_out_residual),
                         "model_held_out_residual_m_rad": list(fit.model_held_out_residual),

@@ -42,15 +42,23 @@ from cybhand_drake.errors import ConfigError, shown
 from cybhand_drake.kernels import network_features
 from cybhand_drake.npz import read_npz, write_npz
 
-__all__ = ["Network", "load_checkpoint", "state_features", "FEATURE_NAMES", "FORMAT"]
+__all__ = ["Network", "load_checkpoint", "state_features", "feature_names", "joint_names", "FEATURE_SETS", "FORMAT"]
 
 FORMAT = "cybhand-network/1"
-JOINT_NAMES = [f"theta_{f}{j}" for f in range(1, 5) for j in range(1, 4)]
-#: Names of the state features of each feature set (the order of s).
-FEATURE_NAMES = {
-    "joint": JOINT_NAMES,
-    "eq14": ["x", "y", "z", "roll", "pitch", "yaw"] + [f"d{n}_prev" for n in JOINT_NAMES],
-}
+#: The feature sets a network reads its state from.
+FEATURE_SETS = ("joint", "eq14")
+
+
+def joint_names(n: int) -> list[str]:
+    """Names of a hand's n joint angles as features: theta_<finger><joint>, both from 1 (fingers of three joints)."""
+    return [f"theta_{k // 3 + 1}{k % 3 + 1}" for k in range(n)]
+
+
+def feature_names(features: str, n: int) -> list[str]:
+    """Names of the state features of a feature set for a hand of n joints (the order of s)."""
+    if features == "joint":
+        return joint_names(n)
+    return ["x", "y", "z", "roll", "pitch", "yaw"] + [f"d{name}_prev" for name in joint_names(n)]
 #: A state feature further than this share of its training span outside the span is out of distribution.
 RANGE_MARGIN = 0.1
 #: The most layers a checkpoint may declare.
@@ -87,7 +95,7 @@ def _jet(layers, z, V, a, b, second):
 
 @njit(cache=True)
 def _joint_map(layers, bilinear, s, s_dot, twist, state_mean, state_scale, motion_mean, motion_scale, output_scale):
-    """N (12, 6) and b (12,) at state features s with rate s_dot (see :meth:`Network.joint_map`).
+    """N (n, 6) and b (n,) at state features s with rate s_dot, n joints (see :meth:`Network.joint_map`).
 
     Compiled for float; :data:`_joint_map_python` is the same text for AutoDiffXd.
     """
@@ -98,7 +106,8 @@ def _joint_map(layers, bilinear, s, s_dot, twist, state_mean, state_scale, motio
         none = np.zeros_like(zs)
         g, g_dot, _ = _jet(layers, zs, np.expand_dims(zs_dot, 1), none, none, False)
         scale = np.expand_dims(output_scale, 1) / np.expand_dims(motion_scale, 0)
-        return scale * g.reshape(12, 6), (scale * g_dot.reshape(12, 6)) @ twist
+        joints = len(output_scale)
+        return scale * g.reshape(joints, 6), (scale * g_dot.reshape(joints, 6)) @ twist
     V = np.zeros((n + 6, 6))
     for k in range(6):
         V[n + k, k] = 1.0 / motion_scale[k]
@@ -133,14 +142,15 @@ def _any_outside(s, low, high):
 @njit(cache=True)
 def _mapper_motion(x, joint, time_step, layers, bilinear, state_mean, state_scale, motion_mean, motion_scale, output_scale,
                    low, high):  # fmt: skip
-    """(joint_motion (84,): N row-major then b, whether a state feature is outside [low, high]) at plant state x."""
+    """(joint_motion (7n,): N row-major then b, whether a state feature is outside [low, high]) at plant state x."""
     s, s_dot, twist = network_features(x, joint, time_step)
     N, b = _joint_map(layers, bilinear, s, s_dot, twist, state_mean, state_scale, motion_mean, motion_scale, output_scale)
-    out = np.empty(84)
-    for i in range(12):
+    n = len(b)
+    out = np.empty(7 * n)
+    for i in range(n):
         for j in range(6):
             out[6 * i + j] = N[i, j]
-        out[72 + i] = b[i]
+        out[6 * n + i] = b[i]
     return out, _any_outside(s, low, high)
 
 
@@ -174,24 +184,29 @@ class Network:
     metadata: dict = field(default_factory=dict)
 
     @property
+    def joints(self) -> int:
+        """n, the joints of the hand it maps to."""
+        return len(self.output_scale)
+
+    @property
     def num_state_features(self) -> int:
-        return len(FEATURE_NAMES[self.features])
+        return len(feature_names(self.features, self.joints))
 
     # -- batched float evaluation ------------------------------------------------------
     def predict(self, s: np.ndarray, du: np.ndarray) -> np.ndarray:
-        """ΔΘ (P, 12) [rad] for state features s (P, n) and displacements Δu (P, 6)."""
+        """ΔΘ (P, n) [rad] for state features s (P, ·) and displacements Δu (P, 6)."""
         zs = (s - self.state_mean) / self.state_scale
         zm = (du - self.motion_mean) / self.motion_scale
         if self.architecture == "mlp":
             out = self._forward(np.concatenate([zs, zm], axis=1))
             return self.output_mean + self.output_scale * out
-        g = self._forward(zs).reshape(-1, 12, 6)
+        g = self._forward(zs).reshape(-1, self.joints, 6)
         return self.output_scale * np.einsum("pij,pj->pi", g, zm)
 
     def joint_maps(self, s: np.ndarray) -> np.ndarray:
-        """N (P, 12, 6) at state features s (P, n), batched, float."""
+        """N (P, n, 6) at state features s (P, ·), batched, float."""
         if self.architecture == "bilinear":
-            g = self._forward((s - self.state_mean) / self.state_scale).reshape(-1, 12, 6)
+            g = self._forward((s - self.state_mean) / self.state_scale).reshape(-1, self.joints, 6)
             return self.output_scale[:, None] * g / self.motion_scale
         # ∂f/∂Δu at Δu = 0 by forward-mode derivatives, sample by sample (N of joint_map).
         rest = np.zeros(s.shape[1]), np.zeros(6)
@@ -206,11 +221,11 @@ class Network:
 
     # -- one sample, any scalar ----------------------------------------------------------
     def joint_map(self, s: np.ndarray, s_dot: np.ndarray, twist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """N (12, 6) and bias b = (∂N/∂s ṡ) u̇ (12,) at one state; any scalar type.
+        """N (n, 6) and bias b = (∂N/∂s ṡ) u̇ (n,) at one state; any scalar type.
 
         Args:
-            s: state features (n,).
-            s_dot: their time derivative (n,) [units/s].
+            s: state features.
+            s_dot: their time derivative [units/s].
             twist: the object twist u̇ = (v_WO, ω_WO) (6,) [m/s, rad/s].
         """
         args = (s, s_dot, twist, self.state_mean, self.state_scale, self.motion_mean, self.motion_scale, self.output_scale)
@@ -220,7 +235,7 @@ class Network:
         return _joint_map(layers, self.architecture == "bilinear", *args)
 
     def compiled_mapper_motion(self):
-        """x ↦ (N row-major then b (84,), whether a state feature is outside the training range with the margin).
+        """x ↦ (N row-major then b (7n,), whether a state feature is outside the training range with the margin).
 
         Float, compiled, from the plant state x (:func:`cybhand_drake.kernels.network_features`),
         on a copy of the weights, normalisation and range taken now: for a hot path (the
@@ -240,7 +255,7 @@ class Network:
         bad = (s < self.state_low - margin) | (s > self.state_high + margin)
         if not np.count_nonzero(bad):  # (ndarray.any goes through a Python function: this runs every step)
             return []
-        return [name for name, b in zip(FEATURE_NAMES[self.features], bad) if b]
+        return [name for name, b in zip(feature_names(self.features, self.joints), bad) if b]
 
     # -- files ---------------------------------------------------------------------------
     def save(self, path: str | Path) -> Path:
@@ -271,8 +286,8 @@ def load_checkpoint(path: str | Path) -> Network:
     header, arrays = read_npz(path, "network checkpoint", FORMAT)
     arrays = {k: v.astype(float) for k, v in arrays.items()}
     features, architecture = header.get("features"), header.get("architecture")
-    if not isinstance(features, str) or features not in FEATURE_NAMES:
-        raise ConfigError(f"{path}: unknown feature set {shown(features)}; expected one of {sorted(FEATURE_NAMES)}")
+    if not isinstance(features, str) or features not in FEATURE_SETS:
+        raise ConfigError(f"{path}: unknown feature set {shown(features)}; expected one of {sorted(FEATURE_SETS)}")
     if architecture not in ("mlp", "bilinear"):
         raise ConfigError(f"{path}: unknown architecture {shown(architecture)}")
     num_layers, time_step, metadata = header.get("num_layers"), header.get("time_step", 0.0), header.get("metadata", {})
@@ -287,9 +302,12 @@ def load_checkpoint(path: str | Path) -> Network:
         vectors = {name: arrays[name] for name in _VECTORS}
     except KeyError as err:
         raise ConfigError(f"{path}: missing array {err}") from None
-    n = len(FEATURE_NAMES[features])
-    inputs, outputs = (n + 6, 12) if architecture == "mlp" else (n, 72)
-    expected = {"state": n, "motion": 6, "output": 12}
+    joints = vectors["output_scale"].shape[0] if vectors["output_scale"].ndim == 1 else 0
+    if not 6 <= joints <= 3 * 64:
+        raise ConfigError(f"{path}: output_scale has shape {vectors['output_scale'].shape}, expected (n,) for a hand of n joints")
+    n = len(feature_names(features, joints))
+    inputs, outputs = (n + 6, joints) if architecture == "mlp" else (n, 6 * joints)
+    expected = {"state": n, "motion": 6, "output": joints}
     for name, value in vectors.items():
         size = expected[name.split("_")[0]]
         if value.shape != (size,):

@@ -16,7 +16,7 @@ Quantities (all in the world frame W):
 - u = (p_WO [m], roll, pitch, yaw [rad]) the object pose;
 - Δu = (Δp [m], Δr [rad]) its displacement over one step, Δr the rotation vector of
   R_{k+1} R_kᵀ, so that Δu ≈ u̇ Δt with u̇ = (v_WO, ω_WO) the object twist;
-- Θ (12,) the hand joint angles [rad]; ΔΘ_k = Θ_{k+1} − Θ_k.
+- Θ (n,) the hand joint angles [rad]; ΔΘ_k = Θ_{k+1} − Θ_k.
 
 A pose offset δu from rest is in the range when ‖(δp / max_translation,
 δr / max_rotation)‖ ≤ 1 (:class:`cybhand_drake.config.PatternConfig`).
@@ -43,13 +43,13 @@ from cybhand_drake.systems.trajectory import random_direction, draw_segment, seg
 
 __all__ = ["PatternSet", "generate_patterns", "load_patterns", "rotation_vector", "ARRAYS"]
 
-#: The arrays of a pattern set: name → (columns, meaning).
+#: The arrays of a pattern set: name → (columns, meaning); "n" is the hand's joints.
 ARRAYS = {
-    "theta": (12, "hand joint angles Θ_k [rad]"),
+    "theta": ("n", "hand joint angles Θ_k [rad]"),
     "u": (6, "object pose u_k = (p_WO [m], roll, pitch, yaw [rad])"),
     "du": (6, "object displacement Δu_k = (Δp [m], Δr [rad]) in W"),
-    "dtheta_prev": (12, "previous joint displacement ΔΘ_{k−1} [rad]"),
-    "dtheta": (12, "joint displacement ΔΘ_k [rad], the target"),
+    "dtheta_prev": ("n", "previous joint displacement ΔΘ_{k−1} [rad]"),
+    "dtheta": ("n", "joint displacement ΔΘ_k [rad], the target"),
     "group": (0, "trajectory index (≥ 0), or −1 for a sampled configuration"),
 }
 FORMAT = "cybhand-patterns/1"
@@ -113,7 +113,9 @@ def load_patterns(path: str | Path) -> PatternSet:
         raise ConfigError(f"{path}: missing arrays {missing}")
     stored = {k: stored[k] for k in ARRAYS}
     rows = {len(v) for v in stored.values()}
-    if len(rows) != 1 or any(v.shape[1:] != ((c,) if c else ()) for v, (c, _) in zip(stored.values(), ARRAYS.values())):
+    n = stored["theta"].shape[1] if stored["theta"].ndim == 2 else -1
+    columns = [n if c == "n" else c for c, _ in ARRAYS.values()]
+    if len(rows) != 1 or n < 6 or any(v.shape[1:] != ((c,) if c else ()) for v, c in zip(stored.values(), columns)):
         raise ConfigError(f"{path}: arrays of inconsistent shapes")
     if rows == {0}:
         raise ConfigError(f"{path} holds no patterns")
@@ -140,7 +142,7 @@ class _Kinematics:
         self.hand.plant.SetPositionsAndVelocities(self.context, self._x)
 
     def joint_map(self, theta, u) -> np.ndarray:
-        """N (12, 6) at joint angles Θ and object pose u."""
+        """N (n, 6) at joint angles Θ and object pose u."""
         self.set(theta, u)
         return analytic_joint_motion(self.hand, self.context, self._x)[0]
 
@@ -267,7 +269,7 @@ def generate_patterns(
         "patterns": config.to_dict(),
         "scenario": scenario.to_dict(),
         "seed": seed,
-        "model_digest": model_digest(scenario.grasp.object),
+        "model_digest": model_digest(scenario.grasp.object, scenario.grasp.hand),
         "rest_pose": kin.rest.tolist(),
         "trajectories": trajectories,
         "rejected": rejected,

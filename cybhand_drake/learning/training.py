@@ -36,10 +36,11 @@ __all__ = ["train", "evaluate", "run_training", "held_out_config", "relative_err
 class TorchNetwork(torch.nn.Module):
     """The torch twin of :class:`cybhand_drake.learning.network.Network` (normalised units)."""
 
-    def __init__(self, architecture: str, num_state: int, hidden):
+    def __init__(self, architecture: str, num_state: int, hidden, joints: int):
         super().__init__()
         self.architecture = architecture
-        inputs, outputs = (num_state + 6, 12) if architecture == "mlp" else (num_state, 72)
+        self.joints = joints
+        inputs, outputs = (num_state + 6, joints) if architecture == "mlp" else (num_state, 6 * joints)
         widths = [inputs, *hidden, outputs]
         self.linears = torch.nn.ModuleList(torch.nn.Linear(a, b) for a, b in zip(widths[:-1], widths[1:]))
 
@@ -54,7 +55,7 @@ class TorchNetwork(torch.nn.Module):
         """Normalised ΔΘ from normalised state features zs (P, n) and displacements zm (P, 6)."""
         if self.architecture == "mlp":
             return self.body(torch.cat([zs, zm], dim=1))
-        return torch.einsum("pij,pj->pi", self.body(zs).view(-1, 12, 6), zm)
+        return torch.einsum("pij,pj->pi", self.body(zs).view(-1, self.joints, 6), zm)
 
     def layers(self):
         """[(W, c)] as float64 numpy arrays."""
@@ -85,8 +86,8 @@ def _normalisation(config: TrainingConfig, s, du, dtheta) -> dict:
         "state_scale": np.maximum(s.std(axis=0), floor),
         "motion_mean": np.zeros(6) if bilinear else du.mean(axis=0),
         "motion_scale": np.maximum(np.sqrt(np.mean(du**2, axis=0)) if bilinear else du.std(axis=0), floor),
-        "output_mean": np.zeros(12) if bilinear else dtheta.mean(axis=0),
-        "output_scale": np.full(12, common),
+        "output_mean": np.zeros(dtheta.shape[1]) if bilinear else dtheta.mean(axis=0),
+        "output_scale": np.full(dtheta.shape[1], common),
         "state_low": s.min(axis=0),
         "state_high": s.max(axis=0),
     }
@@ -152,7 +153,7 @@ def _train(patterns: PatternSet, config: TrainingConfig, seed: int, progress: bo
         return [torch.tensor(v, dtype=torch.float32) for v in (zs, zm, y)]
 
     train_set, val_set = tensors(train_mask), tensors(val_mask)
-    model = TorchNetwork(config.architecture, s.shape[1], config.hidden)
+    model = TorchNetwork(config.architecture, s.shape[1], config.hidden, patterns.arrays["dtheta"].shape[1])
     if config.optimiser == "sgd":
         optimiser = torch.optim.SGD(model.parameters(), lr=config.learning_rate, momentum=config.momentum)
         schedule = None
@@ -285,6 +286,7 @@ def run_training(
     data: str | Path | None = None,
     test_data: str | Path | None = None,
     patterns: PatternConfig | None = None,
+    scenario: ScenarioConfig | None = None,
     seed: int = 0,
     workers: int = 1,
     save_patterns: bool = False,
@@ -307,6 +309,7 @@ def run_training(
             training file follows that file's own pattern configuration, scenario and
             seed (+ 1), not ``patterns``.
         patterns: the configuration of the patterns it makes; default ``PatternConfig()``.
+        scenario: the hand, object and grasp of the patterns it makes; default: the default scenario.
         seed: the seed of the patterns, the split and the weights.
         workers: processes making patterns.
         save_patterns: also write the pattern files it made.
@@ -323,16 +326,17 @@ def run_training(
     # Given files are read first, so a bad one fails before minutes of pattern making, and before anything is written.
     train_set = load_patterns(data) if data is not None else None
     test_set = load_patterns(test_data) if test_data is not None else None
-    source, scenario, source_seed = patterns, None, seed
+    source, source_scenario, source_seed = patterns, scenario, seed
     if test_set is None and data is not None:  # the training file's own configuration, where it records one
-        source, scenario, source_seed = recorded_source(train_set.metadata, data, patterns, seed)
+        source, source_scenario, source_seed = recorded_source(train_set.metadata, data, patterns, seed)
     out.mkdir(parents=True, exist_ok=True)
     made = {}
     if train_set is None:
-        train_set = made["patterns_train.npz"] = generate_patterns(patterns, seed=seed, progress=progress, workers=workers)
+        train_set = made["patterns_train.npz"] = generate_patterns(patterns, scenario=scenario, seed=seed, progress=progress,
+                                                                   workers=workers)  # fmt: skip
     if test_set is None:
         test_set = made["patterns_test.npz"] = generate_patterns(
-            held_out_config(source), scenario=scenario, seed=source_seed + 1, progress=progress, workers=workers
+            held_out_config(source), scenario=source_scenario, seed=source_seed + 1, progress=progress, workers=workers
         )
     if save_patterns:
         for name, pattern_set in made.items():

@@ -38,7 +38,7 @@ def add_actuation(builder: DiagramBuilder, config: ScenarioConfig, torque_port: 
     Args:
         builder: the loop's DiagramBuilder.
         config: the scenario (its ``actuation`` section, the control period).
-        torque_port: the controller's commanded joint torque (12) [N m].
+        torque_port: the controller's commanded joint torque (n) [N m].
 
     Returns:
         The output port of the command as the motors receive it (held and delayed).
@@ -48,12 +48,13 @@ def add_actuation(builder: DiagramBuilder, config: ScenarioConfig, torque_port: 
     actuation = config.actuation
     commanded = torque_port
     period = config.control_period
+    n = torque_port.size()
     if actuation.delay_steps > 0:
-        delay = builder.AddNamedSystem("command_delay", DiscreteTimeDelay(period, actuation.delay_steps, 12))
+        delay = builder.AddNamedSystem("command_delay", DiscreteTimeDelay(period, actuation.delay_steps, n))
         builder.Connect(commanded, delay.get_input_port())
         commanded = delay.get_output_port()
     elif config.control_steps > 1:
-        hold = builder.AddNamedSystem("command_hold", ZeroOrderHold(period, 12))
+        hold = builder.AddNamedSystem("command_hold", ZeroOrderHold(period, n))
         builder.Connect(commanded, hold.get_input_port())
         commanded = hold.get_output_port()
     applied = commanded
@@ -61,12 +62,12 @@ def add_actuation(builder: DiagramBuilder, config: ScenarioConfig, torque_port: 
         h = config.plant.time_step
         a = filter_pole(actuation.bandwidth_hz, h)
         motors = builder.AddNamedSystem(
-            "motor_lag", LinearSystem(a * np.eye(12), (1 - a) * np.eye(12), np.eye(12), np.zeros((12, 12)), h)
+            "motor_lag", LinearSystem(a * np.eye(n), (1 - a) * np.eye(n), np.eye(n), np.zeros((n, n)), h)
         )
         builder.Connect(applied, motors.get_input_port())
         applied = motors.get_output_port()
     if actuation.torque_limit is not None:
-        limit = np.full(12, actuation.torque_limit)
+        limit = np.full(n, actuation.torque_limit)
         saturation = builder.AddNamedSystem("torque_limit", Saturation(-limit, limit))
         builder.Connect(applied, saturation.get_input_port())
         applied = saturation.get_output_port()
@@ -74,12 +75,13 @@ def add_actuation(builder: DiagramBuilder, config: ScenarioConfig, torque_port: 
 
 
 def add_joint_friction(builder, plant, friction: float) -> None:
-    """Dry friction of ``friction`` [N m] on every hand joint of ``plant``, through its applied generalized forces."""
+    """Dry friction of ``friction`` [N m] on every hand joint of ``plant`` (the velocities before the object's six), through its applied generalized forces."""
     nq, nv = plant.num_positions(), plant.num_velocities()
+    n = nv - 6
     select = np.zeros((nv, nq + nv))
-    select[:12, nq : nq + 12] = -np.eye(12) * friction / COULOMB_SLIP_SPEED
+    select[:n, nq : nq + n] = -np.eye(n) * friction / COULOMB_SLIP_SPEED
     gain = builder.AddNamedSystem("joint_friction_gain", MatrixGain(select))
-    limit = np.r_[np.full(12, friction), np.zeros(nv - 12)]
+    limit = np.r_[np.full(n, friction), np.zeros(nv - n)]
     clamp = builder.AddNamedSystem("joint_friction", Saturation(-limit, limit))
     builder.Connect(plant.get_state_output_port(), gain.get_input_port())
     builder.Connect(gain.get_output_port(), clamp.get_input_port())

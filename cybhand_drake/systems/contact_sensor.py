@@ -24,10 +24,12 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 from cybhand_drake.hand import HandModel
 from cybhand_drake.systems._scalar import SCALARS, as_scalar, elements, sqrt, values_of
 
-__all__ = ["ContactLog", "ContactLog_", "ContactReadings", "FingertipForceSensor", "FingertipForceSensor_", "READING_SIZE"]
+__all__ = ["ContactLog", "ContactLog_", "ContactReadings", "FingertipForceSensor", "FingertipForceSensor_", "reading_size"]
 
-#: Size of one reading: the fingertip forces (12), then their components (12), see FingertipForceSensor.
-READING_SIZE = 24
+
+def reading_size(fingers: int) -> int:
+    """Size of one reading of F fingers: the fingertip forces (3F), then their components (3F), see FingertipForceSensor."""
+    return 6 * fingers
 
 
 def _normal_BA_W(pair) -> np.ndarray:
@@ -57,16 +59,17 @@ def fingertip_pairs(hand: HandModel) -> dict:
 
 
 def read_contacts(results, pairs: dict, T=float):
-    """(forces (4, 3), outward object normals (4, 3), slip speeds (4,) [m/s]) of the fingertip contacts in ``results``.
+    """(forces (F, 3), outward object normals (F, 3), slip speeds (F,) [m/s]) of the fingertip contacts in ``results``.
 
     contact_force() acts on body B and nhat_BA_W points from B into A; the sign of the
     pair turns both into the force on the object and its outward normal. A finger out
     of contact reads zero. Forces in scalar type T, normals and slip speeds in float.
     """
     # Python scalars: element arithmetic on them costs a fraction of numpy's.
-    forces = [0.0] * 12
-    normals = np.zeros((4, 3))
-    slip = [0.0] * 4
+    F = len(pairs) // 2
+    forces = [0.0] * (3 * F)
+    normals = np.zeros((F, 3))
+    slip = [0.0] * F
     for k in range(results.num_point_pair_contacts()):
         info = results.point_pair_contact_info(k)
         hit = pairs.get((int(info.bodyA_index()), int(info.bodyB_index())))
@@ -79,11 +82,11 @@ def read_contacts(results, pairs: dict, T=float):
         forces[3 * i + 2] += sign * fz
         normals[i] = sign * _normal_BA_W(info.point_pair())
         slip[i] = info.slip_speed()
-    return as_scalar(forces, T).reshape(4, 3), normals, slip
+    return as_scalar(forces, T).reshape(F, 3), normals, slip
 
 
 def force_components(forces, normals, slip) -> list:
-    """Pressing (normal) force of fingers 1–4, then the magnitude of their tangential force [N], then their slip speeds [m/s].
+    """Pressing (normal) force of each finger, then the magnitude of their tangential force [N], then their slip speeds [m/s].
 
     Finger by finger on Python scalars (float or AutoDiffXd): f_n = −f·n, f_t = f + f_n n.
     """
@@ -106,9 +109,9 @@ def FingertipForceSensor_(T):
         Input port:
             contact_results: the plant's ``ContactResults``.
         Output ports:
-            fingertip_forces: (12,) force each fingertip applies to the object, in W [N]
+            fingertip_forces: (3F,) force each fingertip applies to the object, in W [N]
                 (zero for a finger out of contact).
-            contact_force_components: (12,) pressing (normal) force of fingers 1–4, then
+            contact_force_components: (3F,) pressing (normal) force of each finger, then
                 the magnitude of their tangential (friction) force [N], then the slip
                 speed of their contact points [m/s] (Drake's, zero out of contact).
         """
@@ -123,21 +126,21 @@ def FingertipForceSensor_(T):
                 ValueProducer(allocate=lambda: AbstractValue.Make(None), calc=self._calc_reading),
                 {self._results_port.ticket()},
             )
-            self.DeclareVectorOutputPort("fingertip_forces", 12, self._calc_forces, {self._reading.ticket()})
-            self.DeclareVectorOutputPort("contact_force_components", 12, self._calc_components, {self._reading.ticket()})
+            self.DeclareVectorOutputPort("fingertip_forces", 3 * hand.F, self._calc_forces, {self._reading.ticket()})
+            self.DeclareVectorOutputPort("contact_force_components", 3 * hand.F, self._calc_components, {self._reading.ticket()})
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other._hand, converter=converter)
 
         def finger_forces(self, context):
-            """(forces (4, 3), outward object normals (4, 3), slip speeds (4,) [m/s]) of the current contacts (see :func:`read_contacts`)."""
+            """(forces (F, 3), outward object normals (F, 3), slip speeds (F,) [m/s]) of the current contacts (see :func:`read_contacts`)."""
             return read_contacts(self._results_port.Eval(context), self._pairs, T)
 
         def _calc_reading(self, context, value):
             value.set_value(self.finger_forces(context))
 
         def _calc_forces(self, context, output: BasicVector_[T]):
-            output.SetFromVector(self._reading.Eval(context)[0].reshape(12))
+            output.SetFromVector(self._reading.Eval(context)[0].reshape(-1))
 
         def _calc_components(self, context, output: BasicVector_[T]):
             output.SetFromVector(as_scalar(np.array(force_components(*self._reading.Eval(context))), T))
@@ -151,7 +154,7 @@ FingertipForceSensor = FingertipForceSensor_[None]
 class ContactReadings:
     """The fingertip readings of a :class:`ContactLog`, with a VectorLog's reading methods.
 
-    ``data()`` is (24, n): the fingertip forces (12) then their components (12), as
+    ``data()`` is (6F, n): the fingertip forces (3F) then their components (3F), as
     FingertipForceSensor's two ports give them, one column per sample.
     """
 
@@ -169,11 +172,12 @@ class ContactReadings:
 
     def data(self) -> np.ndarray:
         if self._data is None:
-            self._data = np.zeros((READING_SIZE, len(self._results)))
+            F = len(self._pairs) // 2
+            self._data = np.zeros((reading_size(F), len(self._results)))
             for k, results in enumerate(self._results):
                 forces, normals, slip = read_contacts(results, self._pairs)
-                self._data[:12, k] = forces.reshape(12)
-                self._data[12:, k] = force_components(forces, normals, slip)
+                self._data[: 3 * F, k] = forces.reshape(-1)
+                self._data[3 * F :, k] = force_components(forces, normals, slip)
         return self._data
 
 

@@ -66,54 +66,64 @@ from cybhand_drake.grasp_math import (
     right_pseudoinverse,
 )
 from cybhand_drake.hand import HandModel, quaternion_to_rotation
-from cybhand_drake.kernels import INTEGRAL_BASE, INTEGRAL_GAIN, TERM_SLICES, TERMS, TERMS_SIZE, TORQUE, eq11, rpy_to_angular
+from cybhand_drake.kernels import eq11, rpy_to_angular, term_layout, terms
 from cybhand_drake.systems._scalar import SCALARS, as_scalar, values_of
-from cybhand_drake.systems.mapper import JOINT_MOTION_SIZE, split_joint_motion
+from cybhand_drake.systems.mapper import joint_motion_size, split_joint_motion
 
-__all__ = ["ComputedTorqueController", "ComputedTorqueController_", "ControlTerms", "ControllerPorts", "add_controller", "INTEGRAL_SIZE"]
+__all__ = ["ComputedTorqueController", "ComputedTorqueController_", "ControlTerms", "ControllerPorts", "add_controller", "integral_size"]
 
-#: Size of the controller's integral states: ∫e dt (6), then ∫(φ_cd − P_η φ_m) dt (12).
-INTEGRAL_SIZE = 18
+
+def integral_size(fingers: int) -> int:
+    """Size of the controller's integral states for F fingers: ∫e dt (6), then ∫(φ_cd − P_η φ_m) dt (3F)."""
+    return 6 + 3 * fingers
 
 
 class ControlTerms:
     """Intermediate quantities of one evaluation of Eq. 11 (for tests and analysis).
 
+    For a hand of F fingers and n = 3F joints:
+
     Attributes:
         pose_error: e (6,) [m, rad]; twist_error: ė (6,) [m/s, rad/s].
         object_acceleration: ü_c (6,) [m/s², rad/s²].
-        joint_acceleration: Θ̈_h = N ü_c + b (12,) [rad/s²].
-        object_wrench: F_b (6,) [N, N m]; grasp_map: G (6, 12); pseudoinverse: G⁺ (12, 6);
-        null_projector: P_η (12, 12).
-        internal_force: φ_cd (12,) [N]; fingertip_force: φ (12,) [N].
-        finger_jacobians: κ_i (4, 3, 3).
-        integral_next_base: c (18,), integral_gain_transposed: Dᵀ (12, 18): the integral
+        joint_acceleration: Θ̈_h = N ü_c + b (n,) [rad/s²].
+        object_wrench: F_b (6,) [N, N m]; grasp_map: G (6, n); pseudoinverse: G⁺ (n, 6);
+        null_projector: P_η (n, n).
+        internal_force: φ_cd (n,) [N]; fingertip_force: φ (n,) [N].
+        finger_jacobians: κ_i (F, 3, 3).
+        integral_next_base: c (6 + n,), integral_gain_transposed: Dᵀ (n, 6 + n): the integral
             states one period on are c + D τ_c [m s, rad s, N s] for measured contact
             torques τ_c [N m] (:func:`cybhand_drake.kernels.eq11`).
-        torque: τ_h (12,) [N m].
+        torque: τ_h (n,) [N m].
     """
 
     def __init__(self, **values):
         self.__dict__.update(values)
 
     @classmethod
-    def from_stacked(cls, stacked: np.ndarray) -> "ControlTerms":
-        """The terms of the flat output of :func:`cybhand_drake.kernels.eq11`, each read on first use (a view)."""
+    def from_stacked(cls, stacked: np.ndarray, fingers: int | None = None) -> "ControlTerms":
+        """The terms of the flat output of :func:`cybhand_drake.kernels.eq11`, each read on first use (a view).
+
+        Args:
+            fingers: F; default: the F whose :func:`~cybhand_drake.kernels.term_layout` has the output's size.
+        """
+        if fingers is None:
+            fingers = next((F for F in range(2, 64) if term_layout(F).size == len(stacked)), None)
+            if fingers is None:
+                raise ValueError(f"no hand's Eq. 11 terms have size {len(stacked)}")
         terms = cls()
         terms._stacked = stacked
+        terms._slices = {name: (shape, start, end) for name, shape, start, end in term_layout(fingers).slices}
         return terms
 
     def __getattr__(self, name):
         # Only reached for a term not yet read from the stacked kernel output.
-        stacked = self.__dict__.get("_stacked")
-        if stacked is None or name not in _TERM_SLICES:
+        stacked, slices = self.__dict__.get("_stacked"), self.__dict__.get("_slices")
+        if stacked is None or name not in slices:
             raise AttributeError(name)
-        shape, start, end = _TERM_SLICES[name]
+        shape, start, end = slices[name]
         value = self.__dict__[name] = stacked[start:end].reshape(shape)
         return value
-
-
-_TERM_SLICES = {name: (shape, start, end) for name, shape, start, end in TERM_SLICES}
 
 
 @TemplateSystem.define("ComputedTorqueController_", T_list=SCALARS)
@@ -131,17 +141,19 @@ def ComputedTorqueController_(T):
             finger_mask: declare the ``active_fingers`` input; without it every finger grasps.
             load_input: declare the ``object_load`` input; without it F_b is the model's object's.
 
+        For a hand of F fingers and n = 3F joints:
+
         Input ports: ``plant_state`` (nq + nv), ``object_reference`` (18: the desired pose
         u_d = (p_WO [m], roll-pitch-yaw [rad]), then its first and second time
         derivatives, a trajectory source's :data:`~cybhand_drake.systems.trajectory.REFERENCE`),
-        ``joint_motion`` (84: N row-major, then b, from a mapper), ``integral`` (18: the
+        ``joint_motion`` (7n: N row-major, then b, from a mapper), ``integral`` (6 + n: the
         integral states ∫e dt [m s, rad s], then ∫(φ_cd − P_η φ_m) dt [N s]); with
-        ``finger_mask``, ``active_fingers`` (4: 1 for a finger in the grasp, 0 for one out of it);
+        ``finger_mask``, ``active_fingers`` (F: 1 for a finger in the grasp, 0 for one out of it);
         with ``load_input``, ``object_load`` (4: an identified mass m [kg] and first
         moment m c_O [kg m], which replace the model's in F_b).
 
         Output ports: ``control_terms`` (every term of Eq. 11 stacked as
-        :data:`cybhand_drake.kernels.TERMS`, the torque last), ``joint_torque`` (12)
+        :func:`cybhand_drake.kernels.terms`, the torque last), ``joint_torque`` (n)
         [N m], in the hand's joint order.
         """
 
@@ -157,6 +169,7 @@ def ComputedTorqueController_(T):
             self._zi = gains.force_integral_gain
             self._squeeze = squeeze_force
             self._period = period
+            self._layout = term_layout(hand.F)
             # For the Drake path (AutoDiffXd, and the float reference tests compare the kernel
             # with): inverse-dynamics arguments v̇ (hand rows set per call, object rows zero), no forces.
             self._vdot = as_scalar(np.zeros(hand.nv), T)
@@ -168,12 +181,12 @@ def ComputedTorqueController_(T):
             nx = hand.nq + hand.nv
             self._state_port = self.DeclareVectorInputPort("plant_state", nx)
             self._reference_port = self.DeclareVectorInputPort("object_reference", 18)
-            self._motion_port = self.DeclareVectorInputPort("joint_motion", JOINT_MOTION_SIZE)
-            self._integral_port = self.DeclareVectorInputPort("integral", INTEGRAL_SIZE)
-            self._active_port = self.DeclareVectorInputPort("active_fingers", 4) if finger_mask else None
+            self._motion_port = self.DeclareVectorInputPort("joint_motion", joint_motion_size(hand.n))
+            self._integral_port = self.DeclareVectorInputPort("integral", integral_size(hand.F))
+            self._active_port = self.DeclareVectorInputPort("active_fingers", hand.F) if finger_mask else None
             self._load_port = self.DeclareVectorInputPort("object_load", 4) if load_input else None
             # One output port holds every term of Eq. 11 at the current inputs, stacked as
-            # kernels.TERMS: the loop takes the torque and the integral update from it (C++
+            # kernels.terms: the loop takes the torque and the integral update from it (C++
             # systems), so per step the framework calls this system once.
             inputs = [self._state_port, self._reference_port, self._motion_port, self._integral_port]
             if finger_mask:
@@ -181,10 +194,10 @@ def ComputedTorqueController_(T):
             if load_input:
                 inputs.append(self._load_port)
             self._terms_port = self.DeclareVectorOutputPort(
-                "control_terms", TERMS_SIZE, self._calc_terms, {p.ticket() for p in inputs}
+                "control_terms", self._layout.size, self._calc_terms, {p.ticket() for p in inputs}
             )
             # The torque alone, for logs and scripts (the loop does not call it per step).
-            self.DeclareVectorOutputPort("joint_torque", 12, self._calc_torque, {self._terms_port.cache_entry().ticket()})
+            self.DeclareVectorOutputPort("joint_torque", hand.n, self._calc_torque, {self._terms_port.cache_entry().ticket()})
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, *other._args, converter=converter)
@@ -197,13 +210,13 @@ def ComputedTorqueController_(T):
 
         def terms(self, context) -> ControlTerms:
             """Evaluate Eq. 11 at ``context`` and return every intermediate term."""
-            return ControlTerms.from_stacked(self._terms_port.Eval(context))
+            return ControlTerms.from_stacked(self._terms_port.Eval(context), self._hand.F)
 
         def _calc_terms(self, context, output: BasicVector_[T]):
             output.SetFromVector(self._compute_terms(context))
 
         def _compute_terms(self, context):
-            """Every term of Eq. 11 at the context's inputs, stacked as :data:`~cybhand_drake.kernels.TERMS`."""
+            """Every term of Eq. 11 at the context's inputs, stacked as :func:`~cybhand_drake.kernels.terms`."""
             # Inputs first: evaluating them may run the mapper, which shares the hand's context.
             motion = self._motion_port.Eval(context)
             x = self._state_port.Eval(context)
@@ -213,13 +226,13 @@ def ComputedTorqueController_(T):
             load = None if self._load_port is None else self._load_port.Eval(context)
             if T is float:
                 return eq11(x, reference, motion, integral, *self._kernel_args, active, load)
-            terms = self._eq11_terms(x, reference, *split_joint_motion(motion), integral, active, load)
-            return np.concatenate([np.reshape(getattr(terms, name), -1) for name, _ in TERMS])
+            values = self._eq11_terms(x, reference, *split_joint_motion(motion), integral, active, load)
+            return np.concatenate([np.reshape(getattr(values, name), -1) for name, _ in terms(self._hand.F)])
 
         def _eq11_terms(self, x, reference, N, b, integral, active=None, load=None) -> ControlTerms:
             """Eq. 11 in any scalar type, through Drake's kinematics (the compiled kernel's reference).
 
-            ``reference``: (18,) u_d, u̇_d, ü_d stacked; ``active``: None, or (4,) floats, 1 for
+            ``reference``: (18,) u_d, u̇_d, ü_d stacked; ``active``: None, or (F,) floats, 1 for
             a finger in the grasp and 0 for one out of it; ``load``: None (the model's
             object), or (4,) an identified m [kg] and m c_O [kg m].
             """
@@ -261,23 +274,24 @@ def ComputedTorqueController_(T):
             phi = G_pinv @ wrench + phi_cd + self._zi * integral[6:]
 
             # M_h Θ̈_h + N_h in one inverse-dynamics pass at zero object acceleration
-            # (= M[:12, :12] Θ̈_h + C(q, v) v, without forming M; no applied forces).
-            self._vdot[:12] = q_ddot
-            inertial = plant.CalcInverseDynamics(ctx, self._vdot, self._no_forces)[:12]
-            gravity = plant.CalcGravityGeneralizedForces(ctx)[:12]
+            # (= M[:n, :n] Θ̈_h + C(q, v) v, without forming M; no applied forces).
+            n, F = hand.n, hand.F
+            self._vdot[:n] = q_ddot
+            inertial = plant.CalcInverseDynamics(ctx, self._vdot, self._no_forces)[:n]
+            gravity = plant.CalcGravityGeneralizedForces(ctx)[:n]
             kappa = kinematics.kappa
             v_hand = x[hand.nq :][hand.hand_v]
             # κ_hᵀ φ, finger by finger.
-            contact_torque = (kappa.transpose(0, 2, 1) @ phi.reshape(4, 3, 1)).reshape(12)
+            contact_torque = (kappa.transpose(0, 2, 1) @ phi.reshape(F, 3, 1)).reshape(n)
             tau = inertial - gravity + hand.joint_damping * v_hand + contact_torque
             if grasping is not None:
                 phi, tau = phi * grasping, tau * grasping
             # The next integral, c + D τ_c: D = h [0; P_η blockdiag(κ_i⁻ᵀ)] (φ_m = −κ⁻ᵀ τ_c).
             h = self._period
             base = np.concatenate([integral[:6] + h * e, integral[6:] + h * phi_cd])
-            inverse_T = block_diag_solve(kappa.transpose(0, 2, 1), np.tile(np.eye(3), (4, 1))).reshape(4, 3, 3)
-            gain = np.zeros((INTEGRAL_SIZE, 12), dtype=base.dtype)
-            for f in range(4):
+            inverse_T = block_diag_solve(kappa.transpose(0, 2, 1), np.tile(np.eye(3), (F, 1))).reshape(F, 3, 3)
+            gain = np.zeros((integral_size(F), n), dtype=base.dtype)
+            for f in range(F):
                 gain[6:, 3 * f : 3 * f + 3] = h * (P[:, 3 * f : 3 * f + 3] @ inverse_T[f])
             return ControlTerms(
                 pose_error=e,
@@ -298,7 +312,7 @@ def ComputedTorqueController_(T):
 
         # -- callbacks -------------------------------------------------------------------
         def _calc_torque(self, context, output: BasicVector_[T]):
-            output.SetFromVector(self._terms_port.Eval(context)[TORQUE])
+            output.SetFromVector(self._terms_port.Eval(context)[self._layout.torque])
 
     return Impl
 
@@ -312,9 +326,9 @@ class ControllerPorts:
 
     Attributes:
         controller: the ComputedTorqueController.
-        integral: the ZeroOrderHold that keeps its integral states (18,).
-        contact_torques: the input for the measured joint contact torques τ_c (12,) [N m].
-        torque: the output of the joint torque τ_h (12,) [N m], taken from the stacked terms.
+        integral: the ZeroOrderHold that keeps its integral states (6 + n,).
+        contact_torques: the input for the measured joint contact torques τ_c (n,) [N m].
+        torque: the output of the joint torque τ_h (n,) [N m], taken from the stacked terms.
     """
 
     controller: object
@@ -343,12 +357,15 @@ def add_controller(builder: DiagramBuilder, controller: LeafSystem, period: floa
             (``{name}_integral``, ``{name}_integral_update``, ``{name}_terms``).
     """
     controller = builder.AddNamedSystem(name, controller)
-    hold = builder.AddNamedSystem(f"{name}_integral", ZeroOrderHold(period, INTEGRAL_SIZE))
+    size = controller.GetInputPort("integral").size()
+    n = size - 6
+    layout = term_layout(n // 3)
+    hold = builder.AddNamedSystem(f"{name}_integral", ZeroOrderHold(period, size))
     # w_out = A w_in + b with A read column-major: A = D, b = c, w_in = τ_c. (The
     # distribution is that of w_in for the system's density output, which nothing reads.)
-    update = builder.AddNamedSystem(f"{name}_integral_update", LinearTransformDensity(RandomDistribution.kGaussian, 12, INTEGRAL_SIZE))
-    sizes = [INTEGRAL_BASE.start, INTEGRAL_BASE.stop - INTEGRAL_BASE.start, INTEGRAL_GAIN.stop - INTEGRAL_GAIN.start,
-             TORQUE.stop - TORQUE.start]  # fmt: skip
+    update = builder.AddNamedSystem(f"{name}_integral_update", LinearTransformDensity(RandomDistribution.kGaussian, n, size))
+    base, gain, torque = layout.integral_base, layout.integral_gain, layout.torque
+    sizes = [base.start, base.stop - base.start, gain.stop - gain.start, torque.stop - torque.start]
     terms = builder.AddNamedSystem(f"{name}_terms", Demultiplexer(sizes))
     builder.Connect(controller.GetOutputPort("control_terms"), terms.get_input_port())
     builder.Connect(terms.get_output_port(1), update.GetInputPort("b"))

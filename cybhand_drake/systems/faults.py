@@ -72,7 +72,7 @@ def _inside(fault: FaultConfig, t: float) -> bool:
 
 
 def _finger_rows(finger: int) -> np.ndarray:
-    """The three channels (joint order) of finger 1–4."""
+    """The three channels (joint order) of finger ``finger`` (from 1)."""
     return np.arange(3 * (finger - 1), 3 * finger)
 
 
@@ -139,7 +139,7 @@ def add_channel_faults(builder: DiagramBuilder, faults: tuple[FaultConfig, ...],
         faults: the scenario's faults (those of other signals are left alone).
         signal: "measured" (the contact torques the controller reads: force_sensor_stuck,
             force_sensor_zero) or "applied" (the motors' torque: finger_limp).
-        port: (12,) output port in the hand's joint order [N m].
+        port: (n,) output port in the hand's joint order [N m].
 
     Returns:
         the port after the gates (``port`` itself when no fault is on it).
@@ -151,14 +151,14 @@ def add_channel_faults(builder: DiagramBuilder, faults: tuple[FaultConfig, ...],
     return port
 
 
-def finger_active_source(builder, faults: tuple[FaultConfig, ...]):
-    """The ``active_fingers`` schedule (4,): 0 for a finger while it is limp, 1 otherwise; None without a limp finger."""
+def finger_active_source(builder, faults: tuple[FaultConfig, ...], fingers: int):
+    """The ``active_fingers`` schedule (F,): 0 for a finger while it is limp, 1 otherwise; None without a limp finger."""
     limp = [fault for fault in faults if fault.kind == "finger_limp"]
     if not limp:
         return None
 
     def active(t):
-        mask = np.ones(4)
+        mask = np.ones(fingers)
         for fault in limp:
             if _inside(fault, t):
                 mask[fault.finger - 1] = 0.0

@@ -3,9 +3,9 @@
 Every mapper has the same ports, so one replaces another in the diagram:
 
 - input ``plant_state`` x = (q, v) of the plant (hand and object);
-- output ``joint_motion`` (84,): first N(x), (12, 6) row-major, the joint rates
-  that carry the object with twist u̇ while the fingertips roll without slipping,
-  Θ̇_h = N u̇ (analytically N = κ_h⁻¹ Gᵀ, Eq. 4) [rad/m, rad/rad]; then b(x), (12,),
+- output ``joint_motion`` (7n,) for a hand of n joints: first N(x), (n, 6) row-major,
+  the joint rates that carry the object with twist u̇ while the fingertips roll without
+  slipping, Θ̇_h = N u̇ (analytically N = κ_h⁻¹ Gᵀ, Eq. 4) [rad/m, rad/rad]; then b(x), (n,),
   the joint acceleration at zero object acceleration, so that Θ̈_h = N ü + b
   [rad/s²]. :func:`split_joint_motion` takes it apart.
 
@@ -31,20 +31,23 @@ from cybhand_drake.systems._scalar import SCALARS, as_scalar, values_of
 __all__ = [
     "AnalyticMapper",
     "AnalyticMapper_",
-    "JOINT_MOTION_SIZE",
     "analytic_joint_motion",
     "declare_mapper_ports",
     "joint_motion",
+    "joint_motion_size",
     "split_joint_motion",
 ]
 
-#: Size of the ``joint_motion`` port: N (12 × 6, row-major), then b (12).
-JOINT_MOTION_SIZE = 84
+
+def joint_motion_size(n: int) -> int:
+    """Size of the ``joint_motion`` port of a hand of n joints: N (n × 6, row-major), then b (n)."""
+    return 7 * n
 
 
 def split_joint_motion(stacked):
-    """(N (12, 6), b (12,)) of a ``joint_motion`` value (84,)."""
-    return stacked[:72].reshape(12, 6), stacked[72:]
+    """(N (n, 6), b (n,)) of a ``joint_motion`` value (7n,)."""
+    n = len(stacked) // 7
+    return stacked[: 6 * n].reshape(n, 6), stacked[6 * n :]
 
 
 def analytic_joint_motion(
@@ -65,7 +68,7 @@ def analytic_joint_motion(
             :func:`cybhand_drake.grasp_math.dls_damping`.
 
     Returns:
-        N (12, 6) and b (12,).
+        N (n, 6) and b (n,).
     """
     contacts = hand.contacts(context, x)
     return joint_motion(hand, GraspKinematics(context, contacts, hand.finger_jacobians(context, contacts.p_TipC)), x, damping)
@@ -78,8 +81,8 @@ def joint_motion(hand: HandModel, kinematics: GraspKinematics, x, damping=None):
     bias = hand.jacobian_bias(kinematics.context, kinematics.contacts.p_TipC)
     omega = x[hand.nq :][hand.object_angular_v]
     centripetal = omega * (r @ omega)[:, None] - r * (omega @ omega)
-    # Per finger, the right-hand sides [G_iᵀ | ω × (ω × r_i) − κ̇_i Θ̇_i] = [I | −[r_i]× | …], (4, 3, 7).
-    rhs = np.concatenate([_IDENTITIES, -skew(r), (centripetal - bias)[:, :, None]], axis=2)
+    # Per finger, the right-hand sides [G_iᵀ | ω × (ω × r_i) − κ̇_i Θ̇_i] = [I | −[r_i]× | …], (F, 3, 7).
+    rhs = np.concatenate([np.broadcast_to(np.eye(3), (hand.F, 3, 3)), -skew(r), (centripetal - bias)[:, :, None]], axis=2)
     if damping is None:
         sol = solve(blocks, rhs)
     else:
@@ -87,33 +90,30 @@ def joint_motion(hand: HandModel, kinematics: GraspKinematics, x, damping=None):
         lam2 = np.array([dls_damping(s, *damping) ** 2 for s in sigma_min])
         kt = blocks.transpose(0, 2, 1)
         sol = kt @ solve(blocks @ kt + lam2[:, None, None] * np.eye(3), rhs)
-    return sol[:, :, :6].reshape(12, 6), sol[:, :, 6].reshape(12)
-
-
-_IDENTITIES = np.broadcast_to(np.eye(3), (4, 3, 3))
+    return sol[:, :, :6].reshape(hand.n, 6), sol[:, :, 6].reshape(hand.n)
 
 
 def declare_mapper_ports(
-    system: LeafSystem_, T: type, nx: int, calc_motion: Callable[[Context, np.ndarray], np.ndarray]
+    system: LeafSystem_, T: type, hand: HandModel, calc_motion: Callable[[Context, np.ndarray], np.ndarray]
 ) -> InputPort:
     """Declare the ports every mapper has, on a LeafSystem_[T] under construction.
 
     Args:
         system: the mapper, in its constructor.
         T: its scalar type (float or AutoDiffXd).
-        nx: size of the plant state.
-        calc_motion: ``(context, x) -> (84,)`` the stacked N and b (any scalar type:
+        hand: the HandModel (the sizes of the state and of the hand's joints).
+        calc_motion: ``(context, x) -> (7n,)`` the stacked N and b (any scalar type:
             float, or AutoDiffXd objects) at the plant state x on the input port.
 
     Returns:
         the ``plant_state`` input port.
     """
-    state_port = system.DeclareVectorInputPort("plant_state", nx)
+    state_port = system.DeclareVectorInputPort("plant_state", hand.nq + hand.nv)
 
     def calc(context, value: BasicVector_[T]):
         value.SetFromVector(as_scalar(calc_motion(context, state_port.Eval(context)), T))
 
-    system.DeclareVectorOutputPort("joint_motion", JOINT_MOTION_SIZE, calc, {state_port.ticket()})
+    system.DeclareVectorOutputPort("joint_motion", joint_motion_size(hand.n), calc, {state_port.ticket()})
     return state_port
 
 
@@ -137,7 +137,7 @@ def AnalyticMapper_(T):
             self._hand = hand.converted(T)
             if T is float:  # the compiled kernel's arguments after the state (λ_max = 0: exact inverse)
                 self._kernel_args = (*hand.parameters.geometric, *(damping if damping is not None else (1.0, 0.0)))
-            self._state_port = declare_mapper_ports(self, T, hand.nq + hand.nv, self._calc_motion)
+            self._state_port = declare_mapper_ports(self, T, hand, self._calc_motion)
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other._hand_float, other._damping, converter=converter)
@@ -146,7 +146,7 @@ def AnalyticMapper_(T):
             if T is float:
                 return mapper_motion(x, *self._kernel_args)
             N, b = joint_motion(self._hand, self._hand.kinematics(x), x, self._damping)
-            return np.concatenate([N.reshape(72), b])
+            return np.concatenate([N.reshape(-1), b])
 
     return Impl
 

@@ -1,7 +1,7 @@
 """The neural inverse-Jacobian mapper: a trained network in place of κ_h⁻¹ in Eq. 11.
 
 Same ports as :class:`cybhand_drake.systems.mapper.AnalyticMapper` (input
-``plant_state``; output ``joint_motion``: N (72, row-major 12×6), then b (12,)). The network is evaluated from its own
+``plant_state``; output ``joint_motion``: N (6n, row-major n × 6), then b (n,)). The network is evaluated from its own
 weights, compiled by numba in float and by numpy on AutoDiffXd (the same text), so
 the system converts to AutoDiffXd and the closed loop linearises through it.
 
@@ -61,9 +61,11 @@ def load_mapper_network(path: str | Path | None, grasp: GraspConfig) -> Network:
     if not isinstance(trained, dict) or not isinstance(scenario, dict):
         raise ConfigError(f"{path}: its metadata on the training patterns is malformed")
     object_name = grasp.object
-    digest = model_digest(object_name)
+    digest = model_digest(object_name, grasp.hand)
     if trained.get("hand") not in (None, digest["hand"]):
-        raise ConfigError(f"{path} was trained on another hand model (SDF digest differs); retrain with cybhand train")
+        trained_hand = (scenario.get("grasp") or {}).get("hand", "cybhand")
+        other = f"hand {trained_hand!r}" if trained_hand != grasp.hand else "another version of its model files"
+        raise ConfigError(f"{path} was trained on {other}, not on hand {grasp.hand!r}; train one with cybhand train --hand {grasp.hand}")
     if trained.get("object") not in (None, digest["object"]):
         warnings.warn(
             f"{path} was trained with another object than {object_name!r}; its map is probably wrong here",
@@ -114,7 +116,7 @@ def NeuralMapper_(T):
             self.DeclareInitializationPublishEvent(self._rearm_warning)
             if T is float:  # features, network and range check in one compiled call, on the weights taken now
                 self._motion = network.compiled_mapper_motion()
-            self._state_port = declare_mapper_ports(self, T, hand.nq + hand.nv, self._calc_motion)
+            self._state_port = declare_mapper_ports(self, T, hand, self._calc_motion)
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other._hand, other._network, converter=converter)
@@ -142,7 +144,7 @@ def NeuralMapper_(T):
             if not self._warned:
                 self._warn(context, values_of(s))
             N, b = self._network.joint_map(s, s_dot, twist)
-            return np.concatenate([N.reshape(72), b])
+            return np.concatenate([N.reshape(-1), b])
 
         def _warn(self, context, s) -> None:
             """Warn, once per simulation, if the state features s (float) are outside the training range."""

@@ -47,6 +47,8 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 
 from cybhand_drake.calibration import encoder_zero
 from cybhand_drake.config import CAMERA_SOURCES
+from cybhand_drake.errors import ModelError
+from cybhand_drake.estimation import FILTER_FINGERS
 from cybhand_drake.grasp_math import quaternion_error, quaternion_product, small_rotation_quaternion
 from cybhand_drake.kernels import estimator_motion, estimator_update
 from cybhand_drake.systems._scalar import SCALARS, as_scalar, values_of
@@ -129,25 +131,26 @@ def Encoders_(T):
         (no noise; the rounding's describing gain is 1).
 
         Args:
-            nx: size of the plant state; angles: (12,) indices of Θ_h in it.
-            offsets: (12,) zero offsets [rad]; sigma: noise σ [rad] (0: none);
+            nx: size of the plant state; angles: (n,) indices of Θ_h in it.
+            offsets: (n,) zero offsets [rad]; sigma: noise σ [rad] (0: none);
             step: resolution [rad] (0: none); period: the noise's sample period [s];
-            seed: the scenario seed; zero: (12,) what the controller takes off each
+            seed: the scenario seed; zero: (n,) what the controller takes off each
             reading, a calibration's identified offsets (:func:`~cybhand_drake.calibration.encoder_zero`) [rad].
 
-        Input port ``plant_state``; output port ``angles`` (12) [rad].
+        Input port ``plant_state``; output port ``angles`` (n) [rad].
         """
 
-        def _construct(self, nx, angles, offsets, sigma, step, period, seed, zero=np.zeros(12), converter=None):
+        def _construct(self, nx, angles, offsets, sigma, step, period, seed, zero, converter=None):
             LeafSystem_[T].__init__(self, converter)
             self._args = (nx, angles, offsets, sigma, step, period, seed, zero)
             self._angles = np.asarray(angles)
             self._offsets = np.asarray(offsets, float)
             self._zero = np.asarray(zero, float)
-            self._noise = NoiseStream(12, seed, NOISE_STREAMS["encoder_noise"]) if sigma > 0 else None
+            n = len(self._angles)
+            self._noise = NoiseStream(n, seed, NOISE_STREAMS["encoder_noise"]) if sigma > 0 else None
             self._input = self.DeclareVectorInputPort("plant_state", nx)
             prerequisites = {self._input.ticket()} | ({self.time_ticket()} if sigma > 0 else set())
-            self.DeclareVectorOutputPort("angles", 12, self._calc, prerequisites)
+            self.DeclareVectorOutputPort("angles", n, self._calc, prerequisites)
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, *other._args, converter=converter)
@@ -168,7 +171,7 @@ def Encoders_(T):
 Encoders = Encoders_[None]
 
 
-def rate_filter(cutoff_hz: float, period: float, size: int = 12) -> LinearSystem:
+def rate_filter(cutoff_hz: float, period: float, size: int) -> LinearSystem:
     """The joint-rate estimate from encoder readings θ_k, a discrete C++ LinearSystem of period h.
 
     r_k = a r_{k−1} + (1 − a)(θ_k − θ_{k−1}) / h with a = exp(−2π f h): the finite
@@ -284,12 +287,12 @@ ObjectPoseCamera = ObjectPoseCamera_[None]
 JOINT_OFFSET_STREAM = 2
 
 
-def draw_joint_offsets(uncertainty, seed: int) -> np.ndarray:
-    """(12,) the encoders' zero offsets of a run, N(0, σ²) with σ = ``joint_offset_error`` [rad]."""
+def draw_joint_offsets(uncertainty, seed: int, joints: int) -> np.ndarray:
+    """(n,) the encoders' zero offsets of a run of a hand of n joints, N(0, σ²) with σ = ``joint_offset_error`` [rad]."""
     sigma = uncertainty.joint_offset_error
     if sigma == 0:
-        return np.zeros(12)
-    return np.random.default_rng([seed, JOINT_OFFSET_STREAM]).normal(0.0, sigma, 12)
+        return np.zeros(joints)
+    return np.random.default_rng([seed, JOINT_OFFSET_STREAM]).normal(0.0, sigma, joints)
 
 
 @TemplateSystem.define("SampledNoise_", T_list=SCALARS)
@@ -346,7 +349,7 @@ def add_sensing(
         plant: the simulated plant.
         hand: the controller's HandModel (the plant's state layout).
         grasp: the planned grasp.
-        offsets: (12,) encoder zero offsets [rad] (:func:`draw_joint_offsets`).
+        offsets: (n,) encoder zero offsets [rad] (:func:`draw_joint_offsets`).
         initial_states: filled with {system name: discrete state at the start} for the
             C++ systems added here that need one (the rate filter at rest).
         noise: add the noise sources (False for linearisation).
@@ -359,7 +362,7 @@ def add_sensing(
     """
     sensing = config.sensing
     state = plant.get_state_output_port()
-    zero = encoder_zero(config)
+    zero = encoder_zero(config, hand.n)
     encoders = sensing.encoders or np.any(offsets != 0) or np.any(zero != 0)
     if not encoders and sensing.object_pose_source == "true":
         return state, None
@@ -375,11 +378,11 @@ def add_sensing(
         builder.Connect(state, reader.get_input_port())
         angles = reader.get_output_port()
         if sensing.velocity_filter_hz > 0:
-            rates_system = builder.AddNamedSystem("joint_rate_filter", rate_filter(sensing.velocity_filter_hz, period))
+            rates_system = builder.AddNamedSystem("joint_rate_filter", rate_filter(sensing.velocity_filter_hz, period, hand.n))
             builder.Connect(angles, rates_system.get_input_port())
             rates = rates_system.get_output_port()
             # At rest on the first (noise-free) reading.
-            initial_states["joint_rate_filter"] = np.r_[np.asarray(x0[hand.hand_q]) + offsets - zero, np.zeros(12)]
+            initial_states["joint_rate_filter"] = np.r_[np.asarray(x0[hand.hand_q]) + offsets - zero, np.zeros(hand.n)]
         else:
             rates = select_rows(builder, "true_joint_rates", state, nq + hand.hand_v)
     else:
@@ -397,6 +400,9 @@ def add_sensing(
         builder.Connect(estimator.GetOutputPort("object_motion"), motion.get_input_port())
         pose, twist = motion.get_output_port(0), motion.get_output_port(1)
     elif sensing.object_pose_source == "filter":
+        if hand.F != FILTER_FINGERS:
+            raise ModelError(f"the object-state filter takes hands of {FILTER_FINGERS} fingers so far; hand "
+                             f"{hand.description.name!r} has {hand.F}: use sensing.object_pose_source camera or fingertips")  # fmt: skip
         frame = 1.0 / sensing.camera_rate_hz
         estimator = builder.AddNamedSystem("object_filter", ObjectStateFilter(
             hand, filter_settings(config, hand, grasp), x0, period, frame, steady=not noise))  # fmt: skip
@@ -417,7 +423,7 @@ def add_sensing(
     elif sensing.object_pose_source == "true":
         pose = select_rows(builder, "true_object_pose", state, pose_q)
         twist = select_rows(builder, "true_object_twist", state, twist_v)
-    view = builder.AddNamedSystem("measured_state", Multiplexer([12, 7, 12, 6]))
+    view = builder.AddNamedSystem("measured_state", Multiplexer([hand.n, 7, hand.n, 6]))
     for i, port in enumerate((angles, pose, rates, twist)):
         builder.Connect(port, view.get_input_port(i))
     return view.get_output_port(), estimator
@@ -426,7 +432,7 @@ def add_sensing(
 def add_force_noise(builder, config, hand, grasp, contact_torque, noise: bool = True):
     """Add the fingertip force sensors' noise to the measured contact torques; return the port the controller reads.
 
-    The controller reads forces as φ_m = −κ⁻ᵀτ_c, so noise ν (12, σ = ``force_noise`` N
+    The controller reads forces as φ_m = −κ⁻ᵀτ_c, so noise ν (3F, σ = ``force_noise`` N
     per component, one sample per control period) on the forces is added to τ_c as
     −κ₀ᵀν with κ₀ the finger Jacobians of the planned grasp: exactly σ at the grasp,
     within the Jacobians' change over the motion elsewhere.
@@ -436,13 +442,14 @@ def add_force_noise(builder, config, hand, grasp, contact_torque, noise: bool = 
         return contact_torque
     x0 = np.r_[grasp.q, np.zeros(hand.nv)]
     kappa = hand.kinematics(x0).kappa
-    gain = np.zeros((12, 12))
-    for i in range(4):
+    n = hand.n
+    gain = np.zeros((n, n))
+    for i in range(hand.F):
         gain[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] = -sigma * kappa[i].T
     scaled = builder.AddNamedSystem("force_noise_gain", MatrixGain(gain))
-    noise = builder.AddNamedSystem("force_noise", SampledNoise(12, config.control_period, config.seed, NOISE_STREAMS["force_noise"]))
+    noise = builder.AddNamedSystem("force_noise", SampledNoise(n, config.control_period, config.seed, NOISE_STREAMS["force_noise"]))
     builder.Connect(noise.get_output_port(), scaled.get_input_port())
-    adder = builder.AddNamedSystem("force_noise_adder", Adder(2, 12))
+    adder = builder.AddNamedSystem("force_noise_adder", Adder(2, n))
     builder.Connect(contact_torque, adder.get_input_port(0))
     builder.Connect(scaled.get_output_port(), adder.get_input_port(1))
     return adder.get_output_port()
@@ -474,7 +481,7 @@ def FingertipPoseEstimator_(T):
             period: the control period h [s].
             frame_period: T_c [s]; fusion_hz: the camera correction's cut-off [Hz] (0: no camera).
 
-        Input ports: ``joint_angles`` (12) [rad] and ``joint_rates`` (12) [rad/s], measured;
+        Input ports: ``joint_angles`` (n) [rad] and ``joint_rates`` (n) [rad/s], measured;
         with a camera ``camera_frame`` (15), :class:`ObjectPoseCamera`'s ``frame``.
         Output port ``object_motion`` (13): the pose (7: quaternion, p_WO [m]), then the
         twist (6: ω_WO [rad/s], v_WO [m/s]); the update reads it too, so the framework
@@ -494,8 +501,8 @@ def FingertipPoseEstimator_(T):
                 self._geometric = hand.parameters.geometric
                 self._q_rest = np.asarray(x0, float)[: hand.nq].copy()
                 self._no_frame = np.zeros(15)
-            self._angles_port = self.DeclareVectorInputPort("joint_angles", 12)
-            self._rates_port = self.DeclareVectorInputPort("joint_rates", 12)
+            self._angles_port = self.DeclareVectorInputPort("joint_angles", hand.n)
+            self._rates_port = self.DeclareVectorInputPort("joint_rates", hand.n)
             if fusion_hz > 0:
                 self._camera = self.DeclareVectorInputPort("camera_frame", 15)
             self._memory = self.DeclareDiscreteState(8)

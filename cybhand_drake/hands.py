@@ -1,0 +1,323 @@
+"""Hand descriptions: what the library needs to know of a hand beyond its model file.
+
+A hand is a folder holding its model (SDF or URDF) and a ``hand.yaml`` beside it::
+
+    # one line: what the hand is (shown by ``cybhand hands``)
+    name: cybhand
+    model: cybhand.sdf                    # relative to this file
+    packages: {cybhand: .}                # package://NAME/… → a folder, relative to this file
+    palm:
+      link: palm                          # the link welded to the world
+      pose: {xyz: [0, 0, 0], rpy: [0, 0, 0]}   # X_WP, the palm link in the world [m, rad]
+    fingers:                              # the order of every stacked vector
+      - {name: finger_1, tip: finger_1::distal}   # tip: the link with the fingertip sphere
+    grasp:                                # this hand's defaults of the scenario's grasp section
+      object_position: [0.0, 0.0, 0.085]  # p_WO at rest [m]
+      contact_elevation: -0.35            # [rad]
+      joint_guess: [0.0, -0.4, 1.6]       # one finger's joints, palm to tip (or a list per finger) [rad]
+      contact_azimuth: [0, 1.57, 3.14, -1.57]   # optional, per finger [rad]
+
+Every path is relative to the YAML, so a copy of the folder loads anywhere. A finger is
+the chain of revolute joints from the palm link to its tip link (welded links may sit
+between them); its tip link carries exactly one collision sphere. The world frame W has
+z up (gravity along −z); the palm's pose in it is the description's.
+
+Shipped hands live in ``sdf/hands/NAME/hand.yaml`` (:func:`shipped_hands`).
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import math
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import yaml
+from pydrake.math import RigidTransform, RollPitchYaw
+
+from cybhand_drake.errors import ModelError, shown
+
+__all__ = ["DEFAULT_HAND", "Finger", "HandDescription", "finger_chains", "hand_path", "load_hand", "shipped_hands", "weld_palm"]
+
+#: The hand a scenario uses when it names none.
+DEFAULT_HAND = "cybhand"
+#: The file name of a hand's description inside its folder.
+DESCRIPTION = "hand.yaml"
+_KEYS = {"name", "model", "packages", "palm", "fingers", "grasp"}
+_GRASP_KEYS = {"object_position", "contact_elevation", "joint_guess", "contact_azimuth"}
+#: The fewest fingers and the fewest revolute joints per finger the controller works with.
+MIN_FINGERS, MIN_JOINTS = 2, 3
+
+
+@dataclass(frozen=True)
+class Finger:
+    """One finger of a description.
+
+    Attributes:
+        name: its name in messages and log columns (``f_NAME_x``, …).
+        tip: the link that carries the fingertip sphere, scoped in the hand model
+            (``finger_1::distal``, or ``link_3`` in a model without nested models).
+    """
+
+    name: str
+    tip: str
+
+
+@dataclass(frozen=True)
+class HandDescription:
+    """A hand, read from its ``hand.yaml`` (:func:`load_hand`).
+
+    Attributes:
+        name: the hand's name; its model instance in every plant.
+        summary: the description's first comment line.
+        path: the YAML file (absolute).
+        model: the SDF or URDF (absolute).
+        packages: package name → folder (absolute), for ``package://`` URLs in the model.
+        palm_link: the link welded to the world.
+        palm_xyz: the palm link's position in W [m].
+        palm_rpy: its roll, pitch, yaw in W [rad].
+        fingers: the fingers, in the order of every stacked vector.
+        object_position: the grasp's default p_WO [m].
+        contact_elevation: the grasp's default contact elevation [rad].
+        joint_guess: (F, J) joint angles seeding the grasp's inverse kinematics [rad].
+        contact_azimuth: (F,) directions of the contacts from the object's centre in the
+            world's xy-plane [rad], or None: towards each finger's first joint.
+    """
+
+    name: str
+    summary: str
+    path: Path
+    model: Path
+    packages: tuple[tuple[str, Path], ...]
+    palm_link: str
+    palm_xyz: tuple[float, float, float]
+    palm_rpy: tuple[float, float, float]
+    fingers: tuple[Finger, ...]
+    object_position: tuple[float, float, float]
+    contact_elevation: float
+    joint_guess: tuple[tuple[float, ...], ...]
+    contact_azimuth: tuple[float, ...] | None
+
+    @property
+    def folder(self) -> Path:
+        """The folder of the description and its model files."""
+        return self.path.parent
+
+    @property
+    def finger_names(self) -> tuple[str, ...]:
+        return tuple(f.name for f in self.fingers)
+
+    def relocated(self, folder: Path) -> "HandDescription":
+        """The same description with every path moved from its folder to ``folder`` (a changed copy of it)."""
+        move = lambda p: Path(folder) / p.relative_to(self.folder)  # noqa: E731
+        return replace(self, path=move(self.path), model=move(self.model),
+                       packages=tuple((name, move(p)) for name, p in self.packages))  # fmt: skip
+
+    def directives(self) -> str:
+        """Model directives (YAML text) adding the hand as a model instance named after it (the palm is welded by :func:`weld_palm`)."""
+        return f"- add_model:\n    name: {self.name}\n    file: {self.model.as_uri()}\n"
+
+    def digest(self) -> str:
+        """SHA-256 of the description and of every model file in its folder (hex)."""
+        h = hashlib.sha256()
+        for p in sorted(self.folder.rglob("*")):
+            if p.is_file() and p.suffix in (".yaml", ".sdf", ".urdf", ".xml"):
+                h.update(p.relative_to(self.folder).as_posix().encode())
+                h.update(p.read_bytes())
+        return h.hexdigest()
+
+
+def hands_dir() -> Path:
+    """The folder of the shipped hands (``sdf/hands``)."""
+    from cybhand_drake.models import models_dir
+
+    return models_dir() / "hands"
+
+
+def shipped_hands() -> dict[str, str]:
+    """Name → one-line description of every shipped hand."""
+    return {p.parent.name: _summary(p) for p in sorted(hands_dir().glob(f"*/{DESCRIPTION}"))}
+
+
+def hand_path(name: str) -> Path:
+    """The ``hand.yaml`` of a shipped hand.
+
+    Raises:
+        ModelError: no shipped hand of that name.
+    """
+    path = hands_dir() / name / DESCRIPTION
+    if "/" in name or not path.is_file():
+        raise ModelError(f"unknown hand {name!r}: choose one of {sorted(shipped_hands())}, or give a hand.yaml path")
+    return path
+
+
+def load_hand(name_or_path: str | Path = DEFAULT_HAND) -> HandDescription:
+    """A shipped hand by name, or a description by path (its ``hand.yaml``, or the folder holding it).
+
+    The description is checked as data here; that its links form fingers is checked
+    when a plant is built (:func:`finger_chains`).
+
+    Raises:
+        ModelError: an unknown name, a missing or malformed file, a missing model file
+            or package folder, fewer than two fingers.
+    """
+    text = str(name_or_path)
+    path = Path(text)
+    if path.is_dir():
+        path = path / DESCRIPTION
+    elif not (path.suffix in (".yaml", ".yml") or "/" in text):
+        path = hand_path(text)
+    return _load(path.resolve())
+
+
+@functools.lru_cache(maxsize=16)
+def _load(path: Path) -> HandDescription:
+    if not path.is_file():
+        raise ModelError(f"hand description not found: {path}")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except (yaml.YAMLError, UnicodeDecodeError) as err:
+        raise ModelError(f"{path}: not readable YAML ({type(err).__name__})") from None
+
+    def fail(message):
+        raise ModelError(f"{path}: {message}")
+
+    if not isinstance(data, dict):
+        fail("a hand description is a mapping of name, model, palm, fingers and grasp")
+    unknown = set(data) - _KEYS
+    missing = {"name", "model", "palm", "fingers"} - set(data)
+    if unknown or missing:
+        fail(f"unknown keys {sorted(unknown)}" if unknown else f"missing keys {sorted(missing)}")
+    name = data["name"]
+    if not isinstance(name, str) or not name.isidentifier():
+        fail(f"name must be a plain identifier, got {shown(name)}")
+    folder = path.parent
+
+    def file(value, what, directory=False):
+        if not isinstance(value, str) or not value:
+            fail(f"{what} must be a path relative to the description, got {shown(value)}")
+        target = (folder / value).resolve()
+        if not (target.is_dir() if directory else target.is_file()):
+            fail(f"{what} {value!r} not found in {folder}")
+        return target
+
+    model = file(data["model"], "model")
+    if model.suffix not in (".sdf", ".urdf"):
+        fail(f"model must be an .sdf or .urdf file, got {model.name}")
+    packages = data.get("packages") or {}
+    if not isinstance(packages, dict):
+        fail("packages must map package names to folders")
+    packages = tuple((str(k), file(v, f"package {k!r}", directory=True)) for k, v in packages.items())
+    palm = data["palm"]
+    if not isinstance(palm, dict) or not isinstance(palm.get("link"), str) or set(palm) - {"link", "pose"}:
+        fail("palm must be {link: NAME, pose: {xyz: [x, y, z], rpy: [r, p, y]}}")
+    pose = palm.get("pose") or {}
+    if not isinstance(pose, dict) or set(pose) - {"xyz", "rpy"}:
+        fail("palm.pose must be {xyz: [x, y, z], rpy: [r, p, y]}")
+    xyz, rpy = (_numbers(path, f"palm.pose.{k}", pose.get(k, [0, 0, 0]), 3) for k in ("xyz", "rpy"))
+    fingers = data["fingers"]
+    if not isinstance(fingers, list) or not all(isinstance(f, dict) and set(f) == {"name", "tip"} for f in fingers):
+        fail("fingers must be a list of {name: NAME, tip: LINK}")
+    fingers = tuple(Finger(str(f["name"]), str(f["tip"])) for f in fingers)
+    if len(fingers) < MIN_FINGERS:
+        fail(f"a hand needs at least {MIN_FINGERS} fingers, got {len(fingers)}")
+    if len({f.name for f in fingers}) != len(fingers) or len({f.tip for f in fingers}) != len(fingers):
+        fail("finger names and tip links must be distinct")
+    grasp = data.get("grasp") or {}
+    if not isinstance(grasp, dict) or set(grasp) - _GRASP_KEYS:
+        fail(f"grasp takes {sorted(_GRASP_KEYS)}")
+    guess = grasp.get("joint_guess", [0.0] * MIN_JOINTS)
+    if isinstance(guess, list) and guess and all(isinstance(g, list) for g in guess):
+        if len(guess) != len(fingers):
+            fail(f"grasp.joint_guess needs one list per finger ({len(fingers)}), got {len(guess)}")
+        guess = tuple(_numbers(path, "grasp.joint_guess", g) for g in guess)
+    else:
+        guess = (_numbers(path, "grasp.joint_guess", guess),) * len(fingers)
+    azimuth = grasp.get("contact_azimuth")
+    first = (path.read_text().splitlines() or [""])[0]
+    return HandDescription(
+        name=name,
+        summary=first.lstrip("# ").strip() if first.startswith("#") else name,
+        path=path,
+        model=model,
+        packages=packages,
+        palm_link=palm["link"],
+        palm_xyz=xyz,
+        palm_rpy=rpy,
+        fingers=fingers,
+        object_position=_numbers(path, "grasp.object_position", grasp.get("object_position", [0.0, 0.0, 0.1]), 3),
+        contact_elevation=_numbers(path, "grasp.contact_elevation", [grasp.get("contact_elevation", 0.0)], 1)[0],
+        joint_guess=guess,
+        contact_azimuth=None if azimuth is None else _numbers(path, "grasp.contact_azimuth", azimuth, len(fingers)),
+    )
+
+
+def _numbers(path: Path, what: str, value, size: int | None = None) -> tuple[float, ...]:
+    ok = isinstance(value, list) and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
+    if not ok or (size is not None and len(value) != size) or not all(math.isfinite(v) for v in value):
+        count = f"{size} " if size is not None else ""
+        raise ModelError(f"{path}: {what} must be a list of {count}finite numbers, got {shown(value)}")
+    return tuple(float(v) for v in value)
+
+
+def _summary(path: Path) -> str:
+    first = (path.read_text().splitlines() or [""])[0]
+    return first.lstrip("# ").strip() if first.startswith("#") else path.parent.name
+
+
+def finger_chains(plant, description: HandDescription) -> list[list]:
+    """Each finger's revolute joints, palm to tip, in a plant holding the described hand.
+
+    Raises:
+        ModelError: a tip link that the model lacks, a chain that does not reach from
+            the palm to its tip, a joint in it that is not revolute (or welded), fewer
+            than three revolute joints, or fingers listed in another order than the
+            model's state (the stacked vectors follow the plant's joint order).
+    """
+    palm = _body(plant, description, description.palm_link, "palm link")
+    inboard = {}
+    for index in plant.GetJointIndices():
+        joint = plant.get_joint(index)
+        inboard[int(joint.child_body().index())] = joint
+    chains = []
+    for finger in description.fingers:
+        body = _body(plant, description, finger.tip, f"tip link of finger {finger.name!r}")
+        joints = []
+        while body.index() != palm.index():
+            joint = inboard.get(int(body.index()))
+            if joint is None or joint.parent_body().index() == plant.world_body().index():
+                raise ModelError(f"finger {finger.name!r}: its tip link {finger.tip!r} does not hang from the palm link {description.palm_link!r}")
+            kind = joint.type_name()  # (the joint classes differ per scalar type; their names do not)
+            if kind == "revolute":
+                joints.append(joint)
+            elif kind != "weld":
+                raise ModelError(f"finger {finger.name!r}: joint {joint.name()!r} is {joint.type_name()}; fingers take revolute joints only")
+            body = joint.parent_body()
+        if len(joints) < MIN_JOINTS:
+            raise ModelError(f"finger {finger.name!r} has {len(joints)} revolute joints; a finger needs at least {MIN_JOINTS}")
+        chains.append(joints[::-1])
+    starts = [j.velocity_start() for chain in chains for j in chain]
+    if starts != sorted(starts):
+        order = sorted(description.fingers, key=lambda f: chains[description.fingers.index(f)][0].velocity_start())
+        raise ModelError(f"{description.path}: list the fingers in the model's joint order: {[f.name for f in order]}")
+    return chains
+
+
+def weld_palm(plant, description: HandDescription) -> None:
+    """Weld the hand's palm link to the world at the description's pose (before the plant is finalised).
+
+    Raises:
+        ModelError: the model has no such link.
+    """
+    palm = _body(plant, description, description.palm_link, "palm link")
+    X_WP = RigidTransform(RollPitchYaw(description.palm_rpy), list(description.palm_xyz))
+    plant.WeldFrames(plant.world_frame(), palm.body_frame(), X_WP)
+
+
+def _body(plant, description: HandDescription, scoped: str, what: str):
+    prefix, _, link = scoped.rpartition("::")
+    instance_name = f"{description.name}::{prefix}" if prefix else description.name
+    if not plant.HasModelInstanceNamed(instance_name) or not plant.HasBodyNamed(link, plant.GetModelInstanceByName(instance_name)):
+        raise ModelError(f"{description.path}: {what} {scoped!r} is not a link of the model {description.model.name}")
+    return plant.GetBodyByName(link, plant.GetModelInstanceByName(instance_name))
