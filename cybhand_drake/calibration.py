@@ -99,7 +99,7 @@ CAMERA_COLUMNS = [f"camera_quat_WO_{a} [-]" for a in "wxyz"] + [f"camera_p_WO_{a
 
 # -- collect ----------------------------------------------------------------------------
 def exploration(
-    hand: HandModel, grasp: Grasp, duration: float, seed: int, patterns: PatternConfig | None = None
+    hand: HandModel, grasp: Grasp, duration: float, seed: int, singular_sigma: float, patterns: PatternConfig | None = None
 ) -> ExplorationReference:
     """Random exploration about a grasp for ``duration`` [s], every segment checked reachable on ``hand``.
 
@@ -112,6 +112,8 @@ def exploration(
         grasp: the grasp at rest that the motions are about.
         duration: the exploration's length [s].
         seed: the seed of the segments' draws.
+        singular_sigma: the smallest finger singular value a segment may pass through
+            (``grasp.singular_sigma``) [m/rad].
         patterns: the range, periods and share of sinusoids; default ``PatternConfig()``.
 
     Returns:
@@ -136,7 +138,7 @@ def exploration(
             offsets = [segment_offset(segment["kind"], segment["amplitude"], segment["period"], t)[0] for t in times]
             poses = [RigidTransform(RollPitchYaw(rest[3:] + d[3:]), rest[:3] + d[:3]) for d in offsets]
             try:
-                check_reachable(hand, context, grasp, poses, times)
+                check_reachable(hand, context, grasp, poses, times, singular_sigma)
             except GraspError:
                 continue
             break
@@ -202,7 +204,7 @@ def collect(
         simulation=dataclasses.replace(config.simulation, duration=float(duration), settle_s=0.0, log_period=config.control_period),
     )  # fmt: skip
     patterns = patterns or PatternConfig()
-    reference = exploration(*make_hand(config), duration, seed, patterns)
+    reference = exploration(*make_hand(config), duration, seed, config.grasp.singular_sigma, patterns)
     loop = build_closed_loop(config, reference=reference, build=False)
     builder, hand = loop.builder, loop.hand
     if not builder.HasSubsystemNamed("encoders"):

@@ -174,6 +174,9 @@ class GraspConfig:
             normal [N]; this is φ_cd of Eq. 11.
         joint_guess: (abduction, proximal, distal) joint angles that seed the grasp
             inverse kinematics of every finger [rad].
+        singular_sigma: a finger Jacobian whose smallest singular value falls below this
+            is called singular [m/rad]: the grasp and every reach check along the
+            trajectory refuse a finger closer to a singular posture.
     """
 
     object: str = "sphere"
@@ -181,6 +184,7 @@ class GraspConfig:
     contact_elevation: float = -0.35
     squeeze_force: float = 2.0
     joint_guess: tuple[float, float, float] = (0.0, -0.4, 1.6)
+    singular_sigma: float = 2e-3
 
     def __post_init__(self):
         if not isinstance(self.object, str) or not self.object or "\0" in self.object:
@@ -191,6 +195,7 @@ class GraspConfig:
         if abs(self.contact_elevation) >= math.pi / 2:
             raise ConfigError("grasp.contact_elevation must lie strictly between -pi/2 and pi/2")
         _finite("grasp.squeeze_force", self.squeeze_force, positive=True)
+        _finite("grasp.singular_sigma", self.singular_sigma, positive=True)
 
 
 @dataclass(frozen=True)

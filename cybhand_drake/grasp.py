@@ -25,10 +25,6 @@ from cybhand_drake.hand import FINGERS, HandModel
 
 __all__ = ["Grasp", "plan_grasp", "solve_fingers", "check_reachable", "place_fingers"]
 
-#: A finger Jacobian whose smallest singular value falls below this is called singular [m/rad].
-SINGULAR_SIGMA = 2e-3
-
-
 @dataclass(frozen=True)
 class Grasp:
     """An initial grasp at rest.
@@ -72,7 +68,7 @@ def plan_grasp(hand: HandModel, context: Context, config: GraspConfig, rpy: tupl
         p_OC, n_O = geometry.surface_point_towards(X_WO.rotation().inverse().multiply(d_W))
         p_OS.append(p_OC + (geometry.tip_radius - penetration) * n_O)
     p_OS = np.array(p_OS)
-    q_hand = solve_fingers(hand, context, X_WO, p_OS, np.tile(config.joint_guess, 4))
+    q_hand = solve_fingers(hand, context, X_WO, p_OS, np.tile(config.joint_guess, 4), config.singular_sigma)
     return Grasp(X_WO=X_WO, p_OS=p_OS, q_hand=q_hand, q=full_positions(hand, q_hand, X_WO))
 
 
@@ -86,8 +82,8 @@ def full_positions(hand: HandModel, q_hand, X_WO: RigidTransform) -> np.ndarray:
 
 
 def solve_fingers(
-    hand: HandModel, context: Context, X_WO: RigidTransform, p_OS: np.ndarray, q_guess: np.ndarray, tol: float = 1e-9,
-    max_iter: int = 50,
+    hand: HandModel, context: Context, X_WO: RigidTransform, p_OS: np.ndarray, q_guess: np.ndarray, singular_sigma: float,
+    tol: float = 1e-9, max_iter: int = 50,
 ) -> np.ndarray:
     """Inverse kinematics of the four fingers: fingertip centres S_i at X_WO · p_OS_i.
 
@@ -99,6 +95,8 @@ def solve_fingers(
         X_WO: object pose.
         p_OS: (4, 3) target sphere centres in O [m].
         q_guess: (12,) starting joint angles [rad].
+        singular_sigma: the smallest singular value of a finger Jacobian accepted at the
+            solution (``grasp.singular_sigma``) [m/rad].
         tol: the largest distance left between a sphere centre and its target [m].
         max_iter: Newton steps per finger at most.
 
@@ -134,13 +132,13 @@ def solve_fingers(
     positions[hand.hand_q] = q
     plant.SetPositions(context, positions)
     for finger, sigma in zip(FINGERS, min_singular_values(hand, context)):
-        if sigma < SINGULAR_SIGMA:
+        if sigma < singular_sigma:
             raise GraspError(f"{finger} reaches its contact only in a singular posture (σ_min {sigma:.1e} m/rad)")
     return q
 
 
 def check_reachable(hand: HandModel, context: Context, grasp: Grasp, poses: Iterable[RigidTransform],
-                    times: Sequence[float]) -> np.ndarray:
+                    times: Sequence[float], singular_sigma: float) -> np.ndarray:
     """Check that the fingers can follow the object through a sequence of poses.
 
     Args:
@@ -149,6 +147,8 @@ def check_reachable(hand: HandModel, context: Context, grasp: Grasp, poses: Iter
         grasp: the initial grasp (its fingertip placement is kept fixed in O).
         poses: iterable of RigidTransform X_WO along the trajectory.
         times: matching times [s], for the message.
+        singular_sigma: the smallest singular value of a finger Jacobian accepted at
+            every pose (``grasp.singular_sigma``) [m/rad].
 
     Returns:
         (len(poses), 4) smallest singular value of each finger Jacobian [m/rad].
@@ -160,7 +160,7 @@ def check_reachable(hand: HandModel, context: Context, grasp: Grasp, poses: Iter
     sigmas = []
     for t, X_WO in zip(times, poses):
         try:
-            q = solve_fingers(hand, context, X_WO, grasp.p_OS, q)
+            q = solve_fingers(hand, context, X_WO, grasp.p_OS, q, singular_sigma)
         except GraspError as err:
             raise GraspError(f"trajectory unreachable at t = {t:.2f} s: {err}") from None
         sigmas.append(min_singular_values(hand, context))

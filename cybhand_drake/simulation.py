@@ -109,7 +109,7 @@ def check_trajectory(loop: ClosedLoop, duration: float, samples: int = 100) -> n
         poses.append(RigidTransform(RollPitchYaw(pose[3:]), pose[:3]))
     context = loop.hand.plant.CreateDefaultContext()
     loop.hand.plant.SetPositions(context, loop.grasp.q)
-    return check_reachable(loop.hand, context, loop.grasp, poses, times)
+    return check_reachable(loop.hand, context, loop.grasp, poses, times, loop.config.grasp.singular_sigma)
 
 
 def simulate(

@@ -14,7 +14,7 @@ from pydrake.math import RollPitchYaw
 from cybhand_drake.config import GainsConfig, GraspConfig, ScenarioConfig, SimulationConfig, TrajectoryConfig
 from cybhand_drake.diagram import build_closed_loop, make_hand
 from cybhand_drake.errors import ConfigError, GraspError
-from cybhand_drake.simulation import simulate
+from cybhand_drake.simulation import check_trajectory, simulate
 from cybhand_drake.systems.trajectory import SinusoidReference
 
 
@@ -128,6 +128,25 @@ def test_an_unreachable_trajectory_is_refused_before_any_simulated_time():
     with pytest.raises(GraspError, match="^" + re.escape(needle)):
         simulate(loop, progress=lambda t, end: checks.append(t))
     assert checks == []
+
+
+def test_the_singularity_threshold_is_a_scenario_setting():
+    """The paper's grasp has σ_min 30.7 mm/rad at rest and its trajectory 27.1 mm/rad at the closest (measured)."""
+    sigma = check_trajectory(build_closed_loop(ScenarioConfig()), 5.0)
+    assert 0.027 < sigma.min() < 0.028 and 0.030 < sigma[0].min() < 0.031
+    needle = "cybhand::finger_1 reaches its contact only in a singular posture (σ_min 3.1e-02 m/rad)"
+    with pytest.raises(GraspError, match=f"^{re.escape(needle)}$"):
+        make_hand(ScenarioConfig(grasp=GraspConfig(singular_sigma=0.031)))
+    loop = build_closed_loop(ScenarioConfig(grasp=GraspConfig(singular_sigma=0.030)))  # the grasp plans; its trajectory does not
+    needle = "trajectory unreachable at t = 0.20 s: cybhand::finger_4 reaches its contact only in a singular posture (σ_min 3.0e-02 m/rad)"
+    with pytest.raises(GraspError, match=f"^{re.escape(needle)}$"):
+        check_trajectory(loop, 5.0)
+
+
+@pytest.mark.parametrize("value", [0.0, -1e-3, float("inf"), "small"])
+def test_a_singularity_threshold_that_is_not_a_positive_number_is_refused(value):
+    with pytest.raises(ConfigError, match=r"^grasp\.singular_sigma must be"):
+        GraspConfig(singular_sigma=value)
 
 
 def test_a_reference_of_ones_own_is_not_checked_against_the_scenarios_trajectory():

@@ -167,7 +167,7 @@ def test_shipped_network_matches_the_analytic_inverse_jacobian_on_held_out_confi
         u = rest + rng.uniform() ** (1 / 6) * d / np.linalg.norm(d) * np.r_[np.full(3, 0.015), np.full(3, 0.1)]
         X = RigidTransform(RollPitchYaw(u[3:]), u[:3])
         try:
-            theta = solve_fingers(hand, context, X, grasp.p_OS, grasp.q_hand)
+            theta = solve_fingers(hand, context, X, grasp.p_OS, grasp.q_hand, loop.config.grasp.singular_sigma)
         except GraspError:  # unreachable draws are skipped, as in the training range
             continue
         x = np.r_[full_positions(hand, theta, X), np.zeros(hand.nv)]

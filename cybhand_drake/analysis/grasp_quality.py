@@ -236,7 +236,8 @@ def trajectory_singularity(loop, duration: float, samples: int = 100) -> Traject
     sigmas = []
     for t in times:
         pose = np.asarray(loop.reference(t)[0], float)
-        q = solve_fingers(hand, context, RigidTransform(RollPitchYaw(pose[3:]), pose[:3]), loop.grasp.p_OS, q)
+        X_WO = RigidTransform(RollPitchYaw(pose[3:]), pose[:3])
+        q = solve_fingers(hand, context, X_WO, loop.grasp.p_OS, q, loop.config.grasp.singular_sigma)
         x = np.r_[hand.plant.GetPositions(context), np.zeros(hand.nv)]
         contacts = hand.contacts(context, x)
         sigmas.append(np.linalg.svd(hand.finger_jacobians(context, contacts.p_TipC), compute_uv=False))

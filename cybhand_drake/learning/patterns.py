@@ -34,7 +34,7 @@ from pydrake.math import RigidTransform, RollPitchYaw
 from cybhand_drake.config import PatternConfig, ScenarioConfig
 from cybhand_drake.diagram import make_hand
 from cybhand_drake.errors import ConfigError, GraspError
-from cybhand_drake.grasp import SINGULAR_SIGMA, full_positions, min_singular_values, solve_fingers
+from cybhand_drake.grasp import full_positions, min_singular_values, solve_fingers
 from cybhand_drake.models import model_digest
 from cybhand_drake.npz import read_npz, write_npz
 from cybhand_drake.progress import progress_bar
@@ -131,6 +131,7 @@ class _Kinematics:
 
     def __init__(self, config: ScenarioConfig):
         self.hand, self.grasp = make_hand(config)
+        self.singular_sigma = config.grasp.singular_sigma
         self.context = self.hand.plant.CreateDefaultContext()
         self.rest = np.r_[self.grasp.X_WO.translation(), RollPitchYaw(self.grasp.X_WO.rotation()).vector()]
         self._x = np.zeros(self.hand.nq + self.hand.nv)
@@ -145,12 +146,12 @@ class _Kinematics:
         return analytic_joint_motion(self.hand, self.context, self._x)[0]
 
     def admissible(self, theta, u) -> bool:
-        """Θ within the joint limits and no finger singular (σ_min ≥ SINGULAR_SIGMA) at pose u."""
+        """Θ within the joint limits and no finger singular (σ_min ≥ grasp.singular_sigma) at pose u."""
         hand = self.hand
         if np.any(theta < hand.joint_lower) or np.any(theta > hand.joint_upper):
             return False
         self.set(theta, u)
-        return bool(min_singular_values(hand, self.context).min() >= SINGULAR_SIGMA)
+        return bool(min_singular_values(hand, self.context).min() >= self.singular_sigma)
 
 
 def _rollout(kin: _Kinematics, offset, period: float, dt: float):
@@ -176,7 +177,7 @@ def _configuration(kin: _Kinematics, rng, config: PatternConfig, scale):
     """One sampled grasp configuration and a random small motion; None if unreachable."""
     u = kin.rest + rng.uniform() ** (1 / 6) * random_direction(rng, scale, single_axis=False)
     try:
-        theta = solve_fingers(kin.hand, kin.context, _pose(u), kin.grasp.p_OS, kin.grasp.q_hand)
+        theta = solve_fingers(kin.hand, kin.context, _pose(u), kin.grasp.p_OS, kin.grasp.q_hand, kin.singular_sigma)
     except GraspError:
         return None
     # Steps as large as the fastest trajectory's: 2π (range) / (shortest period) · Δt.

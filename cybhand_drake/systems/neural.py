@@ -35,6 +35,11 @@ class OutOfDistributionWarning(UserWarning):
     """The network is asked about configurations unlike its training patterns."""
 
 
+#: Grasp keys a checkpoint's grasp is not compared on: the reach check's threshold says
+#: which postures are refused, not where the fingers hold the object.
+UNCOMPARED_GRASP_KEYS = ("singular_sigma",)
+
+
 def default_checkpoint() -> Path:
     """The checkpoint shipped with the package (see ``cybhand_drake/data/README.md``)."""
     return Path(__file__).resolve().parent.parent / "data" / "network.npz"
@@ -70,14 +75,19 @@ def load_mapper_network(path: str | Path | None, grasp: GraspConfig) -> Network:
             OutOfDistributionWarning,
             stacklevel=2,
         )
-    trained_grasp = scenario.get("grasp")
-    if trained_grasp is not None and trained_grasp != ScenarioConfig(grasp=grasp).to_dict()["grasp"]:
+    trained_grasp = _compared(scenario.get("grasp"))
+    if trained_grasp is not None and trained_grasp != _compared(ScenarioConfig(grasp=grasp).to_dict()["grasp"]):
         warnings.warn(
             f"{path} was trained for another grasp ({trained_grasp}); its map is an extrapolation here",
             OutOfDistributionWarning,
             stacklevel=2,
         )
     return network
+
+
+def _compared(grasp):
+    """A recorded grasp without :data:`UNCOMPARED_GRASP_KEYS` (anything but a mapping as it is)."""
+    return {k: v for k, v in grasp.items() if k not in UNCOMPARED_GRASP_KEYS} if isinstance(grasp, dict) else grasp
 
 
 def _checkpoint(path: Path) -> Network:
