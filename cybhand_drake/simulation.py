@@ -56,6 +56,7 @@ METRICS = {
     "max_joint_torque_Nm": "largest magnitude of an applied joint torque over the whole run [N m]",
     "rms_internal_force_error_n": "RMS of ‖P_η φ − φ_cd‖, the fingertip forces' internal part against the commanded squeeze, from settle_s on [N]",
     "max_slip_m": "largest distance a fingertip's contact point slid over the object (∫ slip speed dt, per finger) [m]",
+    "min_finger_sigma_m_per_rad": "smallest singular value of a finger's contact-point Jacobian κ_i (the blocks of κ_h the mappers invert) at a log sample, over the whole run: how near a finger came to a singular posture [m/rad]",
     "settle_s": "start-up time left out of the error figures (simulation.settle_s) [s]",
     "sim_time_s": "simulated time reached (less than the duration when the run stopped early) [s]",
     "wall_time_s": "wall-clock time of the simulation loop [s]",
@@ -245,6 +246,7 @@ def logs_frame(loop: ClosedLoop, context: Context) -> pd.DataFrame:
     Columns: time; object position, quaternion and roll-pitch-yaw; desired pose;
     position and orientation errors; object twist; joint angles, rates and torques;
     per-finger contact force (in W), pressing and tangential force, friction ratio;
+    the internal-force error; per finger, the smallest singular value of its Jacobian;
     then the signals a script logged (:meth:`~cybhand_drake.diagram.ClosedLoop.log_port`).
     A step that failed part-way can leave some loggers one sample ahead of the
     others; the table ends at the last sample they all have.
@@ -323,7 +325,9 @@ def logs_frame(loop: ClosedLoop, context: Context) -> pd.DataFrame:
         columns[f"slip_speed_{name} [m/s]"] = components[8 + i]
         with np.errstate(divide="ignore", invalid="ignore"):
             columns[f"friction_ratio_{name} [-]"] = np.where(normal > CONTACT_THRESHOLD, tangential / (mu * normal), np.nan)
-    columns["internal_force_error [N]"] = _internal_force_error(loop, x, forces)
+    columns["internal_force_error [N]"], sigma = _grasp_columns(loop, x, forces)
+    for i, finger in enumerate(FINGERS):
+        columns[f"sigma_min_{finger.split('::')[-1]} [m/rad]"] = sigma[:, i]
     for name, names in loop.columns.items():
         columns.update(zip(names, logs[name].data()))
     return pd.DataFrame(columns)
@@ -363,19 +367,27 @@ def _estimate_columns(estimate: np.ndarray, quat: np.ndarray, p: np.ndarray) -> 
     return columns
 
 
-def _internal_force_error(loop: ClosedLoop, x: np.ndarray, forces: np.ndarray) -> np.ndarray:
-    """‖P_η φ − φ_cd‖ per sample [N]: the true fingertip forces' internal part against the commanded squeeze.
+def _grasp_columns(loop: ClosedLoop, x: np.ndarray, forces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The grasp's figures per sample, from the controller's model at the true state of each.
 
-    P_η and φ_cd from the controller's model at the true state of each sample (plant
-    state columns x, forces (12, n) on the object in W).
+    Args:
+        x: plant state columns (nq + nv, n).
+        forces: (12, n) fingertip forces on the object, in W [N].
+
+    Returns:
+        (n,) ‖P_η φ − φ_cd‖, the true fingertip forces' internal part against the
+        commanded squeeze [N]; (n, 4) the smallest singular value of each finger's
+        contact-point Jacobian κ_i [m/rad].
     """
     hand, squeeze = loop.hand, loop.config.grasp.squeeze_force
-    errors = np.empty(x.shape[1])
+    errors, kappa = np.empty(x.shape[1]), np.empty((x.shape[1], 4, 3, 3))
     for k in range(x.shape[1]):
-        contacts = hand.kinematics(x[:, k]).contacts
+        kinematics = hand.kinematics(x[:, k])
+        contacts = kinematics.contacts
         P = null_space_projector(grasp_map(contacts.r))
         errors[k] = np.linalg.norm(P @ forces[:, k] - internal_force(contacts.n_W, squeeze, P))
-    return errors
+        kappa[k] = kinematics.kappa
+    return errors, np.linalg.svd(kappa, compute_uv=False)[..., -1]
 
 
 @dataclass(frozen=True)
@@ -452,6 +464,7 @@ def compute_metrics(logs: pd.DataFrame, loop: ClosedLoop, wall_time: float, stat
         "max_joint_torque_Nm": float(np.max(np.abs(torque))) if len(t) else None,
         "rms_internal_force_error_n": stat(rms, logs["internal_force_error [N]"].to_numpy()[t >= settle]),
         "max_slip_m": _largest_slip(logs),
+        "min_finger_sigma_m_per_rad": stat(np.min, logs[[c for c in logs.columns if c.startswith("sigma_min_")]].to_numpy().ravel()),
         "settle_s": settle,
         "sim_time_s": sim_time,
         "wall_time_s": wall_time,

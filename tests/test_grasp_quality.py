@@ -78,3 +78,32 @@ def test_distance_to_singularity_along_the_trajectory(loop, grasp_state):
     assert track.distance.min() == pytest.approx(track.distance[np.argmin(track.distance)])
     assert 0 < track.distance.min() <= track.distance[0] and track.closest_finger in range(4)
     np.testing.assert_allclose(track.condition_number, track.sigma.max(axis=(1, 2)) / track.distance, rtol=1e-12)
+
+
+def test_a_runs_smallest_finger_singular_value_is_numpys_svd_of_drakes_contact_jacobians(loop):
+    """min_finger_sigma_m_per_rad and the logs' σ columns against Drake's Jacobians at the contacts, rebuilt from the logged state."""
+    from pydrake.multibody.tree import JacobianWrtVariable
+
+    from cybhand_drake.simulation import simulate
+
+    result = simulate(loop, duration=0.6)
+    logs, hand = result.logs, loop.hand
+    plant, world = hand.plant, hand.world_frame
+    context = plant.CreateDefaultContext()
+    radius = hand.geometry.object_half_size[0]  # the scenario's object is a sphere
+    columns = [f"sigma_min_finger_{i} [m/rad]" for i in range(1, 5)]
+    for k in np.linspace(0, len(logs) - 1, 7).astype(int):
+        row = logs.iloc[k]
+        q = np.zeros(hand.nq)
+        q[hand.hand_q] = [row[f"q_{name} [rad]"] for name in hand.joint_names]
+        q[hand.object_quaternion_q] = [row[f"quat_WO_{axis} [-]"] for axis in "wxyz"]
+        q[hand.object_position_q] = p_WO = np.array([row[f"p_WO_{axis} [m]"] for axis in "xyz"])
+        plant.SetPositions(context, q)
+        for i, (frame, cols) in enumerate(zip(hand.tip_frames, hand.finger_v)):
+            p_WS = plant.CalcPointsPositions(context, frame, hand.geometry.p_TipS[i], world)[:, 0]
+            p_WC = p_WO + radius * (p_WS - p_WO) / np.linalg.norm(p_WS - p_WO)  # the sphere's point nearest the fingertip's
+            p_TipC = plant.CalcPointsPositions(context, world, p_WC, frame)[:, 0]
+            J = plant.CalcJacobianTranslationalVelocity(context, JacobianWrtVariable.kV, frame, p_TipC, world, world)[:, cols]
+            assert row[columns[i]] == pytest.approx(np.linalg.svd(J, compute_uv=False)[-1], rel=1e-9)
+    assert result.metrics["min_finger_sigma_m_per_rad"] == logs[columns].to_numpy().min()
+    assert result.metrics["min_finger_sigma_m_per_rad"] == pytest.approx(0.0306, abs=1e-4)  # 32.7 mm/rad at the grasp (measured)

@@ -436,6 +436,7 @@ LOG_SIGNALS = {
     "position_error": ("Tracking errors", "‖desired − true position‖ (its RMS from settle_s on is metrics' rms_position_error_m)"),
     "orientation_error": ("Tracking errors", "angle between the desired and the true orientation"),
     "internal_force_error": ("Tracking errors", "‖P_η φ − φ_cd‖: the true fingertip forces' internal part against the commanded squeeze"),
+    "sigma_min_{finger}": ("Contacts", "smallest singular value of the finger's contact-point Jacobian κ_i at the true state: its distance to a singular posture"),
     "q_{joint}": ("Joints", "true joint angle"),
     "q_{joint}_measured": ("Joints", "joint angle as the controller read it (the encoder model's reading; the true angle without sensors)"),
     "qdot_{joint}": ("Joints", "true joint rate"),
