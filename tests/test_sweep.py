@@ -203,6 +203,7 @@ def test_ctrl_c_stops_the_sweep_with_status_130_and_keeps_what_it_did(tmp_path):
         ({"scenario": "nowhere"}, "unknown scenario 'nowhere'"),
         ({"samples": 0}, "samples must be a positive integer"),
         ({"grids": {}}, "unknown key(s) ['grids']"),
+        ({"metric": ["rms_position_error_m", "rms_position_error_m"]}, "metric must be a metrics key or a list of distinct ones"),
     ],
 )
 def test_a_bad_spec_is_one_line_error_before_anything_runs(tmp_path, capsys, spec, message):
@@ -233,6 +234,23 @@ def test_the_workspace_study_is_amplitude_by_period_on_the_ideal_scenario():
     first = study.runs[0].scenario
     assert first["trajectory"]["amplitude"] == [0.0, amplitudes[0], 0.0, 0.0, 0.0, 0.0]
     assert first["simulation"]["duration"] == 5.0 and first["controller"] == "analytic"
+
+
+def test_one_grid_key_s_tables_put_the_mappers_side_by_side_and_the_values_in_numeric_order():
+    from cybhand_drake.studies.report import grid_table, kept_range_table, summarise
+
+    values = ["sphere:0.09", "sphere:0.1", "sphere:0.012"]
+    rows = [{"controller": c, "grasp.object": v, "status": "ok" if (c, v) != ("neural", "sphere:0.1") else "object_dropped",
+             "rms_position_error_m": e * 1e-6, "min_finger_sigma_m_per_rad": 0.02} for c in ("analytic", "neural")
+            for v, e in zip(values, (1.0, 2.0, 3.0))]  # fmt: skip
+    summary = summarise(pd.DataFrame(rows), ["grasp.object"], ["rms_position_error_m", "min_finger_sigma_m_per_rad"])
+    sigma = summary.set_index(["controller", "grasp.object"])["min_finger_sigma_m_per_rad_median"]  # every metric, kept runs only
+    assert np.isnan(sigma["neural", "sphere:0.1"]) and (sigma.drop(("neural", "sphere:0.1")) == 0.02).all()
+    table = grid_table(summary, "controller", "grasp.object", "rms_position_error_m", None, 1e6).splitlines()
+    assert table[0] == "| grasp.object \\ controller | analytic | neural |"
+    assert table[2:] == ["| sphere:0.1 | 2 | object_dropped |", "| sphere:0.09 | 1 | 1 |", "| sphere:0.012 | 3 | 3 |"]
+    kept = kept_range_table(summary, "grasp.object").splitlines()
+    assert kept[2:] == ["| analytic | sphere:0.012 | sphere:0.1 | 3 of 3 |", "| neural | sphere:0.012 | sphere:0.09 | 2 of 3 |"]
 
 
 def test_seeds_come_from_the_study_seed_and_the_point_and_controllers_share_their_draws():

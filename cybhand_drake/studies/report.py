@@ -25,10 +25,11 @@ from cybhand_drake.errors import ResultsError
 from cybhand_drake.figures import DPI
 from cybhand_drake.studies.dataset import read_runs
 from cybhand_drake.studies.engine import SPEC_FILE
+from cybhand_drake.studies.spec import spec_metrics
 
 __all__ = [
     "Z95", "MIN_RANKED", "wilson_interval", "kept_rates", "parameter_ranking", "summarise", "heatmap_figure", "kept_rate_figure",
-    "quantile_figure", "parameter_figure", "ranking_figure", "grid_table", "write_report",
+    "quantile_figure", "parameter_figure", "ranking_figure", "grid_table", "kept_range_table", "write_report",
 ]  # fmt: skip
 
 #: The two-sided 95 % normal quantile.
@@ -108,20 +109,32 @@ def parameter_ranking(table: pd.DataFrame, keys: list[str], metric: str) -> pd.D
     return ranking.sort_values(["controller", "effect"], ascending=[True, False], na_position="last").reset_index(drop=True)
 
 
-def summarise(table: pd.DataFrame, grid_keys: list[str], metric: str) -> pd.DataFrame:
-    """Per controller and grid cell: status counts, kept-grasp rate (Wilson 95 %) and the metric's quantiles over kept runs."""
+def summarise(table: pd.DataFrame, grid_keys: list[str], metrics: list[str]) -> pd.DataFrame:
+    """Per controller and grid cell: status counts, kept-grasp rate (Wilson 95 %) and each metric's quantiles over kept runs."""
     by = ["controller", *grid_keys]
     summary = kept_rates(table, by)
     quantiles = []
     for group, runs in table.groupby(by, sort=True, dropna=False):
-        values = runs.loc[runs["status"] == "ok", metric].dropna() if metric in runs else pd.Series(dtype=float)
-        quantiles.append({f"{metric}_median": values.median(), f"{metric}_q05": values.quantile(0.05),
-                          f"{metric}_q95": values.quantile(0.95), f"{metric}_max": values.max()})
+        row = {}
+        for metric in metrics:
+            values = runs.loc[runs["status"] == "ok", metric].dropna() if metric in runs else pd.Series(dtype=float)
+            row |= {f"{metric}_median": values.median(), f"{metric}_q05": values.quantile(0.05),
+                    f"{metric}_q95": values.quantile(0.95), f"{metric}_max": values.max()}
+        quantiles.append(row)
     return pd.concat([summary, pd.DataFrame(quantiles)], axis=1)
 
 
 def _label(value) -> str:
     return f"{value:g}" if isinstance(value, float) else str(value)
+
+
+_NUMBER = re.compile(r"(\d+(?:\.\d*)?(?:[eE][-+]?\d+)?)")
+
+
+def _natural(value) -> tuple:
+    """Sort key of a swept value: the numbers in a string compare as numbers ("sphere:0.1" after "sphere:0.09")."""
+    parts = _NUMBER.split(value) if isinstance(value, str) else [value]
+    return tuple((0, float(p), "") if not isinstance(p, str) or _NUMBER.fullmatch(p) else (1, 0.0, p) for p in parts if p != "")
 
 
 def heatmap_figure(table: pd.DataFrame, x: str, y: str, value: str, controller: str, *, title: str = "") -> Figure:
@@ -263,15 +276,18 @@ def _markdown_table(frame: pd.DataFrame) -> str:
     return "\n".join(lines)
 
 
-def grid_table(summary: pd.DataFrame, x: str, y: str, metric: str, controller: str, scale: float = 1.0) -> str:
+def grid_table(summary: pd.DataFrame, x: str, y: str, metric: str, controller: str | None, scale: float = 1.0) -> str:
     """Markdown: the metric's median over ``y`` (rows) × ``x`` (columns) for one controller, from a study's summary.
 
     A cell whose runs all stopped early says how (``object_dropped``, ``failed``, …)
     instead; one that kept some of its runs gives the median over those, with the count
-    kept. ``scale`` multiplies the metric (1e6 for µm from m).
+    kept. ``scale`` multiplies the metric (1e6 for µm from m). ``controller`` None takes
+    every row, for ``x`` or ``y`` "controller": the mappers side by side over one key.
+    Values are in increasing order along ``x`` and decreasing down ``y``, the numbers
+    in a string compared as numbers.
     """
-    rows = summary[summary["controller"] == controller]
-    xs, ys = sorted(rows[x].unique()), sorted(rows[y].unique(), reverse=True)
+    rows = summary if controller is None else summary[summary["controller"] == controller]
+    xs, ys = sorted(rows[x].unique(), key=_natural), sorted(rows[y].unique(), key=_natural, reverse=True)
     statuses = ("object_dropped", "simulation_failed", "failed")
 
     def cell(x_value, y_value) -> str:
@@ -289,6 +305,20 @@ def grid_table(summary: pd.DataFrame, x: str, y: str, metric: str, controller: s
     return "\n".join(lines)
 
 
+def kept_range_table(summary: pd.DataFrame, key: str) -> str:
+    """Markdown: per controller, the smallest and the largest value of ``key`` at which every run kept the grasp.
+
+    Values in the order of :func:`grid_table`; the cells kept whole are counted, so that
+    a range with a gap in it shows.
+    """
+    lines = [f"| controller | smallest {key} kept | largest {key} kept | values kept |", "|---|---|---|---|"]
+    for controller, rows in summary.groupby("controller", sort=True):
+        kept = sorted(rows.loc[rows["ok"] == rows["runs"], key], key=_natural)
+        ends = [_label(kept[0]), _label(kept[-1])] if kept else ["none", "none"]
+        lines.append(f"| {controller} | {ends[0]} | {ends[1]} | {len(kept)} of {rows[key].nunique()} |")
+    return "\n".join(lines)
+
+
 def write_report(out_dir: str | Path) -> Path:
     """Summarise a study's folder: ``summary.parquet``, ``summary.csv``, ``ranking.csv``, ``figures/`` and ``report.md``.
 
@@ -303,11 +333,13 @@ def write_report(out_dir: str | Path) -> Path:
     recorded = yaml.safe_load((out / SPEC_FILE).read_text())
     spec, name, planned = recorded["spec"], recorded["name"], recorded["runs"]
     grid_keys, random_keys = list(spec.get("grid") or {}), list(spec.get("random") or {})
-    metric, seed = spec.get("metric", "rms_position_error_m"), spec.get("seed", 0)
+    metrics, seed = spec_metrics(spec), spec.get("seed", 0)
+    metric = metrics[0]
     completed = table[table["status"] != "failed"] if len(table) else table
-    if len(completed) and metric not in table:
-        metrics = sorted(set(completed.dropna(axis=1, how="all").columns) - set(grid_keys + random_keys))
-        raise ResultsError(f"metric {metric!r} of the spec is not a column of the runs; they have {metrics}")
+    missing = [m for m in metrics if m not in table]
+    if len(completed) and missing:
+        columns = sorted(set(completed.dropna(axis=1, how="all").columns) - set(grid_keys + random_keys))
+        raise ResultsError(f"metric {missing[0]!r} of the spec is not a column of the runs; they have {columns}")
     for key in grid_keys + random_keys:  # a vector value is one label, so that it groups and plots
         if key in table and table[key].map(lambda v: isinstance(v, (list, np.ndarray))).any():
             table[key] = table[key].map(lambda v: json.dumps([float(x) for x in v]))
@@ -316,7 +348,7 @@ def write_report(out_dir: str | Path) -> Path:
     counts = table["status"].value_counts().to_dict() if len(table) else {}
     caption = f"study {name}, seed {seed}, {len(table)} of {planned} runs"
 
-    summary = summarise(table, grid_keys, metric) if len(table) else pd.DataFrame()
+    summary = summarise(table, grid_keys, metrics) if len(table) else pd.DataFrame()
     summary.to_parquet(out / "summary.parquet", index=False)
     summary.to_csv(out / "summary.csv", index=False)
     swept = [k for k in grid_keys + random_keys if k in table and table[k].nunique() > 1]
@@ -342,9 +374,10 @@ def write_report(out_dir: str | Path) -> Path:
                     stem = f"heatmap_{_slug(value)}_{controller}"
                     save(heatmap_figure(table, x, y, value, controller, title=f"{value}, {controller}: {caption}"), stem,
                          f"{value} over {x} × {y}, {controller}")
-        if swept:
-            save(parameter_figure(table, swept, metric, title=caption), f"{_slug(metric)}_vs_parameters",
-                 f"{metric} against each swept key")
+        plotted = [k for k in swept if pd.api.types.is_numeric_dtype(table[k])]  # a figure has no axis for a name
+        if plotted:
+            save(parameter_figure(table, plotted, metric, title=caption), f"{_slug(metric)}_vs_parameters",
+                 f"{metric} against each numeric swept key")
         if len(ranking):
             save(ranking_figure(ranking, title=caption), "parameter_ranking", "swept keys ranked by Spearman ρ")
 
@@ -367,6 +400,11 @@ def write_report(out_dir: str | Path) -> Path:
         for controller in sorted(summary["controller"].unique()):
             lines += [f"## {metric}, median over {grid_keys[1]} × {grid_keys[0]}, {controller}", "",
                       grid_table(summary, grid_keys[0], grid_keys[1], metric, controller), ""]
+    if len(summary) and len(grid_keys) == 1:
+        key = grid_keys[0]
+        for each in metrics:
+            lines += [f"## {each}, median per {key} and controller", "", grid_table(summary, "controller", key, each, None), ""]
+        lines += [f"## The {key} values at which every run kept the grasp", "", kept_range_table(summary, key), ""]
     if len(ranking):
         columns = ["controller", "key", "runs", "rho_metric", "rho_metric_low95", "rho_metric_high95", "rho_kept", "rho_kept_low95", "rho_kept_high95"]
         lines += ["## Swept keys ranked by effect (`ranking.csv`)", "",

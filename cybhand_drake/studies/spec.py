@@ -13,7 +13,7 @@ A spec names a base scenario and says what varies::
     controllers: [analytic, neural]       # crossed with the rest
     duration: 2.0                         # simulation.duration [s]
     seed: 0
-    metric: rms_position_error_m          # what the report's figures show
+    metric: rms_position_error_m          # what the report's figures show (a list: the first; the summary has each)
 
 Keys are dotted paths into :class:`~cybhand_drake.config.ScenarioConfig`
 (``section.field``, or ``section.field[i]`` for one element of a vector field). They
@@ -48,7 +48,7 @@ from cybhand_drake.errors import ConfigError, shown
 from cybhand_drake.scenarios import resolve_scenario
 from cybhand_drake.shipped import descriptions, shipped_file
 
-__all__ = ["Study", "Run", "DISTRIBUTIONS", "shipped_studies", "study_path", "load_study"]
+__all__ = ["Study", "Run", "DISTRIBUTIONS", "shipped_studies", "study_path", "load_study", "spec_metrics"]
 
 _HERE = Path(__file__).resolve().parent
 #: The most runs one study expands to (a spec beyond it is refused before anything is drawn).
@@ -60,6 +60,12 @@ DISTRIBUTIONS = {"uniform": "[low, high]", "loguniform": "[low, high], both > 0"
 #: Scenario fields a study does not sweep: the controller is ``controllers``, the seed is derived per run.
 _RESERVED = {"controller": "controllers", "seed": "seed"}
 _KEY = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)(?:\.([A-Za-z_][A-Za-z0-9_]*))?(?:\[(\d+)\])?$")
+
+
+def spec_metrics(spec: dict) -> list[str]:
+    """The metrics keys a spec names: its ``metric``, one key or a list (the first is what the figures show)."""
+    metric = spec.get("metric", "rms_position_error_m")
+    return list(metric) if isinstance(metric, list) else [metric]
 
 
 def shipped_studies() -> dict[str, str]:
@@ -292,7 +298,12 @@ class Study:
     @property
     def metric(self) -> str:
         """The metrics key the report's figures show."""
-        return self.spec.get("metric", "rms_position_error_m")
+        return self.metrics[0]
+
+    @property
+    def metrics(self) -> list[str]:
+        """The metrics keys the report's summary gives the quantiles of, the figures' first."""
+        return spec_metrics(self.spec)
 
     @property
     def seed(self) -> int:
@@ -377,9 +388,9 @@ class Study:
                 raise ConfigError(f"study {name}: unknown controller {c!r}; expected one of {list(CONTROLLERS)}")
         if len(set(controllers)) != len(controllers):
             raise ConfigError(f"study {name}: controllers repeats one: {controllers}")
-        metric = spec.get("metric", "rms_position_error_m")
-        if not isinstance(metric, str):
-            raise ConfigError(f"study {name}: metric must be a metrics key, got {metric!r}")
+        metrics = spec_metrics(spec)
+        if not metrics or not all(isinstance(m, str) for m in metrics) or len(set(metrics)) != len(metrics):
+            raise ConfigError(f"study {name}: metric must be a metrics key or a list of distinct ones, got {spec.get('metric')!r}")
 
         total = math.prod(len(a) for a in axes) * samples * len(controllers)
         if total > MAX_RUNS:
