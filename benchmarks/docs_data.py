@@ -105,6 +105,7 @@ STEPS = {
     "workspace": _study("workspace"),
     "gains": _study("gains"),
     "robustness": _study("robustness"),
+    "object_size": _study("object_size"),
     "calibration": calibration,
 }
 

@@ -223,7 +223,7 @@ def test_an_unknown_study_is_one_line_error(tmp_path, capsys):
 def test_list_shows_the_shipped_studies(capsys):
     assert main(["sweep", "--list"]) == 0
     names = [line.split()[0] for line in capsys.readouterr().out.splitlines()]
-    assert names == ["gains", "robustness", "workspace"]
+    assert names == ["gains", "object_size", "robustness", "workspace"]
 
 
 def test_the_workspace_study_is_amplitude_by_period_on_the_ideal_scenario():
@@ -234,6 +234,26 @@ def test_the_workspace_study_is_amplitude_by_period_on_the_ideal_scenario():
     first = study.runs[0].scenario
     assert first["trajectory"]["amplitude"] == [0.0, amplitudes[0], 0.0, 0.0, 0.0, 0.0]
     assert first["simulation"]["duration"] == 5.0 and first["controller"] == "analytic"
+
+
+def test_the_object_size_study_is_the_spheres_diameter_by_mapper_on_the_ideal_scenario():
+    from cybhand_drake.config import CONTROLLERS, ScenarioConfig
+    from cybhand_drake.simulation import METRICS
+
+    study = load_study("object_size")
+    (key,) = study.grid_keys
+    objects = study.spec["grid"][key]
+    diameters = [float(value.split(":")[1]) for value in objects]
+    assert key == "grasp.object" and all(value.startswith("sphere:") for value in objects)
+    assert diameters == sorted(diameters) and diameters[0] < 0.017 and diameters[-1] > 0.108  # beyond what the hand holds
+    assert study.spec["controllers"] == list(CONTROLLERS) and len(study.runs) == 3 * len(objects)
+    assert study.metrics == ["rms_position_error_m", "min_finger_sigma_m_per_rad"] and set(study.metrics) <= set(METRICS)
+    for point in range(len(objects)):
+        runs = [r for r in study.runs if r.point == point]
+        assert [r.values["controller"] for r in runs] == list(CONTROLLERS) and len({r.values["seed"] for r in runs}) == 1
+        config = ScenarioConfig.from_dict(runs[0].scenario)
+        assert config.grasp.object == objects[point] and config.grasp.singular_sigma == 1e-4
+        assert config.grasp.object_position == ScenarioConfig().grasp.object_position and config.simulation.duration == 5.0
 
 
 def test_one_grid_key_s_tables_put_the_mappers_side_by_side_and_the_values_in_numeric_order():
