@@ -41,17 +41,26 @@ def _reproduce(table: str) -> str:
 
 
 def _summary(name: str) -> tuple[pd.DataFrame, str]:
-    """A study's summary table and the metric its spec names."""
+    """A study's summary table and the metric its figures show."""
+    from cybhand_drake.studies.spec import spec_metrics
+
     folder = DATA / "studies" / name
     spec = yaml.safe_load((folder / "study.yaml").read_text())["spec"]
-    return pd.read_csv(folder / "summary.csv"), spec.get("metric", "rms_position_error_m")
+    return pd.read_csv(folder / "summary.csv"), spec_metrics(spec)[0]
 
 
-def _study(name: str, x: str, y: str, controller: str, scale: float) -> str:
+def _study(name: str, x: str, y: str, controller: str | None, scale: float, metric: str | None = None) -> str:
+    """:func:`~cybhand_drake.studies.report.grid_table` of a study's summary (``metric`` default: the figures')."""
     from cybhand_drake.studies.report import grid_table
 
-    summary, metric = _summary(name)
-    return grid_table(summary, x, y, metric, controller, scale)
+    summary, shown = _summary(name)
+    return grid_table(summary, x, y, metric or shown, controller, scale)
+
+
+def _kept_range(name: str, key: str) -> str:
+    from cybhand_drake.studies.report import kept_range_table
+
+    return kept_range_table(_summary(name)[0], key)
 
 
 def _study_controllers(name: str) -> str:
@@ -84,6 +93,9 @@ TABLES = {
     "study.workspace": lambda: _study("workspace", "trajectory.amplitude[1]", "trajectory.period", "analytic", 1e6),
     "study.gains": lambda: _study("gains", "gains.kd", "gains.kp", "analytic", 1e3),
     "study.robustness": lambda: _study_controllers("robustness"),
+    "study.object_size": lambda: _study("object_size", "controller", "grasp.object", None, 1e6),
+    "study.object_size.sigma": lambda: _study("object_size", "controller", "grasp.object", None, 1e3, "min_finger_sigma_m_per_rad"),
+    "study.object_size.kept": lambda: _kept_range("object_size", "grasp.object"),
 }
 
 
