@@ -177,6 +177,9 @@ class GraspConfig:
             normal [N]; this is φ_cd of Eq. 11.
         joint_guess: one finger's joint angles, palm to tip, that seed the grasp inverse
             kinematics of every finger [rad]; None: the hand description's.
+        singular_sigma: a finger Jacobian whose smallest singular value falls below this
+            is called singular [m/rad]: the grasp and every reach check along the
+            trajectory refuse a finger closer to a singular posture.
     """
 
     hand: str = "cybhand"
@@ -185,6 +188,7 @@ class GraspConfig:
     contact_elevation: float | None = None
     squeeze_force: float = 2.0
     joint_guess: tuple[float, ...] | None = None
+    singular_sigma: float = 2e-3
 
     def __post_init__(self):
         if not isinstance(self.hand, str) or not self.hand or "\0" in self.hand:
@@ -202,6 +206,7 @@ class GraspConfig:
             if abs(self.contact_elevation) >= math.pi / 2:
                 raise ConfigError("grasp.contact_elevation must lie strictly between -pi/2 and pi/2")
         _finite("grasp.squeeze_force", self.squeeze_force, positive=True)
+        _finite("grasp.singular_sigma", self.singular_sigma, positive=True)
 
 
 @dataclass(frozen=True)

@@ -55,6 +55,7 @@ METRICS = {
     "max_joint_torque_Nm": "largest magnitude of an applied joint torque over the whole run [N m]",
     "rms_internal_force_error_n": "RMS of ‖P_η φ − φ_cd‖, the fingertip forces' internal part against the commanded squeeze, from settle_s on [N]",
     "max_slip_m": "largest distance a fingertip's contact point slid over the object (∫ slip speed dt, per finger) [m]",
+    "min_finger_sigma_m_per_rad": "smallest singular value of a finger's contact-point Jacobian κ_i (the blocks of κ_h the mappers invert) at a log sample, over the whole run: how near a finger came to a singular posture [m/rad]",
     "settle_s": "start-up time left out of the error figures (simulation.settle_s) [s]",
     "sim_time_s": "simulated time reached (less than the duration when the run stopped early) [s]",
     "wall_time_s": "wall-clock time of the simulation loop [s]",
@@ -108,7 +109,7 @@ def check_trajectory(loop: ClosedLoop, duration: float, samples: int = 100) -> n
         poses.append(RigidTransform(RollPitchYaw(pose[3:]), pose[:3]))
     context = loop.hand.plant.CreateDefaultContext()
     loop.hand.plant.SetPositions(context, loop.grasp.q)
-    return check_reachable(loop.hand, context, loop.grasp, poses, times)
+    return check_reachable(loop.hand, context, loop.grasp, poses, times, loop.config.grasp.singular_sigma)
 
 
 def simulate(
@@ -244,6 +245,7 @@ def logs_frame(loop: ClosedLoop, context: Context) -> pd.DataFrame:
     Columns: time; object position, quaternion and roll-pitch-yaw; desired pose;
     position and orientation errors; object twist; joint angles, rates and torques;
     per-finger contact force (in W), pressing and tangential force, friction ratio;
+    the internal-force error; per finger, the smallest singular value of its Jacobian;
     then the signals a script logged (:meth:`~cybhand_drake.diagram.ClosedLoop.log_port`).
     A step that failed part-way can leave some loggers one sample ahead of the
     others; the table ends at the last sample they all have.
@@ -322,7 +324,9 @@ def logs_frame(loop: ClosedLoop, context: Context) -> pd.DataFrame:
         columns[f"slip_speed_{name} [m/s]"] = components[2 * F + i]
         with np.errstate(divide="ignore", invalid="ignore"):
             columns[f"friction_ratio_{name} [-]"] = np.where(normal > CONTACT_THRESHOLD, tangential / (mu * normal), np.nan)
-    columns["internal_force_error [N]"] = _internal_force_error(loop, x, forces)
+    columns["internal_force_error [N]"], sigma = _grasp_columns(loop, x, forces)
+    for i, name in enumerate(hand.fingers):
+        columns[f"sigma_min_{name} [m/rad]"] = sigma[:, i]
     for name, names in loop.columns.items():
         columns.update(zip(names, logs[name].data()))
     return pd.DataFrame(columns)
@@ -362,19 +366,27 @@ def _estimate_columns(estimate: np.ndarray, quat: np.ndarray, p: np.ndarray) -> 
     return columns
 
 
-def _internal_force_error(loop: ClosedLoop, x: np.ndarray, forces: np.ndarray) -> np.ndarray:
-    """‖P_η φ − φ_cd‖ per sample [N]: the true fingertip forces' internal part against the commanded squeeze.
+def _grasp_columns(loop: ClosedLoop, x: np.ndarray, forces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The grasp's figures per sample, from the controller's model at the true state of each.
 
-    P_η and φ_cd from the controller's model at the true state of each sample (plant
-    state columns x, forces (3F, n) on the object in W).
+    Args:
+        x: plant state columns (nq + nv, n).
+        forces: (3F, n) fingertip forces on the object, in W [N].
+
+    Returns:
+        (n,) ‖P_η φ − φ_cd‖, the true fingertip forces' internal part against the
+        commanded squeeze [N]; (n, F) the smallest singular value of each finger's
+        contact-point Jacobian κ_i [m/rad].
     """
     hand, squeeze = loop.hand, loop.config.grasp.squeeze_force
-    errors = np.empty(x.shape[1])
+    errors, kappa = np.empty(x.shape[1]), np.empty((x.shape[1], hand.F, 3, hand.J))
     for k in range(x.shape[1]):
-        contacts = hand.kinematics(x[:, k]).contacts
+        kinematics = hand.kinematics(x[:, k])
+        contacts = kinematics.contacts
         P = null_space_projector(grasp_map(contacts.r))
         errors[k] = np.linalg.norm(P @ forces[:, k] - internal_force(contacts.n_W, squeeze, P))
-    return errors
+        kappa[k] = kinematics.kappa
+    return errors, np.linalg.svd(kappa, compute_uv=False)[..., -1]
 
 
 @dataclass(frozen=True)
@@ -451,6 +463,7 @@ def compute_metrics(logs: pd.DataFrame, loop: ClosedLoop, wall_time: float, stat
         "max_joint_torque_Nm": float(np.max(np.abs(torque))) if len(t) else None,
         "rms_internal_force_error_n": stat(rms, logs["internal_force_error [N]"].to_numpy()[t >= settle]),
         "max_slip_m": _largest_slip(logs),
+        "min_finger_sigma_m_per_rad": stat(np.min, logs[[c for c in logs.columns if c.startswith("sigma_min_")]].to_numpy().ravel()),
         "settle_s": settle,
         "sim_time_s": sim_time,
         "wall_time_s": wall_time,
