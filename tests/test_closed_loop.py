@@ -138,7 +138,7 @@ def test_the_singularity_threshold_is_a_scenario_setting():
     with pytest.raises(GraspError, match=f"^{re.escape(needle)}$"):
         make_hand(ScenarioConfig(grasp=GraspConfig(singular_sigma=0.031)))
     loop = build_closed_loop(ScenarioConfig(grasp=GraspConfig(singular_sigma=0.030)))  # the grasp plans; its trajectory does not
-    needle = "trajectory unreachable at t = 0.20 s: cybhand::finger_4 reaches its contact only in a singular posture (σ_min 3.0e-02 m/rad)"
+    needle = "trajectory unreachable at t = 0.20 s: finger_4 reaches its contact only in a singular posture (σ_min 3.0e-02 m/rad)"
     with pytest.raises(GraspError, match=f"^{re.escape(needle)}$"):
         check_trajectory(loop, 5.0)
 
