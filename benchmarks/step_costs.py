@@ -229,14 +229,14 @@ def measure(duration: float = 0.5, repeats: int = 15, number: int = 200, batch: 
     torch.set_num_threads(1)
     loop, times, states = logged_states(duration)
     hand, config = loop.hand, loop.config
-    mappers = {name: make_mapper(name, hand, config) for name in MAPPERS}
+    mappers = {name: make_mapper(name, hand, config, loop.grasp) for name in MAPPERS}
     network = mappers["neural"].network
     model = torch_twin(network)
     torch_map, torch_forward = _torch_joint_map(model, network, hand)
     steps = {name: per_call_us(_mapper_step(mapper, states), repeats, number) for name, mapper in mappers.items()}
     geometric = hand.parameters.geometric
     steps["analytic_kernel"] = per_call_us(
-        [lambda x=x: mapper_motion(x, *geometric, 1.0, 0.0) for x in states], repeats, number
+        [lambda x=x: mapper_motion(x, *geometric, 1.0, 0.0, np.zeros(hand.n), np.zeros(2)) for x in states], repeats, number
     )
     # The network's inputs (Θ, Θ̇, u̇) are taken from each state before timing, as the kernel's x is.
     inputs = [(x[hand.hand_q], x[hand.nq + hand.hand_v], hand.object_twist(x)) for x in states]

@@ -224,6 +224,9 @@ class GainsConfig:
         dls_singular_threshold: ε, smallest singular value of a finger Jacobian below
             which the damped least-squares inverse starts damping [m/rad].
         dls_max_damping: λ_max, the damping reached at a singular finger [m/rad].
+        null_space_kp: stiffness of a redundant finger's (more than three joints) motion in
+            the null space of its Jacobian, towards the grasp's posture [s⁻²].
+        null_space_kd: its damping [s⁻¹].
     """
 
     kp: tuple[float, ...] = (1.0e4,) * 6
@@ -232,6 +235,8 @@ class GainsConfig:
     force_integral_gain: float = 20.0
     dls_singular_threshold: float = 0.01
     dls_max_damping: float = 0.005
+    null_space_kp: float = 100.0
+    null_space_kd: float = 20.0
 
     def __post_init__(self):
         for name in ("kp", "kd", "ki"):
@@ -242,6 +247,8 @@ class GainsConfig:
         _finite("gains.force_integral_gain", self.force_integral_gain, nonnegative=True)
         _finite("gains.dls_singular_threshold", self.dls_singular_threshold, positive=True)
         _finite("gains.dls_max_damping", self.dls_max_damping, positive=True)
+        _finite("gains.null_space_kp", self.null_space_kp, nonnegative=True)
+        _finite("gains.null_space_kd", self.null_space_kd, nonnegative=True)
 
 
 @dataclass(frozen=True)
@@ -313,8 +320,9 @@ class UncertaintyConfig:
         joint_coulomb_friction: dry friction torque of every joint in the plant only [N m]
             (regularised: linear below :data:`COULOMB_SLIP_SPEED`, see
             :mod:`cybhand_drake.systems.actuation`).
-        link_length_error: σ of the relative length error of each finger's proximal and
-            distal link [-], drawn per run; or eight explicit relative errors (finger 1
+        link_length_error: σ of the relative length error of each finger's links [-], drawn
+            per run; or explicit relative errors, finger by finger, palm to tip
+            (:func:`cybhand_drake.models.link_lengths`: for the default hand eight, finger 1
             proximal, distal, finger 2 proximal, ...).
         joint_offset_error: σ of the encoders' zero offsets, one drawn per joint per run
             [rad] (the encoders read θ + offset).
@@ -337,7 +345,7 @@ class UncertaintyConfig:
         _finite("uncertainty.joint_offset_error", self.joint_offset_error, nonnegative=True)
         object.__setattr__(self, "object_com_offset", _finite("uncertainty.object_com_offset", self.object_com_offset, size=3))
         if isinstance(self.link_length_error, (list, tuple)):
-            errors = _finite("uncertainty.link_length_error", self.link_length_error, size=8)
+            errors = _finite("uncertainty.link_length_error", self.link_length_error, size=len(self.link_length_error))
             if min(errors) <= -0.5 or max(errors) >= 0.5:
                 raise ConfigError("uncertainty.link_length_error values must lie in (-0.5, 0.5)")
             object.__setattr__(self, "link_length_error", errors)

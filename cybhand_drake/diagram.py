@@ -42,14 +42,14 @@ from cybhand_drake.estimation import LOGGED
 from cybhand_drake.grasp import Grasp, place_fingers, plan_grasp
 from cybhand_drake.hand import ContactGeometry, HandModel
 from cybhand_drake.hands import load_hand
-from cybhand_drake.models import draw_link_length_errors, make_model_plant, make_plant
+from cybhand_drake.models import draw_link_length_errors, link_lengths, make_model_plant, make_plant
 from cybhand_drake.systems.actuation import add_actuation, add_joint_friction
 from cybhand_drake.systems.sensing import add_force_noise, add_sensing, draw_joint_offsets, select_rows
 from cybhand_drake.systems.contact_sensor import ContactLog, FingertipForceSensor
 from cybhand_drake.systems.controller import ComputedTorqueController, add_controller
 from cybhand_drake.systems.disturbance import ObjectPush
 from cybhand_drake.systems.faults import add_channel_faults, add_sensor_dropouts, finger_active_source, mass_change_events
-from cybhand_drake.systems.mapper import AnalyticMapper
+from cybhand_drake.systems.mapper import AnalyticMapper, Redundancy
 from cybhand_drake.systems.trajectory import REFERENCE, SinusoidReference, trajectory_source
 from cybhand_drake.systems.wiring import rewire
 
@@ -249,8 +249,11 @@ def joint_contact_torques(builder: DiagramBuilder, plant: MultibodyPlant, hand: 
     return pick.get_output_port()
 
 
-def make_mapper(name: str, hand: HandModel, config: ScenarioConfig):
+def make_mapper(name: str, hand: HandModel, config: ScenarioConfig, grasp: Grasp):
     """The inverse-Jacobian mapper called ``name`` ("analytic", "dls" or "neural").
+
+    The analytic mappers move fingers of more than three joints towards the grasp's
+    posture in their null space (``gains.null_space_kp``, ``null_space_kd``).
 
     Raises:
         ConfigError: the "neural" mapper's checkpoint is missing, unreadable or for another hand.
@@ -259,9 +262,10 @@ def make_mapper(name: str, hand: HandModel, config: ScenarioConfig):
         from cybhand_drake.systems.neural import NeuralMapper, load_mapper_network
 
         return NeuralMapper(hand, load_mapper_network(config.checkpoint, config.grasp))
+    redundancy = Redundancy(grasp.q_hand, config.gains.null_space_kp, config.gains.null_space_kd)
     if name == "dls":
-        return AnalyticMapper(hand, (config.gains.dls_singular_threshold, config.gains.dls_max_damping))
-    return AnalyticMapper(hand)
+        return AnalyticMapper(hand, (config.gains.dls_singular_threshold, config.gains.dls_max_damping), redundancy)
+    return AnalyticMapper(hand, redundancy=redundancy)
 
 
 def build_closed_loop(
@@ -307,7 +311,7 @@ def build_closed_loop(
         rest = np.r_[grasp.X_WO.translation(), RollPitchYaw(grasp.X_WO.rotation()).vector()]
         reference = SinusoidReference.from_config(config.trajectory, rest)
     source = builder.AddNamedSystem("trajectory_source", trajectory_source(reference))
-    mapper = builder.AddNamedSystem("mapper", mapper if mapper is not None else make_mapper(config.controller, hand, config))
+    mapper = builder.AddNamedSystem("mapper", mapper if mapper is not None else make_mapper(config.controller, hand, config, grasp))
     controller = ComputedTorqueController(hand, config.gains, config.grasp.squeeze_force, config.control_period,
                                           finger_mask=any(fault.kind == "finger_limp" for fault in config.faults),
                                           load_input=config.sensing.identify_object)  # fmt: skip
@@ -326,7 +330,7 @@ def build_closed_loop(
     builder.Connect(mapper.GetOutputPort("joint_motion"), controller.GetInputPort("joint_motion"))
     builder.Connect(plant.get_contact_results_output_port(), sensor.GetInputPort("contact_results"))
     measured_contact = add_force_noise(builder, config, hand, grasp, joint_contact_torques(builder, plant, hand), noise)
-    measured_contact = add_channel_faults(builder, config.faults, "measured", measured_contact)
+    measured_contact = add_channel_faults(builder, config.faults, "measured", measured_contact, hand.J)
     builder.Connect(measured_contact, control.contact_torques)
     if config.sensing.object_pose_source == "filter":
         builder.Connect(measured_contact, estimator.GetInputPort("contact_torques"))
@@ -334,7 +338,7 @@ def build_closed_loop(
             load = builder.GetSubsystemByName("estimated_object").get_output_port(3)
             builder.Connect(load, controller.GetInputPort("object_load"))
     commanded, applied = add_actuation(builder, config, control.torque)
-    applied = add_channel_faults(builder, config.faults, "applied", applied)
+    applied = add_channel_faults(builder, config.faults, "applied", applied, hand.J)
     active = finger_active_source(builder, config.faults, hand.F)
     if active is not None:
         builder.Connect(active, controller.GetInputPort("active_fingers"))
@@ -360,7 +364,7 @@ def build_closed_loop(
         integral=control.integral,
         initial_q=initial_q,
         initial_states=initial_states,
-        perturbation={"link_length_error": draw_link_length_errors(config.uncertainty, config.seed).tolist(),
+        perturbation={"link_length_error": draw_link_length_errors(config.uncertainty, config.seed, link_lengths(described)).tolist(),
                       "joint_offset_rad": offsets.tolist()},  # fmt: skip
         events=mass_change_events(plant, plant.get_body(hand.object_body.index()), config.faults),
     )

@@ -276,7 +276,8 @@ def _contact_row(m, i, R_WB, p_WB, a_W, o_W, noise, p_TipS, box, half_size, tip_
         less the penetration its last measured pressing force makes (whose measurement
         is then 0); its noise variance [m²]).
     """
-    p_WS = p_WB[i, 2] + np.array(_mv(R_WB[i, 2], p_TipS[i]))
+    J = a_W.shape[1]
+    p_WS = p_WB[i, J - 1] + np.array(_mv(R_WB[i, J - 1], p_TipS[i]))
     b = m[_OFFSET : _OFFSET + 6]
     R = np.empty((3, 3))
     quaternion_rotation(_quaternion_product(_small_rotation(b[0:3]), m[_POSE : _POSE + 4]), R)
@@ -302,7 +303,7 @@ def _contact_row(m, i, R_WB, p_WB, a_W, o_W, noise, p_TipS, box, half_size, tip_
         H[k] = H[12 + k] = -lever[k]
         H[3 + k] = H[15 + k] = -n_W[k]
     gain2 = 0.0  # ‖J_Sᵀ n‖²: the distance's sensitivity to the finger's joint angles
-    for j in range(3):
+    for j in range(J):
         column = _cross((a_W[i, j, 0], a_W[i, j, 1], a_W[i, j, 2]),
                         (p_WS[0] - o_W[i, j, 0], p_WS[1] - o_W[i, j, 1], p_WS[2] - o_W[i, j, 2]))  # fmt: skip
         g = column[0] * n_W[0] + column[1] * n_W[1] + column[2] * n_W[2]
@@ -343,24 +344,26 @@ def _fingertip_update(m, P, angles, noise, X_PF, axis, X_MB, p_TipS, box, half_s
 
 @njit(cache=True, error_model="numpy")
 def rolling_twist_map(m, angles, X_PF, axis, X_MB, p_TipS, box, half_size):
-    """M (6, 12): the object's twist (ω_WO, v_WO) that joint rates imply when no contact slips, at the pose in memory m.
+    """M (6, n): the object's twist (ω_WO, v_WO) that joint rates imply when no contact slips, at the pose in memory m.
 
     The rows of (G Gᵀ)⁻¹ G κ_h (:func:`cybhand_drake.kernels.object_twist_from_joints`),
-    reordered to the filter's twist order, at the measured angles.
+    reordered to the filter's twist order, at the measured angles (n of them).
     """
-    q = np.zeros(19)
-    q[:12] = angles
-    q[12:19] = m[_POSE : _POSE + 7]
+    n = angles.shape[0]
+    F, J = X_PF.shape[0], X_PF.shape[1]
+    q = np.zeros(n + 7)
+    q[:n] = angles
+    q[n : n + 7] = m[_POSE : _POSE + 7]
     R_WB, p_WB, a_W, o_W = finger_kinematics(q, X_PF, axis, X_MB)
     _, _, r, kappa = grasp_contacts(q, R_WB, p_WB, a_W, o_W, p_TipS, box, half_size)
     G = _grasp_map(r)
-    GK = np.zeros((6, 12))  # G κ_h, block by block
-    for i in range(4):
+    GK = np.zeros((6, n))  # G κ_h, block by block
+    for i in range(F):
         for row in range(6):
-            for j in range(3):
-                GK[row, 3 * i + j] = G[row, 3 * i] * kappa[i, 0, j] + G[row, 3 * i + 1] * kappa[i, 1, j] + G[row, 3 * i + 2] * kappa[i, 2, j]
+            for j in range(J):
+                GK[row, J * i + j] = G[row, 3 * i] * kappa[i, 0, j] + G[row, 3 * i + 1] * kappa[i, 1, j] + G[row, 3 * i + 2] * kappa[i, 2, j]
     M = _solve(G @ G.T.copy(), GK)  # rows (v, ω)
-    out = np.empty((6, 12))
+    out = np.empty((6, n))
     out[0:3] = M[3:6]
     out[3:6] = M[0:3]
     return out
@@ -392,14 +395,14 @@ def load_step(
     Args:
         memory: (MEMORY_SIZE,) a posterior.
         dt: the time the window advances [s].
-        angles: (12,) measured joint angles [rad].
-        contact_torque: (12,) measured τ_c [N m].
+        angles: (n,) measured joint angles [rad].
+        contact_torque: (n,) measured τ_c [N m].
         noise: (10,) the values of :data:`NOISE`.
         gravity: (3,) [m/s²].
-        X_PF: (4, 3, 4, 4) joint parent frames; with the five below,
+        X_PF: (4, J, 4, 4) joint parent frames; with the five below,
             :attr:`cybhand_drake.kernels.HandParameters.geometric`.
-        axis: (4, 3, 3) joint axes.
-        X_MB: (4, 3, 4, 4) link body frames.
+        axis: (4, J, 3) joint axes.
+        X_MB: (4, J, 4, 4) link body frames.
         p_TipS: (4, 3) fingertip sphere centres in the distal links [m].
         box: whether the object is a box (else a sphere).
         half_size: (3,) the object's half extents [m].
@@ -411,11 +414,12 @@ def load_step(
     # At the kinematic pose: the contacts and their lever arms as the hand's own
     # kinematics place them, so that a kinematic error common to the fingertips (the
     # offset) does not turn the squeeze into a moment.
-    q = np.zeros(19)
-    q[:12] = angles
+    n = angles.shape[0]
+    q = np.zeros(n + 7)
+    q[:n] = angles
     b = m[_OFFSET : _OFFSET + 6]
-    q[12:16] = _quaternion_product(_small_rotation(b[0:3]), m[_POSE : _POSE + 4])
-    q[16:19] = m[_POSE + 4 : _POSE + 7] + b[3:6]
+    q[n : n + 4] = _quaternion_product(_small_rotation(b[0:3]), m[_POSE : _POSE + 4])
+    q[n + 4 : n + 7] = m[_POSE + 4 : _POSE + 7] + b[3:6]
     R_WB, p_WB, a_W, o_W = finger_kinematics(q, X_PF, axis, X_MB)
     _, n_W, r, kappa = grasp_contacts(q, R_WB, p_WB, a_W, o_W, p_TipS, box, half_size)
     phi = contact_forces(kappa, contact_torque)
@@ -482,17 +486,17 @@ def filter_step(
     Args:
         memory: (MEMORY_SIZE,) the last posterior (see :data:`MEMORY`).
         t: now [s]; at t_k itself the memory is returned unchanged (a measurement is used once).
-        angles: (12,) measured joint angles [rad].
-        rates: (12,) measured joint rates [rad/s].
+        angles: (n,) measured joint angles [rad].
+        rates: (n,) measured joint rates [rad/s].
         frame: (15,) the camera's latest delivered frame (pose, the estimate recorded
             with it, its time [s]), or time −∞ for none.
         noise: (10,) the values of :data:`NOISE`.
         dynamics: (12,) gravity g (3,) [m/s²], the object's rotational inertia about O
             in O (3 × 3 row-major) [kg m²].
-        X_PF: (4, 3, 4, 4) joint parent frames; with the five below,
+        X_PF: (4, J, 4, 4) joint parent frames; with the five below,
             :attr:`cybhand_drake.kernels.HandParameters.geometric`.
-        axis: (4, 3, 3) joint axes.
-        X_MB: (4, 3, 4, 4) link body frames.
+        axis: (4, J, 3) joint axes.
+        X_MB: (4, J, 4, 4) link body frames.
         p_TipS: (4, 3) fingertip sphere centres in the distal links [m].
         box: whether the object is a box (else a sphere).
         half_size: (3,) the object's half extents [m].

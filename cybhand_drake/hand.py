@@ -33,10 +33,8 @@ from cybhand_drake.kernels import HandParameters
 from cybhand_drake.models import OBJECT_INSTANCE
 from cybhand_drake.systems._scalar import elements, sqrt
 
-__all__ = ["JOINTS_PER_FINGER", "ContactGeometry", "Contacts", "GraspKinematics", "HandModel", "quaternion_to_rotation", "tip_spheres"]
+__all__ = ["ContactGeometry", "Contacts", "GraspKinematics", "HandModel", "quaternion_to_rotation", "tip_spheres"]
 
-#: Revolute joints per finger that the controller's kernels take.
-JOINTS_PER_FINGER = 3
 
 
 @dataclass(frozen=True)
@@ -264,13 +262,13 @@ class HandModel:
         #: the hand's description.
         self.description = geometry.hand
         chains = finger_chains(plant, self.description)
-        for finger, chain in zip(self.description.fingers, chains):
-            if len(chain) != JOINTS_PER_FINGER:
-                raise ModelError(f"finger {finger.name!r} has {len(chain)} joints; the controller takes fingers of {JOINTS_PER_FINGER} so far")
+        counts = {finger.name: len(chain) for finger, chain in zip(self.description.fingers, chains)}
+        if len(set(counts.values())) != 1:
+            raise ModelError(f"the fingers of hand {self.description.name!r} have {counts} joints; the controller takes fingers of one joint count so far")
         #: the fingers' names, in the order of every stacked vector.
         self.fingers = self.description.finger_names
         #: F, the number of fingers; J, the joints per finger; n = F J, the hand's joints.
-        self.F, self.J = len(chains), JOINTS_PER_FINGER
+        self.F, self.J = len(chains), len(chains[0])
         self.n = self.F * self.J
         self.tip_frames = [chain[-1].child_body().body_frame() for chain in chains]
         self.tip_bodies = [f.body() for f in self.tip_frames]

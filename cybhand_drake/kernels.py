@@ -67,28 +67,28 @@ __all__ = [
 ]
 
 #: State layout the kernels read (checked by :class:`cybhand_drake.hand.HandModel`), for a
-#: hand of n = 3F joints: q = (Θ_h (n), quaternion w x y z, p_WO), v = (Θ̇_h (n), ω_WO, v_WO).
-#: Every kernel takes F from the shape of its parameters (numba compiles one version for all F).
+#: hand of n = FJ joints: q = (Θ_h (n), quaternion w x y z, p_WO), v = (Θ̇_h (n), ω_WO, v_WO).
+#: Every kernel takes F and J from the shapes of its parameters (numba compiles one version for all hands).
 
 
 @dataclass(frozen=True)
 class HandParameters:
     """Kinematic, inertial and contact parameters of hand and object, from a float plant.
 
-    F is the number of fingers, each of three revolute joints.
+    F is the number of fingers, each of J revolute joints.
 
     Attributes:
-        X_PF: (F, 3, 4, 4) pose of each joint's parent frame F: in W for the first joint
+        X_PF: (F, J, 4, 4) pose of each joint's parent frame F: in W for the first joint
             (the palm is welded to the world), in the previous link's frame after it [m].
-        axis: (F, 3, 3) joint axes, in F (= in M) [-].
-        X_MB: (F, 3, 4, 4) pose of each link's body frame in its joint's child frame M [m].
+        axis: (F, J, 3) joint axes, in F (= in M) [-].
+        X_MB: (F, J, 4, 4) pose of each link's body frame in its joint's child frame M [m].
         p_TipS: (F, 3) each finger's fingertip sphere centre in its distal-link frame [m].
         box: whether the object is a box (else a sphere).
         half_size: (3,) the object's half extents [m].
-        mass: (F, 3) link masses [kg].
-        com: (F, 3, 3) centres of mass in B [m].
-        inertia: (F, 3, 3, 3) rotational inertias about the centre of mass, in B [kg m²].
-        reflected_inertia: (F, 3) actuator rotor inertias reflected to the joints [kg m²].
+        mass: (F, J) link masses [kg].
+        com: (F, J, 3) centres of mass in B [m].
+        inertia: (F, J, 3, 3) rotational inertias about the centre of mass, in B [kg m²].
+        reflected_inertia: (F, J) actuator rotor inertias reflected to the joints [kg m²].
         gravity: (3,) gravity acceleration in W [m/s²].
         object_inertia: (10,) object mass [kg], then its rotational inertia about O in O,
             row-major [kg m²].
@@ -112,12 +112,12 @@ class HandParameters:
         """Read the parameters of a float :class:`~cybhand_drake.hand.HandModel`'s plant.
 
         Raises:
-            ModelError: the plant is not the hand's 3F joints and one free object, or a finger
+            ModelError: the plant is not the hand's n joints and one free object, or a finger
                 is not a serial chain from a link welded to the world to its distal link.
         """
-        F = hand.F
-        if (hand.nq, hand.nv) != (3 * F + 7, 3 * F + 6):
-            raise ModelError(f"the kernels need {3 * F} hand joints and one free object, got nq = {hand.nq}, nv = {hand.nv}")
+        F, J, n = hand.F, hand.J, hand.n
+        if (hand.nq, hand.nv) != (n + 7, n + 6):
+            raise ModelError(f"the kernels need {n} hand joints and one free object, got nq = {hand.nq}, nv = {hand.nv}")
         plant = hand.plant
         context = plant.CreateDefaultContext()
         welded = {int(b.index()) for b in plant.GetBodiesWeldedTo(plant.world_body())}
@@ -126,7 +126,7 @@ class HandParameters:
             actuator = plant.get_joint_actuator(index)
             reflected[int(actuator.joint().index())] = actuator.default_reflected_inertia()
         X_PF, axis, X_MB, mass, com, inertia, rotor = [], [], [], [], [], [], []
-        for finger, joints in enumerate(np.reshape(hand.joints, (F, 3))):
+        for finger, joints in enumerate(np.reshape(hand.joints, (F, J))):
             parent = joints[0].parent_body()
             if int(parent.index()) not in welded:
                 raise ModelError(f"finger {finger + 1}'s first joint must hang from a link welded to the world")
@@ -143,24 +143,24 @@ class HandParameters:
                 com.append(spatial.get_com())
                 inertia.append(spatial.Shift(spatial.get_com()).CalcRotationalInertia().CopyToFullMatrix3())
                 rotor.append(reflected.get(int(joint.index()), 0.0))
-            if joints[2].child_body().index() != hand.tip_bodies[finger].index():
-                raise ModelError(f"finger {finger + 1}'s third joint must carry its distal link")
+            if joints[-1].child_body().index() != hand.tip_bodies[finger].index():
+                raise ModelError(f"finger {finger + 1}'s last joint must carry its distal link")
 
         def stack(values, shape):
             return np.ascontiguousarray(np.reshape(values, shape), dtype=float)
 
         geometry = hand.geometry
         return cls(
-            X_PF=stack(X_PF, (F, 3, 4, 4)),
-            axis=stack(axis, (F, 3, 3)),
-            X_MB=stack(X_MB, (F, 3, 4, 4)),
+            X_PF=stack(X_PF, (F, J, 4, 4)),
+            axis=stack(axis, (F, J, 3)),
+            X_MB=stack(X_MB, (F, J, 4, 4)),
             p_TipS=stack(geometry.p_TipS, (F, 3)),
             box=geometry.object_shape == "box",
             half_size=stack(geometry.object_half_size, (3,)),
-            mass=stack(mass, (F, 3)),
-            com=stack(com, (F, 3, 3)),
-            inertia=stack(inertia, (F, 3, 3, 3)),
-            reflected_inertia=stack(rotor, (F, 3)),
+            mass=stack(mass, (F, J)),
+            com=stack(com, (F, J, 3)),
+            inertia=stack(inertia, (F, J, 3, 3)),
+            reflected_inertia=stack(rotor, (F, J)),
             gravity=stack(hand.gravity, (3,)),
             object_inertia=stack(np.r_[hand.object_mass, np.ravel(hand.I_O)], (10,)),
         )
@@ -309,28 +309,28 @@ def quaternion_rotation(q, out):
 def finger_kinematics(
     q: np.ndarray, X_PF: np.ndarray, axis: np.ndarray, X_MB: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Forward kinematics of the F fingers.
+    """Forward kinematics of the F fingers of J joints.
 
     Args:
-        q: plant positions (the 3F hand joint angles first) [rad].
-        X_PF: (F, 3, 4, 4) joint parent frames (:class:`HandParameters`).
-        axis: (F, 3, 3) joint axes (:class:`HandParameters`).
-        X_MB: (F, 3, 4, 4) link body frames (:class:`HandParameters`).
+        q: plant positions (the n = FJ hand joint angles first) [rad].
+        X_PF: (F, J, 4, 4) joint parent frames (:class:`HandParameters`).
+        axis: (F, J, 3) joint axes (:class:`HandParameters`).
+        X_MB: (F, J, 4, 4) link body frames (:class:`HandParameters`).
 
     Returns:
-        (R_WB (F, 3, 3, 3), p_WB (F, 3, 3) [m], a_W (F, 3, 3) joint axes in W,
-        o_W (F, 3, 3) joint origins in W [m]), link by link.
+        (R_WB (F, J, 3, 3), p_WB (F, J, 3) [m], a_W (F, J, 3) joint axes in W,
+        o_W (F, J, 3) joint origins in W [m]), link by link.
     """
-    F = X_PF.shape[0]
-    R_WB = np.empty((F, 3, 3, 3))
-    p_WB = np.empty((F, 3, 3))
-    a_W = np.empty((F, 3, 3))
-    o_W = np.empty((F, 3, 3))
+    F, J = X_PF.shape[0], X_PF.shape[1]
+    R_WB = np.empty((F, J, 3, 3))
+    p_WB = np.empty((F, J, 3))
+    a_W = np.empty((F, J, 3))
+    o_W = np.empty((F, J, 3))
     R_WF = np.empty((3, 3))
     R_FM = np.empty((3, 3))
     R_WM = np.empty((3, 3))
     for i in range(F):
-        for j in range(3):
+        for j in range(J):
             X = X_PF[i, j]
             if j == 0:
                 R_WF[:] = X[:3, :3]
@@ -342,7 +342,7 @@ def finger_kinematics(
             _store(a_W[i, j], _mv(R_WF, k))
             _store(o_W[i, j], p_WF)
             # Drake's revolute joint: X_FM is a rotation by q about the axis (Rodrigues).
-            c, s = np.cos(q[3 * i + j]), np.sin(q[3 * i + j])
+            c, s = np.cos(q[J * i + j]), np.sin(q[J * i + j])
             t = 1.0 - c
             x, y, z = k
             R_FM[0, 0], R_FM[0, 1], R_FM[0, 2] = c + x * x * t, x * y * t - z * s, x * z * t + y * s
@@ -377,18 +377,19 @@ def grasp_contacts(
 
     Returns:
         (p_WC, n_W, r (F, 3) contact points, outward normals and lever arms p_WC − p_WO,
-        κ (F, 3, 3) translational Jacobians of the fingertip material points at C_i [m/rad]).
+        κ (F, 3, J) translational Jacobians of the fingertip material points at C_i [m/rad]).
     """
-    F = p_TipS.shape[0]
+    F, J = a_W.shape[0], a_W.shape[1]
+    n = F * J
     R_WO = np.empty((3, 3))
-    quaternion_rotation(q[3 * F : 3 * F + 4], R_WO)
-    p_WO = _t(q[3 * F + 4 : 3 * F + 7])
+    quaternion_rotation(q[n : n + 4], R_WO)
+    p_WO = _t(q[n + 4 : n + 7])
     p_WC = np.empty((F, 3))
     n_W = np.empty((F, 3))
     r = np.empty((F, 3))
-    kappa = np.empty((F, 3, 3))
+    kappa = np.empty((F, 3, J))
     for i in range(F):
-        p_WS = _add(_t(p_WB[i, 2]), _mv(R_WB[i, 2], p_TipS[i]))
+        p_WS = _add(_t(p_WB[i, J - 1]), _mv(R_WB[i, J - 1], p_TipS[i]))
         p_OS = _mtv(R_WO, _sub(p_WS, p_WO))
         if box:
             p_OC = (
@@ -406,7 +407,7 @@ def grasp_contacts(
         _store(r[i], ri)
         _store(p_WC[i], p_C)
         _store(n_W[i], _mv(R_WO, n_O))
-        for j in range(3):
+        for j in range(J):
             col = _cross(_t(a_W[i, j]), _sub(p_C, _t(o_W[i, j])))
             kappa[i, 0, j], kappa[i, 1, j], kappa[i, 2, j] = col
     return p_WC, n_W, r, kappa
@@ -421,59 +422,70 @@ def contact_bias(v: np.ndarray, a_W: np.ndarray, o_W: np.ndarray, p_WC: np.ndarr
     (ω_{j−1} × a_j) × (p_C − o_j) + a_j × (v_C − v_{o_j}).
 
     Args:
-        v: plant velocities (the 3F hand joint rates first) [rad/s].
-        a_W: (F, 3, 3) joint axes in W (:func:`finger_kinematics`).
-        o_W: (F, 3, 3) joint origins in W [m] (:func:`finger_kinematics`).
+        v: plant velocities (the n hand joint rates first) [rad/s].
+        a_W: (F, J, 3) joint axes in W (:func:`finger_kinematics`).
+        o_W: (F, J, 3) joint origins in W [m] (:func:`finger_kinematics`).
         p_WC: (F, 3) contact points in W [m] (:func:`grasp_contacts`).
 
     Returns:
         (F, 3) [m/s²] in W.
     """
-    F = p_WC.shape[0]
+    F, J = a_W.shape[0], a_W.shape[1]
     out = np.empty((F, 3))
     for i in range(F):
         p_C = _t(p_WC[i])
-        s0 = _scale(_t(a_W[i, 0]), v[3 * i])  # a_j θ̇_j: joint j's share of the angular velocity
-        s1 = _scale(_t(a_W[i, 1]), v[3 * i + 1])
-        s2 = _scale(_t(a_W[i, 2]), v[3 * i + 2])
-        o0, o1, o2 = _t(o_W[i, 0]), _t(o_W[i, 1]), _t(o_W[i, 2])
-        v_C = _add(_add(_cross(s0, _sub(p_C, o0)), _cross(s1, _sub(p_C, o1))), _cross(s2, _sub(p_C, o2)))
-        v_o1 = _cross(s0, _sub(o1, o0))
-        v_o2 = _add(_cross(s0, _sub(o2, o0)), _cross(s1, _sub(o2, o1)))
-        # Joint 0 hangs from the fixed palm: its axis and origin do not move.
-        acc = _cross(s0, v_C)
-        acc = _add(acc, _add(_cross(_cross(s0, s1), _sub(p_C, o1)), _cross(s1, _sub(v_C, v_o1))))
-        acc = _add(acc, _add(_cross(_cross(_add(s0, s1), s2), _sub(p_C, o2)), _cross(s2, _sub(v_C, v_o2))))
+        v_C = (0.0, 0.0, 0.0)
+        for j in range(J):  # a_j θ̇_j: joint j's share of the angular velocity
+            v_C = _add(v_C, _cross(_scale(_t(a_W[i, j]), v[J * i + j]), _sub(p_C, _t(o_W[i, j]))))
+        acc = (0.0, 0.0, 0.0)
+        omega = (0.0, 0.0, 0.0)  # ω_{j−1}: joint 0 hangs from the fixed palm, its axis and origin do not move
+        for j in range(J):
+            s_j = _scale(_t(a_W[i, j]), v[J * i + j])
+            o_j = _t(o_W[i, j])
+            v_o = (0.0, 0.0, 0.0)
+            for k in range(j):
+                v_o = _add(v_o, _cross(_scale(_t(a_W[i, k]), v[J * i + k]), _sub(o_j, _t(o_W[i, k]))))
+            acc = _add(acc, _add(_cross(_cross(omega, s_j), _sub(p_C, o_j)), _cross(s_j, _sub(v_C, v_o))))
+            omega = _add(omega, s_j)
         _store(out[i], acc)
     return out
 
 
 @njit(cache=True, error_model="numpy")
 def joint_motion(
-    v: np.ndarray, kappa: np.ndarray, r: np.ndarray, bias: np.ndarray, threshold: float, max_damping: float
-) -> tuple[np.ndarray, np.ndarray]:
-    """N = κ_h⁻¹ Gᵀ and b = κ_h⁻¹ (Ġᵀ u̇ − κ̇_h Θ̇_h), finger by finger.
+    v: np.ndarray, kappa: np.ndarray, r: np.ndarray, bias: np.ndarray, threshold: float, max_damping: float,
+    q: np.ndarray, rest: np.ndarray, null_gains: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """N = κ_h⁺ Gᵀ and b = κ_h⁺ (Ġᵀ u̇ − κ̇_h Θ̇_h) + the null-space term, finger by finger.
 
-    As :func:`cybhand_drake.systems.mapper.joint_motion`: with ``max_damping`` > 0 each
-    finger uses κ_iᵀ (κ_i κ_iᵀ + λ_i² I)⁻¹, λ_i from
-    :func:`cybhand_drake.grasp_math.dls_damping` of κ_i's smallest singular value.
+    As :func:`cybhand_drake.systems.mapper.joint_motion`: κ_i⁺ is κ_i⁻¹ for a finger of
+    three joints and the minimum-norm κ_iᵀ (κ_i κ_iᵀ)⁻¹ for more; with ``max_damping`` > 0
+    each finger uses κ_iᵀ (κ_i κ_iᵀ + λ_i² I)⁻¹, λ_i from
+    :func:`cybhand_drake.grasp_math.dls_damping` of κ_i's smallest singular value. A
+    finger of more than three joints also moves in the null space of κ_i towards its
+    rest posture, b_i += (I − κ_i⁺ κ_i)(k_p (θ_rest − θ_i) − k_d θ̇_i): the fingertips
+    do not feel it.
 
     Args:
-        v: plant velocities (ω_WO read from them) [rad/s].
-        kappa: (F, 3, 3) finger Jacobians κ_i [m/rad], from :func:`grasp_contacts`.
+        v: plant velocities (Θ̇_h and ω_WO read from them) [rad/s].
+        kappa: (F, 3, J) finger Jacobians κ_i [m/rad], from :func:`grasp_contacts`.
         r: (F, 3) contact lever arms [m], from :func:`grasp_contacts`.
         bias: (F, 3) κ̇_i Θ̇_i [m/s²], from :func:`contact_bias`.
         threshold: ε [m/rad].
         max_damping: λ_max [m/rad], 0 for the exact inverse.
+        q: plant positions (Θ_h read from them) [rad].
+        rest: (n,) the rest posture θ_rest [rad] (read for J > 3 only).
+        null_gains: (2,) k_p [1/s²], k_d [1/s] of the null-space motion (read for J > 3 only).
 
     Returns:
-        (N (3F, 6), b (3F,)).
+        (N (n, 6), b (n,)), n = FJ.
     """
-    F = kappa.shape[0]
-    omega = _t(v[3 * F : 3 * F + 3])
+    F, J = kappa.shape[0], kappa.shape[2]
+    n = F * J
+    omega = _t(v[n : n + 3])
     w2 = _dot(omega, omega)
-    N = np.empty((3 * F, 6))
-    b = np.empty(3 * F)
+    N = np.empty((n, 6))
+    b = np.empty(n)
     rhs = np.zeros((3, 7))
     for k in range(3):
         rhs[k, k] = 1.0
@@ -487,25 +499,35 @@ def joint_motion(
         for k in range(3):
             rhs[k, 6] = omega[k] * wr - r[i, k] * w2 - bias[i, k]
         K = kappa[i]
+        lam2 = 0.0
         if max_damping > 0.0:
             sigma_min = _smallest_singular_value(K)
             lam2 = 0.0 if sigma_min >= threshold else max_damping**2 * (1.0 - (sigma_min / threshold) ** 2)
+        if max_damping > 0.0 or J > 3:
             sol = K.T @ _solve(K @ K.T + lam2 * np.eye(3), rhs)
         else:
             sol = _solve(K, rhs)
-        N[3 * i : 3 * i + 3] = sol[:, :6]
-        b[3 * i : 3 * i + 3] = sol[:, 6]
+        rows = slice(J * i, J * i + J)
+        N[rows] = sol[:, :6]
+        b[rows] = sol[:, 6]
+        if J > 3:
+            projector = np.eye(J) - K.T @ _solve(K @ K.T + lam2 * np.eye(3), K)
+            b[rows] += projector @ (null_gains[0] * (rest[rows] - q[rows]) - null_gains[1] * v[rows])
     return N, b
 
 
 @njit(cache=True, error_model="numpy")
-def mapper_motion(x, X_PF, axis, X_MB, p_TipS, box, half_size, threshold, max_damping):
-    """The analytic mapper's outputs at plant state x in one call: (N row-major (18F,), b (3F,)) stacked, (21F,)."""
-    n = 3 * p_TipS.shape[0]
+def mapper_motion(x, X_PF, axis, X_MB, p_TipS, box, half_size, threshold, max_damping, rest, null_gains):
+    """The analytic mapper's outputs at plant state x in one call: (N row-major (6n,), b (n,)) stacked, (7n,).
+
+    The arguments after the state: :attr:`HandParameters.geometric`, then those of
+    :func:`joint_motion` (ε, λ_max, the rest posture, the null-space gains).
+    """
+    n = X_PF.shape[0] * X_PF.shape[1]
     q, v = x[: n + 7], x[n + 7 :]
     R_WB, p_WB, a_W, o_W = finger_kinematics(q, X_PF, axis, X_MB)
     p_WC, _, r, kappa = grasp_contacts(q, R_WB, p_WB, a_W, o_W, p_TipS, box, half_size)
-    N, b = joint_motion(v, kappa, r, contact_bias(v, a_W, o_W, p_WC), threshold, max_damping)
+    N, b = joint_motion(v, kappa, r, contact_bias(v, a_W, o_W, p_WC), threshold, max_damping, q, rest, null_gains)
     out = np.empty(7 * n)
     out[: 6 * n] = N.ravel()
     out[6 * n :] = b
@@ -531,37 +553,37 @@ def hand_inverse_dynamics(
         a_W: joint axes in W (:func:`finger_kinematics`).
         o_W: joint origins in W [m] (:func:`finger_kinematics`).
         v: plant velocities (hand joint rates first) [rad/s].
-        vdot: (3F,) Θ̈_h [rad/s²].
-        mass: (F, 3) link masses [kg] (:class:`HandParameters`).
-        com: (F, 3, 3) link centres of mass [m] (:class:`HandParameters`).
-        inertia: (F, 3, 3, 3) link rotational inertias [kg m²] (:class:`HandParameters`).
-        reflected_inertia: (F, 3) rotor inertias at the joints [kg m²] (:class:`HandParameters`).
+        vdot: (n,) Θ̈_h [rad/s²].
+        mass: (F, J) link masses [kg] (:class:`HandParameters`).
+        com: (F, J, 3) link centres of mass [m] (:class:`HandParameters`).
+        inertia: (F, J, 3, 3) link rotational inertias [kg m²] (:class:`HandParameters`).
+        reflected_inertia: (F, J) rotor inertias at the joints [kg m²] (:class:`HandParameters`).
         gravity: (3,) gravity in W [m/s²].
 
     Returns:
-        (inertial (3F,), gravity_torque (3F,)) [N m].
+        (inertial (n,), gravity_torque (n,)) [N m], n = FJ.
     """
-    F = mass.shape[0]
-    inertial = np.empty(3 * F)
-    gravity_torque = np.empty(3 * F)
+    F, J = mass.shape[0], mass.shape[1]
+    inertial = np.empty(F * J)
+    gravity_torque = np.empty(F * J)
     g = _t(gravity)
     I_W = np.empty((3, 3))
     tmp = np.empty((3, 3))
-    c = np.empty((3, 3))
-    f = np.empty((3, 3))
-    n = np.empty((3, 3))
+    c = np.empty((J, 3))
+    f = np.empty((J, 3))
+    n = np.empty((J, 3))
     for i in range(F):
         omega = (0.0, 0.0, 0.0)
         omega_dot = (0.0, 0.0, 0.0)
         a_o = (0.0, 0.0, 0.0)  # acceleration of joint origin o_j (fixed on the palm for j = 0)
-        for j in range(3):
+        for j in range(J):
             o = _t(o_W[i, j])
             if j > 0:
                 d = _sub(o, _t(o_W[i, j - 1]))
                 a_o = _add(a_o, _add(_cross(omega_dot, d), _cross(omega, _cross(omega, d))))
             a = _t(a_W[i, j])
-            s = _scale(a, v[3 * i + j])
-            omega_dot = _add(_add(omega_dot, _scale(a, vdot[3 * i + j])), _cross(omega, s))
+            s = _scale(a, v[J * i + j])
+            omega_dot = _add(_add(omega_dot, _scale(a, vdot[J * i + j])), _cross(omega, s))
             omega = _add(omega, s)
             R = R_WB[i, j]
             cj = _add(_t(p_WB[i, j]), _mv(R, _t(com[i, j])))
@@ -574,56 +596,57 @@ def hand_inverse_dynamics(
             _store(n[j], _add(_mv(I_W, omega_dot), _cross(omega, _mv(I_W, omega))))
         force = (0.0, 0.0, 0.0)  # on the links beyond joint j
         moment = (0.0, 0.0, 0.0)  # of those forces about o_j
-        for j in range(2, -1, -1):
+        for j in range(J - 1, -1, -1):
             o = _t(o_W[i, j])
-            if j < 2:
+            if j < J - 1:
                 moment = _add(moment, _cross(_sub(_t(o_W[i, j + 1]), o), force))
             moment = _add(moment, _add(_t(n[j]), _cross(_sub(_t(c[j]), o), _t(f[j]))))
             force = _add(force, _t(f[j]))
             weight = (0.0, 0.0, 0.0)
-            for k in range(j, 3):
+            for k in range(j, J):
                 weight = _add(weight, _cross(_sub(_t(c[k]), o), _scale(g, mass[i, k])))
             a = _t(a_W[i, j])
-            inertial[3 * i + j] = _dot(a, moment) + reflected_inertia[i, j] * vdot[3 * i + j]
-            gravity_torque[3 * i + j] = _dot(a, weight)
+            inertial[J * i + j] = _dot(a, moment) + reflected_inertia[i, j] * vdot[J * i + j]
+            gravity_torque[J * i + j] = _dot(a, weight)
     return inertial, gravity_torque
 
 
 # -- Eq. 11 ------------------------------------------------------------------------------
-def terms(F: int) -> tuple[tuple[str, tuple[int, ...]], ...]:
-    """The terms :func:`eq11` returns for a hand of F fingers (n = 3F joints), in order, with their shapes.
+def terms(F: int, J: int = 3) -> tuple[tuple[str, tuple[int, ...]], ...]:
+    """The terms :func:`eq11` returns for a hand of F fingers of J joints (n = FJ), in order, with their shapes.
 
-    See :class:`cybhand_drake.systems.controller.ControlTerms`.
+    The contact forces have 3F components; the joints, n. See
+    :class:`cybhand_drake.systems.controller.ControlTerms`.
     """
-    n = 3 * F
+    m, n = 3 * F, F * J
     return (
         ("pose_error", (6,)),
         ("twist_error", (6,)),
         ("object_acceleration", (6,)),
         ("joint_acceleration", (n,)),
         ("object_wrench", (6,)),
-        ("grasp_map", (6, n)),
-        ("pseudoinverse", (n, 6)),
-        ("null_projector", (n, n)),
-        ("internal_force", (n,)),
-        ("fingertip_force", (n,)),
-        ("finger_jacobians", (F, 3, 3)),
-        ("integral_next_base", (6 + n,)),
-        ("integral_gain_transposed", (n, 6 + n)),
+        ("grasp_map", (6, m)),
+        ("pseudoinverse", (m, 6)),
+        ("null_projector", (m, m)),
+        ("internal_force", (m,)),
+        ("fingertip_force", (m,)),
+        ("finger_jacobians", (F, 3, J)),
+        ("integral_next_base", (6 + m,)),
+        ("integral_gain_transposed", (n, 6 + m)),
         ("torque", (n,)),
     )
 
 
 @dataclass(frozen=True)
 class TermLayout:
-    """Where each term lies in :func:`eq11`'s output for a hand of F fingers.
+    """Where each term lies in :func:`eq11`'s output for a hand of F fingers of J joints.
 
     Attributes:
         slices: (name, shape, start, end) of each term, in :func:`terms` order.
         size: the output's size.
-        torque: the slice of the joint torque τ_h (the last 3F).
+        torque: the slice of the joint torque τ_h (the last n).
         integral_base: the slice of the next integral's affine map's offset c (6 + 3F).
-        integral_gain: the slice of its matrix Dᵀ (3F × (6 + 3F)).
+        integral_gain: the slice of its matrix Dᵀ (n × (6 + 3F)).
     """
 
     slices: tuple
@@ -634,19 +657,19 @@ class TermLayout:
 
 
 @functools.lru_cache(maxsize=None)
-def term_layout(F: int) -> TermLayout:
-    """The :class:`TermLayout` of a hand of F fingers (the compiled :func:`eq11` computes the same offsets)."""
-    offsets = np.cumsum([0] + [int(np.prod(shape)) for _, shape in terms(F)])
-    slices = tuple((name, shape, int(a), int(b)) for (name, shape), a, b in zip(terms(F), offsets[:-1], offsets[1:]))
+def term_layout(F: int, J: int = 3) -> TermLayout:
+    """The :class:`TermLayout` of a hand of F fingers of J joints (the compiled :func:`eq11` computes the same offsets)."""
+    offsets = np.cumsum([0] + [int(np.prod(shape)) for _, shape in terms(F, J)])
+    slices = tuple((name, shape, int(a), int(b)) for (name, shape), a, b in zip(terms(F, J), offsets[:-1], offsets[1:]))
     where = {name: slice(a, b) for name, _, a, b in slices}
     return TermLayout(slices, int(offsets[-1]), where["torque"], where["integral_next_base"], where["integral_gain_transposed"])
 
 
 @njit(cache=True)
-def _term_offsets(F):
+def _term_offsets(F, J):
     """The offsets of :func:`terms`' terms (and the size, last) in :func:`eq11`'s output, compiled."""
-    n = 3 * F
-    sizes = np.array([6, 6, 6, n, 6, 6 * n, 6 * n, n * n, n, n, 9 * F, 6 + n, n * (6 + n), n])
+    m, n = 3 * F, F * J
+    sizes = np.array([6, 6, 6, n, 6, 6 * m, 6 * m, m * m, m, m, 3 * n, 6 + m, n * (6 + m), n])
     out = np.zeros(15, np.int64)
     for k in range(14):
         out[k + 1] = out[k] + sizes[k]
@@ -786,23 +809,23 @@ def eq11(
         reference: (18,) the desired pose u_d (position [m], roll-pitch-yaw [rad]) and
             its first and second time derivatives, stacked; the angular rates become
             ω_WO and α_WO here (:func:`rpy_to_angular`).
-        motion: (21F,) a mapper's ``joint_motion``: N row-major, then the joint
-            acceleration bias b.
+        motion: (7n,) a mapper's ``joint_motion``: N row-major, then the joint
+            acceleration bias b (n = FJ joints).
         integral: (6 + 3F,) the controller's integral states.
-        X_PF: (F, 3, 4, 4) joint parent frames; with the five below, :attr:`HandParameters.geometric`.
-        axis: (F, 3, 3) joint axes (:class:`HandParameters`).
-        X_MB: (F, 3, 4, 4) link body frames (:class:`HandParameters`).
+        X_PF: (F, J, 4, 4) joint parent frames; with the five below, :attr:`HandParameters.geometric`.
+        axis: (F, J, 3) joint axes (:class:`HandParameters`).
+        X_MB: (F, J, 4, 4) link body frames (:class:`HandParameters`).
         p_TipS: (F, 3) fingertip sphere centres in the distal links [m] (:class:`HandParameters`).
         box: whether the object is a box (else a sphere).
         half_size: (3,) the object's half extents [m].
-        mass: (F, 3) link masses [kg]; with the five below, :attr:`HandParameters.inertial`.
-        com: (F, 3, 3) link centres of mass [m].
-        inertia: (F, 3, 3, 3) link rotational inertias [kg m²].
-        reflected_inertia: (F, 3) rotor inertias at the joints [kg m²].
+        mass: (F, J) link masses [kg]; with the five below, :attr:`HandParameters.inertial`.
+        com: (F, J, 3) link centres of mass [m].
+        inertia: (F, J, 3, 3) link rotational inertias [kg m²].
+        reflected_inertia: (F, J) rotor inertias at the joints [kg m²].
         gravity: (3,) gravity in W [m/s²].
         object_inertia: (10,) the object's mass [kg] and rotational inertia about O [kg m²].
         gains: (20,) K_p, K_d, K_i (6 each), Z_i, squeeze force per finger [N].
-        joint_damping: (3F,) [N m s/rad].
+        joint_damping: (n,) [N m s/rad].
         period: the integral states' update period h [s].
         active: None (every finger grasps), or (F,) 1 for a finger in the grasp and 0
             for one out of it: G, G⁺ and P_η are then those of the fingers in it (a
@@ -813,11 +836,11 @@ def eq11(
             moment gains (R_WO m c_O) × (a − g).
 
     Returns:
-        the terms of :func:`terms` (:func:`term_layout` of F), each flattened row-major.
+        the terms of :func:`terms` (:func:`term_layout` of F, J), each flattened row-major.
     """
-    F = p_TipS.shape[0]
-    n = 3 * F
-    (_E, _EDOT, _UDDOT, _QDDOT, _WRENCH, _G, _GPINV, _P, _PHICD, _PHI, _KAPPA, _IBASE, _IGAIN, _TAU, _SIZE) = _term_offsets(F)
+    F, J = X_PF.shape[0], X_PF.shape[1]
+    n, m = F * J, 3 * F
+    (_E, _EDOT, _UDDOT, _QDDOT, _WRENCH, _G, _GPINV, _P, _PHICD, _PHI, _KAPPA, _IBASE, _IGAIN, _TAU, _SIZE) = _term_offsets(F, J)
     out = np.empty(_SIZE)
     q, v = x[: n + 7], x[n + 7 :]
     u_d, u_dot_d, u_ddot_d = reference[:6], reference[6:12], reference[12:18]
@@ -831,7 +854,7 @@ def eq11(
             if active[i] < 0.5:
                 G[:, 3 * i : 3 * i + 3] = 0.0
     G_pinv = _solve(G @ G.T, G).T.copy()
-    P = np.eye(n) - G_pinv @ G
+    P = np.eye(m) - G_pinv @ G
     if active is not None:
         for i in range(F):
             if active[i] < 0.5:
@@ -875,13 +898,13 @@ def eq11(
     )
     tau = inertial - gravity_torque + joint_damping * v[:n]
     for i in range(F):  # κ_iᵀ φ_i, finger by finger
-        for j in range(3):
-            tau[3 * i + j] += kappa[i, 0, j] * phi[3 * i] + kappa[i, 1, j] * phi[3 * i + 1] + kappa[i, 2, j] * phi[3 * i + 2]
+        for j in range(J):
+            tau[J * i + j] += kappa[i, 0, j] * phi[3 * i] + kappa[i, 1, j] * phi[3 * i + 1] + kappa[i, 2, j] * phi[3 * i + 2]
     if active is not None:
         for i in range(F):
             if active[i] < 0.5:
                 phi[3 * i : 3 * i + 3] = 0.0
-                tau[3 * i : 3 * i + 3] = 0.0
+                tau[J * i : J * i + J] = 0.0
 
     out[_E:_EDOT] = e
     out[_EDOT:_UDDOT] = e_dot
@@ -905,30 +928,38 @@ def eq11(
 def _integral_next(integral, e, phi_cd, P, kappa, period):
     """The integral states one period on, as an affine map of the measured contact torques τ_c.
 
-    ∫ₙ₊₁ = ∫ₙ + h (e, φ_cd − P_η φ_m) with φ_m,i = −κ_i⁻ᵀ τ_c,i (:func:`contact_forces`),
-    so ∫ₙ₊₁ = c + D τ_c with c = ∫ₙ + h (e, φ_cd) and D = h [0; P_η blockdiag(κ_i⁻ᵀ)].
+    ∫ₙ₊₁ = ∫ₙ + h (e, φ_cd − P_η φ_m) with φ_m,i = −(κ_iᵀ)⁺ τ_c,i (:func:`contact_forces`),
+    so ∫ₙ₊₁ = c + D τ_c with c = ∫ₙ + h (e, φ_cd) and D = h [0; P_η blockdiag((κ_iᵀ)⁺)].
 
     Returns:
-        (c (6 + 3F,), Dᵀ (3F, 6 + 3F)): Dᵀ row-major is D column-major, as Drake's
+        (c (6 + 3F,), Dᵀ (n, 6 + 3F)): Dᵀ row-major is D column-major, as Drake's
         ``LinearTransformDensity`` reads its matrix input.
     """
-    F = kappa.shape[0]
-    n = 3 * F
-    base = np.empty(6 + n)
-    gain_T = np.empty((n, 6 + n))
+    F, J = kappa.shape[0], kappa.shape[2]
+    m = 3 * F
+    base = np.empty(6 + m)
+    gain_T = np.empty((F * J, 6 + m))
     for k in range(6):
         base[k] = integral[k] + period * e[k]
-    for i in range(n):
+    for i in range(m):
         base[6 + i] = integral[6 + i] + period * phi_cd[i]
     gain_T[:, :6] = 0.0
     for f in range(F):
-        inverse_T = _solve(kappa[f].T.copy(), np.eye(3))  # κ_f⁻ᵀ
-        for c in range(3):
-            for i in range(n):
-                gain_T[3 * f + c, 6 + i] = period * (
+        inverse_T = _transposed_inverse(kappa[f])
+        for c in range(J):
+            for i in range(m):
+                gain_T[J * f + c, 6 + i] = period * (
                     P[i, 3 * f] * inverse_T[0, c] + P[i, 3 * f + 1] * inverse_T[1, c] + P[i, 3 * f + 2] * inverse_T[2, c]
                 )
     return base, gain_T
+
+
+@njit(cache=True, error_model="numpy")
+def _transposed_inverse(K):
+    """(κᵀ)⁺ (3, J) of a finger Jacobian κ (3, J): κ⁻ᵀ for J = 3, (κ κᵀ)⁻¹ κ (the least-squares force) for more."""
+    if K.shape[1] == 3:
+        return _solve(K.T.copy(), np.eye(3))
+    return _solve(K @ K.T, K.copy())
 
 
 @njit(cache=True, error_model="numpy")
@@ -937,22 +968,27 @@ def contact_forces(kappa: np.ndarray, contact_torque: np.ndarray) -> np.ndarray:
 
     With one contact per fingertip, the torque the contact force f_i on fingertip i
     causes is τ_c,i = κ_iᵀ f_i (κ_i at the contact point), so the force on the object
-    is φ_i = −f_i = −κ_i⁻ᵀ τ_c,i: what a hand with joint torque sensing measures.
+    is φ_i = −f_i = −κ_i⁻ᵀ τ_c,i: what a hand with joint torque sensing measures (for a
+    finger of more than three joints, the least-squares −(κ_i κ_iᵀ)⁻¹ κ_i τ_c,i).
 
     Args:
-        kappa: (F, 3, 3) finger Jacobians κ_i [m/rad].
-        contact_torque: (3F,) τ_c [N m].
+        kappa: (F, 3, J) finger Jacobians κ_i [m/rad].
+        contact_torque: (n,) τ_c [N m].
 
     Returns:
         (3F,) φ, the fingertips' forces on the object in W [N].
     """
-    F = kappa.shape[0]
+    F, J = kappa.shape[0], kappa.shape[2]
     out = np.empty(3 * F)
-    tau = np.empty((3, 1))
+    tau = np.empty((J, 1))
     for i in range(F):
-        for j in range(3):
-            tau[j, 0] = -contact_torque[3 * i + j]
-        out[3 * i : 3 * i + 3] = _solve(kappa[i].T.copy(), tau)[:, 0]
+        for j in range(J):
+            tau[j, 0] = -contact_torque[J * i + j]
+        if J == 3:
+            out[3 * i : 3 * i + 3] = _solve(kappa[i].T.copy(), tau)[:, 0]
+        else:
+            K = kappa[i]
+            out[3 * i : 3 * i + 3] = _solve(K @ K.T, K @ tau)[:, 0]
     return out
 
 
@@ -969,10 +1005,10 @@ def object_twist_from_joints(
 
     Args:
         q: plant positions (the hand's joint angles and the object's pose as estimated).
-        joint_rates: (3F,) Θ̇_h [rad/s].
-        X_PF: (F, 3, 4, 4) joint parent frames; with the five below, :attr:`HandParameters.geometric`.
-        axis: (F, 3, 3) joint axes (:class:`HandParameters`).
-        X_MB: (F, 3, 4, 4) link body frames (:class:`HandParameters`).
+        joint_rates: (n,) Θ̇_h [rad/s].
+        X_PF: (F, J, 4, 4) joint parent frames; with the five below, :attr:`HandParameters.geometric`.
+        axis: (F, J, 3) joint axes (:class:`HandParameters`).
+        X_MB: (F, J, 4, 4) link body frames (:class:`HandParameters`).
         p_TipS: (F, 3) fingertip sphere centres in the distal links [m] (:class:`HandParameters`).
         box: whether the object is a box (else a sphere).
         half_size: (3,) the object's half extents [m].
@@ -983,13 +1019,14 @@ def object_twist_from_joints(
     R_WB, p_WB, a_W, o_W = finger_kinematics(q, X_PF, axis, X_MB)
     _, _, r, kappa = grasp_contacts(q, R_WB, p_WB, a_W, o_W, p_TipS, box, half_size)
     G = _grasp_map(r)
-    F = r.shape[0]
+    F, J = kappa.shape[0], kappa.shape[2]
     v_C = np.empty(3 * F)
     for i in range(F):
         for k in range(3):
-            v_C[3 * i + k] = (
-                kappa[i, k, 0] * joint_rates[3 * i] + kappa[i, k, 1] * joint_rates[3 * i + 1] + kappa[i, k, 2] * joint_rates[3 * i + 2]
-            )
+            total = kappa[i, k, 0] * joint_rates[J * i]
+            for j in range(1, J):
+                total += kappa[i, k, j] * joint_rates[J * i + j]
+            v_C[3 * i + k] = total
     u_dot = _solve(G @ G.T, (G @ v_C).reshape(6, 1))[:, 0]
     out = np.empty(6)
     out[:3] = u_dot[3:]
@@ -1010,12 +1047,12 @@ def estimator_motion(
     Args:
         q_rest: plant positions (nq,) the estimate fills in: the hand's joint angles
             replaced by ``angles``, the object's pose by ``pose``.
-        angles: (3F,) measured joint angles [rad].
-        rates: (3F,) measured Θ̇_h [rad/s].
+        angles: (n,) measured joint angles [rad].
+        rates: (n,) measured Θ̇_h [rad/s].
         pose: (7,) the estimated pose: w x y z, p_WO [m].
-        X_PF: (F, 3, 4, 4) joint parent frames; with the five below, :attr:`HandParameters.geometric`.
-        axis: (F, 3, 3) joint axes (:class:`HandParameters`).
-        X_MB: (F, 3, 4, 4) link body frames (:class:`HandParameters`).
+        X_PF: (F, J, 4, 4) joint parent frames; with the five below, :attr:`HandParameters.geometric`.
+        axis: (F, J, 3) joint axes (:class:`HandParameters`).
+        X_MB: (F, J, 4, 4) link body frames (:class:`HandParameters`).
         p_TipS: (F, 3) fingertip sphere centres in the distal links [m] (:class:`HandParameters`).
         box: whether the object is a box (else a sphere).
         half_size: (3,) the object's half extents [m].

@@ -24,7 +24,7 @@ from pydrake.systems.framework import DiagramBuilder
 
 from cybhand_drake.config import PlantConfig, UncertaintyConfig
 from cybhand_drake.atomic import replacing
-from cybhand_drake.errors import ModelError
+from cybhand_drake.errors import ConfigError, ModelError
 from cybhand_drake.hands import DEFAULT_HAND, HandDescription, load_hand, weld_palm
 
 __all__ = [
@@ -37,6 +37,7 @@ __all__ = [
     "make_plant",
     "make_model_plant",
     "draw_link_length_errors",
+    "link_lengths",
     "perturbed_models",
 ]
 
@@ -216,17 +217,107 @@ def make_plant(
 LINK_LENGTH_STREAM = 1
 
 
-def draw_link_length_errors(uncertainty: UncertaintyConfig, seed: int) -> np.ndarray:
-    """The eight relative link-length errors of a run (finger 1 proximal, distal, finger 2 …) [-].
+def link_lengths(hand: HandDescription | str = DEFAULT_HAND) -> int:
+    """How many link lengths of a hand's model :func:`perturbed_models` changes, finger by finger.
+
+    A hand whose fingers are included models (the default hand's, the three-finger
+    hand's): two per finger, the proximal link (the distal joint's offset) and the
+    distal link (the fingertip sphere's). A hand in one file whose links are posed in the
+    model frame (the Allegro hand's): per finger, every offset of a link from the one
+    before it along the chain (those of zero length left out), then the fingertip
+    sphere's offset in its link.
+
+    Raises:
+        ModelError: a model of neither kind.
+    """
+    hand = _description(hand)
+    model = _read_sdf(hand.model)
+    if list(model.iter("include")):
+        return 2 * len(hand.fingers)
+    return sum(len(segments) + 1 for segments in _chain_segments(model, hand))
+
+
+def draw_link_length_errors(uncertainty: UncertaintyConfig, seed: int, count: int) -> np.ndarray:
+    """The ``count`` relative link-length errors of a run (:func:`link_lengths`, finger by finger) [-].
 
     Explicit errors are returned as given; a σ draws them from N(0, σ²) with the
     scenario seed (stream :data:`LINK_LENGTH_STREAM`), clipped to ±3σ.
+
+    Raises:
+        ConfigError: explicit errors of another count than the hand's.
     """
     if isinstance(uncertainty.link_length_error, tuple):
+        if len(uncertainty.link_length_error) != count:
+            raise ConfigError(f"uncertainty.link_length_error gives {len(uncertainty.link_length_error)} errors; this hand has {count} link lengths")
         return np.array(uncertainty.link_length_error)
     sigma = uncertainty.link_length_error
     rng = np.random.default_rng([seed, LINK_LENGTH_STREAM])
-    return np.clip(rng.normal(0.0, sigma, 8), -3 * sigma, 3 * sigma)
+    return np.clip(rng.normal(0.0, sigma, count), -3 * sigma, 3 * sigma)
+
+
+def _chain_segments(model: ET.Element, hand: HandDescription) -> list[list[str]]:
+    """Per finger of a one-file model, the links along its chain (palm to tip) whose offset from the link before is not zero.
+
+    Raises:
+        ModelError: a link posed relative to another frame than the model's, or a chain
+            that cannot be followed from the tip link to the palm by the model's joints.
+    """
+    links = {link.get("name"): link for link in model.iter("link")}
+    segments = []
+    for finger in hand.fingers:
+        chain = _chain_names(model, hand, finger)
+        for name in chain:
+            pose = links[name].find("pose")
+            if pose is not None and pose.get("relative_to") not in (None, "__model__"):
+                raise ModelError(f"{hand.path}: link-length errors need link poses in the model frame; {name!r} is posed relative to {pose.get('relative_to')!r}")
+        segments.append([child for parent, child in zip(chain[:-1], chain[1:])
+                         if np.linalg.norm(_link_position(links[child]) - _link_position(links[parent])) > 1e-9])  # fmt: skip
+    return segments
+
+
+def _chain_names(model: ET.Element, hand: HandDescription, finger) -> list[str]:
+    """The links of a finger's chain in a one-file model, the first joint's child to the tip link."""
+    links = {link.get("name") for link in model.iter("link")}
+    parent_of = {j.findtext("child"): j.findtext("parent") for j in model.iter("joint")}
+    chain, name = [], finger.tip
+    while name != hand.palm_link:
+        if name not in links or name not in parent_of or len(chain) > len(links):
+            raise ModelError(f"{hand.path}: link-length errors cannot follow finger {finger.name!r} from {finger.tip!r} to the palm in {hand.model.name}")
+        chain.append(name)
+        name = parent_of[name]
+    return chain[::-1]
+
+
+def _link_position(link: ET.Element) -> np.ndarray:
+    pose = link.find("pose")
+    return np.zeros(3) if pose is None else _numbers(pose)[:3]
+
+
+def _perturb_chain(model: ET.Element, hand: HandDescription, errors: np.ndarray) -> None:
+    """Scale each finger's link offsets and its fingertip sphere's offset by (1 + e) in a one-file model.
+
+    A link moved carries the links beyond it (their poses are in the model frame).
+    """
+    links = {link.get("name"): link for link in model.iter("link")}
+    errors = iter(errors)
+    for finger, moved in zip(hand.fingers, _chain_segments(model, hand)):
+        chain = _chain_names(model, hand, finger)
+        nominal = {name: _link_position(links[name]) for name in chain}
+        scale = {name: next(errors) for name in moved}
+        shift = np.zeros(3)
+        for parent, child in zip(chain[:-1], chain[1:]):
+            shift = shift + scale.get(child, 0.0) * (nominal[child] - nominal[parent])
+            pose = links[child].find("pose")
+            if pose is None:
+                pose = ET.SubElement(links[child], "pose")
+                pose.text = "0 0 0 0 0 0"
+            values = _numbers(pose)
+            values[:3] = nominal[child] + shift
+            _set_numbers(pose, values)
+        tip_error = next(errors)
+        for element in links[finger.tip]:
+            if element.tag in ("collision", "visual") and element.find("geometry/sphere") is not None and element.find("pose") is not None:
+                _scale_pose(element.find("pose"), 1.0 + tip_error)
 
 
 @contextlib.contextmanager
@@ -243,10 +334,11 @@ def perturbed_models(
     - friction: μ of the object's and the fingertips' surfaces × ``friction_scale``
       (Drake combines two surfaces as 2μ₁μ₂/(μ₁+μ₂), so scaling both scales the pair);
     - joint damping × ``joint_damping_scale``;
-    - link lengths: finger i's proximal link (the distal joint's offset) and distal link
-      (the fingertip sphere's offset) × (1 + e), e from :func:`draw_link_length_errors`;
-      each finger gets its own copy of the finger model. This needs a hand whose
-      fingers are included models with links ``distal`` (as the default hand's).
+    - link lengths (:func:`link_lengths`) × (1 + e), e from :func:`draw_link_length_errors`:
+      for fingers that are included models, finger i's proximal link (the distal
+      joint's offset) and distal link (the fingertip sphere's offset), each finger in
+      its own copy of the finger model; for a one-file model, its links' offsets along
+      each chain and the fingertip sphere's.
 
     Args:
         uncertainty: the scenario's uncertainty.
@@ -258,18 +350,21 @@ def perturbed_models(
         (the description of the changed copy of the hand, path of the object's SDF).
 
     Raises:
-        ModelError: link-length errors asked of a hand whose fingers are not included models.
+        ModelError: link-length errors asked of a model of neither kind.
+        ConfigError: explicit link-length errors of another count than the hand's.
     """
     hand = _description(hand)
-    errors = draw_link_length_errors(uncertainty, seed)
+    errors = draw_link_length_errors(uncertainty, seed, link_lengths(hand))
     with tempfile.TemporaryDirectory(prefix="cybhand-plant-") as tmp:
         root = Path(tmp)
         shutil.copytree(hand.folder, root / "hand")
         changed = hand.relocated(root / "hand")
         model = _read_sdf(hand.model)
         includes = list(model.iter("include"))
-        if np.any(errors) and len(includes) != len(hand.fingers):
-            raise ModelError(f"link-length errors need a hand whose fingers are included models; {hand.name!r} has {len(includes)} includes")
+        if includes and len(includes) != len(hand.fingers):
+            raise ModelError(f"link-length errors need one included model per finger; {hand.name!r} has {len(includes)} includes")
+        if not includes:
+            _perturb_chain(model, hand, errors)
         packages = dict(changed.packages)
         for k, include in enumerate(includes):
             uri = include.find("uri")

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import scipy.linalg
 import yaml
 from pydrake.multibody.tree import JacobianWrtVariable, MultibodyForces
 
@@ -20,10 +21,12 @@ from cybhand_drake.config import ScenarioConfig, SimulationConfig
 from cybhand_drake.diagram import build_closed_loop, make_hand
 from cybhand_drake.errors import ConfigError, ModelError
 from cybhand_drake.hands import hand_path, load_hand, shipped_hands
-from cybhand_drake.kernels import eq11, finger_kinematics, grasp_contacts, hand_inverse_dynamics, mapper_motion
+from cybhand_drake.grasp_math import grasp_map
+from cybhand_drake.kernels import contact_bias, contact_forces, eq11, finger_kinematics, grasp_contacts, hand_inverse_dynamics, mapper_motion
 from cybhand_drake.simulation import simulate
 from cybhand_drake.systems.controller import ComputedTorqueController, ControlTerms
-from cybhand_drake.systems.mapper import joint_motion
+from cybhand_drake.systems.mapper import Redundancy, joint_motion
+from cybhand_drake.systems.neural import default_checkpoint, load_mapper_network
 
 SHORT = SimulationConfig(duration=0.6, settle_s=0.2)
 
@@ -136,16 +139,25 @@ def test_a_fault_on_a_finger_the_hand_lacks_is_refused_in_one_line():
         build_closed_loop(config, build=False)
 
 
-def test_the_default_network_is_refused_on_another_hand_in_one_line():
-    config = ScenarioConfig.from_dict({"grasp": {"hand": "three_finger"}, "controller": "neural"})
-    with pytest.raises(ConfigError, match="trained on hand 'cybhand', not on hand 'three_finger'; train one with cybhand train --hand three_finger"):
+@pytest.mark.parametrize("hand", ["three_finger", "allegro"])
+def test_the_default_network_is_refused_on_another_hand_in_one_line(hand):
+    config = ScenarioConfig.from_dict({"grasp": {"hand": hand}, "controller": "neural", "checkpoint": str(default_checkpoint())})
+    with pytest.raises(ConfigError, match=f"trained on hand 'cybhand', not on hand '{hand}'; train one with cybhand train --hand {hand}"):
         build_closed_loop(config, build=False)
 
 
-@pytest.fixture(scope="module")
-def three():
-    """(hand, grasp, a state near the grasp with motion) of the three-finger hand."""
-    config = scenario("three_finger")
+@pytest.mark.parametrize("hand", ["three_finger", "allegro"])
+def test_each_shipped_hand_has_its_own_network_and_a_hand_of_ones_own_gets_the_default(tmp_path, hand):
+    own = default_checkpoint(hand)
+    assert own != default_checkpoint() and own.parent.name == hand
+    assert load_mapper_network(None, ScenarioConfig.from_dict({"grasp": {"hand": hand}}).grasp).joints == load_hand(hand).fingers.__len__() * (4 if hand == "allegro" else 3)
+    assert default_checkpoint(str(copied(tmp_path, hand))) == default_checkpoint()
+
+
+@pytest.fixture(scope="module", params=["three_finger", "allegro"])
+def other(request):
+    """(config, hand, grasp, a state near the grasp with motion) of a hand other than the default one."""
+    config = scenario(request.param)
     hand, grasp = make_hand(config)
     rng = np.random.default_rng(3)
     x = np.r_[grasp.q, np.zeros(hand.nv)]
@@ -154,9 +166,15 @@ def three():
     return config, hand, grasp, x
 
 
-def test_three_finger_kinematics_and_dynamics_kernels_match_drake(three):
-    config, hand, grasp, x = three
-    assert (hand.F, hand.J, hand.n) == (3, 3, 9)
+def test_the_hands_have_the_shapes_of_their_models(other):
+    config, hand, grasp, x = other
+    expected = {"three_finger": (3, 3), "allegro": (4, 4)}[config.grasp.hand]
+    assert (hand.F, hand.J, hand.n) == (*expected, expected[0] * expected[1])
+    assert hand.parameters.X_PF.shape == (hand.F, hand.J, 4, 4)
+
+
+def test_kinematics_and_dynamics_kernels_match_drake(other):
+    config, hand, grasp, x = other
     p = hand.parameters
     q, v = x[: hand.nq], x[hand.nq :]
     R_WB, p_WB, a_W, o_W = finger_kinematics(q, p.X_PF, p.axis, p.X_MB)
@@ -164,45 +182,70 @@ def test_three_finger_kinematics_and_dynamics_kernels_match_drake(three):
     kinematics = hand.kinematics(x)
     np.testing.assert_allclose(p_WC, kinematics.contacts.p_WC, atol=1e-13)
     np.testing.assert_allclose(kappa, kinematics.kappa, atol=1e-13)
+    plant, context = hand.plant, kinematics.context
+    np.testing.assert_allclose(contact_bias(v, a_W, o_W, p_WC), hand.jacobian_bias(context, kinematics.contacts.p_TipC), atol=1e-12)
     vdot = np.random.default_rng(4).normal(0.0, 1.0, hand.n)
     inertial, gravity = hand_inverse_dynamics(R_WB, p_WB, a_W, o_W, v, vdot, *p.inertial[:5])
-    plant, context = hand.plant, kinematics.context
     full = np.zeros(hand.nv)
     full[hand.hand_v] = vdot
     drake = plant.CalcInverseDynamics(context, full, MultibodyForces(plant))[hand.hand_v]
     np.testing.assert_allclose(inertial, drake, atol=1e-12)
     np.testing.assert_allclose(gravity, plant.CalcGravityGeneralizedForces(context)[hand.hand_v], atol=1e-12)
-    # A finite-difference oracle for κ: the contact material point moves as κ_i Θ̇_i.
-    frame, point = hand.tip_frames[0], kinematics.contacts.p_TipC[0]
-    J = plant.CalcJacobianTranslationalVelocity(context, JacobianWrtVariable.kV, frame, point, hand.world_frame, hand.world_frame)
-    np.testing.assert_allclose(J[:, hand.finger_v[0]], kappa[0], atol=1e-13)
+    # The contact force read back from the torques it causes (least squares for a redundant finger).
+    phi = np.random.default_rng(6).normal(0.0, 1.0, (hand.F, 3))
+    tau = np.concatenate([k.T @ f for k, f in zip(kappa, phi)])
+    np.testing.assert_allclose(contact_forces(kappa, tau), -phi.ravel(), atol=1e-10)
 
 
-def test_three_finger_mapper_and_eq11_kernels_match_the_drake_path(three):
-    config, hand, grasp, x = three
-    N, b = joint_motion(hand, hand.kinematics(x), x)
-    compiled = mapper_motion(x, *hand.parameters.geometric, 1.0, 0.0)
+@pytest.mark.parametrize("damping", [None, (0.5, 0.005)])
+def test_mapper_and_eq11_kernels_match_the_drake_path(other, damping):
+    config, hand, grasp, x = other
+    redundancy = Redundancy(grasp.q_hand, config.gains.null_space_kp, config.gains.null_space_kd)
+    N, b = joint_motion(hand, hand.kinematics(x), x, damping, redundancy)
+    compiled = mapper_motion(x, *hand.parameters.geometric, *(damping or (1.0, 0.0)), grasp.q_hand, redundancy.gains)
     np.testing.assert_allclose(compiled, np.r_[N.ravel(), b], rtol=1e-10, atol=1e-12)
     controller = ComputedTorqueController(hand, config.gains, config.grasp.squeeze_force, config.control_period)
     rng = np.random.default_rng(5)
     reference = np.r_[x[hand.object_position_q] + rng.normal(0.0, 1e-3, 3), rng.normal(0.0, 0.05, 3), rng.normal(0.0, 0.01, 12)]
-    integral = rng.normal(0.0, 1e-4, 6 + hand.n)
+    integral = rng.normal(0.0, 1e-4, 6 + 3 * hand.F)
     stacked = eq11(x, reference, compiled, integral, *controller._kernel_args)
-    terms, drake = ControlTerms.from_stacked(stacked), controller._eq11_terms(x, reference, N, b, integral)
+    terms, drake = ControlTerms.from_stacked(stacked, (hand.F, hand.J)), controller._eq11_terms(x, reference, N, b, integral)
     for name in ("grasp_map", "null_projector", "internal_force", "fingertip_force", "torque", "integral_gain_transposed"):
         np.testing.assert_allclose(getattr(terms, name), getattr(drake, name), rtol=1e-10, atol=1e-12, err_msg=name)
-    assert terms.grasp_map.shape == (6, 9) and terms.null_projector.shape == (9, 9)
-    # The internal forces lie in the (3F − 6) = 3-dimensional null space of G.
-    assert np.linalg.matrix_rank(terms.null_projector, tol=1e-9) == 3
+    assert terms.grasp_map.shape == (6, 3 * hand.F) and terms.torque.shape == (hand.n,)
+    # The internal forces lie in the (3F − 6)-dimensional null space of G.
+    assert np.linalg.matrix_rank(terms.null_projector, tol=1e-9) == 3 * hand.F - 6
     np.testing.assert_allclose(terms.grasp_map @ terms.internal_force, 0.0, atol=1e-12)
 
 
+def test_a_redundant_fingers_null_space_motion_leaves_its_fingertip_still():
+    """κ_i N u̇ = G_iᵀ u̇ (the fingertip moves with the object) and κ_i b_null = 0 (its null-space term does not move it)."""
+    config = scenario("allegro")
+    hand, grasp = make_hand(config)
+    x = np.r_[grasp.q, np.zeros(hand.nv)]
+    x[hand.hand_q] += np.random.default_rng(8).normal(0.0, 0.05, hand.n)  # away from the rest posture: the pull is on
+    kinematics = hand.kinematics(x)
+    redundancy = Redundancy(grasp.q_hand, config.gains.null_space_kp, config.gains.null_space_kd)
+    N, b = joint_motion(hand, kinematics, x, None, redundancy)
+    N0, b0 = joint_motion(hand, kinematics, x)
+    np.testing.assert_allclose(N, N0, atol=1e-15)
+    assert np.abs(b - b0).max() > 1e-3  # the pull towards the rest posture is there
+    G = grasp_map(kinematics.contacts.r)
+    kappa_h = scipy.linalg.block_diag(*kinematics.kappa)
+    np.testing.assert_allclose(kappa_h @ N, G.T, atol=1e-12)
+    np.testing.assert_allclose(kappa_h @ (b - b0), 0.0, atol=1e-12)
+
+
+#: RMS position error on the paper trajectory, 5 s, measured (both mappers alike: the fingers stay far from singular).
+TRACKING = {"three_finger": 2.083e-7, "allegro": 2.380e-7}
+
+
 @pytest.mark.slow
+@pytest.mark.parametrize("hand", sorted(TRACKING))
 @pytest.mark.parametrize("controller", ["analytic", "dls"])
-def test_the_three_finger_hand_tracks_the_paper_trajectory(controller):
-    config = ScenarioConfig.from_dict({"grasp": {"hand": "three_finger"}, "controller": controller})
+def test_the_other_hands_track_the_paper_trajectory(hand, controller):
+    config = ScenarioConfig.from_dict({"grasp": {"hand": hand}, "controller": controller})
     result = simulate(build_closed_loop(config))
     assert result.status == "ok", result.message
-    assert result.metrics["min_active_contacts"] == 3
-    # 0.208 µm RMS measured (both mappers: away from singular postures damping is off).
-    assert result.metrics["rms_position_error_m"] == pytest.approx(2.083e-7, rel=0.03)
+    assert result.metrics["min_active_contacts"] == len(load_hand(hand).fingers)
+    assert result.metrics["rms_position_error_m"] == pytest.approx(TRACKING[hand], rel=0.03)

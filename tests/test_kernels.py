@@ -89,7 +89,7 @@ def test_joint_motion_matches_the_drake_path(hand_and_states, damping):
     hand, states = hand_and_states
     threshold, max_damping = damping if damping is not None else (1.0, 0.0)
     for x in states:
-        stacked = kernels.mapper_motion(x, *hand.parameters.geometric, threshold, max_damping)
+        stacked = kernels.mapper_motion(x, *hand.parameters.geometric, threshold, max_damping, np.zeros(12), np.zeros(2))
         N, b = joint_motion(hand, hand.kinematics(x), x, damping)
         np.testing.assert_allclose(stacked[:72].reshape(12, 6), N, atol=1e-12, rtol=1e-10)
         np.testing.assert_allclose(stacked[72:], b, atol=1e-11, rtol=1e-10)
@@ -127,7 +127,7 @@ def test_eq11_kernel_equals_the_drake_path_term_by_term(hand_and_states):
 def test_degenerate_inputs_give_non_finite_values_not_exceptions():
     """numpy's error model: the simulation then reports a failed run instead of a traceback."""
     zeros = np.zeros((4, 3))
-    N, b = kernels.joint_motion(np.zeros(18), np.zeros((4, 3, 3)), zeros, zeros, 1.0, 0.0)
+    N, b = kernels.joint_motion(np.zeros(18), np.zeros((4, 3, 3)), zeros, zeros, 1.0, 0.0, np.zeros(19), np.zeros(12), np.zeros(2))
     assert not np.isfinite(N).all() and not np.isfinite(b).all()
     # A fingertip centre at the object's centre has no closest surface point.
     q = np.zeros(19)

@@ -4,9 +4,9 @@ The loop is a discrete-time system. The plant (MultibodyPlant, time step h) and 
 controller's integrals are two discrete state groups updated by periodic events of
 the same period h and offset 0, so one period of the whole loop is one map
 
-    x_{k+1} = f(x_k, w_k),    x = (q (n + 7), v (n + 6), ∫e (6), ∫(φ_cd − P_η φ_m) (n)),
+    x_{k+1} = f(x_k, w_k),    x = (q (n + 7), v (n + 6), ∫e (6), ∫(φ_cd − P_η φ_m) (3F)),
 
-for a hand of n joints (12 for the default hand: 55 states),
+for a hand of F fingers and n joints (the default hand's 12 and 4: 55 states),
 
 evaluated by :meth:`System.EvalUniquePeriodicDiscreteUpdate` exactly as the Simulator
 does it. A loop of a realistic scenario has more discrete states (encoder and camera
@@ -26,7 +26,7 @@ three degrees of freedom. Differentiating in the raw quaternion adds a direction
 norm) that the dynamics never use, with a spurious eigenvalue at 1. The linear model
 therefore uses the minimal coordinates
 
-    ξ = (Θ_h (n) [rad], δθ_WO (3) [rad], p_WO (3) [m], v (n + 6), ∫e (6), ∫φ (n), the rest),  3n + 18 or more,
+    ξ = (Θ_h (n) [rad], δθ_WO (3) [rad], p_WO (3) [m], v (n + 6), ∫e (6), ∫φ (3F), the rest),  2n + 3F + 18 or more,
 
 where δθ_WO is the world-frame rotation perturbation, R_WO = exp([δθ]×) R_WO*, mapped
 to the quaternion by q = normalise(1, δθ/2) ⊗ q* (first-order exact) and back by
@@ -107,8 +107,11 @@ INPUTS = {
 #: "joint_torque" is the controller's torque output [N m].
 OUTPUTS = ("object_pose", "object_twist", "joint_angles", "joint_torque", "state")
 
-def tangent_blocks(n: int) -> dict[str, slice]:
-    """Blocks of the tangent coordinates ξ (3n + 18,) of a hand of n joints; the plant's state layout is checked by HandModel."""
+def tangent_blocks(n: int, F: int) -> dict[str, slice]:
+    """Blocks of the tangent coordinates ξ (2n + 3F + 18,) of a hand of n joints and F fingers.
+
+    The plant's state layout is checked by HandModel.
+    """
     return {
         "joint_angles": slice(0, n),  # Θ_h [rad]
         "object_rotation": slice(n, n + 3),  # δθ_WO [rad]
@@ -117,7 +120,7 @@ def tangent_blocks(n: int) -> dict[str, slice]:
         "object_angular_velocity": slice(2 * n + 6, 2 * n + 9),  # ω_WO [rad/s]
         "object_velocity": slice(2 * n + 9, 2 * n + 12),  # v_WO [m/s]
         "pose_integral": slice(2 * n + 12, 2 * n + 18),  # ∫e dt [m s, rad s]
-        "force_integral": slice(2 * n + 18, 3 * n + 18),  # ∫(φ_cd − P_η φ_m) dt [N s]
+        "force_integral": slice(2 * n + 18, 2 * n + 18 + 3 * F),  # ∫(φ_cd − P_η φ_m) dt [N s]
     }
 
 #: Default bound on ‖f(x*) − x*‖∞ per step (mixed units: rad, m, rad/s, m/s, integrals).
@@ -241,8 +244,8 @@ class OperatingPoint:
 
     Attributes:
         t: time of the operating point [s] (the reference is constant, so only for the record).
-        x: (3n + 19,) concatenated discrete state (plant q (n + 7), v (n + 6), then the integrals (6 + n)), and the rest.
-        residual: (3n + 18,) c = f(x*) − x* in tangent coordinates, one step.
+        x: (2n + 3F + 19,) concatenated discrete state (plant q (n + 7), v (n + 6), then the integrals (6 + 3F)), and the rest.
+        residual: (2n + 3F + 18,) c = f(x*) − x* in tangent coordinates, one step.
         settle_s: simulated time spent reaching x from the planned grasp [s].
     """
 
@@ -292,7 +295,7 @@ def operating_point_at(loop: ClosedLoop, x: np.ndarray, t: float = 0.0, settle_s
 
     Args:
         loop: a loop from :func:`build_linearization_loop`.
-        x: (3n + 19,) concatenated discrete state.
+        x: (2n + 3F + 19,) concatenated discrete state.
         t: time [s].
         settle_s: how x was reached [s] (for the record).
     """
@@ -329,7 +332,7 @@ def _layout(loop: ClosedLoop, nx: int):
     hand = loop.hand
     quat = hand.object_quaternion_q
     in_x = np.r_[hand.hand_q, hand.object_position_q, hand.nq + np.arange(nx - hand.nq)]
-    theta = np.arange(nx - 1)[tangent_blocks(hand.n)["object_rotation"]]
+    theta = np.arange(nx - 1)[tangent_blocks(hand.n, hand.F)["object_rotation"]]
     in_xi = np.delete(np.arange(nx - 1), theta)
     return quat, in_x, in_xi, theta
 
@@ -338,12 +341,12 @@ def tangent_to_state(loop: ClosedLoop, x_star: np.ndarray, xi: np.ndarray) -> np
     """x = φ(ξ): the discrete state at tangent coordinates ξ (a displacement from x*).
 
     Args:
-        x_star: (3n + 19,) the operating point's discrete state (float).
-        xi: (3n + 18,) tangent displacement (float or AutoDiffXd), laid out as in the module
+        x_star: (2n + 3F + 19,) the operating point's discrete state (float).
+        xi: (2n + 3F + 18,) tangent displacement (float or AutoDiffXd), laid out as in the module
             docstring; ξ = 0 gives x*.
 
     Returns:
-        (3n + 19,) discrete state, in ξ's scalar type.
+        (2n + 3F + 19,) discrete state, in ξ's scalar type.
     """
     x_star = np.asarray(x_star, float)
     quat, in_x, in_xi, theta = _layout(loop, len(x_star))
@@ -359,7 +362,7 @@ def state_to_tangent(loop: ClosedLoop, x_star, x) -> np.ndarray:
     The quaternion's norm drops out, so unnormalised quaternions map consistently.
 
     Returns:
-        (3n + 18,) in x's scalar type.
+        (2n + 3F + 18,) in x's scalar type.
     """
     x_star = np.asarray(x_star, float)
     quat, in_x, in_xi, theta = _layout(loop, len(x_star))
@@ -379,12 +382,12 @@ def grasp_perturbation(loop: ClosedLoop, x_star: np.ndarray, dp_WO: np.ndarray, 
     penetration at rest is tens of µm) and leave the linear regime at once.
 
     Args:
-        x_star: (3n + 19,) operating point.
+        x_star: (2n + 3F + 19,) operating point.
         dp_WO: (3,) object position change in W [m].
         dtheta_WO: (3,) object rotation change in W [rad].
 
     Returns:
-        (3n + 18,) tangent displacement ξ.
+        (2n + 3F + 18,) tangent displacement ξ.
     """
     hand = loop.hand
     x_plant = np.asarray(x_star, float)[: hand.nq + hand.nv]
@@ -392,7 +395,7 @@ def grasp_perturbation(loop: ClosedLoop, x_star: np.ndarray, dp_WO: np.ndarray, 
     hand.plant.SetPositionsAndVelocities(context, x_plant)
     N, _ = analytic_joint_motion(hand, context, x_plant)
     xi = np.zeros(len(x_star) - 1)
-    blocks = tangent_blocks(hand.n)
+    blocks = tangent_blocks(hand.n, hand.F)
     xi[blocks["joint_angles"]] = N @ np.r_[dp_WO, dtheta_WO]
     xi[blocks["object_rotation"]] = dtheta_WO
     xi[blocks["object_position"]] = dp_WO
@@ -400,7 +403,7 @@ def grasp_perturbation(loop: ClosedLoop, x_star: np.ndarray, dp_WO: np.ndarray, 
 
 
 def tangent_names(loop: ClosedLoop) -> list[str]:
-    """Names with units of the tangent coordinates (3n + 18, then the sensors' and actuators' states), for tables and mode reports."""
+    """Names with units of the tangent coordinates (2n + 3F + 18, then the sensors' and actuators' states), for tables and mode reports."""
     joints = loop.hand.joint_names
     fingers = loop.hand.fingers
     return (
@@ -492,8 +495,8 @@ class LinearModel:
 def _output_rows(loop: ClosedLoop, output: str):
     """(C selection for a state output (rows of ξ), labels) or (None, labels) for joint_torque."""
     names = tangent_names(loop)
-    blocks = tangent_blocks(loop.hand.n)
-    core = np.arange(3 * loop.hand.n + 18)
+    blocks = tangent_blocks(loop.hand.n, loop.hand.F)
+    core = np.arange(blocks["force_integral"].stop)
     if output == "object_pose":
         idx = np.r_[core[blocks["object_position"]], core[blocks["object_rotation"]]]
     elif output == "object_twist":
@@ -526,7 +529,7 @@ def linearize(
 ) -> LinearModel:
     """Linearise the whole closed loop (plant, mapper, controller with its integrals).
 
-    One step of the AutoDiffXd loop is evaluated with derivatives seeded on the 3n + 18
+    One step of the AutoDiffXd loop is evaluated with derivatives seeded on the 2n + 3F + 18
     tangent coordinates (and those of the sensors' and actuators' states) and the chosen input, so A and B are exact Jacobians of the
     nonlinear one-step map; C and D likewise for the chosen output.
 
@@ -617,11 +620,11 @@ def nonlinear_response(loop: ClosedLoop, operating_point: OperatingPoint, xi0: n
     Args:
         loop: a loop from :func:`build_linearization_loop`.
         operating_point: x* and its time.
-        xi0: (3n + 18,) tangent perturbation (for example from :func:`grasp_perturbation`).
+        xi0: (2n + 3F + 18,) tangent perturbation (for example from :func:`grasp_perturbation`).
         steps: number of time steps.
 
     Returns:
-        (steps + 1, 3n + 18) ξ_k of the perturbed run minus ξ_k of the nominal one, k = 0 … steps.
+        (steps + 1, 2n + 3F + 18) ξ_k of the perturbed run minus ξ_k of the nominal one, k = 0 … steps.
     """
     diagram = loop.diagram
     context = diagram.CreateDefaultContext()

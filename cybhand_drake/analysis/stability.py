@@ -6,10 +6,13 @@ inside the unit circle is stable; s = ln(λ)/dt gives the continuous-time rate.
 
 Neutral modes. A grasp held by regularised friction and an Eq. 11 controller is not an
 isolated equilibrium. The controller regulates the object, not where the fingertips
-sit on it, so each fingertip can roll over the surface (two directions per finger:
-eight modes); and the part of the internal-force integral outside the null space of G
-is never updated, while the pose integral balances whatever wrench it adds (six
-modes). These 14 eigenvalues lie within about 1e-5 of λ = 1 and move the state along
+sit on it, so each fingertip can roll over the surface (two directions per finger: 2F
+modes, eight for the default hand); and the part of the internal-force integral outside
+the null space of G is never updated, while the pose integral balances whatever wrench
+it adds (six modes). A finger of more than three joints adds no neutral mode: its
+motion in the null space of its Jacobian is pulled to the grasp's posture
+(``gains.null_space_kp``). These 2F + 6 eigenvalues (14 for the default hand) lie
+within about 1e-5 of λ = 1 and move the state along
 the set of grasps at rest. They are reported apart as *neutral*: a mode is neutral
 when |ln λ| / dt < ``neutral_rate`` (default 0.05 s⁻¹, time constants beyond 20 s,
 four runs of the paper's trajectory). The ideal loop's next mode is at 2 s⁻¹; a plant

@@ -244,12 +244,12 @@ def generate_patterns(
         _init_worker(scenario.to_dict())
         results = map(_make, tasks)
     rows, sampled, trajectories = [], [], []
-    rejected = {"trajectories": 0, "configurations": 0}
+    rejected = {"trajectory": 0, "configuration": 0}
     try:
         for kind, params, result in results:
             bar.update()
             if result is None:
-                rejected[kind + "s"] += 1
+                rejected[kind] += 1
             elif kind == "configuration":
                 sampled.append(result)
             else:
@@ -273,7 +273,7 @@ def generate_patterns(
         "model_digest": model_digest(scenario.grasp.object, scenario.grasp.hand),
         "rest_pose": kin.rest.tolist(),
         "trajectories": trajectories,
-        "rejected": rejected,
+        "rejected": {"trajectories": rejected["trajectory"], "configurations": rejected["configuration"]},
         "environment": environment(),
     }
     return PatternSet(arrays, metadata)

@@ -276,7 +276,8 @@ def _markdown_table(frame: pd.DataFrame) -> str:
     return "\n".join(lines)
 
 
-def grid_table(summary: pd.DataFrame, x: str, y: str, metric: str, controller: str | None, scale: float = 1.0) -> str:
+def grid_table(summary: pd.DataFrame, x: str, y: str, metric: str, controller: str | None, scale: float = 1.0,
+               where: dict | None = None) -> str:  # fmt: skip
     """Markdown: the metric's median over ``y`` (rows) × ``x`` (columns) for one controller, from a study's summary.
 
     A cell whose runs all stopped early says how (``object_dropped``, ``failed``, …)
@@ -284,9 +285,12 @@ def grid_table(summary: pd.DataFrame, x: str, y: str, metric: str, controller: s
     kept. ``scale`` multiplies the metric (1e6 for µm from m). ``controller`` None takes
     every row, for ``x`` or ``y`` "controller": the mappers side by side over one key.
     Values are in increasing order along ``x`` and decreasing down ``y``, the numbers
-    in a string compared as numbers.
+    in a string compared as numbers. ``where`` keeps the rows whose columns have the
+    values it maps them to (``{"grasp.hand": "allegro"}``: one hand of a study over hands).
     """
     rows = summary if controller is None else summary[summary["controller"] == controller]
+    for column, value in (where or {}).items():
+        rows = rows[rows[column] == value]
     xs, ys = sorted(rows[x].unique(), key=_natural), sorted(rows[y].unique(), key=_natural, reverse=True)
     statuses = ("object_dropped", "simulation_failed", "failed")
 
@@ -305,17 +309,19 @@ def grid_table(summary: pd.DataFrame, x: str, y: str, metric: str, controller: s
     return "\n".join(lines)
 
 
-def kept_range_table(summary: pd.DataFrame, key: str) -> str:
-    """Markdown: per controller, the smallest and the largest value of ``key`` at which every run kept the grasp.
+def kept_range_table(summary: pd.DataFrame, key: str, by: tuple[str, ...] = ("controller",)) -> str:
+    """Markdown: per group of ``by`` (the controller), the smallest and the largest value of ``key`` at which every run kept the grasp.
 
     Values in the order of :func:`grid_table`; the cells kept whole are counted, so that
     a range with a gap in it shows.
     """
-    lines = [f"| controller | smallest {key} kept | largest {key} kept | values kept |", "|---|---|---|---|"]
-    for controller, rows in summary.groupby("controller", sort=True):
+    head = " | ".join(by)
+    lines = [f"| {head} | smallest {key} kept | largest {key} kept | values kept |", "|" + "---|" * (len(by) + 3)]
+    for group, rows in summary.groupby(list(by), sort=True):
         kept = sorted(rows.loc[rows["ok"] == rows["runs"], key], key=_natural)
         ends = [_label(kept[0]), _label(kept[-1])] if kept else ["none", "none"]
-        lines.append(f"| {controller} | {ends[0]} | {ends[1]} | {len(kept)} of {rows[key].nunique()} |")
+        names = " | ".join(str(g) for g in (group if isinstance(group, tuple) else (group,)))
+        lines.append(f"| {names} | {ends[0]} | {ends[1]} | {len(kept)} of {rows[key].nunique()} |")
     return "\n".join(lines)
 
 

@@ -64,6 +64,7 @@ from cybhand_drake.grasp_math import (
     null_space_projector,
     quaternion_error,
     right_pseudoinverse,
+    solve,
 )
 from cybhand_drake.hand import HandModel, quaternion_to_rotation
 from cybhand_drake.kernels import eq11, rpy_to_angular, term_layout, terms
@@ -81,17 +82,17 @@ def integral_size(fingers: int) -> int:
 class ControlTerms:
     """Intermediate quantities of one evaluation of Eq. 11 (for tests and analysis).
 
-    For a hand of F fingers and n = 3F joints:
+    For a hand of F fingers of J joints (n = FJ joints, 3F contact-force components):
 
     Attributes:
         pose_error: e (6,) [m, rad]; twist_error: ė (6,) [m/s, rad/s].
         object_acceleration: ü_c (6,) [m/s², rad/s²].
         joint_acceleration: Θ̈_h = N ü_c + b (n,) [rad/s²].
-        object_wrench: F_b (6,) [N, N m]; grasp_map: G (6, n); pseudoinverse: G⁺ (n, 6);
-        null_projector: P_η (n, n).
-        internal_force: φ_cd (n,) [N]; fingertip_force: φ (n,) [N].
-        finger_jacobians: κ_i (F, 3, 3).
-        integral_next_base: c (6 + n,), integral_gain_transposed: Dᵀ (n, 6 + n): the integral
+        object_wrench: F_b (6,) [N, N m]; grasp_map: G (6, 3F); pseudoinverse: G⁺ (3F, 6);
+        null_projector: P_η (3F, 3F).
+        internal_force: φ_cd (3F,) [N]; fingertip_force: φ (3F,) [N].
+        finger_jacobians: κ_i (F, 3, J).
+        integral_next_base: c (6 + 3F,), integral_gain_transposed: Dᵀ (n, 6 + 3F): the integral
             states one period on are c + D τ_c [m s, rad s, N s] for measured contact
             torques τ_c [N m] (:func:`cybhand_drake.kernels.eq11`).
         torque: τ_h (n,) [N m].
@@ -101,19 +102,21 @@ class ControlTerms:
         self.__dict__.update(values)
 
     @classmethod
-    def from_stacked(cls, stacked: np.ndarray, fingers: int | None = None) -> "ControlTerms":
+    def from_stacked(cls, stacked: np.ndarray, shape: tuple[int, int] | None = None) -> "ControlTerms":
         """The terms of the flat output of :func:`cybhand_drake.kernels.eq11`, each read on first use (a view).
 
         Args:
-            fingers: F; default: the F whose :func:`~cybhand_drake.kernels.term_layout` has the output's size.
+            shape: the hand's (F, J); default: the one whose :func:`~cybhand_drake.kernels.term_layout`
+                has the output's size (the smallest F first).
         """
-        if fingers is None:
-            fingers = next((F for F in range(2, 64) if term_layout(F).size == len(stacked)), None)
-            if fingers is None:
+        if shape is None:
+            sizes = ((F, J) for F in range(2, 17) for J in range(3, 9))
+            shape = next((FJ for FJ in sizes if term_layout(*FJ).size == len(stacked)), None)
+            if shape is None:
                 raise ValueError(f"no hand's Eq. 11 terms have size {len(stacked)}")
         terms = cls()
         terms._stacked = stacked
-        terms._slices = {name: (shape, start, end) for name, shape, start, end in term_layout(fingers).slices}
+        terms._slices = {name: (dims, start, end) for name, dims, start, end in term_layout(*shape).slices}
         return terms
 
     def __getattr__(self, name):
@@ -141,13 +144,13 @@ def ComputedTorqueController_(T):
             finger_mask: declare the ``active_fingers`` input; without it every finger grasps.
             load_input: declare the ``object_load`` input; without it F_b is the model's object's.
 
-        For a hand of F fingers and n = 3F joints:
+        For a hand of F fingers of J joints, n = FJ:
 
         Input ports: ``plant_state`` (nq + nv), ``object_reference`` (18: the desired pose
         u_d = (p_WO [m], roll-pitch-yaw [rad]), then its first and second time
         derivatives, a trajectory source's :data:`~cybhand_drake.systems.trajectory.REFERENCE`),
-        ``joint_motion`` (7n: N row-major, then b, from a mapper), ``integral`` (6 + n: the
-        integral states ∫e dt [m s, rad s], then ∫(φ_cd − P_η φ_m) dt [N s]); with
+        ``joint_motion`` (7n: N row-major, then b, from a mapper), ``integral`` (the
+        integral states ∫e dt [m s, rad s], then ∫(φ_cd − P_η φ_m) dt [N s], 6 + 3F); with
         ``finger_mask``, ``active_fingers`` (F: 1 for a finger in the grasp, 0 for one out of it);
         with ``load_input``, ``object_load`` (4: an identified mass m [kg] and first
         moment m c_O [kg m], which replace the model's in F_b).
@@ -169,7 +172,7 @@ def ComputedTorqueController_(T):
             self._zi = gains.force_integral_gain
             self._squeeze = squeeze_force
             self._period = period
-            self._layout = term_layout(hand.F)
+            self._layout = term_layout(hand.F, hand.J)
             # For the Drake path (AutoDiffXd, and the float reference tests compare the kernel
             # with): inverse-dynamics arguments v̇ (hand rows set per call, object rows zero), no forces.
             self._vdot = as_scalar(np.zeros(hand.nv), T)
@@ -210,7 +213,7 @@ def ComputedTorqueController_(T):
 
         def terms(self, context) -> ControlTerms:
             """Evaluate Eq. 11 at ``context`` and return every intermediate term."""
-            return ControlTerms.from_stacked(self._terms_port.Eval(context), self._hand.F)
+            return ControlTerms.from_stacked(self._terms_port.Eval(context), (self._hand.F, self._hand.J))
 
         def _calc_terms(self, context, output: BasicVector_[T]):
             output.SetFromVector(self._compute_terms(context))
@@ -227,7 +230,7 @@ def ComputedTorqueController_(T):
             if T is float:
                 return eq11(x, reference, motion, integral, *self._kernel_args, active, load)
             values = self._eq11_terms(x, reference, *split_joint_motion(motion), integral, active, load)
-            return np.concatenate([np.reshape(getattr(values, name), -1) for name, _ in terms(self._hand.F)])
+            return np.concatenate([np.reshape(getattr(values, name), -1) for name, _ in terms(self._hand.F, self._hand.J)])
 
         def _eq11_terms(self, x, reference, N, b, integral, active=None, load=None) -> ControlTerms:
             """Eq. 11 in any scalar type, through Drake's kinematics (the compiled kernel's reference).
@@ -275,7 +278,7 @@ def ComputedTorqueController_(T):
 
             # M_h Θ̈_h + N_h in one inverse-dynamics pass at zero object acceleration
             # (= M[:n, :n] Θ̈_h + C(q, v) v, without forming M; no applied forces).
-            n, F = hand.n, hand.F
+            n, F, J = hand.n, hand.F, hand.J
             self._vdot[:n] = q_ddot
             inertial = plant.CalcInverseDynamics(ctx, self._vdot, self._no_forces)[:n]
             gravity = plant.CalcGravityGeneralizedForces(ctx)[:n]
@@ -283,16 +286,20 @@ def ComputedTorqueController_(T):
             v_hand = x[hand.nq :][hand.hand_v]
             # κ_hᵀ φ, finger by finger.
             contact_torque = (kappa.transpose(0, 2, 1) @ phi.reshape(F, 3, 1)).reshape(n)
+            joint_grasping = None if grasping is None else np.repeat(np.asarray(active) >= 0.5, J).astype(float)
             tau = inertial - gravity + hand.joint_damping * v_hand + contact_torque
             if grasping is not None:
-                phi, tau = phi * grasping, tau * grasping
-            # The next integral, c + D τ_c: D = h [0; P_η blockdiag(κ_i⁻ᵀ)] (φ_m = −κ⁻ᵀ τ_c).
+                phi, tau = phi * grasping, tau * joint_grasping
+            # The next integral, c + D τ_c: D = h [0; P_η blockdiag((κ_iᵀ)⁺)] (φ_m = −(κᵀ)⁺ τ_c).
             h = self._period
             base = np.concatenate([integral[:6] + h * e, integral[6:] + h * phi_cd])
-            inverse_T = block_diag_solve(kappa.transpose(0, 2, 1), np.tile(np.eye(3), (F, 1))).reshape(F, 3, 3)
+            if J == 3:
+                inverse_T = block_diag_solve(kappa.transpose(0, 2, 1), np.tile(np.eye(3), (F, 1))).reshape(F, 3, 3)
+            else:  # the least-squares force, (κ κᵀ)⁻¹ κ
+                inverse_T = np.array([solve(k @ k.T, k) for k in kappa])
             gain = np.zeros((integral_size(F), n), dtype=base.dtype)
             for f in range(F):
-                gain[6:, 3 * f : 3 * f + 3] = h * (P[:, 3 * f : 3 * f + 3] @ inverse_T[f])
+                gain[6:, J * f : J * f + J] = h * (P[:, 3 * f : 3 * f + 3] @ inverse_T[f])
             return ControlTerms(
                 pose_error=e,
                 twist_error=e_dot,
@@ -358,8 +365,9 @@ def add_controller(builder: DiagramBuilder, controller: LeafSystem, period: floa
     """
     controller = builder.AddNamedSystem(name, controller)
     size = controller.GetInputPort("integral").size()
-    n = size - 6
-    layout = term_layout(n // 3)
+    F = (size - 6) // 3
+    n = controller.GetInputPort("joint_motion").size() // 7
+    layout = term_layout(F, n // F)
     hold = builder.AddNamedSystem(f"{name}_integral", ZeroOrderHold(period, size))
     # w_out = A w_in + b with A read column-major: A = D, b = c, w_in = τ_c. (The
     # distribution is that of w_in for the system's density output, which nothing reads.)

@@ -18,6 +18,7 @@ acceleration without an algebraic loop.
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 from pydrake.systems.framework import BasicVector_, Context, InputPort, LeafSystem_
@@ -31,6 +32,7 @@ from cybhand_drake.systems._scalar import SCALARS, as_scalar, values_of
 __all__ = [
     "AnalyticMapper",
     "AnalyticMapper_",
+    "Redundancy",
     "analytic_joint_motion",
     "declare_mapper_ports",
     "joint_motion",
@@ -51,13 +53,16 @@ def split_joint_motion(stacked):
 
 
 def analytic_joint_motion(
-    hand: HandModel, context: Context, x: np.ndarray, damping: tuple[float, float] | None = None
+    hand: HandModel, context: Context, x: np.ndarray, damping: tuple[float, float] | None = None,
+    redundancy: "Redundancy | None" = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """N = κ_h⁻¹ Gᵀ and b = κ_h⁻¹ (Ġᵀ u̇ − κ̇_h Θ̇_h), finger by finger.
+    """N = κ_h⁺ Gᵀ and b = κ_h⁺ (Ġᵀ u̇ − κ̇_h Θ̇_h), finger by finger.
 
     For finger i with contact lever arm r_i, Ġ_iᵀ u̇ = ω × (ω × r_i) is the
     centripetal acceleration of the object's material point at C_i, and κ̇_i Θ̇_i the
-    bias acceleration of the fingertip's material point there (Eq. 5).
+    bias acceleration of the fingertip's material point there (Eq. 5). κ_i⁺ is κ_i⁻¹
+    for a finger of three joints, the minimum-norm κ_iᵀ (κ_i κ_iᵀ)⁻¹ for more, whose
+    null-space motion :class:`Redundancy` sets.
 
     Args:
         hand: HandModel on a plant of the state's scalar type.
@@ -66,15 +71,40 @@ def analytic_joint_motion(
         damping: None for the exact inverse, or (ε, λ_max) for the damped
             least-squares inverse κ_iᵀ (κ_i κ_iᵀ + λ_i² I)⁻¹ with λ_i from
             :func:`cybhand_drake.grasp_math.dls_damping`.
+        redundancy: for fingers of more than three joints, their null-space motion.
 
     Returns:
         N (n, 6) and b (n,).
     """
     contacts = hand.contacts(context, x)
-    return joint_motion(hand, GraspKinematics(context, contacts, hand.finger_jacobians(context, contacts.p_TipC)), x, damping)
+    kinematics = GraspKinematics(context, contacts, hand.finger_jacobians(context, contacts.p_TipC))
+    return joint_motion(hand, kinematics, x, damping, redundancy)
 
 
-def joint_motion(hand: HandModel, kinematics: GraspKinematics, x, damping=None):
+@dataclass(frozen=True)
+class Redundancy:
+    """The null-space motion of fingers of more than three joints: b_i += (I − κ_i⁺ κ_i)(k_p (θ_rest − θ_i) − k_d θ̇_i).
+
+    Attributes:
+        rest: (n,) the posture the null-space motion pulls towards (the planned grasp's) [rad].
+        kp: its stiffness [s⁻²]; kd: its damping [s⁻¹] (``gains.null_space_kp``, ``null_space_kd``).
+    """
+
+    rest: np.ndarray
+    kp: float
+    kd: float
+
+    @classmethod
+    def none(cls, hand: HandModel) -> "Redundancy":
+        """No null-space motion (what a hand of three-joint fingers has anyway)."""
+        return cls(np.zeros(hand.n), 0.0, 0.0)
+
+    @property
+    def gains(self) -> np.ndarray:
+        return np.array([self.kp, self.kd], float)
+
+
+def joint_motion(hand: HandModel, kinematics: GraspKinematics, x, damping=None, redundancy: Redundancy | None = None):
     """:func:`analytic_joint_motion` from contacts and Jacobians already evaluated at x."""
     blocks = kinematics.kappa
     r = kinematics.contacts.r
@@ -83,14 +113,23 @@ def joint_motion(hand: HandModel, kinematics: GraspKinematics, x, damping=None):
     centripetal = omega * (r @ omega)[:, None] - r * (omega @ omega)
     # Per finger, the right-hand sides [G_iᵀ | ω × (ω × r_i) − κ̇_i Θ̇_i] = [I | −[r_i]× | …], (F, 3, 7).
     rhs = np.concatenate([np.broadcast_to(np.eye(3), (hand.F, 3, 3)), -skew(r), (centripetal - bias)[:, :, None]], axis=2)
-    if damping is None:
-        sol = solve(blocks, rhs)
-    else:
+    kt = blocks.transpose(0, 2, 1)
+    lam2 = np.zeros(hand.F)
+    if damping is not None:
         sigma_min = np.linalg.svd(values_of(blocks), compute_uv=False)[:, -1]
         lam2 = np.array([dls_damping(s, *damping) ** 2 for s in sigma_min])
-        kt = blocks.transpose(0, 2, 1)
+    if damping is None and hand.J == 3:
+        sol = solve(blocks, rhs)
+    else:
         sol = kt @ solve(blocks @ kt + lam2[:, None, None] * np.eye(3), rhs)
-    return sol[:, :, :6].reshape(hand.n, 6), sol[:, :, 6].reshape(hand.n)
+    N, b = sol[:, :, :6].reshape(hand.n, 6), sol[:, :, 6].reshape(hand.n)
+    if hand.J > 3:
+        redundancy = redundancy or Redundancy.none(hand)
+        projector = np.eye(hand.J) - kt @ solve(blocks @ kt + lam2[:, None, None] * np.eye(3), blocks)
+        q, v = x[hand.hand_q], x[hand.nq :][hand.hand_v]
+        pull = (redundancy.kp * (redundancy.rest - q) - redundancy.kd * v).reshape(hand.F, hand.J, 1)
+        b = b + (projector @ pull).reshape(hand.n)
+    return N, b
 
 
 def declare_mapper_ports(
@@ -128,24 +167,28 @@ def AnalyticMapper_(T):
         Args:
             hand: a float HandModel on the controller's model plant.
             damping: None (exact inverse) or (ε [m/rad], λ_max [m/rad]).
+            redundancy: the null-space motion of fingers of more than three joints
+                (default: none).
         """
 
-        def _construct(self, hand: HandModel, damping=None, converter=None):
+        def _construct(self, hand: HandModel, damping=None, redundancy: Redundancy | None = None, converter=None):
             LeafSystem_[T].__init__(self, converter)
             self._hand_float = hand
             self._damping = damping
+            self._redundancy = redundancy or Redundancy.none(hand)
             self._hand = hand.converted(T)
             if T is float:  # the compiled kernel's arguments after the state (λ_max = 0: exact inverse)
-                self._kernel_args = (*hand.parameters.geometric, *(damping if damping is not None else (1.0, 0.0)))
+                self._kernel_args = (*hand.parameters.geometric, *(damping if damping is not None else (1.0, 0.0)),
+                                     np.asarray(self._redundancy.rest, float), self._redundancy.gains)  # fmt: skip
             self._state_port = declare_mapper_ports(self, T, hand, self._calc_motion)
 
         def _construct_copy(self, other, converter=None):
-            Impl._construct(self, other._hand_float, other._damping, converter=converter)
+            Impl._construct(self, other._hand_float, other._damping, other._redundancy, converter=converter)
 
         def _calc_motion(self, context, x):
             if T is float:
                 return mapper_motion(x, *self._kernel_args)
-            N, b = joint_motion(self._hand, self._hand.kinematics(x), x, self._damping)
+            N, b = joint_motion(self._hand, self._hand.kinematics(x), x, self._damping, self._redundancy)
             return np.concatenate([N.reshape(-1), b])
 
     return Impl

@@ -22,6 +22,7 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 from cybhand_drake.config import GraspConfig, ScenarioConfig
 from cybhand_drake.errors import ConfigError
 from cybhand_drake.hand import HandModel
+from cybhand_drake.hands import DEFAULT_HAND
 from cybhand_drake.kernels import network_features
 from cybhand_drake.models import model_digest
 from cybhand_drake.learning.network import Network, load_checkpoint
@@ -40,16 +41,23 @@ class OutOfDistributionWarning(UserWarning):
 UNCOMPARED_GRASP_KEYS = ("singular_sigma",)
 
 
-def default_checkpoint() -> Path:
-    """The checkpoint shipped with the package (see ``cybhand_drake/data/README.md``)."""
-    return Path(__file__).resolve().parent.parent / "data" / "network.npz"
+def default_checkpoint(hand: str = DEFAULT_HAND) -> Path:
+    """The checkpoint shipped with the package for a shipped hand (see ``cybhand_drake/data/README.md``).
+
+    The default hand's is ``data/network.npz``, another shipped hand's
+    ``data/hands/NAME/network.npz``; a hand that has none (a description of one's own)
+    gets the default hand's, which it then refuses.
+    """
+    data = Path(__file__).resolve().parent.parent / "data"
+    own = data / "hands" / str(hand) / "network.npz"
+    return own if hand != DEFAULT_HAND and own.is_file() else data / "network.npz"
 
 
 def load_mapper_network(path: str | Path | None, grasp: GraspConfig) -> Network:
     """Load a checkpoint for a scenario's hand and grasp, or fail clearly.
 
     Args:
-        path: the checkpoint; None for the shipped one.
+        path: the checkpoint; None for the one shipped for the grasp's hand (:func:`default_checkpoint`).
         grasp: the scenario's grasp (object, its position, contact placement, squeeze).
 
     Raises:
@@ -58,7 +66,7 @@ def load_mapper_network(path: str | Path | None, grasp: GraspConfig) -> Network:
     Warns:
         OutOfDistributionWarning: trained with another object or another grasp.
     """
-    path = Path(path) if path is not None else default_checkpoint()
+    path = Path(path) if path is not None else default_checkpoint(grasp.hand)
     network = _checkpoint(path)
     provenance = network.metadata.get("patterns") or {}
     trained = provenance.get("model_digest") or {} if isinstance(provenance, dict) else None

@@ -97,11 +97,12 @@ def _offset_covariance(hand, memory, angles, noise, sigma_length, sigma_offset) 
     parameters = hand.parameters
     H, _, _ = fingertip_measurements(memory, angles, noise, *parameters.geometric, hand.geometry.tip_radius)
     R_WB, p_WB, a_W, o_W = finger_kinematics(angles, parameters.X_PF, parameters.axis, parameters.X_MB)
-    variances = np.empty(4)
-    for i in range(4):
-        p_WS = p_WB[i, 2] + R_WB[i, 2] @ parameters.p_TipS[i]
-        links = [o_W[i, 2] - o_W[i, 1], p_WS - o_W[i, 2]]
-        J = np.column_stack([np.cross(a_W[i, j], p_WS - o_W[i, j]) for j in range(3)])
+    F, last = hand.F, hand.J - 1
+    variances = np.empty(F)
+    for i in range(F):
+        p_WS = p_WB[i, last] + R_WB[i, last] @ parameters.p_TipS[i]
+        links = [o_W[i, j + 1] - o_W[i, j] for j in range(1, last)] + [p_WS - o_W[i, last]]
+        J = np.column_stack([np.cross(a_W[i, j], p_WS - o_W[i, j]) for j in range(hand.J)])
         cov = sigma_length**2 * sum(np.outer(l, l) for l in links) + sigma_offset**2 * J @ J.T
         n = -H[i, 3:6]
         variances[i] = n @ cov @ n
@@ -187,7 +188,7 @@ def steady_state_gains(hand, settings: FilterSettings, angles, period: float, fr
         taken = np.floor(t / frame_period) * frame_period if settings.camera else -1e9
         new = settings.camera and taken > frame[14]
         frame[14] = taken
-        memory = filter_step(memory, t, angles, np.zeros(12), frame, settings.noise, settings.dynamics, *geometric, tip)[:MEMORY_SIZE]
+        memory = filter_step(memory, t, angles, np.zeros(hand.n), frame, settings.noise, settings.dynamics, *geometric, tip)[:MEMORY_SIZE]
         P = memory[MEMORY["covariance"]].reshape(ERROR_SIZE, ERROR_SIZE)
         if new:
             camera_gain = P[:, :6] / np.r_[[settings.noise[1] ** 2] * 3, [settings.noise[2] ** 2] * 3]
@@ -218,8 +219,8 @@ def ObjectStateFilter_(T):
             steady: run with the constant gains of :func:`steady_state_gains` and keep
                 no covariance (for linearisation).
 
-        Input ports: ``joint_angles`` (12) [rad], ``joint_rates`` (12) [rad/s],
-        ``contact_torques`` (12) [N m] (the measured τ_c: the prediction's wrench and the
+        Input ports: ``joint_angles`` (n) [rad], ``joint_rates`` (n) [rad/s],
+        ``contact_torques`` (n) [N m] (the measured τ_c: the prediction's wrench and the
         load's readings, used by the update only); with a camera, ``camera_frame`` (15,
         :class:`~cybhand_drake.systems.sensing.ObjectPoseCamera`'s ``frame``).
 
@@ -248,10 +249,10 @@ def ObjectStateFilter_(T):
                 self._pose_q = np.r_[hand.object_quaternion_q, hand.object_position_q]
                 self._gains = steady_state_gains(hand, settings, np.asarray(x0, float)[hand.hand_q], period, frame_period)
             self._no_frame = np.r_[np.zeros(14), -np.inf]
-            self._angles = self.DeclareVectorInputPort("joint_angles", 12)
-            self._rates = self.DeclareVectorInputPort("joint_rates", 12)
+            self._angles = self.DeclareVectorInputPort("joint_angles", hand.n)
+            self._rates = self.DeclareVectorInputPort("joint_rates", hand.n)
             self._camera = self.DeclareVectorInputPort("camera_frame", 15) if settings.camera else None
-            self._contact = self.DeclareVectorInputPort("contact_torques", 12)
+            self._contact = self.DeclareVectorInputPort("contact_torques", hand.n)
             self._memory = self.DeclareDiscreteState(self._size)
             #: The time stamps in the state (see ObjectPoseCamera): the last frame's and the posterior's.
             self.clock_states = np.array([MEMORY["frame_time"].start, MEMORY["time"].start])
@@ -345,10 +346,13 @@ def ObjectStateFilter_(T):
             x[self._pose_q] = m[0:7]
             kinematics = hand.kinematics(x)
             tau = self._contact.Eval(context)
-            kappa_T = kinematics.kappa.transpose(0, 2, 1)
-            phi = -block_diag_solve(kappa_T, tau).reshape(4, 3)
+            kappa = kinematics.kappa
+            if hand.J == 3:
+                phi = -block_diag_solve(kappa.transpose(0, 2, 1), tau).reshape(hand.F, 3)
+            else:  # the least-squares force of a redundant finger, (κ κᵀ)⁻¹ κ τ_c
+                phi = -np.array([solve(k @ k.T, k @ t) for k, t in zip(kappa, np.reshape(tau, (hand.F, hand.J)))])
             r, n_W = kinematics.contacts.r, kinematics.contacts.n_W
-            return np.concatenate([phi.sum(axis=0), sum(cross(r[i], phi[i]) for i in range(4)), -(phi * n_W).sum(axis=1)])
+            return np.concatenate([phi.sum(axis=0), sum(cross(r[i], phi[i]) for i in range(hand.F)), -(phi * n_W).sum(axis=1)])
 
         def set_initial_state(self, context, x) -> None:
             """The settings' start (the pose of plant state x, at rest), the time now."""

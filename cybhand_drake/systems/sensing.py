@@ -201,7 +201,7 @@ def ObjectPoseCamera_(T):
         """A camera that tracks the object: noisy poses, sampled, delivered late.
 
         Args:
-            nq: plant positions; quaternion_q, position_q: (4,), (3,) the object's pose in q.
+            nx: the plant state's size; quaternion_q, position_q: (4,), (3,) the object's pose in q.
             frame_period: T_c [s] between frames.
             latency_frames: n: a frame is delivered n T_c after it is taken, then held
                 for a frame (a controller updating at the very instant of delivery uses
@@ -223,15 +223,15 @@ def ObjectPoseCamera_(T):
         buffers with the initial pose, taken at t = −(n + 1) T_c … −T_c.
         """
 
-        def _construct(self, nq, quaternion_q, position_q, frame_period, latency_frames, position_noise=0.0,
+        def _construct(self, nx, quaternion_q, position_q, frame_period, latency_frames, position_noise=0.0,
                        rotation_noise=0.0, seed=0, converter=None):  # fmt: skip
             LeafSystem_[T].__init__(self, converter)
-            self._args = (nq, quaternion_q, position_q, frame_period, latency_frames, position_noise, rotation_noise, seed)
+            self._args = (nx, quaternion_q, position_q, frame_period, latency_frames, position_noise, rotation_noise, seed)
             self._pose_q = np.r_[np.asarray(quaternion_q), np.asarray(position_q)]
             self._period = frame_period
             self._frames = n = latency_frames + 1
             self._sigma = (position_noise, rotation_noise)
-            self._state_port = self.DeclareVectorInputPort("plant_state", nq + 18)
+            self._state_port = self.DeclareVectorInputPort("plant_state", nx)
             noisy = position_noise > 0 or rotation_noise > 0
             self._noise = NoiseStream(6, seed, NOISE_STREAMS["camera_noise"]) if noisy else None
             self._estimate_port = self.DeclareVectorInputPort("estimate", 7)
@@ -416,7 +416,7 @@ def add_sensing(
         latency = round(sensing.camera_latency_s / frame)
         p_sigma, r_sigma = (sensing.camera_position_noise, sensing.camera_orientation_noise) if noise else (0.0, 0.0)
         camera = builder.AddNamedSystem("camera", ObjectPoseCamera(
-            nq, hand.object_quaternion_q, hand.object_position_q, frame, latency, p_sigma, r_sigma, config.seed))  # fmt: skip
+            nq + nv, hand.object_quaternion_q, hand.object_position_q, frame, latency, p_sigma, r_sigma, config.seed))  # fmt: skip
         builder.Connect(state, camera.GetInputPort("plant_state"))
         builder.Connect(pose, camera.GetInputPort("estimate"))
         builder.Connect(camera.GetOutputPort("frame"), estimator.GetInputPort("camera_frame"))
@@ -442,12 +442,13 @@ def add_force_noise(builder, config, hand, grasp, contact_torque, noise: bool = 
         return contact_torque
     x0 = np.r_[grasp.q, np.zeros(hand.nv)]
     kappa = hand.kinematics(x0).kappa
-    n = hand.n
-    gain = np.zeros((n, n))
+    n, J = hand.n, hand.J
+    gain = np.zeros((n, 3 * hand.F))
     for i in range(hand.F):
-        gain[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] = -sigma * kappa[i].T
+        gain[J * i : J * i + J, 3 * i : 3 * i + 3] = -sigma * kappa[i].T
     scaled = builder.AddNamedSystem("force_noise_gain", MatrixGain(gain))
-    noise = builder.AddNamedSystem("force_noise", SampledNoise(n, config.control_period, config.seed, NOISE_STREAMS["force_noise"]))
+    noise = builder.AddNamedSystem("force_noise", SampledNoise(3 * hand.F, config.control_period, config.seed,
+                                                               NOISE_STREAMS["force_noise"]))  # fmt: skip
     builder.Connect(noise.get_output_port(), scaled.get_input_port())
     adder = builder.AddNamedSystem("force_noise_adder", Adder(2, n))
     builder.Connect(contact_torque, adder.get_input_port(0))
