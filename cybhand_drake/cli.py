@@ -327,7 +327,8 @@ def _reproduce(args) -> int:
     from cybhand_drake.reproduce import quick_requested, reproduce
 
     quick = args.quick or quick_requested()
-    summary = reproduce(args.out, seed=args.seed, quick=quick, workers=args.workers, progress=not args.quiet)
+    hand = {"hand": args.hand} if args.hand else {}
+    summary = reproduce(args.out, seed=args.seed, quick=quick, workers=args.workers, progress=not args.quiet, **hand)
     brief = {
         "report": str(Path(args.out) / "report.md"),
         "held_out_relative_error": {n: e["held_out"]["relative_error"] for n, e in summary["training"].items()},
@@ -502,6 +503,7 @@ def _parser() -> argparse.ArgumentParser:
     rep = _command(commands, "reproduce", "the paper's experiment end to end: patterns, training, runs, linearisation, report")
     rep.add_argument("--out", default="results", help="output folder (default results)")
     rep.add_argument("--seed", type=int, default=0, help="seed of every random draw (default 0)")
+    rep.add_argument("--hand", help=HAND_HELP)
     rep.add_argument("--quick", action="store_true", help="a smoke run of every step, not the experiment (also: CYBHAND_QUICK=1 in the environment)")
     rep.add_argument("--workers", type=int, default=2, help="processes making patterns (default 2)")
     rep.add_argument("--quiet", action="store_true", help="no progress on stderr")

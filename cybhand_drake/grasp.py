@@ -53,7 +53,8 @@ def plan_grasp(hand: HandModel, context: Context, config: GraspConfig, rpy: tupl
         rpy: object roll, pitch, yaw at rest [rad].
 
     Raises:
-        GraspError: a finger cannot reach its contact within its joint limits.
+        GraspError: a finger cannot reach its contact within its joint limits, or two
+            fingertips would overlap.
     """
     plant = hand.plant
     geometry = hand.geometry
@@ -76,8 +77,26 @@ def plan_grasp(hand: HandModel, context: Context, config: GraspConfig, rpy: tupl
         p_OC, n_O = geometry.surface_point_towards(X_WO.rotation().inverse().multiply(d_W))
         p_OS.append(p_OC + (geometry.tip_radius - penetration) * n_O)
     p_OS = np.array(p_OS)
+    _check_fingertips_apart(hand, p_OS)
     q_hand = solve_fingers(hand, context, X_WO, p_OS, guess.ravel(), config.singular_sigma)
     return Grasp(X_WO=X_WO, p_OS=p_OS, q_hand=q_hand, q=full_positions(hand, q_hand, X_WO))
+
+
+def _check_fingertips_apart(hand: HandModel, p_OS: np.ndarray) -> None:
+    """Refuse a grasp whose fingertip spheres overlap: the controller models fingertip–object contacts only.
+
+    The spheres keep their places in O along any trajectory, so the grasp decides it.
+
+    Raises:
+        GraspError: naming the first pair of fingers whose spheres overlap, and by how much.
+    """
+    gap = 2 * hand.geometry.tip_radius
+    for i in range(hand.F):
+        for j in range(i + 1, hand.F):
+            distance = float(np.linalg.norm(p_OS[i] - p_OS[j]))
+            if distance < gap:
+                raise GraspError(f"the fingertips of {hand.fingers[i]} and {hand.fingers[j]} overlap by {(gap - distance) * 1e3:.2f} mm "
+                                 f"on this object; a larger object or another contact placement keeps them apart")  # fmt: skip
 
 
 def full_positions(hand: HandModel, q_hand, X_WO: RigidTransform) -> np.ndarray:

@@ -168,13 +168,16 @@ def load_hand(name_or_path: str | Path = DEFAULT_HAND) -> HandDescription:
         path = path / DESCRIPTION
     elif not (path.suffix in (".yaml", ".yml") or "/" in text):
         path = hand_path(text)
-    return _load(path.resolve())
+    path = path.resolve()
+    if not path.is_file():
+        raise ModelError(f"hand description not found: {path}")
+    stat = path.stat()
+    return _load(path, stat.st_mtime_ns, stat.st_size)
 
 
 @functools.lru_cache(maxsize=16)
-def _load(path: Path) -> HandDescription:
-    if not path.is_file():
-        raise ModelError(f"hand description not found: {path}")
+def _load(path: Path, mtime_ns: int, size: int) -> HandDescription:
+    """The description in ``path``, read once per version of the file (its time stamp and size are the key)."""
     try:
         data = yaml.safe_load(path.read_text())
     except (yaml.YAMLError, UnicodeDecodeError) as err:

@@ -29,12 +29,14 @@ from pathlib import Path
 import numpy as np
 
 from cybhand_drake.atomic import replacing, write_text
-from cybhand_drake.config import PatternConfig, ScenarioConfig, SimulationConfig, TrainingConfig
+from cybhand_drake.config import GraspConfig, PatternConfig, ScenarioConfig, SimulationConfig, TrainingConfig
 from cybhand_drake.diagram import build_closed_loop
+from cybhand_drake.estimation import FILTER_FINGERS
+from cybhand_drake.hands import DEFAULT_HAND, load_hand
 from cybhand_drake.scenarios import resolve_scenario
 from cybhand_drake.simulation import environment, simulate, write_results
 
-__all__ = ["reproduce", "experiment", "quick_requested", "report_tables", "write_report", "QUICK", "QUICK_ENVIRONMENT"]
+__all__ = ["reproduce", "experiment", "realistic_scenario", "quick_requested", "report_tables", "write_report", "QUICK", "QUICK_ENVIRONMENT"]
 
 #: --quick: a smoke run of every step, minutes shorter (not the experiment).
 QUICK = {
@@ -65,13 +67,14 @@ def quick_requested() -> bool:
 
 
 def experiment(
-    seed: int = 0, quick: bool = False
+    seed: int = 0, quick: bool = False, hand: str = DEFAULT_HAND
 ) -> tuple[PatternConfig, dict[str, TrainingConfig], ScenarioConfig]:
     """The experiment's configurations, shortened as in :data:`QUICK` when ``quick``.
 
     Args:
         seed: the seed of every random draw.
         quick: a smoke run's configurations.
+        hand: the hand (a shipped hand's name or a description's path).
 
     Returns:
         The patterns' configuration.
@@ -82,14 +85,34 @@ def experiment(
     networks = {"default": TrainingConfig(), "paper": TrainingConfig.paper()}
     if quick:
         networks = {name: dataclasses.replace(c, max_epochs=QUICK["epochs"][name]) for name, c in networks.items()}
-    scenario = ScenarioConfig(seed=seed)
+    scenario = ScenarioConfig(seed=seed, grasp=GraspConfig(hand=hand))
     if quick:
         scenario = dataclasses.replace(scenario, simulation=SimulationConfig(duration=QUICK["duration"], settle_s=0.2))
     return patterns, networks, scenario
 
 
-def reproduce(out_dir, *, seed: int = 0, quick: bool = False, workers: int = 2, progress: bool = True) -> dict:
+def realistic_scenario(scenario: ScenarioConfig) -> ScenarioConfig:
+    """The shipped ``realistic`` scenario on the experiment's hand, seed and simulation settings.
+
+    A hand the object-state filter does not take (:data:`~cybhand_drake.estimation.FILTER_FINGERS`)
+    has the camera as its pose source instead, and no load identification.
+    """
+    realistic = resolve_scenario("realistic")
+    realistic = dataclasses.replace(realistic, seed=scenario.seed, simulation=scenario.simulation,
+                                    grasp=dataclasses.replace(realistic.grasp, hand=scenario.grasp.hand))  # fmt: skip
+    if len(load_hand(scenario.grasp.hand).fingers) != FILTER_FINGERS:
+        realistic = dataclasses.replace(realistic, sensing=dataclasses.replace(
+            realistic.sensing, object_pose_source="camera", identify_object=False))  # fmt: skip
+    return realistic
+
+
+def reproduce(out_dir, *, seed: int = 0, quick: bool = False, workers: int = 2, progress: bool = True,
+              hand: str = DEFAULT_HAND) -> dict:  # fmt: skip
     """Run the whole experiment into ``out_dir`` (see the module docstring); returns the summary.
+
+    On another ``hand`` than the default one, everything is made for it (patterns,
+    networks, runs); the realistic runs take the camera as their pose source when the
+    object-state filter does not take the hand (:data:`~cybhand_drake.estimation.FILTER_FINGERS`).
 
     Raises:
         CybhandError: bad configuration or an unreachable grasp; a run that drops the
@@ -107,7 +130,7 @@ def reproduce(out_dir, *, seed: int = 0, quick: bool = False, workers: int = 2, 
     out = Path(out_dir)
     for sub in ("patterns", "networks", "runs", "linearization", "figures"):
         (out / sub).mkdir(parents=True, exist_ok=True)
-    pattern_config, training_configs, scenario = experiment(seed, quick)
+    pattern_config, training_configs, scenario = experiment(seed, quick, hand)
     write_text(
         out / "config.json",
         json.dumps(
@@ -164,7 +187,7 @@ def reproduce(out_dir, *, seed: int = 0, quick: bool = False, workers: int = 2, 
         "neural_paper": dataclasses.replace(scenario, controller="neural", checkpoint=str(out / "networks/paper/network.npz")),
     }
     # The same mappers, and the damped least squares, on a hand that is not its model.
-    realistic = dataclasses.replace(resolve_scenario("realistic"), seed=seed, simulation=scenario.simulation)
+    realistic = realistic_scenario(scenario)
     runs |= {f"realistic_{name}": dataclasses.replace(realistic, controller=c.controller, checkpoint=c.checkpoint)
              for name, c in [*runs.items(), ("dls", dataclasses.replace(scenario, controller="dls"))]}  # fmt: skip
     logs = {}

@@ -19,7 +19,7 @@ from pydrake.multibody.tree import JacobianWrtVariable, MultibodyForces
 
 from cybhand_drake.config import ScenarioConfig, SimulationConfig
 from cybhand_drake.diagram import build_closed_loop, make_hand
-from cybhand_drake.errors import ConfigError, ModelError
+from cybhand_drake.errors import ConfigError, GraspError, ModelError
 from cybhand_drake.hands import hand_path, load_hand, shipped_hands
 from cybhand_drake.grasp_math import grasp_map
 from cybhand_drake.kernels import contact_bias, contact_forces, eq11, finger_kinematics, grasp_contacts, hand_inverse_dynamics, mapper_motion
@@ -61,7 +61,7 @@ def test_the_shipped_hands_are_listed_and_load_by_name_folder_or_file():
         load_hand("nope")
 
 
-@pytest.mark.parametrize("hand, fingers", [("cybhand", 4), ("three_finger", 3)])
+@pytest.mark.parametrize("hand, fingers", [("cybhand", 4), ("three_finger", 3), ("allegro", 4)])
 def test_a_copy_of_a_shipped_folder_loaded_by_path_holds_the_45_mm_sphere(tmp_path, hand, fingers):
     """The description's paths are relative: the copy loads its own files and holds the sphere as the shipped hand does."""
     path = copied(tmp_path, hand)
@@ -71,7 +71,7 @@ def test_a_copy_of_a_shipped_folder_loaded_by_path_holds_the_45_mm_sphere(tmp_pa
     copy, shipped = (simulate(build_closed_loop(scenario(h, object="sphere:0.045"))) for h in (str(path), hand))
     assert copy.status == "ok", copy.message
     assert copy.metrics["min_active_contacts"] == fingers
-    # A start-up of 0.2 s leaves the first transient in: 1.3 µm (cybhand), 1.2 µm (three_finger) measured.
+    # A start-up of 0.2 s leaves the first transient in: 1.3 µm (cybhand), 1.2 µm (three_finger), 1.5 µm (allegro) measured.
     assert copy.metrics["rms_position_error_m"] < 3e-6
     assert copy.metrics["rms_position_error_m"] == pytest.approx(shipped.metrics["rms_position_error_m"], rel=1e-12)
 
@@ -87,8 +87,9 @@ BAD = [
     ("a tip link that does not exist", lambda d: d["fingers"][0].update(tip="finger_1::nowhere"),
      "tip link of finger 'finger_1' 'finger_1::nowhere' is not a link of the model"),
     ("one finger", lambda d: d.update(fingers=d["fingers"][:1]), "a hand needs at least 2 fingers, got 1"),
-    ("a chain that does not reach its tip", lambda d: d["fingers"][1].update(tip="finger_1::distal"),
-     "finger names and tip links must be distinct"),
+    ("a chain that does not reach its tip", lambda d: d["palm"].update(link="finger_4::proximal"),
+     "finger 'finger_1': its tip link 'finger_1::distal' does not hang from the palm link 'finger_4::proximal'"),
+    ("two fingers on one tip", lambda d: d["fingers"][1].update(tip="finger_1::distal"), "finger names and tip links must be distinct"),
     ("a palm the model lacks", lambda d: d["palm"].update(link="hand_base"), "palm link 'hand_base' is not a link of the model"),
     ("a tip link with too few joints", lambda d: d["fingers"][0].update(tip="finger_1::proximal"),
      "finger 'finger_1' has 2 revolute joints; a finger needs at least 3"),
@@ -104,6 +105,49 @@ def test_bad_descriptions_are_refused_in_one_line(tmp_path, what, change, says):
         build_closed_loop(scenario(str(path)), build=False)
     message = str(caught.value)
     assert says in message and "\n" not in message, message
+
+
+OBJ = "v 0 0 0\nv 0.01 0 0\nv 0 0.01 0\nv 0 0 0.01\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n"
+
+
+def test_a_model_naming_its_meshes_by_package_loads_through_the_descriptions_package_map(tmp_path):
+    """The maker's file unchanged: its package://NAME/... meshes resolve to the folder the description maps NAME to."""
+    path = copied(tmp_path, "three_finger")
+    (path.parent / "meshes").mkdir()
+    (path.parent / "meshes" / "palm.obj").write_text(OBJ)
+    model = path.parent / "three_finger.sdf"
+    text = model.read_text()
+    head, tail = text.split('<link name="palm">', 1)
+    visual = '<visual name="palm_mesh"><geometry><mesh><uri>package://maker_meshes/palm.obj</uri></mesh></geometry></visual>'
+    model.write_text(head + '<link name="palm">' + visual + tail)
+    with pytest.raises(ModelError, match="cannot load the hand 'three_finger'") as caught:
+        build_closed_loop(scenario(str(path)), build=False)  # the package is not mapped yet
+    assert "\n" not in str(caught.value)
+    rewrite(path, lambda d: d["packages"].update(maker_meshes="meshes"))
+    loop = build_closed_loop(scenario(str(path)), build=False)
+    assert loop.hand.F == 3
+
+
+def test_a_grasp_whose_fingertips_overlap_is_refused_in_one_line():
+    """On a 30 mm sphere the Allegro index and thumb tips (12 mm spheres) would press on each other, which the controller does not model."""
+    config = ScenarioConfig.from_dict({"grasp": {"hand": "allegro", "object": "sphere:0.030"}})
+    with pytest.raises(GraspError, match=r"^the fingertips of index and thumb overlap by 0\.60 mm on this object"):
+        make_hand(config)
+    make_hand(ScenarioConfig.from_dict({"grasp": {"hand": "allegro", "object": "sphere:0.045"}}))  # 5.9 mm apart
+
+
+def test_fingers_of_different_joint_counts_are_refused_in_one_line(tmp_path):
+    """The Allegro thumb ending at its third joint (its tip sphere moved to link_14): a hand of 4 + 4 + 4 + 3 joints."""
+    path = copied(tmp_path, "allegro")
+    model = path.parent / "allegro.sdf"
+    text = model.read_text()
+    sphere = re.findall(r'<collision name="tip_collision">.*?</collision>', text, flags=re.DOTALL)[-1]
+    text = text.replace(sphere, "")
+    text = text.replace('<link name="link_14">', '<link name="link_14">' + sphere, 1)
+    model.write_text(text)
+    rewrite(path, lambda d: d["fingers"][3].update(tip="link_14"))
+    with pytest.raises(ModelError, match=r"the fingers of hand 'allegro' have \{.*'thumb': 3\} joints; the controller takes fingers of one joint count so far"):
+        build_closed_loop(scenario(str(path)), build=False)
 
 
 def test_a_prismatic_finger_joint_is_refused_in_one_line(tmp_path):

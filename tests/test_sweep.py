@@ -236,24 +236,27 @@ def test_the_workspace_study_is_amplitude_by_period_on_the_ideal_scenario():
     assert first["simulation"]["duration"] == 5.0 and first["controller"] == "analytic"
 
 
-def test_the_object_size_study_is_the_spheres_diameter_by_mapper_on_the_ideal_scenario():
+def test_the_object_size_study_is_the_spheres_diameter_by_mapper_on_every_shipped_hand():
     from cybhand_drake.config import CONTROLLERS, ScenarioConfig
+    from cybhand_drake.hands import load_hand, shipped_hands
     from cybhand_drake.simulation import METRICS
 
     study = load_study("object_size")
-    (key,) = study.grid_keys
-    objects = study.spec["grid"][key]
+    assert study.grid_keys == ["grasp.hand", "grasp.object"]
+    hands, objects = study.spec["grid"]["grasp.hand"], study.spec["grid"]["grasp.object"]
+    assert sorted(hands) == sorted(shipped_hands())
     diameters = [float(value.split(":")[1]) for value in objects]
-    assert key == "grasp.object" and all(value.startswith("sphere:") for value in objects)
-    assert diameters == sorted(diameters) and diameters[0] < 0.017 and diameters[-1] > 0.108  # beyond what the hand holds
-    assert study.spec["controllers"] == list(CONTROLLERS) and len(study.runs) == 3 * len(objects)
+    assert all(value.startswith("sphere:") for value in objects)
+    assert diameters == sorted(diameters) and diameters[0] < 0.014 and diameters[-1] > 0.108  # beyond what the hands hold
+    assert study.spec["controllers"] == list(CONTROLLERS) and len(study.runs) == 3 * len(hands) * len(objects)
     assert study.metrics == ["rms_position_error_m", "min_finger_sigma_m_per_rad"] and set(study.metrics) <= set(METRICS)
-    for point in range(len(objects)):
+    for point in range(len(hands) * len(objects)):
         runs = [r for r in study.runs if r.point == point]
         assert [r.values["controller"] for r in runs] == list(CONTROLLERS) and len({r.values["seed"] for r in runs}) == 1
         config = ScenarioConfig.from_dict(runs[0].scenario)
-        assert config.grasp.object == objects[point] and config.grasp.singular_sigma == 1e-4
-        assert config.grasp.object_position == ScenarioConfig().grasp.object_position and config.simulation.duration == 5.0
+        assert config.grasp.object in objects and config.grasp.hand in hands and config.grasp.singular_sigma == 1e-4
+        assert config.grasp.object_position is None and config.simulation.duration == 5.0  # each hand's own grasp
+        assert load_hand(config.grasp.hand).object_position
 
 
 def test_one_grid_key_s_tables_put_the_mappers_side_by_side_and_the_values_in_numeric_order():

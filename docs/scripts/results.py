@@ -49,18 +49,23 @@ def _summary(name: str) -> tuple[pd.DataFrame, str]:
     return pd.read_csv(folder / "summary.csv"), spec_metrics(spec)[0]
 
 
-def _study(name: str, x: str, y: str, controller: str | None, scale: float, metric: str | None = None) -> str:
+def _study(name: str, x: str, y: str, controller: str | None, scale: float, metric: str | None = None,
+           where: dict | None = None) -> str:  # fmt: skip
     """:func:`~cybhand_drake.studies.report.grid_table` of a study's summary (``metric`` default: the figures')."""
     from cybhand_drake.studies.report import grid_table
 
     summary, shown = _summary(name)
-    return grid_table(summary, x, y, metric or shown, controller, scale)
+    return grid_table(summary, x, y, metric or shown, controller, scale, where)
 
 
-def _kept_range(name: str, key: str) -> str:
+def _kept_range(name: str, key: str, by: tuple[str, ...] = ("controller",)) -> str:
     from cybhand_drake.studies.report import kept_range_table
 
-    return kept_range_table(_summary(name)[0], key)
+    return kept_range_table(_summary(name)[0], key, by)
+
+
+#: The hands of the object-size study, a table each.
+SIZE_STUDY_HANDS = ("cybhand", "three_finger", "allegro")
 
 
 def _study_controllers(name: str) -> str:
@@ -93,9 +98,12 @@ TABLES = {
     "study.workspace": lambda: _study("workspace", "trajectory.amplitude[1]", "trajectory.period", "analytic", 1e6),
     "study.gains": lambda: _study("gains", "gains.kd", "gains.kp", "analytic", 1e3),
     "study.robustness": lambda: _study_controllers("robustness"),
-    "study.object_size": lambda: _study("object_size", "controller", "grasp.object", None, 1e6),
-    "study.object_size.sigma": lambda: _study("object_size", "controller", "grasp.object", None, 1e3, "min_finger_sigma_m_per_rad"),
-    "study.object_size.kept": lambda: _kept_range("object_size", "grasp.object"),
+    **{f"study.object_size.{hand}": (lambda hand=hand: _study("object_size", "controller", "grasp.object", None, 1e6, where={"grasp.hand": hand}))
+       for hand in SIZE_STUDY_HANDS},
+    **{f"study.object_size.sigma.{hand}": (lambda hand=hand: _study("object_size", "controller", "grasp.object", None, 1e3,
+                                                                    "min_finger_sigma_m_per_rad", {"grasp.hand": hand}))
+       for hand in SIZE_STUDY_HANDS},
+    "study.object_size.kept": lambda: _kept_range("object_size", "grasp.object", ("grasp.hand", "controller")),
 }
 
 

@@ -1,12 +1,17 @@
 name: object_size
-runs: 36
-plan: dbc2e0e098472136
+runs: 126
+plan: 154cfc7726cb1daa
 spec:
   scenario: ideal
   set:
     grasp.singular_sigma: 0.0001
   grid:
+    grasp.hand:
+    - cybhand
+    - three_finger
+    - allegro
     grasp.object:
+    - sphere:0.010
     - sphere:0.014
     - sphere:0.016
     - sphere:0.017
@@ -14,6 +19,7 @@ spec:
     - sphere:0.030
     - sphere:0.045
     - sphere:0.060
+    - sphere:0.070
     - sphere:0.080
     - sphere:0.100
     - sphere:0.107
