@@ -208,6 +208,12 @@ class GraspConfig:
         _finite("grasp.squeeze_force", self.squeeze_force, positive=True)
         _finite("grasp.singular_sigma", self.singular_sigma, positive=True)
 
+    def rest_position(self) -> tuple[float, float, float]:
+        """p_WO at rest in the world frame [m]: ``object_position``, or the hand description's when it is None."""
+        from cybhand_drake.hands import load_hand
+
+        return self.object_position if self.object_position is not None else load_hand(self.hand).object_position
+
 
 @dataclass(frozen=True)
 class GainsConfig:

@@ -59,12 +59,11 @@ def plan_grasp(hand: HandModel, context: Context, config: GraspConfig, rpy: tupl
     plant = hand.plant
     geometry = hand.geometry
     described = hand.description
-    position = described.object_position if config.object_position is None else config.object_position
     el = described.contact_elevation if config.contact_elevation is None else config.contact_elevation
     guess = np.array(described.joint_guess if config.joint_guess is None else [config.joint_guess] * hand.F)
     if guess.shape != (hand.F, hand.J):
         raise GraspError(f"grasp.joint_guess has {guess.shape[1]} angles; the fingers of hand {described.name!r} have {hand.J} joints")
-    X_WO = RigidTransform(RollPitchYaw(rpy), np.asarray(position, float))
+    X_WO = RigidTransform(RollPitchYaw(rpy), np.asarray(config.rest_position(), float))
     penetration = config.squeeze_force / geometry.stiffness
     p_OS = []
     for i, cols in enumerate(hand.finger_v):
