@@ -290,7 +290,8 @@ class SimulationConfig:
         log_period: sampling period of the logs [s].
         drop_distance: object position error beyond which the object counts as
             dropped and the run stops [m].
-        min_contacts: fewer active fingertip contacts than this also count as a drop.
+        min_contacts: fewer active fingertip contacts than this also count as a drop (on a
+            hand of fewer fingers, fewer than all of them).
     """
 
     duration: float = 5.0
@@ -304,7 +305,7 @@ class SimulationConfig:
         _finite("simulation.settle_s", self.settle_s, nonnegative=True)
         _finite("simulation.log_period", self.log_period, positive=True)
         _finite("simulation.drop_distance", self.drop_distance, positive=True)
-        _count("simulation.min_contacts", self.min_contacts, 1, 4)
+        _count("simulation.min_contacts", self.min_contacts, 1, 64)
 
 
 @dataclass(frozen=True)

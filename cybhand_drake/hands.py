@@ -238,10 +238,9 @@ def _load(path: Path, mtime_ns: int, size: int) -> HandDescription:
     else:
         guess = (_numbers(path, "grasp.joint_guess", guess),) * len(fingers)
     azimuth = grasp.get("contact_azimuth")
-    first = (path.read_text().splitlines() or [""])[0]
     return HandDescription(
         name=name,
-        summary=first.lstrip("# ").strip() if first.startswith("#") else name,
+        summary=_summary(path),
         path=path,
         model=model,
         packages=packages,

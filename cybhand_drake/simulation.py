@@ -182,7 +182,7 @@ def simulate(
             error = np.linalg.norm(loop.source.GetOutputPort("object_pose_desired").Eval(source_context)[:3] - p_WO)
             pressing = loop.sensor.GetOutputPort("contact_force_components").Eval(sensor_context)[: loop.hand.F]
             active = int(np.sum(pressing > CONTACT_THRESHOLD))
-            if error > config.drop_distance or active < config.min_contacts:
+            if error > config.drop_distance or active < min(config.min_contacts, loop.hand.F):
                 status = "object_dropped"
                 message = (
                     f"at t = {t:.3f} s the object was {error * 1e3:.2f} mm from its reference "
