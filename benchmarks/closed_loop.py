@@ -97,7 +97,7 @@ def python_floor(config: ScenarioConfig, torque: np.ndarray):
     nx = plant.num_multibody_states()
     source = builder.AddSystem(trajectory_source(loop.reference))
     mapper = builder.AddSystem(_ConstantMapper(nx, loop.hand.n))
-    control = add_controller(builder, _ConstantController(nx, loop.hand.F, torque), config.plant.time_step)
+    control = add_controller(builder, _ConstantController(nx, loop.hand, torque), config.plant.time_step)
     controller = control.controller
     contacts = builder.AddSystem(ContactLog(loop.hand, config.simulation.log_period))
     B = plant.MakeActuationMatrix()[loop.hand.hand_v, :]
@@ -134,11 +134,11 @@ class _ConstantMapper(LeafSystem):
 
 
 class _ConstantController(LeafSystem):
-    def __init__(self, nx, fingers, torque):
+    def __init__(self, nx, hand, torque):
         super().__init__()
-        layout = term_layout(fingers)
-        sizes = (("plant_state", nx), ("object_reference", 18), ("joint_motion", joint_motion_size(3 * fingers)),
-                 ("integral", integral_size(fingers)))  # fmt: skip
+        layout = term_layout(hand.F, hand.J)
+        sizes = (("plant_state", nx), ("object_reference", 18), ("joint_motion", joint_motion_size(hand.n)),
+                 ("integral", integral_size(hand.F)))  # fmt: skip
         self._inputs = [self.DeclareVectorInputPort(name, size) for name, size in sizes]
         self._terms = np.zeros(layout.size)
         self._terms[layout.torque] = torque

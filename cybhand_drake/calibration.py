@@ -205,7 +205,9 @@ def collect(
         simulation=dataclasses.replace(config.simulation, duration=float(duration), settle_s=0.0, log_period=config.control_period),
     )  # fmt: skip
     patterns = patterns or PatternConfig()
-    reference = exploration(*make_hand(config), duration, seed, config.grasp.singular_sigma, patterns)
+    hand, grasp = make_hand(config)
+    _check_layout(hand)
+    reference = exploration(hand, grasp, duration, seed, config.grasp.singular_sigma, patterns)
     loop = build_closed_loop(config, reference=reference, build=False)
     builder, hand = loop.builder, loop.hand
     if not builder.HasSubsystemNamed("encoders"):
@@ -431,6 +433,7 @@ def calibrate(folder, seconds: float | None = None) -> Calibration:
     if seconds is not None:
         table = table[table["t [s]"] <= seconds]
     hand = make_hand(dataclasses.replace(config, calibration=None))[0]
+    _check_layout(hand)
     parameters, geometry = hand.parameters, hand.geometry
     _, theta, R_WO, p_WO = camera_frames(table, hand.joint_names)
     if len(theta) < 50:
@@ -468,6 +471,21 @@ def calibrate(folder, seconds: float | None = None) -> Calibration:
     )  # fmt: skip
 
 
+#: The hand layout the calibration identifies (fingers, joints per finger): the default hand's.
+LAYOUT = (4, 3)
+
+
+def _check_layout(hand: HandModel) -> None:
+    """Refuse a hand of another layout than :data:`LAYOUT` (its parameters are two links and three joints per finger, four fingers).
+
+    Raises:
+        ConfigError: naming the hand and its layout.
+    """
+    if (hand.F, hand.J) != LAYOUT:
+        raise ConfigError(f"the calibration takes hands of {LAYOUT[0]} fingers of {LAYOUT[1]} joints so far; "
+                          f"hand {hand.description.name!r} has {hand.F} of {hand.J}")  # fmt: skip
+
+
 def comparison_table(calibration: Calibration, folder) -> str | None:
     """A Markdown table of identified against true values, when the collect folder has its truth file; else None."""
     path = Path(folder) / TRUTH_META
@@ -475,9 +493,10 @@ def comparison_table(calibration: Calibration, folder) -> str | None:
         return None
     truth = json.loads(path.read_text(encoding="utf-8"))
     lines = ["| parameter | true | identified | ± sd | error |", "|---|---|---|---|---|"]
+    true_errors = truth["link_length_error"] or [0.0] * len(calibration.link_length_error)  # none drawn: the SDF's
     for k in range(8):
         finger, link = k // 2 + 1, ("proximal", "distal")[k % 2]
-        true, got, sd = truth["link_length_error"][k], calibration.link_length_error[k], calibration.link_length_sd[k]
+        true, got, sd = true_errors[k], calibration.link_length_error[k], calibration.link_length_sd[k]
         lines.append(f"| finger {finger} {link} length error [%] | {100 * true:+.2f} | {100 * got:+.2f} | {100 * sd:.2f} | {100 * (got - true):+.2f} |")
     names = [f"finger {k // 3 + 1} {('abduction', 'proximal', 'distal')[k % 3]} offset [mrad]" for k in range(12)]
     for k, name in enumerate(names):

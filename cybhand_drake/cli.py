@@ -34,7 +34,8 @@ EXIT_SIGNAL_BASE = 128
 DESCRIPTION = """\
 The CYBHAND neural multi-finger hand controller, simulated in Drake.
 
-A four-fingered hand grasps an object and moves it along a reference
+A multi-fingered hand (the paper's four-fingered one by default, or another
+described by a hand.yaml) grasps an object and moves it along a reference
 trajectory under a Cartesian computed-torque law, with the hand's inverse
 Jacobian computed analytically, by damped least squares or by a trained
 network. Run the closed loop, analyse its stability, sweep its parameters,

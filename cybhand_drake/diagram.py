@@ -42,7 +42,7 @@ from cybhand_drake.estimation import LOGGED
 from cybhand_drake.grasp import Grasp, place_fingers, plan_grasp
 from cybhand_drake.hand import ContactGeometry, HandModel
 from cybhand_drake.hands import load_hand
-from cybhand_drake.models import draw_link_length_errors, link_lengths, make_model_plant, make_plant
+from cybhand_drake.models import draw_link_length_errors, make_model_plant, make_plant
 from cybhand_drake.systems.actuation import add_actuation, add_joint_friction
 from cybhand_drake.systems.sensing import add_force_noise, add_sensing, draw_joint_offsets, select_rows
 from cybhand_drake.systems.contact_sensor import ContactLog, FingertipForceSensor
@@ -364,7 +364,7 @@ def build_closed_loop(
         integral=control.integral,
         initial_q=initial_q,
         initial_states=initial_states,
-        perturbation={"link_length_error": draw_link_length_errors(config.uncertainty, config.seed, link_lengths(described)).tolist(),
+        perturbation={"link_length_error": draw_link_length_errors(config.uncertainty, config.seed, described).tolist(),
                       "joint_offset_rad": offsets.tolist()},  # fmt: skip
         events=mass_change_events(plant, plant.get_body(hand.object_body.index()), config.faults),
     )

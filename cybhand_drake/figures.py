@@ -2,7 +2,7 @@
 
 The first four are the analogue of Fig. 4 a–d of the CYBHAND paper:
 
-* :func:`joint_displacement_figure`: Fig. 4-a, ΔΘ_h, the 12 joint angles relative to the initial grasp;
+* :func:`joint_displacement_figure`: Fig. 4-a, ΔΘ_h, the hand's joint angles relative to the initial grasp;
 * :func:`object_error_figure`: Fig. 4-b, the object's Cartesian error and its rate;
 * :func:`joint_torque_figure`: Fig. 4-c, the joint torques τ commanded (and applied, where the actuation changes them);
 * :func:`object_velocity_figure`: Fig. 4-d, desired and actual object velocities.

@@ -109,8 +109,8 @@ class HandDescription:
         return tuple(f.name for f in self.fingers)
 
     def relocated(self, folder: Path) -> "HandDescription":
-        """The same description with every path moved from its folder to ``folder`` (a changed copy of it)."""
-        move = lambda p: Path(folder) / p.relative_to(self.folder)  # noqa: E731
+        """The same description with every path in its folder moved to ``folder`` (a changed copy of it); package folders outside it stay."""
+        move = lambda p: Path(folder) / p.relative_to(self.folder) if p.is_relative_to(self.folder) else p  # noqa: E731
         return replace(self, path=move(self.path), model=move(self.model),
                        packages=tuple((name, move(p)) for name, p in self.packages))  # fmt: skip
 
@@ -164,7 +164,9 @@ def load_hand(name_or_path: str | Path = DEFAULT_HAND) -> HandDescription:
     """
     text = str(name_or_path)
     path = Path(text)
-    if path.is_dir():
+    if "/" not in text and path.suffix not in (".yaml", ".yml") and (hands_dir() / text / DESCRIPTION).is_file():
+        path = hand_path(text)  # a shipped name, whatever folder of that name the working directory has
+    elif path.is_dir():
         path = path / DESCRIPTION
     elif not (path.suffix in (".yaml", ".yml") or "/" in text):
         path = hand_path(text)
@@ -235,6 +237,8 @@ def _load(path: Path, mtime_ns: int, size: int) -> HandDescription:
         if len(guess) != len(fingers):
             fail(f"grasp.joint_guess needs one list per finger ({len(fingers)}), got {len(guess)}")
         guess = tuple(_numbers(path, "grasp.joint_guess", g) for g in guess)
+        if len({len(g) for g in guess}) != 1:
+            fail("grasp.joint_guess needs lists of one length (the fingers' joints)")
     else:
         guess = (_numbers(path, "grasp.joint_guess", guess),) * len(fingers)
     azimuth = grasp.get("contact_azimuth")
@@ -249,7 +253,7 @@ def _load(path: Path, mtime_ns: int, size: int) -> HandDescription:
         palm_rpy=rpy,
         fingers=fingers,
         object_position=_numbers(path, "grasp.object_position", grasp.get("object_position", [0.0, 0.0, 0.1]), 3),
-        contact_elevation=_numbers(path, "grasp.contact_elevation", [grasp.get("contact_elevation", 0.0)], 1)[0],
+        contact_elevation=_elevation(path, grasp.get("contact_elevation", 0.0)),
         joint_guess=guess,
         contact_azimuth=None if azimuth is None else _numbers(path, "grasp.contact_azimuth", azimuth, len(fingers)),
     )
@@ -261,6 +265,13 @@ def _numbers(path: Path, what: str, value, size: int | None = None) -> tuple[flo
         count = f"{size} " if size is not None else ""
         raise ModelError(f"{path}: {what} must be a list of {count}finite numbers, got {shown(value)}")
     return tuple(float(v) for v in value)
+
+
+def _elevation(path: Path, value) -> float:
+    (elevation,) = _numbers(path, "grasp.contact_elevation", [value], 1)
+    if abs(elevation) >= math.pi / 2:
+        raise ModelError(f"{path}: grasp.contact_elevation must lie strictly between -pi/2 and pi/2, got {elevation}")
+    return elevation
 
 
 def _summary(path: Path) -> str:

@@ -32,7 +32,8 @@ AutoDiffXd systems use, evaluated in float. The parameters are copied when read:
 later change to a HandModel's attributes reaches the Drake path only.
 
 Frames as in :mod:`cybhand_drake.hand`: W world, O object, B_ij the j-th link of
-finger i (knuckle, proximal, distal), F_ij / M_ij the joint frames on parent and child.
+finger i, palm to tip (for the default hand: knuckle, proximal, distal), F_ij / M_ij the
+joint frames on parent and child.
 """
 
 from __future__ import annotations
@@ -464,7 +465,7 @@ def joint_motion(
     :func:`cybhand_drake.grasp_math.dls_damping` of κ_i's smallest singular value. A
     finger of more than three joints also moves in the null space of κ_i towards its
     rest posture, b_i += (I − κ_i⁺ κ_i)(k_p (θ_rest − θ_i) − k_d θ̇_i): the fingertips
-    do not feel it.
+    do not feel it (exactly so where no damping acts).
 
     Args:
         v: plant velocities (Θ̇_h and ω_WO read from them) [rad/s].
@@ -612,7 +613,7 @@ def hand_inverse_dynamics(
 
 
 # -- Eq. 11 ------------------------------------------------------------------------------
-def terms(F: int, J: int = 3) -> tuple[tuple[str, tuple[int, ...]], ...]:
+def terms(F: int, J: int) -> tuple[tuple[str, tuple[int, ...]], ...]:
     """The terms :func:`eq11` returns for a hand of F fingers of J joints (n = FJ), in order, with their shapes.
 
     The contact forces have 3F components; the joints, n. See
@@ -657,7 +658,7 @@ class TermLayout:
 
 
 @functools.lru_cache(maxsize=None)
-def term_layout(F: int, J: int = 3) -> TermLayout:
+def term_layout(F: int, J: int) -> TermLayout:
     """The :class:`TermLayout` of a hand of F fingers of J joints (the compiled :func:`eq11` computes the same offsets)."""
     offsets = np.cumsum([0] + [int(np.prod(shape)) for _, shape in terms(F, J)])
     slices = tuple((name, shape, int(a), int(b)) for (name, shape), a, b in zip(terms(F, J), offsets[:-1], offsets[1:]))

@@ -46,7 +46,7 @@ OBJECT_INSTANCE = "object"
 
 
 def models_dir() -> Path:
-    """The folder holding ``package.xml`` and the SDF models."""
+    """The models' root: the folder holding ``package.xml`` (its marker), ``hands/`` and ``objects/``."""
     here = Path(__file__).resolve().parent
     for candidate in (here / "sdf", here.parent / "sdf"):
         if (candidate / "package.xml").is_file():
@@ -237,15 +237,20 @@ def link_lengths(hand: HandDescription | str = DEFAULT_HAND) -> int:
     return sum(len(segments) + 1 for segments in _chain_segments(model, hand))
 
 
-def draw_link_length_errors(uncertainty: UncertaintyConfig, seed: int, count: int) -> np.ndarray:
-    """The ``count`` relative link-length errors of a run (:func:`link_lengths`, finger by finger) [-].
+def draw_link_length_errors(uncertainty: UncertaintyConfig, seed: int, hand: HandDescription | str = DEFAULT_HAND) -> np.ndarray:
+    """The relative link-length errors of a run, one per :func:`link_lengths` of the hand, finger by finger [-].
 
     Explicit errors are returned as given; a σ draws them from N(0, σ²) with the
-    scenario seed (stream :data:`LINK_LENGTH_STREAM`), clipped to ±3σ.
+    scenario seed (stream :data:`LINK_LENGTH_STREAM`), clipped to ±3σ; a σ of zero gives
+    none (an empty array: the hand's model is not read).
 
     Raises:
         ConfigError: explicit errors of another count than the hand's.
+        ModelError: errors asked of a model whose link lengths :func:`link_lengths` cannot count.
     """
+    if uncertainty.link_length_error == 0.0:
+        return np.zeros(0)
+    count = link_lengths(hand)
     if isinstance(uncertainty.link_length_error, tuple):
         if len(uncertainty.link_length_error) != count:
             raise ConfigError(f"uncertainty.link_length_error gives {len(uncertainty.link_length_error)} errors; this hand has {count} link lengths")
@@ -263,6 +268,7 @@ def _chain_segments(model: ET.Element, hand: HandDescription) -> list[list[str]]
             that cannot be followed from the tip link to the palm by the model's joints.
     """
     links = {link.get("name"): link for link in model.iter("link")}
+    joints = {joint.findtext("child"): joint for joint in model.iter("joint")}
     segments = []
     for finger in hand.fingers:
         chain = _chain_names(model, hand, finger)
@@ -270,6 +276,9 @@ def _chain_segments(model: ET.Element, hand: HandDescription) -> list[list[str]]
             pose = links[name].find("pose")
             if pose is not None and pose.get("relative_to") not in (None, "__model__"):
                 raise ModelError(f"{hand.path}: link-length errors need link poses in the model frame; {name!r} is posed relative to {pose.get('relative_to')!r}")
+            pose = joints[name].find("pose")  # a joint is carried with its child link only when posed in it
+            if pose is not None and pose.get("relative_to") not in (None, name):
+                raise ModelError(f"{hand.path}: link-length errors need joint poses in their child link; the joint of {name!r} is posed relative to {pose.get('relative_to')!r}")
         segments.append([child for parent, child in zip(chain[:-1], chain[1:])
                          if np.linalg.norm(_link_position(links[child]) - _link_position(links[parent])) > 1e-9])  # fmt: skip
     return segments
@@ -354,7 +363,7 @@ def perturbed_models(
         ConfigError: explicit link-length errors of another count than the hand's.
     """
     hand = _description(hand)
-    errors = draw_link_length_errors(uncertainty, seed, link_lengths(hand))
+    errors = draw_link_length_errors(uncertainty, seed, hand)
     with tempfile.TemporaryDirectory(prefix="cybhand-plant-") as tmp:
         root = Path(tmp)
         shutil.copytree(hand.folder, root / "hand")
@@ -363,8 +372,10 @@ def perturbed_models(
         includes = list(model.iter("include"))
         if includes and len(includes) != len(hand.fingers):
             raise ModelError(f"link-length errors need one included model per finger; {hand.name!r} has {len(includes)} includes")
-        if not includes:
+        if not includes and len(errors):
             _perturb_chain(model, hand, errors)
+        if includes and not len(errors):
+            errors = np.zeros(2 * len(includes))
         packages = dict(changed.packages)
         for k, include in enumerate(includes):
             uri = include.find("uri")
@@ -372,7 +383,7 @@ def perturbed_models(
             if package not in packages:
                 raise ModelError(f"{hand.path}: include {uri.text!r} names no package of the description")
             finger = _read_sdf(packages[package] / relative)
-            _perturb_finger(finger, uncertainty, errors[2 * k], errors[2 * k + 1])
+            _perturb_finger(finger, uncertainty, errors[2 * k], errors[2 * k + 1], hand.fingers[k].tip.rpartition("::")[2])
             name = f"{Path(relative).stem}_{k + 1}.sdf"
             _write_sdf(finger, packages[package] / Path(relative).with_name(name))
             uri.text = f"package://{package}/{Path(relative).with_name(name).as_posix()}"
@@ -426,13 +437,20 @@ def _scale_pose(element: ET.Element, scale: float) -> None:
     _set_numbers(element, pose)
 
 
-def _perturb_finger(finger: ET.Element, uncertainty: UncertaintyConfig, proximal: float, distal: float) -> None:
+def _perturb_finger(finger: ET.Element, uncertainty: UncertaintyConfig, proximal: float, distal: float, tip: str) -> None:
+    """An included finger model: its tip link's pose (the last joint's offset) × (1 + proximal), its spheres' × (1 + distal).
+
+    Raises:
+        ModelError: the finger model has no posed link ``tip`` with posed spheres.
+    """
     _scale_friction(finger, uncertainty.friction_scale)
     _scale_damping(finger, uncertainty.joint_damping_scale)
     links = {link.get("name"): link for link in finger.iter("link")}
-    _scale_pose(links["distal"].find("pose"), 1.0 + proximal)
-    for tip in ("tip_visual", "tip_collision"):
-        element = next(e for e in links["distal"] if e.get("name") == tip)
+    spheres = [e for e in links.get(tip, []) if e.tag in ("visual", "collision") and e.find("geometry/sphere") is not None]
+    if tip not in links or links[tip].find("pose") is None or not spheres or any(e.find("pose") is None for e in spheres):
+        raise ModelError(f"link-length errors need the included finger's tip link {tip!r} and its spheres to be posed")
+    _scale_pose(links[tip].find("pose"), 1.0 + proximal)
+    for element in spheres:
         _scale_pose(element.find("pose"), 1.0 + distal)
 
 

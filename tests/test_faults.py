@@ -102,9 +102,9 @@ def test_three_finger_terms_balance_the_wrench_with_the_contacts_left(loop):
     for out in range(4):
         active = np.ones(4)
         active[out] = 0.0
-        compiled = ControlTerms.from_stacked(eq11(*args, active))
+        compiled = ControlTerms.from_stacked(eq11(*args, active), (4, 3))
         reference = controller._eq11_terms(x, np.r_[u_d, u_dot_d, u_ddot_d], N, b, integral, active)
-        for name, _ in terms(4):
+        for name, _ in terms(4, 3):
             np.testing.assert_allclose(getattr(compiled, name), getattr(reference, name), atol=1e-12, rtol=1e-10, err_msg=name)
         rows = slice(3 * out, 3 * out + 3)
         G, G_pinv, P = compiled.grasp_map, compiled.pseudoinverse, compiled.null_projector

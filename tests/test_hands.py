@@ -95,6 +95,10 @@ BAD = [
      "finger 'finger_1' has 2 revolute joints; a finger needs at least 3"),
     ("an unknown key", lambda d: d.update(thumb=1), "unknown keys ['thumb']"),
     ("a missing model file", lambda d: d.update(model="gone.sdf"), "model 'gone.sdf' not found"),
+    ("fingers of uneven joint guesses", lambda d: d["grasp"].update(joint_guess=[[0, 1, 2], [0, 1], [0, 1, 2], [0, 1, 2]]),
+     "grasp.joint_guess needs lists of one length"),
+    ("a contact elevation beyond the pole", lambda d: d["grasp"].update(contact_elevation=2.0),
+     "grasp.contact_elevation must lie strictly between -pi/2 and pi/2, got 2.0"),
 ]
 
 
@@ -148,6 +152,34 @@ def test_fingers_of_different_joint_counts_are_refused_in_one_line(tmp_path):
     rewrite(path, lambda d: d["fingers"][3].update(tip="link_14"))
     with pytest.raises(ModelError, match=r"the fingers of hand 'allegro' have \{.*'thumb': 3\} joints; the controller takes fingers of one joint count so far"):
         build_closed_loop(scenario(str(path)), build=False)
+
+
+def test_a_folder_named_as_a_shipped_hand_in_the_working_directory_does_not_hide_it(tmp_path, monkeypatch):
+    (tmp_path / "cybhand").mkdir()  # e.g. cybhand simulate --out cybhand
+    monkeypatch.chdir(tmp_path)
+    assert load_hand("cybhand").path == hand_path("cybhand").resolve()
+    with pytest.raises(ModelError, match="hand description not found"):
+        load_hand("./cybhand")  # a path: that folder, which holds no description
+
+
+def test_mappers_refuse_what_they_cannot_serve_in_one_line():
+    from cybhand_drake.learning.network import load_checkpoint
+    from cybhand_drake.systems.mapper import AnalyticMapper
+    from cybhand_drake.systems.neural import NeuralMapper
+
+    allegro, _ = make_hand(scenario("allegro"))
+    with pytest.raises(ConfigError, match="the fingers of hand 'allegro' have 4 joints: the mapper needs a Redundancy"):
+        AnalyticMapper(allegro)
+    with pytest.raises(ConfigError, match="the network maps to 12 joints; hand 'allegro' has 16"):
+        NeuralMapper(allegro, load_checkpoint(default_checkpoint()))
+
+
+def test_the_calibration_refuses_another_layout_than_the_default_hands_in_one_line(tmp_path):
+    from cybhand_drake.calibration import collect
+
+    with pytest.raises(ConfigError, match="the calibration takes hands of 4 fingers of 3 joints so far; hand 'three_finger' has 3 of 3"):
+        collect(ScenarioConfig.from_dict({"grasp": {"hand": "three_finger"}, "sensing": {"object_pose_source": "camera"}}), 5.0, 0,
+                tmp_path / "out")  # fmt: skip
 
 
 def test_a_prismatic_finger_joint_is_refused_in_one_line(tmp_path):

@@ -106,10 +106,10 @@ def test_eq11_kernel_equals_the_drake_path_term_by_term(hand_and_states):
         N, b = joint_motion(hand, hand.kinematics(x), x)
         integral = rng.normal(0.0, 1e-4, 18)
         desired = np.r_[u_d, u_dot_d, u_ddot_d]
-        compiled = ControlTerms.from_stacked(eq11(x, desired, np.r_[N.ravel(), b], integral, *controller._kernel_args))
+        compiled = ControlTerms.from_stacked(eq11(x, desired, np.r_[N.ravel(), b], integral, *controller._kernel_args), (4, 3))
         reference = controller._eq11_terms(x, desired, N, b, integral)
         assert np.isfinite(compiled._stacked).all()
-        for name, shape in terms(4):
+        for name, shape in terms(4, 3):
             value = getattr(compiled, name)
             assert value.shape == shape
             np.testing.assert_allclose(value, getattr(reference, name), atol=1e-12, rtol=1e-10, err_msg=name)

@@ -41,7 +41,7 @@ class GraspQuality:
 
     Attributes:
         sigma: (F, 3) σ_i1 ≥ σ_i2 ≥ σ_i3 of each finger Jacobian [m/rad].
-        manipulability: (F,) w_i = σ_i1 σ_i2 σ_i3 = |det κ_i| [m³/rad³].
+        manipulability: (F,) w_i = σ_i1 σ_i2 σ_i3 (= |det κ_i| for a finger of three joints) [m³/rad³].
         hand_manipulability: |det κ_h| = Π w_i [m^3F/rad^3F].
         condition_number: κ(κ_h) = max σ / min σ over all fingers.
         distance_to_singularity: min σ over all fingers [m/rad].

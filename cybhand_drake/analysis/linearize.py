@@ -6,8 +6,7 @@ the same period h and offset 0, so one period of the whole loop is one map
 
     x_{k+1} = f(x_k, w_k),    x = (q (n + 7), v (n + 6), ∫e (6), ∫(φ_cd − P_η φ_m) (3F)),
 
-for a hand of F fingers and n joints (the default hand's 12 and 4: 55 states),
-
+for a hand of F fingers and n joints (the default hand's 4 and 12: 55 states),
 evaluated by :meth:`System.EvalUniquePeriodicDiscreteUpdate` exactly as the Simulator
 does it. A loop of a realistic scenario has more discrete states (encoder and camera
 buffers, the command hold or delay, the motors) updated at several periods (plant

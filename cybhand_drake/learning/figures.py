@@ -7,7 +7,7 @@
   trajectory;
 - the training and validation error per epoch.
 
-Joints are named θ_fj: finger f (1–4), joint j (1 abduction, 2 proximal, 3 distal).
+Joints are named θ_fj: finger f, joint j from the palm (the default hand's 1 abduction, 2 proximal, 3 distal).
 """
 
 from __future__ import annotations

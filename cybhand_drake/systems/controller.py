@@ -102,18 +102,12 @@ class ControlTerms:
         self.__dict__.update(values)
 
     @classmethod
-    def from_stacked(cls, stacked: np.ndarray, shape: tuple[int, int] | None = None) -> "ControlTerms":
+    def from_stacked(cls, stacked: np.ndarray, shape: tuple[int, int]) -> "ControlTerms":
         """The terms of the flat output of :func:`cybhand_drake.kernels.eq11`, each read on first use (a view).
 
         Args:
-            shape: the hand's (F, J); default: the one whose :func:`~cybhand_drake.kernels.term_layout`
-                has the output's size (the smallest F first).
+            shape: the hand's (F, J).
         """
-        if shape is None:
-            sizes = ((F, J) for F in range(2, 17) for J in range(3, 9))
-            shape = next((FJ for FJ in sizes if term_layout(*FJ).size == len(stacked)), None)
-            if shape is None:
-                raise ValueError(f"no hand's Eq. 11 terms have size {len(stacked)}")
         terms = cls()
         terms._stacked = stacked
         terms._slices = {name: (dims, start, end) for name, dims, start, end in term_layout(*shape).slices}
@@ -333,7 +327,7 @@ class ControllerPorts:
 
     Attributes:
         controller: the ComputedTorqueController.
-        integral: the ZeroOrderHold that keeps its integral states (6 + n,).
+        integral: the ZeroOrderHold that keeps its integral states (6 + 3F,).
         contact_torques: the input for the measured joint contact torques τ_c (n,) [N m].
         torque: the output of the joint torque τ_h (n,) [N m], taken from the stacked terms.
     """

@@ -24,6 +24,7 @@ import numpy as np
 from pydrake.systems.framework import BasicVector_, Context, InputPort, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from cybhand_drake.errors import ConfigError
 from cybhand_drake.grasp_math import dls_damping, skew, solve
 from cybhand_drake.hand import GraspKinematics, HandModel
 from cybhand_drake.kernels import mapper_motion
@@ -175,6 +176,9 @@ def AnalyticMapper_(T):
             LeafSystem_[T].__init__(self, converter)
             self._hand_float = hand
             self._damping = damping
+            if redundancy is None and hand.J > 3:
+                raise ConfigError(f"the fingers of hand {hand.description.name!r} have {hand.J} joints: the mapper needs a "
+                                  "Redundancy (the posture their null-space motion pulls towards, and its gains)")  # fmt: skip
             self._redundancy = redundancy or Redundancy.none(hand)
             self._hand = hand.converted(T)
             if T is float:  # the compiled kernel's arguments after the state (λ_max = 0: exact inverse)

@@ -128,6 +128,8 @@ def NeuralMapper_(T):
 
         def _construct(self, hand: HandModel, network: Network, converter=None):
             LeafSystem_[T].__init__(self, converter)
+            if network.joints != hand.n:
+                raise ConfigError(f"the network maps to {network.joints} joints; hand {hand.description.name!r} has {hand.n}")
             self._hand = hand
             self._network = network
             self._warned = False  # once per simulation: Simulator.Initialize() clears it

@@ -101,7 +101,7 @@ def _offset_covariance(hand, memory, angles, noise, sigma_length, sigma_offset) 
     variances = np.empty(F)
     for i in range(F):
         p_WS = p_WB[i, last] + R_WB[i, last] @ parameters.p_TipS[i]
-        links = [o_W[i, j + 1] - o_W[i, j] for j in range(1, last)] + [p_WS - o_W[i, last]]
+        links = [o_W[i, j + 1] - o_W[i, j] for j in range(last)] + [p_WS - o_W[i, last]]  # (zero-length ones add nothing)
         J = np.column_stack([np.cross(a_W[i, j], p_WS - o_W[i, j]) for j in range(hand.J)])
         cov = sigma_length**2 * sum(np.outer(l, l) for l in links) + sigma_offset**2 * J @ J.T
         n = -H[i, 3:6]
