@@ -325,3 +325,12 @@ def test_the_other_hands_track_the_paper_trajectory(hand, controller):
     assert result.status == "ok", result.message
     assert result.metrics["min_active_contacts"] == len(load_hand(hand).fingers)
     assert result.metrics["rms_position_error_m"] == pytest.approx(TRACKING[hand], rel=0.03)
+
+
+def test_a_networks_feature_names_follow_its_hands_fingers():
+    from cybhand_drake.learning.network import load_checkpoint
+
+    network = load_checkpoint(default_checkpoint("allegro"))
+    assert network.joints == 16 and network.joints_per_finger == 4
+    outside = network.out_of_range(np.full(16, 1e3))
+    assert outside[3] == "theta_14" and outside[-1] == "theta_44"

@@ -49,16 +49,16 @@ FORMAT = "cybhand-network/1"
 FEATURE_SETS = ("joint", "eq14")
 
 
-def joint_names(n: int) -> list[str]:
-    """Names of a hand's n joint angles as features: theta_<finger><joint>, both from 1 (fingers of three joints)."""
-    return [f"theta_{k // 3 + 1}{k % 3 + 1}" for k in range(n)]
+def joint_names(n: int, per_finger: int = 3) -> list[str]:
+    """Names of a hand's n joint angles as features: theta_<finger><joint>, both from 1, fingers of ``per_finger`` joints."""
+    return [f"theta_{k // per_finger + 1}{k % per_finger + 1}" for k in range(n)]
 
 
-def feature_names(features: str, n: int) -> list[str]:
-    """Names of the state features of a feature set for a hand of n joints (the order of s)."""
+def feature_names(features: str, n: int, per_finger: int = 3) -> list[str]:
+    """Names of the state features of a feature set for a hand of n joints, ``per_finger`` a finger (the order of s)."""
     if features == "joint":
-        return joint_names(n)
-    return ["x", "y", "z", "roll", "pitch", "yaw"] + [f"d{name}_prev" for name in joint_names(n)]
+        return joint_names(n, per_finger)
+    return ["x", "y", "z", "roll", "pitch", "yaw"] + [f"d{name}_prev" for name in joint_names(n, per_finger)]
 #: A state feature further than this share of its training span outside the span is out of distribution.
 RANGE_MARGIN = 0.1
 #: The most layers a checkpoint may declare.
@@ -189,6 +189,24 @@ class Network:
         return len(self.output_scale)
 
     @property
+    def joints_per_finger(self) -> int:
+        """J, from the hand its patterns record (three when they record none, or it cannot be read)."""
+        from cybhand_drake.errors import ModelError
+        from cybhand_drake.hands import load_hand
+
+        recorded = self.metadata
+        for key in ("patterns", "scenario", "grasp"):
+            recorded = recorded.get(key) if isinstance(recorded, dict) else None
+        hand = recorded.get("hand", "cybhand") if isinstance(recorded, dict) else "cybhand"
+        try:
+            fingers = len(load_hand(hand).fingers) if isinstance(hand, str) else 0
+        except ModelError:
+            return 3
+        if not fingers:
+            return 3
+        return self.joints // fingers if self.joints % fingers == 0 else 3
+
+    @property
     def num_state_features(self) -> int:
         return len(feature_names(self.features, self.joints))
 
@@ -255,7 +273,7 @@ class Network:
         bad = (s < self.state_low - margin) | (s > self.state_high + margin)
         if not np.count_nonzero(bad):  # (ndarray.any goes through a Python function: this runs every step)
             return []
-        return [name for name, b in zip(feature_names(self.features, self.joints), bad) if b]
+        return [name for name, b in zip(feature_names(self.features, self.joints, self.joints_per_finger), bad) if b]
 
     # -- files ---------------------------------------------------------------------------
     def save(self, path: str | Path) -> Path:
