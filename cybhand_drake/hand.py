@@ -28,7 +28,7 @@ from pydrake.systems.framework import Context
 
 from cybhand_drake.errors import ModelError
 from cybhand_drake.grasp_math import grasp_map, solve
-from cybhand_drake.hands import DEFAULT_HAND, HandDescription, finger_chains, load_hand
+from cybhand_drake.hands import DEFAULT_HAND, HandDescription, finger_chains, link_body, load_hand
 from cybhand_drake.kernels import HandParameters
 from cybhand_drake.models import OBJECT_INSTANCE
 from cybhand_drake.systems._scalar import elements, sqrt
@@ -161,7 +161,7 @@ def _prefixed_name(finger: str, joint) -> str:
     return joint.name() if joint.name().startswith(finger) else f"{finger}_{joint.name()}"
 
 
-def tip_spheres(plant: MultibodyPlant, scene_graph, hand: HandDescription, chains=None) -> list[tuple]:
+def tip_spheres(plant: MultibodyPlant, scene_graph, hand: HandDescription) -> list[tuple]:
     """(radius [m], centre S_i in the distal link (3,) [m], geometry id) of each finger's fingertip sphere.
 
     The distal link is the child of the finger's last joint; a tip link welded below it
@@ -171,12 +171,10 @@ def tip_spheres(plant: MultibodyPlant, scene_graph, hand: HandDescription, chain
         ModelError: a tip link has no single collision geometry, or it is not a sphere.
     """
     inspector = scene_graph.model_inspector()
-    chains = chains if chains is not None else finger_chains(plant, hand)
     context = plant.CreateDefaultContext()
     tips = []
-    for finger, chain in zip(hand.fingers, chains):
-        prefix, _, link = finger.tip.rpartition("::")
-        body = plant.GetBodyByName(link, plant.GetModelInstanceByName(f"{hand.name}::{prefix}" if prefix else hand.name))
+    for finger, chain in zip(hand.fingers, finger_chains(plant, hand)):
+        body = link_body(plant, hand, finger.tip, f"tip link of finger {finger.name!r}")
         ids = plant.GetCollisionGeometriesForBody(body)
         if len(ids) != 1:
             raise ModelError(f"the tip link {finger.tip!r} of finger {finger.name!r} must have exactly one collision geometry, found {len(ids)}")

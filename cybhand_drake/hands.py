@@ -38,7 +38,7 @@ from pydrake.math import RigidTransform, RollPitchYaw
 
 from cybhand_drake.errors import ModelError, shown
 
-__all__ = ["DEFAULT_HAND", "Finger", "HandDescription", "finger_chains", "hand_path", "load_hand", "shipped_hands", "weld_palm"]
+__all__ = ["DEFAULT_HAND", "Finger", "HandDescription", "finger_chains", "hand_path", "load_hand", "link_body", "shipped_hands", "weld_palm"]
 
 #: The hand a scenario uses when it names none.
 DEFAULT_HAND = "cybhand"
@@ -288,14 +288,14 @@ def finger_chains(plant, description: HandDescription) -> list[list]:
             than three revolute joints, or fingers listed in another order than the
             model's state (the stacked vectors follow the plant's joint order).
     """
-    palm = _body(plant, description, description.palm_link, "palm link")
+    palm = link_body(plant, description, description.palm_link, "palm link")
     inboard = {}
     for index in plant.GetJointIndices():
         joint = plant.get_joint(index)
         inboard[int(joint.child_body().index())] = joint
     chains = []
     for finger in description.fingers:
-        body = _body(plant, description, finger.tip, f"tip link of finger {finger.name!r}")
+        body = link_body(plant, description, finger.tip, f"tip link of finger {finger.name!r}")
         joints = []
         while body.index() != palm.index():
             joint = inboard.get(int(body.index()))
@@ -323,12 +323,17 @@ def weld_palm(plant, description: HandDescription) -> None:
     Raises:
         ModelError: the model has no such link.
     """
-    palm = _body(plant, description, description.palm_link, "palm link")
+    palm = link_body(plant, description, description.palm_link, "palm link")
     X_WP = RigidTransform(RollPitchYaw(description.palm_rpy), list(description.palm_xyz))
     plant.WeldFrames(plant.world_frame(), palm.body_frame(), X_WP)
 
 
-def _body(plant, description: HandDescription, scoped: str, what: str):
+def link_body(plant, description: HandDescription, scoped: str, what: str):
+    """The body of a link named in the description (``finger_1::distal``: scoped in the hand's model instance).
+
+    Raises:
+        ModelError: the model has no such link (``what`` says which, for the message).
+    """
     prefix, _, link = scoped.rpartition("::")
     instance_name = f"{description.name}::{prefix}" if prefix else description.name
     if not plant.HasModelInstanceNamed(instance_name) or not plant.HasBodyNamed(link, plant.GetModelInstanceByName(instance_name)):

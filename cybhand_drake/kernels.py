@@ -504,16 +504,19 @@ def joint_motion(
         if max_damping > 0.0:
             sigma_min = _smallest_singular_value(K)
             lam2 = 0.0 if sigma_min >= threshold else max_damping**2 * (1.0 - (sigma_min / threshold) ** 2)
-        if max_damping > 0.0 or J > 3:
+        rows = slice(J * i, J * i + J)
+        if J > 3:  # one solve for the motion and the null-space projector's κ_i⁺ κ_i: [rhs | κ_i]
+            both = K.T @ _solve(K @ K.T + lam2 * np.eye(3), np.concatenate((rhs, K), axis=1))
+            N[rows] = both[:, :6]
+            pull = null_gains[0] * (rest[rows] - q[rows]) - null_gains[1] * v[rows]
+            b[rows] = both[:, 6] + (np.eye(J) - both[:, 7:]) @ pull
+            continue
+        if max_damping > 0.0:
             sol = K.T @ _solve(K @ K.T + lam2 * np.eye(3), rhs)
         else:
             sol = _solve(K, rhs)
-        rows = slice(J * i, J * i + J)
         N[rows] = sol[:, :6]
         b[rows] = sol[:, 6]
-        if J > 3:
-            projector = np.eye(J) - K.T @ _solve(K @ K.T + lam2 * np.eye(3), K)
-            b[rows] += projector @ (null_gains[0] * (rest[rows] - q[rows]) - null_gains[1] * v[rows])
     return N, b
 
 
@@ -988,8 +991,7 @@ def contact_forces(kappa: np.ndarray, contact_torque: np.ndarray) -> np.ndarray:
         if J == 3:
             out[3 * i : 3 * i + 3] = _solve(kappa[i].T.copy(), tau)[:, 0]
         else:
-            K = kappa[i]
-            out[3 * i : 3 * i + 3] = _solve(K @ K.T, K @ tau)[:, 0]
+            out[3 * i : 3 * i + 3] = (_transposed_inverse(kappa[i]) @ tau)[:, 0]
     return out
 
 

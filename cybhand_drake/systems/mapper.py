@@ -119,14 +119,16 @@ def joint_motion(hand: HandModel, kinematics: GraspKinematics, x, damping=None, 
     if damping is not None:
         sigma_min = np.linalg.svd(values_of(blocks), compute_uv=False)[:, -1]
         lam2 = np.array([dls_damping(s, *damping) ** 2 for s in sigma_min])
-    if damping is None and hand.J == 3:
+    if hand.J > 3:  # one solve for the motion and the null-space projector's κ_i⁺ κ_i: [rhs | κ_i]
+        both = kt @ solve(blocks @ kt + lam2[:, None, None] * np.eye(3), np.concatenate([rhs, blocks], axis=2))
+        sol, projector = both[:, :, :7], np.eye(hand.J) - both[:, :, 7:]
+    elif damping is None:
         sol = solve(blocks, rhs)
     else:
         sol = kt @ solve(blocks @ kt + lam2[:, None, None] * np.eye(3), rhs)
     N, b = sol[:, :, :6].reshape(hand.n, 6), sol[:, :, 6].reshape(hand.n)
     if hand.J > 3:
         redundancy = redundancy or Redundancy.none(hand)
-        projector = np.eye(hand.J) - kt @ solve(blocks @ kt + lam2[:, None, None] * np.eye(3), blocks)
         q, v = x[hand.hand_q], x[hand.nq :][hand.hand_v]
         pull = (redundancy.kp * (redundancy.rest - q) - redundancy.kd * v).reshape(hand.F, hand.J, 1)
         b = b + (projector @ pull).reshape(hand.n)
