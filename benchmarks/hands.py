@@ -2,8 +2,7 @@
 
 For each hand of ``cybhand hands``: the ideal scenario's paper trajectory (5 s, seed 0)
 with the exact inverse, damped least squares and the hand's own network; the shipped
-``realistic`` scenario on the hand (the camera as its pose source where the object-state
-filter does not take the hand, as ``cybhand reproduce --hand`` runs it); and the
+``realistic`` scenario on the hand (as ``cybhand reproduce --hand`` runs it); and the
 analytic loop linearised at rest. Prints a Markdown table; the docs' hands page shows it.
 
     python benchmarks/hands.py [--json bench-results/hands.json]

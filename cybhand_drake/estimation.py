@@ -76,40 +76,44 @@ __all__ = [
     "LOGGED",
     "LOGGED_SLICES",
     "MEMORY",
-    "MEMORY_SIZE",
-    "FILTER_FINGERS",
     "NOISE",
     "filter_step",
     "fingertip_measurements",
     "initial_memory",
     "pose_covariance",
     "load_step",
+    "memory_size",
     "rolling_twist_map",
     "pose_error",
 ]
 
 #: Size of the error state (δθ, δp, δω, δv, δb_θ, δb_p).
 ERROR_SIZE = 18
-#: The fingers the filter is written for (its memory holds one pressing force per finger).
-FILTER_FINGERS = 4
 #: Layout of the filter's memory, the ObjectStateFilter's discrete state and output:
 #: name → slice. pose (7: w x y z, p_WO [m]), twist (6: ω_WO, v_WO), offset (6: b_θ
 #: [rad], b_p [m]), load (4: m [kg], m c_O [kg m]), the measured wrench on the object
-#: at the last update (Σφ [N], Σ r × φ about O [N m], in W) and each fingertip's
-#: pressing force then [N], the time of the last camera frame
-#: used [s], the time of this posterior [s], the load window's running sums (∫Σφ dt,
-#: ∫Σ r × φ dt [N s, N m s], its start velocity v_WO [m/s], its length [s]), the
-#: error covariance (18 × 18, row-major), the load covariance (4 × 4).
+#: at the last update (Σφ [N], Σ r × φ about O [N m], in W), the time of the last
+#: camera frame used [s], the time of this posterior [s], the load window's running
+#: sums (∫Σφ dt, ∫Σ r × φ dt [N s, N m s], its start velocity v_WO [m/s], its length
+#: [s]), the error covariance (18 × 18, row-major), the load covariance (4 × 4), and
+#: last, each fingertip's pressing force at the last update [N]: F of them, the
+#: memory's only part whose size depends on the hand (:func:`memory_size`).
 _SIZES = (
-    ("pose", 7), ("twist", 6), ("offset", 6), ("load", 4), ("wrench", 6), ("normal_forces", FILTER_FINGERS), ("frame_time", 1), ("time", 1),
+    ("pose", 7), ("twist", 6), ("offset", 6), ("load", 4), ("wrench", 6), ("frame_time", 1), ("time", 1),
     ("window", 10), ("covariance", ERROR_SIZE * ERROR_SIZE), ("load_covariance", 16),
 )  # fmt: skip
 _STARTS = np.cumsum([0] + [n for _, n in _SIZES])
 MEMORY = {name: slice(int(a), int(b)) for (name, _), a, b in zip(_SIZES, _STARTS[:-1], _STARTS[1:])}
-MEMORY_SIZE = int(_STARTS[-1])
-_POSE, _TWIST, _OFFSET, _LOAD = 0, 7, 13, 19
-_WRENCH, _NORMAL, _FRAME_TIME, _TIME, _WINDOW, _COV = 23, 29, 33, 34, 35, 45
-_LOAD_COV = _COV + ERROR_SIZE * ERROR_SIZE
+MEMORY["normal_forces"] = slice(int(_STARTS[-1]), None)
+_POSE, _TWIST, _OFFSET, _LOAD = (MEMORY[name].start for name in ("pose", "twist", "offset", "load"))
+_WRENCH, _FRAME_TIME, _TIME, _WINDOW = (MEMORY[name].start for name in ("wrench", "frame_time", "time", "window"))
+_COV, _LOAD_COV, _NORMAL = (MEMORY[name].start for name in ("covariance", "load_covariance", "normal_forces"))
+
+
+def memory_size(fingers: int) -> int:
+    """Size of the filter's memory for a hand of ``fingers`` fingers (:data:`MEMORY`)."""
+    return _NORMAL + fingers
+
 
 #: What of the memory a run logs (a selection of it, in this order): name → its indices
 #: in the memory. The pose, the offset's position part, the load, the pose's 6 × 6
@@ -204,16 +208,17 @@ def _predict(m, P, dt, noise, dynamics):
         P[k, :] += dt * P[6 + k, :]
     for k in range(6):
         P[:, k] += dt * P[:, 6 + k]
-    # The accelerations' noise: four fingers' force readings (σ_f, plus the kinematic
+    # The accelerations' noise: F fingers' force readings (σ_f, plus the kinematic
     # error ρ of the squeeze), and the load's uncertainty times gravity.
+    fingers = m.shape[0] - _NORMAL
     radius = noise[6]
     force2 = noise[4] ** 2 + (noise[3] * noise[8]) ** 2
     gravity = np.sqrt(g @ g)
     PL = m[_LOAD_COV : _LOAD_COV + 16].reshape(4, 4)
     first2 = max(PL[1, 1], PL[2, 2], PL[3, 3])
     inertia = min(I_W[0, 0], I_W[1, 1], I_W[2, 2])
-    linear2 = (4.0 * force2 + gravity * gravity * PL[0, 0]) / (mass * mass)
-    angular2 = (4.0 * radius * radius * force2 + gravity * gravity * first2) / (inertia * inertia)
+    linear2 = (fingers * force2 + gravity * gravity * PL[0, 0]) / (mass * mass)
+    angular2 = (fingers * radius * radius * force2 + gravity * gravity * first2) / (inertia * inertia)
     for k in range(6):
         s2 = angular2 if k < 3 else linear2
         i, j = k, 6 + k
@@ -313,30 +318,32 @@ def _contact_row(m, i, R_WB, p_WB, a_W, o_W, noise, p_TipS, box, half_size, tip_
 
 @njit(cache=True, error_model="numpy")
 def fingertip_measurements(memory, angles, noise, X_PF, axis, X_MB, p_TipS, box, half_size, tip_radius):
-    """The four contact-distance measurements at the nominal state in ``memory``, all at that state.
+    """The F contact-distance measurements at the nominal state in ``memory``, all at that state.
 
     Returns:
-        (H (4, 18), gaps (4,) [m], variances (4,) [m²]): see :func:`filter_step`.
+        (H (F, 18), gaps (F,) [m], variances (F,) [m²]): see :func:`filter_step`.
     """
     R_WB, p_WB, a_W, o_W = finger_kinematics(angles, X_PF, axis, X_MB)
-    H = np.empty((4, ERROR_SIZE))
-    gaps = np.empty(4)
-    variances = np.empty(4)
-    for i in range(4):
+    F = X_PF.shape[0]
+    H = np.empty((F, ERROR_SIZE))
+    gaps = np.empty(F)
+    variances = np.empty(F)
+    for i in range(F):
         H[i], gaps[i], variances[i] = _contact_row(memory, i, R_WB, p_WB, a_W, o_W, noise, p_TipS, box, half_size, tip_radius)
     return H, gaps, variances
 
 
 @njit(cache=True, error_model="numpy")
 def _fingertip_update(m, P, angles, noise, X_PF, axis, X_MB, p_TipS, box, half_size, tip_radius):
-    """The four contact-distance measurements, one scalar update each, each at the state the one before left.
+    """The F contact-distance measurements, one scalar update each, each at the state the one before left.
 
     Returns:
-        (4,) each measurement's normalised innovation squared.
+        (F,) each measurement's normalised innovation squared.
     """
     R_WB, p_WB, a_W, o_W = finger_kinematics(angles, X_PF, axis, X_MB)
-    nis = np.empty(4)
-    for i in range(4):
+    F = X_PF.shape[0]
+    nis = np.empty(F)
+    for i in range(F):
         H, gap, variance = _contact_row(m, i, R_WB, p_WB, a_W, o_W, noise, p_TipS, box, half_size, tip_radius)
         nis[i] = _update(m, P, H, -gap, variance)
     return nis
@@ -393,22 +400,22 @@ def load_step(
     torque the controller applies).
 
     Args:
-        memory: (MEMORY_SIZE,) a posterior.
+        memory: (memory_size(F),) a posterior.
         dt: the time the window advances [s].
         angles: (n,) measured joint angles [rad].
         contact_torque: (n,) measured τ_c [N m].
         noise: (10,) the values of :data:`NOISE`.
         gravity: (3,) [m/s²].
-        X_PF: (4, J, 4, 4) joint parent frames; with the five below,
+        X_PF: (F, J, 4, 4) joint parent frames; with the five below,
             :attr:`cybhand_drake.kernels.HandParameters.geometric`.
-        axis: (4, J, 3) joint axes.
-        X_MB: (4, J, 4, 4) link body frames.
-        p_TipS: (4, 3) fingertip sphere centres in the distal links [m].
+        axis: (F, J, 3) joint axes.
+        X_MB: (F, J, 4, 4) link body frames.
+        p_TipS: (F, 3) fingertip sphere centres in the distal links [m].
         box: whether the object is a box (else a sphere).
         half_size: (3,) the object's half extents [m].
 
     Returns:
-        (MEMORY_SIZE,) the memory after the step.
+        (memory_size(F),) the memory after the step.
     """
     m = memory.copy()
     # At the kinematic pose: the contacts and their lever arms as the hand's own
@@ -423,11 +430,12 @@ def load_step(
     R_WB, p_WB, a_W, o_W = finger_kinematics(q, X_PF, axis, X_MB)
     _, n_W, r, kappa = grasp_contacts(q, R_WB, p_WB, a_W, o_W, p_TipS, box, half_size)
     phi = contact_forces(kappa, contact_torque)
-    for i in range(4):  # the fingertips press against the outward normal
+    F = X_PF.shape[0]
+    for i in range(F):  # the fingertips press against the outward normal
         m[_NORMAL + i] = -(phi[3 * i] * n_W[i, 0] + phi[3 * i + 1] * n_W[i, 1] + phi[3 * i + 2] * n_W[i, 2])
     wrench = m[_WRENCH : _WRENCH + 6]
     wrench[:] = 0.0
-    for i in range(4):
+    for i in range(F):
         f = (phi[3 * i], phi[3 * i + 1], phi[3 * i + 2])
         moment = _cross((r[i, 0], r[i, 1], r[i, 2]), f)
         for k in range(3):
@@ -449,13 +457,7 @@ def load_step(
     Phi[0:3, 0] = d
     skew = np.array([[0.0, -d[2], d[1]], [d[2], 0.0, -d[0]], [-d[1], d[0], 0.0]])
     Phi[3:6, 1:4] = -skew @ R
-    G = np.zeros((6, 12))
-    for i in range(4):
-        for k in range(3):
-            G[k, 3 * i + k] = 1.0
-        G[3, 3 * i + 1], G[3, 3 * i + 2] = -r[i, 2], r[i, 1]
-        G[4, 3 * i + 0], G[4, 3 * i + 2] = r[i, 2], -r[i, 0]
-        G[5, 3 * i + 0], G[5, 3 * i + 1] = -r[i, 1], r[i, 0]
+    G = _grasp_map(r)
     sigma2 = noise[4] ** 2 + (noise[3] * noise[8]) ** 2
     # A sum of T / h readings, each held for h: variance σ² h T per component.
     Ry = (sigma2 * dt * T) * (G @ G.T.copy())
@@ -484,7 +486,7 @@ def filter_step(
     """The filter's posterior at time t from its memory (the posterior at its own time t_k).
 
     Args:
-        memory: (MEMORY_SIZE,) the last posterior (see :data:`MEMORY`).
+        memory: (memory_size(F),) the last posterior (see :data:`MEMORY`).
         t: now [s]; at t_k itself the memory is returned unchanged (a measurement is used once).
         angles: (n,) measured joint angles [rad].
         rates: (n,) measured joint rates [rad/s].
@@ -493,22 +495,23 @@ def filter_step(
         noise: (10,) the values of :data:`NOISE`.
         dynamics: (12,) gravity g (3,) [m/s²], the object's rotational inertia about O
             in O (3 × 3 row-major) [kg m²].
-        X_PF: (4, J, 4, 4) joint parent frames; with the five below,
+        X_PF: (F, J, 4, 4) joint parent frames; with the five below,
             :attr:`cybhand_drake.kernels.HandParameters.geometric`.
-        axis: (4, J, 3) joint axes.
-        X_MB: (4, J, 4, 4) link body frames.
-        p_TipS: (4, 3) fingertip sphere centres in the distal links [m].
+        axis: (F, J, 3) joint axes.
+        X_MB: (F, J, 4, 4) link body frames.
+        p_TipS: (F, 3) fingertip sphere centres in the distal links [m].
         box: whether the object is a box (else a sphere).
         half_size: (3,) the object's half extents [m].
         tip_radius: ρ_t [m].
 
     Returns:
-        (MEMORY_SIZE + 4,) the posterior at t (its time t), then the fingertips'
+        (memory_size(F) + F,) the posterior at t (its time t), then the F fingertips'
         normalised innovations squared.
     """
-    out = np.empty(MEMORY_SIZE + 4)
-    out[MEMORY_SIZE:] = 0.0
-    m = out[:MEMORY_SIZE]
+    size = memory.shape[0]
+    out = np.empty(size + X_PF.shape[0])
+    out[size:] = 0.0
+    m = out[:size]
     m[:] = memory
     dt = t - memory[_TIME]
     if dt <= 1e-9:
@@ -518,7 +521,7 @@ def filter_step(
     if frame[14] > memory[_FRAME_TIME]:
         _camera_update(m, P, frame, noise)
         m[_FRAME_TIME] = frame[14]
-    out[MEMORY_SIZE:] = _fingertip_update(m, P, angles, noise, X_PF, axis, X_MB, p_TipS, box, half_size, tip_radius)
+    out[size:] = _fingertip_update(m, P, angles, noise, X_PF, axis, X_MB, p_TipS, box, half_size, tip_radius)
     _rolling_update(m, P, angles, rates, noise, X_PF, axis, X_MB, p_TipS, box, half_size)
     P = 0.5 * (P + P.T)
     m[_COV:_LOAD_COV] = P.ravel()
@@ -527,18 +530,22 @@ def filter_step(
 
 
 def initial_memory(
-    pose: np.ndarray, covariance: np.ndarray, load: np.ndarray, load_covariance: np.ndarray, t0: float = 0.0
-) -> np.ndarray:
+    fingers: int, pose: np.ndarray, covariance: np.ndarray, load: np.ndarray, load_covariance: np.ndarray,
+    pressing: float, t0: float = 0.0,
+) -> np.ndarray:  # fmt: skip
     """The filter's memory at the start: the object at rest at ``pose``, no frame used yet.
 
     Args:
+        fingers: F, the hand's.
         pose: (7,) the object's pose: quaternion w x y z, p_WO [m].
         covariance: (18, 18) of the error state.
         load: (4,) θ = (m [kg], m c_O [kg m]).
         load_covariance: (4, 4).
+        pressing: each fingertip's pressing force [N] (the planned squeeze).
         t0: the posterior's time t_k [s].
     """
-    memory = np.zeros(MEMORY_SIZE)
+    memory = np.zeros(memory_size(fingers))
+    memory[MEMORY["normal_forces"]] = pressing
     memory[MEMORY["pose"]] = pose
     memory[MEMORY["load"]] = load
     memory[MEMORY["frame_time"]] = -1e9

@@ -31,8 +31,7 @@ import numpy as np
 from cybhand_drake.atomic import replacing, write_text
 from cybhand_drake.config import GraspConfig, PatternConfig, ScenarioConfig, SimulationConfig, TrainingConfig
 from cybhand_drake.diagram import build_closed_loop
-from cybhand_drake.estimation import FILTER_FINGERS
-from cybhand_drake.hands import DEFAULT_HAND, load_hand
+from cybhand_drake.hands import DEFAULT_HAND
 from cybhand_drake.scenarios import resolve_scenario
 from cybhand_drake.simulation import environment, simulate, write_results
 
@@ -92,17 +91,10 @@ def experiment(
 
 
 def realistic_scenario(scenario: ScenarioConfig) -> ScenarioConfig:
-    """The shipped ``realistic`` scenario on the experiment's hand, seed and simulation settings.
-
-    A hand the object-state filter does not take (:data:`~cybhand_drake.estimation.FILTER_FINGERS`)
-    has the camera as its pose source instead, and no load identification.
-    """
+    """The shipped ``realistic`` scenario on the experiment's hand, seed and simulation settings."""
     realistic = resolve_scenario("realistic")
     realistic = dataclasses.replace(realistic, seed=scenario.seed, simulation=scenario.simulation,
                                     grasp=dataclasses.replace(realistic.grasp, hand=scenario.grasp.hand))  # fmt: skip
-    if len(load_hand(scenario.grasp.hand).fingers) != FILTER_FINGERS:
-        realistic = dataclasses.replace(realistic, sensing=dataclasses.replace(
-            realistic.sensing, object_pose_source="camera", identify_object=False))  # fmt: skip
     return realistic
 
 
@@ -111,8 +103,7 @@ def reproduce(out_dir, *, seed: int = 0, quick: bool = False, workers: int = 2, 
     """Run the whole experiment into ``out_dir`` (see the module docstring); returns the summary.
 
     On another ``hand`` than the default one, everything is made for it (patterns,
-    networks, runs); the realistic runs take the camera as their pose source when the
-    object-state filter does not take the hand (:data:`~cybhand_drake.estimation.FILTER_FINGERS`).
+    networks, runs).
 
     Raises:
         CybhandError: bad configuration or an unreachable grasp; a run that drops the

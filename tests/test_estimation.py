@@ -11,6 +11,7 @@ from cybhand_drake.config import ScenarioConfig, SensingConfig, load_scenario
 from cybhand_drake.diagram import build_closed_loop, make_hand
 from cybhand_drake.errors import ConfigError
 from cybhand_drake.estimation import MEMORY, fingertip_measurements, load_step, rolling_twist_map
+from cybhand_drake.hands import load_hand
 from cybhand_drake.grasp_math import grasp_map, quaternion_product, right_pseudoinverse, small_rotation_quaternion
 from cybhand_drake.scenarios import scenario_path
 from cybhand_drake.figures import object_estimate_figure
@@ -21,9 +22,11 @@ from cybhand_drake.systems.object_filter import filter_settings
 FILTERED = {"object_pose_source": "filter", "identify_object": True}
 
 
-@pytest.fixture(scope="module")
-def grasped():
-    config = dataclasses.replace(ScenarioConfig(), sensing=SensingConfig(**FILTERED, joint_angle_noise=0.002, force_noise=0.05))
+@pytest.fixture(scope="module", params=["cybhand", "three_finger", "allegro"])
+def grasped(request):
+    """A hand of each shipped shape (4 × 3, 3 × 3, 4 × 4) at its planned grasp, with the filter's settings."""
+    config = dataclasses.replace(ScenarioConfig.from_dict({"grasp": {"hand": request.param}}),
+                                 sensing=SensingConfig(**FILTERED, joint_angle_noise=0.002, force_noise=0.05))  # fmt: skip
     hand, grasp = make_hand(config)
     settings = filter_settings(config, hand, grasp)
     return config, hand, grasp, settings
@@ -40,16 +43,16 @@ def _displaced(memory, dx):
 
 
 def test_contact_distance_jacobian_matches_finite_differences(grasped):
-    """H of the four contact distances against central differences of the gaps, pose and offset alike."""
+    """H of the F contact distances against central differences of the gaps, pose and offset alike."""
     _, hand, grasp, settings = grasped
     params = hand.parameters
-    angles = grasp.q[hand.hand_q] + np.random.default_rng(0).normal(0, 0.01, 12)
+    angles = grasp.q[hand.hand_q] + np.random.default_rng(0).normal(0, 0.01, hand.n)
     memory = settings.memory.copy()
     args = (settings.noise, *params.geometric, hand.geometry.tip_radius)
     H, gaps, variances = fingertip_measurements(memory, angles, *args)
     columns = np.r_[0:6, 12:18]  # the error state's pose and offset entries
     step = 1e-6
-    numeric = np.empty((4, 12))
+    numeric = np.empty((hand.F, 12))
     for k in range(12):
         dx = np.zeros(12)
         dx[k] = step
@@ -65,7 +68,7 @@ def test_contact_distance_jacobian_matches_finite_differences(grasped):
 def test_rolling_twist_map_matches_drake(grasped):
     """M Θ̇ of the compiled map against the rolling twist through Drake's kinematics."""
     _, hand, grasp, settings = grasped
-    rates = np.random.default_rng(1).normal(0, 0.2, 12)
+    rates = np.random.default_rng(1).normal(0, 0.2, hand.n)
     M = rolling_twist_map(settings.memory, grasp.q[hand.hand_q], *hand.parameters.geometric)
     x = np.r_[grasp.q, np.zeros(hand.nv)]
     u_dot = hand.rolling_twist(x, rates)  # (v_WO, ω_WO)
@@ -84,9 +87,9 @@ def test_load_identification_recovers_a_held_load(grasped):
     # The fingertips hold the weight and its moment about O, plus a squeeze in the null space of G.
     G = grasp_map(r)
     wrench = np.r_[-mass * g, -np.cross(com * mass, g)]
-    P = np.eye(12) - right_pseudoinverse(G) @ G
+    P = np.eye(3 * hand.F) - right_pseudoinverse(G) @ G
     phi = right_pseudoinverse(G) @ wrench + P @ (-np.ravel(kinematics.contacts.n_W))
-    tau = -np.concatenate([kappa[i].T @ phi[3 * i : 3 * i + 3] for i in range(4)])  # on the fingers
+    tau = -np.concatenate([kappa[i].T @ phi[3 * i : 3 * i + 3] for i in range(hand.F)])  # on the fingers
     memory = settings.memory.copy()
     angles = grasp.q[hand.hand_q]
     for _ in range(200):
@@ -106,22 +109,25 @@ def test_filter_settings_refused_where_they_cannot_hold():
     ScenarioConfig.from_dict({"sensing": FILTERED, "faults": [{"kind": "camera_dropout", "start": 1.0}]})
 
 
-def test_filter_is_consistent_and_identifies_the_load_in_the_realistic_loop():
+@pytest.mark.parametrize("hand", ["cybhand", "three_finger"])
+def test_filter_is_consistent_and_identifies_the_load_in_the_realistic_loop(hand):
     """The realistic hand (which believes the filter): NEES in its χ² band, the load found, the estimate within 0.25 mm."""
     base = load_scenario(scenario_path("realistic"))
     assert base.sensing.object_pose_source == "filter" and base.sensing.identify_object
-    config = dataclasses.replace(base, simulation=dataclasses.replace(base.simulation, duration=1.5))
+    config = dataclasses.replace(base, simulation=dataclasses.replace(base.simulation, duration=1.5),
+                                 grasp=dataclasses.replace(base.grasp, hand=hand))  # fmt: skip
     result = simulate(build_closed_loop(config))
     m = result.metrics
-    assert m["status"] == "ok" and m["min_active_contacts"] == 4
+    assert m["status"] == "ok" and m["min_active_contacts"] == len(load_hand(hand).fingers)
     # The filter is somewhat optimistic at the shipped gains (pose errors 1.1–1.5 σ per axis: the rate
     # filter's lag in the rolling twist is not modelled), so the share in the band is below 0.95.
     assert m["estimate_consistency"] >= 0.6, m["estimate_consistency"]
     assert abs(m["identified_object_mass_kg"] - 0.065) < 0.05 * 0.065
     # The centre of mass is seen through the measured moments, whose error is the hand's 1 % kinematic
-    # error acting on the 2 N squeeze (0.3 mN m a finger against 1.3 mN m for a 2 mm offset): within 3 mm.
-    assert abs(m["identified_object_com_m"][0] - 0.002) < 0.003
-    assert m["pose_estimate_rms_error_m"] < 2.5e-4
+    # error acting on the 2 N squeeze (0.3 mN m a finger against 1.3 mN m for a 2 mm offset): within 3 mm
+    # on the default hand, whose fingers reach 59 mm; the three-finger hand's reach 133 mm, 2.3 times the error.
+    assert abs(m["identified_object_com_m"][0] - 0.002) < {"cybhand": 0.003, "three_finger": 0.007}[hand]
+    assert m["pose_estimate_rms_error_m"] < 2.5e-4, m["pose_estimate_rms_error_m"]
     nees = result.logs["pose_estimate_nees [-]"].to_numpy()
     assert np.all(np.isfinite(nees)) and NEES_BAND[0] < np.median(nees) < NEES_BAND[1]
     # The estimate's figure: the errors the metrics count, inside the ±3σ band most of the time.
@@ -139,5 +145,5 @@ def test_steady_gain_filter_keeps_no_covariance():
     loop = build_linearization_loop(load_scenario(scenario_path("realistic")))
     system = loop.diagram.GetSubsystemByName("object_filter")
     context = system.CreateDefaultContext()
-    assert context.get_discrete_state(0).size() == MEMORY["time"].stop
-    assert system.GetOutputPort("estimate").size() == MEMORY["time"].stop + 4
+    assert context.get_discrete_state(0).size() == MEMORY["time"].stop + 4  # and the four pressing forces
+    assert system.GetOutputPort("estimate").size() == MEMORY["time"].stop + 4 + 4

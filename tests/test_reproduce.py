@@ -7,6 +7,7 @@ import pandas as pd
 import pytest
 
 from cybhand_drake.cli import main
+from cybhand_drake.scenarios import resolve_scenario
 
 RUNS = ("analytic", "neural", "neural_paper")
 FILES = [
@@ -78,12 +79,13 @@ def test_report_quotes_the_runs_metrics_files(quick_run):
     assert logs["t [s]"].iloc[-1] == pytest.approx(json.loads((quick_run / "config.json").read_text())["scenario"]["simulation"]["duration"], abs=0.01)
 
 
-def test_the_experiment_on_another_hand_is_made_for_it_and_its_realistic_runs_take_what_the_filter_takes():
+def test_the_experiment_on_another_hand_is_made_for_it_and_its_realistic_runs_are_the_shipped_ones():
     from cybhand_drake.reproduce import experiment, realistic_scenario
 
-    for hand, source in (("cybhand", "filter"), ("allegro", "filter"), ("three_finger", "camera")):
+    shipped = resolve_scenario("realistic")
+    for hand in ("cybhand", "allegro", "three_finger"):
         _, _, scenario = experiment(3, quick=True, hand=hand)
         assert scenario.grasp.hand == hand and scenario.seed == 3
         realistic = realistic_scenario(scenario)
         assert realistic.grasp.hand == hand and realistic.seed == 3 and realistic.simulation == scenario.simulation
-        assert realistic.sensing.object_pose_source == source and realistic.sensing.identify_object == (source == "filter")
+        assert realistic.sensing == shipped.sensing and realistic.sensing.object_pose_source == "filter"

@@ -27,7 +27,6 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 from cybhand_drake.estimation import (
     ERROR_SIZE,
     MEMORY,
-    MEMORY_SIZE,
     filter_step,
     fingertip_measurements,
     initial_memory,
@@ -44,13 +43,13 @@ __all__ = [
     "ObjectStateFilter",
     "ObjectStateFilter_",
     "STEADY_SECONDS",
-    "STEADY_SIZE",
     "filter_settings",
+    "steady_memory",
     "steady_state_gains",
 ]
 
-#: Size of a steady-gain filter's state: the memory up to and including its time.
-STEADY_SIZE = MEMORY["time"].stop
+#: Where a steady-gain filter's state keeps the pressing forces (after the memory up to its time).
+_STEADY_NORMAL = slice(MEMORY["time"].stop, None)
 #: How long the steady gains' covariance is stepped at rest [s].
 STEADY_SECONDS = 1.0
 #: The joint readings serve twice, as contact distances and, differenced, as the rolling
@@ -73,7 +72,7 @@ class FilterSettings:
         noise: (10,) the values of :data:`cybhand_drake.estimation.NOISE`.
         dynamics: (12,) gravity (3,) [m/s²] and the model object's rotational inertia
             about O in O, row-major [kg m²].
-        memory: (MEMORY_SIZE,) the memory at the start: the planned pose at rest, no
+        memory: (memory_size(F),) the memory at the start: the planned pose at rest, no
             offset, the model's mass with its centre at O, and their covariances.
         camera: whether camera frames are fused; identify: whether the load is identified.
     """
@@ -159,8 +158,7 @@ def filter_settings(config, hand, grasp) -> FilterSettings:
     mass = hand.object_mass
     load_cov = np.diag([(0.5 * mass) ** 2, *([(mass * radius) ** 2] * 3)])
     known = 1e-12 * np.eye(ERROR_SIZE)  # the pose and twist at the start: the planned grasp at rest
-    memory = initial_memory(pose, known, np.r_[mass, 0.0, 0.0, 0.0], load_cov)
-    memory[MEMORY["normal_forces"]] = config.grasp.squeeze_force  # as the grasp was planned
+    memory = initial_memory(hand.F, pose, known, np.r_[mass, 0.0, 0.0, 0.0], load_cov, config.grasp.squeeze_force)
     known[12:, 12:] = _offset_covariance(hand, memory, grasp.q[hand.hand_q], noise, sigma_length, sigma_offset)
     memory[MEMORY["covariance"]] = known.ravel()
     dynamics = np.r_[np.asarray(hand.gravity, float), np.ravel(hand.I_O)]
@@ -168,7 +166,7 @@ def filter_settings(config, hand, grasp) -> FilterSettings:
 
 
 def steady_state_gains(hand, settings: FilterSettings, angles, period: float, frame_period: float) -> tuple:
-    """The gains the filter reaches at rest: (K_fingertips (18, 4), K_rolling (18, 6), K_camera (18, 6) or None).
+    """The gains the filter reaches at rest: (K_fingertips (18, F), K_rolling (18, 6), K_camera (18, 6) or None).
 
     The filter is stepped for :data:`STEADY_SECONDS` with the object still and
     measurements that agree with it; the gains are read from the posterior covariance
@@ -188,7 +186,7 @@ def steady_state_gains(hand, settings: FilterSettings, angles, period: float, fr
         taken = np.floor(t / frame_period) * frame_period if settings.camera else -1e9
         new = settings.camera and taken > frame[14]
         frame[14] = taken
-        memory = filter_step(memory, t, angles, np.zeros(hand.n), frame, settings.noise, settings.dynamics, *geometric, tip)[:MEMORY_SIZE]
+        memory = filter_step(memory, t, angles, np.zeros(hand.n), frame, settings.noise, settings.dynamics, *geometric, tip)[: memory.size]
         P = memory[MEMORY["covariance"]].reshape(ERROR_SIZE, ERROR_SIZE)
         if new:
             camera_gain = P[:, :6] / np.r_[[settings.noise[1] ** 2] * 3, [settings.noise[2] ** 2] * 3]
@@ -225,8 +223,8 @@ def ObjectStateFilter_(T):
         :class:`~cybhand_drake.systems.sensing.ObjectPoseCamera`'s ``frame``).
 
         Output port ``estimate``: the posterior, laid out as
-        :data:`cybhand_drake.estimation.MEMORY` (the first :data:`STEADY_SIZE` entries
-        when steady), then the four fingertip measurements' normalised innovations
+        :data:`cybhand_drake.estimation.MEMORY` (when steady, :func:`steady_memory`'s
+        part of it), then the F fingertip measurements' normalised innovations
         squared (zero when steady, and between updates).
 
         Discrete state: the last posterior (the output's layout without the innovations).
@@ -237,7 +235,8 @@ def ObjectStateFilter_(T):
             self._args = (hand, settings, x0, period, frame_period, steady)
             self._settings = settings
             self._steady = steady
-            self._size = STEADY_SIZE if steady else MEMORY_SIZE
+            self._size = (steady_memory(settings.memory) if steady else settings.memory).size
+            self._fingers = hand.F
             if T is float:
                 parameters = hand.parameters
                 self._geometric = parameters.geometric
@@ -259,7 +258,7 @@ def ObjectStateFilter_(T):
             self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
             inputs = [self._angles, self._rates] + ([self._camera] if self._camera is not None else [])
             self._estimate = self.DeclareVectorOutputPort(
-                "estimate", self._size + 4, self._calc, {self.xd_ticket(), self.time_ticket(), *(p.ticket() for p in inputs)}
+                "estimate", self._size + hand.F, self._calc, {self.xd_ticket(), self.time_ticket(), *(p.ticket() for p in inputs)}
             )
 
         def _construct_copy(self, other, converter=None):
@@ -282,7 +281,9 @@ def ObjectStateFilter_(T):
             posterior = self._estimate.Eval(context)[: self._size]
             if self._steady:
                 posterior = posterior.copy()
-                posterior[MEMORY["wrench"].start : MEMORY["normal_forces"].stop] = self._measured_wrench(context, posterior)
+                measured = self._measured_wrench(context, posterior)
+                posterior[MEMORY["wrench"]] = measured[:6]
+                posterior[_STEADY_NORMAL] = measured[6:]
             else:
                 settings = self._settings
                 dt = context.get_time() - context.get_discrete_state(self._memory).GetAtIndex(MEMORY["time"].start)
@@ -292,7 +293,7 @@ def ObjectStateFilter_(T):
 
         # -- the steady-gain filter, in any scalar type ---------------------------------------
         def _steady_posterior(self, context, memory):
-            out = np.concatenate([memory, as_scalar(np.zeros(4), T)])
+            out = np.concatenate([memory, as_scalar(np.zeros(self._fingers), T)])
             t = context.get_time()
             dt = t - memory[MEMORY["time"].start]
             if values_of(dt) <= 1e-9:
@@ -316,7 +317,7 @@ def ObjectStateFilter_(T):
             b = m[13:19]
             x[self._pose_q] = np.concatenate([_normalised(quaternion_product(small_rotation_quaternion(b[:3]), m[0:4])), m[4:7] + b[3:]])
             contacts = hand.kinematics(x).contacts
-            pressing = m[MEMORY["normal_forces"]]
+            pressing = m[_STEADY_NORMAL]
             gaps = ((contacts.p_WS - contacts.p_WC) * contacts.n_W).sum(axis=1) - hand.geometry.tip_radius + pressing / hand.geometry.stiffness
             _apply(m, fingertip_gain @ (-gaps))
             x[self._pose_q] = m[0:7]
@@ -339,7 +340,7 @@ def ObjectStateFilter_(T):
             return a, solve(I_W, torque)
 
         def _measured_wrench(self, context, m):
-            """(Σφ, Σ r × φ, the four pressing forces) (10,) of the measured contact torques, at the measured angles and the estimated pose."""
+            """(Σφ, Σ r × φ, the F pressing forces) (6 + F,) of the measured contact torques, at the measured angles and the estimated pose."""
             hand = self._hand
             x = self._x.copy()
             x[hand.hand_q] = self._angles.Eval(context)
@@ -361,9 +362,14 @@ def ObjectStateFilter_(T):
                                            np.asarray(x, float)[self._args[0].object_position_q]]  # fmt: skip
             memory[MEMORY["time"].start] = context.get_time()
             memory[MEMORY["wrench"]][:3] = -self._args[0].object_mass * np.asarray(self._args[0].gravity, float)
-            context.SetDiscreteState(self._memory, memory[: self._size])
+            context.SetDiscreteState(self._memory, steady_memory(memory) if self._steady else memory)
 
     return Impl
+
+
+def steady_memory(memory: np.ndarray) -> np.ndarray:
+    """A steady-gain filter's state of a memory: the memory up to its time, then the pressing forces (no window, no covariance)."""
+    return np.r_[memory[: MEMORY["time"].stop], memory[MEMORY["normal_forces"]]]
 
 
 def _normalised(q):

@@ -48,7 +48,6 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 from cybhand_drake.calibration import encoder_zero
 from cybhand_drake.config import CAMERA_SOURCES
 from cybhand_drake.errors import ModelError
-from cybhand_drake.estimation import FILTER_FINGERS
 from cybhand_drake.grasp_math import quaternion_error, quaternion_product, small_rotation_quaternion
 from cybhand_drake.kernels import estimator_motion, estimator_update
 from cybhand_drake.systems._scalar import SCALARS, as_scalar, values_of
@@ -400,9 +399,6 @@ def add_sensing(
         builder.Connect(estimator.GetOutputPort("object_motion"), motion.get_input_port())
         pose, twist = motion.get_output_port(0), motion.get_output_port(1)
     elif sensing.object_pose_source == "filter":
-        if hand.F != FILTER_FINGERS:
-            raise ModelError(f"the object-state filter takes hands of {FILTER_FINGERS} fingers so far; hand "
-                             f"{hand.description.name!r} has {hand.F}: use sensing.object_pose_source camera or fingertips")  # fmt: skip
         frame = 1.0 / sensing.camera_rate_hz
         estimator = builder.AddNamedSystem("object_filter", ObjectStateFilter(
             hand, filter_settings(config, hand, grasp), x0, period, frame, steady=not noise))  # fmt: skip
