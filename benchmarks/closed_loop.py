@@ -136,7 +136,7 @@ class _ConstantMapper(LeafSystem):
 class _ConstantController(LeafSystem):
     def __init__(self, nx, hand, torque):
         super().__init__()
-        layout = term_layout(hand.F, hand.J)
+        self.term_layout = layout = term_layout(hand.F, hand.J, hand.n)
         sizes = (("plant_state", nx), ("object_reference", 18), ("joint_motion", joint_motion_size(hand.n)),
                  ("integral", integral_size(hand.F)))  # fmt: skip
         self._inputs = [self.DeclareVectorInputPort(name, size) for name, size in sizes]

@@ -330,7 +330,7 @@ def build_closed_loop(
     builder.Connect(mapper.GetOutputPort("joint_motion"), controller.GetInputPort("joint_motion"))
     builder.Connect(plant.get_contact_results_output_port(), sensor.GetInputPort("contact_results"))
     measured_contact = add_force_noise(builder, config, hand, grasp, joint_contact_torques(builder, plant, hand), noise)
-    measured_contact = add_channel_faults(builder, config.faults, "measured", measured_contact, hand.J)
+    measured_contact = add_channel_faults(builder, config.faults, "measured", measured_contact, hand.finger_joints)
     builder.Connect(measured_contact, control.contact_torques)
     if config.sensing.object_pose_source == "filter":
         builder.Connect(measured_contact, estimator.GetInputPort("contact_torques"))
@@ -338,7 +338,7 @@ def build_closed_loop(
             load = builder.GetSubsystemByName("estimated_object").get_output_port(3)
             builder.Connect(load, controller.GetInputPort("object_load"))
     commanded, applied = add_actuation(builder, config, control.torque)
-    applied = add_channel_faults(builder, config.faults, "applied", applied, hand.J)
+    applied = add_channel_faults(builder, config.faults, "applied", applied, hand.finger_joints)
     active = finger_active_source(builder, config.faults, hand.F)
     if active is not None:
         builder.Connect(active, controller.GetInputPort("active_fingers"))

@@ -60,9 +60,14 @@ def plan_grasp(hand: HandModel, context: Context, config: GraspConfig, rpy: tupl
     geometry = hand.geometry
     described = hand.description
     el = described.contact_elevation if config.contact_elevation is None else config.contact_elevation
-    guess = np.array(described.joint_guess if config.joint_guess is None else [config.joint_guess] * hand.F)
-    if guess.shape != (hand.F, hand.J):
-        raise GraspError(f"grasp.joint_guess has {guess.shape[1]} angles; the fingers of hand {described.name!r} have {hand.J} joints")
+    if config.joint_guess is not None:
+        guesses = [config.joint_guess] * hand.F
+    else:
+        guesses = described.joint_guess or [np.zeros(count) for count in hand.joint_counts]
+    for finger, g, count in zip(hand.fingers, guesses, hand.joint_counts):
+        if len(g) != count:
+            raise GraspError(f"grasp.joint_guess has {len(g)} angles for finger {finger!r} of hand {described.name!r}, which has {count} joints")
+    guess = np.concatenate(guesses).astype(float)
     X_WO = RigidTransform(RollPitchYaw(rpy), np.asarray(config.rest_position(), float))
     penetration = config.squeeze_force / geometry.stiffness
     p_OS = []
@@ -77,7 +82,7 @@ def plan_grasp(hand: HandModel, context: Context, config: GraspConfig, rpy: tupl
         p_OS.append(p_OC + (geometry.tip_radius - penetration) * n_O)
     p_OS = np.array(p_OS)
     _check_fingertips_apart(hand, p_OS)
-    q_hand = solve_fingers(hand, context, X_WO, p_OS, guess.ravel(), config.singular_sigma)
+    q_hand = solve_fingers(hand, context, X_WO, p_OS, guess, config.singular_sigma)
     return Grasp(X_WO=X_WO, p_OS=p_OS, q_hand=q_hand, q=full_positions(hand, q_hand, X_WO))
 
 
@@ -143,7 +148,7 @@ def solve_fingers(
             err = target - plant.CalcPointsPositions(context, frame, hand.geometry.p_TipS[i], hand.world_frame)[:, 0]
             if np.linalg.norm(err) < tol:
                 break
-            J = hand.finger_jacobians(context, _sphere_centres(hand))[i]
+            J = hand.finger_jacobians(context, _sphere_centres(hand))[i, :, hand.J - len(cols) :]  # (its joints' columns)
             step = np.linalg.lstsq(J, err, rcond=None)[0]
             q[cols] += np.clip(step, -0.3, 0.3)
         else:

@@ -6,8 +6,14 @@ simulated plant's SceneGraph; ``HandModel`` evaluates kinematics on any plant bu
 from the same scene, in float or AutoDiffXd.
 
 Which links are the palm and the fingertips is the hand's description
-(:mod:`cybhand_drake.hands`); F is its number of fingers, each of J revolute joints,
-and every stacked vector runs finger by finger in the description's order.
+(:mod:`cybhand_drake.hands`); F is its number of fingers, finger i of J_i ≥ 3 revolute
+joints, and every stacked vector runs finger by finger in the description's order.
+
+Slots: the compiled kernels and the per-finger arrays (κ_i as (F, 3, J)) give every
+finger J = max J_i joint slots. A finger of fewer joints fills its last J_i slots and
+is padded in front by fixed slots: a joint of zero axis and angle at its base, which
+moves nothing and weighs nothing (:meth:`HandModel.padded`, :meth:`HandModel.unpadded`).
+A hand of even joint counts has no padding, and its slot vectors are its joint vectors.
 
 Frames: W world (for the default hand the palm frame: palm top face at z = 0, fingers
 along ±x, ±y); O the object's body frame, at its centre of mass; Tip_i the distal link
@@ -260,21 +266,28 @@ class HandModel:
         #: the hand's description.
         self.description = geometry.hand
         chains = finger_chains(plant, self.description)
-        counts = {finger.name: len(chain) for finger, chain in zip(self.description.fingers, chains)}
-        if len(set(counts.values())) != 1:
-            raise ModelError(f"the fingers of hand {self.description.name!r} have {counts} joints; the controller takes fingers of one joint count so far")
         #: the fingers' names, in the order of every stacked vector.
         self.fingers = self.description.finger_names
-        #: F, the number of fingers; J, the joints per finger; n = F J, the hand's joints.
-        self.F, self.J = len(chains), len(chains[0])
-        self.n = self.F * self.J
+        #: J_i, each finger's joints.
+        self.joint_counts = tuple(len(chain) for chain in chains)
+        #: F, the number of fingers; J = max J_i, the joint slots per finger; n = Σ J_i, the hand's joints.
+        self.F, self.J = len(chains), max(self.joint_counts)
+        self.n = sum(self.joint_counts)
+        #: (n,) where each joint sits among the F J slots (finger by finger, the padding first).
+        self.slots = np.concatenate([self.J * i + np.arange(self.J - count, self.J) for i, count in enumerate(self.joint_counts)])
+        #: (F,) slices of each finger's joints in a vector of the hand's n.
+        self.finger_joints = [slice(a, a + count) for a, count in zip(np.cumsum((0,) + self.joint_counts[:-1]), self.joint_counts)]
         self.tip_frames = [chain[-1].child_body().body_frame() for chain in chains]
         self.tip_bodies = [f.body() for f in self.tip_frames]
+        #: the links that carry the fingertip spheres (the description's tip links: a tip's
+        #: distal link, or a link welded below it), whose contacts are the fingers'.
+        self.sphere_bodies = [link_body(plant, self.description, f.tip, f"tip link of finger {f.name!r}") for f in self.description.fingers]
         self.joints = [joint for chain in chains for joint in chain]
         #: (n,) velocity indices of the hand joints, finger by finger, palm to tip.
         self.hand_v = np.array([j.velocity_start() for j in self.joints])
         self.hand_q = np.array([j.position_start() for j in self.joints])
-        self.finger_v = self.hand_v.reshape(self.F, self.J)
+        #: each finger's velocity indices (J_i,).
+        self.finger_v = [self.hand_v[cols] for cols in self.finger_joints]
         body = object_body(plant)
         self.object_body = body
         self._pose_bodies = [body] + self.tip_bodies
@@ -287,6 +300,11 @@ class HandModel:
         self.nq = plant.num_positions()
         self.nv = plant.num_velocities()
         n = self.n
+        if self.nq != n + 7:
+            ours = {int(joint.index()) for joint in self.joints}
+            loose = [plant.get_joint(i).name() for i in plant.GetJointIndices()
+                     if plant.get_joint(i).num_velocities() and int(i) not in ours and plant.get_joint(i).child_body().index() != body.index()]  # fmt: skip
+            raise ModelError(f"hand {self.description.name!r}: joints {loose} move but belong to no finger (every joint of the hand must lie on a finger's chain)")
         if not (np.array_equal(self.hand_v, np.arange(n)) and np.array_equal(self.hand_q, np.arange(n)) and vstart == n and start == n):
             raise ModelError("unexpected state layout: hand joints must come before the object")
         inertia = body.default_spatial_inertia()
@@ -326,6 +344,32 @@ class HandModel:
         """u̇ = (v_WO, ω_WO), the object twist in W, of a state vector x. Returns (6,)."""
         v = x[self.nq :]
         return np.concatenate([v[self.object_linear_v], v[self.object_angular_v]])
+
+    # -- joint slots (see the module docstring) ------------------------------------------
+    @property
+    def even(self) -> bool:
+        """Whether every finger has J joints (then slot vectors are joint vectors)."""
+        return self.n == self.F * self.J
+
+    def padded(self, values):
+        """(F J, …) of (n, …) values of the hand's joints: zeros in the padding slots (any scalar type)."""
+        if self.even:
+            return values
+        values = np.asarray(values)
+        out = np.zeros((self.F * self.J,) + values.shape[1:], dtype=values.dtype)
+        out[self.slots] = values
+        return out
+
+    def unpadded(self, values):
+        """(n, …) of (F J, …) slot values: the hand's joints' (the padding's dropped)."""
+        return values if self.even else np.asarray(values)[self.slots]
+
+    def padded_state(self, x):
+        """A plant state (nq + nv,) as the compiled kernels read it: each joint vector in its slots."""
+        if self.even:
+            return x
+        n, nq = self.n, self.nq
+        return np.concatenate([self.padded(x[:n]), x[n:nq], self.padded(x[nq : nq + n]), x[nq + n :]])
 
     # -- kinematics ----------------------------------------------------------------------
     def kinematics(self, x) -> GraspKinematics:
@@ -367,7 +411,8 @@ class HandModel:
         """
         kinematics = self.kinematics(x)
         kappa = kinematics.kappa
-        v_C = np.concatenate([kappa[i] @ rates[cols] for i, cols in enumerate(self.finger_v)])
+        slots = self.padded(rates)
+        v_C = np.concatenate([kappa[i] @ slots[self.J * i : self.J * i + self.J] for i in range(self.F)])
         G = grasp_map(kinematics.contacts.r)
         return solve(G @ G.T, G @ v_C)
 
@@ -386,8 +431,9 @@ class HandModel:
     def finger_jacobians(self, context: Context, p_TipC: np.ndarray) -> np.ndarray:
         """κ_i, the 3 × J translational Jacobians of the fingertip points C_i, in W.
 
-        Block i maps finger i's joint rates (palm to tip) to the
-        velocity of its material point at C_i; κ_h is their block diagonal.
+        Block i maps finger i's joint rates (palm to tip, in its slots: zero columns
+        for its padding) to the velocity of its material point at C_i; κ_h is their
+        block diagonal.
 
         Args:
             context: a context of ``plant`` at the configuration.
@@ -401,7 +447,8 @@ class HandModel:
             J = self.plant.CalcJacobianTranslationalVelocity(
                 context, JacobianWrtVariable.kV, frame, p, self.world_frame, self.world_frame
             )
-            blocks.append(J[:, cols])
+            block = J[:, cols]
+            blocks.append(block if len(cols) == self.J else np.concatenate([np.zeros((3, self.J - len(cols))), block], axis=1))
         return np.array(blocks)
 
     def jacobian_bias(self, context: Context, p_TipC: np.ndarray) -> np.ndarray:

@@ -14,7 +14,7 @@ A hand is a folder holding its model (SDF or URDF) and a ``hand.yaml`` beside it
     grasp:                                # this hand's defaults of the scenario's grasp section
       object_position: [0.0, 0.0, 0.085]  # p_WO at rest [m]
       contact_elevation: -0.35            # [rad]
-      joint_guess: [0.0, -0.4, 1.6]       # one finger's joints, palm to tip (or a list per finger) [rad]
+      joint_guess: [0.0, -0.4, 1.6]       # one finger's joints, palm to tip, or a list per finger (default zeros) [rad]
       contact_azimuth: [0, 1.57, 3.14, -1.57]   # optional, per finger [rad]
 
 Every path is relative to the YAML, so a copy of the folder loads anywhere. A finger is
@@ -80,7 +80,8 @@ class HandDescription:
         fingers: the fingers, in the order of every stacked vector.
         object_position: the grasp's default p_WO [m].
         contact_elevation: the grasp's default contact elevation [rad].
-        joint_guess: (F, J) joint angles seeding the grasp's inverse kinematics [rad].
+        joint_guess: each finger's joint angles seeding the grasp's inverse kinematics
+            (J_i of finger i) [rad], or None: zeros.
         contact_azimuth: (F,) directions of the contacts from the object's centre in the
             world's xy-plane [rad], or None: towards each finger's first joint.
     """
@@ -96,7 +97,7 @@ class HandDescription:
     fingers: tuple[Finger, ...]
     object_position: tuple[float, float, float]
     contact_elevation: float
-    joint_guess: tuple[tuple[float, ...], ...]
+    joint_guess: tuple[tuple[float, ...], ...] | None
     contact_azimuth: tuple[float, ...] | None
 
     @property
@@ -232,14 +233,12 @@ def _load(path: Path, mtime_ns: int, size: int) -> HandDescription:
     grasp = data.get("grasp") or {}
     if not isinstance(grasp, dict) or set(grasp) - _GRASP_KEYS:
         fail(f"grasp takes {sorted(_GRASP_KEYS)}")
-    guess = grasp.get("joint_guess", [0.0] * MIN_JOINTS)
+    guess = grasp.get("joint_guess")
     if isinstance(guess, list) and guess and all(isinstance(g, list) for g in guess):
         if len(guess) != len(fingers):
             fail(f"grasp.joint_guess needs one list per finger ({len(fingers)}), got {len(guess)}")
         guess = tuple(_numbers(path, "grasp.joint_guess", g) for g in guess)
-        if len({len(g) for g in guess}) != 1:
-            fail("grasp.joint_guess needs lists of one length (the fingers' joints)")
-    else:
+    elif guess is not None:
         guess = (_numbers(path, "grasp.joint_guess", guess),) * len(fingers)
     azimuth = grasp.get("contact_azimuth")
     return HandDescription(

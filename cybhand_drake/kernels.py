@@ -68,15 +68,19 @@ __all__ = [
 ]
 
 #: State layout the kernels read (checked by :class:`cybhand_drake.hand.HandModel`), for a
-#: hand of n = FJ joints: q = (Θ_h (n), quaternion w x y z, p_WO), v = (Θ̇_h (n), ω_WO, v_WO).
+#: hand of F fingers of J joint slots: q = (Θ_h (FJ), quaternion w x y z, p_WO), v = (Θ̇_h (FJ), ω_WO, v_WO).
 #: Every kernel takes F and J from the shapes of its parameters (numba compiles one version for all hands).
+#: A hand of uneven fingers is padded to J slots a finger (``HandModel.padded_state``): a padding
+#: slot is a fixed joint of zero axis and zero mass at the finger's base, which the kernels'
+#: arithmetic carries as a zero column of κ_i and a zero row of every joint vector.
 
 
 @dataclass(frozen=True)
 class HandParameters:
     """Kinematic, inertial and contact parameters of hand and object, from a float plant.
 
-    F is the number of fingers, each of J revolute joints.
+    F is the number of fingers, each of J revolute joint slots (a shorter finger's
+    padding first: zero axis, zero mass, at its base).
 
     Attributes:
         X_PF: (F, J, 4, 4) pose of each joint's parent frame F: in W for the first joint
@@ -127,19 +131,29 @@ class HandParameters:
             actuator = plant.get_joint_actuator(index)
             reflected[int(actuator.joint().index())] = actuator.default_reflected_inertia()
         X_PF, axis, X_MB, mass, com, inertia, rotor = [], [], [], [], [], [], []
-        for finger, joints in enumerate(np.reshape(hand.joints, (F, J))):
+        for finger, cols in enumerate(hand.finger_joints):
+            joints = hand.joints[cols]
             parent = joints[0].parent_body()
             if int(parent.index()) not in welded:
                 raise ModelError(f"finger {finger + 1}'s first joint must hang from a link welded to the world")
             X_WP = plant.EvalBodyPoseInWorld(context, parent)
+            for k in range(J - len(joints)):  # the padding slots: fixed at the finger's base
+                X_PF.append(X_WP.GetAsMatrix4() if k == 0 else np.eye(4))
+                axis.append(np.zeros(3))
+                X_MB.append(np.eye(4))
+                mass.append(0.0)
+                com.append(np.zeros(3))
+                inertia.append(np.zeros((3, 3)))
+                rotor.append(0.0)
+            padded = len(joints) < J
             for j, joint in enumerate(joints):
                 if j > 0 and joint.parent_body().index() != joints[j - 1].child_body().index():
                     raise ModelError(f"finger {finger + 1}'s joints must form a serial chain")
                 X_P = joint.frame_on_parent().GetFixedPoseInBodyFrame()
-                X_PF.append((X_WP @ X_P if j == 0 else X_P).GetAsMatrix4())
+                X_PF.append((X_WP @ X_P if j == 0 and not padded else X_P).GetAsMatrix4())
                 axis.append(joint.revolute_axis())
                 X_MB.append(joint.frame_on_child().GetFixedPoseInBodyFrame().inverse().GetAsMatrix4())
-                spatial = joint.child_body().default_spatial_inertia()
+                spatial = _welded_inertia(plant, context, joint.child_body())
                 mass.append(spatial.get_mass())
                 com.append(spatial.get_com())
                 inertia.append(spatial.Shift(spatial.get_com()).CalcRotationalInertia().CopyToFullMatrix3())
@@ -175,6 +189,16 @@ class HandParameters:
     def inertial(self) -> tuple:
         """The arguments of :func:`eq11` after the geometric ones: mass … object_inertia."""
         return self.mass, self.com, self.inertia, self.reflected_inertia, self.gravity, self.object_inertia
+
+
+def _welded_inertia(plant, context, body):
+    """The spatial inertia about ``body``'s origin, in its frame, of it and every link welded to it (a fingertip link below the last joint)."""
+    spatial = body.default_spatial_inertia().Shift(np.zeros(3))  # a copy: += below must not change the plant's
+    for other in plant.GetBodiesWeldedTo(body):
+        if other.index() != body.index():
+            X_BK = plant.CalcRelativeTransform(context, body.body_frame(), other.body_frame())
+            spatial += other.default_spatial_inertia().ReExpress(X_BK.rotation()).Shift(-X_BK.translation())
+    return spatial
 
 
 # -- 3-vectors as tuples (no allocation), 3×3 matrices as arrays ------------------------
@@ -616,13 +640,15 @@ def hand_inverse_dynamics(
 
 
 # -- Eq. 11 ------------------------------------------------------------------------------
-def terms(F: int, J: int) -> tuple[tuple[str, tuple[int, ...]], ...]:
-    """The terms :func:`eq11` returns for a hand of F fingers of J joints (n = FJ), in order, with their shapes.
+def terms(F: int, J: int, n: int | None = None) -> tuple[tuple[str, tuple[int, ...]], ...]:
+    """The terms of Eq. 11 for a hand of F fingers of J joint slots and n joints, in order, with their shapes.
 
-    The contact forces have 3F components; the joints, n. See
+    The contact forces have 3F components; the joints, n (by default FJ, every slot a
+    joint: what :func:`eq11` returns; a hand of uneven fingers has fewer, and its
+    controller drops the padding slots' rows). See
     :class:`cybhand_drake.systems.controller.ControlTerms`.
     """
-    m, n = 3 * F, F * J
+    m, n = 3 * F, F * J if n is None else n
     return (
         ("pose_error", (6,)),
         ("twist_error", (6,)),
@@ -661,10 +687,10 @@ class TermLayout:
 
 
 @functools.lru_cache(maxsize=None)
-def term_layout(F: int, J: int) -> TermLayout:
-    """The :class:`TermLayout` of a hand of F fingers of J joints (the compiled :func:`eq11` computes the same offsets)."""
-    offsets = np.cumsum([0] + [int(np.prod(shape)) for _, shape in terms(F, J)])
-    slices = tuple((name, shape, int(a), int(b)) for (name, shape), a, b in zip(terms(F, J), offsets[:-1], offsets[1:]))
+def term_layout(F: int, J: int, n: int | None = None) -> TermLayout:
+    """The :class:`TermLayout` of :func:`terms` (of n = FJ joints, the compiled :func:`eq11` computes the same offsets)."""
+    offsets = np.cumsum([0] + [int(np.prod(shape)) for _, shape in terms(F, J, n)])
+    slices = tuple((name, shape, int(a), int(b)) for (name, shape), a, b in zip(terms(F, J, n), offsets[:-1], offsets[1:]))
     where = {name: slice(a, b) for name, _, a, b in slices}
     return TermLayout(slices, int(offsets[-1]), where["torque"], where["integral_next_base"], where["integral_gain_transposed"])
 

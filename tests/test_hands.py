@@ -15,6 +15,8 @@ import numpy as np
 import pytest
 import scipy.linalg
 import yaml
+from pydrake.common.eigen_geometry import AngleAxis
+from pydrake.math import RollPitchYaw, RotationMatrix
 from pydrake.multibody.tree import JacobianWrtVariable, MultibodyForces
 
 from cybhand_drake.config import ScenarioConfig, SimulationConfig
@@ -22,10 +24,10 @@ from cybhand_drake.diagram import build_closed_loop, make_hand
 from cybhand_drake.errors import ConfigError, GraspError, ModelError
 from cybhand_drake.hands import hand_path, load_hand, shipped_hands
 from cybhand_drake.grasp_math import grasp_map
-from cybhand_drake.kernels import contact_bias, contact_forces, eq11, finger_kinematics, grasp_contacts, hand_inverse_dynamics, mapper_motion
+from cybhand_drake.kernels import contact_bias, contact_forces, finger_kinematics, grasp_contacts, hand_inverse_dynamics
 from cybhand_drake.simulation import simulate
 from cybhand_drake.systems.controller import ComputedTorqueController, ControlTerms
-from cybhand_drake.systems.mapper import Redundancy, joint_motion
+from cybhand_drake.systems.mapper import AnalyticMapper, Redundancy, joint_motion
 from cybhand_drake.systems.neural import default_checkpoint, load_mapper_network
 
 SHORT = SimulationConfig(duration=0.6, settle_s=0.2)
@@ -95,8 +97,8 @@ BAD = [
      "finger 'finger_1' has 2 revolute joints; a finger needs at least 3"),
     ("an unknown key", lambda d: d.update(thumb=1), "unknown keys ['thumb']"),
     ("a missing model file", lambda d: d.update(model="gone.sdf"), "model 'gone.sdf' not found"),
-    ("fingers of uneven joint guesses", lambda d: d["grasp"].update(joint_guess=[[0, 1, 2], [0, 1], [0, 1, 2], [0, 1, 2]]),
-     "grasp.joint_guess needs lists of one length"),
+    ("a joint guess of the wrong length", lambda d: d["grasp"].update(joint_guess=[[0, 1, 2], [0, 1], [0, 1, 2], [0, 1, 2]]),
+     "grasp.joint_guess has 2 angles for finger 'finger_2' of hand 'cybhand', which has 3 joints"),
     ("a contact elevation beyond the pole", lambda d: d["grasp"].update(contact_elevation=2.0),
      "grasp.contact_elevation must lie strictly between -pi/2 and pi/2, got 2.0"),
 ]
@@ -105,7 +107,7 @@ BAD = [
 @pytest.mark.parametrize("what, change, says", BAD, ids=[b[0] for b in BAD])
 def test_bad_descriptions_are_refused_in_one_line(tmp_path, what, change, says):
     path = rewrite(copied(tmp_path), change)
-    with pytest.raises(ModelError) as caught:
+    with pytest.raises((ModelError, GraspError)) as caught:
         build_closed_loop(scenario(str(path)), build=False)
     message = str(caught.value)
     assert says in message and "\n" not in message, message
@@ -140,8 +142,28 @@ def test_a_grasp_whose_fingertips_overlap_is_refused_in_one_line():
     make_hand(ScenarioConfig.from_dict({"grasp": {"hand": "allegro", "object": "sphere:0.045"}}))  # 5.9 mm apart
 
 
-def test_fingers_of_different_joint_counts_are_refused_in_one_line(tmp_path):
-    """The Allegro thumb ending at its third joint (its tip sphere moved to link_14): a hand of 4 + 4 + 4 + 3 joints."""
+def uneven_allegro(folder: Path, bend: float = 1.0) -> Path:
+    """The Allegro hand with its index finger's distal joint (joint_3) locked at ``bend`` [rad]: fingers of 3, 4, 4 and 4 joints.
+
+    The index fingertip's link is then welded below the finger's last joint (its pose in
+    the model frame turned by ``bend`` about the joint's axis). Returns its hand.yaml.
+    """
+    shutil.copytree(hand_path("allegro").parent, folder)
+    model = folder / "allegro.sdf"
+    text = model.read_text()
+    joint = re.search(r'<joint name="joint_3" type="revolute">.*?</joint>', text, flags=re.DOTALL).group(0)
+    axis = np.array(re.search(r"<xyz[^>]*>([^<]*)</xyz>", joint).group(1).split(), float)
+    pose = re.search(r'<link name="link_3">\s*<!-- index -->\s*<pose>([^<]*)</pose>', text).group(1)
+    values = np.array(pose.split(), float)
+    R = RotationMatrix(AngleAxis(bend, axis / np.linalg.norm(axis))) @ RotationMatrix(RollPitchYaw(values[3:]))
+    turned = " ".join(f"{v:.9g}" for v in np.r_[values[:3], RollPitchYaw(R).vector()])
+    text = text.replace(f"<pose>{pose}</pose>", f"<pose>{turned}</pose>", 1)
+    model.write_text(text.replace(joint, '<joint name="joint_3" type="fixed"><parent>link_2</parent><child>link_3</child></joint>'))
+    return rewrite(folder / "hand.yaml", lambda d: d["grasp"]["joint_guess"][0].pop())
+
+
+def test_a_joint_on_no_finger_is_refused_in_one_line(tmp_path):
+    """The Allegro thumb ending at its third joint (its tip sphere moved to link_14): joint_15 then moves a link no finger holds."""
     path = copied(tmp_path, "allegro")
     model = path.parent / "allegro.sdf"
     text = model.read_text()
@@ -150,7 +172,7 @@ def test_fingers_of_different_joint_counts_are_refused_in_one_line(tmp_path):
     text = text.replace('<link name="link_14">', '<link name="link_14">' + sphere, 1)
     model.write_text(text)
     rewrite(path, lambda d: d["fingers"][3].update(tip="link_14"))
-    with pytest.raises(ModelError, match=r"the fingers of hand 'allegro' have \{.*'thumb': 3\} joints; the controller takes fingers of one joint count so far"):
+    with pytest.raises(ModelError, match=r"^hand 'allegro': joints \['joint_15'\] move but belong to no finger"):
         build_closed_loop(scenario(str(path)), build=False)
 
 
@@ -168,7 +190,7 @@ def test_mappers_refuse_what_they_cannot_serve_in_one_line():
     from cybhand_drake.systems.neural import NeuralMapper
 
     allegro, _ = make_hand(scenario("allegro"))
-    with pytest.raises(ConfigError, match="the fingers of hand 'allegro' have 4 joints: the mapper needs a Redundancy"):
+    with pytest.raises(ConfigError, match="fingers of hand 'allegro' have 4 joints: the mapper needs a Redundancy"):
         AnalyticMapper(allegro)
     with pytest.raises(ConfigError, match="the network maps to 12 joints; hand 'allegro' has 16"):
         NeuralMapper(allegro, load_checkpoint(default_checkpoint()))
@@ -230,29 +252,47 @@ def test_each_shipped_hand_has_its_own_network_and_a_hand_of_ones_own_gets_the_d
     assert default_checkpoint(str(copied(tmp_path, hand))) == default_checkpoint()
 
 
-@pytest.fixture(scope="module", params=["three_finger", "allegro"])
-def other(request):
-    """(config, hand, grasp, a state near the grasp with motion) of a hand other than the default one."""
-    config = scenario(request.param)
+#: The hands other than the default one: (F, joints of each finger).
+SHAPES = {"three_finger": (3, (3, 3, 3)), "allegro": (4, (4, 4, 4, 4)), "uneven": (4, (3, 4, 4, 4))}
+
+
+@pytest.fixture(scope="module", params=sorted(SHAPES))
+def other(request, tmp_path_factory):
+    """(name, config, hand, grasp, a state near the grasp with motion) of a hand other than the default one.
+
+    ``uneven`` is the Allegro hand with its index finger's abduction locked (:func:`uneven_allegro`).
+    """
+    name = request.param
+    config = scenario(str(uneven_allegro(tmp_path_factory.mktemp("uneven") / "hand")) if name == "uneven" else name)
     hand, grasp = make_hand(config)
     rng = np.random.default_rng(3)
     x = np.r_[grasp.q, np.zeros(hand.nv)]
     x[hand.hand_q] += rng.normal(0.0, 0.02, hand.n)
     x[hand.nq :] = rng.normal(0.0, 0.05, hand.nv)
-    return config, hand, grasp, x
+    return name, config, hand, grasp, x
 
 
 def test_the_hands_have_the_shapes_of_their_models(other):
-    config, hand, grasp, x = other
-    expected = {"three_finger": (3, 3), "allegro": (4, 4)}[config.grasp.hand]
-    assert (hand.F, hand.J, hand.n) == (*expected, expected[0] * expected[1])
+    name, config, hand, grasp, x = other
+    F, counts = SHAPES[name]
+    assert (hand.F, hand.joint_counts, hand.J, hand.n) == (F, counts, max(counts), sum(counts))
     assert hand.parameters.X_PF.shape == (hand.F, hand.J, 4, 4)
+    assert hand.even == (name != "uneven")
+    # Joint vectors in their slots and back; the padding slot is the index finger's first.
+    values = np.arange(1.0, hand.n + 1)
+    np.testing.assert_array_equal(hand.unpadded(hand.padded(values)), values)
+    if not hand.even:
+        assert hand.padded(values)[0] == 0.0 and np.count_nonzero(hand.padded(values)) == hand.n
+        np.testing.assert_array_equal(hand.parameters.axis[0, 0], 0.0)
 
 
 def test_kinematics_and_dynamics_kernels_match_drake(other):
-    config, hand, grasp, x = other
+    """Every kernel on the hand's joint slots (a shorter finger padded) against Drake on its joints."""
+    name, config, hand, grasp, x = other
     p = hand.parameters
-    q, v = x[: hand.nq], x[hand.nq :]
+    xs = hand.padded_state(x)
+    slots = hand.F * hand.J
+    q, v = xs[: slots + 7], xs[slots + 7 :]
     R_WB, p_WB, a_W, o_W = finger_kinematics(q, p.X_PF, p.axis, p.X_MB)
     p_WC, _, r, kappa = grasp_contacts(q, R_WB, p_WB, a_W, o_W, p.p_TipS, p.box, p.half_size)
     kinematics = hand.kinematics(x)
@@ -261,12 +301,18 @@ def test_kinematics_and_dynamics_kernels_match_drake(other):
     plant, context = hand.plant, kinematics.context
     np.testing.assert_allclose(contact_bias(v, a_W, o_W, p_WC), hand.jacobian_bias(context, kinematics.contacts.p_TipC), atol=1e-12)
     vdot = np.random.default_rng(4).normal(0.0, 1.0, hand.n)
-    inertial, gravity = hand_inverse_dynamics(R_WB, p_WB, a_W, o_W, v, vdot, *p.inertial[:5])
+    inertial, gravity = hand_inverse_dynamics(R_WB, p_WB, a_W, o_W, v, hand.padded(vdot), *p.inertial[:5])
     full = np.zeros(hand.nv)
     full[hand.hand_v] = vdot
     drake = plant.CalcInverseDynamics(context, full, MultibodyForces(plant))[hand.hand_v]
-    np.testing.assert_allclose(inertial, drake, atol=1e-12)
-    np.testing.assert_allclose(gravity, plant.CalcGravityGeneralizedForces(context)[hand.hand_v], atol=1e-12)
+    np.testing.assert_allclose(hand.unpadded(inertial), drake, atol=1e-12)
+    # And on a context made now: reading the parameters (a welded fingertip link's inertia added to
+    # its distal link's) leaves the plant's own as they were.
+    fresh = plant.CreateDefaultContext()
+    plant.SetPositionsAndVelocities(fresh, x)
+    np.testing.assert_allclose(plant.CalcInverseDynamics(fresh, full, MultibodyForces(plant))[hand.hand_v], drake, atol=1e-12)
+    np.testing.assert_allclose(hand.unpadded(gravity), plant.CalcGravityGeneralizedForces(context)[hand.hand_v], atol=1e-12)
+    np.testing.assert_array_equal(np.delete(inertial, hand.slots), 0.0)  # the padding takes no torque
     # The contact force read back from the torques it causes (least squares for a redundant finger).
     phi = np.random.default_rng(6).normal(0.0, 1.0, (hand.F, 3))
     tau = np.concatenate([k.T @ f for k, f in zip(kappa, phi)])
@@ -275,18 +321,25 @@ def test_kinematics_and_dynamics_kernels_match_drake(other):
 
 @pytest.mark.parametrize("damping", [None, (0.5, 0.005)])
 def test_mapper_and_eq11_kernels_match_the_drake_path(other, damping):
-    config, hand, grasp, x = other
+    """The float systems (the compiled kernels on the joint slots) against the Drake path on the joints."""
+    _, config, hand, grasp, x = other
     redundancy = Redundancy(grasp.q_hand, config.gains.null_space_kp, config.gains.null_space_kd)
     N, b = joint_motion(hand, hand.kinematics(x), x, damping, redundancy)
-    compiled = mapper_motion(x, *hand.parameters.geometric, *(damping or (1.0, 0.0)), grasp.q_hand, redundancy.gains)
+    mapper = AnalyticMapper(hand, damping, redundancy)
+    context = mapper.CreateDefaultContext()
+    mapper.get_input_port().FixValue(context, x)
+    compiled = mapper.get_output_port().Eval(context)
     np.testing.assert_allclose(compiled, np.r_[N.ravel(), b], rtol=1e-10, atol=1e-12)
     controller = ComputedTorqueController(hand, config.gains, config.grasp.squeeze_force, config.control_period)
     rng = np.random.default_rng(5)
     reference = np.r_[x[hand.object_position_q] + rng.normal(0.0, 1e-3, 3), rng.normal(0.0, 0.05, 3), rng.normal(0.0, 0.01, 12)]
     integral = rng.normal(0.0, 1e-4, 6 + 3 * hand.F)
-    stacked = eq11(x, reference, compiled, integral, *controller._kernel_args)
-    terms, drake = ControlTerms.from_stacked(stacked, (hand.F, hand.J)), controller._eq11_terms(x, reference, N, b, integral)
-    for name in ("grasp_map", "null_projector", "internal_force", "fingertip_force", "torque", "integral_gain_transposed"):
+    context = controller.CreateDefaultContext()
+    for port, value in (("plant_state", x), ("object_reference", reference), ("joint_motion", compiled), ("integral", integral)):
+        controller.GetInputPort(port).FixValue(context, value)
+    terms, drake = controller.terms(context), controller._eq11_terms(x, reference, N, b, integral)
+    for name in ("grasp_map", "null_projector", "internal_force", "fingertip_force", "finger_jacobians", "joint_acceleration",
+                 "torque", "integral_gain_transposed"):  # fmt: skip
         np.testing.assert_allclose(getattr(terms, name), getattr(drake, name), rtol=1e-10, atol=1e-12, err_msg=name)
     assert terms.grasp_map.shape == (6, 3 * hand.F) and terms.torque.shape == (hand.n,)
     # The internal forces lie in the (3F − 6)-dimensional null space of G.

@@ -49,13 +49,17 @@ FORMAT = "cybhand-network/1"
 FEATURE_SETS = ("joint", "eq14")
 
 
-def joint_names(n: int, per_finger: int = 3) -> list[str]:
-    """Names of a hand's n joint angles as features: theta_<finger><joint>, both from 1, fingers of ``per_finger`` joints."""
-    return [f"theta_{k // per_finger + 1}{k % per_finger + 1}" for k in range(n)]
+def joint_names(n: int, per_finger: int | tuple[int, ...] = 3) -> list[str]:
+    """Names of a hand's n joint angles as features: theta_<finger><joint>, both from 1.
+
+    ``per_finger``: the joints of every finger, or of each (J_i, summing to n).
+    """
+    counts = per_finger if isinstance(per_finger, tuple) else (per_finger,) * -(-n // per_finger)
+    return [f"theta_{i + 1}{j + 1}" for i, count in enumerate(counts) for j in range(count)][:n]
 
 
-def feature_names(features: str, n: int, per_finger: int = 3) -> list[str]:
-    """Names of the state features of a feature set for a hand of n joints, ``per_finger`` a finger (the order of s)."""
+def feature_names(features: str, n: int, per_finger: int | tuple[int, ...] = 3) -> list[str]:
+    """Names of the state features of a feature set for a hand of n joints, ``per_finger`` as :func:`joint_names` (the order of s)."""
     if features == "joint":
         return joint_names(n, per_finger)
     return ["x", "y", "z", "roll", "pitch", "yaw"] + [f"d{name}_prev" for name in joint_names(n, per_finger)]

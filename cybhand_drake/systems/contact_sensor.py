@@ -52,7 +52,7 @@ def fingertip_pairs(hand: HandModel) -> dict:
     """
     obj = int(hand.object_body.index())
     pairs = {}
-    for i, body in enumerate(hand.tip_bodies):
+    for i, body in enumerate(hand.sphere_bodies):
         pairs[(int(body.index()), obj)] = (i, 1.0)
         pairs[(obj, int(body.index()))] = (i, -1.0)
     return pairs

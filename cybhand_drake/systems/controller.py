@@ -69,7 +69,7 @@ from cybhand_drake.grasp_math import (
 from cybhand_drake.hand import HandModel, quaternion_to_rotation
 from cybhand_drake.kernels import eq11, rpy_to_angular, term_layout, terms
 from cybhand_drake.systems._scalar import SCALARS, as_scalar, values_of
-from cybhand_drake.systems.mapper import joint_motion_size, split_joint_motion
+from cybhand_drake.systems.mapper import joint_motion_size, joint_motion_slots, split_joint_motion
 
 __all__ = ["ComputedTorqueController", "ComputedTorqueController_", "ControlTerms", "ControllerPorts", "add_controller", "integral_size"]
 
@@ -82,7 +82,7 @@ def integral_size(fingers: int) -> int:
 class ControlTerms:
     """Intermediate quantities of one evaluation of Eq. 11 (for tests and analysis).
 
-    For a hand of F fingers of J joints (n = FJ joints, 3F contact-force components):
+    For a hand of F fingers of J joint slots and n joints (3F contact-force components):
 
     Attributes:
         pose_error: e (6,) [m, rad]; twist_error: ė (6,) [m/s, rad/s].
@@ -91,7 +91,7 @@ class ControlTerms:
         object_wrench: F_b (6,) [N, N m]; grasp_map: G (6, 3F); pseudoinverse: G⁺ (3F, 6);
         null_projector: P_η (3F, 3F).
         internal_force: φ_cd (3F,) [N]; fingertip_force: φ (3F,) [N].
-        finger_jacobians: κ_i (F, 3, J).
+        finger_jacobians: κ_i (F, 3, J) (zero columns in a shorter finger's padding slots).
         integral_next_base: c (6 + 3F,), integral_gain_transposed: Dᵀ (n, 6 + 3F): the integral
             states one period on are c + D τ_c [m s, rad s, N s] for measured contact
             torques τ_c [N m] (:func:`cybhand_drake.kernels.eq11`).
@@ -106,7 +106,7 @@ class ControlTerms:
         """The terms of the flat output of :func:`cybhand_drake.kernels.eq11`, each read on first use (a view).
 
         Args:
-            shape: the hand's (F, J).
+            shape: the hand's (F, J, n) (or (F, J) for n = FJ).
         """
         terms = cls()
         terms._stacked = stacked
@@ -138,7 +138,7 @@ def ComputedTorqueController_(T):
             finger_mask: declare the ``active_fingers`` input; without it every finger grasps.
             load_input: declare the ``object_load`` input; without it F_b is the model's object's.
 
-        For a hand of F fingers of J joints, n = FJ:
+        For a hand of F fingers and n joints (J joint slots a finger, see :mod:`cybhand_drake.hand`):
 
         Input ports: ``plant_state`` (nq + nv), ``object_reference`` (18: the desired pose
         u_d = (p_WO [m], roll-pitch-yaw [rad]), then its first and second time
@@ -166,15 +166,17 @@ def ComputedTorqueController_(T):
             self._zi = gains.force_integral_gain
             self._squeeze = squeeze_force
             self._period = period
-            self._layout = term_layout(hand.F, hand.J)
+            #: where each term lies in ``control_terms`` (:func:`~cybhand_drake.kernels.term_layout` of the hand).
+            self.term_layout = self._layout = term_layout(hand.F, hand.J, hand.n)
             # For the Drake path (AutoDiffXd, and the float reference tests compare the kernel
             # with): inverse-dynamics arguments v̇ (hand rows set per call, object rows zero), no forces.
             self._vdot = as_scalar(np.zeros(hand.nv), T)
             self._no_forces = MultibodyForces_[T](self._hand.plant)
             if T is float:  # the compiled kernel's arguments after the inputs
                 gains_vector = np.r_[self._kp, self._kd, self._ki, self._zi, squeeze_force].astype(float)
-                damping = np.asarray(hand.joint_damping, float)
+                damping = hand.padded(np.asarray(hand.joint_damping, float))
                 self._kernel_args = (*hand.parameters.geometric, *hand.parameters.inertial, gains_vector, damping, float(period))
+                self._joint_terms = None if hand.even else _joint_terms(hand)
             nx = hand.nq + hand.nv
             self._state_port = self.DeclareVectorInputPort("plant_state", nx)
             self._reference_port = self.DeclareVectorInputPort("object_reference", 18)
@@ -207,7 +209,7 @@ def ComputedTorqueController_(T):
 
         def terms(self, context) -> ControlTerms:
             """Evaluate Eq. 11 at ``context`` and return every intermediate term."""
-            return ControlTerms.from_stacked(self._terms_port.Eval(context), (self._hand.F, self._hand.J))
+            return ControlTerms.from_stacked(self._terms_port.Eval(context), (self._hand.F, self._hand.J, self._hand.n))
 
         def _calc_terms(self, context, output: BasicVector_[T]):
             output.SetFromVector(self._compute_terms(context))
@@ -221,10 +223,15 @@ def ComputedTorqueController_(T):
             integral = self._integral_port.Eval(context)
             active = None if self._active_port is None else values_of(self._active_port.Eval(context))
             load = None if self._load_port is None else self._load_port.Eval(context)
+            hand = self._hand
             if T is float:
-                return eq11(x, reference, motion, integral, *self._kernel_args, active, load)
+                if self._joint_terms is None:
+                    return eq11(x, reference, motion, integral, *self._kernel_args, active, load)
+                stacked = eq11(hand.padded_state(x), reference, joint_motion_slots(hand, motion, padded=True), integral,
+                               *self._kernel_args, active, load)  # fmt: skip
+                return stacked[self._joint_terms]
             values = self._eq11_terms(x, reference, *split_joint_motion(motion), integral, active, load)
-            return np.concatenate([np.reshape(getattr(values, name), -1) for name, _ in terms(self._hand.F, self._hand.J)])
+            return np.concatenate([np.reshape(getattr(values, name), -1) for name, _ in terms(hand.F, hand.J, hand.n)])
 
         def _eq11_terms(self, x, reference, N, b, integral, active=None, load=None) -> ControlTerms:
             """Eq. 11 in any scalar type, through Drake's kinematics (the compiled kernel's reference).
@@ -279,8 +286,8 @@ def ComputedTorqueController_(T):
             kappa = kinematics.kappa
             v_hand = x[hand.nq :][hand.hand_v]
             # κ_hᵀ φ, finger by finger.
-            contact_torque = (kappa.transpose(0, 2, 1) @ phi.reshape(F, 3, 1)).reshape(n)
-            joint_grasping = None if grasping is None else np.repeat(np.asarray(active) >= 0.5, J).astype(float)
+            contact_torque = hand.unpadded((kappa.transpose(0, 2, 1) @ phi.reshape(F, 3, 1)).reshape(F * J))
+            joint_grasping = None if grasping is None else np.repeat(np.asarray(active) >= 0.5, hand.joint_counts).astype(float)
             tau = inertial - gravity + hand.joint_damping * v_hand + contact_torque
             if grasping is not None:
                 phi, tau = phi * grasping, tau * joint_grasping
@@ -291,9 +298,10 @@ def ComputedTorqueController_(T):
                 inverse_T = block_diag_solve(kappa.transpose(0, 2, 1), np.tile(np.eye(3), (F, 1))).reshape(F, 3, 3)
             else:  # the least-squares force, (κ κᵀ)⁻¹ κ
                 inverse_T = np.array([solve(k @ k.T, k) for k in kappa])
-            gain = np.zeros((integral_size(F), n), dtype=base.dtype)
+            gain = np.zeros((integral_size(F), F * J), dtype=base.dtype)
             for f in range(F):
                 gain[6:, J * f : J * f + J] = h * (P[:, 3 * f : 3 * f + 3] @ inverse_T[f])
+            gain = hand.unpadded(gain.T).T
             return ControlTerms(
                 pose_error=e,
                 twist_error=e_dot,
@@ -319,6 +327,20 @@ def ComputedTorqueController_(T):
 
 
 ComputedTorqueController = ComputedTorqueController_[None]
+
+
+def _joint_terms(hand: HandModel) -> np.ndarray:
+    """Indices into the compiled :func:`~cybhand_drake.kernels.eq11`'s output (the hand's joint slots) of the terms of its n joints.
+
+    For a hand of uneven fingers: the joint-sized terms (Θ̈_h, Dᵀ, τ_h) keep the rows
+    of the hand's joints and drop the padding slots'; the others are as they are.
+    """
+    slots = term_layout(hand.F, hand.J).slices
+    index = []
+    for name, shape, start, end in slots:
+        rows = np.arange(start, end).reshape(shape)
+        index.append((rows[hand.slots] if name in ("joint_acceleration", "integral_gain_transposed", "torque") else rows).ravel())
+    return np.concatenate(index)
 
 
 @dataclass
@@ -352,16 +374,15 @@ def add_controller(builder: DiagramBuilder, controller: LeafSystem, period: floa
     Args:
         builder: the DiagramBuilder.
         controller: a ComputedTorqueController (or any system with its ``control_terms``
-            output and ``integral`` input).
+            output, ``integral`` input and ``term_layout``).
         period: the integral states' update period [s], the controller's.
         name: the controller's name; the other systems are named after it
             (``{name}_integral``, ``{name}_integral_update``, ``{name}_terms``).
     """
     controller = builder.AddNamedSystem(name, controller)
     size = controller.GetInputPort("integral").size()
-    F = (size - 6) // 3
     n = controller.GetInputPort("joint_motion").size() // 7
-    layout = term_layout(F, n // F)
+    layout = controller.term_layout
     hold = builder.AddNamedSystem(f"{name}_integral", ZeroOrderHold(period, size))
     # w_out = A w_in + b with A read column-major: A = D, b = c, w_in = τ_c. (The
     # distribution is that of w_in for the system's density output, which nothing reads.)

@@ -71,11 +71,6 @@ def _inside(fault: FaultConfig, t: float) -> bool:
     return fault.start <= t < fault.end
 
 
-def _finger_rows(finger: int, joints: int) -> np.ndarray:
-    """The channels (joint order) of finger ``finger`` (from 1) of a hand of ``joints`` joints per finger."""
-    return np.arange(joints * (finger - 1), joints * finger)
-
-
 def _gate(builder, name: str, port, fault: FaultConfig, rows: np.ndarray, hold: bool):
     """y = u outside the fault's window; inside it, rows ``rows`` read h (u at the start, ``hold``) or 0.
 
@@ -132,7 +127,7 @@ def add_sensor_dropouts(builder, faults: tuple[FaultConfig, ...]) -> None:
 
 
 def add_channel_faults(builder: DiagramBuilder, faults: tuple[FaultConfig, ...], signal: str, port: OutputPort,
-                       joints: int) -> OutputPort:  # fmt: skip
+                       fingers: list[slice]) -> OutputPort:  # fmt: skip
     """Gate the finger channels of ``port`` for each fault on ``signal``.
 
     Args:
@@ -141,7 +136,7 @@ def add_channel_faults(builder: DiagramBuilder, faults: tuple[FaultConfig, ...],
         signal: "measured" (the contact torques the controller reads: force_sensor_stuck,
             force_sensor_zero) or "applied" (the motors' torque: finger_limp).
         port: (n,) output port in the hand's joint order [N m].
-        joints: the joints per finger, J.
+        fingers: each finger's channels in the port (``HandModel.finger_joints``).
 
     Returns:
         the port after the gates (``port`` itself when no fault is on it).
@@ -149,7 +144,7 @@ def add_channel_faults(builder: DiagramBuilder, faults: tuple[FaultConfig, ...],
     for k, fault in enumerate(faults):
         stuck = fault.kind == "force_sensor_stuck" and signal == "measured"
         if stuck or ZEROED.get(fault.kind) == signal:
-            port = _gate(builder, f"{fault.kind}_{k}", port, fault, _finger_rows(fault.finger, joints), hold=stuck)
+            port = _gate(builder, f"{fault.kind}_{k}", port, fault, np.arange(port.size())[fingers[fault.finger - 1]], hold=stuck)
     return port
 
 

@@ -53,6 +53,18 @@ def split_joint_motion(stacked):
     return stacked[: 6 * n].reshape(n, 6), stacked[6 * n :]
 
 
+def joint_motion_slots(hand: HandModel, stacked, padded: bool):
+    """A ``joint_motion`` value (7n,) in the hand's joint slots (7FJ,) (``padded``), or back (the padding's rows dropped).
+
+    The identity for a hand of even fingers (:meth:`~cybhand_drake.hand.HandModel.padded`).
+    """
+    if hand.even:
+        return stacked
+    N, b = split_joint_motion(stacked)
+    convert = hand.padded if padded else hand.unpadded
+    return np.concatenate([np.ravel(convert(N)), convert(b)])
+
+
 def analytic_joint_motion(
     hand: HandModel, context: Context, x: np.ndarray, damping: tuple[float, float] | None = None,
     redundancy: "Redundancy | None" = None,
@@ -126,13 +138,14 @@ def joint_motion(hand: HandModel, kinematics: GraspKinematics, x, damping=None, 
         sol = solve(blocks, rhs)
     else:
         sol = kt @ solve(blocks @ kt + lam2[:, None, None] * np.eye(3), rhs)
-    N, b = sol[:, :, :6].reshape(hand.n, 6), sol[:, :, 6].reshape(hand.n)
+    slots = hand.F * hand.J
+    N, b = sol[:, :, :6].reshape(slots, 6), sol[:, :, 6].reshape(slots)
     if hand.J > 3:
         redundancy = redundancy or Redundancy.none(hand)
         q, v = x[hand.hand_q], x[hand.nq :][hand.hand_v]
-        pull = (redundancy.kp * (redundancy.rest - q) - redundancy.kd * v).reshape(hand.F, hand.J, 1)
-        b = b + (projector @ pull).reshape(hand.n)
-    return N, b
+        pull = hand.padded(redundancy.kp * (redundancy.rest - q) - redundancy.kd * v).reshape(hand.F, hand.J, 1)
+        b = b + (projector @ pull).reshape(slots)
+    return hand.unpadded(N), hand.unpadded(b)
 
 
 def declare_mapper_ports(
@@ -179,13 +192,13 @@ def AnalyticMapper_(T):
             self._hand_float = hand
             self._damping = damping
             if redundancy is None and hand.J > 3:
-                raise ConfigError(f"the fingers of hand {hand.description.name!r} have {hand.J} joints: the mapper needs a "
+                raise ConfigError(f"fingers of hand {hand.description.name!r} have {hand.J} joints: the mapper needs a "
                                   "Redundancy (the posture their null-space motion pulls towards, and its gains)")  # fmt: skip
             self._redundancy = redundancy or Redundancy.none(hand)
             self._hand = hand.converted(T)
             if T is float:  # the compiled kernel's arguments after the state (λ_max = 0: exact inverse)
                 self._kernel_args = (*hand.parameters.geometric, *(damping if damping is not None else (1.0, 0.0)),
-                                     np.asarray(self._redundancy.rest, float), self._redundancy.gains)  # fmt: skip
+                                     hand.padded(np.asarray(self._redundancy.rest, float)), self._redundancy.gains)  # fmt: skip
             self._state_port = declare_mapper_ports(self, T, hand, self._calc_motion)
 
         def _construct_copy(self, other, converter=None):
@@ -193,7 +206,8 @@ def AnalyticMapper_(T):
 
         def _calc_motion(self, context, x):
             if T is float:
-                return mapper_motion(x, *self._kernel_args)
+                hand = self._hand_float
+                return joint_motion_slots(hand, mapper_motion(hand.padded_state(x), *self._kernel_args), padded=False)
             N, b = joint_motion(self._hand, self._hand.kinematics(x), x, self._damping, self._redundancy)
             return np.concatenate([N.reshape(-1), b])
 

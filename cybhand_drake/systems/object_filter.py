@@ -94,13 +94,15 @@ def _offset_covariance(hand, memory, angles, noise, sigma_length, sigma_offset) 
     for an object whose contacts fix no attitude (a sphere), is σ_L + σ_θ [rad].
     """
     parameters = hand.parameters
+    angles = hand.padded(angles)
     H, _, _ = fingertip_measurements(memory, angles, noise, *parameters.geometric, hand.geometry.tip_radius)
     R_WB, p_WB, a_W, o_W = finger_kinematics(angles, parameters.X_PF, parameters.axis, parameters.X_MB)
     F, last = hand.F, hand.J - 1
     variances = np.empty(F)
     for i in range(F):
         p_WS = p_WB[i, last] + R_WB[i, last] @ parameters.p_TipS[i]
-        links = [o_W[i, j + 1] - o_W[i, j] for j in range(last)] + [p_WS - o_W[i, last]]  # (zero-length ones add nothing)
+        first = hand.J - hand.joint_counts[i]  # the finger's first joint's slot
+        links = [o_W[i, j + 1] - o_W[i, j] for j in range(first, last)] + [p_WS - o_W[i, last]]  # (zero-length ones add nothing)
         J = np.column_stack([np.cross(a_W[i, j], p_WS - o_W[i, j]) for j in range(hand.J)])
         cov = sigma_length**2 * sum(np.outer(l, l) for l in links) + sigma_offset**2 * J @ J.T
         n = -H[i, 3:6]
@@ -179,6 +181,7 @@ def steady_state_gains(hand, settings: FilterSettings, angles, period: float, fr
     memory[MEMORY["wrench"]][:3] = -hand.object_mass * np.asarray(hand.gravity, float)  # holding it still
     pose = memory[MEMORY["pose"]].copy()
     frame = np.r_[pose, pose, -1e9]
+    angles, still = hand.padded(angles), np.zeros(hand.F * hand.J)
     steps = int(round(STEADY_SECONDS / period))
     camera_gain = None
     for k in range(1, steps + 1):
@@ -186,7 +189,7 @@ def steady_state_gains(hand, settings: FilterSettings, angles, period: float, fr
         taken = np.floor(t / frame_period) * frame_period if settings.camera else -1e9
         new = settings.camera and taken > frame[14]
         frame[14] = taken
-        memory = filter_step(memory, t, angles, np.zeros(hand.n), frame, settings.noise, settings.dynamics, *geometric, tip)[: memory.size]
+        memory = filter_step(memory, t, angles, still, frame, settings.noise, settings.dynamics, *geometric, tip)[: memory.size]
         P = memory[MEMORY["covariance"]].reshape(ERROR_SIZE, ERROR_SIZE)
         if new:
             camera_gain = P[:, :6] / np.r_[[settings.noise[1] ** 2] * 3, [settings.noise[2] ** 2] * 3]
@@ -242,6 +245,7 @@ def ObjectStateFilter_(T):
                 self._geometric = parameters.geometric
                 self._gravity = np.asarray(parameters.gravity, float)
                 self._tip = hand.geometry.tip_radius
+                self._padded = hand.padded
             if steady:
                 self._hand = hand.converted(T)
                 self._x = as_scalar(np.asarray(x0, float), T)
@@ -273,7 +277,8 @@ def ObjectStateFilter_(T):
                 output.SetFromVector(self._steady_posterior(context, memory))
                 return
             settings = self._settings
-            output.SetFromVector(filter_step(memory, context.get_time(), self._angles.Eval(context), self._rates.Eval(context),
+            slots = self._padded
+            output.SetFromVector(filter_step(memory, context.get_time(), slots(self._angles.Eval(context)), slots(self._rates.Eval(context)),
                                              self._frame(context), settings.noise, settings.dynamics, *self._geometric,
                                              self._tip))  # fmt: skip
 
@@ -287,7 +292,7 @@ def ObjectStateFilter_(T):
             else:
                 settings = self._settings
                 dt = context.get_time() - context.get_discrete_state(self._memory).GetAtIndex(MEMORY["time"].start)
-                posterior = load_step(posterior, dt, self._angles.Eval(context), self._contact.Eval(context), settings.noise,
+                posterior = load_step(posterior, dt, self._padded(self._angles.Eval(context)), self._padded(self._contact.Eval(context)), settings.noise,
                                       self._gravity, *self._geometric)  # fmt: skip
             discrete_state.set_value(self._memory, posterior)
 
@@ -351,7 +356,7 @@ def ObjectStateFilter_(T):
             if hand.J == 3:
                 phi = -block_diag_solve(kappa.transpose(0, 2, 1), tau).reshape(hand.F, 3)
             else:  # the least-squares force of a redundant finger, (κ κᵀ)⁻¹ κ τ_c
-                phi = -np.array([solve(k @ k.T, k @ t) for k, t in zip(kappa, np.reshape(tau, (hand.F, hand.J)))])
+                phi = -np.array([solve(k @ k.T, k @ t) for k, t in zip(kappa, np.reshape(hand.padded(tau), (hand.F, hand.J)))])
             r, n_W = kinematics.contacts.r, kinematics.contacts.n_W
             return np.concatenate([phi.sum(axis=0), sum(cross(r[i], phi[i]) for i in range(hand.F)), -(phi * n_W).sum(axis=1)])
 

@@ -438,10 +438,11 @@ def add_force_noise(builder, config, hand, grasp, contact_torque, noise: bool = 
         return contact_torque
     x0 = np.r_[grasp.q, np.zeros(hand.nv)]
     kappa = hand.kinematics(x0).kappa
-    n, J = hand.n, hand.J
-    gain = np.zeros((n, 3 * hand.F))
+    n = hand.n
+    gain = np.zeros((hand.F * hand.J, 3 * hand.F))  # in the joint slots, then the hand's joints' rows
     for i in range(hand.F):
-        gain[J * i : J * i + J, 3 * i : 3 * i + 3] = -sigma * kappa[i].T
+        gain[hand.J * i : hand.J * i + hand.J, 3 * i : 3 * i + 3] = -sigma * kappa[i].T
+    gain = hand.unpadded(gain)
     scaled = builder.AddNamedSystem("force_noise_gain", MatrixGain(gain))
     noise = builder.AddNamedSystem("force_noise", SampledNoise(3 * hand.F, config.control_period, config.seed,
                                                                NOISE_STREAMS["force_noise"]))  # fmt: skip
@@ -496,7 +497,9 @@ def FingertipPoseEstimator_(T):
             self._gain = 1.0 - filter_pole(fusion_hz, frame_period) if fusion_hz > 0 else 0.0
             if T is float:  # the compiled output's and update's arguments
                 self._geometric = hand.parameters.geometric
-                self._q_rest = np.asarray(x0, float)[: hand.nq].copy()
+                q0 = np.asarray(x0, float)
+                self._q_rest = np.r_[hand.padded(q0[: hand.n]), q0[hand.n : hand.nq]]  # in the joint slots
+                self._padded = hand.padded
                 self._no_frame = np.zeros(15)
             self._angles_port = self.DeclareVectorInputPort("joint_angles", hand.n)
             self._rates_port = self.DeclareVectorInputPort("joint_rates", hand.n)
@@ -525,7 +528,7 @@ def FingertipPoseEstimator_(T):
             pose = context.get_discrete_state(self._memory).CopyToVector()[:7]
             if T is float:
                 angles, rates = self._angles_port.Eval(context), self._rates_port.Eval(context)
-                output.SetFromVector(estimator_motion(self._q_rest, angles, rates, pose, *self._geometric))
+                output.SetFromVector(estimator_motion(self._q_rest, self._padded(angles), self._padded(rates), pose, *self._geometric))
                 return
             output.SetFromVector(np.concatenate([pose, self.twist(context)]))
 
