@@ -380,6 +380,17 @@ def test_the_other_hands_track_the_paper_trajectory(hand, controller):
     assert result.metrics["rms_position_error_m"] == pytest.approx(TRACKING[hand], rel=0.03)
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("controller", ["analytic", "dls"])
+def test_a_hand_of_uneven_fingers_tracks_the_paper_trajectory(tmp_path, controller):
+    """The Allegro hand with a three-joint index finger tracks as the Allegro hand does, 0.238 µm: the object's error does not depend on how many joints move a contact."""
+    config = ScenarioConfig.from_dict({"grasp": {"hand": str(uneven_allegro(tmp_path / "hand"))}, "controller": controller})
+    result = simulate(build_closed_loop(config))
+    assert result.status == "ok", result.message
+    assert result.metrics["min_active_contacts"] == 4
+    assert result.metrics["rms_position_error_m"] == pytest.approx(TRACKING["allegro"], rel=0.03)
+
+
 def test_a_networks_feature_names_follow_its_hands_fingers():
     from cybhand_drake.learning.network import load_checkpoint
 
@@ -387,3 +398,39 @@ def test_a_networks_feature_names_follow_its_hands_fingers():
     assert network.joints == 16 and network.joints_per_finger == 4
     outside = network.out_of_range(np.full(16, 1e3))
     assert outside[3] == "theta_14" and outside[-1] == "theta_44"
+
+
+def test_the_linearised_loop_is_the_nonlinear_loops_and_holds_the_neutral_modes_it_should(other):
+    """Every column of A against central differences of the float loop's step; stable, with 2F + 6 neutral modes.
+
+    The neutral modes: each fingertip may roll over the object (two directions per finger), and the
+    part of the internal-force integral outside the null space of G is never updated (six).
+    """
+    from cybhand_drake.analysis.linearize import build_linearization_loop, closed_loop_step, find_operating_point, linearize
+    from cybhand_drake.analysis.linearize import state_to_tangent, tangent_to_state
+    from cybhand_drake.analysis.stability import analyse_stability
+
+    _, config, hand, _, _ = other
+    loop = build_linearization_loop(config)
+    op = find_operating_point(loop)
+    model = linearize(loop, operating_point=op)
+    diagram = loop.diagram
+    context = diagram.CreateDefaultContext()
+    for name in ("joint_torque_disturbance", "object_pose_offset"):
+        diagram.GetInputPort(name).FixValue(context, np.zeros(diagram.GetInputPort(name).size()))
+
+    def step(xi):
+        context.SetTime(op.t)
+        return state_to_tangent(loop, op.x, closed_loop_step(diagram, context, tangent_to_state(loop, op.x, xi)))
+
+    size = model.A.shape[0]
+    assert size == 2 * hand.n + 3 * hand.F + 18
+    # (A step of 1e-6: at 1e-7 the three-finger hand's abduction columns of the float step read exactly zero.)
+    for column in range(size):
+        e = np.zeros(size)
+        e[column] = 1e-6
+        fd = (step(e) - step(-e)) / 2e-6
+        np.testing.assert_allclose(model.A[:, column], fd, rtol=0, atol=1e-5 * max(np.abs(fd).max(), 1.0), err_msg=str(column))
+    report = analyse_stability(model)
+    assert report.stable and int(report.neutral.sum()) == 2 * hand.F + 6
+    assert report.spectral_radius_regulated == pytest.approx(0.9979137, abs=1e-6)  # the PID's integral pole
