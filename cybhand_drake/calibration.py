@@ -8,8 +8,9 @@
    simulator's truth (the run's whole log, and the hand's true link-length errors and
    encoder offsets) goes to ``DIR/truth.parquet`` and ``DIR/truth.json``, for
    evaluation only: :func:`calibrate` never reads them.
-2. :func:`calibrate` identifies each finger's two link lengths (as relative errors
-   of the SDF's) and three encoder zero offsets by nonlinear least squares
+2. :func:`calibrate` identifies each finger's link lengths (as relative errors of the
+   SDF's: those :func:`~cybhand_drake.models.link_lengths` counts, the fingertip
+   sphere's offset last) and its joints' encoder zero offsets by nonlinear least squares
    (``scipy.optimize.least_squares``). Under the grasp every fingertip sphere touches
    the object, so its centre, where the finger's kinematics put it from the encoder
    readings, lies one tip radius from the object's surface, where the camera saw the
@@ -53,8 +54,8 @@ from cybhand_drake.errors import ConfigError, GraspError, shown
 from cybhand_drake.grasp import Grasp, check_reachable
 from cybhand_drake.hand import HandModel
 from cybhand_drake.kernels import HandParameters
-from cybhand_drake.hands import DEFAULT_HAND
-from cybhand_drake.models import model_digest
+from cybhand_drake.hands import DEFAULT_HAND, load_hand
+from cybhand_drake.models import fingers_included, link_lengths, model_digest
 
 if TYPE_CHECKING:  # for the annotations only (imported where they are used, or they import this module)
     from cybhand_drake.simulation import SimulationResult
@@ -81,13 +82,12 @@ __all__ = [
 
 #: What the hand's sensors gave, and the simulator's truth (evaluation only), in a collect folder.
 SENSORS, TRUTH, TRUTH_META, COLLECT_META = "sensors.parquet", "truth.parquet", "truth.json", "collect.json"
-#: σ of the prior on each finger's (proximal length error, distal length error [-],
-#: three encoder offsets [rad]): a maker's tolerance (lengths within 5 %, encoder zeros
-#: within 50 mrad), which holds the directions the data leave open near the SDF's
-#: values. Measured on `miscalibrated` (benchmarks/calibration.py): at σ = 0.1 the
-#: unexcited directions wander (distal lengths off by up to 8 %) and the camera-lost
-#: run is 0.240 mm RMS, at 0.05 it is 0.194 mm.
-PRIOR_SD = np.array([0.05, 0.05, 0.05, 0.05, 0.05])
+#: σ of the prior on each link-length error [-] and encoder offset [rad]: a maker's
+#: tolerance (lengths within 5 %, encoder zeros within 50 mrad), which holds the
+#: directions the data leave open near the SDF's values. Measured on `miscalibrated`
+#: (benchmarks/calibration.py): at σ = 0.1 the unexcited directions wander (distal
+#: lengths off by up to 8 %) and the camera-lost run is 0.240 mm RMS, at 0.05 it is 0.194 mm.
+PRIOR_SD = 0.05
 #: The residuals' σ the first fit assumes, before it measures their spread [m].
 INITIAL_NOISE = 1e-3
 #: Stream of the collect seed the exploration segments are drawn from.
@@ -206,7 +206,7 @@ def collect(
     )  # fmt: skip
     patterns = patterns or PatternConfig()
     hand, grasp = make_hand(config)
-    _check_layout(hand)
+    link_slots(hand)  # (a hand whose link lengths the calibration cannot place is refused before the run)
     reference = exploration(hand, grasp, duration, seed, config.grasp.singular_sigma, patterns)
     loop = build_closed_loop(config, reference=reference, build=False)
     builder, hand = loop.builder, loop.hand
@@ -282,7 +282,7 @@ def camera_frames(table: pd.DataFrame, joints: list[str]) -> tuple[np.ndarray, n
     """Each distinct camera frame (taken after the start) with the encoder readings at its time stamp.
 
     Returns:
-        (the times the frames were taken (K,) [s]; readings (K, 12) [rad], linearly interpolated between the control samples;
+        (the times the frames were taken (K,) [s]; readings (K, n) [rad], linearly interpolated between the control samples;
         R_WO (K, 3, 3); p_WO (K, 3) [m]).
     """
     t = table["t [s]"].to_numpy(float)
@@ -299,36 +299,75 @@ def camera_frames(table: pd.DataFrame, joints: list[str]) -> tuple[np.ndarray, n
 
 # -- the model ----------------------------------------------------------------------------
 def tip_centres(
-    parameters: HandParameters, finger: int, theta: np.ndarray, proximal: float = 0.0, distal: float = 0.0
+    parameters: HandParameters, finger: int, theta: np.ndarray, errors: np.ndarray | tuple = (), scaled: list[int] | tuple = ()
 ) -> np.ndarray:
     """Fingertip sphere centres of one finger in W over many postures, with its link lengths scaled.
 
-    The proximal link (the distal joint's offset on it) is × (1 + ``proximal``), the
-    distal link (the sphere's offset on it) × (1 + ``distal``): what
-    :func:`~cybhand_drake.models.perturbed_models` does to the SDF.
+    The offset of each slot in ``scaled`` from the link before it (the translation of
+    its ``X_PF``) is × (1 + its error), then the fingertip sphere's offset in the distal
+    link × (1 + the last error): what :func:`~cybhand_drake.models.perturbed_models`
+    does to the SDF, as :func:`link_slots` places it.
 
     Args:
         parameters: the nominal model's :class:`~cybhand_drake.kernels.HandParameters`.
-        finger: 0 … 3.
-        theta: (N, 3) its joint angles [rad].
-        proximal: the proximal link's relative length error [-].
-        distal: the distal link's relative length error [-].
+        finger: its index, from 0.
+        theta: (N, J) its joint angles in its J slots [rad] (a padding slot's, zero).
+        errors: (len(scaled) + 1,) relative length errors [-], or () for none.
+        scaled: the slots whose offsets the errors (but the last) scale.
 
     Returns:
         (N, 3) p_WS [m].
     """
-    n = len(theta)
+    n, J = theta.shape
+    scale = np.ones(J)
+    for slot, error in zip(scaled, errors):
+        scale[slot] += error
+    tip = 1.0 + (errors[-1] if len(errors) else 0.0)
     R = np.broadcast_to(np.eye(3), (n, 3, 3))
     p = np.zeros((n, 3))
-    for j in range(3):
+    for j in range(J):
         X_PF, X_MB = parameters.X_PF[finger, j], parameters.X_MB[finger, j]
-        offset = X_PF[:3, 3] * (1.0 + proximal if j == 2 else 1.0)
+        offset = X_PF[:3, 3] * scale[j]
         p = p + R @ offset if j else np.broadcast_to(offset, (n, 3)).copy()
         R = (R @ X_PF[:3, :3]) if j else np.broadcast_to(X_PF[:3, :3], (n, 3, 3))
         R = R @ Rotation.from_rotvec(np.outer(theta[:, j], parameters.axis[finger, j])).as_matrix()  # Drake's revolute joint
         p = p + R @ X_MB[:3, 3]
         R = R @ X_MB[:3, :3]
-    return p + R @ (parameters.p_TipS[finger] * (1.0 + distal))
+    return p + R @ (parameters.p_TipS[finger] * tip)
+
+
+def link_slots(hand: HandModel) -> list[list[int]]:
+    """Per finger, the joint slots whose offsets in the link before its link-length errors scale (its sphere's last).
+
+    The rule of :func:`~cybhand_drake.models.perturbed_models` in the kernels' terms:
+    fingers that are included models scale the distal joint's offset (the proximal
+    link); a one-file model, every non-zero offset of a joint along the chain after the
+    first.
+
+    Raises:
+        ConfigError: the hand's link lengths do not sit on its joints' offsets (a
+            fingertip link welded below a finger's last joint has one of its own).
+    """
+    parameters = hand.parameters
+    if fingers_included(hand.description):
+        slots = [[hand.J - 1] for _ in range(hand.F)]
+    else:
+        slots = [[j for j in range(hand.J - count + 1, hand.J) if np.linalg.norm(parameters.X_PF[i, j, :3, 3]) > 1e-9]
+                 for i, count in enumerate(hand.joint_counts)]  # fmt: skip
+    if sum(len(s) + 1 for s in slots) != link_lengths(hand.description):
+        raise ConfigError(f"the calibration cannot place the link lengths of hand {hand.description.name!r} on its joints "
+                          "(a fingertip link welded below a finger's last joint has a length of its own)")  # fmt: skip
+    return slots
+
+
+def parameter_names(hand: HandModel) -> tuple[list[str], list[str]]:
+    """The names of a calibration's link-length errors and encoder offsets, in its order, for the tables."""
+    links = []
+    for finger, slots, cols in zip(hand.fingers, link_slots(hand), hand.finger_joints):
+        names = hand.joint_names[cols]
+        first = hand.J - len(names)
+        links += [f"link to {names[slot - first]}" for slot in slots] + [f"{finger} fingertip"]
+    return links, list(hand.joint_names)
 
 
 def _signed_distance(points: np.ndarray, box: bool, half_size: np.ndarray) -> np.ndarray:
@@ -344,14 +383,18 @@ def _signed_distance(points: np.ndarray, box: bool, half_size: np.ndarray) -> np
 class Calibration:
     """Identified kinematics of a hand, and how well the data determined them.
 
+    For a hand of F fingers, n joints and L link lengths (:func:`~cybhand_drake.models.link_lengths`):
+
     Attributes:
-        link_length_error: (8,) relative errors of the SDF's link lengths, finger 1
-            proximal, distal, finger 2 … [-] (as ``uncertainty.link_length_error``).
-        link_length_sd: (8,) their standard deviations from the fit [-].
-        joint_offset: (12,) encoder zero offsets, in the hand's joint order [rad].
-        joint_offset_sd: (12,) their standard deviations [rad].
-        residual_rms_m: (4,) RMS residual distance per finger after the fit [m].
-        nominal_residual_rms_m: (4,) the same with the SDF's kinematics [m].
+        link_length_error: (L,) relative errors of the SDF's link lengths, finger by
+            finger, each finger's fingertip sphere last [-] (as ``uncertainty.link_length_error``).
+        link_length_sd: (L,) their standard deviations from the fit [-].
+        joint_offset: (n,) encoder zero offsets, in the hand's joint order [rad].
+        joint_offset_sd: (n,) their standard deviations [rad].
+        residual_rms_m: (F,) RMS residual distance per finger after the fit [m].
+        nominal_residual_rms_m: (F,) the same with the SDF's kinematics [m].
+        link_names: (L,) what each link length is (:func:`parameter_names`);
+        joint_names: (n,) the joints.
         frames: camera frames used.
         model: the SDF digests of the hand and object it was made for (:func:`~cybhand_drake.models.model_digest`).
         object: the object's name; source: the collect folder it came from.
@@ -363,6 +406,8 @@ class Calibration:
     joint_offset_sd: tuple
     residual_rms_m: tuple
     nominal_residual_rms_m: tuple
+    link_names: tuple
+    joint_names: tuple
     frames: int
     model: dict
     object: str
@@ -370,7 +415,8 @@ class Calibration:
 
     def save(self, path) -> Path:
         """Write the calibration as YAML (atomically)."""
-        data = {k: ([float(x) for x in v] if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(self).items()}
+        data = {k: ([x if isinstance(x, str) else float(x) for x in v] if isinstance(v, tuple) else v)
+                for k, v in dataclasses.asdict(self).items()}  # fmt: skip
         data["frames"] = int(self.frames)
         return write_text(path, "# Kinematic calibration of the hand (cybhand calibrate).\n" + yaml.safe_dump(data, sort_keys=False))
 
@@ -385,8 +431,15 @@ def load_calibration(path, object_name: str | None = None, hand: str = DEFAULT_H
     fields = [f.name for f in dataclasses.fields(Calibration)]
     if not isinstance(data, dict) or sorted(data) != sorted(fields):
         raise ConfigError(f"calibration file {path} is not a calibration (it needs the keys {fields})")
-    sizes = {"link_length_error": 8, "link_length_sd": 8, "joint_offset": 12, "joint_offset_sd": 12, "residual_rms_m": 4,
-             "nominal_residual_rms_m": 4}  # fmt: skip
+    names = {key: data[key] for key in ("link_names", "joint_names")}
+    for key, values in names.items():
+        if not isinstance(values, list) or not values or not all(isinstance(v, str) for v in values):
+            raise ConfigError(f"calibration file {path}: {key} must be a list of names, got {shown(values)}")
+        data[key] = tuple(values)
+    fingers = len(load_hand(hand).fingers)
+    sizes = {"link_length_error": len(names["link_names"]), "link_length_sd": len(names["link_names"]),
+             "joint_offset": len(names["joint_names"]), "joint_offset_sd": len(names["joint_names"]),
+             "residual_rms_m": fingers, "nominal_residual_rms_m": fingers}  # fmt: skip
     for key, size in sizes.items():
         values = data[key]
         if not isinstance(values, list) or len(values) != size or not all(
@@ -410,10 +463,17 @@ def model_uncertainty(calibration: Calibration) -> UncertaintyConfig:
 
 
 def encoder_zero(config: ScenarioConfig, joints: int) -> np.ndarray:
-    """(n,) what the controller takes off the encoder readings of a hand of n joints [rad]: a calibration's offsets, else zero."""
+    """(n,) what the controller takes off the encoder readings of a hand of n joints [rad]: a calibration's offsets, else zero.
+
+    Raises:
+        ConfigError: a calibration of another number of joints.
+    """
     if config.calibration is None:
         return np.zeros(joints)
-    return np.asarray(load_calibration(config.calibration, config.grasp.object, config.grasp.hand).joint_offset)
+    offsets = np.asarray(load_calibration(config.calibration, config.grasp.object, config.grasp.hand).joint_offset)
+    if len(offsets) != joints:
+        raise ConfigError(f"calibration file {config.calibration} has {len(offsets)} joint offsets; the hand has {joints} joints")
+    return offsets
 
 
 def calibrate(folder, seconds: float | None = None) -> Calibration:
@@ -433,24 +493,28 @@ def calibrate(folder, seconds: float | None = None) -> Calibration:
     if seconds is not None:
         table = table[table["t [s]"] <= seconds]
     hand = make_hand(dataclasses.replace(config, calibration=None))[0]
-    _check_layout(hand)
     parameters, geometry = hand.parameters, hand.geometry
+    slots = link_slots(hand)
     _, theta, R_WO, p_WO = camera_frames(table, hand.joint_names)
     if len(theta) < 50:
         raise ConfigError(f"{Path(folder) / SENSORS} holds {len(theta)} camera frames; a calibration needs at least 50")
+    padded = np.array([hand.padded(row) for row in theta])  # (K, F J): the readings in the joint slots
     errors, offsets, error_sd, offset_sd, residuals, nominal = [], [], [], [], [], []
-    for i in range(hand.F):
-        angles = theta[:, 3 * i : 3 * i + 3]
+    for i, (scaled, count) in enumerate(zip(slots, hand.joint_counts)):
+        angles = padded[:, hand.J * i : hand.J * i + hand.J]
+        links, real = len(scaled) + 1, slice(hand.J - count, hand.J)
 
-        def residual(x, sigma, angles=angles, i=i):
-            p_WS = tip_centres(parameters, i, angles - x[2:], x[0], x[1])
+        def residual(x, sigma, angles=angles, i=i, scaled=scaled, links=links, real=real):
+            shifted = angles.copy()
+            shifted[:, real] -= x[links:]
+            p_WS = tip_centres(parameters, i, shifted, x[:links], scaled)
             p_OS = np.einsum("kji,kj->ki", R_WO, p_WS - p_WO)
             gaps = _signed_distance(p_OS, parameters.box, parameters.half_size) - geometry.tip_radius
             return np.r_[gaps / sigma, x / PRIOR_SD]
 
         # The data's noise is not known before the fit: fit at a guess, then at the
         # residuals' own spread, from there.
-        x, sigma = np.zeros(5), INITIAL_NOISE
+        x, sigma = np.zeros(links + count), INITIAL_NOISE
         nominal.append(float(np.sqrt(np.mean((residual(x, 1.0)[: len(angles)]) ** 2))))
         for _ in range(2):
             fit = least_squares(residual, x, args=(sigma,), x_scale=PRIOR_SD, method="lm")
@@ -458,32 +522,19 @@ def calibrate(folder, seconds: float | None = None) -> Calibration:
             sigma = float(np.sqrt(np.mean((fit.fun[: len(angles)] * sigma) ** 2)))
         fit = least_squares(residual, x, args=(sigma,), x_scale=PRIOR_SD, method="lm")
         sd = np.sqrt(np.diag(np.linalg.inv(fit.jac.T @ fit.jac)))
-        errors += list(fit.x[:2])
-        error_sd += list(sd[:2])
-        offsets += list(fit.x[2:])
-        offset_sd += list(sd[2:])
+        errors += list(fit.x[:links])
+        error_sd += list(sd[:links])
+        offsets += list(fit.x[links:])
+        offset_sd += list(sd[links:])
         residuals.append(float(np.sqrt(np.mean((fit.fun[: len(angles)] * sigma) ** 2))))
+    link_names, joint_names = parameter_names(hand)
     return Calibration(
         link_length_error=tuple(float(v) for v in errors), link_length_sd=tuple(float(v) for v in error_sd),
         joint_offset=tuple(float(v) for v in offsets), joint_offset_sd=tuple(float(v) for v in offset_sd),
-        residual_rms_m=tuple(residuals), nominal_residual_rms_m=tuple(nominal), frames=len(theta), model=model_digest(config.grasp.object, config.grasp.hand),
+        residual_rms_m=tuple(residuals), nominal_residual_rms_m=tuple(nominal), link_names=tuple(link_names),
+        joint_names=tuple(joint_names), frames=len(theta), model=model_digest(config.grasp.object, config.grasp.hand),
         object=config.grasp.object, source=str(Path(folder).resolve()),
     )  # fmt: skip
-
-
-#: The hand layout the calibration identifies (fingers, joints per finger): the default hand's.
-LAYOUT = (4, 3)
-
-
-def _check_layout(hand: HandModel) -> None:
-    """Refuse a hand of another layout than :data:`LAYOUT` (its parameters are two links and three joints per finger, four fingers).
-
-    Raises:
-        ConfigError: naming the hand and its layout.
-    """
-    if (hand.F, hand.J) != LAYOUT:
-        raise ConfigError(f"the calibration takes hands of {LAYOUT[0]} fingers of {LAYOUT[1]} joints so far; "
-                          f"hand {hand.description.name!r} has {hand.F} of {hand.J}")  # fmt: skip
 
 
 def comparison_table(calibration: Calibration, folder) -> str | None:
@@ -494,12 +545,8 @@ def comparison_table(calibration: Calibration, folder) -> str | None:
     truth = json.loads(path.read_text(encoding="utf-8"))
     lines = ["| parameter | true | identified | ± sd | error |", "|---|---|---|---|---|"]
     true_errors = truth["link_length_error"] or [0.0] * len(calibration.link_length_error)  # none drawn: the SDF's
-    for k in range(8):
-        finger, link = k // 2 + 1, ("proximal", "distal")[k % 2]
-        true, got, sd = true_errors[k], calibration.link_length_error[k], calibration.link_length_sd[k]
-        lines.append(f"| finger {finger} {link} length error [%] | {100 * true:+.2f} | {100 * got:+.2f} | {100 * sd:.2f} | {100 * (got - true):+.2f} |")
-    names = [f"finger {k // 3 + 1} {('abduction', 'proximal', 'distal')[k % 3]} offset [mrad]" for k in range(12)]
-    for k, name in enumerate(names):
-        true, got, sd = truth["joint_offset_rad"][k], calibration.joint_offset[k], calibration.joint_offset_sd[k]
-        lines.append(f"| {name} | {1e3 * true:+.2f} | {1e3 * got:+.2f} | {1e3 * sd:.2f} | {1e3 * (got - true):+.2f} |")
+    for name, true, got, sd in zip(calibration.link_names, true_errors, calibration.link_length_error, calibration.link_length_sd):
+        lines.append(f"| {name} length error [%] | {100 * true:+.2f} | {100 * got:+.2f} | {100 * sd:.2f} | {100 * (got - true):+.2f} |")
+    for name, true, got, sd in zip(calibration.joint_names, truth["joint_offset_rad"], calibration.joint_offset, calibration.joint_offset_sd):
+        lines.append(f"| {name} offset [mrad] | {1e3 * true:+.2f} | {1e3 * got:+.2f} | {1e3 * sd:.2f} | {1e3 * (got - true):+.2f} |")
     return "\n".join(lines)

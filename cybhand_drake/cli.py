@@ -490,9 +490,10 @@ def _parser() -> argparse.ArgumentParser:
                      help=f"the motions' translation range [m] (default {PatternConfig.max_translation})")
     col.add_argument("--max-rotation", type=float, default=PatternConfig.max_rotation,
                      help=f"the motions' rotation range [rad] (default {PatternConfig.max_rotation})")  # fmt: skip
+    col.add_argument("--hand", help=HAND_HELP)
     col.add_argument("--out", required=True, help="folder for sensors.parquet, truth.parquet, truth.json, collect.json")
     col.add_argument("--quiet", action="store_true", help="no progress on stderr")
-    col.set_defaults(run=_collect, controller=None, checkpoint=None, amplitude=None, period=None, object=None, hand=None,
+    col.set_defaults(run=_collect, controller=None, checkpoint=None, amplitude=None, period=None, object=None,
                      time_step=None, kp=None, kd=None, ki=None, scenario_seed=None, settle_s=None)  # fmt: skip
 
     cal = _command(commands, "calibrate", "identify link lengths and encoder offsets from a collect folder")

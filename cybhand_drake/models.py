@@ -37,6 +37,7 @@ __all__ = [
     "make_plant",
     "make_model_plant",
     "draw_link_length_errors",
+    "fingers_included",
     "link_lengths",
     "perturbed_models",
 ]
@@ -231,10 +232,15 @@ def link_lengths(hand: HandDescription | str = DEFAULT_HAND) -> int:
         ModelError: a model of neither kind.
     """
     hand = _description(hand)
-    model = _read_sdf(hand.model)
-    if list(model.iter("include")):
+    if fingers_included(hand):
         return 2 * len(hand.fingers)
+    model = _read_sdf(hand.model)
     return sum(len(segments) + 1 for segments in _chain_segments(model, hand))
+
+
+def fingers_included(hand: HandDescription | str = DEFAULT_HAND) -> bool:
+    """Whether the hand's fingers are included models (whose link lengths are two a finger, :func:`link_lengths`)."""
+    return bool(list(_read_sdf(_description(hand).model).iter("include")))
 
 
 def draw_link_length_errors(uncertainty: UncertaintyConfig, seed: int, hand: HandDescription | str = DEFAULT_HAND) -> np.ndarray:

@@ -20,7 +20,9 @@ from cybhand_drake.calibration import (
     calibrate,
     collect,
     comparison_table,
+    link_slots,
     load_calibration,
+    parameter_names,
     tip_centres,
 )
 from cybhand_drake.cli import main
@@ -29,7 +31,8 @@ from cybhand_drake.diagram import build_closed_loop, make_hand
 from cybhand_drake.errors import ConfigError
 from cybhand_drake.learning.from_logs import fit_forward_map
 from cybhand_drake.learning.network import load_checkpoint
-from cybhand_drake.models import make_plant, model_digest
+from cybhand_drake.hands import link_body
+from cybhand_drake.models import link_lengths, make_plant, model_digest
 from cybhand_drake.scenarios import resolve_scenario
 from cybhand_drake.systems.trajectory import ExplorationReference
 
@@ -37,34 +40,48 @@ ERRORS = np.array([0.03, -0.02, -0.025, 0.04, 0.01, -0.035, 0.02, 0.015])
 
 
 def _calibration(errors=ERRORS, offsets=np.linspace(-0.02, 0.02, 12), object_name="sphere") -> Calibration:
+    links, joints = parameter_names(make_hand(ScenarioConfig())[0])
     return Calibration(
         link_length_error=tuple(errors), link_length_sd=(0.001,) * 8, joint_offset=tuple(offsets),
-        joint_offset_sd=(0.001,) * 12, residual_rms_m=(5e-4,) * 4, nominal_residual_rms_m=(1e-3,) * 4, frames=100, model=model_digest(object_name),
-        object=object_name, source="test",
+        joint_offset_sd=(0.001,) * 12, residual_rms_m=(5e-4,) * 4, nominal_residual_rms_m=(1e-3,) * 4, link_names=tuple(links),
+        joint_names=tuple(joints), frames=100, model=model_digest(object_name), object=object_name, source="test",
     )  # fmt: skip
 
 
-def test_the_calibrations_fingertips_are_drakes_on_the_sdf_with_those_lengths():
-    """tip_centres(nominal, θ, e) against a Drake plant loaded from the SDF with the link lengths × (1 + e)."""
-    config = ScenarioConfig()
+def _finger_errors(hand, errors):
+    """Each finger's (its link-length errors, the slots they scale) of the hand's errors, finger by finger."""
+    slots, out, k = link_slots(hand), [], 0
+    for scaled in slots:
+        out.append((errors[k : k + len(scaled) + 1], scaled))
+        k += len(scaled) + 1
+    return out
+
+
+@pytest.mark.parametrize("name", ["cybhand", "three_finger", "allegro"])
+def test_the_calibrations_fingertips_are_drakes_on_the_sdf_with_those_lengths(name):
+    """tip_centres(nominal, θ, e) against a Drake plant loaded from the SDF with the link lengths × (1 + e), on each hand's kind of model."""
+    config = ScenarioConfig.from_dict({"grasp": {"hand": name}})
     hand, grasp = make_hand(config)
-    plant, scene_graph = make_plant(config.plant, "sphere", DiagramBuilder(), UncertaintyConfig(link_length_error=tuple(ERRORS)))
+    errors = np.random.default_rng(1).uniform(-0.04, 0.04, link_lengths(name))
+    plant, scene_graph = make_plant(config.plant, "sphere", DiagramBuilder(), UncertaintyConfig(link_length_error=tuple(errors)), hand=name)
     context = plant.CreateDefaultContext()
     inspector = scene_graph.model_inspector()
     rng = np.random.default_rng(0)
-    thetas = grasp.q_hand + rng.normal(0.0, 0.2, (5, 12))
-    for i, finger in enumerate(hand.fingers):
-        tip = plant.GetBodyByName("distal", plant.GetModelInstanceByName(f"cybhand::{finger}"))
+    thetas = grasp.q_hand + rng.normal(0.0, 0.2, (5, hand.n))
+    padded = np.array([hand.padded(theta) for theta in thetas])
+    for i, (finger, (finger_errors, scaled)) in enumerate(zip(hand.description.fingers, _finger_errors(hand, errors))):
+        tip = link_body(plant, hand.description, finger.tip, "tip")
         (gid,) = plant.GetCollisionGeometriesForBody(tip)
         p_TipS = inspector.GetPoseInFrame(gid).translation().reshape(3, 1)
         drake = []
         for theta in thetas:
             q = plant.GetPositions(context)
-            q[:12] = theta
+            q[: hand.n] = theta
             plant.SetPositions(context, q)
             drake.append(plant.CalcPointsPositions(context, tip.body_frame(), p_TipS, plant.world_frame())[:, 0])
-        ours = tip_centres(hand.parameters, i, thetas[:, 3 * i : 3 * i + 3], ERRORS[2 * i], ERRORS[2 * i + 1])
+        ours = tip_centres(hand.parameters, i, padded[:, hand.J * i : hand.J * (i + 1)], finger_errors, scaled)
         np.testing.assert_allclose(ours, np.array(drake), atol=1e-12)
+        assert np.abs(ours - tip_centres(hand.parameters, i, padded[:, hand.J * i : hand.J * (i + 1)])).max() > 1e-5  # the errors count
 
 
 def test_exploration_rates_are_the_derivatives_of_its_poses():
@@ -89,10 +106,10 @@ def test_a_calibration_reaches_the_controllers_model_and_its_encoder_readings(tm
     config = dataclasses.replace(ScenarioConfig(), calibration=str(path))
     loop = build_closed_loop(config, logs=False)
     # The model's fingertips (Drake's, on its model plant) are the calibrated ones.
-    nominal = make_hand(ScenarioConfig())[0].parameters
+    nominal = make_hand(ScenarioConfig())[0]
     x = np.r_[loop.grasp.q, np.zeros(loop.hand.nv)]
-    for i in range(4):
-        ours = tip_centres(nominal, i, loop.grasp.q_hand[None, 3 * i : 3 * i + 3], ERRORS[2 * i], ERRORS[2 * i + 1])[0]
+    for i, (errors, scaled) in enumerate(_finger_errors(nominal, ERRORS)):
+        ours = tip_centres(nominal.parameters, i, loop.grasp.q_hand[None, 3 * i : 3 * i + 3], errors, scaled)[0]
         np.testing.assert_allclose(loop.hand.kinematics(x).contacts.p_WS[i], ours, atol=1e-12)
     # The ideal hand's encoders, read through the calibration's zero: the true angles less its offsets.
     context = loop.diagram.CreateDefaultContext()

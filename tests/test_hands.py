@@ -5,6 +5,7 @@ The controller's kernels for a hand of F fingers are checked against the Drake p
 float) on the three-finger hand, as tests/test_kernels.py does on the default one.
 """
 
+import dataclasses
 import re
 import shutil
 import subprocess
@@ -196,12 +197,34 @@ def test_mappers_refuse_what_they_cannot_serve_in_one_line():
         NeuralMapper(allegro, load_checkpoint(default_checkpoint()))
 
 
-def test_the_calibration_refuses_another_layout_than_the_default_hands_in_one_line(tmp_path):
+def test_the_calibration_refuses_a_hand_whose_link_lengths_it_cannot_place_in_one_line(tmp_path):
+    """The uneven Allegro hand's index fingertip link is welded below its last joint: a link length of its own, on no joint."""
     from cybhand_drake.calibration import collect
 
-    with pytest.raises(ConfigError, match="the calibration takes hands of 4 fingers of 3 joints so far; hand 'three_finger' has 3 of 3"):
-        collect(ScenarioConfig.from_dict({"grasp": {"hand": "three_finger"}, "sensing": {"object_pose_source": "camera"}}), 5.0, 0,
-                tmp_path / "out")  # fmt: skip
+    config = ScenarioConfig.from_dict({"grasp": {"hand": str(uneven_allegro(tmp_path / "hand"))},
+                                       "sensing": {"object_pose_source": "camera", "joint_angle_noise": 1e-4}})  # fmt: skip
+    with pytest.raises(ConfigError, match=r"^the calibration cannot place the link lengths of hand 'allegro' on its joints") as caught:
+        collect(config, 5.0, 0, tmp_path / "out")
+    assert "\n" not in str(caught.value)
+
+
+@pytest.mark.slow
+def test_the_allegro_hand_calibrates_itself_from_its_logs(tmp_path):
+    """16 s of exploration on the miscalibrated scenario's Allegro hand, its truth deleted: the fingertips then sit on the object to the camera's noise."""
+    from cybhand_drake.calibration import TRUTH, TRUTH_META, calibrate, collect
+    from cybhand_drake.scenarios import resolve_scenario
+
+    base = resolve_scenario("miscalibrated")
+    config = dataclasses.replace(base, grasp=dataclasses.replace(base.grasp, hand="allegro"))
+    assert collect(config, 16.0, 1, tmp_path / "hand").status == "ok"
+    (tmp_path / "hand" / TRUTH).unlink()
+    (tmp_path / "hand" / TRUTH_META).unlink()
+    calibration = calibrate(tmp_path / "hand")
+    assert len(calibration.link_length_error) == 16 and len(calibration.joint_offset) == 16
+    sigma = base.sensing.camera_position_noise
+    residual, nominal = np.array(calibration.residual_rms_m), np.array(calibration.nominal_residual_rms_m)
+    assert np.all((0.8 * sigma < residual) & (residual < 1.3 * sigma)), residual
+    assert np.all(nominal > residual) and nominal.mean() > 1.5 * residual.mean(), (nominal, residual)
 
 
 def test_a_prismatic_finger_joint_is_refused_in_one_line(tmp_path):
