@@ -224,9 +224,9 @@ def link_lengths(hand: HandDescription | str = DEFAULT_HAND) -> int:
     A hand whose fingers are included models (the default hand's, the three-finger
     hand's): two per finger, the proximal link (the distal joint's offset) and the
     distal link (the fingertip sphere's). A hand in one file whose links are posed in the
-    model frame (the Allegro hand's): per finger, every offset of a link from the one
-    before it along the chain (those of zero length left out), then the fingertip
-    sphere's offset in its link.
+    model frame (the Allegro hand's), or a URDF: per finger, every offset of a link from
+    the one before it along the chain after its first joint (those of zero length left
+    out), then the fingertip sphere's offset in its link.
 
     Raises:
         ModelError: a model of neither kind.
@@ -235,7 +235,8 @@ def link_lengths(hand: HandDescription | str = DEFAULT_HAND) -> int:
     if fingers_included(hand):
         return 2 * len(hand.fingers)
     model = _read_sdf(hand.model)
-    return sum(len(segments) + 1 for segments in _chain_segments(model, hand))
+    segments = _urdf_segments(model, hand) if hand.model.suffix == ".urdf" else _chain_segments(model, hand)
+    return sum(len(moved) + 1 for moved in segments)
 
 
 def fingers_included(hand: HandDescription | str = DEFAULT_HAND) -> bool:
@@ -303,6 +304,53 @@ def _chain_names(model: ET.Element, hand: HandDescription, finger) -> list[str]:
     return chain[::-1]
 
 
+def _urdf_chain(model: ET.Element, hand: HandDescription, finger) -> list[ET.Element]:
+    """The joints of a finger's chain in a URDF, palm to tip (fixed ones included)."""
+    joints = {j.find("child").get("link"): j for j in model.iter("joint") if j.find("child") is not None}
+    chain, name = [], finger.tip
+    while name != hand.palm_link:
+        if name not in joints or len(chain) > len(joints):
+            raise ModelError(f"{hand.path}: link-length errors cannot follow finger {finger.name!r} from {finger.tip!r} to the palm in {hand.model.name}")
+        chain.append(joints[name])
+        name = joints[name].find("parent").get("link")
+    return chain[::-1]
+
+
+def _urdf_origin(joint: ET.Element) -> np.ndarray:
+    origin = joint.find("origin")
+    return np.zeros(3) if origin is None else np.array([float(v) for v in origin.get("xyz", "0 0 0").split()])
+
+
+def _urdf_segments(model: ET.Element, hand: HandDescription) -> list[list[ET.Element]]:
+    """Per finger of a URDF, the joints after its first whose origin (the child link's offset in its parent) is not zero."""
+    return [[j for j in _urdf_chain(model, hand, finger)[1:] if np.linalg.norm(_urdf_origin(j)) > 1e-9] for finger in hand.fingers]
+
+
+def _perturb_urdf_chain(model: ET.Element, hand: HandDescription, errors: np.ndarray) -> None:
+    """Scale each finger's joint origins (:func:`_urdf_segments`) and its fingertip sphere's origin by (1 + e) in a URDF.
+
+    A joint's origin is its child link's offset in the parent link, so the links beyond it follow.
+    """
+    links = {link.get("name"): link for link in model.iter("link")}
+    errors = iter(errors)
+    for finger, moved in zip(hand.fingers, _urdf_segments(model, hand)):
+        for joint in moved:
+            joint.find("origin").set("xyz", " ".join(repr(float(v)) for v in _urdf_origin(joint) * (1.0 + next(errors))))
+        tip_error = next(errors)
+        for element in links[finger.tip]:
+            origin = element.find("origin")
+            if element.tag in ("collision", "visual") and element.find("geometry/sphere") is not None and origin is not None:
+                xyz = np.array([float(v) for v in origin.get("xyz", "0 0 0").split()])
+                origin.set("xyz", " ".join(repr(float(v)) for v in xyz * (1.0 + tip_error)))
+
+
+def _scale_urdf_values(model: ET.Element, tag: str, attribute: str, scale: float) -> None:
+    """Scale attribute ``attribute`` of every ``tag`` element of a URDF (joint damping, friction coefficients)."""
+    for element in model.iter(tag):
+        if element.get(attribute) is not None:
+            element.set(attribute, repr(float(element.get(attribute)) * scale))
+
+
 def _link_position(link: ET.Element) -> np.ndarray:
     pose = link.find("pose")
     return np.zeros(3) if pose is None else _numbers(pose)[:3]
@@ -353,7 +401,10 @@ def perturbed_models(
       for fingers that are included models, finger i's proximal link (the distal
       joint's offset) and distal link (the fingertip sphere's offset), each finger in
       its own copy of the finger model; for a one-file model, its links' offsets along
-      each chain and the fingertip sphere's.
+      each chain and the fingertip sphere's; for a URDF, the origins of the joints
+      along each chain after the first (the offsets of their child links) and the
+      fingertip sphere's (a URDF's damping is its joints' ``<dynamics damping>``, its
+      friction the ``drake:mu_dynamic``/``mu_static`` values of its collisions).
 
     Args:
         uncertainty: the scenario's uncertainty.
@@ -378,8 +429,9 @@ def perturbed_models(
         includes = list(model.iter("include"))
         if includes and len(includes) != len(hand.fingers):
             raise ModelError(f"link-length errors need one included model per finger; {hand.name!r} has {len(includes)} includes")
+        urdf = hand.model.suffix == ".urdf"
         if not includes and len(errors):
-            _perturb_chain(model, hand, errors)
+            (_perturb_urdf_chain if urdf else _perturb_chain)(model, hand, errors)
         if includes and not len(errors):
             errors = np.zeros(2 * len(includes))
         packages = dict(changed.packages)
@@ -393,8 +445,13 @@ def perturbed_models(
             name = f"{Path(relative).stem}_{k + 1}.sdf"
             _write_sdf(finger, packages[package] / Path(relative).with_name(name))
             uri.text = f"package://{package}/{Path(relative).with_name(name).as_posix()}"
-        _scale_friction(model, uncertainty.friction_scale)
-        _scale_damping(model, uncertainty.joint_damping_scale)
+        if urdf:
+            _scale_urdf_values(model, "dynamics", "damping", uncertainty.joint_damping_scale)
+            for tag in ("drake__mu_dynamic", "drake__mu_static"):
+                _scale_urdf_values(model, tag, "value", uncertainty.friction_scale)
+        else:
+            _scale_friction(model, uncertainty.friction_scale)
+            _scale_damping(model, uncertainty.joint_damping_scale)
         _write_sdf(model, changed.model)
         obj = _read_sdf(Path(resolve_object(object_name)))
         _perturb_object(obj, uncertainty)

@@ -35,6 +35,7 @@ from cybhand_drake.hands import link_body
 from cybhand_drake.models import link_lengths, make_plant, model_digest
 from cybhand_drake.scenarios import resolve_scenario
 from cybhand_drake.systems.trajectory import ExplorationReference
+from urdf_export import export_urdf
 
 ERRORS = np.array([0.03, -0.02, -0.025, 0.04, 0.01, -0.035, 0.02, 0.015])
 
@@ -57,9 +58,15 @@ def _finger_errors(hand, errors):
     return out
 
 
-@pytest.mark.parametrize("name", ["cybhand", "three_finger", "allegro"])
-def test_the_calibrations_fingertips_are_drakes_on_the_sdf_with_those_lengths(name):
-    """tip_centres(nominal, θ, e) against a Drake plant loaded from the SDF with the link lengths × (1 + e), on each hand's kind of model."""
+@pytest.mark.parametrize("name", ["cybhand", "three_finger", "allegro", "urdf"])
+def test_the_calibrations_fingertips_are_drakes_on_the_sdf_with_those_lengths(name, tmp_path):
+    """tip_centres(nominal, θ, e) against a Drake plant loaded from the model with the link lengths × (1 + e), on each kind of model.
+
+    Included finger models (cybhand, three_finger), one SDF file (allegro), a URDF (the
+    three-finger hand written out as one, tests/urdf_export.py).
+    """
+    if name == "urdf":
+        name = str(export_urdf("three_finger", tmp_path / "urdf"))
     config = ScenarioConfig.from_dict({"grasp": {"hand": name}})
     hand, grasp = make_hand(config)
     errors = np.random.default_rng(1).uniform(-0.04, 0.04, link_lengths(name))

@@ -163,6 +163,34 @@ def uneven_allegro(folder: Path, bend: float = 1.0) -> Path:
     return rewrite(folder / "hand.yaml", lambda d: d["grasp"]["joint_guess"][0].pop())
 
 
+def test_a_urdf_hand_is_the_sdf_hand_it_was_written_from(tmp_path):
+    """The three-finger hand as URDF (tests/urdf_export.py): the same loop to rounding; its plant errors (damping,
+    friction, link lengths: every joint origin along a chain after the first, and the fingertip's) are the URDF's own."""
+    from pydrake.systems.framework import DiagramBuilder
+
+    from cybhand_drake.config import PlantConfig, UncertaintyConfig
+    from cybhand_drake.models import link_lengths, make_plant
+    from cybhand_drake.scenarios import resolve_scenario
+    from urdf_export import export_urdf
+
+    path = export_urdf("three_finger", tmp_path / "urdf")
+    sdf, urdf = (simulate(build_closed_loop(scenario(hand))).metrics for hand in ("three_finger", str(path)))
+    assert urdf["status"] == "ok" and urdf["min_active_contacts"] == 3
+    assert urdf["rms_position_error_m"] == pytest.approx(sdf["rms_position_error_m"], rel=1e-9)
+    assert link_lengths(str(path)) == 9 and link_lengths("three_finger") == 6  # (the SDF's included fingers: two a finger)
+    changed = UncertaintyConfig(joint_damping_scale=1.5, friction_scale=0.7, link_length_error=0.01)
+    plant, scene_graph = make_plant(PlantConfig(), "sphere", DiagramBuilder(), changed, hand=str(path))
+    assert plant.GetJointByName("finger_1_proximal_flexion").default_damping() == pytest.approx(1.5 * 0.009, rel=1e-12)
+    (tip,) = plant.GetCollisionGeometriesForBody(plant.GetBodyByName("finger_1__distal"))
+    friction = scene_graph.model_inspector().GetProximityProperties(tip).GetProperty("material", "coulomb_friction")
+    assert friction.dynamic_friction() == pytest.approx(0.7, rel=1e-12)
+    realistic = resolve_scenario("realistic")
+    config = dataclasses.replace(realistic, grasp=dataclasses.replace(realistic.grasp, hand=str(path)), simulation=SHORT)
+    loop = build_closed_loop(config)
+    assert len(loop.perturbation["link_length_error"]) == 9
+    assert simulate(loop).status == "ok"
+
+
 def test_a_joint_on_no_finger_is_refused_in_one_line(tmp_path):
     """The Allegro thumb ending at its third joint (its tip sphere moved to link_14): joint_15 then moves a link no finger holds."""
     path = copied(tmp_path, "allegro")
