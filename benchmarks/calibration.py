@@ -10,7 +10,7 @@
    trajectory and two not in the exploration: RMS and max position error, RMS
    orientation error, internal-force error, pose-estimate error.
 
-    python benchmarks/calibration.py [--out bench-results] [--curve 5,15,60] [--workers 2]
+    python benchmarks/calibration.py [--out bench-results] [--curve 5,15,60,240] [--workers 2]
 
 Writes ``OUT/calibration/`` (the collect folder and the calibrations),
 ``OUT/calibration.json`` and ``OUT/calibration.md``.
@@ -113,8 +113,7 @@ def run(out: Path, curve: list[float], workers: int, reuse: bool = False) -> dic
     last = calibrate(folder / "collect")
     truth = json.loads((folder / "collect" / "truth.json").read_text())
     parameters = {
-        "names": [f"{k // 2 + 1} {('proximal', 'distal')[k % 2]}" for k in range(8)]
-                 + [f"{k // 3 + 1} {('abduction', 'proximal', 'distal')[k % 3]}" for k in range(12)],
+        "names": list(last.link_names + last.joint_names), "lengths": len(last.link_names),
         "true": truth["link_length_error"] + truth["joint_offset_rad"],
         "identified": list(last.link_length_error + last.joint_offset),
         "sd": list(last.link_length_sd + last.joint_offset_sd),
@@ -158,8 +157,9 @@ def figure(result: dict) -> Figure:
     fig.legend(*orientation.get_legend_handles_labels(), fontsize=7, loc="outside lower left", ncol=3)
     p = result["parameters"]
     error = np.array(p["identified"]) - np.array(p["true"])
-    for axis, rows, scale, unit in ((lengths, slice(0, 8), 100.0, "link length error [%]"),
-                                    (offsets, slice(8, 20), 1e3, "encoder offset [mrad]")):  # fmt: skip
+    L = p["lengths"]
+    for axis, rows, scale, unit in ((lengths, slice(0, L), 100.0, "link length error [%]"),
+                                    (offsets, slice(L, len(p["names"])), 1e3, "encoder offset [mrad]")):  # fmt: skip
         k = np.arange(rows.stop - rows.start)
         axis.errorbar(k, error[rows] * scale, yerr=2 * np.array(p["sd"][rows]) * scale, fmt="o", color="k", capsize=3,
                       label="calibrated: identified − true, ±2σ")  # fmt: skip
@@ -234,7 +234,7 @@ def side_by_side(result: dict, scenario: str) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="bench-results", type=Path)
-    parser.add_argument("--curve", default="5,15,60", help="seconds of exploration the calibrations use, comma-separated")
+    parser.add_argument("--curve", default="5,15,60,240", help="seconds of exploration the calibrations use, comma-separated")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--reuse", action="store_true", help="take OUT/calibration/collect from a former run instead of collecting")
     args = parser.parse_args()
