@@ -10,7 +10,7 @@
    trajectory and two not in the exploration: RMS and max position error, RMS
    orientation error, internal-force error, pose-estimate error.
 
-    python benchmarks/calibration.py [--out bench-results] [--curve 5,15,60,240] [--workers 2]
+    python benchmarks/calibration.py [--out bench-results] [--curve 5,15,60] [--workers 2]
 
 Writes ``OUT/calibration/`` (the collect folder and the calibrations),
 ``OUT/calibration.json`` and ``OUT/calibration.md``.
@@ -234,7 +234,7 @@ def side_by_side(result: dict, scenario: str) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="bench-results", type=Path)
-    parser.add_argument("--curve", default="5,15,60,240", help="seconds of exploration the calibrations use, comma-separated")
+    parser.add_argument("--curve", default="5,15,60", help="seconds of exploration the calibrations use, comma-separated")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--reuse", action="store_true", help="take OUT/calibration/collect from a former run instead of collecting")
     args = parser.parse_args()

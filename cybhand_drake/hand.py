@@ -273,6 +273,8 @@ class HandModel:
         #: F, the number of fingers; J = max J_i, the joint slots per finger; n = Σ J_i, the hand's joints.
         self.F, self.J = len(chains), max(self.joint_counts)
         self.n = sum(self.joint_counts)
+        #: whether every finger has J joints (then slot vectors are joint vectors).
+        self.even = self.n == self.F * self.J
         #: (n,) where each joint sits among the F J slots (finger by finger, the padding first).
         self.slots = np.concatenate([self.J * i + np.arange(self.J - count, self.J) for i, count in enumerate(self.joint_counts)])
         #: (F,) slices of each finger's joints in a vector of the hand's n.
@@ -346,11 +348,6 @@ class HandModel:
         return np.concatenate([v[self.object_linear_v], v[self.object_angular_v]])
 
     # -- joint slots (see the module docstring) ------------------------------------------
-    @property
-    def even(self) -> bool:
-        """Whether every finger has J joints (then slot vectors are joint vectors)."""
-        return self.n == self.F * self.J
-
     def padded(self, values):
         """(F J, …) of (n, …) values of the hand's joints: zeros in the padding slots (any scalar type)."""
         if self.even:
