@@ -8,6 +8,7 @@ import shutil
 
 import numpy as np
 import pytest
+import yaml
 from scipy.spatial.transform import Rotation
 from pydrake.systems.framework import DiagramBuilder
 
@@ -153,6 +154,23 @@ def test_a_calibration_for_another_object_or_with_bad_numbers_is_refused(tmp_pat
     # A digest that is not this hand's (an edited SDF, another hand).
     other = dataclasses.replace(bad, model={"hand": "0" * 64, "object": bad.model["object"]}).save(tmp_path / "other.yaml")
     assert main(["simulate", "--quiet", "--calibration", str(other), "--duration", "0.01", "--out", str(tmp_path / "r")]) == 2
+
+
+def test_a_calibration_of_another_shape_than_its_hand_is_a_one_line_error(tmp_path, capsys):
+    """A file edited by hand: names that are not names, a joint or a link length too few for the hand."""
+    good = _calibration()
+    data = yaml.safe_load(good.save(tmp_path / "good.yaml").read_text())
+    (tmp_path / "names.yaml").write_text(yaml.safe_dump({**data, "link_names": 3}))
+    with pytest.raises(ConfigError, match="link_names must be a list of names, got 3"):
+        load_calibration(tmp_path / "names.yaml")
+    few_joints = dataclasses.replace(good, joint_offset=good.joint_offset[:11], joint_offset_sd=good.joint_offset_sd[:11],
+                                     joint_names=good.joint_names[:11]).save(tmp_path / "joints.yaml")  # fmt: skip
+    few_links = dataclasses.replace(good, link_length_error=good.link_length_error[:7], link_length_sd=good.link_length_sd[:7],
+                                    link_names=good.link_names[:7]).save(tmp_path / "links.yaml")  # fmt: skip
+    for path, says in ((few_joints, "has 11 joint offsets; the hand has 12 joints"), (few_links, "gives 7 errors; this hand has 8 link lengths")):
+        assert main(["simulate", "--quiet", "--calibration", str(path), "--duration", "0.3", "--out", str(tmp_path / "r")]) == 2
+        err = capsys.readouterr().err.strip()
+        assert says in err and "\n" not in err, err
 
 
 def test_bad_collect_folders_are_one_line_errors(tmp_path, capsys):
