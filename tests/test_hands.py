@@ -449,6 +449,11 @@ def test_a_networks_feature_names_follow_its_hands_fingers():
     assert network.joints == 16 and network.joints_per_finger == 4
     outside = network.out_of_range(np.full(16, 1e3))
     assert outside[3] == "theta_14" and outside[-1] == "theta_44"
+    # Patterns record each finger's joints (generate-data writes them), and the names follow uneven fingers.
+    network.metadata["patterns"]["joint_counts"] = [3, 5, 4, 4]
+    assert network.joints_per_finger == (3, 5, 4, 4)
+    outside = network.out_of_range(np.full(16, 1e3))
+    assert outside[2:4] == ["theta_13", "theta_21"] and outside[7] == "theta_25" and outside[-1] == "theta_44"
 
 
 def test_the_linearised_loop_is_the_nonlinear_loops_and_holds_the_neutral_modes_it_should(other):

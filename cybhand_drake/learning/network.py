@@ -193,11 +193,14 @@ class Network:
         return len(self.output_scale)
 
     @property
-    def joints_per_finger(self) -> int:
-        """J, from the hand its patterns record (three when they record none, or it cannot be read)."""
+    def joints_per_finger(self) -> int | tuple[int, ...]:
+        """Each finger's joints, as its patterns record them; else J, from the hand they record (three when they record none, or it cannot be read)."""
         from cybhand_drake.errors import ModelError
         from cybhand_drake.hands import load_hand
 
+        counts = (self.metadata.get("patterns") or {}).get("joint_counts") if isinstance(self.metadata.get("patterns"), dict) else None
+        if isinstance(counts, list) and counts and all(isinstance(c, int) for c in counts) and sum(counts) == self.joints:
+            return tuple(counts)
         recorded = self.metadata
         for key in ("patterns", "scenario", "grasp"):
             recorded = recorded.get(key) if isinstance(recorded, dict) else None

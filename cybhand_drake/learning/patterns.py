@@ -272,6 +272,7 @@ def generate_patterns(
         "seed": seed,
         "model_digest": model_digest(scenario.grasp.object, scenario.grasp.hand),
         "rest_pose": kin.rest.tolist(),
+        "joint_counts": list(kin.hand.joint_counts),
         "trajectories": trajectories,
         "rejected": {"trajectories": rejected["trajectory"], "configurations": rejected["configuration"]},
         "environment": environment(),
