@@ -99,6 +99,7 @@ STEPS = {
     "tracking_sweep": _benchmark("tracking_sweep.py", "tracking_sweep.json"),
     "faults": _benchmark("faults.py", "faults.json"),
     "pose_sources": _benchmark("pose_sources.py", "pose_sources.json", out_flag="--json"),
+    "error_budget": _benchmark("error_budget.py", "error_budget.json", out_flag="--json"),
     "hands": _benchmark("hands.py", "hands.json", out_flag="--json"),
     "realistic_gains": _benchmark("realistic_gains.py", "realistic_gains.json", out_flag="--json"),
     "soak": _benchmark("soak.py", "soak.json", findings=True),

@@ -87,6 +87,7 @@ TABLES = {
     "reproduce.linearization": lambda: _reproduce("linearization"),
     "tracking_sweep": lambda: _benchmark("tracking_sweep").table(_json("tracking_sweep.json")),
     "pose_sources": lambda: _benchmark("pose_sources").table(_json("pose_sources.json")),
+    "error_budget": lambda: _benchmark("error_budget").table(_json("error_budget.json")),
     "hands": lambda: _benchmark("hands").table(_json("hands.json")),
     "realistic_gains": lambda: _benchmark("realistic_gains").table(_json("realistic_gains.json")),
     "soak": lambda: _benchmark("soak").table(_json("soak.json")),
