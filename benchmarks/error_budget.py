@@ -3,7 +3,7 @@
 Runs the shipped ``realistic`` scenario (seed 0, the paper's trajectory, its duration)
 as shipped, held still, and with one part of the hand made ideal in each further row
 (its kinematic errors, its object's errors, the force sensors' noise, half the
-camera's noise, the motors' lag and limit, the command delay; last, the controller's
+camera's noise, the camera's latency, the motors' lag and limit, the command delay; last, the controller's
 internal-force integral switched off, to see which path the force noise takes), and prints a Markdown
 table of the tracking error (true pose against the reference) beside the estimate's
 error, after ``settle_s``. The controller is the shipped one in every row, its

@@ -303,10 +303,11 @@ def tip_centres(
 ) -> np.ndarray:
     """Fingertip sphere centres of one finger in W over many postures, with its link lengths scaled.
 
-    The offset of each slot in ``scaled`` from the link before it (the translation of
-    its ``X_PF``) is × (1 + its error), then the fingertip sphere's offset in the distal
-    link × (1 + the last error): what :func:`~cybhand_drake.models.perturbed_models`
-    does to the SDF, as :func:`link_slots` places it.
+    The offset of each slot's link in ``scaled`` from the link before it (its body
+    origin in the parent, p_PF + R_PF p_MB) is × (1 + its error), the joint moving with
+    the link, then the fingertip sphere's offset in the distal link × (1 + the last
+    error): what :func:`~cybhand_drake.models.perturbed_models` does to the model, as
+    :func:`link_slots` places it.
 
     Args:
         parameters: the nominal model's :class:`~cybhand_drake.kernels.HandParameters`.
@@ -327,7 +328,7 @@ def tip_centres(
     p = np.zeros((n, 3))
     for j in range(J):
         X_PF, X_MB = parameters.X_PF[finger, j], parameters.X_MB[finger, j]
-        offset = X_PF[:3, 3] * scale[j]
+        offset = X_PF[:3, 3] + (scale[j] - 1.0) * (X_PF[:3, 3] + X_PF[:3, :3] @ X_MB[:3, 3])
         p = p + R @ offset if j else np.broadcast_to(offset, (n, 3)).copy()
         R = (R @ X_PF[:3, :3]) if j else np.broadcast_to(X_PF[:3, :3], (n, 3, 3))
         R = R @ Rotation.from_rotvec(np.outer(theta[:, j], parameters.axis[finger, j])).as_matrix()  # Drake's revolute joint
@@ -352,11 +353,15 @@ def link_slots(hand: HandModel) -> list[list[int]]:
     if fingers_included(hand.description):
         slots = [[hand.J - 1] for _ in range(hand.F)]
     else:
-        slots = [[j for j in range(hand.J - count + 1, hand.J) if np.linalg.norm(parameters.X_PF[i, j, :3, 3]) > 1e-9]
+        X_PF, X_MB = parameters.X_PF, parameters.X_MB
+        slots = [[j for j in range(hand.J - count + 1, hand.J)
+                  if np.linalg.norm(X_PF[i, j, :3, 3] + X_PF[i, j, :3, :3] @ X_MB[i, j, :3, 3]) > 1e-9]
                  for i, count in enumerate(hand.joint_counts)]  # fmt: skip
-    if sum(len(s) + 1 for s in slots) != link_lengths(hand.description):
-        raise ConfigError(f"the calibration cannot place the link lengths of hand {hand.description.name!r} on its joints "
-                          "(a fingertip link welded below a finger's last joint has a length of its own)")  # fmt: skip
+    placed, counted = sum(len(s) + 1 for s in slots), link_lengths(hand.description)
+    if placed != counted:
+        raise ConfigError(f"the calibration cannot place the link lengths of hand {hand.description.name!r} on its joints: "
+                          f"the model has {counted}, its joints' offsets {placed} (a link welded inside a finger's chain, "
+                          "such as a fingertip link below its last joint, has a length of its own)")  # fmt: skip
     return slots
 
 

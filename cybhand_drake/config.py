@@ -176,7 +176,8 @@ class GraspConfig:
         squeeze_force: commanded internal (grasp) force per finger along its contact
             normal [N]; this is φ_cd of Eq. 11.
         joint_guess: one finger's joint angles, palm to tip, that seed the grasp inverse
-            kinematics of every finger [rad]; None: the hand description's.
+            kinematics of every finger (a finger of fewer joints takes the last of them)
+            [rad]; None: the hand description's.
         singular_sigma: a finger Jacobian whose smallest singular value falls below this
             is called singular [m/rad]: the grasp and every reach check along the
             trajectory refuse a finger closer to a singular posture.

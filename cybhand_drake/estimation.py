@@ -104,7 +104,7 @@ _SIZES = (
 )  # fmt: skip
 _STARTS = np.cumsum([0] + [n for _, n in _SIZES])
 MEMORY = {name: slice(int(a), int(b)) for (name, _), a, b in zip(_SIZES, _STARTS[:-1], _STARTS[1:])}
-MEMORY["normal_forces"] = slice(int(_STARTS[-1]), None)
+MEMORY["normal_forces"] = slice(int(_STARTS[-1]), None)  # (to the memory's end: the filter's output has the innovations after it)
 _POSE, _TWIST, _OFFSET, _LOAD = (MEMORY[name].start for name in ("pose", "twist", "offset", "load"))
 _WRENCH, _FRAME_TIME, _TIME, _WINDOW = (MEMORY[name].start for name in ("wrench", "frame_time", "time", "window"))
 _COV, _LOAD_COV, _NORMAL = (MEMORY[name].start for name in ("covariance", "load_covariance", "normal_forces"))
@@ -323,6 +323,8 @@ def fingertip_measurements(memory, angles, noise, X_PF, axis, X_MB, p_TipS, box,
     Returns:
         (H (F, 18), gaps (F,) [m], variances (F,) [m²]): see :func:`filter_step`.
     """
+    if angles.shape[0] != X_PF.shape[0] * X_PF.shape[1]:
+        raise ValueError("the joint readings must be given in the hand's joint slots (HandModel.padded)")
     R_WB, p_WB, a_W, o_W = finger_kinematics(angles, X_PF, axis, X_MB)
     F = X_PF.shape[0]
     H = np.empty((F, ERROR_SIZE))
@@ -354,7 +356,8 @@ def rolling_twist_map(m, angles, X_PF, axis, X_MB, p_TipS, box, half_size):
     """M (6, n): the object's twist (ω_WO, v_WO) that joint rates imply when no contact slips, at the pose in memory m.
 
     The rows of (G Gᵀ)⁻¹ G κ_h (:func:`cybhand_drake.kernels.object_twist_from_joints`),
-    reordered to the filter's twist order, at the measured angles (n of them).
+    reordered to the filter's twist order, at the measured angles (in the hand's F J
+    joint slots, :meth:`~cybhand_drake.hand.HandModel.padded`; so are M's columns).
     """
     n = angles.shape[0]
     F, J = X_PF.shape[0], X_PF.shape[1]
@@ -402,8 +405,9 @@ def load_step(
     Args:
         memory: (memory_size(F),) a posterior.
         dt: the time the window advances [s].
-        angles: (n,) measured joint angles [rad].
-        contact_torque: (n,) measured τ_c [N m].
+        angles: (F J,) measured joint angles [rad], in the hand's joint slots
+            (:meth:`~cybhand_drake.hand.HandModel.padded`; for a hand of even fingers, its n angles).
+        contact_torque: (F J,) measured τ_c [N m], likewise.
         noise: (10,) the values of :data:`NOISE`.
         gravity: (3,) [m/s²].
         X_PF: (F, J, 4, 4) joint parent frames; with the five below,
@@ -417,6 +421,8 @@ def load_step(
     Returns:
         (memory_size(F),) the memory after the step.
     """
+    if angles.shape[0] != X_PF.shape[0] * X_PF.shape[1]:
+        raise ValueError("the joint readings must be given in the hand's joint slots (HandModel.padded)")
     m = memory.copy()
     # At the kinematic pose: the contacts and their lever arms as the hand's own
     # kinematics place them, so that a kinematic error common to the fingertips (the
@@ -488,8 +494,9 @@ def filter_step(
     Args:
         memory: (memory_size(F),) the last posterior (see :data:`MEMORY`).
         t: now [s]; at t_k itself the memory is returned unchanged (a measurement is used once).
-        angles: (n,) measured joint angles [rad].
-        rates: (n,) measured joint rates [rad/s].
+        angles: (F J,) measured joint angles [rad], in the hand's joint slots
+            (:meth:`~cybhand_drake.hand.HandModel.padded`; for a hand of even fingers, its n angles).
+        rates: (F J,) measured joint rates [rad/s], likewise.
         frame: (15,) the camera's latest delivered frame (pose, the estimate recorded
             with it, its time [s]), or time −∞ for none.
         noise: (10,) the values of :data:`NOISE`.
@@ -508,6 +515,8 @@ def filter_step(
         (memory_size(F) + F,) the posterior at t (its time t), then the F fingertips'
         normalised innovations squared.
     """
+    if angles.shape[0] != X_PF.shape[0] * X_PF.shape[1]:
+        raise ValueError("the joint readings must be given in the hand's joint slots (HandModel.padded)")
     size = memory.shape[0]
     out = np.empty(size + X_PF.shape[0])
     out[size:] = 0.0

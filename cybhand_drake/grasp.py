@@ -60,8 +60,8 @@ def plan_grasp(hand: HandModel, context: Context, config: GraspConfig, rpy: tupl
     geometry = hand.geometry
     described = hand.description
     el = described.contact_elevation if config.contact_elevation is None else config.contact_elevation
-    if config.joint_guess is not None:
-        guesses = [config.joint_guess] * hand.F
+    if config.joint_guess is not None:  # one finger's angles, palm to tip: a shorter finger takes the last of them
+        guesses = [config.joint_guess[max(len(config.joint_guess) - count, 0) :] for count in hand.joint_counts]
     else:
         guesses = described.joint_guess or [np.zeros(count) for count in hand.joint_counts]
     for finger, g, count in zip(hand.fingers, guesses, hand.joint_counts):

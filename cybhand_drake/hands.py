@@ -47,7 +47,9 @@ DESCRIPTION = "hand.yaml"
 _KEYS = {"name", "model", "packages", "palm", "fingers", "grasp"}
 _GRASP_KEYS = {"object_position", "contact_elevation", "joint_guess", "contact_azimuth"}
 #: The fewest fingers and the fewest revolute joints per finger the controller works with.
-MIN_FINGERS, MIN_JOINTS = 2, 3
+#: The fewest fingers and joints a finger the controller takes: two point contacts cannot
+#: hold the object's rotation about the line through them (G of 6 × 6 has rank 5).
+MIN_FINGERS, MIN_JOINTS = 3, 3
 
 
 @dataclass(frozen=True)
@@ -227,7 +229,7 @@ def _load(path: Path, mtime_ns: int, size: int) -> HandDescription:
         fail("fingers must be a list of {name: NAME, tip: LINK}")
     fingers = tuple(Finger(str(f["name"]), str(f["tip"])) for f in fingers)
     if len(fingers) < MIN_FINGERS:
-        fail(f"a hand needs at least {MIN_FINGERS} fingers, got {len(fingers)}")
+        fail(f"a hand needs at least {MIN_FINGERS} fingers (two point contacts cannot hold the object's rotation about the line through them), got {len(fingers)}")
     if len({f.name for f in fingers}) != len(fingers) or len({f.tip for f in fingers}) != len(fingers):
         fail("finger names and tip links must be distinct")
     grasp = data.get("grasp") or {}

@@ -1074,10 +1074,11 @@ def estimator_motion(
     Drake path (a test checks that the two agree).
 
     Args:
-        q_rest: plant positions (nq,) the estimate fills in: the hand's joint angles
-            replaced by ``angles``, the object's pose by ``pose``.
-        angles: (n,) measured joint angles [rad].
-        rates: (n,) measured Θ̇_h [rad/s].
+        q_rest: (F J + 7,) plant positions in the hand's joint slots
+            (``HandModel.padded``) the estimate fills in: the joint angles replaced by
+            ``angles``, the object's pose by ``pose``.
+        angles: (F J,) measured joint angles [rad], in the joint slots.
+        rates: (F J,) measured Θ̇_h [rad/s], in the joint slots.
         pose: (7,) the estimated pose: w x y z, p_WO [m].
         X_PF: (F, J, 4, 4) joint parent frames; with the five below, :attr:`HandParameters.geometric`.
         axis: (F, J, 3) joint axes (:class:`HandParameters`).

@@ -32,7 +32,7 @@ from cybhand_drake.diagram import build_closed_loop, make_hand
 from cybhand_drake.errors import ConfigError
 from cybhand_drake.learning.from_logs import fit_forward_map
 from cybhand_drake.learning.network import load_checkpoint
-from cybhand_drake.hands import link_body
+from cybhand_drake.hands import hand_path, link_body
 from cybhand_drake.models import link_lengths, make_plant, model_digest
 from cybhand_drake.scenarios import resolve_scenario
 from cybhand_drake.systems.trajectory import ExplorationReference
@@ -59,15 +59,24 @@ def _finger_errors(hand, errors):
     return out
 
 
-@pytest.mark.parametrize("name", ["cybhand", "three_finger", "allegro", "urdf"])
+@pytest.mark.parametrize("name", ["cybhand", "three_finger", "allegro", "allegro_joint_off_its_link", "urdf"])
 def test_the_calibrations_fingertips_are_drakes_on_the_sdf_with_those_lengths(name, tmp_path):
     """tip_centres(nominal, θ, e) against a Drake plant loaded from the model with the link lengths × (1 + e), on each kind of model.
 
-    Included finger models (cybhand, three_finger), one SDF file (allegro), a URDF (the
-    three-finger hand written out as one, tests/urdf_export.py).
+    Included finger models (cybhand, three_finger), one SDF file (allegro; and a copy whose
+    joint_2 sits 5 mm from its child link's origin, which moves with the link), a URDF
+    (the three-finger hand written out as one, tests/urdf_export.py).
     """
     if name == "urdf":
         name = str(export_urdf("three_finger", tmp_path / "urdf"))
+    if name == "allegro_joint_off_its_link":
+        folder = tmp_path / "allegro"
+        shutil.copytree(hand_path("allegro").parent, folder)
+        model = folder / "allegro.sdf"
+        text = model.read_text()
+        head, tail = text.split('<joint name="joint_2" type="revolute">', 1)
+        model.write_text(head + '<joint name="joint_2" type="revolute"><pose>0 0 0.005 0 0 0</pose>' + tail)
+        name = str(folder / "hand.yaml")
     config = ScenarioConfig.from_dict({"grasp": {"hand": name}})
     hand, grasp = make_hand(config)
     errors = np.random.default_rng(1).uniform(-0.04, 0.04, link_lengths(name))

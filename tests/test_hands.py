@@ -89,7 +89,7 @@ def _replace_in_finger(path: Path, old: str, new: str) -> None:
 BAD = [
     ("a tip link that does not exist", lambda d: d["fingers"][0].update(tip="finger_1::nowhere"),
      "tip link of finger 'finger_1' 'finger_1::nowhere' is not a link of the model"),
-    ("one finger", lambda d: d.update(fingers=d["fingers"][:1]), "a hand needs at least 2 fingers, got 1"),
+    ("two fingers", lambda d: d.update(fingers=d["fingers"][:2]), "a hand needs at least 3 fingers (two point contacts cannot hold the object's rotation about the line through them), got 2"),
     ("a chain that does not reach its tip", lambda d: d["palm"].update(link="finger_4::proximal"),
      "finger 'finger_1': its tip link 'finger_1::distal' does not hang from the palm link 'finger_4::proximal'"),
     ("two fingers on one tip", lambda d: d["fingers"][1].update(tip="finger_1::distal"), "finger names and tip links must be distinct"),
@@ -219,7 +219,7 @@ def test_mappers_refuse_what_they_cannot_serve_in_one_line():
     from cybhand_drake.systems.neural import NeuralMapper
 
     allegro, _ = make_hand(scenario("allegro"))
-    with pytest.raises(ConfigError, match="fingers of hand 'allegro' have 4 joints: the mapper needs a Redundancy"):
+    with pytest.raises(ConfigError, match="a finger of hand 'allegro' has 4 joints: the mapper needs a Redundancy"):
         AnalyticMapper(allegro)
     with pytest.raises(ConfigError, match="the network maps to 12 joints; hand 'allegro' has 16"):
         NeuralMapper(allegro, load_checkpoint(default_checkpoint()))
@@ -279,7 +279,7 @@ def test_the_command_line_lists_hands_and_refuses_a_bad_one_in_one_line(tmp_path
     bad = subprocess.run([sys.executable, "-m", "cybhand_drake.cli", "simulate", "--hand", str(path), "--duration", "0.3",
                           "--settle", "0.1", "--quiet", "--out", str(tmp_path / "out")], capture_output=True, text=True)  # fmt: skip
     assert bad.returncode == 2
-    assert bad.stderr.strip().count("\n") == 0 and "at least 2 fingers" in bad.stderr, bad.stderr
+    assert bad.stderr.strip().count("\n") == 0 and "at least 3 fingers" in bad.stderr, bad.stderr
 
 
 def test_a_fault_on_a_finger_the_hand_lacks_is_refused_in_one_line():
@@ -311,7 +311,7 @@ SHAPES = {"three_finger": (3, (3, 3, 3)), "allegro": (4, (4, 4, 4, 4)), "uneven"
 def other(request, tmp_path_factory):
     """(name, config, hand, grasp, a state near the grasp with motion) of a hand other than the default one.
 
-    ``uneven`` is the Allegro hand with its index finger's abduction locked (:func:`uneven_allegro`).
+    ``uneven`` is the Allegro hand with its index finger's distal joint locked (:func:`uneven_allegro`).
     """
     name = request.param
     config = scenario(str(uneven_allegro(tmp_path_factory.mktemp("uneven") / "hand")) if name == "uneven" else name)

@@ -30,8 +30,11 @@ SHOWN_JOINTS = ("theta_22", "theta_13")
 POSE_LABELS = ("x", "y", "z", "roll", "pitch", "yaw")
 
 
-def _joint(name: str, n: int) -> int:
-    return joint_names(n).index(name)
+def _joint(name: str, patterns: PatternSet) -> int:
+    """The column of joint ``name`` (theta_<finger><joint>) in the patterns, their fingers' joint counts as they record them."""
+    counts = patterns.metadata.get("joint_counts")
+    n = patterns.arrays["dtheta"].shape[1]
+    return joint_names(n, tuple(counts) if counts else 3).index(name)
 
 
 def _label(name: str) -> str:
@@ -72,7 +75,7 @@ def _predictions(network: Network, patterns: PatternSet) -> np.ndarray:
 
 def error_histogram_figure(networks: dict[str, Network], patterns: PatternSet, joint: str = "theta_33") -> Figure:
     """Fig. 3-b: histogram of the error of one output joint [µrad] on held-out patterns, per network."""
-    j = _joint(joint, patterns.arrays["dtheta"].shape[1])
+    j = _joint(joint, patterns)
     fig = Figure(figsize=(7, 4.5), dpi=DPI, layout="constrained")
     ax = fig.subplots()
     errors = {name: (_predictions(net, patterns)[:, j] - patterns.arrays["dtheta"][:, j]) * MICRO for name, net in networks.items()}
@@ -99,7 +102,7 @@ def prediction_figure(networks: dict[str, Network], patterns: PatternSet, trajec
     axes = fig.subplots(1, 2)
     predictions = {name: _predictions(net, subset) for name, net in networks.items()}
     for ax, joint, letter in zip(axes, SHOWN_JOINTS, "cd"):
-        j = _joint(joint, subset.arrays["dtheta"].shape[1])
+        j = _joint(joint, subset)
         ax.plot(t, subset.arrays["dtheta"][:, j] * MICRO, color="k", lw=2.5, alpha=0.4, label="actual (inverse Jacobian)")
         for name, predicted in predictions.items():
             ax.plot(t, predicted[:, j] * MICRO, lw=1, label=f"{name} network")

@@ -236,7 +236,7 @@ def _train(patterns: PatternSet, config: TrainingConfig, seed: int, progress: bo
         "train_patterns": int(train_mask.sum()),
         "validation_patterns": int(val_mask.sum()),
         "history": history,
-        "patterns": {k: pattern_meta.get(k) for k in ("patterns", "seed", "model_digest", "rest_pose", "scenario")}
+        "patterns": {k: pattern_meta.get(k) for k in ("patterns", "seed", "model_digest", "rest_pose", "joint_counts", "scenario")}
         | {k: pattern_meta[k] for k in ("logs", "forward_map") if k in pattern_meta},  # a network from the hand's logs
     }
     return network

@@ -192,7 +192,7 @@ def AnalyticMapper_(T):
             self._hand_float = hand
             self._damping = damping
             if redundancy is None and hand.J > 3:
-                raise ConfigError(f"fingers of hand {hand.description.name!r} have {hand.J} joints: the mapper needs a "
+                raise ConfigError(f"a finger of hand {hand.description.name!r} has {hand.J} joints: the mapper needs a "
                                   "Redundancy (the posture their null-space motion pulls towards, and its gains)")  # fmt: skip
             self._redundancy = redundancy or Redundancy.none(hand)
             self._hand = hand.converted(T)

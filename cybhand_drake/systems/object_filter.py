@@ -88,9 +88,9 @@ def _offset_covariance(hand, memory, angles, noise, sigma_length, sigma_offset) 
     """(6, 6) covariance of the offset b that the hand's kinematic errors give at the grasp.
 
     Each fingertip centre is off by the link-length errors (σ_L times each link's
-    vector: proximal joint to distal joint, distal joint to the sphere centre) and the
-    joint zero offsets (σ_θ through its Jacobian); the offset is the least-squares pose
-    that explains the four contact distances those errors change. Its rotation part,
+    vector along its chain, from its first joint to the sphere centre) and the joint zero
+    offsets (σ_θ through its Jacobian); the offset is the least-squares pose that
+    explains the F contact distances those errors change. Its rotation part,
     for an object whose contacts fix no attitude (a sphere), is σ_L + σ_θ [rad].
     """
     parameters = hand.parameters
