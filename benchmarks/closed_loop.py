@@ -16,10 +16,8 @@ before any arithmetic. The Python callbacks per step of each loop are counted
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 from pydrake.systems.analysis import Simulator
@@ -27,7 +25,7 @@ from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, MatrixGain, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
-from common import spread
+from common import save_json, spread
 from cybhand_drake.config import CONTROLLERS, ScenarioConfig
 from cybhand_drake.diagram import build_closed_loop, joint_contact_torques
 from cybhand_drake.models import make_plant
@@ -311,9 +309,7 @@ def main() -> None:
     parser.add_argument("--json", default="bench-results/closed_loop.json")
     args = parser.parse_args()
     result = measure(args.repeats, args.duration)
-    out = Path(args.json)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=2))
+    save_json(args.json, result)
     print(f"{'case':28s} {'wall [s]':>9s} {'× real time':>12s} {'µs/step':>9s} {'CPU µs/step':>12s} {'callbacks/step':>15s}")
     for name, w in result["wall_time_s"].items():
         callbacks = result["python_callbacks"].get(name, {}).get("per_step", float("nan"))

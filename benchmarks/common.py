@@ -12,7 +12,20 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["spread", "per_call_us", "run_child"]
+__all__ = ["spread", "per_call_us", "run_child", "save_json", "mm"]
+
+
+def save_json(path, data) -> Path:
+    """Write a benchmark's results as indented JSON at ``path``, its folder made if need be."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(data, indent=2))
+    return path
+
+
+def mm(value) -> str:
+    """A length in metres as millimetres for a table, "–" for none."""
+    return "–" if value is None else f"{value * 1e3:.3f} mm"
 
 
 def spread(samples) -> dict:

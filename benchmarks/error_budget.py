@@ -19,11 +19,12 @@ import argparse
 import dataclasses
 import json
 from concurrent.futures import ProcessPoolExecutor
-from pathlib import Path
 
 from cybhand_drake.diagram import build_closed_loop
 from cybhand_drake.scenarios import resolve_scenario
 from cybhand_drake.simulation import simulate
+
+from common import mm, save_json
 
 #: (row label, {section: changes}) from the shipped scenario; "trajectory" changes the reference.
 CASES = (
@@ -54,9 +55,6 @@ def run(case) -> dict:
 
 
 def table(rows) -> str:
-    def mm(v):
-        return "–" if v is None else f"{v * 1e3:.3f} mm"
-
     lines = ["| taken away | status | tracking RMS | max | estimate RMS | orientation RMS | consistency |", "|---|---|---|---|---|---|---|"]
     for r in rows:
         orientation = "–" if r["rms_orientation_error_rad"] is None else f"{r['rms_orientation_error_rad'] * 1e3:.1f} mrad"
@@ -73,9 +71,7 @@ def main() -> None:
     args = parser.parse_args()
     with ProcessPoolExecutor(args.workers) as pool:
         rows = list(pool.map(run, CASES))
-    out = Path(args.json)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(rows, indent=2))
+    save_json(args.json, rows)
     print(table(rows))
 
 

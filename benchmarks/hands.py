@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
 
 from cybhand_drake.analysis.report import analyse_scenario
 from cybhand_drake.config import CONTROLLERS, ScenarioConfig
@@ -20,6 +19,8 @@ from cybhand_drake.diagram import build_closed_loop
 from cybhand_drake.hands import shipped_hands
 from cybhand_drake.reproduce import realistic_scenario
 from cybhand_drake.simulation import simulate
+
+from common import save_json
 
 
 def run(hand: str) -> dict:
@@ -58,9 +59,7 @@ def main() -> None:
     parser.add_argument("--json", default="bench-results/hands.json")
     args = parser.parse_args()
     rows = [run(hand) for hand in shipped_hands()]
-    out = Path(args.json)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(rows, indent=2))
+    save_json(args.json, rows)
     print(table(rows))
 
 

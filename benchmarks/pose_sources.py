@@ -15,12 +15,13 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-from pathlib import Path
 
 from cybhand_drake.config import FaultConfig
 from cybhand_drake.diagram import build_closed_loop
 from cybhand_drake.scenarios import resolve_scenario
 from cybhand_drake.simulation import simulate
+
+from common import mm, save_json
 
 #: (row label, sensing changes, trajectory amplitude (None: the scenario's), faults, duration [s] (None: the scenario's)).
 CASES = (
@@ -59,9 +60,6 @@ def run(label, sensing, amplitude, faults, duration) -> dict:
 
 
 def table(rows) -> str:
-    def mm(v):
-        return "–" if v is None else f"{v * 1e3:.3f} mm"
-
     lines = ["| case | status | tracking RMS | max | estimate RMS | consistency | identified mass | identified c_O [mm] |",
              "|---|---|---|---|---|---|---|---|"]  # fmt: skip
     for r in rows:
@@ -79,9 +77,7 @@ def main() -> None:
     parser.add_argument("--json", default="bench-results/pose_sources.json")
     args = parser.parse_args()
     rows = [run(*case) for case in CASES]
-    out = Path(args.json)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(rows, indent=2))
+    save_json(args.json, rows)
     print(table(rows))
 
 

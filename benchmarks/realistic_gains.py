@@ -18,13 +18,14 @@ import argparse
 import dataclasses
 import json
 import warnings
-from pathlib import Path
 
 import numpy as np
 
 from cybhand_drake.analysis.linearize import LinearizationWarning, build_linearization_loop, linearize
 from cybhand_drake.analysis.stability import analyse_stability
 from cybhand_drake.scenarios import resolve_scenario
+
+from common import save_json
 
 
 def decay_rate(config) -> tuple[bool, float]:
@@ -84,9 +85,7 @@ def main() -> None:
     parser.add_argument("--json", default="bench-results/realistic_gains.json")
     args = parser.parse_args()
     result = gain_map([float(v) for v in args.kp.split(",")], [float(v) for v in args.kd.split(",")])
-    out = Path(args.json)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=2))
+    save_json(args.json, result)
     print(f"chosen ({result['rule']}):", json.dumps(result["chosen"]))
 
 

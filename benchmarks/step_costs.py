@@ -42,15 +42,13 @@ batched) are timed apart.
 from __future__ import annotations
 
 import argparse
-import json
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import torch
 from pydrake.systems.analysis import Simulator
 
-from common import per_call_us
+from common import per_call_us, save_json
 from cybhand_drake.config import ScenarioConfig
 from cybhand_drake.diagram import build_closed_loop, make_mapper
 from cybhand_drake.grasp_math import skew
@@ -271,9 +269,7 @@ def main() -> None:
     parser.add_argument("--json", default="bench-results/step_costs.json")
     args = parser.parse_args()
     result = measure(args.duration, args.repeats, args.number, args.batch)
-    out = Path(args.json)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=2))
+    save_json(args.json, result)
     for name, s in result["step_us"].items():
         print(f"{name:24s} {s['median']:9.1f} µs  (IQR {s['q1']:.1f}–{s['q3']:.1f})")
 
