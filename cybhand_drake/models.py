@@ -275,7 +275,7 @@ def _chain_segments(model: ET.Element, hand: HandDescription) -> list[list[str]]
             that cannot be followed from the tip link to the palm by the model's joints.
     """
     links = {link.get("name"): link for link in model.iter("link")}
-    joints = {joint.findtext("child"): joint for joint in model.iter("joint")}
+    joints = {_joint_ends(joint)[1]: joint for joint in model.iter("joint")}
     segments = []
     for finger in hand.fingers:
         chain = _chain_names(model, hand, finger)
@@ -291,29 +291,27 @@ def _chain_segments(model: ET.Element, hand: HandDescription) -> list[list[str]]
     return segments
 
 
-def _chain_names(model: ET.Element, hand: HandDescription, finger) -> list[str]:
-    """The links of a finger's chain in a one-file model, the first joint's child to the tip link."""
-    links = {link.get("name") for link in model.iter("link")}
-    parent_of = {j.findtext("child"): j.findtext("parent") for j in model.iter("joint")}
-    chain, name = [], finger.tip
-    while name != hand.palm_link:
-        if name not in links or name not in parent_of or len(chain) > len(links):
-            raise ModelError(f"{hand.path}: link-length errors cannot follow finger {finger.name!r} from {finger.tip!r} to the palm in {hand.model.name}")
-        chain.append(name)
-        name = parent_of[name]
-    return chain[::-1]
+def _joint_ends(joint: ET.Element) -> tuple[str | None, str | None]:
+    """(parent, child) link names of an SDF joint (``<parent>NAME``) or a URDF one (``<parent link="NAME"/>``); None where it has none."""
+    ends = [joint.find(tag) for tag in ("parent", "child")]
+    return tuple(None if e is None else (e.get("link") or (e.text or "").strip()) for e in ends)
 
 
-def _urdf_chain(model: ET.Element, hand: HandDescription, finger) -> list[ET.Element]:
-    """The joints of a finger's chain in a URDF, palm to tip (fixed ones included)."""
-    joints = {j.find("child").get("link"): j for j in model.iter("joint") if j.find("child") is not None}
+def _chain_joints(model: ET.Element, hand: HandDescription, finger) -> list[ET.Element]:
+    """The joints of a finger's chain in a one-file SDF or a URDF, palm to tip (fixed ones included)."""
+    joints = {child: j for j in model.iter("joint") for child in [_joint_ends(j)[1]] if child is not None}
     chain, name = [], finger.tip
     while name != hand.palm_link:
         if name not in joints or len(chain) > len(joints):
             raise ModelError(f"{hand.path}: link-length errors cannot follow finger {finger.name!r} from {finger.tip!r} to the palm in {hand.model.name}")
         chain.append(joints[name])
-        name = joints[name].find("parent").get("link")
+        name = _joint_ends(joints[name])[0]
     return chain[::-1]
+
+
+def _chain_names(model: ET.Element, hand: HandDescription, finger) -> list[str]:
+    """The links of a finger's chain in a one-file model, the first joint's child to the tip link."""
+    return [_joint_ends(joint)[1] for joint in _chain_joints(model, hand, finger)]
 
 
 def _urdf_origin(joint: ET.Element) -> np.ndarray:
@@ -323,7 +321,7 @@ def _urdf_origin(joint: ET.Element) -> np.ndarray:
 
 def _urdf_segments(model: ET.Element, hand: HandDescription) -> list[list[ET.Element]]:
     """Per finger of a URDF, the joints after its first whose origin (the child link's offset in its parent) is not zero."""
-    return [[j for j in _urdf_chain(model, hand, finger)[1:] if np.linalg.norm(_urdf_origin(j)) > 1e-9] for finger in hand.fingers]
+    return [[j for j in _chain_joints(model, hand, finger)[1:] if np.linalg.norm(_urdf_origin(j)) > 1e-9] for finger in hand.fingers]
 
 
 def _perturb_urdf_chain(model: ET.Element, hand: HandDescription, errors: np.ndarray) -> None:
