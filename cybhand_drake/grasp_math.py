@@ -30,7 +30,7 @@ __all__ = [
     "right_pseudoinverse",
     "null_space_projector",
     "internal_force",
-    "block_diag_solve",
+    "finger_force_solve",
     "dls_damping",
     "friction_ratio",
     "quaternion_error",
@@ -186,22 +186,23 @@ def internal_force(normals: np.ndarray, magnitude: float, projector: np.ndarray)
     return projector @ (-magnitude * normals.reshape(-1))
 
 
-def block_diag_solve(blocks: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Solve blockdiag(blocks) x = b for square blocks of equal size.
+def finger_force_solve(kappa: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """(κ_iᵀ)⁺ rhs_i finger by finger: κ_i⁻ᵀ rhs_i for fingers of three joints, (κ_i κ_iᵀ)⁻¹ κ_i rhs_i for more (any scalar type).
 
-    The hand Jacobian κ_h is block diagonal, one 3×3 block per finger, so κ_h⁻¹ is
-    four 3×3 inverses.
+    The force a fingertip's joint torques τ_i imply, f_i = (κ_iᵀ)⁺ τ_i (for a
+    redundant finger the least-squares one); the compiled twin is
+    :func:`cybhand_drake.kernels.contact_forces`.
 
     Args:
-        blocks: array of shape (n, k, k).
-        b: array of shape (n·k,) or (n·k, m).
+        kappa: (F, 3, J) finger Jacobians κ_i [m/rad].
+        rhs: (F, J) or (F, J, m), each finger's right-hand side.
 
     Returns:
-        x, of b's shape.
+        (F, 3) or (F, 3, m).
     """
-    n, k, _ = blocks.shape
-    parts = [solve(blocks[i], b[i * k : (i + 1) * k]) for i in range(n)]
-    return np.concatenate(parts, axis=0)
+    if kappa.shape[2] == 3:
+        return np.array([solve(k.T, r) for k, r in zip(kappa, rhs)])
+    return np.array([solve(k @ k.T, k @ r) for k, r in zip(kappa, rhs)])
 
 
 def dls_damping(sigma_min: float, threshold: float, max_damping: float) -> float:

@@ -57,14 +57,13 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 
 from cybhand_drake.config import GainsConfig
 from cybhand_drake.grasp_math import (
-    block_diag_solve,
     cross,
+    finger_force_solve,
     grasp_map,
     internal_force,
     null_space_projector,
     quaternion_error,
     right_pseudoinverse,
-    solve,
 )
 from cybhand_drake.hand import HandModel, quaternion_to_rotation
 from cybhand_drake.kernels import eq11, rpy_to_angular, term_layout, terms
@@ -294,10 +293,7 @@ def ComputedTorqueController_(T):
             # The next integral, c + D τ_c: D = h [0; P_η blockdiag((κ_iᵀ)⁺)] (φ_m = −(κᵀ)⁺ τ_c).
             h = self._period
             base = np.concatenate([integral[:6] + h * e, integral[6:] + h * phi_cd])
-            if J == 3:
-                inverse_T = block_diag_solve(kappa.transpose(0, 2, 1), np.tile(np.eye(3), (F, 1))).reshape(F, 3, 3)
-            else:  # the least-squares force, (κ κᵀ)⁻¹ κ
-                inverse_T = np.array([solve(k @ k.T, k) for k in kappa])
+            inverse_T = finger_force_solve(kappa, np.broadcast_to(np.eye(J), (F, J, J)))  # (κ_iᵀ)⁺
             gain = np.zeros((integral_size(F), F * J), dtype=base.dtype)
             for f in range(F):
                 gain[6:, J * f : J * f + J] = h * (P[:, 3 * f : 3 * f + 3] @ inverse_T[f])

@@ -33,7 +33,7 @@ from cybhand_drake.estimation import (
     load_step,
     rolling_twist_map,
 )
-from cybhand_drake.grasp_math import block_diag_solve, cross, quaternion_error, quaternion_product, small_rotation_quaternion, solve
+from cybhand_drake.grasp_math import cross, finger_force_solve, quaternion_error, quaternion_product, small_rotation_quaternion, solve
 from cybhand_drake.hand import quaternion_to_rotation
 from cybhand_drake.kernels import finger_kinematics
 from cybhand_drake.systems._scalar import SCALARS, as_scalar, values_of
@@ -353,10 +353,7 @@ def ObjectStateFilter_(T):
             kinematics = hand.kinematics(x)
             tau = self._contact.Eval(context)
             kappa = kinematics.kappa
-            if hand.J == 3:
-                phi = -block_diag_solve(kappa.transpose(0, 2, 1), tau).reshape(hand.F, 3)
-            else:  # the least-squares force of a redundant finger, (κ κᵀ)⁻¹ κ τ_c
-                phi = -np.array([solve(k @ k.T, k @ t) for k, t in zip(kappa, np.reshape(hand.padded(tau), (hand.F, hand.J)))])
+            phi = -finger_force_solve(kappa, np.reshape(hand.padded(tau), (hand.F, hand.J)))
             r, n_W = kinematics.contacts.r, kinematics.contacts.n_W
             return np.concatenate([phi.sum(axis=0), sum(cross(r[i], phi[i]) for i in range(hand.F)), -(phi * n_W).sum(axis=1)])
 
