@@ -43,7 +43,7 @@ from cybhand_drake.grasp import Grasp, place_fingers, plan_grasp
 from cybhand_drake.hand import ContactGeometry, HandModel
 from cybhand_drake.hands import load_hand
 from cybhand_drake.models import draw_link_length_errors, make_model_plant, make_plant
-from cybhand_drake.systems.actuation import add_actuation, add_joint_friction
+from cybhand_drake.systems.actuation import add_actuation, add_joint_friction, delivered
 from cybhand_drake.systems.sensing import add_force_noise, add_sensing, draw_joint_offsets, select_rows
 from cybhand_drake.systems.contact_sensor import ContactLog, FingertipForceSensor
 from cybhand_drake.systems.controller import ComputedTorqueController, add_controller
@@ -334,6 +334,14 @@ def build_closed_loop(
     builder.Connect(measured_contact, control.contact_torques)
     if config.sensing.object_pose_source == "filter":
         builder.Connect(measured_contact, estimator.GetInputPort("contact_torques"))
+        # The command that acted over the filter's step, read at its end: as the motors
+        # deliver it, or (with no actuation model) as it was held since the step's start.
+        _, acceleration = delivered(builder, config, control.object_acceleration, prefix="object_acceleration_")
+        if acceleration is control.object_acceleration:
+            hold = builder.AddNamedSystem("object_acceleration_hold", ZeroOrderHold(config.control_period, 6))
+            builder.Connect(acceleration, hold.get_input_port())
+            acceleration = hold.get_output_port()
+        builder.Connect(acceleration, estimator.GetInputPort("object_acceleration"))
         if config.sensing.identify_object:
             load = builder.GetSubsystemByName("estimated_object").get_output_port(3)
             builder.Connect(load, controller.GetInputPort("object_load"))

@@ -677,6 +677,7 @@ class TermLayout:
         torque: the slice of the joint torque τ_h (the last n).
         integral_base: the slice of the next integral's affine map's offset c (6 + 3F).
         integral_gain: the slice of its matrix Dᵀ (n × (6 + 3F)).
+        object_acceleration: the slice of the commanded object acceleration ü_c (6: a, α).
     """
 
     slices: tuple
@@ -684,6 +685,7 @@ class TermLayout:
     torque: slice
     integral_base: slice
     integral_gain: slice
+    object_acceleration: slice
 
 
 @functools.lru_cache(maxsize=None)
@@ -692,7 +694,8 @@ def term_layout(F: int, J: int, n: int | None = None) -> TermLayout:
     offsets = np.cumsum([0] + [int(np.prod(shape)) for _, shape in terms(F, J, n)])
     slices = tuple((name, shape, int(a), int(b)) for (name, shape), a, b in zip(terms(F, J, n), offsets[:-1], offsets[1:]))
     where = {name: slice(a, b) for name, _, a, b in slices}
-    return TermLayout(slices, int(offsets[-1]), where["torque"], where["integral_next_base"], where["integral_gain_transposed"])
+    return TermLayout(slices, int(offsets[-1]), where["torque"], where["integral_next_base"], where["integral_gain_transposed"],
+                      where["object_acceleration"])  # fmt: skip
 
 
 @njit(cache=True)

@@ -24,12 +24,51 @@ from pydrake.systems.primitives import DiscreteTimeDelay, LinearSystem, MatrixGa
 from cybhand_drake.config import ScenarioConfig
 from cybhand_drake.systems.sensing import filter_pole
 
-__all__ = ["COULOMB_SLIP_SPEED", "add_actuation", "add_joint_friction"]
+__all__ = ["COULOMB_SLIP_SPEED", "add_actuation", "add_joint_friction", "delivered"]
 
 #: Joint speed below which the regularised dry friction is viscous [rad/s]. The explicit
 #: friction torque of a discrete plant is stable while τ_c h / (v_s J) < 2 for the
 #: joint's inertia J; 0.05 rad/s keeps that for τ_c ≤ 0.01 N m at 1 ms with the fingers' inertia.
 COULOMB_SLIP_SPEED = 0.05
+
+
+def delivered(builder: DiagramBuilder, config: ScenarioConfig, port: OutputPort, prefix: str = "") -> tuple[OutputPort, OutputPort]:
+    """Add the scenario's hold or delay, then its motor lag, after ``port``: a command as the motors deliver it.
+
+    Args:
+        builder: the loop's DiagramBuilder.
+        config: the scenario (its ``actuation`` section, the control period, the plant step).
+        port: a command the controller outputs at the control period.
+        prefix: put before the systems' names (``command_delay``, ``command_hold``,
+            ``motor_lag``), for a second signal through the same model.
+
+    Returns:
+        The output port of the command as the motors receive it (held and delayed),
+        and that of what they deliver (lagged); both are ``port`` itself when the
+        scenario has no actuation model.
+    """
+    actuation = config.actuation
+    commanded = port
+    period = config.control_period
+    n = port.size()
+    if actuation.delay_steps > 0:
+        delay = builder.AddNamedSystem(f"{prefix}command_delay", DiscreteTimeDelay(period, actuation.delay_steps, n))
+        builder.Connect(commanded, delay.get_input_port())
+        commanded = delay.get_output_port()
+    elif config.control_steps > 1:
+        hold = builder.AddNamedSystem(f"{prefix}command_hold", ZeroOrderHold(period, n))
+        builder.Connect(commanded, hold.get_input_port())
+        commanded = hold.get_output_port()
+    lagged = commanded
+    if actuation.bandwidth_hz > 0:
+        h = config.plant.time_step
+        a = filter_pole(actuation.bandwidth_hz, h)
+        motors = builder.AddNamedSystem(
+            f"{prefix}motor_lag", LinearSystem(a * np.eye(n), (1 - a) * np.eye(n), np.eye(n), np.zeros((n, n)), h)
+        )
+        builder.Connect(lagged, motors.get_input_port())
+        lagged = motors.get_output_port()
+    return commanded, lagged
 
 
 def add_actuation(builder: DiagramBuilder, config: ScenarioConfig, torque_port: OutputPort) -> tuple[OutputPort, OutputPort]:
@@ -45,30 +84,11 @@ def add_actuation(builder: DiagramBuilder, config: ScenarioConfig, torque_port: 
         The output port of the torque they apply (lagged and limited); both are
             ``torque_port`` itself when the scenario has no actuation model.
     """
-    actuation = config.actuation
-    commanded = torque_port
-    period = config.control_period
-    n = torque_port.size()
-    if actuation.delay_steps > 0:
-        delay = builder.AddNamedSystem("command_delay", DiscreteTimeDelay(period, actuation.delay_steps, n))
-        builder.Connect(commanded, delay.get_input_port())
-        commanded = delay.get_output_port()
-    elif config.control_steps > 1:
-        hold = builder.AddNamedSystem("command_hold", ZeroOrderHold(period, n))
-        builder.Connect(commanded, hold.get_input_port())
-        commanded = hold.get_output_port()
-    applied = commanded
-    if actuation.bandwidth_hz > 0:
-        h = config.plant.time_step
-        a = filter_pole(actuation.bandwidth_hz, h)
-        motors = builder.AddNamedSystem(
-            "motor_lag", LinearSystem(a * np.eye(n), (1 - a) * np.eye(n), np.eye(n), np.zeros((n, n)), h)
-        )
-        builder.Connect(applied, motors.get_input_port())
-        applied = motors.get_output_port()
-    if actuation.torque_limit is not None:
-        limit = np.full(n, actuation.torque_limit)
-        saturation = builder.AddNamedSystem("torque_limit", Saturation(-limit, limit))
+    commanded, applied = delivered(builder, config, torque_port)
+    limit = config.actuation.torque_limit
+    if limit is not None:
+        limits = np.full(torque_port.size(), limit)
+        saturation = builder.AddNamedSystem("torque_limit", Saturation(-limits, limits))
         builder.Connect(applied, saturation.get_input_port())
         applied = saturation.get_output_port()
     return commanded, applied

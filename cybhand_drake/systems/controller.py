@@ -348,12 +348,15 @@ class ControllerPorts:
         integral: the ZeroOrderHold that keeps its integral states (6 + 3F,).
         contact_torques: the input for the measured joint contact torques τ_c (n,) [N m].
         torque: the output of the joint torque τ_h (n,) [N m], taken from the stacked terms.
+        object_acceleration: the output of the commanded object acceleration ü_c (6: a_WO
+            [m/s²], α_WO [rad/s²], in W), likewise.
     """
 
     controller: object
     integral: object
     contact_torques: object
     torque: object
+    object_acceleration: object
 
 
 def add_controller(builder: DiagramBuilder, controller: LeafSystem, period: float, name: str = "controller") -> ControllerPorts:
@@ -383,12 +386,13 @@ def add_controller(builder: DiagramBuilder, controller: LeafSystem, period: floa
     # w_out = A w_in + b with A read column-major: A = D, b = c, w_in = τ_c. (The
     # distribution is that of w_in for the system's density output, which nothing reads.)
     update = builder.AddNamedSystem(f"{name}_integral_update", LinearTransformDensity(RandomDistribution.kGaussian, n, size))
-    base, gain, torque = layout.integral_base, layout.integral_gain, layout.torque
-    sizes = [base.start, base.stop - base.start, gain.stop - gain.start, torque.stop - torque.start]
-    terms = builder.AddNamedSystem(f"{name}_terms", Demultiplexer(sizes))
+    acceleration, base, gain, torque = layout.object_acceleration, layout.integral_base, layout.integral_gain, layout.torque
+    # The stacked terms in pieces: up to ü_c, ü_c, up to c, c, Dᵀ, τ_h (the last n).
+    bounds = [0, acceleration.start, acceleration.stop, base.start, base.stop, gain.stop, torque.stop]
+    terms = builder.AddNamedSystem(f"{name}_terms", Demultiplexer([int(n) for n in np.diff(bounds)]))
     builder.Connect(controller.GetOutputPort("control_terms"), terms.get_input_port())
-    builder.Connect(terms.get_output_port(1), update.GetInputPort("b"))
-    builder.Connect(terms.get_output_port(2), update.GetInputPort("A"))
+    builder.Connect(terms.get_output_port(3), update.GetInputPort("b"))
+    builder.Connect(terms.get_output_port(4), update.GetInputPort("A"))
     builder.Connect(update.GetOutputPort("w_out"), hold.get_input_port())
     builder.Connect(hold.get_output_port(), controller.GetInputPort("integral"))
-    return ControllerPorts(controller, hold, update.GetInputPort("w_in"), terms.get_output_port(3))
+    return ControllerPorts(controller, hold, update.GetInputPort("w_in"), terms.get_output_port(5), terms.get_output_port(1))

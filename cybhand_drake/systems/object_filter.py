@@ -33,8 +33,7 @@ from cybhand_drake.estimation import (
     load_step,
     rolling_twist_map,
 )
-from cybhand_drake.grasp_math import cross, finger_force_solve, quaternion_error, quaternion_product, small_rotation_quaternion, solve
-from cybhand_drake.hand import quaternion_to_rotation
+from cybhand_drake.grasp_math import finger_force_solve, quaternion_error, quaternion_product, small_rotation_quaternion
 from cybhand_drake.kernels import finger_kinematics
 from cybhand_drake.systems._scalar import SCALARS, as_scalar, values_of
 
@@ -55,9 +54,7 @@ STEADY_SECONDS = 1.0
 #: The joint readings serve twice, as contact distances and, differenced, as the rolling
 #: twist, and the filter does not model the correlation: the contact distances count at
 #: half weight (their variance times this). Measured on ``realistic`` (seed 0, 5 s):
-#: both uses at full weight, pose errors 1.2 σ per axis (consistency 0.90, 0.130 mm
-#: RMS); both at half, 0.93 but a noisier velocity (0.166 mm); the distances at half,
-#: 0.94 and 0.129 mm.
+#: at full weight, consistency 0.93 and 0.102 mm RMS; at half, 0.95 and 0.099 mm.
 SHARED_READINGS = 2.0
 #: The identification's window [s]: long enough that the velocity change it reads
 #: (the acceleration's integral) is far above the filter's velocity noise.
@@ -178,7 +175,6 @@ def steady_state_gains(hand, settings: FilterSettings, angles, period: float, fr
     parameters = hand.parameters
     geometric, tip = parameters.geometric, hand.geometry.tip_radius
     memory = settings.memory.copy()
-    memory[MEMORY["wrench"]][:3] = -hand.object_mass * np.asarray(hand.gravity, float)  # holding it still
     pose = memory[MEMORY["pose"]].copy()
     frame = np.r_[pose, pose, -1e9]
     angles, still = hand.padded(angles), np.zeros(hand.F * hand.J)
@@ -221,8 +217,12 @@ def ObjectStateFilter_(T):
                 no covariance (for linearisation).
 
         Input ports: ``joint_angles`` (n) [rad], ``joint_rates`` (n) [rad/s],
-        ``contact_torques`` (n) [N m] (the measured τ_c: the prediction's wrench and the
-        load's readings, used by the update only); with a camera, ``camera_frame`` (15,
+        ``contact_torques`` (n) [N m] (the measured τ_c: the pressing forces and the
+        load's readings, used by the update only), ``object_acceleration`` (6: a_WO
+        [m/s²], α_WO [rad/s²], in W: the controller's commanded ü_c as the actuators
+        deliver it, :func:`~cybhand_drake.systems.actuation.delivered`, read at the end
+        of the step it predicts over; from a system without direct feedthrough); with a
+        camera, ``camera_frame`` (15,
         :class:`~cybhand_drake.systems.sensing.ObjectPoseCamera`'s ``frame``).
 
         Output port ``estimate``: the posterior, laid out as
@@ -256,11 +256,12 @@ def ObjectStateFilter_(T):
             self._rates = self.DeclareVectorInputPort("joint_rates", hand.n)
             self._camera = self.DeclareVectorInputPort("camera_frame", 15) if settings.camera else None
             self._contact = self.DeclareVectorInputPort("contact_torques", hand.n)
+            self._acceleration = self.DeclareVectorInputPort("object_acceleration", 6)
             self._memory = self.DeclareDiscreteState(self._size)
             #: The time stamps in the state (see ObjectPoseCamera): the last frame's and the posterior's.
             self.clock_states = np.array([MEMORY["frame_time"].start, MEMORY["time"].start])
             self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
-            inputs = [self._angles, self._rates] + ([self._camera] if self._camera is not None else [])
+            inputs = [self._angles, self._rates, self._acceleration] + ([self._camera] if self._camera is not None else [])
             self._estimate = self.DeclareVectorOutputPort(
                 "estimate", self._size + hand.F, self._calc, {self.xd_ticket(), self.time_ticket(), *(p.ticket() for p in inputs)}
             )
@@ -273,6 +274,7 @@ def ObjectStateFilter_(T):
 
         def _calc(self, context, output: BasicVector_[T]):
             memory = context.get_discrete_state(self._memory).CopyToVector()
+            memory[MEMORY["acceleration"]] = self._acceleration.Eval(context)  # what acted since the last posterior
             if self._steady:
                 output.SetFromVector(self._steady_posterior(context, memory))
                 return
@@ -286,9 +288,7 @@ def ObjectStateFilter_(T):
             posterior = self._estimate.Eval(context)[: self._size]
             if self._steady:
                 posterior = posterior.copy()
-                measured = self._measured_wrench(context, posterior)
-                posterior[MEMORY["wrench"]] = measured[:6]
-                posterior[_STEADY_NORMAL] = measured[6:]
+                posterior[_STEADY_NORMAL] = self._pressing_forces(context, posterior)
             else:
                 settings = self._settings
                 dt = context.get_time() - context.get_discrete_state(self._memory).GetAtIndex(MEMORY["time"].start)
@@ -304,7 +304,7 @@ def ObjectStateFilter_(T):
             if values_of(dt) <= 1e-9:
                 return out
             m = out[: self._size]
-            a, alpha = self._accelerations(m)
+            a, alpha = m[MEMORY["acceleration"]][:3], m[MEMORY["acceleration"]][3:]
             w, v = m[7:10].copy(), m[10:13].copy()
             m[0:4] = _normalised(quaternion_product(small_rotation_quaternion(dt * w + 0.5 * dt * dt * alpha), m[0:4]))
             m[4:7] = m[4:7] + dt * v + 0.5 * dt * dt * a
@@ -331,21 +331,8 @@ def ObjectStateFilter_(T):
             m[MEMORY["time"].start] = t
             return out
 
-        def _accelerations(self, m):
-            """(a (3,), α (3,)): the object's accelerations under the stored wrench (:func:`cybhand_drake.estimation._predict`)."""
-            hand = self._hand
-            g = np.asarray(hand.gravity, float)
-            R = quaternion_to_rotation(m[0:4] / np.sqrt(m[0:4] @ m[0:4]))
-            I_W = R @ hand.I_O @ R.T
-            wrench = m[MEMORY["wrench"]]
-            load = m[MEMORY["load"]]
-            a = wrench[:3] / load[0] + g
-            w = m[7:10]
-            torque = wrench[3:] - cross(R @ load[1:4], a - g) - cross(w, I_W @ w)
-            return a, solve(I_W, torque)
-
-        def _measured_wrench(self, context, m):
-            """(Σφ, Σ r × φ, the F pressing forces) (6 + F,) of the measured contact torques, at the measured angles and the estimated pose."""
+        def _pressing_forces(self, context, m):
+            """(F,) the fingertips' pressing forces [N] of the measured contact torques, at the measured angles and the estimated pose."""
             hand = self._hand
             x = self._x.copy()
             x[hand.hand_q] = self._angles.Eval(context)
@@ -354,8 +341,7 @@ def ObjectStateFilter_(T):
             tau = self._contact.Eval(context)
             kappa = kinematics.kappa
             phi = -finger_force_solve(kappa, np.reshape(hand.padded(tau), (hand.F, hand.J)))
-            r, n_W = kinematics.contacts.r, kinematics.contacts.n_W
-            return np.concatenate([phi.sum(axis=0), sum(cross(r[i], phi[i]) for i in range(hand.F)), -(phi * n_W).sum(axis=1)])
+            return -(phi * kinematics.contacts.n_W).sum(axis=1)
 
         def set_initial_state(self, context, x) -> None:
             """The settings' start (the pose of plant state x, at rest), the time now."""
@@ -363,7 +349,6 @@ def ObjectStateFilter_(T):
             memory[MEMORY["pose"]] = np.r_[np.asarray(x, float)[self._args[0].object_quaternion_q],
                                            np.asarray(x, float)[self._args[0].object_position_q]]  # fmt: skip
             memory[MEMORY["time"].start] = context.get_time()
-            memory[MEMORY["wrench"]][:3] = -self._args[0].object_mass * np.asarray(self._args[0].gravity, float)
             context.SetDiscreteState(self._memory, steady_memory(memory) if self._steady else memory)
 
     return Impl
