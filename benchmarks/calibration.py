@@ -1,234 +1,24 @@
 """The calibration from the hand's own logs, measured: a learning curve and the models side by side.
 
-1. ``cybhand collect`` on ``miscalibrated`` (the realistic hand, links 3 %, encoder
-   offsets 0.02 rad) for the longest exploration of the curve.
-2. ``cybhand calibrate`` of its first T seconds, for each T of the curve, and
-   ``cybhand train --from-logs`` of the same where T is long enough (both timed).
-3. Every model (the SDF's, each calibration, the shipped network taught by the model,
-   each network taught by the hand) on ``miscalibrated`` (camera) and
-   ``miscalibrated_occluded`` (camera lost from 1 s on), 10 s each, on the paper's
-   trajectory and two not in the exploration: RMS and max position error, RMS
-   orientation error, internal-force error, pose-estimate error.
+Runs :func:`cybhand_drake.analysis.calibration.run` (collect on ``miscalibrated``,
+calibrate and train from its first T seconds along the curve, every model on the
+paper's trajectory and two not explored, with the camera and with it lost, 10 s each)
+and prints its tables. ``cybhand reproduce`` runs the same.
 
-    python benchmarks/calibration.py [--out bench-results] [--curve 5,15,60] [--workers 2]
+    python benchmarks/calibration.py [--out bench-results] [--curve 5,15,60] [--workers 2] [--reuse]
 
 Writes ``OUT/calibration/`` (the collect folder and the calibrations),
-``OUT/calibration.json`` and ``OUT/calibration.md``.
+``OUT/calibration.json``, ``OUT/calibration.md`` and ``OUT/calibration.png``.
 """
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
-import json
-import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-import subprocess
-import sys
-import warnings
+from cybhand_drake.analysis.calibration import markdown, run, side_by_side
 
-import numpy as np
-from matplotlib.figure import Figure
-
-from cybhand_drake.atomic import replacing, write_json, write_text
-from cybhand_drake.calibration import calibrate, collect, comparison_table
-from cybhand_drake.config import TrajectoryConfig
-from cybhand_drake.diagram import build_closed_loop
-from cybhand_drake.learning.from_logs import MINIMUM_S
-from cybhand_drake.learning.network import load_checkpoint
-from cybhand_drake.scenarios import resolve_scenario
-from cybhand_drake.simulation import environment, simulate
-from cybhand_drake.systems.neural import OutOfDistributionWarning
-
-#: The trajectories: the paper's, and two the exploration did not draw (amplitudes [m, rad], period [s]).
-TRAJECTORIES = {
-    "paper": TrajectoryConfig(),
-    "x and roll, 3 s": TrajectoryConfig(amplitude=(0.008, 0.0, 0.0, 0.05, 0.0, 0.0), period=3.0),
-    "z and yaw, 4 s": TrajectoryConfig(amplitude=(0.0, 0.0, 0.012, 0.0, 0.0, 0.06), period=4.0),
-}
-SCENARIOS = {"camera": "miscalibrated", "camera lost at 1 s": "miscalibrated_occluded"}
-#: Simulated time of every comparison run [s].
-DURATION = 10.0
-METRICS = {
-    "rms_position_error_m": ("RMS position [mm]", 1e3),
-    "max_position_error_m": ("max position [mm]", 1e3),
-    "rms_orientation_error_rad": ("RMS orientation [mrad]", 1e3),
-    "rms_internal_force_error_n": ("internal force [N]", 1.0),
-    "pose_estimate_rms_error_m": ("pose estimate [mm]", 1e3),
-}
-
-
-def _run(task) -> dict:
-    scenario, trajectory, model, changes = task
-    config = resolve_scenario(SCENARIOS[scenario])
-    config = dataclasses.replace(config, trajectory=TRAJECTORIES[trajectory], **changes,
-                                 simulation=dataclasses.replace(config.simulation, duration=DURATION))  # fmt: skip
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", OutOfDistributionWarning)
-        result = simulate(build_closed_loop(config))
-    return {"scenario": scenario, "trajectory": trajectory, "model": model, "status": result.status,
-            **{k: result.metrics.get(k) for k in METRICS}}  # fmt: skip
-
-
-def run_child_cli(args: list[str]) -> None:
-    """``cybhand ARGS`` in a child process (training sets its own torch threads), or fail with its error."""
-    child = subprocess.run([sys.executable, "-m", "cybhand_drake.cli", *args], capture_output=True, text=True)
-    if child.returncode != 0:
-        raise RuntimeError(f"cybhand {' '.join(args)} failed: {child.stderr.strip()[-500:]}")
-
-
-def run(out: Path, curve: list[float], workers: int, reuse: bool = False) -> dict:
-    """Collect (or, with ``reuse``, take the collect folder a former run left), calibrate and train along the curve, compare."""
-    folder = out / "calibration"
-    start = time.perf_counter()
-    record = folder / "collect" / "collect.json"
-    if reuse and record.is_file():
-        collected = json.loads(record.read_text())
-    else:
-        collected = {"status": collect(resolve_scenario("miscalibrated"), max(curve), 0, folder / "collect").status}
-    collect_wall = time.perf_counter() - start
-    models = {"SDF (nominal)": {}, "network from the model": {"controller": "neural"}}
-    curve_rows = []
-    for seconds in curve:
-        start = time.perf_counter()
-        calibration = calibrate(folder / "collect", seconds)
-        wall = time.perf_counter() - start
-        models[f"calibrated, {seconds:g} s"] = {"calibration": str(calibration.save(folder / f"calibration_{seconds:g}s.yaml"))}
-        row = {"seconds": seconds, "frames": calibration.frames, "calibrate_wall_s": wall,
-               "residual_rms_m": list(calibration.residual_rms_m)}  # fmt: skip
-        if seconds >= MINIMUM_S:
-            start = time.perf_counter()
-            net = folder / f"network_{seconds:g}s"
-            try:
-                run_child_cli(["train", "--from-logs", str(folder / "collect"), "--seconds", str(seconds), "--quiet", "--out", str(net)])
-            except RuntimeError as err:  # too little data for a network: said in the table
-                row["train_error"] = str(err).split("error: ")[-1]
-            else:
-                row["forward_map"] = load_checkpoint(net / "network.npz").metadata["patterns"]["forward_map"]
-                models[f"network from the hand, {seconds:g} s"] = {"controller": "neural", "checkpoint": str(net / "network.npz")}
-            row["train_wall_s"] = time.perf_counter() - start
-        curve_rows.append(row)
-    last = calibrate(folder / "collect")
-    truth = json.loads((folder / "collect" / "truth.json").read_text())
-    parameters = {
-        "names": list(last.link_names + last.joint_names), "lengths": len(last.link_names),
-        "true": truth["link_length_error"] + truth["joint_offset_rad"],
-        "identified": list(last.link_length_error + last.joint_offset),
-        "sd": list(last.link_length_sd + last.joint_offset_sd),
-    }  # fmt: skip
-    tasks = [(s, t, name, changes) for s in SCENARIOS for t in TRAJECTORIES for name, changes in models.items()]
-    with ProcessPoolExecutor(workers) as pool:
-        rows = list(pool.map(_run, tasks))
-    result = {
-        "collect": {"seconds": max(curve), "wall_s": collect_wall, "status": collected["status"], "reused": bool(reuse and "environment" in collected)},
-        "curve": curve_rows, "runs": rows, "duration_s": DURATION,
-        "identified_vs_true": comparison_table(last, folder / "collect"), "parameters": parameters,
-        "environment": environment(),
-    }  # fmt: skip
-    write_json(out / "calibration.json", result)
-    write_text(out / "calibration.md", markdown(result))
-    save_figure(figure(result), out / "calibration.png")
-    return result
-
-
-def figure(result: dict) -> Figure:
-    """Error against seconds of exploration with the camera lost (position, orientation), and the models' parameter errors."""
-    fig = Figure(figsize=(17, 4.6), dpi=120, layout="constrained")
-    position, orientation, lengths, offsets = fig.subplots(1, 4, width_ratios=[1, 1, 0.8, 1.1])
-    seconds = [row["seconds"] for row in result["curve"]]
-    colors = ("tab:blue", "tab:orange", "tab:green")
-    for axis, key, scale, label in ((position, "rms_position_error_m", 1e3, "RMS position error [mm]"),
-                                    (orientation, "rms_orientation_error_rad", 1e3, "RMS orientation error [mrad]")):  # fmt: skip
-        for color, trajectory in zip(colors, TRAJECTORIES):
-            rows = {r["model"]: r for r in result["runs"] if r["scenario"] == "camera lost at 1 s" and r["trajectory"] == trajectory}
-            curve = [rows[f"calibrated, {s:g} s"][key] * scale for s in seconds]
-            axis.plot(seconds, curve, "o-", color=color, label=f"{trajectory}: calibrated")
-            nets = [s for s in seconds if f"network from the hand, {s:g} s" in rows]
-            axis.plot(nets, [rows[f"network from the hand, {s:g} s"][key] * scale for s in nets], "s:", color=color,
-                      label=f"{trajectory}: network from the hand")  # fmt: skip
-            axis.axhline(rows["SDF (nominal)"][key] * scale, color=color, ls="--", lw=1, label=f"{trajectory}: SDF's model")
-        axis.set(xscale="log", xlabel="seconds of the hand's logs it learned from", ylabel=label, ylim=(0, None))
-        axis.set_xticks(seconds, [f"{s:g}" for s in seconds])
-        axis.minorticks_off()
-        axis.grid(alpha=0.3)
-    position.set_title("camera lost at 1 s, 10 s runs", loc="left")
-    fig.legend(*orientation.get_legend_handles_labels(), fontsize=7, loc="outside lower left", ncol=3)
-    p = result["parameters"]
-    error = np.array(p["identified"]) - np.array(p["true"])
-    L = p["lengths"]
-    for axis, rows, scale, unit in ((lengths, slice(0, L), 100.0, "link length error [%]"),
-                                    (offsets, slice(L, len(p["names"])), 1e3, "encoder offset [mrad]")):  # fmt: skip
-        k = np.arange(rows.stop - rows.start)
-        axis.errorbar(k, error[rows] * scale, yerr=2 * np.array(p["sd"][rows]) * scale, fmt="o", color="k", capsize=3,
-                      label="calibrated: identified − true, ±2σ")  # fmt: skip
-        axis.scatter(k, -np.array(p["true"][rows]) * scale, marker="x", color="tab:red", label="the SDF's: 0 − true", zorder=3)
-        axis.axhline(0, color="0.5", lw=0.8)
-        axis.set_xticks(k, p["names"][rows], rotation=60, fontsize=7)
-        axis.set(ylabel=f"{unit}, model − hand")
-        axis.grid(alpha=0.3)
-    lengths.set_title(f"the model's errors, {max(seconds):g} s of exploration", loc="left")
-    lengths.legend(fontsize=7, loc="lower left")
-    return fig
-
-
-def save_figure(fig: Figure, path: Path) -> None:
-    """Write a figure as PNG, whole or not at all."""
-    with replacing(path) as tmp:
-        fig.savefig(tmp, format="png")
-
-
-def markdown(result: dict) -> str:
-    """The tables of a run: the models side by side, per scenario and trajectory."""
-    lines = [f"Collected {result['collect']['seconds']:g} s of exploration in {result['collect']['wall_s']:.0f} s; "
-             "calibration of the first T seconds:", "", "| T [s] | frames | calibrate [s] | residual RMS per finger [mm] |",
-             "|---|---|---|---|"]  # fmt: skip
-    for row in result["curve"]:
-        residual = ", ".join(f"{1e3 * r:.3f}" for r in row["residual_rms_m"])
-        lines.append(f"| {row['seconds']:g} | {row['frames']} | {row['calibrate_wall_s']:.1f} | {residual} |")
-    lines += ["", "The network from the hand, from the same first T seconds (its forward map's residual on held-out "
-              "windows, the SDF's model's, and the camera's noise floor, position [mm] / rotation [mrad]):", "",
-              "| T [s] | train --from-logs [s] | network | SDF's model | camera floor |", "|---|---|---|---|---|"]  # fmt: skip
-    for row in result["curve"]:
-        if "train_error" in row:
-            lines.append(f"| {row['seconds']:g} | {row['train_wall_s']:.0f} | {row['train_error']} | | |")
-        if "forward_map" in row:
-            f = row["forward_map"]
-            cells = [f"{1e3 * f[k][0]:.3f} / {1e3 * f[k][1]:.2f}" for k in
-                     ("held_out_residual_m_rad", "model_held_out_residual_m_rad", "camera_sigma_m_rad")]  # fmt: skip
-            lines.append(f"| {row['seconds']:g} | {row['train_wall_s']:.0f} | " + " | ".join(cells) + " |")
-    for scenario in SCENARIOS:
-        for trajectory in TRAJECTORIES:
-            lines += ["", f"{scenario}, {trajectory} trajectory, {result['duration_s']:g} s:", "",
-                      "| model | " + " | ".join(label for label, _ in METRICS.values()) + " |",
-                      "|---|" + "---|" * len(METRICS)]  # fmt: skip
-            for row in result["runs"]:
-                if row["scenario"] == scenario and row["trajectory"] == trajectory:
-                    cells = [f"{row[k] * scale:.3f}" if row[k] is not None else "–" for k, (_, scale) in METRICS.items()]
-                    lines.append(f"| {row['model']}{'' if row['status'] == 'ok' else ' (' + row['status'] + ')'} | " + " | ".join(cells) + " |")
-    lines += ["", "Identified against true (all the exploration):", "", result["identified_vs_true"] or ""]
-    return "\n".join(lines) + "\n"
-
-
-def side_by_side(result: dict, scenario: str) -> str:
-    """Markdown: per trajectory, RMS / max position [mm] / RMS orientation [mrad] of the SDF's model, the network from the
-    model, and the calibration and the network from the longest exploration, on one scenario of :data:`SCENARIOS`."""
-    longest = f"{result['collect']['seconds']:g} s"
-    columns = ["SDF (nominal)", "network from the model", f"calibrated, {longest}", f"network from the hand, {longest}"]
-    runs = {(r["trajectory"], r["model"]): r for r in result["runs"] if r["scenario"] == scenario}
-
-    def cell(r) -> str:
-        if r is None:
-            return "–"
-        if r["status"] != "ok":
-            return r["status"]
-        return " / ".join(f"{r[k] * 1e3:.3f}" if k != "rms_orientation_error_rad" else f"{r[k] * 1e3:.1f}"
-                          for k in ("rms_position_error_m", "max_position_error_m", "rms_orientation_error_rad"))  # fmt: skip
-
-    lines = [f"| {scenario}: RMS / max [mm] / orientation [mrad] | " + " | ".join(columns) + " |", "|---|" + "---|" * len(columns)]
-    lines += [f"| {t} | " + " | ".join(cell(runs.get((t, c))) for c in columns) + " |" for t in TRAJECTORIES]
-    return "\n".join(lines)
+__all__ = ["markdown", "side_by_side"]  # (the documentation's tables read these)
 
 
 def main() -> None:

@@ -30,7 +30,9 @@ HERE = Path(__file__).resolve().parent
 CLI = [sys.executable, "-m", "cybhand_drake.cli"]
 #: The files of a reproduce folder the report reads.
 REPRODUCE_FILES = ("config.json", "environment.json", "timings.json", "networks/*/evaluation.json", "runs/*/metrics.json",
-                   "linearization/*/summary.json")  # fmt: skip
+                   "linearization/*/summary.json", "calibration.json")  # fmt: skip
+#: The files of a reproduce folder the calibration page reads (its study is reproduce's).
+CALIBRATION_FILES = ("calibration.json", "calibration.png")
 
 
 def _run(args: list[str], findings: bool = False) -> None:
@@ -54,6 +56,8 @@ def reproduce(work: Path, reuse: bool, samples: int) -> None:
     for pattern in REPRODUCE_FILES:
         for path in work.glob(pattern):
             _copy(path, DATA / "reproduce" / path.relative_to(work))
+    for name in CALIBRATION_FILES:
+        _copy(work / name, DATA / name)
 
 
 def _benchmark(script: str, json_name: str, *, out_flag: str = "--out", findings: bool = False):
@@ -66,13 +70,6 @@ def _benchmark(script: str, json_name: str, *, out_flag: str = "--out", findings
         _copy(work / json_name, DATA / json_name)
 
     return step
-
-
-def calibration(work: Path, reuse: bool, samples: int) -> None:
-    if not (reuse and (work / "calibration.json").exists()):
-        _run([sys.executable, HERE / "calibration.py", "--out", work] + (["--reuse"] if reuse else []))
-    for file in ("calibration.json", "calibration.png"):
-        _copy(work / file, DATA / file)
 
 
 def _study(name: str):
@@ -108,7 +105,6 @@ STEPS = {
     "gains": _study("gains"),
     "robustness": _study("robustness"),
     "object_size": _study("object_size"),
-    "calibration": calibration,
 }
 
 

@@ -8,7 +8,9 @@ internal-force integral switched off, to see which path the force noise takes), 
 table of the tracking error (true pose against the reference) beside the estimate's
 error, after ``settle_s``. The controller is the shipped one in every row, its
 filter's covariances following the scenario as always, so a row says what that
-imperfection costs the loop as it is.
+imperfection costs the loop as it is. A last row is no run but a bound
+(:func:`offset_bound`): how well any estimator can know the kinematic offset that only
+the camera sees.
 
     python benchmarks/error_budget.py [--json bench-results/error_budget.json]
 """
@@ -20,9 +22,13 @@ import dataclasses
 import json
 from concurrent.futures import ProcessPoolExecutor
 
+import numpy as np
+
 from cybhand_drake.diagram import build_closed_loop
+from cybhand_drake.estimation import ERROR_SIZE, MEMORY
 from cybhand_drake.scenarios import resolve_scenario
 from cybhand_drake.simulation import simulate
+from cybhand_drake.systems.object_filter import filter_settings
 
 from common import mm, save_json
 
@@ -54,9 +60,31 @@ def run(case) -> dict:
     return row
 
 
+def offset_bound(config) -> float:
+    """The RMS over the scored window (settle_s to the end) of the kinematic offset's position error that the camera alone leaves [m].
+
+    The hand's kinematic errors put its fingertips' view of the object off by an offset
+    b_p whose prior σ₀ (per axis) the filter derives from the scenario's link and
+    encoder errors; only the camera, σ_p at f frames a second, sees it. Held still it is
+    constant, so no estimator knows it better at time t than the information bound
+    σ(t)² = 1 / (1/σ₀² + f t / σ_p²) per axis; whatever remains of it is in the pose
+    the controller holds at the reference.
+    """
+    loop = build_closed_loop(config)
+    prior = filter_settings(config, loop.hand, loop.grasp).memory[MEMORY["covariance"]].reshape(ERROR_SIZE, ERROR_SIZE)
+    s0 = np.sqrt(np.diag(prior)[15:18])
+    t = np.linspace(config.simulation.settle_s, config.simulation.duration, 1001)
+    sensing = config.sensing
+    variance = 1.0 / (1.0 / s0[None, :] ** 2 + sensing.camera_rate_hz * t[:, None] / sensing.camera_position_noise**2)
+    return float(np.sqrt(np.trapezoid(variance.sum(axis=1), t) / (t[-1] - t[0])))
+
+
 def table(rows) -> str:
     lines = ["| taken away | status | tracking RMS | max | estimate RMS | orientation RMS | consistency |", "|---|---|---|---|---|---|---|"]
     for r in rows:
+        if r["status"] == "bound":
+            lines.append(f"| {r['case']} | – | – | – | {mm(r['pose_estimate_rms_error_m'])} | – | – |")
+            continue
         orientation = "–" if r["rms_orientation_error_rad"] is None else f"{r['rms_orientation_error_rad'] * 1e3:.1f} mrad"
         consistency = "–" if r["estimate_consistency"] is None else f"{r['estimate_consistency']:.2f}"
         lines.append(f"| {r['case']} | {r['status']} | {mm(r['rms_position_error_m'])} | {mm(r['max_position_error_m'])} | "
@@ -71,6 +99,8 @@ def main() -> None:
     args = parser.parse_args()
     with ProcessPoolExecutor(args.workers) as pool:
         rows = list(pool.map(run, CASES))
+    rows.append({"case": "(bound: what the camera alone can tell of the kinematic offset held still, any estimator)", "status": "bound",
+                 "pose_estimate_rms_error_m": offset_bound(resolve_scenario("realistic"))})  # fmt: skip
     save_json(args.json, rows)
     print(table(rows))
 

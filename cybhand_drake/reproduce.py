@@ -8,6 +8,8 @@
     runs/{analytic,neural,neural_paper}/  logs (CSV, Parquet), metrics.json, Fig. 4 figures
     runs/realistic_{analytic,neural,neural_paper,dls}/  the same on the realistic scenario
     linearization/{analytic,neural}/  A, B, C, D, summary.json, eigenvalues, Bode, stability map
+    calibration/, calibration.json    the hand calibrated from its own logs against its model
+    calibration.png                   (cybhand_drake.analysis.calibration: learning curve, models side by side)
     figures/                          Fig. 3 analogues, learning curves, error comparison
     replay.html                       3-D replay of the neural run, opens offline
     report.md                         the tables, read back from the files above
@@ -43,7 +45,10 @@ QUICK = {
     "epochs": {"default": 6, "paper": 3},
     "duration": 0.6,
     "sweep": 2,
+    "calibration": {"curve": (3.0,), "trajectories": ("paper",)},
 }
+#: The calibration's learning curve: seconds of the hand's exploration each calibration (and network) learns from.
+CALIBRATION_CURVE = (5.0, 15.0, 60.0)
 #: Environment variable that asks for the quick settings (the notebooks read it; their test sets it to 1).
 QUICK_ENVIRONMENT = "CYBHAND_QUICK"
 #: Kp × Kd gain grid of the stability map, as multiples of the default gains.
@@ -139,7 +144,7 @@ def reproduce(out_dir, *, seed: int = 0, quick: bool = False, workers: int = 2, 
     write_text(out / "environment.json", json.dumps(environment(), indent=2))
     timings = {}
 
-    _say("1/5 training patterns (the conventional inverse Jacobian along random trajectories)", progress)
+    _say("1/6 training patterns (the conventional inverse Jacobian along random trajectories)", progress)
     t = time.perf_counter()
     train_path = generate_patterns(pattern_config, scenario, seed=seed, progress=progress, workers=workers).save(out / "patterns/train.npz")
     held_path = generate_patterns(held_out_config(pattern_config), scenario, seed=seed + 1, progress=progress, workers=workers).save(
@@ -147,7 +152,7 @@ def reproduce(out_dir, *, seed: int = 0, quick: bool = False, workers: int = 2, 
     )
     timings["patterns_s"] = time.perf_counter() - t
 
-    _say("2/5 training the default and the paper's network", progress)
+    _say("2/6 training the default and the paper's network", progress)
     t = time.perf_counter()
     jobs = {name: (config, out / "networks" / name) for name, config in training_configs.items()}
     if workers > 1:
@@ -170,7 +175,7 @@ def reproduce(out_dir, *, seed: int = 0, quick: bool = False, workers: int = 2, 
     networks = {name: load_checkpoint(out / "networks" / name / "network.npz") for name in training_configs}
     save_training_figures(networks, load_patterns(train_path), load_patterns(held_path), out / "figures")
 
-    _say("3/5 simulating the paper's trajectory with each mapper", progress)
+    _say("3/6 simulating the paper's trajectory with each mapper", progress)
     t = time.perf_counter()
     runs = {
         "analytic": scenario,
@@ -200,7 +205,7 @@ def reproduce(out_dir, *, seed: int = 0, quick: bool = False, workers: int = 2, 
             fig.savefig(tmp)
     timings["simulations_s"] = time.perf_counter() - t
 
-    _say("4/5 linearising both loops", progress)
+    _say("4/6 linearising both loops", progress)
     t = time.perf_counter()
     steps = QUICK["sweep"] if quick else len(SWEEP_FACTORS)
     factors = np.array(SWEEP_FACTORS)[np.linspace(0, len(SWEEP_FACTORS) - 1, steps).astype(int)]
@@ -210,7 +215,17 @@ def reproduce(out_dir, *, seed: int = 0, quick: bool = False, workers: int = 2, 
         analyse_scenario(runs[name], out_dir=out / "linearization" / name, **sweep)
     timings["linearization_s"] = time.perf_counter() - t
 
-    _say("5/5 report", progress)
+    _say("5/6 the hand calibrated from its own logs: collect, calibrate, every model with the camera and without", progress)
+    t = time.perf_counter()
+    from cybhand_drake.analysis.calibration import TRAJECTORIES, DURATION, run as calibration_study
+
+    quick_calibration = QUICK["calibration"]
+    calibration_study(out, list(quick_calibration["curve"] if quick else CALIBRATION_CURVE), workers,
+                      duration=QUICK["duration"] if quick else DURATION,
+                      trajectories=quick_calibration["trajectories"] if quick else tuple(TRAJECTORIES), seed=seed, hand=hand)  # fmt: skip
+    timings["calibration_s"] = time.perf_counter() - t
+
+    _say("6/6 report", progress)
     timings["total_s"] = time.perf_counter() - start
     write_text(out / "timings.json", json.dumps(timings, indent=2))
     summary = write_report(out)
@@ -236,11 +251,13 @@ def _results(out: Path) -> dict:
         "runs": {n: _read(out / "runs" / n / "metrics.json") for n in IDEAL_RUNS + REALISTIC_RUNS},
         "linearization": {n: _read(out / "linearization" / n / "summary.json") for n in ("analytic", "neural")},
         "timings": _read(out / "timings.json"),
+        "calibration": _read(out / "calibration.json"),
     }
 
 
 def report_tables(out_dir) -> dict[str, str]:
-    """The report's Markdown tables (``training``, ``ideal``, ``realistic``, ``linearization``) from a reproduce folder's JSON files.
+    """The report's Markdown tables (``training``, ``ideal``, ``realistic``, ``linearization``, ``calibration_occluded``,
+    ``calibration_camera``, ``calibration_curve``) from a reproduce folder's JSON files.
 
     ``report.md`` and the documentation's reproduction page are both drawn from these.
     """
@@ -248,6 +265,8 @@ def report_tables(out_dir) -> dict[str, str]:
 
 
 def _tables(results: dict) -> dict[str, str]:
+    from cybhand_drake.analysis.calibration import curve_table, side_by_side
+
     evaluations, linear, runs = results["training"], results["linearization"], results["runs"]
     metrics = {n: runs[n] for n in IDEAL_RUNS}
     realistic = {n: runs[n] for n in REALISTIC_RUNS}
@@ -319,6 +338,9 @@ def _tables(results: dict) -> dict[str, str]:
         "ideal": _table(["mapper", "status", "RMS position error [µm]", "max [µm]", "RMS orientation error [µrad]", "min contacts", "max friction ratio", "max torque [N·m]", "× real time"], run_rows),
         "realistic": _table(["mapper", "status", "RMS position error [mm]", "max [mm]", "RMS orientation error [mrad]", "RMS estimate error [mm]", "estimate consistency", "identified mass [g]", "min contacts", "saturated share", "max slip [mm]", "RMS internal force error [N]", "ideal RMS [µm]"], realistic_rows),
         "linearization": _table(["mapper", "stable", f"model (per {step_ms:g} ms step)", "spectral radius, regulated modes", "all modes", "neutral modes", "states", "wall time"], linear_rows),
+        "calibration_occluded": side_by_side(results["calibration"], "camera lost at 1 s"),
+        "calibration_camera": side_by_side(results["calibration"], "camera"),
+        "calibration_curve": curve_table(results["calibration"]),
     }  # fmt: skip
 
 
@@ -333,6 +355,9 @@ def write_report(out_dir) -> dict:
     held_out = default["held_out"]["patterns"]
     duration = config["scenario"]["simulation"]["duration"]
     ratio = metrics["neural"]["rms_position_error_m"] / metrics["analytic"]["rms_position_error_m"]
+    calibration = results["calibration"]
+    names = calibration["trajectories"]
+    trajectories = "the paper's trajectory" + (f" and {len(names) - 1} not in the exploration" if len(names) > 1 else "")
     text = f"""# Reproduction of the CYBHAND neural hand controller
 
 Seed {config['seed']}{' (quick smoke run: not the experiment)' if config['quick'] else ''}; configuration in
@@ -374,6 +399,30 @@ believes the object-state filter and identifies the load (the simulated object i
 {tables["realistic"]}
 
 Figure: `figures/position_error_realistic.png`; runs in `runs/realistic_<mapper>/`.
+
+## The hand calibrated from its own logs (`miscalibrated` scenarios)
+
+The realistic hand with its links 3 % and its encoder zeros 0.02 rad off its model
+(`miscalibrated`). The loop explored about the grasp for {calibration['collect']['seconds']:g} s
+(`calibration/collect/`: only what the sensors give; the truth apart, for this report alone).
+From its first T seconds the hand's link lengths and encoder zeros were identified
+(`calibration/calibration_<T>s.yaml`) and, where T ≥ 15 s, a network trained. Every model on
+{trajectories}, {calibration['duration_s']:g} s each, RMS / max position
+error [mm] / RMS orientation error [mrad], with the camera lost from 1 s on
+(`miscalibrated_occluded`):
+
+{tables["calibration_occluded"]}
+
+and with the camera:
+
+{tables["calibration_camera"]}
+
+How much of its own motion the hand must see (camera lost, the paper's trajectory):
+
+{tables["calibration_curve"]}
+
+Figure: `calibration.png` (the curve and the identified parameters against the truth);
+every table of the study in `calibration.md`.
 
 ## Linearisation of the closed loop at rest
 

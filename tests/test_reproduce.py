@@ -35,6 +35,8 @@ FILES = [
     ],  # fmt: skip
     *[f"linearization/{n}/{f}" for n in ("analytic", "neural") for f in ("summary.json", "linear_model.npz", "eigenvalues.png", "bode.png")],
     "linearization/analytic/stability_map.png",
+    "calibration.json", "calibration.md", "calibration.png", "calibration/calibration_3s.yaml",
+    "calibration/collect/sensors.parquet", "calibration/collect/truth.parquet",
 ]
 
 
@@ -75,6 +77,13 @@ def test_report_quotes_the_runs_metrics_files(quick_run):
         evaluation = json.loads((quick_run / "networks" / name / "evaluation.json").read_text())
         quoted = re.search(rf"^\| {name} \|.*?\| ([0-9.]+) % \|", report, re.M)
         assert float(quoted.group(1)) == pytest.approx(100 * evaluation["held_out"]["relative_error"], abs=0.006)
+    # The calibration's side-by-side: the camera-lost row of the paper's trajectory, from calibration.json.
+    calibration = json.loads((quick_run / "calibration.json").read_text())
+    runs = {r["model"]: r for r in calibration["runs"] if r["scenario"] == "camera lost at 1 s" and r["trajectory"] == "paper"}
+    quoted = re.search(r"^\| camera lost at 1 s: .*\n\|---.*\n\| paper \| (.*) \|$", report, re.M).group(1).split(" | ")
+    for cell, model in zip(quoted, ("SDF (nominal)", "network from the model", "calibrated, 3 s")):
+        rms_mm = float(cell.split(" / ")[0])
+        assert rms_mm == pytest.approx(runs[model]["rms_position_error_m"] * 1e3, abs=6e-4)
     logs = pd.read_csv(quick_run / "runs/neural/logs.csv")
     assert logs["t [s]"].iloc[-1] == pytest.approx(json.loads((quick_run / "config.json").read_text())["scenario"]["simulation"]["duration"], abs=0.01)
 

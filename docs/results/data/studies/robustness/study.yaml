@@ -1,6 +1,6 @@
 name: robustness
-runs: 90
-plan: 0ccbd76119ece13b
+runs: 180
+plan: 3aed934435406bcb
 spec:
   scenario: realistic
   random:
@@ -12,7 +12,7 @@ spec:
       uniform:
       - 0.7
       - 1.3
-  samples: 30
+  samples: 60
   controllers:
   - analytic
   - dls
