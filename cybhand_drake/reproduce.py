@@ -406,7 +406,8 @@ The realistic hand with its links 3 % and its encoder zeros 0.02 rad off its mod
 (`miscalibrated`). The loop explored about the grasp for {calibration['collect']['seconds']:g} s
 (`calibration/collect/`: only what the sensors give; the truth apart, for this report alone).
 From its first T seconds the hand's link lengths and encoder zeros were identified
-(`calibration/calibration_<T>s.yaml`) and, where T ≥ 15 s, a network trained. Every model on
+(`calibration/calibration_<T>s.yaml`) and a network trained where the logs fix the object's six
+directions against the camera's noise (`–` where they do not). Every model on
 {trajectories}, {calibration['duration_s']:g} s each, RMS / max position
 error [mm] / RMS orientation error [mrad], with the camera lost from 1 s on
 (`miscalibrated_occluded`):
