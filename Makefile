@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml constraints.txt
 
 install: $(STAMP)
 
-## The paper's experiment on defaults: patterns, training, both controllers, linearisation, report.
+## The paper's experiment on defaults: patterns, training, both controllers, linearisation, the miscalibrated hand calibrated from its own logs, report.
 run: $(STAMP)
 	$(BIN)/cybhand reproduce --out results
 

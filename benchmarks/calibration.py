@@ -16,9 +16,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from cybhand_drake.analysis.calibration import markdown, run, side_by_side
-
-__all__ = ["markdown", "side_by_side"]  # (the documentation's tables read these)
+from cybhand_drake.analysis.calibration import markdown, run
 
 
 def main() -> None:

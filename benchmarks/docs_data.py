@@ -31,8 +31,8 @@ CLI = [sys.executable, "-m", "cybhand_drake.cli"]
 #: The files of a reproduce folder the report reads.
 REPRODUCE_FILES = ("config.json", "environment.json", "timings.json", "networks/*/evaluation.json", "runs/*/metrics.json",
                    "linearization/*/summary.json", "calibration.json")  # fmt: skip
-#: The files of a reproduce folder the calibration page reads (its study is reproduce's).
-CALIBRATION_FILES = ("calibration.json", "calibration.png")
+#: The figure of a reproduce folder the calibration page shows (its tables read reproduce/calibration.json).
+CALIBRATION_FIGURE = "calibration.png"
 
 
 def _run(args: list[str], findings: bool = False) -> None:
@@ -56,8 +56,7 @@ def reproduce(work: Path, reuse: bool, samples: int) -> None:
     for pattern in REPRODUCE_FILES:
         for path in work.glob(pattern):
             _copy(path, DATA / "reproduce" / path.relative_to(work))
-    for name in CALIBRATION_FILES:
-        _copy(work / name, DATA / name)
+    _copy(work / CALIBRATION_FIGURE, DATA / CALIBRATION_FIGURE)
 
 
 def _benchmark(script: str, json_name: str, *, out_flag: str = "--out", findings: bool = False):

@@ -24,7 +24,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from cybhand_drake.diagram import build_closed_loop
+from cybhand_drake.diagram import build_closed_loop, make_hand
 from cybhand_drake.estimation import ERROR_SIZE, MEMORY
 from cybhand_drake.scenarios import resolve_scenario
 from cybhand_drake.simulation import simulate
@@ -68,15 +68,15 @@ def offset_bound(config) -> float:
     encoder errors; only the camera, σ_p at f frames a second, sees it. Held still it is
     constant, so no estimator knows it better at time t than the information bound
     σ(t)² = 1 / (1/σ₀² + f t / σ_p²) per axis; whatever remains of it is in the pose
-    the controller holds at the reference.
+    the controller holds at the reference. Its mean over [t₀, t₁] is, per axis with
+    a = 1/σ₀² and b = f/σ_p², ln((a + b t₁)/(a + b t₀)) / (b (t₁ − t₀)).
     """
-    loop = build_closed_loop(config)
-    prior = filter_settings(config, loop.hand, loop.grasp).memory[MEMORY["covariance"]].reshape(ERROR_SIZE, ERROR_SIZE)
-    s0 = np.sqrt(np.diag(prior)[15:18])
-    t = np.linspace(config.simulation.settle_s, config.simulation.duration, 1001)
-    sensing = config.sensing
-    variance = 1.0 / (1.0 / s0[None, :] ** 2 + sensing.camera_rate_hz * t[:, None] / sensing.camera_position_noise**2)
-    return float(np.sqrt(np.trapezoid(variance.sum(axis=1), t) / (t[-1] - t[0])))
+    hand, grasp = make_hand(config)
+    prior = filter_settings(config, hand, grasp).memory[MEMORY["covariance"]].reshape(ERROR_SIZE, ERROR_SIZE)
+    a = 1.0 / np.diag(prior)[15:18]
+    b = config.sensing.camera_rate_hz / config.sensing.camera_position_noise**2
+    t0, t1 = config.simulation.settle_s, config.simulation.duration
+    return float(np.sqrt(np.sum(np.log((a + b * t1) / (a + b * t0)) / (b * (t1 - t0)))))
 
 
 def table(rows) -> str:

@@ -502,7 +502,7 @@ def _parser() -> argparse.ArgumentParser:
     cal.add_argument("--seconds", type=float, help="use only the first SECONDS of the logs (default: all)")
     cal.set_defaults(run=_calibrate)
 
-    rep = _command(commands, "reproduce", "the paper's experiment end to end: patterns, training, runs, linearisation, report")
+    rep = _command(commands, "reproduce", "the paper's experiment end to end: patterns, training, runs, linearisation, the hand calibrated from its logs, report")
     rep.add_argument("--out", default="results", help="output folder (default results)")
     rep.add_argument("--seed", type=int, default=0, help="seed of every random draw (default 0)")
     rep.add_argument("--hand", help=HAND_HELP)

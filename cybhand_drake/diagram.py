@@ -75,6 +75,9 @@ LOGGED_SIGNALS = {
 #: Systems of the actuation (systems/actuation.py) whose state is a torque (repeated): they
 #: start with the controller's torque (``ClosedLoop.start_samples``).
 ACTUATOR_STATES = ("command_hold", "command_delay", "motor_lag")
+#: The same systems for the commanded object acceleration the object-state filter predicts
+#: with, named with this prefix, and its plant-step hold: they start with the controller's ü_c.
+ACCELERATION_PREFIX = "object_acceleration_"
 
 
 @dataclass
@@ -334,14 +337,13 @@ def build_closed_loop(
     builder.Connect(measured_contact, control.contact_torques)
     if config.sensing.object_pose_source == "filter":
         builder.Connect(measured_contact, estimator.GetInputPort("contact_torques"))
-        # The command that acted over the filter's step, read at its end: as the motors
-        # deliver it, or (with no actuation model) as it was held since the step's start.
-        _, acceleration = delivered(builder, config, control.object_acceleration, prefix="object_acceleration_")
-        if acceleration is control.object_acceleration:
-            hold = builder.AddNamedSystem("object_acceleration_hold", ZeroOrderHold(config.control_period, 6))
-            builder.Connect(acceleration, hold.get_input_port())
-            acceleration = hold.get_output_port()
-        builder.Connect(acceleration, estimator.GetInputPort("object_acceleration"))
+        # The command as the motors deliver it, sampled at every plant step: at the filter's
+        # update it holds what acted over the plant's last step (and breaks the loop
+        # controller → filter when there is no actuation model).
+        _, acceleration = delivered(builder, config, control.object_acceleration, prefix=ACCELERATION_PREFIX)
+        hold = builder.AddNamedSystem(f"{ACCELERATION_PREFIX}hold", ZeroOrderHold(config.plant.time_step, 6))
+        builder.Connect(acceleration, hold.get_input_port())
+        builder.Connect(hold.get_output_port(), estimator.GetInputPort("object_acceleration"))
         if config.sensing.identify_object:
             load = builder.GetSubsystemByName("estimated_object").get_output_port(3)
             builder.Connect(load, controller.GetInputPort("object_load"))
@@ -376,9 +378,13 @@ def build_closed_loop(
                       "joint_offset_rad": offsets.tolist()},  # fmt: skip
         events=mass_change_events(plant, plant.get_body(hand.object_body.index()), config.faults),
     )
-    for name in ACTUATOR_STATES:
-        if builder.HasSubsystemNamed(name):  # a hand that was holding the object before the run
+    for name in ACTUATOR_STATES:  # a hand that was holding the object before the run
+        if builder.HasSubsystemNamed(name):
             loop.start_samples[name] = controller.GetOutputPort("joint_torque")
+        if builder.HasSubsystemNamed(ACCELERATION_PREFIX + name):
+            loop.start_samples[ACCELERATION_PREFIX + name] = control.object_acceleration
+    if builder.HasSubsystemNamed(f"{ACCELERATION_PREFIX}hold"):
+        loop.start_samples[f"{ACCELERATION_PREFIX}hold"] = control.object_acceleration
     for fault in config.faults:
         if fault.kind == "push":
             add_object_push(loop, fault.force, fault.start, fault.end - fault.start)

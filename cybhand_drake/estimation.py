@@ -14,9 +14,10 @@ noise and the controller's rotation error).
 
 - **Process** (from the last posterior at t_k to now, t): the object's acceleration
   (a, α) is the controller's commanded one (Eq. 11's ü_c, which its F_b turns into a
-  wrench with the identified load) as the actuators delivered it over the step:
-  through the same command delay and motor lag as the joint torques, read at the
-  step's end. Its white noise is what the hand cannot check of that delivery: the
+  wrench with the identified load) as the actuators deliver it: through the same
+  command delay and motor lag as the joint torques (not their torque limit or channel
+  faults), sampled at every plant step, so that the prediction holds what acted over
+  the plant's last step. Its white noise is what the hand cannot check of that delivery: the
   force readings' σ_f on each finger (the resolution at which it measures what it
   applies), the squeeze that the relative kinematic error ρ turns into a net force
   (ρ times each finger's squeeze), and the load's remaining uncertainty times g. The
@@ -45,7 +46,8 @@ noise and the controller's rotation error).
   distances say; counting them as independent makes the velocity's variance
   optimistic, and the filter's errors low in the band the controller answers (without
   them its velocity error is 8 mm/s, with errors correlated over several steps, and the
-  object shakes at that: 0.41 mm RMS on ``realistic`` against 0.14 mm with them).
+  object shakes at that: measured with the former, measured-wrench process model,
+  0.41 mm RMS on ``realistic`` against 0.14 mm with them).
   The consistency measured over each run says what that costs.
 - **Camera**: a frame taken at t_f and delivered late is compared with the filter's
   own estimate at t_f (recorded by the camera when it took the frame), and that
@@ -99,7 +101,7 @@ ERROR_SIZE = 18
 #: name → slice. pose (7: w x y z, p_WO [m]), twist (6: ω_WO, v_WO), offset (6: b_θ
 #: [rad], b_p [m]), load (4: m [kg], m c_O [kg m]), the object's acceleration the
 #: prediction held over the step to this posterior (a_WO [m/s²], α_WO [rad/s²], in
-#: W: the command as the actuators delivered it, read at the step's end), the time of the last
+#: W: the command as the actuators delivered it over the plant's last step), the time of the last
 #: camera frame used [s], the time of this posterior [s], the load window's running
 #: sums (∫Σφ dt, ∫Σ r × φ dt [N s, N m s], its start velocity v_WO [m/s], its length
 #: [s]), the error covariance (18 × 18, row-major), the load covariance (4 × 4), and
@@ -444,6 +446,8 @@ def load_step(
     F = X_PF.shape[0]
     for i in range(F):  # the fingertips press against the outward normal
         m[_NORMAL + i] = -(phi[3 * i] * n_W[i, 0] + phi[3 * i + 1] * n_W[i, 1] + phi[3 * i + 2] * n_W[i, 2])
+    if noise[5] <= 0:
+        return m
     wrench = np.zeros(6)  # the measured Σφ [N], Σ r × φ about O [N m], in W
     for i in range(F):
         f = (phi[3 * i], phi[3 * i + 1], phi[3 * i + 2])
@@ -451,8 +455,6 @@ def load_step(
         for k in range(3):
             wrench[k] += f[k]
             wrench[3 + k] += moment[k]
-    if noise[5] <= 0:
-        return m
     w = m[_WINDOW : _WINDOW + 10]
     w[0:6] += dt * wrench
     w[9] += dt

@@ -1,4 +1,4 @@
-"""The paper's experiment end to end: patterns, training, both controllers, linearisation, report.
+"""The paper's experiment end to end: patterns, training, both controllers, linearisation, calibration, report.
 
 :func:`reproduce` writes into one folder::
 
@@ -9,7 +9,7 @@
     runs/realistic_{analytic,neural,neural_paper,dls}/  the same on the realistic scenario
     linearization/{analytic,neural}/  A, B, C, D, summary.json, eigenvalues, Bode, stability map
     calibration/, calibration.json    the hand calibrated from its own logs against its model
-    calibration.png                   (cybhand_drake.analysis.calibration: learning curve, models side by side)
+    calibration.md, calibration.png   (cybhand_drake.analysis.calibration: learning curve, models side by side)
     figures/                          Fig. 3 analogues, learning curves, error comparison
     replay.html                       3-D replay of the neural run, opens offline
     report.md                         the tables, read back from the files above
@@ -127,6 +127,14 @@ def reproduce(out_dir, *, seed: int = 0, quick: bool = False, workers: int = 2, 
     for sub in ("patterns", "networks", "runs", "linearization", "figures"):
         (out / sub).mkdir(parents=True, exist_ok=True)
     pattern_config, training_configs, scenario = experiment(seed, quick, hand)
+    from cybhand_drake.analysis.calibration import DURATION, TRAJECTORIES, run as calibration_study
+
+    calibration = {  # the calibration study's settings (its scenarios are the shipped miscalibrated ones)
+        "curve_s": list(QUICK["calibration"]["curve"] if quick else CALIBRATION_CURVE),
+        "duration_s": QUICK["duration"] if quick else DURATION,
+        "trajectories": list(QUICK["calibration"]["trajectories"] if quick else TRAJECTORIES),
+        "exploration_seed": seed,
+    }
     write_text(
         out / "config.json",
         json.dumps(
@@ -137,6 +145,7 @@ def reproduce(out_dir, *, seed: int = 0, quick: bool = False, workers: int = 2, 
                 "held_out_patterns": held_out_config(pattern_config).to_dict(),
                 "training": {name: c.to_dict() for name, c in training_configs.items()},
                 "scenario": scenario.to_dict(),
+                "calibration": calibration,
             },
             indent=2,
         )
@@ -217,12 +226,8 @@ def reproduce(out_dir, *, seed: int = 0, quick: bool = False, workers: int = 2, 
 
     _say("5/6 the hand calibrated from its own logs: collect, calibrate, every model with the camera and without", progress)
     t = time.perf_counter()
-    from cybhand_drake.analysis.calibration import TRAJECTORIES, DURATION, run as calibration_study
-
-    quick_calibration = QUICK["calibration"]
-    calibration_study(out, list(quick_calibration["curve"] if quick else CALIBRATION_CURVE), workers,
-                      duration=QUICK["duration"] if quick else DURATION,
-                      trajectories=quick_calibration["trajectories"] if quick else tuple(TRAJECTORIES), seed=seed, hand=hand)  # fmt: skip
+    calibration_study(out, calibration["curve_s"], workers, duration=calibration["duration_s"],
+                      trajectories=tuple(calibration["trajectories"]), seed=seed, hand=hand)  # fmt: skip
     timings["calibration_s"] = time.perf_counter() - t
 
     _say("6/6 report", progress)

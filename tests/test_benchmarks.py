@@ -42,25 +42,26 @@ def test_quick_benchmark_writes_positive_finite_figures(tmp_path):
     assert "controller step, neural mapper" in table and "plant zero torque" in table
 
 
-def test_the_camera_bound_on_the_kinematic_offset_is_the_closed_form():
-    """error_budget's bound: the mean of σ(t)² = 1 / (1/σ₀² + f t / σ_p²) over the scored window, in closed form."""
+def test_the_camera_bound_on_the_kinematic_offset_is_its_integral():
+    """error_budget's bound (a closed form) against the mean of σ(t)² = 1 / (1/σ₀² + f t / σ_p²) over the scored window, by quadrature."""
+    from scipy.integrate import quad
+
     sys.path.insert(0, str(BENCHMARKS))
     try:
         import error_budget
-        from cybhand_drake.diagram import build_closed_loop
+        from cybhand_drake.diagram import make_hand
         from cybhand_drake.estimation import ERROR_SIZE, MEMORY
         from cybhand_drake.scenarios import resolve_scenario
         from cybhand_drake.systems.object_filter import filter_settings
     finally:
         sys.path.remove(str(BENCHMARKS))
     config = resolve_scenario("realistic")
-    loop = build_closed_loop(config)
-    prior = filter_settings(config, loop.hand, loop.grasp).memory[MEMORY["covariance"]].reshape(ERROR_SIZE, ERROR_SIZE)
+    hand, grasp = make_hand(config)
+    prior = filter_settings(config, hand, grasp).memory[MEMORY["covariance"]].reshape(ERROR_SIZE, ERROR_SIZE)
     t0, t1 = config.simulation.settle_s, config.simulation.duration
-    b = config.sensing.camera_rate_hz / config.sensing.camera_position_noise**2
-    # ∫ dt / (a + b t) = ln((a + b t1) / (a + b t0)) / b, a = 1/σ₀² per axis.
-    mean = sum(math.log((1 / s2 + b * t1) / (1 / s2 + b * t0)) / b for s2 in prior.diagonal()[15:18]) / (t1 - t0)
+    f, sigma = config.sensing.camera_rate_hz, config.sensing.camera_position_noise
+    mean = sum(quad(lambda t, s2=s2: 1.0 / (1.0 / s2 + f * t / sigma**2), t0, t1)[0] for s2 in prior.diagonal()[15:18]) / (t1 - t0)
     bound = error_budget.offset_bound(config)
-    assert math.isclose(bound, math.sqrt(mean), rel_tol=1e-4), (bound, math.sqrt(mean))
+    assert math.isclose(bound, math.sqrt(mean), rel_tol=1e-9), (bound, math.sqrt(mean))
     # Held still for the scored window of the realistic run, the camera alone leaves more than 0.05 mm.
-    assert error_budget.offset_bound(config) > 5e-5
+    assert bound > 5e-5

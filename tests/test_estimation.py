@@ -98,6 +98,9 @@ def test_load_identification_recovers_a_held_load(grasped):
     np.testing.assert_allclose(load[0], mass, rtol=1e-3)
     # Held against gravity, c_z makes no moment: only the horizontal components are seen.
     np.testing.assert_allclose(load[1:3] / load[0], com[:2], atol=2e-5)
+    # Each fingertip's pressing force (for the contact distances' penetration): its force against the outward normal.
+    pressing = -(np.reshape(phi, (hand.F, 3)) * kinematics.contacts.n_W).sum(axis=1)
+    np.testing.assert_allclose(memory[MEMORY["normal_forces"]], pressing, atol=1e-9)
 
 
 def test_filter_settings_refused_where_they_cannot_hold():
@@ -118,8 +121,8 @@ def test_filter_is_consistent_and_identifies_the_load_in_the_realistic_loop(hand
     result = simulate(build_closed_loop(config))
     m = result.metrics
     assert m["status"] == "ok" and m["min_active_contacts"] == len(load_hand(hand).fingers)
-    # The filter is somewhat optimistic at the shipped gains (pose errors 1.1–1.5 σ per axis: the rate
-    # filter's lag in the rolling twist is not modelled), so the share in the band is below 0.95.
+    # The filter is somewhat optimistic at the shipped gains (the rate filter's lag in the rolling twist
+    # is not modelled): measured 0.95 over the shipped 5 s run; this shorter one is held to 0.6.
     assert m["estimate_consistency"] >= 0.6, m["estimate_consistency"]
     # The mass is seen through Σφ, whose error holds the kinematic error's share of the 2 N squeeze
     # (ρ times it, a finger, against the 0.64 N weight): within 5 % on the default hand; the three-finger
@@ -181,8 +184,9 @@ def test_the_process_model_is_the_acceleration_the_object_has():
     for axis in "xyz":
         v = logs[f"v_WO_{axis} [m/s]"].to_numpy()
         held = logs[f"a_held_{axis} [m/s^2]"].to_numpy()
-        # A logged sample holds the memory of the filter's last update at or before it: the
-        # acceleration over the window (t_i, t_i+3] is in the samples after t_i.
+        # A logged sample holds the acceleration that acted over the plant's last step (the
+        # filter's output reads it at the log's time): over the window (t_i, t_i+3] it is the
+        # samples after t_i.
         true = (v[3:] - v[:-3]) / (3 * h)
         window = (held[1:-2] + held[2:-1] + held[3:]) / 3
         r = np.corrcoef(true, window)[0, 1]

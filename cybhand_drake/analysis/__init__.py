@@ -1,1 +1,1 @@
-"""Analysis of the closed loop: exact linearisation, stability, grasp quality, their figures and report."""
+"""Analysis of the closed loop: exact linearisation, stability, grasp quality, their figures and report; the calibration study."""

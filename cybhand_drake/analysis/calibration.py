@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import multiprocessing
 import subprocess
 import sys
 import time
@@ -36,7 +37,6 @@ from cybhand_drake.calibration import calibrate, collect, comparison_table
 from cybhand_drake.config import TrajectoryConfig
 from cybhand_drake.diagram import build_closed_loop
 from cybhand_drake.hands import DEFAULT_HAND
-from cybhand_drake.learning.from_logs import MINIMUM_S
 from cybhand_drake.learning.network import load_checkpoint
 from cybhand_drake.scenarios import resolve_scenario
 from cybhand_drake.simulation import environment, simulate
@@ -102,6 +102,8 @@ def run(out: Path, curve: list[float], workers: int, reuse: bool = False, durati
         seed: the exploration's draw (the scenario's own seed keeps its hand and noise).
         hand: the shipped hand the scenarios are run on.
     """
+    from cybhand_drake.learning.from_logs import MINIMUM_S  # (torch: not for the tables alone)
+
     folder = out / "calibration"
     start = time.perf_counter()
     record = folder / "collect" / "collect.json"
@@ -140,7 +142,7 @@ def run(out: Path, curve: list[float], workers: int, reuse: bool = False, durati
         "sd": list(last.link_length_sd + last.joint_offset_sd),
     }  # fmt: skip
     tasks = [(s, t, name, changes, duration, hand) for s in SCENARIOS for t in trajectories for name, changes in models.items()]
-    with ProcessPoolExecutor(workers) as pool:
+    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
         rows = list(pool.map(_run, tasks))
     result = {
         "collect": {"seconds": max(curve), "wall_s": collect_wall, "status": collected["status"], "reused": bool(reuse and "environment" in collected)},

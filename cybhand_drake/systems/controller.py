@@ -363,6 +363,7 @@ def add_controller(builder: DiagramBuilder, controller: LeafSystem, period: floa
     """Add a controller and the C++ systems that keep its integral states.
 
         controller ──control_terms──> Demultiplexer ──τ_h──> (the returned ``torque``)
+             ^                             ├──ü_c──> (the returned ``object_acceleration``)
              ^                             └──c, Dᵀ──> LinearTransformDensity <──τ_c── (``contact_torques``)
              └──integral── ZeroOrderHold (period) <──c + D τ_c──┘
 
@@ -389,7 +390,7 @@ def add_controller(builder: DiagramBuilder, controller: LeafSystem, period: floa
     acceleration, base, gain, torque = layout.object_acceleration, layout.integral_base, layout.integral_gain, layout.torque
     # The stacked terms in pieces: up to ü_c, ü_c, up to c, c, Dᵀ, τ_h (the last n).
     bounds = [0, acceleration.start, acceleration.stop, base.start, base.stop, gain.stop, torque.stop]
-    terms = builder.AddNamedSystem(f"{name}_terms", Demultiplexer([int(n) for n in np.diff(bounds)]))
+    terms = builder.AddNamedSystem(f"{name}_terms", Demultiplexer([int(piece) for piece in np.diff(bounds)]))
     builder.Connect(controller.GetOutputPort("control_terms"), terms.get_input_port())
     builder.Connect(terms.get_output_port(3), update.GetInputPort("b"))
     builder.Connect(terms.get_output_port(4), update.GetInputPort("A"))

@@ -220,8 +220,9 @@ def ObjectStateFilter_(T):
         ``contact_torques`` (n) [N m] (the measured τ_c: the pressing forces and the
         load's readings, used by the update only), ``object_acceleration`` (6: a_WO
         [m/s²], α_WO [rad/s²], in W: the controller's commanded ü_c as the actuators
-        deliver it, :func:`~cybhand_drake.systems.actuation.delivered`, read at the end
-        of the step it predicts over; from a system without direct feedthrough); with a
+        deliver it, :func:`~cybhand_drake.systems.actuation.delivered`, sampled at every
+        plant step, so that it holds what acted over the plant's last step; from a system
+        without direct feedthrough); with a
         camera, ``camera_frame`` (15,
         :class:`~cybhand_drake.systems.sensing.ObjectPoseCamera`'s ``frame``).
 

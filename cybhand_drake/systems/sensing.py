@@ -357,7 +357,7 @@ def add_sensing(
         An output port in the plant's state layout (nq + nv), the plant's own state
             port when every sensor is ideal, else a Multiplexer of the sensors' outputs.
         The object's estimator, a FingertipPoseEstimator or an ObjectStateFilter whose
-            ``object_reference`` and ``contact_torques`` inputs the caller connects, or None.
+            ``contact_torques`` and ``object_acceleration`` inputs the caller connects, or None.
     """
     sensing = config.sensing
     state = plant.get_state_output_port()

@@ -34,6 +34,13 @@ def _benchmark(name: str):
     return __import__(name)
 
 
+def _calibration():
+    """The calibration study's tables (its data: the reproduce run's)."""
+    from cybhand_drake.analysis import calibration
+
+    return calibration
+
+
 def _reproduce(table: str) -> str:
     from cybhand_drake.reproduce import report_tables
 
@@ -94,9 +101,9 @@ TABLES = {
     "faults": lambda: _benchmark("faults").table(_json("faults.json")),
     "faults.three_fingers": lambda: _benchmark("faults").three_fingers_table(_json("faults.json")),
     "bench": lambda: _benchmark("bench").markdown(_json("bench.json")),
-    "calibration.occluded": lambda: _benchmark("calibration").side_by_side(_json("calibration.json"), "camera lost at 1 s"),
-    "calibration.camera": lambda: _benchmark("calibration").side_by_side(_json("calibration.json"), "camera"),
-    "calibration.all": lambda: _benchmark("calibration").markdown(_json("calibration.json")),
+    "calibration.occluded": lambda: _calibration().side_by_side(_json("reproduce/calibration.json"), "camera lost at 1 s"),
+    "calibration.camera": lambda: _calibration().side_by_side(_json("reproduce/calibration.json"), "camera"),
+    "calibration.all": lambda: _calibration().markdown(_json("reproduce/calibration.json")),
     "study.workspace": lambda: _study("workspace", "trajectory.amplitude[1]", "trajectory.period", "analytic", 1e6),
     "study.gains": lambda: _study("gains", "gains.kd", "gains.kp", "analytic", 1e3),
     "study.robustness": lambda: _study_controllers("robustness"),
