@@ -159,8 +159,8 @@ def test_the_process_model_is_the_acceleration_the_object_has():
 
     Over 15 ms windows of the realistic loop (1.5 s), the object's true acceleration (the
     difference of its logged velocity) follows what the filter held over the same
-    windows: correlated (r > 0.85 on each axis; measured 0.93–0.95, and 0.6 for the
-    same windows 5 ms early) and its residual (measured 0.17 m/s²) well inside the
+    windows: correlated (r > 0.9 on each axis; measured 0.96–0.98, and 0.7 for the
+    same windows 5 ms early) and its residual (measured 0.13–0.17 m/s²) well inside the
     process noise the filter assumes (√(F (σ_f² + (ρ s)²)) / m, 1.8 m/s² on this object).
     """
     base = load_scenario(scenario_path("realistic"))
@@ -190,5 +190,5 @@ def test_the_process_model_is_the_acceleration_the_object_has():
         true = (v[3:] - v[:-3]) / (3 * h)
         window = (held[1:-2] + held[2:-1] + held[3:]) / 3
         r = np.corrcoef(true, window)[0, 1]
-        assert r > 0.85, (axis, r)
+        assert r > 0.9, (axis, r)
         assert np.std(true - window) < 0.25 * process, (axis, np.std(true - window), process)
