@@ -54,7 +54,8 @@ STEADY_SECONDS = 1.0
 #: The joint readings serve twice, as contact distances and, differenced, as the rolling
 #: twist, and the filter does not model the correlation: the contact distances count at
 #: half weight (their variance times this). Measured on ``realistic`` (seed 0, 5 s):
-#: at full weight, consistency 0.93 and 0.102 mm RMS; at half, 0.95 and 0.099 mm.
+#: at full weight, consistency 0.93 and 0.102 mm RMS; at half, 0.95 and 0.099 mm (a
+#: quarter, 0.95 and 0.095 mm, would count them less than their two uses say).
 SHARED_READINGS = 2.0
 #: The identification's window [s]: long enough that the velocity change it reads
 #: (the acceleration's integral) is far above the filter's velocity noise.
