@@ -113,10 +113,10 @@ def run(out: Path, curve: list[float], workers: int, reuse: bool = False, durati
         collected = {"status": collect(_scenario("miscalibrated", hand), max(curve), seed, folder / "collect").status}
     collect_wall = time.perf_counter() - start
     models = {"SDF (nominal)": {}, "network from the model": {"controller": "neural"}}
-    curve_rows = []
+    curve_rows, calibrations = [], {}
     for seconds in curve:
         start = time.perf_counter()
-        calibration = calibrate(folder / "collect", seconds)
+        calibration = calibrations[seconds] = calibrate(folder / "collect", seconds)
         wall = time.perf_counter() - start
         models[f"calibrated, {seconds:g} s"] = {"calibration": str(calibration.save(folder / f"calibration_{seconds:g}s.yaml"))}
         row = {"seconds": seconds, "frames": calibration.frames, "calibrate_wall_s": wall,
@@ -133,7 +133,7 @@ def run(out: Path, curve: list[float], workers: int, reuse: bool = False, durati
                 models[f"network from the hand, {seconds:g} s"] = {"controller": "neural", "checkpoint": str(net / "network.npz")}
             row["train_wall_s"] = time.perf_counter() - start
         curve_rows.append(row)
-    last = calibrate(folder / "collect")
+    last = calibrations[max(curve)]  # (all of what was collected, unless a longer collect is reused)
     truth = json.loads((folder / "collect" / "truth.json").read_text())
     parameters = {
         "names": list(last.link_names + last.joint_names), "lengths": len(last.link_names),
@@ -230,7 +230,8 @@ def markdown(result: dict) -> str:
                 if row["scenario"] == scenario and row["trajectory"] == trajectory:
                     cells = [f"{row[k] * scale:.3f}" if row[k] is not None else "–" for k, (_, scale) in METRICS.items()]
                     lines.append(f"| {row['model']}{'' if row['status'] == 'ok' else ' (' + row['status'] + ')'} | " + " | ".join(cells) + " |")
-    lines += ["", "Identified against true (all the exploration):", "", result["identified_vs_true"] or ""]
+    lines += ["", f"Identified against true (the first {max(r['seconds'] for r in result['curve']):g} s of the exploration):", "",
+              result["identified_vs_true"] or ""]  # fmt: skip
     return "\n".join(lines) + "\n"
 
 
