@@ -270,7 +270,7 @@ def report_tables(out_dir) -> dict[str, str]:
 
 
 def _tables(results: dict) -> dict[str, str]:
-    from cybhand_drake.analysis.calibration import curve_table, side_by_side
+    from cybhand_drake.analysis.calibration import curve_table, maps_table, side_by_side
 
     evaluations, linear, runs = results["training"], results["linearization"], results["runs"]
     metrics = {n: runs[n] for n in IDEAL_RUNS}
@@ -346,6 +346,7 @@ def _tables(results: dict) -> dict[str, str]:
         "calibration_occluded": side_by_side(results["calibration"], "camera lost at 1 s"),
         "calibration_camera": side_by_side(results["calibration"], "camera"),
         "calibration_curve": curve_table(results["calibration"]),
+        "calibration_maps": maps_table(results["calibration"]),
     }  # fmt: skip
 
 
@@ -426,6 +427,13 @@ and with the camera:
 How much of its own motion the hand must see (camera lost, the paper's trajectory):
 
 {tables["calibration_curve"]}
+
+What a closed loop tolerates hides how far each model's map N (object motion to joint
+motion) is from the hand's. Against the simulated hand's own map at the postures the SDF's
+model's runs passed through (the truth, for this report alone; medians; the squeeze is the
+share of N's joint motion the grasp does not allow, which presses or lets go):
+
+{tables["calibration_maps"]}
 
 Figure: `calibration.png` (the curve and the identified parameters against the truth);
 every table of the study in `calibration.md`.

@@ -321,3 +321,29 @@ def test_the_forward_map_and_its_inverse_recover_a_known_linear_hand():
     np.testing.assert_allclose(F @ N, np.broadcast_to(np.eye(6), (len(N), 6, 6)), atol=1e-9)
     outside = N - B @ (B.T @ N)  # the part of N's joint motions outside the grasp's subspace
     assert np.abs(outside).max() < 0.02 * np.abs(N).max()
+
+
+def test_a_maps_error_and_squeeze_against_the_hands_are_their_closed_forms():
+    """N = 1.1 N_h moves the object 10 % too far inside the grasp (error 10 %, squeeze 0); N_h + Q with Q outside
+    N_h's range by 5 % of ‖N_h‖ squeezes by exactly that; the columns are weighed by the scale of each motion."""
+    from cybhand_drake.analysis.calibration import map_errors
+
+    rng = np.random.default_rng(2)
+    N_h = rng.normal(size=(12, 6))
+    basis = np.linalg.qr(np.c_[N_h, rng.normal(size=(12, 6))])[0][:, 6:]  # the joint motions outside N_h's range
+    Q = basis @ rng.normal(size=(6, 6))
+    theta, pose, ones = np.zeros((4, 12)), np.zeros((4, 6)), np.ones(6)
+    Q *= 0.05 * np.linalg.norm(N_h) / np.linalg.norm(Q)
+    maps = {"long": lambda th, u: np.broadcast_to(1.1 * N_h, (len(th), 12, 6)),
+            "squeezing": lambda th, u: np.broadcast_to(N_h + Q, (len(th), 12, 6)),
+            "hand": lambda th, u: np.broadcast_to(N_h, (len(th), 12, 6))}  # fmt: skip
+    out = map_errors(lambda th, u: N_h, maps, theta, pose, ones)
+    assert out["long"]["error"] == pytest.approx(0.1, rel=1e-12) and out["long"]["squeeze"] == pytest.approx(0.0, abs=1e-12)
+    assert out["squeezing"]["error"] == pytest.approx(0.05, rel=1e-12)
+    assert out["squeezing"]["squeeze"] == pytest.approx(0.05, rel=1e-9)
+    assert out["hand"] == {"error": pytest.approx(0.0, abs=1e-12), "squeeze": pytest.approx(0.0, abs=1e-12)}
+    # An error in one column only counts by that column's scale: ten times the scale, ten times the error.
+    wrong = N_h + np.c_[0.1 * N_h[:, :1], np.zeros((12, 5))]
+    for scale in (ones, np.r_[10.0, np.ones(5)]):
+        got = map_errors(lambda th, u: N_h, {"c": lambda th, u: np.broadcast_to(wrong, (len(th), 12, 6))}, theta, pose, scale)
+        assert got["c"]["error"] == pytest.approx(0.1 * np.linalg.norm(N_h[:, 0] * scale[0]) / np.linalg.norm(N_h * scale), rel=1e-12)

@@ -12,6 +12,10 @@
    ``miscalibrated_occluded`` (camera lost from 1 s on), on the paper's trajectory and
    two not in the exploration: RMS and max position error, RMS orientation error,
    internal-force error, pose-estimate error.
+4. Every model's map N (object motion → joint motion) against the simulated hand's own
+   at the postures the SDF's model's runs pass through (:func:`map_errors`: the truth,
+   for evaluation only): how far each is from the hand, apart from how a closed loop
+   happens to tolerate it.
 
 It writes ``OUT/calibration/`` (the collect folder and the calibrations),
 ``OUT/calibration.json``, ``OUT/calibration.md`` and ``OUT/calibration.png``.
@@ -33,7 +37,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from cybhand_drake.atomic import replacing, write_json, write_text
-from cybhand_drake.calibration import calibrate, collect, comparison_table
+from cybhand_drake.calibration import calibrate, collect, comparison_table, load_calibration
 from cybhand_drake.config import TrajectoryConfig
 from cybhand_drake.diagram import build_closed_loop
 from cybhand_drake.hands import DEFAULT_HAND
@@ -42,7 +46,7 @@ from cybhand_drake.scenarios import resolve_scenario
 from cybhand_drake.simulation import environment, simulate
 from cybhand_drake.systems.neural import OutOfDistributionWarning
 
-__all__ = ["DURATION", "METRICS", "SCENARIOS", "TRAJECTORIES", "curve_table", "figure", "markdown", "run", "side_by_side"]
+__all__ = ["DURATION", "METRICS", "SCENARIOS", "TRAJECTORIES", "curve_table", "figure", "map_errors", "maps_table", "markdown", "run", "side_by_side"]
 
 #: The trajectories: the paper's, and two the exploration did not draw (amplitudes [m, rad], period [s]).
 TRAJECTORIES = {
@@ -68,16 +72,59 @@ def _scenario(name: str, hand: str):
     return dataclasses.replace(config, grasp=dataclasses.replace(config.grasp, hand=hand))
 
 
+#: The SDF's model's runs whose postures the maps are compared at, and the time between those postures [s].
+POSTURE_RUNS, POSTURE_EVERY_S = ("camera", "SDF (nominal)"), 0.1
+POSE_COLUMNS = ["p_WO_x [m]", "p_WO_y [m]", "p_WO_z [m]", "roll [rad]", "pitch [rad]", "yaw [rad]"]
+
+
 def _run(task) -> dict:
     scenario, trajectory, model, changes, duration, hand = task
     config = _scenario(SCENARIOS[scenario], hand)
     config = dataclasses.replace(config, trajectory=TRAJECTORIES[trajectory], **changes,
                                  simulation=dataclasses.replace(config.simulation, duration=duration))  # fmt: skip
+    loop = build_closed_loop(config)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", OutOfDistributionWarning)
-        result = simulate(build_closed_loop(config))
-    return {"scenario": scenario, "trajectory": trajectory, "model": model, "status": result.status,
-            **{k: result.metrics.get(k) for k in METRICS}}  # fmt: skip
+        result = simulate(loop)
+    row = {"scenario": scenario, "trajectory": trajectory, "model": model, "status": result.status,
+           **{k: result.metrics.get(k) for k in METRICS}}  # fmt: skip
+    if (scenario, model) == POSTURE_RUNS:  # the true joint angles [rad] and object poses [m, rad] it passed through
+        logs = result.logs[result.logs["t [s]"] >= config.simulation.settle_s]
+        logs = logs.iloc[:: max(1, int(round(POSTURE_EVERY_S / np.median(np.diff(logs["t [s]"])))))]
+        row["postures"] = {"theta": logs[[f"q_{n} [rad]" for n in loop.hand.joint_names]].to_numpy().tolist(),
+                           "pose": logs[POSE_COLUMNS].to_numpy().tolist()}  # fmt: skip
+    return row
+
+
+def map_errors(true_map, maps: dict, theta: np.ndarray, pose: np.ndarray, scale: np.ndarray) -> dict:
+    """How far each map N (object motion → joint motion) is from the hand's, at postures the hand took.
+
+    With N_h the hand's map and P = N_h⁺ (the object motion the hand makes of a joint
+    motion in its grasp), a model's N commands the joint motion N Δu for an object motion
+    Δu: the hand moves the object by P N Δu, and N Δu − N_h P N Δu is joint motion the
+    grasp does not allow, which squeezes or lets go of the object.
+
+    Args:
+        true_map: (Θ (n,), u (6,)) ↦ the hand's N_h (n, 6) at its true joint angles.
+        maps: name ↦ (Θ (K, n), u (K, 6)) ↦ (K, n, 6), the model's N at the same postures
+            (each model applies its own encoder offsets).
+        theta: (K, n) the true joint angles [rad]; pose: (K, 6) the object's poses [m, rad].
+        scale: (6,) the object motion one unit of each column stands for [m, rad].
+
+    Returns:
+        name ↦ {"error": median over the postures of ‖N − N_h‖ / ‖N_h‖, "squeeze": median of
+        ‖N − N_h P N‖ / ‖N_h‖} (Frobenius norms, the columns × scale).
+    """
+    true = np.array([true_map(th, u) for th, u in zip(theta, pose)]) * scale
+    inverse = np.linalg.pinv(true)
+    size = np.linalg.norm(true, axis=(1, 2))
+    out = {}
+    for name, model in maps.items():
+        N = model(theta, pose) * scale
+        moved = inverse @ N
+        out[name] = {"error": float(np.median(np.linalg.norm(N - true, axis=(1, 2)) / size)),
+                     "squeeze": float(np.median(np.linalg.norm(N - true @ moved, axis=(1, 2)) / size))}  # fmt: skip
+    return out
 
 
 def run_child_cli(args: list[str]) -> None:
@@ -144,9 +191,11 @@ def run(out: Path, curve: list[float], workers: int, reuse: bool = False, durati
     tasks = [(s, t, name, changes, duration, hand) for s in SCENARIOS for t in trajectories for name, changes in models.items()]
     with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
         rows = list(pool.map(_run, tasks))
+    maps = _maps_against_the_hand(_scenario("miscalibrated", hand), models, last, truth, folder / "hand_truth.yaml",
+                                  {r["trajectory"]: r.pop("postures") for r in rows if "postures" in r})  # fmt: skip
     result = {
         "collect": {"seconds": max(curve), "wall_s": collect_wall, "status": collected["status"], "reused": bool(reuse and "environment" in collected)},
-        "curve": curve_rows, "runs": rows, "duration_s": duration, "trajectories": list(trajectories),
+        "curve": curve_rows, "runs": rows, "maps": maps, "duration_s": duration, "trajectories": list(trajectories),
         "identified_vs_true": comparison_table(last, folder / "collect"), "parameters": parameters,
         "environment": environment(),
     }  # fmt: skip
@@ -154,6 +203,45 @@ def run(out: Path, curve: list[float], workers: int, reuse: bool = False, durati
     write_text(out / "calibration.md", markdown(result))
     save_figure(figure(result), out / "calibration.png")
     return result
+
+
+def _maps_against_the_hand(config, models: dict, calibration, truth: dict, truth_file: Path, postures: dict) -> dict:
+    """:func:`map_errors` of every model with a static map, per trajectory, at the postures of its SDF's-model run.
+
+    The simulated hand's own map is the SDF's with its true link lengths (a calibration of
+    the true values, written to ``truth_file``, evaluation only), at its true joint angles;
+    each model reads the encoders as they read: true angles plus the true offsets.
+    """
+    from cybhand_drake.config import PatternConfig
+    from cybhand_drake.learning.patterns import _Kinematics
+    from cybhand_drake.systems.neural import load_mapper_network
+
+    true_offset = np.array(truth["joint_offset_rad"])
+    hand_truth = dataclasses.replace(calibration, link_length_error=tuple(truth["link_length_error"] or calibration.link_length_error),
+                                     joint_offset=tuple(true_offset), source="the simulated hand (truth)")  # fmt: skip
+    true_kin = _Kinematics(dataclasses.replace(config, calibration=str(hand_truth.save(truth_file))))
+
+    def kinematic(file, offset):
+        kin = _Kinematics(dataclasses.replace(config, calibration=file))
+        return lambda theta, pose: np.array([kin.joint_map(th + true_offset - offset, u) for th, u in zip(theta, pose)])
+
+    maps = {}
+    for name, changes in models.items():
+        if "calibration" in changes:
+            offset = np.array(load_calibration(changes["calibration"], config.grasp.object, config.grasp.hand).joint_offset)
+            maps[name] = kinematic(changes["calibration"], offset)
+        elif changes.get("controller") == "neural":
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", OutOfDistributionWarning)
+                network = load_mapper_network(changes.get("checkpoint"), config.grasp)
+            if network.features == "joint":
+                maps[name] = lambda theta, pose, network=network: network.joint_maps(theta + true_offset)
+        else:
+            maps[name] = kinematic(None, 0.0)
+    patterns = PatternConfig()
+    scale = np.r_[np.full(3, patterns.max_translation), np.full(3, patterns.max_rotation)]
+    return {trajectory: map_errors(true_kin.joint_map, maps, np.array(p["theta"]), np.array(p["pose"]), scale)
+            for trajectory, p in postures.items()}  # fmt: skip
 
 
 def figure(result: dict) -> Figure:
@@ -230,6 +318,9 @@ def markdown(result: dict) -> str:
                 if row["scenario"] == scenario and row["trajectory"] == trajectory:
                     cells = [f"{row[k] * scale:.3f}" if row[k] is not None else "–" for k, (_, scale) in METRICS.items()]
                     lines.append(f"| {row['model']}{'' if row['status'] == 'ok' else ' (' + row['status'] + ')'} | " + " | ".join(cells) + " |")
+    lines += ["", "Each model's map N against the simulated hand's, at the postures of the SDF's model's runs with the camera "
+              "(the truth, for evaluation only; medians; squeeze: the share of N's joint motion the grasp does not allow):",
+              "", maps_table(result)]  # fmt: skip
     lines += ["", f"Identified against true (the first {max(r['seconds'] for r in result['curve']):g} s of the exploration):", "",
               result["identified_vs_true"] or ""]  # fmt: skip
     return "\n".join(lines) + "\n"
@@ -252,6 +343,16 @@ def side_by_side(result: dict, scenario: str) -> str:
 
     lines = [f"| {scenario}: RMS / max [mm] / orientation [mrad] | " + " | ".join(columns) + " |", "|---|" + "---|" * len(columns)]
     lines += [f"| {t} | " + " | ".join(cell(runs.get((t, c))) for c in columns) + " |" for t in result["trajectories"]]
+    return "\n".join(lines)
+
+
+def maps_table(result: dict) -> str:
+    """Markdown: each model's map against the simulated hand's (:func:`map_errors`), per trajectory, error / squeeze [%]."""
+    maps = result["maps"]
+    models = list(next(iter(maps.values()), {}))
+    lines = ["| map N against the hand's: error / squeeze [%] | " + " | ".join(maps) + " |", "|---|" + "---|" * len(maps)]
+    lines += [f"| {m} | " + " | ".join(f"{100 * maps[t][m]['error']:.1f} / {100 * maps[t][m]['squeeze']:.1f}" for t in maps) + " |"
+              for m in models]  # fmt: skip
     return "\n".join(lines)
 
 

@@ -23,8 +23,12 @@ So the map is learned forward, with the precise quantity as its input:
 2. **Its inverse on the motions the grasp allows.** Only joint motions that keep the
    fingertips on the object occur: a 6-dimensional subspace of the n that turns with
    the posture, and that F alone does not see. At a posture, U (n × 6) spans the
-   principal directions of the ΔΘ observed in the :data:`NEIGHBOURS` windows nearest
-   to it, and N = U (F U)⁻¹ is the inverse of F whose joint motions lie there (F N = I).
+   principal directions of the joint motions ΔΘ observed over :data:`SUBSPACE_WINDOW_S`
+   everywhere in the fitted time, each weighted by a Gaussian of its distance in Θ
+   (:data:`SUBSPACE_BANDWIDTH` of Θ's spread), and N = U (F U)⁻¹ is the inverse of F
+   whose joint motions lie there (F N = I). Measured against the simulated hand's true
+   subspace (60 s of `miscalibrated`): 2.4° at the largest principal angle, where the
+   120 nearest 1.5 s windows gave 8° and a joint-space squeeze 5 % of the commanded motion.
 3. **The mapper's patterns.** At each frame's encoder readings Θ_k, a random small
    displacement Δu (as the sampled configurations of
    :mod:`cybhand_drake.learning.patterns` draw it) and ΔΘ = N(Θ_k) Δu: the patterns
@@ -70,8 +74,10 @@ RCOND = 0.05
 MAX_CONDITION = 1e4
 #: The shortest exploration a network is made from [s] (its last fifth held out).
 MINIMUM_S = 15.0
-#: Windows whose joint motions span the grasp's subspace at a posture (the nearest in Θ).
-NEIGHBOURS = 120
+#: The joint motions whose principal directions span the grasp's subspace: over this time [s], one starting at every frame.
+SUBSPACE_WINDOW_S = 0.5
+#: Their weights' Gaussian bandwidth in Θ, in units of Θ's standard deviation per joint [-].
+SUBSPACE_BANDWIDTH = 2.0
 #: Displacements drawn per camera frame for the mapper's patterns.
 DISPLACEMENTS_PER_FRAME = 2
 
@@ -84,8 +90,9 @@ class ForwardMapFit:
         model: the torch module: normalised Θ → F − F₀ (6 × n, rows divided by ``sigma``).
         linear: F₀ (6, n), rows divided by ``sigma``.
         theta_mean, theta_scale: Θ's normalisation [rad]; sigma: (6,) the camera's σ per
-            row of Δu [m, rad] (the rows' weights); middles, motions: Θ at the fitted
-            windows' middles and their ΔΘ (M, n) [rad], whose neighbours span the grasp's subspace.
+            row of Δu [m, rad] (the rows' weights); middles, motions: Θ at the middles of
+            the fitted time's :data:`SUBSPACE_WINDOW_S` motions and their ΔΘ (M, n) [rad],
+            which span the grasp's subspace.
         held_out_residual: RMS of the camera's Δu less F ΔΘ on the held-out windows,
             (position [m], rotation [rad]); model_held_out_residual: the same for the SDF's model.
         windows: (fitted, held out).
@@ -109,13 +116,14 @@ class ForwardMapFit:
             return (self.model(z).reshape(-1, 6, theta.shape[1]).numpy() + self.linear) * self.sigma[:, None]
 
     def subspace(self, theta: np.ndarray) -> np.ndarray:
-        """U (N, n, 6): the principal directions of the joint motions observed nearest each Θ (N, n)."""
-        k = min(NEIGHBOURS, len(self.middles))
+        """U (N, n, 6): the principal directions of the observed joint motions, weighted by their nearness to each Θ (N, n)."""
         scaled = self.middles / self.theta_scale
+        outer = np.einsum("mi,mj->mij", self.motions, self.motions).reshape(len(scaled), -1)
         out = np.empty((len(theta), theta.shape[1], 6))
         for n, th in enumerate(theta / self.theta_scale):
-            nearest = np.argpartition(np.sum((scaled - th) ** 2, axis=1), k - 1)[:k]
-            out[n] = np.linalg.svd(self.motions[nearest].T, full_matrices=False)[0][:, :6]
+            weight = np.exp(-0.5 * np.sum((scaled - th) ** 2, axis=1) / SUBSPACE_BANDWIDTH**2)
+            moments = (weight @ outer).reshape(theta.shape[1], theta.shape[1])
+            out[n] = np.linalg.eigh(moments)[1][:, :-7:-1]  # the six largest
         return out
 
     def inverse(self, theta: np.ndarray) -> np.ndarray:
@@ -179,7 +187,10 @@ def fit_forward_map(
     mean, scale = middle[train].mean(0), middle[train].std(0) + 1e-9
     sigma = np.asarray(sigma, float)
     linear = np.linalg.lstsq(dtheta[train], du[train] / sigma, rcond=RCOND)[0].T
-    fit = ForwardMapFit(None, linear, mean, scale, sigma, middle[train], dtheta[train], windows=(int(train.sum()), int(held.sum())))
+    span = max(1, int(round(SUBSPACE_WINDOW_S / np.median(np.diff(t)))))
+    fitted = t[span:] <= cut
+    fit = ForwardMapFit(None, linear, mean, scale, sigma, ((theta[span:] + theta[:-span]) / 2)[fitted],
+                        (theta[span:] - theta[:-span])[fitted], windows=(int(train.sum()), int(held.sum())))  # fmt: skip
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:

@@ -103,6 +103,7 @@ TABLES = {
     "bench": lambda: _benchmark("bench").markdown(_json("bench.json")),
     "calibration.occluded": lambda: _calibration().side_by_side(_json("reproduce/calibration.json"), "camera lost at 1 s"),
     "calibration.camera": lambda: _calibration().side_by_side(_json("reproduce/calibration.json"), "camera"),
+    "calibration.maps": lambda: _calibration().maps_table(_json("reproduce/calibration.json")),
     "calibration.all": lambda: _calibration().markdown(_json("reproduce/calibration.json")),
     "study.workspace": lambda: _study("workspace", "trajectory.amplitude[1]", "trajectory.period", "analytic", 1e6),
     "study.gains": lambda: _study("gains", "gains.kd", "gains.kp", "analytic", 1e3),
