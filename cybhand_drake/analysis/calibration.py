@@ -191,11 +191,11 @@ def run(out: Path, curve: list[float], workers: int, reuse: bool = False, durati
     tasks = [(s, t, name, changes, duration, hand) for s in SCENARIOS for t in trajectories for name, changes in models.items()]
     with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
         rows = list(pool.map(_run, tasks))
-    maps = _maps_against_the_hand(_scenario("miscalibrated", hand), models, last, truth, folder / "hand_truth.yaml",
-                                  {r["trajectory"]: r.pop("postures") for r in rows if "postures" in r})  # fmt: skip
+    postures = {r["trajectory"]: r.pop("postures") for r in rows if "postures" in r}
+    maps = _maps_against_the_hand(_scenario("miscalibrated", hand), models, last, truth, folder / "hand_truth.yaml", postures)
     result = {
         "collect": {"seconds": max(curve), "wall_s": collect_wall, "status": collected["status"], "reused": bool(reuse and "environment" in collected)},
-        "curve": curve_rows, "runs": rows, "maps": maps, "duration_s": duration, "trajectories": list(trajectories),
+        "curve": curve_rows, "runs": rows, "maps": maps, "postures": postures, "duration_s": duration, "trajectories": list(trajectories),
         "identified_vs_true": comparison_table(last, folder / "collect"), "parameters": parameters,
         "environment": environment(),
     }  # fmt: skip
@@ -245,9 +245,10 @@ def _maps_against_the_hand(config, models: dict, calibration, truth: dict, truth
 
 
 def figure(result: dict) -> Figure:
-    """Error against seconds of exploration with the camera lost (position, orientation), and the models' parameter errors."""
-    fig = Figure(figsize=(17, 4.6), dpi=120, layout="constrained")
-    position, orientation, lengths, offsets = fig.subplots(1, 4, width_ratios=[1, 1, 0.8, 1.1])
+    """Error against seconds of exploration with the camera lost (position, orientation), the maps' error against the
+    hand's, and the models' parameter errors."""
+    fig = Figure(figsize=(21, 4.6), dpi=120, layout="constrained")
+    position, orientation, maps, lengths, offsets = fig.subplots(1, 5, width_ratios=[1, 1, 1, 0.8, 1.1])
     seconds = [row["seconds"] for row in result["curve"]]
     colors = ("tab:blue", "tab:orange", "tab:green")
     for axis, key, scale, label in ((position, "rms_position_error_m", 1e3, "RMS position error [mm]"),
@@ -264,6 +265,20 @@ def figure(result: dict) -> Figure:
         axis.set_xticks(seconds, [f"{s:g}" for s in seconds])
         axis.minorticks_off()
         axis.grid(alpha=0.3)
+    for color, trajectory in zip(colors, result["trajectories"]):
+        errors = result["maps"].get(trajectory, {})
+        calibrated = [s for s in seconds if f"calibrated, {s:g} s" in errors]
+        maps.plot(calibrated, [100 * errors[f"calibrated, {s:g} s"]["error"] for s in calibrated], "o-", color=color)
+        nets = [s for s in seconds if f"network from the hand, {s:g} s" in errors]
+        maps.plot(nets, [100 * errors[f"network from the hand, {s:g} s"]["error"] for s in nets], "s:", color=color)
+        if "SDF (nominal)" in errors:
+            maps.axhline(100 * errors["SDF (nominal)"]["error"], color=color, ls="--", lw=1)
+    maps.set(xscale="log", xlabel="seconds of the hand's logs it learned from", ylabel="map N against the hand's, error [%]",
+             ylim=(0, None))  # fmt: skip
+    maps.set_xticks(seconds, [f"{s:g}" for s in seconds])
+    maps.minorticks_off()
+    maps.grid(alpha=0.3)
+    maps.set_title("at the postures of the runs (truth)", loc="left")
     position.set_title(f"camera lost at 1 s, {result['duration_s']:g} s runs", loc="left")
     fig.legend(*orientation.get_legend_handles_labels(), fontsize=7, loc="outside lower left", ncol=3)
     p = result["parameters"]
