@@ -30,6 +30,7 @@ import subprocess
 import sys
 import time
 import warnings
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
@@ -96,7 +97,8 @@ def _run(task) -> dict:
     return row
 
 
-def map_errors(true_map, maps: dict, theta: np.ndarray, pose: np.ndarray, scale: np.ndarray) -> dict:
+def map_errors(true_map: Callable[[np.ndarray, np.ndarray], np.ndarray], maps: dict[str, Callable], theta: np.ndarray,
+               pose: np.ndarray, scale: np.ndarray) -> dict:  # fmt: skip
     """How far each map N (object motion → joint motion) is from the hand's, at postures the hand took.
 
     With N_h the hand's map and P = N_h⁺ (the object motion the hand makes of a joint
