@@ -277,6 +277,9 @@ def _train(args) -> int:
             print(f"forward map from {fit.windows[0]} windows of the logs; on {fit.windows[1]} held out it leaves "
                   f"{1e3 * p:.3f} mm, {1e3 * r:.2f} mrad RMS (the SDF's model {1e3 * p0:.3f} mm, {1e3 * r0:.2f} mrad)",
                   file=sys.stderr)  # fmt: skip
+            if fit.mlp_steps == 0:
+                print("the logs fix no change of the forward map with the posture: it is one constant matrix, and the "
+                      "network is good only near the postures explored", file=sys.stderr)  # fmt: skip
     summary = run_training(
         config,
         args.out,

@@ -295,6 +295,7 @@ def test_a_network_from_a_known_hands_logs_maps_as_that_hand_and_names_its_logs(
     assert provenance["logs"] == str(folder.resolve())
     floor = np.sqrt(2) * np.array([5e-4, 1e-2])
     np.testing.assert_allclose(provenance["forward_map"]["held_out_residual_m_rad"], floor, rtol=0.15)
+    assert provenance["forward_map"]["mlp_steps"] == 0  # this hand's F is one matrix: no posture dependence is fitted to the noise
     theta = __import__("pandas").read_parquet(folder / SENSORS).filter(like="_reading").to_numpy()[::1500]
     true = B @ np.linalg.inv(F @ B)
     for th in theta:

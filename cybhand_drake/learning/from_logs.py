@@ -96,6 +96,8 @@ class ForwardMapFit:
         held_out_residual: RMS of the camera's Δu less F ΔΘ on the held-out windows,
             (position [m], rotation [rad]); model_held_out_residual: the same for the SDF's model.
         windows: (fitted, held out).
+        mlp_steps: the MLP's Adam steps kept; 0 when no step improved the held-back
+            windows, so that F is the constant F₀ (the logs fix no change of F with the posture).
     """
 
     model: torch.nn.Module
@@ -108,6 +110,7 @@ class ForwardMapFit:
     held_out_residual: tuple = (0.0, 0.0)
     model_held_out_residual: tuple = (0.0, 0.0)
     windows: tuple = (0, 0)
+    mlp_steps: int = 0
 
     def forward(self, theta: np.ndarray) -> np.ndarray:
         """F (N, 6, n) at joint angles Θ (N, n) [m/rad, rad/rad]."""
@@ -212,7 +215,7 @@ def fit_forward_map(
 
         optimiser = torch.optim.Adam(model.parameters(), lr=FORWARD_RATE)
         with torch.no_grad():
-            best = (float(loss(rows[check])), copy.deepcopy(model.state_dict()))
+            best = (float(loss(rows[check])), copy.deepcopy(model.state_dict()), 0)
         for step in range(1, FORWARD_STEPS + 1):
             optimiser.zero_grad()
             loss(rows[~check]).backward()
@@ -221,8 +224,9 @@ def fit_forward_map(
                 with torch.no_grad():
                     held_back = float(loss(rows[check]))
                 if held_back < best[0]:
-                    best = (held_back, copy.deepcopy(model.state_dict()))
+                    best = (held_back, copy.deepcopy(model.state_dict()), step)
         model.load_state_dict(best[1])
+        fit.mlp_steps = best[2]
     finally:
         torch.set_num_threads(threads)
     fit.model = model.eval()
@@ -297,7 +301,8 @@ def patterns_from_logs(folder, seed: int = 0, seconds: float | None = None) -> t
         "forward_map": {"held_out_residual_m_rad": list(fit.held_out_residual),
                         "model_held_out_residual_m_rad": list(fit.model_held_out_residual),
                         "camera_sigma_m_rad": [float(sigma[0]), float(sigma[3])], "windows": list(fit.windows),
-                        "window_s": WINDOW_S, "hidden": list(FORWARD_HIDDEN), "seconds": time.perf_counter() - start},
+                        "window_s": WINDOW_S, "hidden": list(FORWARD_HIDDEN), "mlp_steps": fit.mlp_steps,
+                        "seconds": time.perf_counter() - start},
         "environment": environment(),
     }  # fmt: skip
     train_set = PatternSet({k: v[~held_out] for k, v in arrays.items()}, metadata)
