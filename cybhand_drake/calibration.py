@@ -94,19 +94,29 @@ INITIAL_NOISE = 1e-3
 EXPLORATION_STREAM = 7
 #: Draws of a segment before an unreachable one is an error.
 SEGMENT_TRIES = 50
+#: The longest episode of a collect [s]: a longer one is several, each from the planned
+#: grasp (the hand puts the object down and grasps it again). Within one, the fingertips
+#: creep on the object (Drake's regularised friction under this grasp's tangential
+#: squeeze: 3 mm in 60 s, 15-20 mm in 225 s, when the object is dropped), and the
+#: postures leave the grasp's (53 mrad RMS off it after 60 s, 137 after 220 s).
+EPISODE_S = 60.0
+#: Stream of the scenario's noise seed each later episode's noise seed is drawn from.
+EPISODE_NOISE_STREAM = 17
 #: Camera frame columns in sensors.parquet: the pose as taken, and when.
 CAMERA_COLUMNS = [f"camera_quat_WO_{a} [-]" for a in "wxyz"] + [f"camera_p_WO_{a} [m]" for a in "xyz"] + ["camera_time [s]"]
 
 
 # -- collect ----------------------------------------------------------------------------
 def exploration(
-    hand: HandModel, grasp: Grasp, duration: float, seed: int, singular_sigma: float, patterns: PatternConfig | None = None
-) -> ExplorationReference:
+    hand: HandModel, grasp: Grasp, duration: float, seed: int, singular_sigma: float, patterns: PatternConfig | None = None,
+    episode: int = 0,
+) -> ExplorationReference:  # fmt: skip
     """Random exploration about a grasp for ``duration`` [s], every segment checked reachable on ``hand``.
 
     Segments are drawn as the training patterns' trajectories (``patterns``' range,
     periods and share of sinusoids; default :class:`~cybhand_drake.config.PatternConfig`)
-    from the stream [seed, EXPLORATION_STREAM]; one the fingers cannot follow is drawn again.
+    from the stream [seed, EXPLORATION_STREAM] (episode 0) or [seed, EXPLORATION_STREAM,
+    episode]; one the fingers cannot follow is drawn again.
 
     Args:
         hand: the hand model the segments are checked on.
@@ -116,6 +126,7 @@ def exploration(
         singular_sigma: the smallest finger singular value a segment may pass through
             (``grasp.singular_sigma``) [m/rad].
         patterns: the range, periods and share of sinusoids; default ``PatternConfig()``.
+        episode: which of a collect's episodes (:data:`EPISODE_S`) it is.
 
     Returns:
         an :class:`~cybhand_drake.systems.trajectory.ExplorationReference`.
@@ -126,7 +137,7 @@ def exploration(
     from cybhand_drake.systems.trajectory import ExplorationReference, draw_segment, segment_offset
 
     patterns = patterns or PatternConfig()
-    rng = np.random.default_rng([seed, EXPLORATION_STREAM])
+    rng = np.random.default_rng([seed, EXPLORATION_STREAM] + ([episode] if episode else []))
     scale = np.r_[np.full(3, patterns.max_translation), np.full(3, patterns.max_rotation)]
     rest = np.r_[grasp.X_WO.translation(), RollPitchYaw(grasp.X_WO.rotation()).vector()]
     context = hand.plant.CreateDefaultContext()
@@ -166,15 +177,21 @@ def collect(
     The scenario's own seed keeps its hand and noise; ``seed`` draws the motions. The
     logs are sampled at the control period, when the controller reads its sensors. A
     scenario's ``calibration`` is left out: the readings are the encoders' own, as a
-    calibration must see them.
+    calibration must see them. An exploration longer than :data:`EPISODE_S` is made of
+    episodes of that length (the last one shorter), each a new run from the planned grasp
+    with motions of its own (:func:`exploration`'s ``episode``) and sensor noise of its own
+    (``noise_seed`` drawn from the scenario's, episode 0 keeping the scenario's): the same
+    hand, grasped again. Their logs follow one another in time, each episode's clock
+    starting where the last one's ended, with an ``episode`` column; a dropped object ends
+    the collect with the episodes so far.
 
     Writes:
-        ``sensors.parquet`` (t [s]; ``q_<joint>_reading [rad]``; the camera's last
+        ``sensors.parquet`` (t [s]; episode; ``q_<joint>_reading [rad]``; the camera's last
         delivered frame, :data:`CAMERA_COLUMNS`; ``tau_<joint>_commanded [N*m]``;
         ``tau_contact_<joint>_reading [N*m]``, the force sensors' contact torques),
-        ``truth.parquet`` (the run's whole log, :func:`~cybhand_drake.simulation.logs_frame`),
+        ``truth.parquet`` (the runs' whole logs, :func:`~cybhand_drake.simulation.logs_frame`, with t and episode),
         ``truth.json`` (the hand's link-length errors and encoder offsets) and
-        ``collect.json`` (scenario, seeds, segments, status, package versions).
+        ``collect.json`` (scenario, seeds, segments, status, package versions; per episode).
 
     Args:
         config: the scenario (its hand, sensors and noise).
@@ -185,29 +202,72 @@ def collect(
         patterns: the motions' range, periods and share of sinusoids; default ``PatternConfig()``.
 
     Returns:
-        the :class:`~cybhand_drake.simulation.SimulationResult`.
+        the last episode's :class:`~cybhand_drake.simulation.SimulationResult`.
 
     Raises:
         ConfigError: the scenario has no encoders or no camera, or ``duration`` is not positive.
         GraspError: the exploration cannot be made reachable.
     """
-    from cybhand_drake.diagram import build_closed_loop, make_hand
-    from cybhand_drake.simulation import environment, simulate
+    from cybhand_drake.simulation import environment
 
     if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
         raise ConfigError(f"collect duration must be a positive number of seconds, got {shown(duration)}")
     if config.sensing.object_pose_source not in CAMERA_SOURCES:
         raise ConfigError(f"collecting for a calibration needs a camera: sensing.object_pose_source is "
                           f"{config.sensing.object_pose_source!r}, not one of {sorted(CAMERA_SOURCES)}")  # fmt: skip
+    patterns = patterns or PatternConfig()
+    count = max(1, math.ceil(duration / EPISODE_S - 1e-9))
+    noise = np.random.SeedSequence([config.sensor_seed, EPISODE_NOISE_STREAM]).generate_state(count)
+    sensors, truths, episodes = [], [], []
+    for episode in range(count):
+        length = min(EPISODE_S, duration - episode * EPISODE_S)
+        episode_config = config if episode == 0 else dataclasses.replace(config, noise_seed=int(noise[episode]))
+        start = episode * EPISODE_S
+        ticks = None if progress is None else (lambda now, end, start=start: progress(start + now, duration))
+        result, loop, reference, names = _episode(episode_config, length, seed, episode, ticks, patterns)
+        columns = ["t [s]"] + [f"q_{n}_reading [rad]" for n in names] + CAMERA_COLUMNS
+        columns += [f"tau_{n}_commanded [N*m]" for n in names] + [f"tau_contact_{n}_reading [N*m]" for n in names]
+        logs = result.logs.copy()
+        logs["t [s]"] += start
+        logs["camera_time [s]"] += start
+        logs.insert(1, "episode", episode)
+        sensors.append(logs[columns[:1] + ["episode"] + columns[1:]])
+        truths.append(logs.drop(columns=columns[1:]))
+        episodes.append({"start_s": start, "duration_s": length, "noise_seed": episode_config.sensor_seed,
+                         "segments": reference.segments, "status": result.status, "message": result.message})  # fmt: skip
+        if result.status != "ok":
+            break
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    with replacing(out / SENSORS) as tmp:
+        pd.concat(sensors, ignore_index=True).to_parquet(tmp, index=False)
+    with replacing(out / TRUTH) as tmp:
+        pd.concat(truths, ignore_index=True).to_parquet(tmp, index=False)
+    write_json(out / TRUTH_META, {"link_length_error": loop.perturbation["link_length_error"],
+                                  "joint_offset_rad": loop.perturbation["joint_offset_rad"]})  # fmt: skip
+    write_json(out / COLLECT_META, {
+        "scenario": dataclasses.replace(config, calibration=None).to_dict(), "exploration_seed": seed,
+        "duration_s": float(duration), "episode_s": EPISODE_S,
+        "exploration_range": {"max_translation_m": patterns.max_translation, "max_rotation_rad": patterns.max_rotation},
+        "segments": [s for e in episodes for s in e["segments"]], "episodes": episodes, "status": result.status,
+        "message": result.message, "model": model_digest(config.grasp.object, config.grasp.hand), "environment": environment(),
+    })  # fmt: skip
+    return result
+
+
+def _episode(config: ScenarioConfig, duration: float, seed: int, episode: int, progress, patterns: PatternConfig):
+    """One run of a collect from the planned grasp: (its result, loop, exploration, the hand's joint names)."""
+    from cybhand_drake.diagram import build_closed_loop, make_hand
+    from cybhand_drake.simulation import simulate
+
     # No error figure is read from the exploration: no start-up to leave out of one (a short collect is not refused).
     config = dataclasses.replace(
         config, calibration=None,
         simulation=dataclasses.replace(config.simulation, duration=float(duration), settle_s=0.0, log_period=config.control_period),
     )  # fmt: skip
-    patterns = patterns or PatternConfig()
     hand, grasp = make_hand(config)
     link_slots(hand)  # (a hand whose link lengths the calibration cannot place is refused before the run)
-    reference = exploration(hand, grasp, duration, seed, config.grasp.singular_sigma, patterns)
+    reference = exploration(hand, grasp, duration, seed, config.grasp.singular_sigma, patterns, episode)
     loop = build_closed_loop(config, reference=reference, build=False)
     builder, hand = loop.builder, loop.hand
     if not builder.HasSubsystemNamed("encoders"):
@@ -221,25 +281,7 @@ def collect(
     contact = _source(builder, builder.GetSubsystemByName(f"{loop.controller.get_name()}_integral_update").GetInputPort("w_in"))
     loop.log_port("contact_torque_readings", contact, [f"tau_contact_{n}_reading [N*m]" for n in names])
     loop.build()
-    result = simulate(loop, progress=progress)
-    logs = result.logs
-    sensors = ["t [s]"] + [f"q_{n}_reading [rad]" for n in names] + CAMERA_COLUMNS
-    sensors += [f"tau_{n}_commanded [N*m]" for n in names] + [f"tau_contact_{n}_reading [N*m]" for n in names]
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    with replacing(out / SENSORS) as tmp:
-        logs[sensors].to_parquet(tmp, index=False)
-    with replacing(out / TRUTH) as tmp:
-        logs.drop(columns=[c for c in sensors if c != "t [s]"]).to_parquet(tmp, index=False)
-    write_json(out / TRUTH_META, {"link_length_error": loop.perturbation["link_length_error"],
-                                  "joint_offset_rad": loop.perturbation["joint_offset_rad"]})  # fmt: skip
-    write_json(out / COLLECT_META, {
-        "scenario": config.to_dict(), "exploration_seed": seed, "duration_s": float(duration),
-        "exploration_range": {"max_translation_m": patterns.max_translation, "max_rotation_rad": patterns.max_rotation},
-        "segments": reference.segments, "status": result.status, "message": result.message,
-        "model": model_digest(config.grasp.object, config.grasp.hand), "environment": environment(),
-    })  # fmt: skip
-    return result
+    return simulate(loop, progress=progress), loop, reference, names
 
 
 # -- the sensors' logs ------------------------------------------------------------------

@@ -487,7 +487,8 @@ def _parser() -> argparse.ArgumentParser:
     col = _command(commands, "collect", "run the hand through exploration motions and log what its sensors give")
     col.add_argument("--scenario", help="a shipped scenario (cybhand scenarios) or a scenario file (its seed draws the hand)")
     col.add_argument("--config", help="scenario YAML/JSON file")
-    col.add_argument("--duration", type=float, default=60.0, help="seconds of exploration (default 60)")
+    col.add_argument("--duration", type=float, default=60.0,
+                     help="seconds of exploration (default 60); longer ones are episodes of 60 s, each from the planned grasp")  # fmt: skip
     col.add_argument("--seed", type=int, default=0, help="seed of the exploration motions (default 0)")
     col.add_argument("--max-translation", type=float, default=PatternConfig.max_translation,
                      help=f"the motions' translation range [m] (default {PatternConfig.max_translation})")

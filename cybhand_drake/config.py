@@ -561,6 +561,10 @@ class ScenarioConfig(_Serialisable):
             lengths, and its encoder readings its zero offsets; None: the SDF's model.
         faults: what goes wrong during the run (:class:`FaultConfig`); none by default.
         seed: seed for every random draw the scenario makes.
+        noise_seed: seed of the sensors' noise and the run's random sources alone; None
+            (the default): ``seed``. The hand's own draws (its link lengths, encoder
+            offsets and plant errors) keep ``seed``: the same hand, other noise, as a
+            second session on one hand (``cybhand collect`` gives each of its episodes one).
     """
 
     controller: str = "analytic"
@@ -576,6 +580,7 @@ class ScenarioConfig(_Serialisable):
     actuation: ActuationConfig = field(default_factory=ActuationConfig)
     faults: tuple[FaultConfig, ...] = ()
     seed: int = 0
+    noise_seed: int | None = None
 
     def __post_init__(self):
         _choice("controller", self.controller, CONTROLLERS)
@@ -584,6 +589,8 @@ class ScenarioConfig(_Serialisable):
         if self.calibration is not None and (not isinstance(self.calibration, str) or not self.calibration or "\0" in self.calibration):
             raise ConfigError(f"calibration must be a file path or null, got {shown(self.calibration)}")
         _count("seed", self.seed, 0, SEED_LIMIT - 1)
+        if self.noise_seed is not None:
+            _count("noise_seed", self.noise_seed, 0, SEED_LIMIT - 1)
         for name, section in _SECTIONS.items():
             if not isinstance(getattr(self, name), section):
                 raise ConfigError(f"{name} must be a {section.__name__}, got {shown(getattr(self, name))}")
@@ -643,6 +650,11 @@ class ScenarioConfig(_Serialisable):
     def control_steps(self) -> int:
         """Plant steps per control period."""
         return max(1, round(self.control_period / self.plant.time_step))
+
+    @property
+    def sensor_seed(self) -> int:
+        """The seed of the sensors' noise and the run's random sources: ``noise_seed``, or ``seed``."""
+        return self.seed if self.noise_seed is None else self.noise_seed
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "ScenarioConfig":

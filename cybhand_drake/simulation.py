@@ -150,7 +150,7 @@ def simulate(
     # The loop's noise is drawn from the scenario's seed when it is built; a script's own
     # random sources (Drake's RandomSource) draw from it here. (This also resets the
     # plant's state to its defaults, so it comes first.)
-    loop.diagram.SetRandomContext(context, RandomGenerator(loop.config.seed))
+    loop.diagram.SetRandomContext(context, RandomGenerator(loop.config.sensor_seed))
     loop.set_initial_conditions(context)
     simulator = Simulator(loop.diagram, context)
     simulator.Initialize()

@@ -348,3 +348,41 @@ def test_a_maps_error_and_squeeze_against_the_hands_are_their_closed_forms():
     for scale in (ones, np.r_[10.0, np.ones(5)]):
         got = map_errors(lambda th, u: N_h, {"c": lambda th, u: np.broadcast_to(wrong, (len(th), 12, 6))}, theta, pose, scale)
         assert got["c"]["error"] == pytest.approx(0.1 * np.linalg.norm(N_h[:, 0] * scale[0]) / np.linalg.norm(N_h * scale), rel=1e-12)
+
+
+@pytest.mark.slow
+def test_a_collect_longer_than_an_episode_grasps_again_with_fresh_noise_and_its_first_episode_is_the_short_collect(
+    tmp_path, monkeypatch
+):
+    """Episodes of 1 s (EPISODE_S shortened): each starts at the planned grasp, their clocks follow one another, the
+    camera's noise is drawn anew, the first is exactly a 1 s collect, and no window of the forward map spans two."""
+    import pandas as pd
+
+    from cybhand_drake import calibration
+    from cybhand_drake.learning.from_logs import _windows
+
+    config = resolve_scenario("miscalibrated")
+    calibration.collect(config, 1.0, 1, tmp_path / "short")
+    monkeypatch.setattr(calibration, "EPISODE_S", 1.0)
+    calibration.collect(config, 2.5, 1, tmp_path / "long")
+    sensors, truth = (pd.read_parquet(tmp_path / "long" / name) for name in (SENSORS, TRUTH))
+    record = json.loads((tmp_path / "long" / "collect.json").read_text())
+    assert [e["duration_s"] for e in record["episodes"]] == [1.0, 1.0, 0.5]
+    assert len({e["noise_seed"] for e in record["episodes"]}) == 3 and record["episodes"][0]["noise_seed"] == config.seed
+    t = sensors["t [s]"].to_numpy()
+    assert np.all(np.diff(t) > 0) and sensors["episode"].tolist() == truth["episode"].tolist()
+    first = truth.groupby("episode").head(1)
+    joints = [c for c in truth.columns if c.startswith("q_") and c.endswith(" [rad]") and "_measured" not in c]
+    np.testing.assert_array_equal(first[joints].to_numpy(), np.broadcast_to(first[joints].to_numpy()[0], (3, len(joints))))
+    np.testing.assert_allclose(first["t [s]"], [0.0, 1.0, 2.0], atol=1e-12)
+    short = pd.read_parquet(tmp_path / "short" / SENSORS)
+    pd.testing.assert_frame_equal(sensors[sensors["episode"] == 0].reset_index(drop=True), short)
+    # At each episode's first sample the hand is in the same state; its encoders read it through other noise.
+    readings = sensors.groupby("episode").head(1).filter(like="_reading [rad]").filter(regex="^q_").to_numpy()
+    assert readings.shape == (3, len(joints)) and np.all(np.abs(readings[1] - readings[0]) > 0)
+    assert np.std(readings[1] - readings[0]) > 0.5 * np.sqrt(2) * config.sensing.joint_angle_noise
+    frames = np.arange(300) * 0.01
+    episode = (frames >= 1.6).astype(int)
+    starts = _windows(frames, np.zeros((300, 12)), np.broadcast_to(np.eye(3), (300, 3, 3)), np.zeros((300, 3)), episode)[3]
+    assert len(starts) and np.all(episode[starts] == episode[starts + int(round(1.5 / 0.01))])
+    assert len(starts) < len(_windows(frames, np.zeros((300, 12)), np.broadcast_to(np.eye(3), (300, 3, 3)), np.zeros((300, 3)), 0 * episode)[3])

@@ -35,7 +35,8 @@ So the map is learned forward, with the precise quantity as its input:
    :func:`~cybhand_drake.learning.training.run_training` takes, so the network is the
    one the paper describes, only taught by the hand.
 
-The last :data:`HELD_OUT_SHARE` of the exploration's time is held out of the fit; F's
+No window or motion spans two episodes of a collect (the hand grasped again between
+them). The last :data:`HELD_OUT_SHARE` of the exploration's time is held out of the fit; F's
 residual there is reported beside the SDF's model's (the inverse of its κ_h⁻¹Gᵀ at the
 same joint angles and camera pose) in :class:`ForwardMapFit`.
 """
@@ -145,11 +146,12 @@ class ForwardMapFit:
         return U @ np.linalg.inv(FU)
 
 
-def _windows(t: np.ndarray, theta: np.ndarray, R_WO: np.ndarray, p_WO: np.ndarray):
-    """(Θ at the middle (M, n), ΔΘ (M, n), Δu (M, 6), the frames they start at (M,)) of overlapping windows."""
+def _windows(t: np.ndarray, theta: np.ndarray, R_WO: np.ndarray, p_WO: np.ndarray, episode: np.ndarray):
+    """(Θ at the middle (M, n), ΔΘ (M, n), Δu (M, 6), the frames they start at (M,)) of overlapping windows, each in one episode."""
     period = np.median(np.diff(t))
     n, stride = max(2, int(round(WINDOW_S / period))), max(1, int(round(STRIDE_S / period)))
     a = np.arange(0, len(t) - n, stride)
+    a = a[episode[a] == episode[a + n]]
     b = a + n
     du = np.array([np.r_[p_WO[j] - p_WO[i], rotation_vector(R_WO[j] @ R_WO[i].T)] for i, j in zip(a, b)])
     return (theta[a] + theta[b]) / 2, theta[b] - theta[a], du, a
@@ -169,7 +171,7 @@ def held_out_start(t: np.ndarray) -> float:
 
 def fit_forward_map(
     t: np.ndarray, theta: np.ndarray, R_WO: np.ndarray, p_WO: np.ndarray, sigma: np.ndarray, seed: int = 0,
-    baseline: Callable[[np.ndarray, int], np.ndarray] | None = None,
+    baseline: Callable[[np.ndarray, int], np.ndarray] | None = None, episode: np.ndarray | None = None,
 ) -> ForwardMapFit:  # fmt: skip
     """Fit F on the windows starting in the first 1 − HELD_OUT_SHARE of the time, and measure it on the rest.
 
@@ -183,15 +185,18 @@ def fit_forward_map(
         seed: the seed of the fit's random draws.
         baseline: optional callable (Θ (n,), index of the window's start frame) ↦ the SDF's
             model's F (6, n), for its held-out residual.
+        episode: (K,) the collect episode of each frame (no motion is taken across two);
+            default: one episode.
     """
-    middle, dtheta, du, first = _windows(t, theta, R_WO, p_WO)
+    episode = np.zeros(len(t), int) if episode is None else np.asarray(episode)
+    middle, dtheta, du, first = _windows(t, theta, R_WO, p_WO, episode)
     cut = held_out_start(t)
     train, held = t[first] + WINDOW_S <= cut, t[first] >= cut
     mean, scale = middle[train].mean(0), middle[train].std(0) + 1e-9
     sigma = np.asarray(sigma, float)
     linear = np.linalg.lstsq(dtheta[train], du[train] / sigma, rcond=RCOND)[0].T
     span = max(1, int(round(SUBSPACE_WINDOW_S / np.median(np.diff(t)))))
-    fitted = t[span:] <= cut
+    fitted = (t[span:] <= cut) & (episode[span:] == episode[:-span])
     fit = ForwardMapFit(None, linear, mean, scale, sigma, ((theta[span:] + theta[:-span]) / 2)[fitted],
                         (theta[span:] - theta[:-span])[fitted], windows=(int(train.sum()), int(held.sum())))  # fmt: skip
     threads = torch.get_num_threads()
@@ -265,6 +270,8 @@ def patterns_from_logs(folder, seed: int = 0, seconds: float | None = None) -> t
     config = dataclasses.replace(config, calibration=None)
     kin = _Kinematics(config)
     t, theta, R_WO, p_WO = camera_frames(table, kin.hand.joint_names)
+    rows = np.searchsorted(table["t [s]"].to_numpy(float), t, side="right") - 1
+    episode = table["episode"].to_numpy()[rows] if "episode" in table else np.zeros(len(t), int)  # (folders collected before episodes have none)
     if t[-1] - t[0] < MINIMUM_S - 0.1:  # the last frames of a collect of MINIMUM_S seconds end a frame or two short
         raise ConfigError(f"{Path(folder)} holds {t[-1] - t[0]:.1f} s of camera frames; a network needs at least "
                           f"{MINIMUM_S:g} s of exploration")  # fmt: skip
@@ -277,7 +284,7 @@ def patterns_from_logs(folder, seed: int = 0, seconds: float | None = None) -> t
     def baseline(theta_mid, k):  # the SDF's model: the inverse of its κ_h⁻¹Gᵀ at the window's start pose
         return np.linalg.pinv(kin.joint_map(theta_mid, poses[k]))
 
-    fit = fit_forward_map(t, theta, R_WO, p_WO, sigma, seed, baseline=baseline)
+    fit = fit_forward_map(t, theta, R_WO, p_WO, sigma, seed, baseline=baseline, episode=episode)
     patterns = PatternConfig(trajectories=0, configurations=len(theta) * DISPLACEMENTS_PER_FRAME)
     scale = np.r_[np.full(3, patterns.max_translation), np.full(3, patterns.max_rotation)]
     rng = np.random.default_rng([seed, 11])

@@ -373,7 +373,7 @@ def add_sensing(
     if encoders:
         sigma = sensing.joint_angle_noise if noise else 0.0
         step = sensing.joint_angle_resolution
-        reader = builder.AddNamedSystem("encoders", Encoders(nq + nv, hand.hand_q, offsets, sigma, step, period, config.seed, zero))
+        reader = builder.AddNamedSystem("encoders", Encoders(nq + nv, hand.hand_q, offsets, sigma, step, period, config.sensor_seed, zero))
         builder.Connect(state, reader.get_input_port())
         angles = reader.get_output_port()
         if sensing.velocity_filter_hz > 0:
@@ -412,7 +412,7 @@ def add_sensing(
         latency = round(sensing.camera_latency_s / frame)
         p_sigma, r_sigma = (sensing.camera_position_noise, sensing.camera_orientation_noise) if noise else (0.0, 0.0)
         camera = builder.AddNamedSystem("camera", ObjectPoseCamera(
-            nq + nv, hand.object_quaternion_q, hand.object_position_q, frame, latency, p_sigma, r_sigma, config.seed))  # fmt: skip
+            nq + nv, hand.object_quaternion_q, hand.object_position_q, frame, latency, p_sigma, r_sigma, config.sensor_seed))  # fmt: skip
         builder.Connect(state, camera.GetInputPort("plant_state"))
         builder.Connect(pose, camera.GetInputPort("estimate"))
         builder.Connect(camera.GetOutputPort("frame"), estimator.GetInputPort("camera_frame"))
@@ -444,7 +444,7 @@ def add_force_noise(builder, config, hand, grasp, contact_torque, noise: bool = 
         gain[hand.J * i : hand.J * i + hand.J, 3 * i : 3 * i + 3] = -sigma * kappa[i].T
     gain = hand.unpadded(gain)
     scaled = builder.AddNamedSystem("force_noise_gain", MatrixGain(gain))
-    noise = builder.AddNamedSystem("force_noise", SampledNoise(3 * hand.F, config.control_period, config.seed,
+    noise = builder.AddNamedSystem("force_noise", SampledNoise(3 * hand.F, config.control_period, config.sensor_seed,
                                                                NOISE_STREAMS["force_noise"]))  # fmt: skip
     builder.Connect(noise.get_output_port(), scaled.get_input_port())
     adder = builder.AddNamedSystem("force_noise_adder", Adder(2, n))
