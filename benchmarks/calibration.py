@@ -5,7 +5,7 @@ calibrate and train from its first T seconds along the curve, every model on the
 paper's trajectory and two not explored, with the camera and with it lost, 10 s each)
 and prints its tables. ``cybhand reproduce`` runs the same.
 
-    python benchmarks/calibration.py [--out bench-results] [--curve 5,15,60] [--workers 2] [--reuse]
+    python benchmarks/calibration.py [--out bench-results] [--curve 5,15,60,240] [--workers 2] [--reuse]
 
 Writes ``OUT/calibration/`` (the collect folder and the calibrations),
 ``OUT/calibration.json``, ``OUT/calibration.md`` and ``OUT/calibration.png``.
@@ -17,12 +17,14 @@ import argparse
 from pathlib import Path
 
 from cybhand_drake.analysis.calibration import markdown, run
+from cybhand_drake.reproduce import CALIBRATION_CURVE
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="bench-results", type=Path)
-    parser.add_argument("--curve", default="5,15,60", help="seconds of exploration the calibrations use, comma-separated")
+    parser.add_argument("--curve", default=",".join(f"{s:g}" for s in CALIBRATION_CURVE),
+                        help="seconds of exploration the calibrations use, comma-separated (default: cybhand reproduce's)")  # fmt: skip
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--reuse", action="store_true", help="take OUT/calibration/collect from a former run instead of collecting")
     args = parser.parse_args()

@@ -48,7 +48,7 @@ QUICK = {
     "calibration": {"curve": (3.0,), "trajectories": ("paper",)},
 }
 #: The calibration's learning curve: seconds of the hand's exploration each calibration (and network) learns from.
-CALIBRATION_CURVE = (5.0, 15.0, 60.0)
+CALIBRATION_CURVE = (5.0, 15.0, 60.0, 240.0)
 #: Environment variable that asks for the quick settings (the notebooks read it; their test sets it to 1).
 QUICK_ENVIRONMENT = "CYBHAND_QUICK"
 #: Kp × Kd gain grid of the stability map, as multiples of the default gains.
@@ -409,8 +409,9 @@ Figure: `figures/position_error_realistic.png`; runs in `runs/realistic_<mapper>
 ## The hand calibrated from its own logs (`miscalibrated` scenarios)
 
 The realistic hand with its links 3 % and its encoder zeros 0.02 rad off its model
-(`miscalibrated`). The loop explored about the grasp for {calibration['collect']['seconds']:g} s
-(`calibration/collect/`: only what the sensors give; the truth apart, for this report alone).
+(`miscalibrated`). The loop explored about the grasp for {calibration['collect']['seconds']:g} s,
+in episodes of at most 60 s, each from the planned grasp (`calibration/collect/`: only what
+the sensors give; the truth apart, for this report alone).
 From its first T seconds the hand's link lengths and encoder zeros were identified
 (`calibration/calibration_<T>s.yaml`) and a network trained where the logs fix the object's six
 directions against the camera's noise (`–` where they do not). Every model on
