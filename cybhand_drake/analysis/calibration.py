@@ -36,6 +36,7 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 
 from cybhand_drake.atomic import replacing, write_json, write_text
 from cybhand_drake.calibration import calibrate, collect, comparison_table, load_calibration
@@ -257,11 +258,13 @@ def figure(result: dict) -> Figure:
                                     (orientation, "rms_orientation_error_rad", 1e3, "RMS orientation error [mrad]")):  # fmt: skip
         for color, trajectory in zip(colors, result["trajectories"]):
             rows = {r["model"]: r for r in result["runs"] if r["scenario"] == "camera lost at 1 s" and r["trajectory"] == trajectory}
-            curve = [rows[f"calibrated, {s:g} s"][key] * scale for s in seconds]
-            axis.plot(seconds, curve, "o-", color=color, label=f"{trajectory}: calibrated")
-            nets = [s for s in seconds if f"network from the hand, {s:g} s" in rows]
-            axis.plot(nets, [rows[f"network from the hand, {s:g} s"][key] * scale for s in nets], "s:", color=color,
-                      label=f"{trajectory}: network from the hand")  # fmt: skip
+            for model, style in (("calibrated", "o-"), ("network from the hand", "s:")):
+                runs = [(s, rows[f"{model}, {s:g} s"]) for s in seconds if f"{model}, {s:g} s" in rows]
+                kept = [np.nan if r["status"] != "ok" else r[key] * scale for _, r in runs]
+                axis.plot([s for s, _ in runs], kept, style, color=color, label=f"{trajectory}: {model}")
+                lost = [(s, r[key] * scale) for s, r in runs if r["status"] != "ok" and r[key] is not None]
+                if lost:  # a run that dropped the object: its figures up to the drop, crossed
+                    axis.plot(*zip(*lost), "x", color=color, ms=9, mew=2)
             axis.axhline(rows["SDF (nominal)"][key] * scale, color=color, ls="--", lw=1, label=f"{trajectory}: SDF's model")
         axis.set(xscale="log", xlabel="seconds of the hand's logs it learned from", ylabel=label, ylim=(0, None))
         axis.set_xticks(seconds, [f"{s:g}" for s in seconds])
@@ -269,10 +272,9 @@ def figure(result: dict) -> Figure:
         axis.grid(alpha=0.3)
     for color, trajectory in zip(colors, result["trajectories"]):
         errors = result["maps"].get(trajectory, {})
-        calibrated = [s for s in seconds if f"calibrated, {s:g} s" in errors]
-        maps.plot(calibrated, [100 * errors[f"calibrated, {s:g} s"]["error"] for s in calibrated], "o-", color=color)
-        nets = [s for s in seconds if f"network from the hand, {s:g} s" in errors]
-        maps.plot(nets, [100 * errors[f"network from the hand, {s:g} s"]["error"] for s in nets], "s:", color=color)
+        for model, style in (("calibrated", "o-"), ("network from the hand", "s:")):
+            known = [s for s in seconds if f"{model}, {s:g} s" in errors]
+            maps.plot(known, [100 * errors[f"{model}, {s:g} s"]["error"] for s in known], style, color=color)
         if "SDF (nominal)" in errors:
             maps.axhline(100 * errors["SDF (nominal)"]["error"], color=color, ls="--", lw=1)
     maps.set(xscale="log", xlabel="seconds of the hand's logs it learned from", ylabel="map N against the hand's, error [%]",
@@ -282,7 +284,10 @@ def figure(result: dict) -> Figure:
     maps.grid(alpha=0.3)
     maps.set_title("at the postures of the runs (truth)", loc="left")
     position.set_title(f"camera lost at 1 s, {result['duration_s']:g} s runs", loc="left")
-    fig.legend(*orientation.get_legend_handles_labels(), fontsize=7, loc="outside lower left", ncol=3)
+    handles, labels = orientation.get_legend_handles_labels()
+    handles.append(Line2D([], [], color="0.3", marker="x", ls="none", ms=9, mew=2))
+    labels.append("× the object dropped (its figures up to the drop)")
+    fig.legend(handles, labels, fontsize=7, loc="outside lower left", ncol=4)
     p = result["parameters"]
     error = np.array(p["identified"]) - np.array(p["true"])
     L = p["lengths"]
