@@ -220,8 +220,9 @@ def _maps_against_the_hand(config, models: dict, calibration, truth: dict, truth
     from cybhand_drake.systems.neural import load_mapper_network
 
     true_offset = np.array(truth["joint_offset_rad"])
-    hand_truth = dataclasses.replace(calibration, link_length_error=tuple(truth["link_length_error"] or calibration.link_length_error),
-                                     joint_offset=tuple(true_offset), source="the simulated hand (truth)")  # fmt: skip
+    true_lengths = truth["link_length_error"] or [0.0] * len(calibration.link_length_error)  # none drawn: the SDF's
+    hand_truth = dataclasses.replace(calibration, link_length_error=tuple(true_lengths), joint_offset=tuple(true_offset),
+                                     source="the simulated hand (truth)")  # fmt: skip
     true_kin = _Kinematics(dataclasses.replace(config, calibration=str(hand_truth.save(truth_file))))
 
     def kinematic(file, offset):
