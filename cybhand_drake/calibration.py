@@ -138,7 +138,7 @@ def exploration(
 
     patterns = patterns or PatternConfig()
     rng = np.random.default_rng([seed, EXPLORATION_STREAM] + ([episode] if episode else []))
-    scale = np.r_[np.full(3, patterns.max_translation), np.full(3, patterns.max_rotation)]
+    scale = patterns.range_scale
     rest = np.r_[grasp.X_WO.translation(), RollPitchYaw(grasp.X_WO.rotation()).vector()]
     context = hand.plant.CreateDefaultContext()
     hand.plant.SetPositions(context, grasp.q)
@@ -191,7 +191,8 @@ def collect(
         ``tau_contact_<joint>_reading [N*m]``, the force sensors' contact torques),
         ``truth.parquet`` (the runs' whole logs, :func:`~cybhand_drake.simulation.logs_frame`, with t and episode),
         ``truth.json`` (the hand's link-length errors and encoder offsets) and
-        ``collect.json`` (scenario, seeds, segments, status, package versions; per episode).
+        ``collect.json`` (scenario, seeds, status, package versions; per episode its start,
+        length, noise seed, segments and status).
 
     Args:
         config: the scenario (its hand, sensors and noise).
@@ -249,7 +250,7 @@ def collect(
         "scenario": dataclasses.replace(config, calibration=None).to_dict(), "exploration_seed": seed,
         "duration_s": float(duration), "episode_s": EPISODE_S,
         "exploration_range": {"max_translation_m": patterns.max_translation, "max_rotation_rad": patterns.max_rotation},
-        "segments": [s for e in episodes for s in e["segments"]], "episodes": episodes, "status": result.status,
+        "episodes": episodes, "status": result.status,
         "message": result.message, "model": model_digest(config.grasp.object, config.grasp.hand), "environment": environment(),
     })  # fmt: skip
     return result

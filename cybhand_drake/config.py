@@ -736,6 +736,11 @@ class PatternConfig(_Serialisable):
             raise ConfigError(f"patterns.period_range must be increasing and ≥ 10 time steps, got {(lo, hi)}")
         object.__setattr__(self, "period_range", (lo, hi))
 
+    @property
+    def range_scale(self) -> np.ndarray:
+        """(6,) the range on each pose coordinate: max_translation thrice [m], max_rotation thrice [rad]."""
+        return np.r_[np.full(3, self.max_translation), np.full(3, self.max_rotation)]
+
 
 @dataclass(frozen=True)
 class TrainingConfig(_Serialisable):

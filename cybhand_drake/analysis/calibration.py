@@ -242,8 +242,7 @@ def _maps_against_the_hand(config, models: dict, calibration, truth: dict, truth
                 maps[name] = lambda theta, pose, network=network: network.joint_maps(theta + true_offset)
         else:
             maps[name] = kinematic(None, 0.0)
-    patterns = PatternConfig()
-    scale = np.r_[np.full(3, patterns.max_translation), np.full(3, patterns.max_rotation)]
+    scale = PatternConfig().range_scale
     return {trajectory: map_errors(true_kin.joint_map, maps, np.array(p["theta"]), np.array(p["pose"]), scale)
             for trajectory, p in postures.items()}  # fmt: skip
 

@@ -270,8 +270,9 @@ def patterns_from_logs(folder, seed: int = 0, seconds: float | None = None) -> t
     config = dataclasses.replace(config, calibration=None)
     kin = _Kinematics(config)
     t, theta, R_WO, p_WO = camera_frames(table, kin.hand.joint_names)
-    rows = np.searchsorted(table["t [s]"].to_numpy(float), t, side="right") - 1
-    episode = table["episode"].to_numpy()[rows] if "episode" in table else np.zeros(len(t), int)  # (folders collected before episodes have none)
+    episode = None  # (folders collected before episodes have no column: one episode)
+    if "episode" in table:
+        episode = table["episode"].to_numpy()[np.searchsorted(table["t [s]"].to_numpy(float), t, side="right") - 1]
     if t[-1] - t[0] < MINIMUM_S - 0.1:  # the last frames of a collect of MINIMUM_S seconds end a frame or two short
         raise ConfigError(f"{Path(folder)} holds {t[-1] - t[0]:.1f} s of camera frames; a network needs at least "
                           f"{MINIMUM_S:g} s of exploration")  # fmt: skip
@@ -286,7 +287,7 @@ def patterns_from_logs(folder, seed: int = 0, seconds: float | None = None) -> t
 
     fit = fit_forward_map(t, theta, R_WO, p_WO, sigma, seed, baseline=baseline, episode=episode)
     patterns = PatternConfig(trajectories=0, configurations=len(theta) * DISPLACEMENTS_PER_FRAME)
-    scale = np.r_[np.full(3, patterns.max_translation), np.full(3, patterns.max_rotation)]
+    scale = patterns.range_scale
     rng = np.random.default_rng([seed, 11])
     N = fit.inverse(theta)
     rows = {k: [] for k in ARRAYS}

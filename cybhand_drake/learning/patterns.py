@@ -199,7 +199,7 @@ def _make(task):
     """Patterns of one task ("trajectory" | "configuration", index, seed, config); picklable."""
     kind, index, seed, config = task
     kin = _WORKER["kin"]
-    scale = np.r_[np.full(3, config.max_translation), np.full(3, config.max_rotation)]
+    scale = config.range_scale
     # One generator per task, so the patterns do not depend on how tasks are shared out.
     rng = np.random.default_rng([seed, 0 if kind == "trajectory" else 1, index])
     if kind == "configuration":
