@@ -21,7 +21,7 @@ from pathlib import Path
 
 from cybhand_drake import __version__
 from cybhand_drake.config import CONTROLLERS, PAPER_AMPLITUDE, PatternConfig, ScenarioConfig, TrainingConfig, load_scenario
-from cybhand_drake.errors import ConfigError, CybhandError
+from cybhand_drake.errors import ConfigError, CybhandError, GraspError
 from cybhand_drake.scenarios import resolve_scenario, shipped_scenarios
 
 __all__ = ["main"]
@@ -417,6 +417,14 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--replay", action="store_true", help="also write replay.html, a 3-D replay that opens offline")
     sim.set_defaults(run=_simulate)
 
+    gr = _command(commands, "grasp", "plan a grasp of a hand on an object: the object's place and each contact, with their figures")
+    gr.add_argument("--hand", help=HAND_HELP)
+    gr.add_argument("--object", help="object: a name (sphere, box), an SDF path, or a value sphere:DIAMETER[:MASS] or box:X,Y,Z[:MASS] in m and kg")
+    gr.add_argument("--scenario", help="a shipped scenario or a file: its squeeze and its trajectory's orientation range (default: the defaults)")
+    gr.add_argument("--squeeze", type=float, help="internal force per finger [N] (default: the scenario's, 2)")
+    gr.add_argument("--out", help="write the planned grasp as a hand description's grasp section (YAML)")
+    gr.set_defaults(run=_grasp)
+
     scen = _command(commands, "scenarios", "list the shipped scenarios")
     scen.set_defaults(run=_scenarios)
 
@@ -520,6 +528,37 @@ def _parser() -> argparse.ArgumentParser:
 def _scenarios(args) -> int:
     for name, description in shipped_scenarios().items():
         print(f"{name:12s} {description}")
+    return 0
+
+
+def _grasp(args) -> int:
+    from cybhand_drake.diagram import make_hand_model
+    import yaml
+
+    from cybhand_drake.atomic import write_text
+    from cybhand_drake.grasp_planner import describe, evaluate_layout, grasp_layout, grasp_section, plan_layout, range_corners
+
+    base = ScenarioConfig() if args.scenario is None else resolve_scenario(args.scenario)
+    grasp = {"hand": args.hand or base.grasp.hand, "object": args.object or base.grasp.object}
+    if args.squeeze is not None:
+        grasp["squeeze_force"] = args.squeeze
+    config = ScenarioConfig.from_dict({**base.to_dict(), "grasp": {**base.to_dict()["grasp"], **grasp}})
+    hand = make_hand_model(config)
+    context = hand.plant.CreateDefaultContext()
+    squeeze, sigma = config.grasp.squeeze_force, config.grasp.singular_sigma
+    corners, offsets = range_corners(config.trajectory.amplitude[3:]), range_corners(config.trajectory.amplitude[:3])
+    layout, figures = plan_layout(hand, context, squeeze, sigma, corners, offsets)
+    print(describe(hand, layout, figures, f"planned grasp of {hand.description.name} on the {config.grasp.object}, squeeze {squeeze:g} N"))
+    if hand.description.object_position is not None:  # the description's own values, beside the plan
+        given = grasp_layout(hand, context, config.grasp)
+        try:
+            _, given_figures = evaluate_layout(hand, context, given, squeeze, sigma, corners, offsets)
+            print(describe(hand, given, given_figures, f"the grasp of {hand.description.path}"))
+        except GraspError as err:
+            print(f"the grasp of {hand.description.path} does not hold this object: {err}")
+    if args.out:
+        write_text(Path(args.out), yaml.safe_dump({"grasp": grasp_section(layout)}, sort_keys=False, default_flow_style=None))
+        print(f"wrote {args.out}: the grasp section of a hand description")
     return 0
 
 

@@ -169,10 +169,11 @@ class GraspConfig:
             value: ``sphere:DIAMETER[:MASS]`` or ``box:X,Y,Z[:MASS]`` [m, kg], made from the
             shipped object of that shape (its density when no mass is given).
         object_position: p_WO, the object's centre of mass at rest in the world frame [m];
-            None: the hand description's.
-        contact_elevation: angle of each contact normal above the object's horizontal
+            None: the hand description's, or the planned one where the description
+            gives none (:mod:`cybhand_drake.grasp_planner`).
+        contact_elevation: angle of every contact normal above the object's horizontal
             mid-plane [rad]; negative puts the fingertips below the equator, so that the
-            squeeze helps carry the weight. None: the hand description's.
+            squeeze's normals help carry the weight. None: the hand description's (or planned).
         squeeze_force: commanded internal (grasp) force per finger along its contact
             normal [N]; this is φ_cd of Eq. 11.
         joint_guess: one finger's joint angles, palm to tip, that seed the grasp inverse
@@ -208,12 +209,6 @@ class GraspConfig:
                 raise ConfigError("grasp.contact_elevation must lie strictly between -pi/2 and pi/2")
         _finite("grasp.squeeze_force", self.squeeze_force, positive=True)
         _finite("grasp.singular_sigma", self.singular_sigma, positive=True)
-
-    def rest_position(self) -> tuple[float, float, float]:
-        """p_WO at rest in the world frame [m]: ``object_position``, or the hand description's when it is None."""
-        from cybhand_drake.hands import load_hand
-
-        return self.object_position if self.object_position is not None else load_hand(self.hand).object_position
 
 
 @dataclass(frozen=True)

@@ -39,7 +39,8 @@ from cybhand_drake.calibration import load_calibration, model_uncertainty
 from cybhand_drake.config import ScenarioConfig
 from cybhand_drake.errors import ConfigError
 from cybhand_drake.estimation import LOGGED
-from cybhand_drake.grasp import Grasp, place_fingers, plan_grasp
+from cybhand_drake.grasp import Grasp, place_fingers
+from cybhand_drake.grasp_planner import initial_grasp
 from cybhand_drake.hand import ContactGeometry, HandModel
 from cybhand_drake.hands import load_hand
 from cybhand_drake.models import draw_link_length_errors, make_model_plant, make_plant
@@ -60,7 +61,9 @@ __all__ = [
     "add_object_push",
     "insert_system",
     "make_hand",
+    "make_hand_model",
     "make_mapper",
+    "rest_position",
     "joint_contact_torques",
     "LOGGED_SIGNALS",
 ]
@@ -204,7 +207,17 @@ class ClosedLoop:
 def make_hand(
     config: ScenarioConfig, plant: MultibodyPlant | None = None, scene_graph: SceneGraph | None = None
 ) -> tuple[HandModel, Grasp]:
-    """The controller's hand model and the initial grasp of a scenario.
+    """The controller's hand model (:func:`make_hand_model`) and the initial grasp of a scenario.
+
+    Raises:
+        ModelError, GraspError: the models cannot be loaded or the grasp is unreachable.
+    """
+    hand = make_hand_model(config, plant, scene_graph)
+    return hand, initial_grasp(hand, hand.plant.CreateDefaultContext(), config.grasp)
+
+
+def make_hand_model(config: ScenarioConfig, plant: MultibodyPlant | None = None, scene_graph: SceneGraph | None = None) -> HandModel:
+    """The controller's hand model of a scenario.
 
     The model is the SDF's, or with the scenario's ``calibration`` the SDF with the
     identified link lengths.
@@ -216,7 +229,7 @@ def make_hand(
         scene_graph: that plant's SceneGraph.
 
     Raises:
-        ModelError, GraspError: the models cannot be loaded or the grasp is unreachable.
+        ModelError: the models cannot be loaded.
     """
     change = None
     if config.calibration is not None:  # the model is the calibrated hand, whatever the simulated one is
@@ -227,8 +240,12 @@ def make_hand(
         plant, scene_graph = make_plant(config.plant, config.grasp.object, DiagramBuilder(), change, hand=described)
     geometry = ContactGeometry.from_scene(plant, scene_graph, described)
     model_plant = make_model_plant(config.grasp.object, change, described)
-    hand = HandModel(model_plant, geometry)
-    return hand, plan_grasp(hand, model_plant.CreateDefaultContext(), config.grasp)
+    return HandModel(model_plant, geometry)
+
+
+def rest_position(config: ScenarioConfig) -> np.ndarray:
+    """p_WO (3,) where the scenario's grasp holds the object at rest, upright, in W [m]: its values, its hand's, or planned."""
+    return make_hand(config)[1].X_WO.translation()
 
 
 def joint_contact_torques(builder: DiagramBuilder, plant: MultibodyPlant, hand: HandModel):

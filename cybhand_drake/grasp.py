@@ -19,12 +19,37 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import Context
 
-from cybhand_drake.config import GraspConfig
 from cybhand_drake.errors import GraspError
 from cybhand_drake.hand import HandModel, tip_spheres
 from cybhand_drake.hands import HandDescription, finger_chains
 
-__all__ = ["Grasp", "plan_grasp", "solve_fingers", "check_reachable", "place_fingers"]
+__all__ = ["Grasp", "GraspLayout", "contact_centres", "directions", "place_grasp", "solve_fingers", "check_reachable", "place_fingers"]
+
+@dataclass(frozen=True)
+class GraspLayout:
+    """Where the object rests and where each fingertip touches it (a hand description's ``grasp:`` section).
+
+    Attributes:
+        object_position: p_WO at rest, in W [m].
+        contact_azimuth: (F,) each contact's direction from the object's centre in W's xy-plane [rad].
+        contact_elevation: (F,) its angle above the object's horizontal mid-plane [rad].
+        joint_guess: each finger's joint angles seeding its inverse kinematics, palm to tip [rad].
+    """
+
+    object_position: tuple[float, float, float]
+    contact_azimuth: tuple[float, ...]
+    contact_elevation: tuple[float, ...]
+    joint_guess: tuple[tuple[float, ...], ...]
+
+    def directions(self) -> np.ndarray:
+        """(F, 3) unit directions in W from the object's centre to the contacts."""
+        return directions(np.asarray(self.contact_azimuth, float), np.asarray(self.contact_elevation, float))
+
+
+def directions(azimuth: np.ndarray, elevation: np.ndarray) -> np.ndarray:
+    """(F, 3) unit directions in W from azimuths and elevations [rad]."""
+    return np.stack([np.cos(azimuth) * np.cos(elevation), np.sin(azimuth) * np.cos(elevation), np.sin(elevation)], axis=1)
+
 
 @dataclass(frozen=True)
 class Grasp:
@@ -43,46 +68,49 @@ class Grasp:
     q: np.ndarray
 
 
-def plan_grasp(hand: HandModel, context: Context, config: GraspConfig, rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> Grasp:
-    """Joint angles that put every fingertip on the object at ``config.object_position``.
+def contact_centres(hand: HandModel, R_WO: np.ndarray, directions_W: np.ndarray, squeeze: float) -> np.ndarray:
+    """(F, 3) fingertip sphere centres in O that touch the object along directions from its centre [m].
+
+    Each centre sits on the outward normal at the point where the ray from O's origin
+    along the direction leaves the object, pressed in by the penetration that carries
+    the squeeze at the pair's contact stiffness.
+
+    Args:
+        hand: a HandModel; R_WO: (3, 3) the object's orientation in W.
+        directions_W: (F, 3) unit directions in W; squeeze: S per finger [N].
+    """
+    geometry = hand.geometry
+    penetration = squeeze / geometry.stiffness
+    p_OS = []
+    for d_W in directions_W:
+        p_OC, n_O = geometry.surface_point_towards(np.asarray(R_WO).T @ d_W)
+        p_OS.append(p_OC + (geometry.tip_radius - penetration) * n_O)
+    return np.array(p_OS)
+
+
+def place_grasp(hand: HandModel, context: Context, layout: GraspLayout, squeeze: float, singular_sigma: float,
+                rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> Grasp:
+    """Joint angles that put every fingertip on the object where a layout says.
 
     Args:
         hand: a float HandModel.
         context: a context of ``hand.plant`` (its positions are overwritten).
-        config: the grasp parameters; those it leaves None are the hand description's.
+        layout: the object's rest position, the contact directions and the joint guesses.
+        squeeze: S per finger [N]; singular_sigma: the smallest accepted σ_min [m/rad].
         rpy: object roll, pitch, yaw at rest [rad].
 
     Raises:
         GraspError: a finger cannot reach its contact within its joint limits, or two
             fingertips would overlap.
     """
-    plant = hand.plant
-    geometry = hand.geometry
-    described = hand.description
-    el = described.contact_elevation if config.contact_elevation is None else config.contact_elevation
-    if config.joint_guess is not None:  # one finger's angles, palm to tip: a shorter finger takes the last of them
-        guesses = [config.joint_guess[max(len(config.joint_guess) - count, 0) :] for count in hand.joint_counts]
-    else:
-        guesses = described.joint_guess or [np.zeros(count) for count in hand.joint_counts]
-    for finger, g, count in zip(hand.fingers, guesses, hand.joint_counts):
+    for finger, g, count in zip(hand.fingers, layout.joint_guess, hand.joint_counts):
         if len(g) != count:
-            raise GraspError(f"grasp.joint_guess has {len(g)} angles for finger {finger!r} of hand {described.name!r}, which has {count} joints")
-    guess = np.concatenate(guesses).astype(float)
-    X_WO = RigidTransform(RollPitchYaw(rpy), np.asarray(config.rest_position(), float))
-    penetration = config.squeeze_force / geometry.stiffness
-    p_OS = []
-    for i, cols in enumerate(hand.finger_v):
-        if described.contact_azimuth is not None:
-            azimuth = described.contact_azimuth[i]
-        else:
-            p_WK = plant.EvalBodyPoseInWorld(context, hand.joints[cols[0]].child_body()).translation()
-            azimuth = np.arctan2(p_WK[1] - X_WO.translation()[1], p_WK[0] - X_WO.translation()[0])
-        d_W = np.array([np.cos(azimuth) * np.cos(el), np.sin(azimuth) * np.cos(el), np.sin(el)])
-        p_OC, n_O = geometry.surface_point_towards(X_WO.rotation().inverse().multiply(d_W))
-        p_OS.append(p_OC + (geometry.tip_radius - penetration) * n_O)
-    p_OS = np.array(p_OS)
+            raise GraspError(f"grasp.joint_guess has {len(g)} angles for finger {finger!r} of hand {hand.description.name!r}, which has {count} joints")
+    guess = np.concatenate(layout.joint_guess).astype(float)
+    X_WO = RigidTransform(RollPitchYaw(rpy), np.asarray(layout.object_position, float))
+    p_OS = contact_centres(hand, X_WO.rotation().matrix(), layout.directions(), squeeze)
     _check_fingertips_apart(hand, p_OS)
-    q_hand = solve_fingers(hand, context, X_WO, p_OS, guess, config.singular_sigma)
+    q_hand = solve_fingers(hand, context, X_WO, p_OS, guess, singular_sigma)
     return Grasp(X_WO=X_WO, p_OS=p_OS, q_hand=q_hand, q=full_positions(hand, q_hand, X_WO))
 
 

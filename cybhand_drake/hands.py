@@ -11,9 +11,9 @@ A hand is a folder holding its model (SDF or URDF) and a ``hand.yaml`` beside it
       pose: {xyz: [0, 0, 0], rpy: [0, 0, 0]}   # X_WP, the palm link in the world [m, rad]
     fingers:                              # the order of every stacked vector
       - {name: finger_1, tip: finger_1::distal}   # tip: the link with the fingertip sphere
-    grasp:                                # this hand's defaults of the scenario's grasp section
+    grasp:                                # this hand's defaults of the scenario's grasp section (none: planned)
       object_position: [0.0, 0.0, 0.085]  # p_WO at rest [m]
-      contact_elevation: -0.35            # [rad]
+      contact_elevation: -0.35            # [rad], one for every finger or a list per finger
       joint_guess: [0.0, -0.4, 1.6]       # one finger's joints, palm to tip, or a list per finger (default zeros) [rad]
       contact_azimuth: [0, 1.57, 3.14, -1.57]   # optional, per finger [rad]
 
@@ -80,8 +80,9 @@ class HandDescription:
         palm_xyz: the palm link's position in W [m].
         palm_rpy: its roll, pitch, yaw in W [rad].
         fingers: the fingers, in the order of every stacked vector.
-        object_position: the grasp's default p_WO [m].
-        contact_elevation: the grasp's default contact elevation [rad].
+        object_position: the grasp's default p_WO [m], or None: the grasp is planned
+            (:mod:`cybhand_drake.grasp_planner`).
+        contact_elevation: (F,) the grasp's default contact elevations [rad], or None: zero.
         joint_guess: each finger's joint angles seeding the grasp's inverse kinematics
             (J_i of finger i) [rad], or None: zeros.
         contact_azimuth: (F,) directions of the contacts from the object's centre in the
@@ -97,8 +98,8 @@ class HandDescription:
     palm_xyz: tuple[float, float, float]
     palm_rpy: tuple[float, float, float]
     fingers: tuple[Finger, ...]
-    object_position: tuple[float, float, float]
-    contact_elevation: float
+    object_position: tuple[float, float, float] | None
+    contact_elevation: tuple[float, ...] | None
     joint_guess: tuple[tuple[float, ...], ...] | None
     contact_azimuth: tuple[float, ...] | None
 
@@ -253,8 +254,8 @@ def _load(path: Path, mtime_ns: int, size: int) -> HandDescription:
         palm_xyz=xyz,
         palm_rpy=rpy,
         fingers=fingers,
-        object_position=_numbers(path, "grasp.object_position", grasp.get("object_position", [0.0, 0.0, 0.1]), 3),
-        contact_elevation=_elevation(path, grasp.get("contact_elevation", 0.0)),
+        object_position=None if "object_position" not in grasp else _numbers(path, "grasp.object_position", grasp["object_position"], 3),
+        contact_elevation=None if "contact_elevation" not in grasp else _elevation(path, grasp["contact_elevation"], len(fingers)),
         joint_guess=guess,
         contact_azimuth=None if azimuth is None else _numbers(path, "grasp.contact_azimuth", azimuth, len(fingers)),
     )
@@ -268,11 +269,13 @@ def _numbers(path: Path, what: str, value, size: int | None = None) -> tuple[flo
     return tuple(float(v) for v in value)
 
 
-def _elevation(path: Path, value) -> float:
-    (elevation,) = _numbers(path, "grasp.contact_elevation", [value], 1)
-    if abs(elevation) >= math.pi / 2:
-        raise ModelError(f"{path}: grasp.contact_elevation must lie strictly between -pi/2 and pi/2, got {elevation}")
-    return elevation
+def _elevation(path: Path, value, fingers: int) -> tuple[float, ...]:
+    """(F,) elevations from one number (every finger) or a list of one per finger [rad]."""
+    elevations = _numbers(path, "grasp.contact_elevation", value, fingers) if isinstance(value, list) else _numbers(path, "grasp.contact_elevation", [value], 1) * fingers
+    for elevation in elevations:
+        if abs(elevation) >= math.pi / 2:
+            raise ModelError(f"{path}: grasp.contact_elevation must lie strictly between -pi/2 and pi/2, got {elevation}")
+    return elevations
 
 
 def _summary(path: Path) -> str:

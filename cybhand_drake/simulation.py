@@ -55,6 +55,8 @@ METRICS = {
     "max_joint_torque_Nm": "largest magnitude of an applied joint torque over the whole run [N m]",
     "rms_internal_force_error_n": "RMS of ‖P_η φ − φ_cd‖, the fingertip forces' internal part against the commanded squeeze, from settle_s on [N]",
     "max_slip_m": "largest distance a fingertip's contact point slid over the object (∫ slip speed dt, per finger) [m]",
+    "contact_slip_m": "largest distance a fingertip's contact point slid over the object from settle_s on: ∫ slip speed dt, per finger, the slip speed being the contact's tangential relative velocity (rolling is not sliding) [m]",
+    "friction_ratio_drift": "mean friction ratio of the pressing fingertips over the last 10 % of the time from settle_s on, over that of the first 10 %: above 1 while the grasp creeps towards its friction cones [-]",
     "min_finger_sigma_m_per_rad": "smallest singular value of a finger's contact-point Jacobian κ_i (the blocks of κ_h the mappers invert) at a log sample, over the whole run: how near a finger came to a singular posture [m/rad]",
     "settle_s": "start-up time left out of the error figures (simulation.settle_s) [s]",
     "sim_time_s": "simulated time reached (less than the duration when the run stopped early) [s]",
@@ -463,6 +465,8 @@ def compute_metrics(logs: pd.DataFrame, loop: ClosedLoop, wall_time: float, stat
         "max_joint_torque_Nm": float(np.max(np.abs(torque))) if len(t) else None,
         "rms_internal_force_error_n": stat(rms, logs["internal_force_error [N]"].to_numpy()[t >= settle]),
         "max_slip_m": _largest_slip(logs),
+        "contact_slip_m": _largest_slip(logs[logs["t [s]"] >= settle]),
+        "friction_ratio_drift": friction_ratio_drift(t, ratio, settle),
         "min_finger_sigma_m_per_rad": stat(np.min, logs[[c for c in logs.columns if c.startswith("sigma_min_")]].to_numpy().ravel()),
         "settle_s": settle,
         "sim_time_s": sim_time,
@@ -472,7 +476,9 @@ def compute_metrics(logs: pd.DataFrame, loop: ClosedLoop, wall_time: float, stat
     metrics.update(estimate_metrics(logs, settle))
     reasons = []
     if not len(position):
-        reasons.append(f"the position and orientation errors: the run ended before settle_s = {settle:g} s")
+        reasons.append(f"the position and orientation errors, contact_slip_m and friction_ratio_drift: the run ended before settle_s = {settle:g} s")
+    elif metrics["friction_ratio_drift"] is None:
+        reasons.append("friction_ratio_drift: no fingertip pressed in the first or the last tenth of the time from settle_s on")
     nonfinite = [k for k, v in metrics.items() if isinstance(v, float) and not np.isfinite(v)]
     if nonfinite:
         for k in nonfinite:
@@ -516,6 +522,23 @@ def estimate_metrics(logs: pd.DataFrame, settle_s: float) -> dict:
         com = [float(last[f"object_com_{axis}_identified [m]"]) for axis in "xyz"]
         metrics["identified_object_com_m"] = com if np.all(np.isfinite(com)) else None
     return metrics
+
+
+def friction_ratio_drift(t: np.ndarray, ratio: np.ndarray, settle: float) -> float | None:
+    """Mean friction ratio over the last 10 % of [settle, t_end] over that of its first 10 % (None when either is undefined).
+
+    Args:
+        t: (m,) sample times [s]; ratio: (m, F) friction ratios, NaN where a fingertip does not press.
+    """
+    if len(t) == 0 or t[-1] <= settle:
+        return None
+    tenth = 0.1 * (t[-1] - settle)
+    first = ratio[(t >= settle) & (t <= settle + tenth)]
+    last = ratio[t >= t[-1] - tenth]
+    if not (np.any(np.isfinite(first)) and np.any(np.isfinite(last))):
+        return None
+    before = float(np.nanmean(first))
+    return float(np.nanmean(last)) / before if before > 0 else None
 
 
 def _largest_slip(logs: pd.DataFrame) -> float | None:

@@ -1,7 +1,7 @@
 """A trajectory of your own: the object through a few poses instead of the paper's sinusoid.
 
 A pose is u = (p_WO [m], roll, pitch, yaw [rad]) of the object in the world (palm) frame W.
-The grasp is planned with the object at rest at ``config.grasp.rest_position()``, so the
+The grasp is planned with the object at rest at ``rest_position(config)``, so the
 path starts and ends there. The controller feeds the desired acceleration forward, so the
 path is a cubic spline with continuous second derivatives, at rest at both ends; any Drake
 ``Trajectory`` of six rows will do, wrapped in ``TrajectoryReference``.
@@ -18,7 +18,7 @@ import numpy as np
 from pydrake.trajectories import PiecewisePolynomial
 
 from cybhand_drake.config import ScenarioConfig
-from cybhand_drake.diagram import build_closed_loop
+from cybhand_drake.diagram import build_closed_loop, rest_position
 from cybhand_drake.simulation import check_trajectory, simulate
 from cybhand_drake.systems.trajectory import TrajectoryReference
 
@@ -40,7 +40,7 @@ def main() -> int:
     args = parser.parse_args()
 
     config = ScenarioConfig()
-    u_rest = np.r_[config.grasp.rest_position(), 0.0, 0.0, 0.0]
+    u_rest = np.r_[rest_position(config), 0.0, 0.0, 0.0]
     breaks = SECONDS_PER_SEGMENT * np.arange(len(OFFSETS))  # [s]
     path = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(breaks, (u_rest + OFFSETS).T, np.zeros(6), np.zeros(6))
     loop = build_closed_loop(config, reference=TrajectoryReference(path))

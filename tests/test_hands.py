@@ -25,6 +25,7 @@ from cybhand_drake.diagram import build_closed_loop, make_hand
 from cybhand_drake.errors import ConfigError, GraspError, ModelError
 from cybhand_drake.hands import hand_path, load_hand, shipped_hands
 from cybhand_drake.grasp_math import grasp_map
+from cybhand_drake.grasp_planner import MIN_TIP_GAP
 from cybhand_drake.kernels import contact_bias, contact_forces, finger_kinematics, grasp_contacts, hand_inverse_dynamics
 from cybhand_drake.simulation import simulate
 from cybhand_drake.systems.controller import ComputedTorqueController, ControlTerms
@@ -135,12 +136,22 @@ def test_a_model_naming_its_meshes_by_package_loads_through_the_descriptions_pac
     assert loop.hand.F == 3
 
 
-def test_a_grasp_whose_fingertips_overlap_is_refused_in_one_line():
-    """On a 30 mm sphere the Allegro index and thumb tips (12 mm spheres) would press on each other, which the controller does not model."""
-    config = ScenarioConfig.from_dict({"grasp": {"hand": "allegro", "object": "sphere:0.030"}})
+#: A grasp of the Allegro hand written by hand (the contacts' azimuths at 100°, 180°, −100° and 45°).
+ALLEGRO_BY_HAND = {"object_position": [-0.04, 0, 0.075], "contact_elevation": -0.35,
+                   "joint_guess": [[0, 0.9, 1.2, 1.0], [0, 0.9, 1.2, 1.0], [0, 0.9, 1.2, 1.0], [0.9, 0.9, 0.8, 1.3]],
+                   "contact_azimuth": [1.7453292519943295, 3.141592653589793, -1.7453292519943295, 0.7853981633974483]}  # fmt: skip
+
+
+def test_a_grasp_whose_fingertips_overlap_is_refused_in_one_line_and_the_planned_one_keeps_them_apart(tmp_path):
+    """On a 30 mm sphere the hand-written Allegro grasp puts the index and thumb tips (12 mm spheres) on each other,
+    which the controller does not model; the planner places them apart on the same sphere."""
+    path = rewrite(copied(tmp_path, "allegro"), lambda d: d.update(grasp=ALLEGRO_BY_HAND))
+    config = ScenarioConfig.from_dict({"grasp": {"hand": str(path), "object": "sphere:0.030"}})
     with pytest.raises(GraspError, match=r"^the fingertips of index and thumb overlap by 0\.60 mm on this object"):
         make_hand(config)
-    make_hand(ScenarioConfig.from_dict({"grasp": {"hand": "allegro", "object": "sphere:0.045"}}))  # 5.9 mm apart
+    hand, grasp = make_hand(ScenarioConfig.from_dict({"grasp": {"hand": "allegro", "object": "sphere:0.030"}}))
+    gaps = [np.linalg.norm(grasp.p_OS[i] - grasp.p_OS[j]) - 2 * hand.geometry.tip_radius for i in range(4) for j in range(i + 1, 4)]
+    assert min(gaps) >= MIN_TIP_GAP
 
 
 def uneven_allegro(folder: Path, bend: float = 1.0) -> Path:
@@ -160,7 +171,7 @@ def uneven_allegro(folder: Path, bend: float = 1.0) -> Path:
     turned = " ".join(f"{v:.9g}" for v in np.r_[values[:3], RollPitchYaw(R).vector()])
     text = text.replace(f"<pose>{pose}</pose>", f"<pose>{turned}</pose>", 1)
     model.write_text(text.replace(joint, '<joint name="joint_3" type="fixed"><parent>link_2</parent><child>link_3</child></joint>'))
-    return rewrite(folder / "hand.yaml", lambda d: d["grasp"]["joint_guess"][0].pop())
+    return folder / "hand.yaml"
 
 
 def test_a_urdf_hand_is_the_sdf_hand_it_was_written_from(tmp_path):

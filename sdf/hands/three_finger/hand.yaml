@@ -9,7 +9,3 @@ fingers:
   - {name: finger_1, tip: finger_1::distal}
   - {name: finger_2, tip: finger_2::distal}
   - {name: finger_3, tip: finger_3::distal}
-grasp:
-  object_position: [0, 0, 0.16]
-  contact_elevation: -0.35
-  joint_guess: [0, -1.0, 1.0]
