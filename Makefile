@@ -38,7 +38,7 @@ clean:
 fuzz: $(STAMP)
 	CYBHAND_FUZZ=long $(BIN)/pytest -q tests/test_hostile_files.py
 
-## Long runs (not part of the tests, some minutes per scenario): 60 s holding still and 60 s slow, ideal and realistic; bench-results/soak.json.
+## Long runs (not part of the tests, about 15 min on 2 cores): every shipped hand held still 10 min, ideal and realistic; bench-results/soak.json.
 soak: $(STAMP)
 	$(BIN)/python benchmarks/soak.py --out bench-results
 

@@ -94,12 +94,6 @@ INITIAL_NOISE = 1e-3
 EXPLORATION_STREAM = 7
 #: Draws of a segment before an unreachable one is an error.
 SEGMENT_TRIES = 50
-#: The longest episode of a collect [s]: a longer one is several, each from the planned
-#: grasp (the hand puts the object down and grasps it again). Within one, the fingertips
-#: creep on the object (Drake's regularised friction under this grasp's tangential
-#: squeeze: 3 mm in 60 s, 15-20 mm in 225 s, when the object is dropped), and the
-#: postures leave the grasp's (53 mrad RMS off it after 60 s, 137 after 220 s).
-EPISODE_S = 60.0
 #: Stream of the scenario's noise seed each later episode's noise seed is drawn from.
 EPISODE_NOISE_STREAM = 17
 #: Camera frame columns in sensors.parquet: the pose as taken, and when.
@@ -126,7 +120,7 @@ def exploration(
         singular_sigma: the smallest finger singular value a segment may pass through
             (``grasp.singular_sigma``) [m/rad].
         patterns: the range, periods and share of sinusoids; default ``PatternConfig()``.
-        episode: which of a collect's episodes (:data:`EPISODE_S`) it is.
+        episode: which of a collect's episodes it is (:func:`collect`'s ``episode``).
 
     Returns:
         an :class:`~cybhand_drake.systems.trajectory.ExplorationReference`.
@@ -170,15 +164,16 @@ def _source(builder, port):
 
 def collect(
     config: ScenarioConfig, duration: float, seed: int, out: str | Path,
-    progress: Callable[[float, float], None] | None = None, patterns: PatternConfig | None = None,
+    progress: Callable[[float, float], None] | None = None, patterns: PatternConfig | None = None, episode: float | None = None,
 ) -> SimulationResult:  # fmt: skip
     """Run the closed loop through exploration motions and write the sensors' logs to ``out``.
 
     The scenario's own seed keeps its hand and noise; ``seed`` draws the motions. The
     logs are sampled at the control period, when the controller reads its sensors. A
     scenario's ``calibration`` is left out: the readings are the encoders' own, as a
-    calibration must see them. An exploration longer than :data:`EPISODE_S` is made of
-    episodes of that length (the last one shorter), each a new run from the planned grasp
+    calibration must see them. The exploration is one run, as long as asked; with
+    ``episode``, one longer than that is made of episodes of that length (the last one
+    shorter), each a new run from the planned grasp
     with motions of its own (:func:`exploration`'s ``episode``) and sensor noise of its own
     (``noise_seed`` drawn from the scenario's, episode 0 keeping the scenario's): the same
     hand, grasped again. Their logs follow one another in time, each episode's clock
@@ -201,6 +196,8 @@ def collect(
         out: the output folder.
         progress: optional callable(t_now, t_end) [s], as :func:`~cybhand_drake.simulation.simulate` takes.
         patterns: the motions' range, periods and share of sinusoids; default ``PatternConfig()``.
+        episode: the longest run [s] (the hand puts the object down and grasps it again
+            after each); None: one run.
 
     Returns:
         the last episode's :class:`~cybhand_drake.simulation.SimulationResult`.
@@ -213,25 +210,28 @@ def collect(
 
     if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
         raise ConfigError(f"collect duration must be a positive number of seconds, got {shown(duration)}")
+    if episode is not None and not (isinstance(episode, (int, float)) and math.isfinite(episode) and episode > 0):
+        raise ConfigError(f"collect episode must be a positive number of seconds, got {shown(episode)}")
+    length_s = duration if episode is None else float(episode)
     if config.sensing.object_pose_source not in CAMERA_SOURCES:
         raise ConfigError(f"collecting for a calibration needs a camera: sensing.object_pose_source is "
                           f"{config.sensing.object_pose_source!r}, not one of {sorted(CAMERA_SOURCES)}")  # fmt: skip
     patterns = patterns or PatternConfig()
-    count = max(1, math.ceil(duration / EPISODE_S - 1e-9))
+    count = max(1, math.ceil(duration / length_s - 1e-9))
     noise = np.random.SeedSequence([config.sensor_seed, EPISODE_NOISE_STREAM]).generate_state(count)
     sensors, truths, episodes = [], [], []
-    for episode in range(count):
-        length = min(EPISODE_S, duration - episode * EPISODE_S)
-        episode_config = config if episode == 0 else dataclasses.replace(config, noise_seed=int(noise[episode]))
-        start = episode * EPISODE_S
+    for index in range(count):
+        length = min(length_s, duration - index * length_s)
+        episode_config = config if index == 0 else dataclasses.replace(config, noise_seed=int(noise[index]))
+        start = index * length_s
         ticks = None if progress is None else (lambda now, end, start=start: progress(start + now, duration))
-        result, loop, reference, names = _episode(episode_config, length, seed, episode, ticks, patterns)
+        result, loop, reference, names = _episode(episode_config, length, seed, index, ticks, patterns)
         columns = ["t [s]"] + [f"q_{n}_reading [rad]" for n in names] + CAMERA_COLUMNS
         columns += [f"tau_{n}_commanded [N*m]" for n in names] + [f"tau_contact_{n}_reading [N*m]" for n in names]
         logs = result.logs.copy()
         logs["t [s]"] += start
         logs["camera_time [s]"] += start
-        logs.insert(1, "episode", episode)
+        logs.insert(1, "episode", index)
         sensors.append(logs[columns[:1] + ["episode"] + columns[1:]])
         truths.append(logs.drop(columns=columns[1:]))
         episodes.append({"start_s": start, "duration_s": length, "noise_seed": episode_config.sensor_seed,
@@ -248,7 +248,7 @@ def collect(
                                   "joint_offset_rad": loop.perturbation["joint_offset_rad"]})  # fmt: skip
     write_json(out / COLLECT_META, {
         "scenario": dataclasses.replace(config, calibration=None).to_dict(), "exploration_seed": seed,
-        "duration_s": float(duration), "episode_s": EPISODE_S,
+        "duration_s": float(duration), "episode_s": length_s,
         "exploration_range": {"max_translation_m": patterns.max_translation, "max_rotation_rad": patterns.max_rotation},
         "episodes": episodes, "status": result.status,
         "message": result.message, "model": model_digest(config.grasp.object, config.grasp.hand), "environment": environment(),

@@ -47,6 +47,7 @@ examples:
   cybhand simulate                                the paper's trajectory
   cybhand simulate --scenario realistic --seed 3  a hand that is not its model
   cybhand linearize --controller neural           the neural loop's stability
+  cybhand grasp --hand allegro --object box       a grasp planned for a hand and object
   cybhand reproduce --out results                 the paper's experiment
 
 exit status: 0 done; 2 bad input (one line on stderr); 3 a run that dropped
@@ -198,7 +199,7 @@ def _collect(args) -> int:
 
     with args.stop.deferred(), progress:
         patterns = PatternConfig(max_translation=args.max_translation, max_rotation=args.max_rotation)
-        result = collect(config, args.duration, args.seed, args.out, progress=check, patterns=patterns)
+        result = collect(config, args.duration, args.seed, args.out, progress=check, patterns=patterns, episode=args.episode)
     print(json.dumps({"status": result.status, "samples": len(result.logs), "out": str(args.out)}))
     return _exit_status(args, result, "what was collected")
 
@@ -417,6 +418,12 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--replay", action="store_true", help="also write replay.html, a 3-D replay that opens offline")
     sim.set_defaults(run=_simulate)
 
+    scen = _command(commands, "scenarios", "list the shipped scenarios")
+    scen.set_defaults(run=_scenarios)
+
+    hands = _command(commands, "hands", "list the shipped hands")
+    hands.set_defaults(run=_hands)
+
     gr = _command(commands, "grasp", "plan a grasp of a hand on an object: the object's place and each contact, with their figures")
     gr.add_argument("--hand", help=HAND_HELP)
     gr.add_argument("--object", help="object: a name (sphere, box), an SDF path, or a value sphere:DIAMETER[:MASS] or box:X,Y,Z[:MASS] in m and kg")
@@ -424,12 +431,6 @@ def _parser() -> argparse.ArgumentParser:
     gr.add_argument("--squeeze", type=float, help="internal force per finger [N] (default: the scenario's, 2)")
     gr.add_argument("--out", help="write the planned grasp as a hand description's grasp section (YAML)")
     gr.set_defaults(run=_grasp)
-
-    scen = _command(commands, "scenarios", "list the shipped scenarios")
-    scen.set_defaults(run=_scenarios)
-
-    hands = _command(commands, "hands", "list the shipped hands")
-    hands.set_defaults(run=_hands)
 
     lin = _command(commands, "linearize", "linearise the closed loop at rest and analyse its stability")
     lin.add_argument("--scenario", help="a shipped scenario (cybhand scenarios) or a scenario file")
@@ -495,8 +496,9 @@ def _parser() -> argparse.ArgumentParser:
     col = _command(commands, "collect", "run the hand through exploration motions and log what its sensors give")
     col.add_argument("--scenario", help="a shipped scenario (cybhand scenarios) or a scenario file (its seed draws the hand)")
     col.add_argument("--config", help="scenario YAML/JSON file")
-    col.add_argument("--duration", type=float, default=60.0,
-                     help="seconds of exploration (default 60); longer ones are episodes of 60 s, each from the planned grasp")  # fmt: skip
+    col.add_argument("--duration", type=float, default=60.0, help="seconds of exploration, one run (default 60)")
+    col.add_argument("--episode", type=float,
+                     help="cut the exploration into runs of at most EPISODE seconds, each from the planned grasp with noise of its own")  # fmt: skip
     col.add_argument("--seed", type=int, default=0, help="seed of the exploration motions (default 0)")
     col.add_argument("--max-translation", type=float, default=PatternConfig.max_translation,
                      help=f"the motions' translation range [m] (default {PatternConfig.max_translation})")

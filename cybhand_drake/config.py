@@ -229,6 +229,10 @@ class GainsConfig:
         null_space_kp: stiffness of a redundant finger's (more than three joints) motion in
             the null space of its Jacobian, towards the grasp's posture [s⁻²].
         null_space_kd: its damping [s⁻¹].
+        hold_stiffness: k_h of the hold term, which pushes each contact back along the
+            object's surface towards its place in the grasp so that creep under
+            regularised friction does not accumulate
+            (:func:`~cybhand_drake.grasp_math.hold_force`); 0 leaves it out [N/m].
     """
 
     kp: tuple[float, ...] = (1.0e4,) * 6
@@ -239,6 +243,7 @@ class GainsConfig:
     dls_max_damping: float = 0.005
     null_space_kp: float = 100.0
     null_space_kd: float = 20.0
+    hold_stiffness: float = 0.0
 
     def __post_init__(self):
         for name in ("kp", "kd", "ki"):
@@ -251,6 +256,7 @@ class GainsConfig:
         _finite("gains.dls_max_damping", self.dls_max_damping, positive=True)
         _finite("gains.null_space_kp", self.null_space_kp, nonnegative=True)
         _finite("gains.null_space_kd", self.null_space_kd, nonnegative=True)
+        _finite("gains.hold_stiffness", self.hold_stiffness, nonnegative=True)
 
 
 @dataclass(frozen=True)

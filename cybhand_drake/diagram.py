@@ -35,7 +35,7 @@ from pydrake.geometry import SceneGraph
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem, OutputPort
 from pydrake.systems.primitives import LogVectorOutput, MatrixGain, Multiplexer, VectorLogSink, ZeroOrderHold
 
-from cybhand_drake.calibration import load_calibration, model_uncertainty
+from cybhand_drake.calibration import encoder_zero, load_calibration, model_uncertainty
 from cybhand_drake.config import ScenarioConfig
 from cybhand_drake.errors import ConfigError
 from cybhand_drake.estimation import LOGGED
@@ -243,7 +243,20 @@ def make_hand_model(config: ScenarioConfig, plant: MultibodyPlant | None = None,
     return HandModel(model_plant, geometry)
 
 
-def rest_position(config: ScenarioConfig) -> np.ndarray:
+def held_contacts(hand: HandModel, grasp: Grasp, initial_q: np.ndarray, reading_offsets: np.ndarray) -> np.ndarray:
+    """(F, 3) the contact points in O that the controller sees at the start, which its hold term keeps [m].
+
+    The controller's model at the joint angles its encoders read at t = 0 (the simulated
+    hand's, ``initial_q``, plus the encoders' offsets less a calibration's), the object at
+    the grasp's pose (where the pose source starts): a model that is not the hand, or
+    encoders that are off, then hold the contacts where they are rather than pull them to
+    where the model would put them.
+    """
+    q = grasp.q.copy()
+    q[hand.hand_q] = np.asarray(initial_q)[hand.hand_q] + reading_offsets
+    contacts = hand.kinematics(np.r_[q, np.zeros(hand.nv)]).contacts
+    return contacts.r @ grasp.X_WO.rotation().matrix()
+
     """p_WO (3,) where the scenario's grasp holds the object at rest, upright, in W [m]: its values, its hand's, or planned."""
     return make_hand(config)[1].X_WO.translation()
 
@@ -332,16 +345,17 @@ def build_closed_loop(
         reference = SinusoidReference.from_config(config.trajectory, rest)
     source = builder.AddNamedSystem("trajectory_source", trajectory_source(reference))
     mapper = builder.AddNamedSystem("mapper", mapper if mapper is not None else make_mapper(config.controller, hand, config, grasp))
+    offsets = draw_joint_offsets(config.uncertainty, config.seed, hand.n)
     controller = ComputedTorqueController(hand, config.gains, config.grasp.squeeze_force, config.control_period,
                                           finger_mask=any(fault.kind == "finger_limp" for fault in config.faults),
-                                          load_input=config.sensing.identify_object)  # fmt: skip
+                                          load_input=config.sensing.identify_object,
+                                          held=held_contacts(hand, grasp, initial_q, offsets - encoder_zero(config, hand.n)))  # fmt: skip
     control = add_controller(builder, controller, config.control_period)
     sensor = builder.AddNamedSystem("fingertip_sensor", FingertipForceSensor(hand))
     # Joint torques are in velocity order; the plant's actuators are in declaration order.
     B = plant.MakeActuationMatrix()[hand.hand_v, :]
     to_actuation = builder.AddNamedSystem("joint_torque_to_actuation", MatrixGain(B.T))
 
-    offsets = draw_joint_offsets(config.uncertainty, config.seed, hand.n)
     initial_states = {}
     measured, estimator = add_sensing(builder, config, plant, hand, grasp, offsets, initial_states, noise)
     builder.Connect(measured, mapper.GetInputPort("plant_state"))

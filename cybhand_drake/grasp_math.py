@@ -33,6 +33,7 @@ __all__ = [
     "finger_force_solve",
     "dls_damping",
     "friction_ratio",
+    "hold_force",
     "quaternion_error",
 ]
 
@@ -167,23 +168,52 @@ def null_space_projector(g: np.ndarray, g_pinv: np.ndarray | None = None) -> np.
     return np.eye(g.shape[1]) - g_pinv @ g
 
 
-def internal_force(normals: np.ndarray, magnitude: float, projector: np.ndarray) -> np.ndarray:
+def internal_force(normals: np.ndarray, magnitude: float, projector: np.ndarray, hold: np.ndarray | None = None) -> np.ndarray:
     """The commanded internal force φ_cd of Eq. 11.
 
-    Each fingertip pushes along the inward contact normal with the given magnitude;
-    the projection onto the null space of G removes any net wrench that the contact
-    geometry would otherwise leave.
+    Each fingertip pushes along the inward contact normal with the given magnitude, plus
+    the hold term's force (:func:`hold_force`) when one is given; the projection onto
+    the null space of G removes any net wrench that the contact geometry would
+    otherwise leave.
 
     Args:
         normals: array of shape (n, 3), outward unit normals of the object at the
             contacts, in W.
         magnitude: normal force per finger [N].
         projector: array of shape (3n, 3n), the null-space projector of G.
+        hold: array of shape (n, 3), the hold term's forces in W [N], or None.
 
     Returns:
         array of shape (3n,) [N].
     """
-    return projector @ (-magnitude * normals.reshape(-1))
+    pushed = -magnitude * normals
+    if hold is not None:
+        pushed = pushed + hold
+    return projector @ pushed.reshape(-1)
+
+
+def hold_force(r_W: np.ndarray, n_W: np.ndarray, R_WO: np.ndarray, held_O: np.ndarray, stiffness: float) -> np.ndarray:
+    """The hold term: each contact pushed back along the surface towards its place on the object (any scalar type).
+
+    Under regularised friction a contact that carries a steady tangential force slides
+    (creeps) at a speed that grows with it. With d_i the tangential part of contact
+    C_i's displacement in O from its held place, the fingertip adds −k_h R_WO d_i to
+    its push, which lowers the tangential force that drives the slip until it stops:
+    the contacts settle within f_t / k_h of their places instead of walking on. Rolling
+    moves the contact too, and is held alike.
+
+    Args:
+        r_W: (n, 3) lever arms p_WC − p_WO in W [m]; n_W: (n, 3) outward unit normals in W.
+        R_WO: (3, 3) the object's orientation; held_O: (n, 3) the held contact points in O [m].
+        stiffness: k_h [N/m].
+
+    Returns:
+        (n, 3) forces in W [N].
+    """
+    d = r_W @ R_WO - held_O  # each row R_WOᵀ r_i − held_i
+    n_O = n_W @ R_WO
+    d = d - (d * n_O).sum(axis=1)[:, None] * n_O
+    return -stiffness * (d @ R_WO.T)
 
 
 def finger_force_solve(kappa: np.ndarray, rhs: np.ndarray) -> np.ndarray:

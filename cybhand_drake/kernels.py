@@ -829,7 +829,7 @@ def eq11(
     x: np.ndarray, reference: np.ndarray, motion: np.ndarray, integral: np.ndarray,
     X_PF: np.ndarray, axis: np.ndarray, X_MB: np.ndarray, p_TipS: np.ndarray, box: bool, half_size: np.ndarray,
     mass: np.ndarray, com: np.ndarray, inertia: np.ndarray, reflected_inertia: np.ndarray, gravity: np.ndarray,
-    object_inertia: np.ndarray, gains: np.ndarray, joint_damping: np.ndarray, period: float,
+    object_inertia: np.ndarray, gains: np.ndarray, joint_damping: np.ndarray, period: float, held: np.ndarray,
     active: np.ndarray | None = None, load: np.ndarray | None = None,
 ) -> np.ndarray:  # fmt: skip
     """Every term of the controller's Eq. 11 at one set of inputs, stacked as :func:`terms`.
@@ -857,9 +857,12 @@ def eq11(
         reflected_inertia: (F, J) rotor inertias at the joints [kg m²].
         gravity: (3,) gravity in W [m/s²].
         object_inertia: (10,) the object's mass [kg] and rotational inertia about O [kg m²].
-        gains: (20,) K_p, K_d, K_i (6 each), Z_i, squeeze force per finger [N].
+        gains: (21,) K_p, K_d, K_i (6 each), Z_i, squeeze force per finger [N], hold
+            stiffness k_h [N/m].
         joint_damping: (n,) [N m s/rad].
         period: the integral states' update period h [s].
+        held: (F, 3) the contact points in O that the hold term keeps [m]
+            (:func:`cybhand_drake.grasp_math.hold_force`).
         active: None (every finger grasps), or (F,) 1 for a finger in the grasp and 0
             for one out of it: G, G⁺ and P_η are then those of the fingers in it (a
             finger out has zero columns in G, zero rows in G⁺ and zero rows and columns
@@ -892,11 +895,20 @@ def eq11(
         for i in range(F):
             if active[i] < 0.5:
                 P[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] = 0.0
-    squeeze = gains[19]
-    phi_cd = P @ (-squeeze * n_W.ravel())
+    squeeze, stiffness = gains[19], gains[20]
+    quat = q[n : n + 4]
+    R = np.empty((3, 3))
+    quaternion_rotation(quat, R)
+    pushed = -squeeze * n_W.ravel()
+    if stiffness > 0.0:  # the hold term: each contact pushed back towards its place on the object
+        for i in range(F):
+            d = R.T @ r[i] - held[i]
+            n_O = R.T @ n_W[i]
+            d = d - (d @ n_O) * n_O
+            pushed[3 * i : 3 * i + 3] -= stiffness * (R @ d)
+    phi_cd = P @ pushed
 
     # Pose and twist errors; the rotation error is the quaternion error of grasp_math.
-    quat = q[n : n + 4]
     norm = np.sqrt(quat[0] ** 2 + quat[1] ** 2 + quat[2] ** 2 + quat[3] ** 2)
     wa, xa, ya, za = quat[0] / norm, quat[1] / norm, quat[2] / norm, quat[3] / norm
     e = np.empty(6)
@@ -912,8 +924,6 @@ def eq11(
     u_ddot[3:] = alpha_d
     u_ddot += gains[:6] * e + gains[6:12] * e_dot + gains[12:18] * integral[:6]
     q_ddot = motion[: 6 * n].reshape(n, 6) @ u_ddot + motion[6 * n :]
-    R = np.empty((3, 3))
-    quaternion_rotation(quat, R)
     I_W = R @ object_inertia[1:].reshape(3, 3) @ R.T
     omega = _t(v[n : n + 3])
     wrench = np.empty(6)

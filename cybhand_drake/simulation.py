@@ -8,6 +8,7 @@ figure that is not finite is None, and ``null_reason`` says why.
 
 from __future__ import annotations
 
+import os
 import platform
 import time
 from collections.abc import Callable
@@ -29,7 +30,8 @@ from cybhand_drake.diagram import ClosedLoop
 from cybhand_drake.errors import ConfigError, GraspError
 from cybhand_drake.grasp import check_reachable
 from cybhand_drake.estimation import LOGGED_SLICES, pose_covariance, pose_error
-from cybhand_drake.grasp_math import grasp_map, internal_force, null_space_projector
+from cybhand_drake.grasp_math import grasp_map, hold_force, internal_force, null_space_projector
+from cybhand_drake.hand import quaternion_to_rotation
 from cybhand_drake.systems.trajectory import desired_twist
 
 __all__ = ["SimulationResult", "check_trajectory", "simulate", "first_nonfinite_signal", "logs_frame", "settled_errors", "rms", "compute_metrics", "write_results", "environment", "METRICS"]
@@ -115,7 +117,8 @@ def check_trajectory(loop: ClosedLoop, duration: float, samples: int = 100) -> n
 
 
 def simulate(
-    loop: ClosedLoop, duration: float | None = None, progress: Callable[[float, float], None] | None = None
+    loop: ClosedLoop, duration: float | None = None, progress: Callable[[float, float], None] | None = None,
+    stream: str | Path | None = None,
 ) -> SimulationResult:
     """Simulate the closed loop from its initial grasp.
 
@@ -135,6 +138,11 @@ def simulate(
         loop: a built ClosedLoop.
         duration: simulated time [s]; default from the scenario.
         progress: optional callable(t_now, t_end) [s], called at every check.
+        stream: a parquet file the logs are written to as the run goes, every
+            :data:`LOG_CHUNK_S` of simulated time, and dropped from memory, so that a
+            long run's memory stays flat (the file appears whole when the run ends, also
+            when it fails; the result's logs are read back from it). None: the logs are
+            kept in memory.
 
     Raises:
         ConfigError: ``duration`` is not longer than ``simulation.settle_s``, the start-up
@@ -163,6 +171,7 @@ def simulate(
     start = time.perf_counter()
     t = 0.0
     events = list(loop.events)
+    chunks = None if stream is None else _LogStream(loop, context, Path(stream))
     try:
         while t < duration - 1e-12:
             t = min(t + CHECK_INTERVAL, duration)
@@ -191,17 +200,59 @@ def simulate(
                     f"with {active} fingertip(s) in contact"
                 )
                 break
+            if chunks is not None:
+                chunks.write_due(t)
             if progress is not None:
                 progress(t, duration)
     except KeyboardInterrupt as err:
         status, message = "interrupted", f"at t = {context.get_time():.3f} s the run was interrupted ({str(err) or 'Ctrl-C'})"
     wall = time.perf_counter() - start
-    logs = logs_frame(loop, context)
+    logs = logs_frame(loop, context) if chunks is None else chunks.close()
     metrics = compute_metrics(logs, loop, wall_time=wall, status=status)
     metrics["saturated_fraction"] = saturated_fraction(loop, logs)
     if message:
         metrics["message"] = message
     return SimulationResult(status=status, message=message, logs=logs, metrics=_declared(metrics))
+
+
+#: Simulated time between two writes of a streamed run's logs [s] (:func:`simulate`'s ``stream``).
+LOG_CHUNK_S = 10.0
+
+
+class _LogStream:
+    """A run's logs written to a parquet file in chunks, each dropped from the loggers once written."""
+
+    def __init__(self, loop: ClosedLoop, context: Context, path: Path):
+        self._loop, self._context, self._path = loop, context, path
+        self._partial = path.with_name(f".{path.name}.partial")
+        self._writer = None
+        self._due = LOG_CHUNK_S
+
+    def write_due(self, t: float) -> None:
+        """Write and drop the samples so far when a chunk is due at simulated time ``t`` [s]."""
+        if t >= self._due - 1e-12:
+            self._write()
+            self._due += LOG_CHUNK_S
+
+    def _write(self) -> None:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        frame = logs_frame(self._loop, self._context)
+        for logger in self._loop.loggers.values():
+            logger.Clear(self._context) if hasattr(logger, "Clear") else logger.FindMutableLog(self._context).Clear()
+        table = pa.Table.from_pandas(frame, preserve_index=False)
+        if self._writer is None:
+            self._path.parent.mkdir(parents=True, exist_ok=True)
+            self._writer = pq.ParquetWriter(self._partial, table.schema)
+        self._writer.write_table(table)
+
+    def close(self) -> pd.DataFrame:
+        """Write the last samples, put the file in place and read it back (the whole run's logs)."""
+        self._write()
+        self._writer.close()
+        os.replace(self._partial, self._path)
+        return pd.read_parquet(self._path)
 
 
 def _declared(metrics: dict) -> dict:
@@ -377,16 +428,18 @@ def _grasp_columns(loop: ClosedLoop, x: np.ndarray, forces: np.ndarray) -> tuple
 
     Returns:
         (n,) ‖P_η φ − φ_cd‖, the true fingertip forces' internal part against the
-        commanded squeeze [N]; (n, F) the smallest singular value of each finger's
+        commanded squeeze with the hold term [N]; (n, F) the smallest singular value of each finger's
         contact-point Jacobian κ_i [m/rad].
     """
-    hand, squeeze = loop.hand, loop.config.grasp.squeeze_force
+    hand, squeeze, stiffness = loop.hand, loop.config.grasp.squeeze_force, loop.config.gains.hold_stiffness
+    held = hand.geometry.surface_point(loop.grasp.p_OS)[0]
     errors, kappa = np.empty(x.shape[1]), np.empty((x.shape[1], hand.F, 3, hand.J))
     for k in range(x.shape[1]):
         kinematics = hand.kinematics(x[:, k])
         contacts = kinematics.contacts
         P = null_space_projector(grasp_map(contacts.r))
-        errors[k] = np.linalg.norm(P @ forces[:, k] - internal_force(contacts.n_W, squeeze, P))
+        hold = hold_force(contacts.r, contacts.n_W, quaternion_to_rotation(hand.object_pose(x[:, k])[0]), held, stiffness) if stiffness else None
+        errors[k] = np.linalg.norm(P @ forces[:, k] - internal_force(contacts.n_W, squeeze, P, hold))
         kappa[k] = kinematics.kappa
     return errors, np.linalg.svd(kappa, compute_uv=False)[..., -1]
 

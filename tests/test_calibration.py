@@ -351,10 +351,8 @@ def test_a_maps_error_and_squeeze_against_the_hands_are_their_closed_forms():
 
 
 @pytest.mark.slow
-def test_a_collect_longer_than_an_episode_grasps_again_with_fresh_noise_and_its_first_episode_is_the_short_collect(
-    tmp_path, monkeypatch
-):
-    """Episodes of 1 s (EPISODE_S shortened): each starts at the planned grasp, their clocks follow one another, the
+def test_a_collect_longer_than_an_episode_grasps_again_with_fresh_noise_and_its_first_episode_is_the_short_collect(tmp_path):
+    """Episodes of 1 s: each starts at the planned grasp, their clocks follow one another, the
     camera's noise is drawn anew, the first is exactly a 1 s collect, and no window of the forward map spans two."""
     import pandas as pd
 
@@ -363,8 +361,7 @@ def test_a_collect_longer_than_an_episode_grasps_again_with_fresh_noise_and_its_
 
     config = resolve_scenario("miscalibrated")
     calibration.collect(config, 1.0, 1, tmp_path / "short")
-    monkeypatch.setattr(calibration, "EPISODE_S", 1.0)
-    calibration.collect(config, 2.5, 1, tmp_path / "long")
+    calibration.collect(config, 2.5, 1, tmp_path / "long", episode=1.0)
     sensors, truth = (pd.read_parquet(tmp_path / "long" / name) for name in (SENSORS, TRUTH))
     record = json.loads((tmp_path / "long" / "collect.json").read_text())
     assert [e["duration_s"] for e in record["episodes"]] == [1.0, 1.0, 0.5]

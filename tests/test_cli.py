@@ -46,7 +46,7 @@ def test_help_says_what_the_tool_is_lists_the_commands_and_gives_examples(capsys
         assert f"\n  {example}" in text, example
     assert "exit status: 0 done; 2 bad input" in text
     subcommands = next(action for action in _parser()._actions if action.choices)
-    assert list(subcommands.choices) == ["simulate", "scenarios", "hands", "linearize", "sweep", "sweep-report", "generate-data",
+    assert list(subcommands.choices) == ["simulate", "scenarios", "hands", "grasp", "linearize", "sweep", "sweep-report", "generate-data",
                                          "train", "collect", "calibrate", "reproduce"]  # fmt: skip
     for name, command in subcommands.choices.items():
         assert command.description and "\n" not in command.description, name

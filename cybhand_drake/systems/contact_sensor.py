@@ -228,7 +228,13 @@ def ContactLog_(T):
         def FindLog(self, root_context) -> ContactReadings:
             """The readings recorded so far in the diagram context ``root_context``."""
             times, results = self._records(self.GetMyContextFromRoot(root_context))
-            return ContactReadings(times, results, self._pairs)
+            return ContactReadings(list(times), list(results), self._pairs)
+
+        def Clear(self, root_context) -> None:
+            """Drop the readings recorded so far (a streamed run's logs, once written)."""
+            times, results = self._records(self.GetMyContextFromRoot(root_context))
+            times.clear()
+            results.clear()
 
     return Impl
 

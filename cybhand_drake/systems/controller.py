@@ -16,8 +16,13 @@ and the joint torques are
 
 where N and b come from an inverse-Jacobian mapper (κ_h⁻¹Gᵀ and its bias), M_h,
 N_h (Coriolis), C_h (gravity) and the joint damping D from the controller's model
-plant, φ_cd is the commanded squeeze projected onto the null space η of G, φ_m the
-measured fingertip forces and P_η = I − G⁺G. φ is the force the fingertips apply to
+plant, φ_cd = P_η(−S n + h) the commanded squeeze along the inward normals with the
+hold term h projected onto the null space η of G, φ_m the measured fingertip forces and
+P_η = I − G⁺G. The hold term h_i = −k_h R_WO d_i, d_i the tangential part of contact i's
+displacement on the object from its place in the grasp, keeps the contacts where the
+grasp put them: under regularised friction a steady tangential load makes a contact
+creep, and h lowers that load until the creep stops
+(:func:`~cybhand_drake.grasp_math.hold_force`). φ is the force the fingertips apply to
 the object (the paper's φ_tip is its reaction, hence its opposite signs).
 
 The fingertip forces are measured as a hand with joint torque sensing measures them:
@@ -60,6 +65,7 @@ from cybhand_drake.grasp_math import (
     cross,
     finger_force_solve,
     grasp_map,
+    hold_force,
     internal_force,
     null_space_projector,
     quaternion_error,
@@ -131,11 +137,14 @@ def ComputedTorqueController_(T):
 
         Args:
             hand: float HandModel on the controller's model plant.
-            gains: the PID and internal-force gains.
+            gains: the PID, internal-force and hold gains.
             squeeze_force: commanded normal force per finger [N].
             period: update period of the integral states [s] (the control period).
             finger_mask: declare the ``active_fingers`` input; without it every finger grasps.
             load_input: declare the ``object_load`` input; without it F_b is the model's object's.
+            held: (F, 3) the contact points in O that the hold term keeps [m] (the grasp's,
+                :func:`~cybhand_drake.grasp_math.hold_force`, stiffness ``gains.hold_stiffness``);
+                None: no hold term.
 
         For a hand of F fingers and n joints (J joint slots a finger, see :mod:`cybhand_drake.hand`):
 
@@ -154,9 +163,9 @@ def ComputedTorqueController_(T):
         """
 
         def _construct(self, hand: HandModel, gains: GainsConfig, squeeze_force: float, period: float,
-                       finger_mask: bool = False, load_input: bool = False, converter=None):  # fmt: skip
+                       finger_mask: bool = False, load_input: bool = False, held: np.ndarray | None = None, converter=None):  # fmt: skip
             LeafSystem_[T].__init__(self, converter)
-            self._args = (hand, gains, squeeze_force, period, finger_mask, load_input)
+            self._args = (hand, gains, squeeze_force, period, finger_mask, load_input, held)
             self._hand = hand.converted(T)
             self._rpy = RollPitchYaw_[T]  # looked up once: the template lookup costs more than the conversion
             self._kp = np.asarray(gains.kp)
@@ -164,6 +173,9 @@ def ComputedTorqueController_(T):
             self._ki = np.asarray(gains.ki)
             self._zi = gains.force_integral_gain
             self._squeeze = squeeze_force
+            # The hold term's places and stiffness (none without places).
+            self._held = np.zeros((hand.F, 3)) if held is None else np.asarray(held, float).reshape(hand.F, 3)
+            self._hold = 0.0 if held is None else float(gains.hold_stiffness)
             self._period = period
             #: where each term lies in ``control_terms`` (:func:`~cybhand_drake.kernels.term_layout` of the hand).
             self.term_layout = self._layout = term_layout(hand.F, hand.J, hand.n)
@@ -172,9 +184,9 @@ def ComputedTorqueController_(T):
             self._vdot = as_scalar(np.zeros(hand.nv), T)
             self._no_forces = MultibodyForces_[T](self._hand.plant)
             if T is float:  # the compiled kernel's arguments after the inputs
-                gains_vector = np.r_[self._kp, self._kd, self._ki, self._zi, squeeze_force].astype(float)
+                gains_vector = np.r_[self._kp, self._kd, self._ki, self._zi, squeeze_force, self._hold].astype(float)
                 damping = hand.padded(np.asarray(hand.joint_damping, float))
-                self._kernel_args = (*hand.parameters.geometric, *hand.parameters.inertial, gains_vector, damping, float(period))
+                self._kernel_args = (*hand.parameters.geometric, *hand.parameters.inertial, gains_vector, damping, float(period), self._held)
                 self._joint_terms = None if hand.even else _joint_terms(hand)
             nx = hand.nq + hand.nv
             self._state_port = self.DeclareVectorInputPort("plant_state", nx)
@@ -255,10 +267,12 @@ def ComputedTorqueController_(T):
             P = null_space_projector(G, G_pinv)
             if grasping is not None:
                 P = P - np.diag(1.0 - grasping)
-            phi_cd = internal_force(contacts.n_W, self._squeeze, P)
+            quat, p = hand.object_pose(x)
+            R = quaternion_to_rotation(quat)
+            hold = hold_force(contacts.r, contacts.n_W, R, self._held, self._hold) if self._hold > 0.0 else None
+            phi_cd = internal_force(contacts.n_W, self._squeeze, P, hold)
 
             # Pose and twist errors.
-            quat, p = hand.object_pose(x)
             q_d = self._rpy(u_d[3:]).ToQuaternion().wxyz()
             e = np.concatenate([u_d[:3] - p, quaternion_error(q_d, quat / np.sqrt(quat @ quat))])
             omega_d, alpha_d = rpy_to_angular.py_func(u_d[3:], u_dot_d[3:], u_ddot_d[3:])
@@ -266,7 +280,6 @@ def ComputedTorqueController_(T):
 
             u_ddot = np.concatenate([u_ddot_d[:3], alpha_d]) + self._kp * e + self._kd * e_dot + self._ki * integral[:6]
             q_ddot = N @ u_ddot + b
-            R = quaternion_to_rotation(quat)
             I_W = R @ hand.I_O @ R.T
             omega = x[hand.nq :][hand.object_angular_v]
             mass = hand.object_mass if load is None else load[0]
