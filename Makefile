@@ -38,9 +38,9 @@ clean:
 fuzz: $(STAMP)
 	CYBHAND_FUZZ=long $(BIN)/pytest -q tests/test_hostile_files.py
 
-## Long runs (not part of the tests, about 15 min on 2 cores): every shipped hand held still 10 min, ideal and realistic; bench-results/soak.json.
+## Long runs (not part of the tests, about 25 min on 2 cores): every shipped hand held still 10 min on its grasp, and the default hand on its planned one, ideal and realistic; bench-results/soak.json.
 soak: $(STAMP)
-	$(BIN)/python benchmarks/soak.py --out bench-results
+	$(BIN)/python benchmarks/soak.py --planned --out bench-results
 
 ## Benchmarks (not part of the tests, about 8 min): bench-results/bench.json, bench.md, tracking_sweep.json.
 bench: $(STAMP)

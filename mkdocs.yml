@@ -140,6 +140,7 @@ nav:
   - Results:
       - Reproducing the paper: results/reproduction.md
       - Realism: results/realism.md
+      - The grasp, planned and held: results/grasp.md
       - Calibration: calibration.md
       - Studies: results/studies.md
       - Faults: results/faults.md

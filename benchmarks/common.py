@@ -12,7 +12,22 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["spread", "per_call_us", "run_child", "save_json", "mm"]
+__all__ = ["spread", "per_call_us", "planned_description", "run_child", "save_json", "mm"]
+
+
+def planned_description(hand: str, folder: Path) -> Path:
+    """A copy of a shipped hand's folder in ``folder`` whose description gives no grasp values: its grasp is planned. Returns its hand.yaml."""
+    import shutil
+
+    import yaml
+
+    from cybhand_drake.hands import hand_path
+
+    shutil.copytree(hand_path(hand).parent, folder, dirs_exist_ok=True)
+    description = yaml.safe_load((folder / "hand.yaml").read_text())
+    description.pop("grasp", None)
+    (folder / "hand.yaml").write_text(yaml.safe_dump(description, sort_keys=False))
+    return folder / "hand.yaml"
 
 
 def save_json(path, data) -> Path:

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 import multiprocessing
-import shutil
 import sys
 import tempfile
 import time
@@ -28,14 +27,12 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from cybhand_drake.config import ScenarioConfig
 from cybhand_drake.diagram import build_closed_loop
-from cybhand_drake.hands import hand_path
 from cybhand_drake.simulation import environment, simulate
 
-from common import save_json, spread
+from common import planned_description, save_json, spread
 
 #: (contact approximation, stiction tolerance [m/s], time step [s], hold stiffness [N/m]) of every setting; the first is the default.
 SETTINGS = [("sap", 1e-4, 1e-3, 0.0), ("sap", 1e-6, 1e-3, 0.0), ("similar", 1e-4, 1e-3, 0.0), ("similar", 1e-6, 1e-3, 0.0),
@@ -45,15 +42,6 @@ SETTINGS = [("sap", 1e-4, 1e-3, 0.0), ("sap", 1e-6, 1e-3, 0.0), ("similar", 1e-4
 CASES = [(grasp, *setting) for grasp in ("paper", "planned") for setting in SETTINGS]
 #: Slip against time is kept every this many seconds [s].
 CURVE_STEP = 1.0
-
-
-def planned_description(folder: Path) -> Path:
-    """A copy of the default hand's folder whose description gives no grasp values: its grasp is planned."""
-    shutil.copytree(hand_path("cybhand").parent, folder, dirs_exist_ok=True)
-    description = yaml.safe_load((folder / "hand.yaml").read_text())
-    description.pop("grasp", None)
-    (folder / "hand.yaml").write_text(yaml.safe_dump(description, sort_keys=False))
-    return folder / "hand.yaml"
 
 
 def scenario(case, duration: float, planned: Path) -> ScenarioConfig:
@@ -165,7 +153,7 @@ def main(argv=None) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as work:
-        planned = planned_description(Path(work) / "cybhand_planned")
+        planned = planned_description("cybhand", Path(work) / "cybhand_planned")
         with ProcessPoolExecutor(args.workers, mp_context=multiprocessing.get_context("spawn")) as pool:
             runs = list(pool.map(creep_run, CASES, [args.duration] * len(CASES), [planned] * len(CASES)))
         for run in runs:

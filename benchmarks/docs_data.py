@@ -59,14 +59,15 @@ def reproduce(work: Path, reuse: bool, samples: int) -> None:
     _copy(work / CALIBRATION_FIGURE, DATA / CALIBRATION_FIGURE)
 
 
-def _benchmark(script: str, json_name: str, *, out_flag: str = "--out", findings: bool = False):
-    """A step that runs ``benchmarks/SCRIPT`` and copies its JSON (``findings``: see :func:`_run`)."""
+def _benchmark(script: str, json_name: str, *, out_flag: str = "--out", findings: bool = False, figures: tuple[str, ...] = ()):
+    """A step that runs ``benchmarks/SCRIPT`` and copies its JSON and ``figures`` (``findings``: see :func:`_run`)."""
 
     def step(work: Path, reuse: bool, samples: int) -> None:
         if not (reuse and (work / json_name).exists()):
             target = work if out_flag == "--out" else work / json_name
             _run([sys.executable, HERE / script, out_flag, target], findings)
-        _copy(work / json_name, DATA / json_name)
+        for name in (json_name, *figures):
+            _copy(work / name, DATA / name)
 
     return step
 
@@ -97,6 +98,8 @@ STEPS = {
     "pose_sources": _benchmark("pose_sources.py", "pose_sources.json", out_flag="--json"),
     "error_budget": _benchmark("error_budget.py", "error_budget.json", out_flag="--json"),
     "hands": _benchmark("hands.py", "hands.json", out_flag="--json"),
+    "creep": _benchmark("creep.py", "creep.json", figures=("creep.png",)),
+    "grasps": _benchmark("grasps.py", "grasps.json", figures=("grasps.png",)),
     "realistic_gains": _benchmark("realistic_gains.py", "realistic_gains.json", out_flag="--json"),
     "soak": _benchmark("soak.py", "soak.json", findings=True),
     "bench": _benchmark("bench.py", "bench.json"),

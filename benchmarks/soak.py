@@ -10,7 +10,10 @@ to disk (:func:`~cybhand_drake.simulation.simulate`'s ``stream``), and must
 
 - hold the grasp: status ``ok``, every fingertip pressing throughout;
 - not creep: ``contact_slip_m`` (the largest distance a contact slid over the object
-  after settling) at most ``MAX_SLIP`` and ``friction_ratio_drift`` at most ``MAX_DRIFT``;
+  after settling) at most ``MAX_SLIP``, and ``friction_ratio_drift`` at most
+  ``MAX_DRIFT`` unless the mean friction ratio of the last tenth stays below
+  ``NEGLIGIBLE_RATIO`` (a balanced grasp's ratio is some 10⁻⁴, and a ratio of two such
+  numbers says nothing of a drift towards the friction cone);
 - not drift: the RMS position error over the last window is at most
   ``ERROR_GROWTH`` × that over the first window after ``settle_s``, plus
   ``ERROR_FLOOR`` (windows of 10 s, or whole periods of the trajectory, so both
@@ -22,7 +25,7 @@ to disk (:func:`~cybhand_drake.simulation.simulate`'s ``stream``), and must
 
 Writes ``soak.json`` into ``--out`` and exits with status 1 when a check fails.
 
-    python benchmarks/soak.py [--hand cybhand] [--scenario ideal --scenario realistic] [--duration 600] [--period 20] [--out bench-results]
+    python benchmarks/soak.py [--hand cybhand] [--scenario ideal --scenario realistic] [--duration 600] [--period 20] [--planned] [--hold 2000] [--out bench-results]
 """
 
 from __future__ import annotations
@@ -43,14 +46,18 @@ import psutil
 from cybhand_drake.atomic import write_json
 from cybhand_drake.diagram import build_closed_loop
 from cybhand_drake.errors import ConfigError
-from cybhand_drake.hands import shipped_hands
+from cybhand_drake.hands import load_hand, shipped_hands
 from cybhand_drake.scenarios import resolve_scenario
 from cybhand_drake.simulation import environment, rms, simulate
+
+from common import planned_description
 
 #: The largest distance a contact may slide over the object after settling [m].
 MAX_SLIP = 1e-3
 #: The largest friction_ratio_drift (the friction ratio's last tenth over its first).
 MAX_DRIFT = 1.1
+#: A mean friction ratio below this in the last tenth is no drift towards the cone, whatever the drift's ratio [-].
+NEGLIGIBLE_RATIO = 0.05
 #: The last window's RMS position error may be at most this many times the first's ...
 ERROR_GROWTH = 1.2
 #: ... plus this [m] (the error holding still is some 10 nm; below this it is noise).
@@ -104,6 +111,7 @@ def soak(config, duration: float, period: float | None) -> dict:
         "max_friction_ratio": result.metrics["max_friction_ratio"],
         "contact_slip_m": result.metrics["contact_slip_m"],
         "friction_ratio_drift": result.metrics["friction_ratio_drift"],
+        "friction_ratio_last_tenth": _last_tenth_ratio(result.logs, settle),
         "error_window_s": window,
         "rms_position_error_first_window_m": first,
         "rms_position_error_last_window_m": last,
@@ -118,17 +126,29 @@ def soak(config, duration: float, period: float | None) -> dict:
     checks = {
         "grasp_holds": result.status == "ok" and figures["min_active_contacts"] == loop.hand.F,
         "no_creep": (figures["contact_slip_m"] is not None and figures["contact_slip_m"] <= MAX_SLIP
-                     and figures["friction_ratio_drift"] is not None and figures["friction_ratio_drift"] <= MAX_DRIFT),
+                     and figures["friction_ratio_drift"] is not None
+                     and (figures["friction_ratio_drift"] <= MAX_DRIFT or figures["friction_ratio_last_tenth"] < NEGLIGIBLE_RATIO)),
         "error_does_not_grow": bool(last <= ERROR_GROWTH * first + ERROR_FLOOR),
         "memory_flat": figures["memory_growth"] is not None and figures["memory_growth"] <= MEMORY_GROWTH,
     }
     return {"figures": figures, "checks": checks, "passed": all(checks.values())}
 
 
-def cases(name: str, hand: str, duration: float, period: float | None) -> dict:
-    """The long runs of a scenario on a hand: holding still, and with ``period`` its trajectory slowed to it [s]."""
+def _last_tenth_ratio(logs, settle: float) -> float | None:
+    """Mean friction ratio of the pressing fingertips over the last tenth of the time after ``settle`` [-]."""
+    t = logs["t [s]"].to_numpy()
+    ratio = logs[[c for c in logs.columns if c.startswith("friction_ratio_")]].to_numpy()[t >= t[-1] - 0.1 * (t[-1] - settle)]
+    return float(np.nanmean(ratio)) if np.any(np.isfinite(ratio)) else None
+
+
+def cases(name: str, hand: str, duration: float, period: float | None, hold: float | None = None) -> dict:
+    """The long runs of a scenario on a hand: holding still, and with ``period`` its trajectory slowed to it [s].
+
+    ``hold``: the hold term's stiffness ``gains.hold_stiffness`` [N/m] (default: the scenario's).
+    """
     base = resolve_scenario(name)
-    base = dataclasses.replace(base, grasp=dataclasses.replace(base.grasp, hand=hand),
+    gains = base.gains if hold is None else dataclasses.replace(base.gains, hold_stiffness=hold)
+    base = dataclasses.replace(base, grasp=dataclasses.replace(base.grasp, hand=hand), gains=gains,
                                simulation=dataclasses.replace(base.simulation, duration=duration))  # fmt: skip
     runs = {"hold": (dataclasses.replace(base, trajectory=dataclasses.replace(base.trajectory, amplitude=(0.0,) * 6)), None)}
     if period is not None:
@@ -146,7 +166,7 @@ def table(summary: dict) -> str:
             f = outcome["figures"]
             failed = [k for k, ok in outcome["checks"].items() if not ok]
             slip = "–" if f["contact_slip_m"] is None else f"{f['contact_slip_m'] * 1e3:.3g} mm"
-            drift = "–" if f["friction_ratio_drift"] is None else f"{f['friction_ratio_drift']:.3f}"
+            drift = "–" if f["friction_ratio_drift"] is None else f"{f['friction_ratio_drift']:.3f} (last tenth {f['friction_ratio_last_tenth']:.2g})"
             lines.append(f"| `{name}`, {case} | {f['status']}, {f['min_active_contacts']} of {f['fingers']} | {slip} | {drift} | "
                          f"{f['rms_position_error_first_window_m'] * 1e6:.3g} µm → {f['rms_position_error_last_window_m'] * 1e6:.3g} µm | "
                          f"{f['rss_after_warm_up_MB']:.1f} → {f['rss_end_MB']:.1f} ({f['rss_peak_MB']:.1f}) MB | {f['memory_growth'] * 100:+.1f} % | "
@@ -165,15 +185,22 @@ def main(argv=None) -> int:
     parser.add_argument("--scenario", action="append", help="a shipped scenario or a file (repeatable; default ideal and realistic)")
     parser.add_argument("--duration", type=float, default=600.0, help="simulated time of each run [s] (default 600)")
     parser.add_argument("--period", type=float, help="also run the trajectory slowed to this period [s] (default: holding still only)")
+    parser.add_argument("--planned", action="store_true", help="also run each hand that ships grasp values on its planned grasp")
+    parser.add_argument("--hold", type=float, help="the hold term's stiffness gains.hold_stiffness [N/m] (default: the scenario's, off)")
     parser.add_argument("--workers", type=int, default=2, help="runs at a time, each in its own process (default 2)")
     parser.add_argument("--out", default="bench-results", help="folder of soak.json (default bench-results)")
     args = parser.parse_args(argv)
     jobs, skipped = [], {}
-    for hand in args.hand or list(shipped_hands()):
+    work = tempfile.TemporaryDirectory()
+    hands = {hand: hand for hand in args.hand or list(shipped_hands())}
+    if args.planned:  # a copy of each description that gives grasp values, without them
+        hands.update({f"{hand} (planned)": str(planned_description(hand, Path(work.name) / hand)) for hand in list(hands)
+                      if hand in shipped_hands() and load_hand(hand).object_position is not None})  # fmt: skip
+    for label, hand in hands.items():
         for scenario in args.scenario or ["ideal", "realistic"]:
-            name = f"{scenario} on {hand}"
+            name = f"{scenario} on {label}" + ("" if args.hold is None else f", hold {args.hold:g} N/m")
             try:
-                runs = cases(scenario, hand, args.duration, args.period)
+                runs = cases(scenario, hand, args.duration, args.period, args.hold)
             except ConfigError as err:
                 print(f"soak: skipping scenario {scenario!r}: {err}", file=sys.stderr)
                 skipped[scenario] = str(err)
@@ -190,12 +217,13 @@ def main(argv=None) -> int:
                   f"{f['wall_time_s']:.0f} s wall; {'pass' if outcome['passed'] else 'FAIL: ' + str(outcome['checks'])}",
                   file=sys.stderr, flush=True)  # fmt: skip
     bounds = {"error_growth": ERROR_GROWTH, "error_floor_m": ERROR_FLOOR, "memory_growth": MEMORY_GROWTH, "warm_up_s": WARM_UP_S,
-              "max_slip_m": MAX_SLIP, "max_friction_ratio_drift": MAX_DRIFT}  # fmt: skip
+              "max_slip_m": MAX_SLIP, "max_friction_ratio_drift": MAX_DRIFT, "negligible_friction_ratio": NEGLIGIBLE_RATIO}  # fmt: skip
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    summary = {"bounds": bounds, "duration_s": args.duration, "period_s": args.period, "scenarios": results,
+    summary = {"bounds": bounds, "duration_s": args.duration, "period_s": args.period, "hold_stiffness": args.hold, "scenarios": results,
                "skipped": skipped, "environment": environment()}  # fmt: skip
     write_json(out / "soak.json", summary)
+    work.cleanup()
     passed = all(o["passed"] for runs in results.values() for o in runs.values())
     print(f"soak: {'all checks pass' if passed else 'a check FAILED'}; {out / 'soak.json'}", file=sys.stderr)
     return 0 if passed and results else 1

@@ -125,3 +125,19 @@ def test_rpy_to_angular_matches_drake_and_finite_differences():
     omega_ad, alpha_ad = rpy_to_angular.py_func(*ad)
     np.testing.assert_allclose([w.value() for w in omega_ad], omega, atol=1e-15)
     np.testing.assert_allclose([a.value() for a in alpha_ad], alpha, atol=1e-15)
+
+
+def test_the_hold_force_pushes_a_contact_back_along_the_surface_by_its_tangential_displacement():
+    """A contact 1 mm along the surface from its place (and 0.2 mm into the normal): −k times the tangential 1 mm, in W."""
+    from pydrake.math import RollPitchYaw
+
+    from cybhand_drake.grasp_math import hold_force
+
+    R = RollPitchYaw(0.3, -0.2, 0.9).ToRotationMatrix().matrix()
+    n_O = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+    t_O = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0]])
+    held = 0.015 * n_O
+    r_W = (held + 1e-3 * t_O + 2e-4 * n_O) @ R.T
+    force = hold_force(r_W, n_O @ R.T, R, held, 2000.0)
+    np.testing.assert_allclose(force, -2000.0 * 1e-3 * t_O @ R.T, atol=1e-12)
+    assert np.allclose(hold_force(held @ R.T, n_O @ R.T, R, held, 2000.0), 0.0)

@@ -1,5 +1,7 @@
 """The compiled float kernels against Drake and against the AutoDiffXd-capable numpy path."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 from pydrake.math import RollPitchYaw, RotationMatrix
@@ -95,10 +97,13 @@ def test_joint_motion_matches_the_drake_path(hand_and_states, damping):
         np.testing.assert_allclose(stacked[72:], b, atol=1e-11, rtol=1e-10)
 
 
-def test_eq11_kernel_equals_the_drake_path_term_by_term(hand_and_states):
+@pytest.mark.parametrize("hold", [0.0, 3000.0])
+def test_eq11_kernel_equals_the_drake_path_term_by_term(hand_and_states, hold):
+    """With the hold term too, its held places 1-2 mm off the contacts (on the surface or not)."""
     hand, states = hand_and_states
-    gains = ScenarioConfig().gains
-    controller = ComputedTorqueController(hand, gains, 0.5, 1e-3)
+    gains = dataclasses.replace(ScenarioConfig().gains, hold_stiffness=hold)
+    held = hand.kinematics(states[0]).contacts.r + np.random.default_rng(5).normal(0.0, 1e-3, (4, 3))
+    controller = ComputedTorqueController(hand, gains, 0.5, 1e-3, held=held)
     rng = np.random.default_rng(11)
     for x in states:
         u_d = np.r_[x[16:19] + rng.normal(0.0, 1e-3, 3), rng.normal(0.0, 0.05, 3)]

@@ -59,6 +59,10 @@ TRAJECTORIES = {
 SCENARIOS = {"camera": "miscalibrated", "camera lost at 1 s": "miscalibrated_occluded"}
 #: Simulated time of every comparison run [s].
 DURATION = 10.0
+#: The longest run of the study's collect [s]: the default hand's grasp (the paper's, 20° below the
+#: equator) creeps 3 mm a minute and drops the object after about 225 s, so the hand grasps again
+#: every minute (``collect``'s ``episode``).
+COLLECT_EPISODE_S = 60.0
 METRICS = {
     "rms_position_error_m": ("RMS position [mm]", 1e3),
     "max_position_error_m": ("max position [mm]", 1e3),
@@ -160,7 +164,7 @@ def run(out: Path, curve: list[float], workers: int, reuse: bool = False, durati
     if reuse and record.is_file():
         collected = json.loads(record.read_text())
     else:
-        collected = {"status": collect(_scenario("miscalibrated", hand), max(curve), seed, folder / "collect").status}
+        collected = {"status": collect(_scenario("miscalibrated", hand), max(curve), seed, folder / "collect", episode=COLLECT_EPISODE_S).status}
     collect_wall = time.perf_counter() - start
     models = {"SDF (nominal)": {}, "network from the model": {"controller": "neural"}}
     curve_rows, calibrations = [], {}
