@@ -59,14 +59,16 @@ def reproduce(work: Path, reuse: bool, samples: int) -> None:
     _copy(work / CALIBRATION_FIGURE, DATA / CALIBRATION_FIGURE)
 
 
-def _benchmark(script: str, json_name: str, *, out_flag: str = "--out", findings: bool = False, figures: tuple[str, ...] = ()):
-    """A step that runs ``benchmarks/SCRIPT`` and copies its JSON and ``figures`` (``findings``: see :func:`_run`)."""
+def _benchmark(script: str, json_name: str, *, out_flag: str = "--out", findings: bool = False, figures: tuple[str, ...] = (),
+               options: tuple[str, ...] = (), saved_as: str | None = None):  # fmt: skip
+    """A step that runs ``benchmarks/SCRIPT [OPTIONS]`` and copies its JSON (as ``saved_as``) and ``figures`` (``findings``: see :func:`_run`)."""
 
     def step(work: Path, reuse: bool, samples: int) -> None:
         if not (reuse and (work / json_name).exists()):
             target = work if out_flag == "--out" else work / json_name
-            _run([sys.executable, HERE / script, out_flag, target], findings)
-        for name in (json_name, *figures):
+            _run([sys.executable, HERE / script, *options, out_flag, target], findings)
+        _copy(work / json_name, DATA / (saved_as or json_name))
+        for name in figures:
             _copy(work / name, DATA / name)
 
     return step
@@ -101,7 +103,8 @@ STEPS = {
     "creep": _benchmark("creep.py", "creep.json", figures=("creep.png",)),
     "grasps": _benchmark("grasps.py", "grasps.json", figures=("grasps.png",)),
     "realistic_gains": _benchmark("realistic_gains.py", "realistic_gains.json", out_flag="--json"),
-    "soak": _benchmark("soak.py", "soak.json", findings=True),
+    "soak": _benchmark("soak.py", "soak.json", findings=True, options=("--planned",)),
+    "soak_hold": _benchmark("soak.py", "soak.json", findings=True, options=("--hand", "cybhand", "--hold", "2000"), saved_as="soak_hold.json"),
     "bench": _benchmark("bench.py", "bench.json"),
     "workspace": _study("workspace"),
     "gains": _study("gains"),

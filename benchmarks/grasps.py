@@ -113,8 +113,8 @@ def draw(hands: dict[str, str], path: Path) -> Path:
 def table(summary: dict) -> str:
     """Markdown: each hand's planned grasp against its hand-written one."""
     lines = ["| hand | grasp | object at [mm] | elevations [°] | largest friction ratio at rest | tangential force [N] | "
-             "joint-limit margin over the paper trajectory | smallest σ_min [mm/rad] | fingertips apart [mm] |",
-             "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+             "joint-limit margin over the paper trajectory | smallest σ_min [mm/rad] | fingertips apart [mm] | normals' spread |",
+             "|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
     for row in summary["hands"]:
         for kind in ("given", "planned"):
             if kind not in row:
@@ -123,7 +123,7 @@ def table(summary: dict) -> str:
             elevations = ", ".join(f"{math.degrees(e):.1f}" for e in layout["contact_elevation"])
             lines.append(f"| {row['hand']} | {'hand-written' if kind == 'given' else 'planned'} | {np.round(np.asarray(layout['object_position']) * 1e3, 1).tolist()} | "
                          f"{elevations} | {max(f['friction_ratio']):.4f} | {max(f['tangential_force_n']):.3f} | {f['joint_margin']:.2f} | "
-                         f"{min(f['sigma_min_m_per_rad']) * 1e3:.1f} | {f['tip_gap_m'] * 1e3:.1f} |")  # fmt: skip
+                         f"{min(f['sigma_min_m_per_rad']) * 1e3:.1f} | {f['tip_gap_m'] * 1e3:.1f} | {f['normal_spread']:.4f} |")  # fmt: skip
     return "\n".join(lines)
 
 

@@ -257,6 +257,8 @@ def held_contacts(hand: HandModel, grasp: Grasp, initial_q: np.ndarray, reading_
     contacts = hand.kinematics(np.r_[q, np.zeros(hand.nv)]).contacts
     return contacts.r @ grasp.X_WO.rotation().matrix()
 
+
+def rest_position(config: ScenarioConfig) -> np.ndarray:
     """p_WO (3,) where the scenario's grasp holds the object at rest, upright, in W [m]: its values, its hand's, or planned."""
     return make_hand(config)[1].X_WO.translation()
 

@@ -29,8 +29,10 @@ The quality, in the order it decides:
    vertical axis through the finger bases' centroid (a symmetric hand gets a symmetric
    grasp), then the largest smallest singular value of the fingers.
 
-Also reported (:class:`GraspFigures`): whether internal forces that are purely normal
-exist at the contacts (the margin of a linear programme: Σ λ_i n_i = 0, Σ λ_i r_i × n_i = 0,
+Also reported (:class:`GraspFigures`): how well the contact normals pin the object's
+position from the fingertips (the normals' spread; near a sphere's equator its height
+is hardly seen, which the object-state filter then takes from the camera), whether
+internal forces that are purely normal exist at the contacts (the margin of a linear programme: Σ λ_i n_i = 0, Σ λ_i r_i × n_i = 0,
 λ ≥ margin, Σ λ = 1) and the worst friction ratio over a set of object orientations (the
 trajectory's range), with the fingertips fixed on the object.
 
@@ -94,6 +96,10 @@ class GraspFigures:
         joint_margin_rad: the smallest distance of a joint to its nearer limit [rad].
         sigma_min_m_per_rad: (F,) each finger's smallest singular value [m/rad].
         tip_gap_m: the smallest distance between two fingertip spheres' surfaces [m].
+        normal_spread: the smallest eigenvalue of (1/F) Σ n_i n_iᵀ: how well the contact
+            normals pin the object's position from the fingertips in every direction (0:
+            a direction the contact distances do not see to first order; contacts on a
+            sphere's equator do not see its height) [-].
     """
 
     friction_ratio: np.ndarray
@@ -105,6 +111,7 @@ class GraspFigures:
     joint_margin_rad: float
     sigma_min_m_per_rad: np.ndarray
     tip_gap_m: float
+    normal_spread: float
 
     def as_dict(self) -> dict:
         """Plain data (lists for arrays), for JSON."""
@@ -227,6 +234,7 @@ def evaluate_layout(hand: HandModel, context, layout: GraspLayout, squeeze: floa
         joint_margin_rad=float(np.min(margin_rad)),
         sigma_min_m_per_rad=sigma,
         tip_gap_m=float(min(gaps)),
+        normal_spread=float(np.linalg.eigvalsh(n.T @ n / len(n))[0]),
     )
     return grasp, figures
 
@@ -496,5 +504,5 @@ def describe(hand: HandModel, layout: GraspLayout, figures: GraspFigures, title:
     normal = ("yes, margin " + f"{figures.normal_internal_margin:.3f}") if figures.normal_internal_margin > 0 else "no"
     lines.append(f"  worst friction ratio over the trajectory's orientations {figures.worst_friction_ratio:.4f}; joint-limit margin "
                  f"{figures.joint_margin:.2f} of a range ({figures.joint_margin_rad:.3f} rad); fingertips {figures.tip_gap_m * 1e3:.1f} mm apart; "
-                 f"purely normal internal forces: {normal}")  # fmt: skip
+                 f"normals' spread {figures.normal_spread:.4f}; purely normal internal forces: {normal}")  # fmt: skip
     return "\n".join(lines)

@@ -428,7 +428,7 @@ def test_a_redundant_fingers_null_space_motion_leaves_its_fingertip_still():
 
 
 #: RMS position error on the paper trajectory, 5 s, measured (both mappers alike: the fingers stay far from singular).
-TRACKING = {"three_finger": 2.083e-7, "allegro": 2.380e-7}
+TRACKING = {"three_finger": 2.111e-7, "allegro": 2.433e-7}  # on their planned grasps
 
 
 @pytest.mark.slow
@@ -445,7 +445,7 @@ def test_the_other_hands_track_the_paper_trajectory(hand, controller):
 @pytest.mark.slow
 @pytest.mark.parametrize("controller", ["analytic", "dls"])
 def test_a_hand_of_uneven_fingers_tracks_the_paper_trajectory(tmp_path, controller):
-    """The Allegro hand with a three-joint index finger tracks as the Allegro hand does, 0.238 µm: the object's error does not depend on how many joints move a contact."""
+    """The Allegro hand with a three-joint index finger (its own planned grasp, 0.246 µm) tracks as the Allegro hand does (0.243 µm): the object's error does not depend on how many joints move a contact."""
     config = ScenarioConfig.from_dict({"grasp": {"hand": str(uneven_allegro(tmp_path / "hand"))}, "controller": controller})
     result = simulate(build_closed_loop(config))
     assert result.status == "ok", result.message
@@ -457,7 +457,7 @@ def test_a_networks_feature_names_follow_its_hands_fingers():
     from cybhand_drake.learning.network import load_checkpoint
 
     network = load_checkpoint(default_checkpoint("allegro"))
-    assert network.joints == 16 and network.joints_per_finger == 4
+    assert network.joints == 16 and network.joints_per_finger == (4, 4, 4, 4)  # as its patterns record them
     outside = network.out_of_range(np.full(16, 1e3))
     assert outside[3] == "theta_14" and outside[-1] == "theta_44"
     # Patterns record each finger's joints (generate-data writes them), and the names follow uneven fingers.

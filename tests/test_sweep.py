@@ -256,7 +256,7 @@ def test_the_object_size_study_is_the_spheres_diameter_by_mapper_on_every_shippe
         config = ScenarioConfig.from_dict(runs[0].scenario)
         assert config.grasp.object in objects and config.grasp.hand in hands and config.grasp.singular_sigma == 1e-4
         assert config.grasp.object_position is None and config.simulation.duration == 5.0  # each hand's own grasp
-        assert load_hand(config.grasp.hand).object_position
+        assert (load_hand(config.grasp.hand).object_position is None) == (config.grasp.hand != "cybhand")  # planned but the default's
 
 
 def test_one_grid_key_s_tables_put_the_mappers_side_by_side_and_the_values_in_numeric_order():

@@ -98,6 +98,7 @@ TABLES = {
     "hands": lambda: _benchmark("hands").table(_json("hands.json")),
     "realistic_gains": lambda: _benchmark("realistic_gains").table(_json("realistic_gains.json")),
     "soak": lambda: _benchmark("soak").table(_json("soak.json")),
+    "soak.hold": lambda: _benchmark("soak").table(_json("soak_hold.json")),
     "creep": lambda: _benchmark("creep").table(_json("creep.json")),
     "grasps": lambda: _benchmark("grasps").table(_json("grasps.json")),
     "grasps.range": lambda: _benchmark("grasps").range_table(_json("grasps.json")),
