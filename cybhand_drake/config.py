@@ -21,6 +21,7 @@ import yaml
 
 from cybhand_drake.atomic import write_text
 from cybhand_drake.errors import ConfigError, shown
+from cybhand_drake.shipped import scenario_path
 
 __all__ = [
     "PlantConfig",
@@ -867,8 +868,6 @@ def _scenario_data(path: Path, chain: tuple) -> dict:
     base = data.pop("base")
     if not isinstance(base, str) or not base or "\0" in base:
         raise ConfigError(f"{path}: base must be a scenario name or file, got {shown(base)}")
-    from cybhand_drake.scenarios import scenario_path  # the shipped names live there
-
     relative = path.parent / base
     base_path = relative if relative.suffix in (".yaml", ".yml", ".json") and relative.is_file() else scenario_path(base)
     if len(chain) >= BASE_DEPTH or base_path.resolve() in chain:

@@ -35,7 +35,7 @@ from pydrake.geometry import SceneGraph
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem, OutputPort
 from pydrake.systems.primitives import LogVectorOutput, MatrixGain, Multiplexer, VectorLogSink, ZeroOrderHold
 
-from cybhand_drake.calibration import encoder_zero, load_calibration, model_uncertainty
+from cybhand_drake.calibration_file import encoder_zero, load_calibration, model_uncertainty
 from cybhand_drake.config import ScenarioConfig
 from cybhand_drake.errors import ConfigError
 from cybhand_drake.estimation import LOGGED

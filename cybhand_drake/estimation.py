@@ -76,8 +76,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from cybhand_drake.kernels import _cross, _mv, _mtv, _quaternion_error, _quaternion_product, _small_rotation, _solve
-from cybhand_drake.kernels import _grasp_map, contact_forces, finger_kinematics, grasp_contacts, quaternion_rotation
+from cybhand_drake.kernels import contact_forces
+from cybhand_drake.kernels.kinematics import _grasp_map, finger_kinematics, grasp_contacts
+from cybhand_drake.kernels.linalg import _cross, _mv, _mtv, _quaternion_error, _quaternion_product, _small_rotation, _solve, quaternion_rotation
 
 __all__ = [
     "ERROR_SIZE",

@@ -386,8 +386,14 @@ def plan_layout(hand: HandModel, context, squeeze: float, singular_sigma: float,
         best = min((f for f in feasible if f[0] == least and f[1] >= room - MARGIN_TOLERANCE), key=lambda f: (f[2], f[3]))[4:]
     else:
         overlap = sum("apart" in f or "overlap" in f for f in failures)
-        why = ("too small: the fingertips cannot all touch it without touching each other" if overlap > len(failures) / 2
-               else f"too large or out of reach: {failures[0]}")  # fmt: skip
+        bases = _finger_bases(hand, context)
+        spacing = min(np.linalg.norm(bases[i] - bases[j]) for i in range(hand.F) for j in range(i + 1, hand.F))
+        if overlap > len(failures) / 2 and 2 * hand.geometry.object_half_size.max() < spacing:
+            why = "too small: the fingertips cannot all touch it without touching each other"
+        elif overlap > len(failures) / 2:
+            why = "too large: where every finger reaches it, the fingertips crowd onto one side of it and touch each other"
+        else:
+            why = f"too large or out of reach: {failures[0]}"
         raise GraspError(f"hand {hand.description.name!r} cannot hold a {what}: {why}")
     return best
 

@@ -37,6 +37,7 @@ import yaml
 from pydrake.math import RigidTransform, RollPitchYaw
 
 from cybhand_drake.errors import ModelError, shown
+from cybhand_drake.shipped import models_dir
 
 __all__ = ["DEFAULT_HAND", "Finger", "HandDescription", "finger_chains", "hand_path", "load_hand", "link_body", "shipped_hands", "weld_palm"]
 
@@ -134,8 +135,6 @@ class HandDescription:
 
 def hands_dir() -> Path:
     """The folder of the shipped hands (``sdf/hands``)."""
-    from cybhand_drake.models import models_dir
-
     return models_dir() / "hands"
 
 

@@ -26,6 +26,7 @@ from cybhand_drake.config import PlantConfig, UncertaintyConfig
 from cybhand_drake.atomic import replacing
 from cybhand_drake.errors import ConfigError, ModelError
 from cybhand_drake.hands import DEFAULT_HAND, HandDescription, load_hand, weld_palm
+from cybhand_drake.shipped import models_dir
 
 __all__ = [
     "model_digest",
@@ -44,15 +45,6 @@ __all__ = [
 
 #: Model instance name of the grasped object in every plant.
 OBJECT_INSTANCE = "object"
-
-
-def models_dir() -> Path:
-    """The models' root: the folder holding ``package.xml`` (its marker), ``hands/`` and ``objects/``."""
-    here = Path(__file__).resolve().parent
-    for candidate in (here / "sdf", here.parent / "sdf"):
-        if (candidate / "package.xml").is_file():
-            return candidate
-    raise ModelError(f"model folder not found next to {here} (expected sdf/package.xml)")
 
 
 def object_names() -> list[str]:
@@ -540,7 +532,7 @@ def make_model_plant(object_name: str, change: UncertaintyConfig | None = None, 
 
     Args:
         change: the SDF changed so (:func:`perturbed_models`; a calibration's link
-            lengths, :func:`~cybhand_drake.calibration.model_uncertainty`); default: as it is.
+            lengths, :func:`~cybhand_drake.calibration_file.model_uncertainty`); default: as it is.
         hand: the hand's description or a shipped hand's name.
     """
     plant = MultibodyPlant(0.0)

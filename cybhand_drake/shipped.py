@@ -1,15 +1,36 @@
-"""Folders of shipped YAML files (scenarios, studies): their names, descriptions, and how a name or a path becomes a file.
+"""Where the shipped files live (the models' folder, the scenarios), their names, descriptions, and how a name or a path becomes a file.
 
-Each shipped file's first line is a ``# description`` comment; a name is the file's stem.
+Each shipped YAML file's first line is a ``# description`` comment; a name is the file's stem.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from cybhand_drake.errors import ConfigError
+from cybhand_drake.errors import ConfigError, ModelError
 
-__all__ = ["descriptions", "shipped_file"]
+__all__ = ["SCENARIOS_DIR", "descriptions", "models_dir", "scenario_path", "shipped_file"]
+
+#: The folder of the shipped scenarios (``cybhand_drake/scenarios/NAME.yaml``).
+SCENARIOS_DIR = Path(__file__).resolve().parent / "scenarios"
+
+
+def models_dir() -> Path:
+    """The models' root: the folder holding ``package.xml`` (its marker), ``hands/`` and ``objects/``."""
+    here = Path(__file__).resolve().parent
+    for candidate in (here / "sdf", here.parent / "sdf"):
+        if (candidate / "package.xml").is_file():
+            return candidate
+    raise ModelError(f"model folder not found next to {here} (expected sdf/package.xml)")
+
+
+def scenario_path(name_or_path: str) -> Path:
+    """The file of a shipped scenario name, or the given path.
+
+    Raises:
+        ConfigError: neither a shipped name nor an existing file.
+    """
+    return shipped_file(SCENARIOS_DIR, name_or_path, "scenario")
 
 
 def descriptions(folder: Path) -> dict[str, str]:

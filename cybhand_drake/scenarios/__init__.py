@@ -6,28 +6,15 @@ shipped name (``cybhand scenarios`` lists them) or a path to a scenario file.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from cybhand_drake.config import ScenarioConfig, load_scenario
-from cybhand_drake.shipped import descriptions, shipped_file
+from cybhand_drake.shipped import SCENARIOS_DIR, descriptions, scenario_path
 
 __all__ = ["shipped_scenarios", "scenario_path", "resolve_scenario"]
-
-_HERE = Path(__file__).resolve().parent
 
 
 def shipped_scenarios() -> dict[str, str]:
     """Name → one-line description (the file's first comment line) of every shipped scenario."""
-    return descriptions(_HERE)
-
-
-def scenario_path(name_or_path: str) -> Path:
-    """The file of a shipped scenario name, or the given path.
-
-    Raises:
-        ConfigError: neither a shipped name nor an existing file.
-    """
-    return shipped_file(_HERE, name_or_path, "scenario")
+    return descriptions(SCENARIOS_DIR)
 
 
 def resolve_scenario(name_or_path: str | None) -> ScenarioConfig:

@@ -22,7 +22,7 @@ from pydrake.systems.framework import DiagramBuilder, OutputPort
 from pydrake.systems.primitives import DiscreteTimeDelay, LinearSystem, MatrixGain, Saturation, ZeroOrderHold
 
 from cybhand_drake.config import ScenarioConfig
-from cybhand_drake.systems.sensing import filter_pole
+from cybhand_drake.systems.lowpass import filter_pole
 
 __all__ = ["COULOMB_SLIP_SPEED", "add_actuation", "add_joint_friction", "delivered"]
 

@@ -36,6 +36,7 @@ from cybhand_drake.estimation import (
 from cybhand_drake.grasp_math import finger_force_solve, quaternion_error, quaternion_product, small_rotation_quaternion
 from cybhand_drake.kernels import finger_kinematics
 from cybhand_drake.systems._scalar import SCALARS, as_scalar, values_of
+from cybhand_drake.systems.lowpass import filter_pole
 
 __all__ = [
     "FilterSettings",
@@ -135,8 +136,6 @@ def filter_settings(config, hand, grasp) -> FilterSettings:
     radius = float(np.max(half))
     camera = sensing.object_pose_source == "filter"  # the "filter" source always fuses the camera
     identify = sensing.identify_object
-    from cybhand_drake.systems.sensing import filter_pole  # (sensing builds this module's filter)
-
     encoder_variance = sensing.joint_angle_noise**2 + sensing.joint_angle_resolution**2 / 12.0
     # The rate filter's stationary variance for white readings: g² σ² 2 / (1 + a).
     a = filter_pole(sensing.velocity_filter_hz, config.control_period)

@@ -45,12 +45,12 @@ from pydrake.systems.primitives import (
 )
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from cybhand_drake.calibration import encoder_zero
+from cybhand_drake.calibration_file import encoder_zero
 from cybhand_drake.config import CAMERA_SOURCES
-from cybhand_drake.errors import ModelError
 from cybhand_drake.grasp_math import quaternion_error, quaternion_product, small_rotation_quaternion
 from cybhand_drake.kernels import estimator_motion, estimator_update
 from cybhand_drake.systems._scalar import SCALARS, as_scalar, values_of
+from cybhand_drake.systems.lowpass import filter_pole
 from cybhand_drake.systems.object_filter import ObjectStateFilter, filter_settings
 
 if TYPE_CHECKING:  # for the annotations only
@@ -76,13 +76,7 @@ __all__ = [
     "add_sensing",
     "draw_joint_offsets",
     "select_rows",
-    "filter_pole",
 ]
-
-
-def filter_pole(cutoff_hz: float, period: float) -> float:
-    """a = exp(−2π f h): the pole of a first-order low-pass of cut-off f [Hz] sampled every h [s] (0 for f = 0)."""
-    return math.exp(-2 * math.pi * cutoff_hz * period) if cutoff_hz > 0 else 0.0
 
 
 #: Streams of the scenario seed the sensors' noise is drawn from, by source (encoder offsets: 2).
@@ -134,7 +128,7 @@ def Encoders_(T):
             offsets: (n,) zero offsets [rad]; sigma: noise σ [rad] (0: none);
             step: resolution [rad] (0: none); period: the noise's sample period [s];
             seed: the scenario seed; zero: (n,) what the controller takes off each
-            reading, a calibration's identified offsets (:func:`~cybhand_drake.calibration.encoder_zero`) [rad].
+            reading, a calibration's identified offsets (:func:`~cybhand_drake.calibration_file.encoder_zero`) [rad].
 
         Input port ``plant_state``; output port ``angles`` (n) [rad].
         """
