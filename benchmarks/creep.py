@@ -7,9 +7,9 @@ approximations (``sap``, ``similar``, ``lagged``), stiction tolerances from 1e-4
 m/s and time steps of 0.5, 1 and 2 ms, and with the controller's hold term
 (``gains.hold_stiffness``) at 2000 and 5000 N/m. Each run gives ``contact_slip_m`` (the largest
 ∫ slip speed dt of a fingertip after settling), the mean slip speed, the drift of the
-friction ratio, and the slip against time. The cost of a plant step of each setting is
-timed apart, one configuration after another in one process: the median of
-``--repeats`` 1 s runs, as a ratio to the default's.
+friction ratio, and the slip against time. The cost of each setting is timed apart,
+one configuration after another in one process: the median of ``--repeats`` 1 s runs,
+per plant step and per simulated second, as a ratio to the default's.
 
 Writes ``creep.json`` and ``creep.png`` (slip against time) into ``--out``.
 
@@ -99,10 +99,13 @@ def _label(run: dict) -> str:
 def table(summary: dict) -> str:
     """Markdown of a ``creep.json``: a row per setting, the two grasps side by side."""
     runs = {(r["grasp"], r["contact_approximation"], r["stiction_tolerance"], r["time_step"], r["hold_stiffness"]): r for r in summary["runs"]}
-    lines = [f"| contact approximation, stiction tolerance, time step, hold term | step cost (× default) | "
+    lines = [f"| contact approximation, stiction tolerance, time step, hold term | wall time per simulated second (× default) | "
              f"slip in {summary['duration_s']:g} s: paper grasp | planned grasp | friction ratio drift: paper | planned | status: paper, planned |",
              "|---|---|---|---|---|---|---|"]  # fmt: skip
-    default = summary["costs"][0]["us_per_step"]["median"]
+    def per_second(cost):  # [ms of wall time per s simulated]
+        return cost["us_per_step"]["median"] / cost["time_step"] * 1e-3
+
+    default = per_second(summary["costs"][0])
     for cost in summary["costs"]:
         key = (cost["contact_approximation"], cost["stiction_tolerance"], cost["time_step"], cost["hold_stiffness"])
         paper, ours = runs[("paper", *key)], runs[("planned", *key)]
@@ -113,7 +116,7 @@ def table(summary: dict) -> str:
         def drift(r):
             return "–" if r["friction_ratio_drift"] is None else f"{r['friction_ratio_drift']:.3f}"
 
-        lines.append(f"| {_label(paper)} | {cost['us_per_step']['median']:.0f} µs ({cost['us_per_step']['median'] / default:.2f}×) | "
+        lines.append(f"| {_label(paper)} | {per_second(cost):.0f} ms ({per_second(cost) / default:.2f}×) | "
                      f"{slip(paper)} | {slip(ours)} | {drift(paper)} | {drift(ours)} | {paper['status']}, {ours['status']} |")  # fmt: skip
     return "\n".join(lines)
 
@@ -125,19 +128,21 @@ def figure(summary: dict, path: Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(8, 4.5), constrained_layout=True)
-    for run in summary["runs"]:
-        t, slid = np.asarray(run["curve_t_s"]), np.maximum(np.asarray(run["curve_slip_m"]), 1e-9)
-        if run["grasp"] == "paper":
-            ax.plot(t, slid * 1e3, label=_label(run), linewidth=1.5)
-        else:
-            ax.plot(t, slid * 1e3, color="0.55", linewidth=1.0, label="planned grasp, every setting" if run is summary["runs"][len(summary["runs"]) // 2] else None)
+    fig, ax = plt.subplots(figsize=(9, 5), constrained_layout=True)
+    paper = [run for run in summary["runs"] if run["grasp"] == "paper"]
+    colours = plt.get_cmap("tab10")
+    for k, run in enumerate(paper):
+        ax.plot(run["curve_t_s"], np.maximum(np.asarray(run["curve_slip_m"]), 1e-9) * 1e3, label=f"paper grasp: {_label(run)}",
+                color=colours(k if k < 7 else k + 1), linewidth=1.6)  # fmt: skip  (tab10's 8th colour is grey)
+    for k, run in enumerate(r for r in summary["runs"] if r["grasp"] == "planned"):
+        ax.plot(run["curve_t_s"], np.maximum(np.asarray(run["curve_slip_m"]), 1e-9) * 1e3, color="0.55", linewidth=1.0,
+                linestyle=":", label="planned grasp, every setting (below 1 nm drawn at 1 nm)" if k == 0 else None)  # fmt: skip
     ax.axhline(1.0, color="k", linestyle="--", linewidth=1, label="1 mm")
     ax.set_yscale("log")
     ax.set_xlabel("time held still [s]")
     ax.set_ylabel("largest slip of a fingertip [mm]")
-    ax.set_title("Creep of the default hand's grasp: the paper's (20° below the equator) and the planned one")
-    ax.legend(fontsize=7, ncol=2, loc="lower right")
+    ax.set_title("The default hand held still: the paper's grasp (20° below the equator) creeps, the planned one does not", fontsize=10)
+    ax.legend(fontsize=7, ncol=2, loc="center right")
     fig.savefig(path, dpi=130)
     plt.close(fig)
     return path

@@ -69,45 +69,49 @@ def holds(planned_hand: str, obj: str) -> dict:
 
 
 def draw(hands: dict[str, str], path: Path) -> Path:
-    """Each hand's planned grasp in 3-D: the object, the fingertip spheres and the finger chains (joint origins)."""
+    """Each hand's planned grasp from above (x, y) and from the side (x, z): the object, the fingertip spheres, the finger chains."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.patches import Circle
 
-    fig = plt.figure(figsize=(4.2 * len(hands), 4.4), constrained_layout=True)
-    u, v = np.meshgrid(np.linspace(0, 2 * math.pi, 24), np.linspace(0, math.pi, 12))
+    fig, axes = plt.subplots(2, len(hands), figsize=(4.0 * len(hands), 7.6), constrained_layout=True)
     for k, (name, planned_hand) in enumerate(hands.items()):
-        ax = fig.add_subplot(1, len(hands), k + 1, projection="3d")
         hand, grasp = make_hand(_config(planned_hand))
         context = hand.plant.CreateDefaultContext()
         hand.plant.SetPositions(context, grasp.q)
         p_WO, radius = grasp.X_WO.translation(), hand.geometry.object_half_size[0]
-        ax.plot_wireframe(*(p_WO[i] + radius * s for i, s in enumerate((np.cos(u) * np.sin(v), np.sin(u) * np.sin(v), np.cos(v)))),
-                          color="0.6", linewidth=0.4)  # fmt: skip
-        for i, cols in enumerate(hand.finger_joints):
-            chain = [hand.plant.EvalBodyPoseInWorld(context, joint.child_body()).translation() for joint in hand.joints[cols]]
-            tip = grasp.X_WO.multiply(grasp.p_OS[i])
-            points = np.array(chain + [tip])
-            line, = ax.plot(*points.T, marker="o", markersize=3, linewidth=2, label=hand.fingers[i])
-            ax.scatter(*tip, s=80, color=line.get_color(), edgecolor="k")
-        ax.set_title(f"{name}: object at {np.round(p_WO * 1e3, 1).tolist()} mm", fontsize=9)
-        ax.set_box_aspect((1, 1, 1))
-        span = np.ptp(ax.get_xlim3d()), np.ptp(ax.get_ylim3d()), np.ptp(ax.get_zlim3d())
-        centre = p_WO
-        half = 0.5 * max(span)
-        ax.set_xlim3d(centre[0] - half, centre[0] + half)
-        ax.set_ylim3d(centre[1] - half, centre[1] + half)
-        ax.set_zlim3d(centre[2] - half, centre[2] + half)
-        ax.set_xlabel("x [m]", fontsize=7)
-        ax.set_ylabel("y [m]", fontsize=7)
-        ax.set_zlabel("z [m]", fontsize=7)
-        ax.tick_params(labelsize=6)
-        ax.legend(fontsize=6, loc="upper left")
-    fig.suptitle("Planned grasps: each contact placed so that Eq. 11's rest forces lie along the normals", fontsize=10)
+        for row, (i, j, view) in enumerate([(0, 1, "from above"), (0, 2, "from the side")]):
+            ax = axes[row, k]
+            ax.add_patch(Circle((p_WO[i], p_WO[j]), radius, facecolor="0.9", edgecolor="0.4"))
+            if row == 1:
+                ax.axhline(p_WO[2], color="0.5", linestyle="--", linewidth=0.8)
+            for f, cols in enumerate(hand.finger_joints):
+                chain = np.array([hand.plant.EvalBodyPoseInWorld(context, joint.child_body()).translation() for joint in hand.joints[cols]])
+                centre = grasp.X_WO.multiply(grasp.p_OS[f])
+                points = np.vstack([chain, centre])
+                line, = ax.plot(points[:, i], points[:, j], marker="o", markersize=3, linewidth=2, label=hand.fingers[f])
+                ax.add_patch(Circle((centre[i], centre[j]), hand.geometry.tip_radius, facecolor=line.get_color(), alpha=0.45,
+                                    edgecolor=line.get_color()))  # fmt: skip
+            ax.set_aspect("equal")
+            ax.autoscale_view()
+            ax.set_xlabel(f"{'xyz'[i]} [m]", fontsize=8)
+            ax.set_ylabel(f"{'xyz'[j]} [m]", fontsize=8)
+            ax.tick_params(labelsize=7)
+            elevations = ", ".join(f"{np.degrees(e):.1f}" for e in _elevations(hand, grasp))
+            ax.set_title(f"{name}, {view}" + (f"\nelevations {elevations}° (equator dashed)" if row else ""), fontsize=9)
+        axes[0, k].legend(fontsize=7, loc="best")
+    fig.suptitle("Planned grasps: the contacts placed so that the squeeze's normals carry the weight", fontsize=11)
     fig.savefig(path, dpi=130)
     plt.close(fig)
     return path
+
+
+def _elevations(hand, grasp) -> np.ndarray:
+    """(F,) each contact's elevation above the object's equator [rad], from the grasp's fingertip centres."""
+    d = grasp.p_OS / np.linalg.norm(grasp.p_OS, axis=1)[:, None]
+    return np.arcsin(d[:, 2])
 
 
 def table(summary: dict) -> str:

@@ -36,10 +36,15 @@ internal forces that are purely normal exist at the contacts (the margin of a li
 λ ≥ margin, Σ λ = 1) and the worst friction ratio over a set of object orientations (the
 trajectory's range), with the fingertips fixed on the object.
 
-Candidate places come from the hand itself: the fingertip centres of seeded random
-postures within the joint limits bound the search; a place is a candidate when every
-finger has a sampled tip at about the contact distance R + r from it, and that sample
-seeds the finger's inverse kinematics.
+Candidate places come from the hand itself. The fingertip centres of seeded random
+postures within the joint limits bound a grid of object positions; a grid point is a
+candidate when every finger has a sampled fingertip centre within
+:data:`REACH_TOLERANCE` of its target there. At each candidate the contacts start
+towards the finger bases and, as a second start, towards each finger's roomiest
+sampled tip at the contact distance; each start is balanced with one elevation for
+every finger and placed (inverse kinematics from the middle of the joint ranges, else
+from the nearest sample), and the :data:`FINALISTS` with the most joint-limit room are
+balanced in full (each contact's elevation and azimuth) and ranked as above.
 """
 
 from __future__ import annotations
@@ -308,21 +313,21 @@ def plan_layout(hand: HandModel, context, squeeze: float, singular_sigma: float,
     extent = hand.geometry.object_half_size.max() + hand.geometry.tip_radius
     what = f"{hand.geometry.object_shape} of {2 * hand.geometry.object_half_size.max() * 1e3:.0f} mm"
     few = tips[:: max(len(tips) // 300, 1)]
-    span = max(np.max(np.linalg.norm(few[:, None, i] - few[None, :, j], axis=2)) for i in range(hand.F) for j in range(i + 1, hand.F))
-    if 2 * hand.geometry.object_half_size.min() > span:
+    widest = max(np.max(np.linalg.norm(few[:, None, i] - few[None, :, j], axis=2)) for i in range(hand.F) for j in range(i + 1, hand.F))
+    if 2 * hand.geometry.object_half_size.min() > widest:
         raise GraspError(f"hand {hand.description.name!r} cannot hold a {what}: too large, wider than any two fingertips reach apart "
-                         f"({span * 1e3:.0f} mm)")  # fmt: skip
+                         f"({widest * 1e3:.0f} mm)")  # fmt: skip
     # The object's centre is within the contact distance of a tip of every finger: the intersection of their boxes.
     lo = (tips.min(axis=0) - extent).max(axis=0)
     hi = (tips.max(axis=0) + extent).min(axis=0)
-    anchor = _finger_bases(hand, context).mean(axis=0)  # the grid holds the bases' centroid's line: a symmetric hand's axis
+    bases = _finger_bases(hand, context)
+    anchor = bases.mean(axis=0)  # the grid holds the bases' centroid's line: a symmetric hand's axis
     axes = [anchor[k] + GRID_STEP * np.arange(np.floor((lo[k] - anchor[k]) / GRID_STEP), np.ceil((hi[k] - anchor[k]) / GRID_STEP) + 1)
             for k in range(3)]  # fmt: skip
     grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
     # A place is in reach when every finger has a sampled tip near its fingertip centre's target there: the contact
     # directions from the place towards the finger bases (or the description's azimuths), at the elevations that
     # balance them at the bases' centroid.
-    bases = _finger_bases(hand, context)
     if described_azimuth is not None:
         azimuths = np.broadcast_to(np.asarray(described_azimuth, float), (len(grid), hand.F))
     else:
@@ -386,7 +391,6 @@ def plan_layout(hand: HandModel, context, squeeze: float, singular_sigma: float,
         best = min((f for f in feasible if f[0] == least and f[1] >= room - MARGIN_TOLERANCE), key=lambda f: (f[2], f[3]))[4:]
     else:
         overlap = sum("apart" in f or "overlap" in f for f in failures)
-        bases = _finger_bases(hand, context)
         spacing = min(np.linalg.norm(bases[i] - bases[j]) for i in range(hand.F) for j in range(i + 1, hand.F))
         if overlap > len(failures) / 2 and 2 * hand.geometry.object_half_size.max() < spacing:
             why = "too small: the fingertips cannot all touch it without touching each other"
