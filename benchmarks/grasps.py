@@ -22,10 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
-from cybhand_drake.config import ScenarioConfig
+from cybhand_drake.config import PAPER_AMPLITUDE, ScenarioConfig
 from cybhand_drake.diagram import build_closed_loop, make_hand, make_hand_model
 from cybhand_drake.errors import GraspError
-from cybhand_drake.grasp_planner import evaluate_layout, grasp_layout, planned_layout
+from cybhand_drake.grasp_planner import evaluate_layout, grasp_layout, planned_layout, range_corners
 from cybhand_drake.hands import load_hand, shipped_hands
 from cybhand_drake.simulation import environment, simulate
 
@@ -52,7 +52,8 @@ def figures(hand_name: str, planned_hand: str) -> dict:
         shipped = make_hand_model(_config(hand_name))
         context = shipped.plant.CreateDefaultContext()
         given = grasp_layout(shipped, context, ScenarioConfig().grasp)
-        row["given"] = {"layout": given.__dict__, "figures": evaluate_layout(shipped, context, given, squeeze, sigma)[1].as_dict()}
+        offsets = range_corners(PAPER_AMPLITUDE[:3])  # as the planner scores its own (planned_layout)
+        row["given"] = {"layout": given.__dict__, "figures": evaluate_layout(shipped, context, given, squeeze, sigma, (), offsets)[1].as_dict()}
     return row
 
 
@@ -145,7 +146,7 @@ def range_table(summary: dict) -> str:
                 cells.append(r["status"])
             else:
                 cells.append(f"ok, {r['min_active_contacts']}/{r['fingers']}, {r['rms_position_error_m'] * 1e6:.2f} µm")
-        lines.append(f"| {hand} | " + " | ".join(cells) + " |")
+        lines.append(f"| {hand}{' (planned)' if hand in summary['planned_copies'] else ''} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
@@ -167,7 +168,8 @@ def main(argv=None) -> int:
             spans[name] = [holds(planned, f"sphere:{size / 1e3:g}") for size in sizes] + [holds(planned, BOX)]
             print(f"grasps: {name}: " + ", ".join(f"{r['object']} {r.get('status', 'not planned')}" for r in spans[name]), file=sys.stderr)
         draw(hands, out / "grasps.png")
-    summary = {"hands": rows, "range": spans, "sizes_mm": sizes, "environment": environment()}
+    planned_copies = [name for name, planned in hands.items() if planned != name]
+    summary = {"hands": rows, "range": spans, "sizes_mm": sizes, "planned_copies": planned_copies, "environment": environment()}
     save_json(out / "grasps.json", summary)
     print(table(summary))
     print()

@@ -1,6 +1,7 @@
 # How small and how large a sphere each shipped hand holds: its diameter from 10 to 110 mm on the ideal scenario, every mapper.
-# Each hand's grasp keeps its place (the object position and contact elevation of its description) and each sphere's mass
-# follows the shipped 60 mm sphere's density. The reach check's singularity threshold is lowered to 0.1 mm/rad, so that a
+# The default hand's grasp keeps its place (the object position and contact elevation of its description); the others,
+# whose descriptions give no grasp values, are planned for each sphere. Each sphere's mass follows the shipped 60 mm
+# sphere's density. The reach check's singularity threshold is lowered to 0.1 mm/rad, so that a
 # run near a singular finger is simulated rather than refused; the summary gives, beside the RMS error, the smallest finger
 # singular value along each run, where the exact inverse (analytic), damped least squares (dls) and the network (neural,
 # each hand's own) may part ways.

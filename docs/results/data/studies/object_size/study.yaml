@@ -1,6 +1,6 @@
 name: object_size
 runs: 126
-plan: 154cfc7726cb1daa
+plan: 13a426c7faed03b4
 spec:
   scenario: ideal
   set:
