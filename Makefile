@@ -38,7 +38,7 @@ clean:
 fuzz: $(STAMP)
 	CYBHAND_FUZZ=long $(BIN)/pytest -q tests/test_hostile_files.py
 
-## Long runs (not part of the tests, about 25 min on 2 cores): every shipped hand held still 10 min on its grasp, and the default hand on its planned one, ideal and realistic; bench-results/soak.json.
+## Long runs (not part of the tests, about 10 min on 2 cores): every shipped hand held still 10 min on its grasp, and the default hand on its planned one, ideal and realistic; bench-results/soak.json.
 soak: $(STAMP)
 	$(BIN)/python benchmarks/soak.py --planned --out bench-results
 
