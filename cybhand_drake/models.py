@@ -157,8 +157,11 @@ def add_scene(plant: MultibodyPlant, object_name: str, hand: HandDescription | s
     hand = _description(hand)
     object_file = object_file or resolve_object(object_name)
     parser = Parser(plant)
-    for name, folder in hand.packages:
-        parser.package_map().Add(name, str(folder))
+    packages = parser.package_map()
+    for name, folder in hand.packages:  # the description's folder wins over Drake's own entry of that name (drake_models: a download)
+        if packages.Contains(name):
+            packages.Remove(name)
+        packages.Add(name, str(folder))
     directives = LoadModelDirectivesFromString(
         f"""
 directives:

@@ -142,6 +142,17 @@ ALLEGRO_BY_HAND = {"object_position": [-0.04, 0, 0.075], "contact_elevation": -0
                    "contact_azimuth": [1.7453292519943295, 3.141592653589793, -1.7453292519943295, 0.7853981633974483]}  # fmt: skip
 
 
+def test_a_package_the_description_names_resolves_to_its_folder_even_where_drake_names_it(tmp_path):
+    """``package://drake_models/…`` resolves through the description's map, not Drake's remote entry of that name."""
+    path = copied(tmp_path)
+    for model in path.parent.glob("*.sdf"):
+        model.write_text(model.read_text().replace("package://cybhand/", "package://drake_models/"))
+    rewrite(path, lambda d: d.update(packages={"drake_models": "."}))
+    assert "package://drake_models/" in (path.parent / "cybhand.sdf").read_text()
+    loop = build_closed_loop(scenario(str(path)), build=False)
+    assert loop.hand.F == 4
+
+
 def test_a_grasp_whose_fingertips_overlap_is_refused_in_one_line_and_the_planned_one_keeps_them_apart(tmp_path):
     """On a 30 mm sphere the hand-written Allegro grasp puts the index and thumb tips (12 mm spheres) on each other,
     which the controller does not model; the planner places them apart on the same sphere."""
