@@ -385,6 +385,14 @@ def logs_frame(loop: ClosedLoop, context: Context) -> pd.DataFrame:
     return pd.DataFrame(columns)
 
 
+def _nees(error: np.ndarray, covariance: np.ndarray) -> float:
+    """eᵀ P⁻¹ e; NaN where P is singular (a filter that claims to know a direction exactly, as with a noiseless camera)."""
+    try:
+        return float(error @ np.linalg.solve(covariance, error))
+    except np.linalg.LinAlgError:
+        return float("nan")
+
+
 def _estimate_columns(estimate: np.ndarray, quat: np.ndarray, p: np.ndarray) -> dict:
     """Log columns of the object-state filter's logged posterior (:data:`~cybhand_drake.estimation.LOGGED`, columns of samples) against the true pose (quat, p) then.
 
@@ -392,13 +400,14 @@ def _estimate_columns(estimate: np.ndarray, quat: np.ndarray, p: np.ndarray) -> 
     its normalised estimation error squared (NEES) over
     the six pose errors (δθ, δp) of :func:`cybhand_drake.estimation.pose_error`, the
     identified load and its mass's standard deviation, and the kinematic offset b_p.
+    The NEES is NaN at a sample whose covariance is singular.
     """
     n = estimate.shape[1]
     covariance = pose_covariance(estimate)
     sigma = np.sqrt(np.maximum(np.diagonal(covariance, axis1=1, axis2=2), 0.0)).T
     pose = estimate[LOGGED_SLICES["pose"]]
     errors = np.array([pose_error(quat[:, k], p[:, k], pose[0:4, k], pose[4:7, k]) for k in range(n)])
-    nees = np.array([e @ np.linalg.solve(P, e) for e, P in zip(errors, covariance)]) if n else np.zeros(0)
+    nees = np.array([_nees(e, P) for e, P in zip(errors, covariance)]) if n else np.zeros(0)
     load = estimate[LOGGED_SLICES["load"]]
     columns = {}
     for i, axis in enumerate("xyz"):  # the estimate against the truth: the opposite of pose_error's

@@ -193,3 +193,16 @@ def test_the_process_model_is_the_acceleration_the_object_has():
         r = np.corrcoef(true, window)[0, 1]
         assert r > 0.9, (axis, r)
         assert np.std(true - window) < 0.25 * process, (axis, np.std(true - window), process)
+
+
+def test_a_noiseless_camera_ends_its_run_with_a_status_and_its_singular_covariance_gives_no_nees():
+    """With the camera's noise at zero the filter's covariance turns singular: the run ends with its status and logs (it
+    drops the object at 0.31 s, as it does with 1e-5 m of noise: the filter does not hold a camera far more precise than
+    the shipped 0.5 mm), and the NEES of those samples is NaN rather than a LinAlgError from inside the logs."""
+    base = load_scenario(scenario_path("realistic"))
+    sensing = dataclasses.replace(base.sensing, camera_position_noise=0.0, camera_orientation_noise=0.0)
+    config = dataclasses.replace(base, sensing=sensing, simulation=dataclasses.replace(base.simulation, duration=1.0))
+    result = simulate(build_closed_loop(config))
+    assert result.status in ("ok", "object_dropped") and "\n" not in result.message
+    nees = result.logs["pose_estimate_nees [-]"].to_numpy()
+    assert np.isnan(nees).any() and np.isfinite(nees).any()
