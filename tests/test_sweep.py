@@ -126,6 +126,18 @@ def test_the_same_spec_and_seed_give_the_same_table(tiny, client, tmp_path):
 
 
 @pytest.mark.slow
+def test_a_spec_whose_runs_could_give_no_error_figure_is_refused_before_any_run(tmp_path, capsys):
+    """A run no longer than its settle_s would be refused by simulate: the spec is refused when it is read, in one line."""
+    spec = {"scenario": "ideal", "grid": {"trajectory.period": [2.0, 4.0]}, "duration": 0.5}
+    with pytest.raises(ConfigError, match=r"^study short: run 0 \(trajectory.period=2.0\) lasts 0.5 s, not longer than its settle_s \(0.5 s\)"):
+        Study.from_spec(spec, name="short")
+    path = tmp_path / "short.yaml"
+    path.write_text(yaml.safe_dump(spec))
+    assert main(["sweep", str(path), "--out", str(tmp_path / "out"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("cybhand: error: study short") and err.count("\n") == 1 and not (tmp_path / "out").exists()
+
+
 def test_a_folder_of_another_spec_is_refused(tiny, client):
     _, out, _ = tiny
     with pytest.raises(ConfigError, match="holds results of another spec"):
@@ -279,7 +291,7 @@ def test_one_grid_key_s_tables_put_the_mappers_side_by_side_and_the_values_in_nu
 def test_seeds_come_from_the_study_seed_and_the_point_and_controllers_share_their_draws():
     spec = {"random": {"grasp.squeeze_force": {"uniform": [1.5, 2.5]}, "trajectory.period": {"loguniform": [1.0, 10.0]},
                        "grasp.object": {"choice": ["sphere", "box"]}},
-            "samples": 50, "controllers": ["analytic", "dls"], "duration": 0.3, "seed": 7}
+            "samples": 50, "controllers": ["analytic", "dls"], "duration": 0.3, "seed": 7, "set": {"simulation.settle_s": 0.1}}
     study = Study.from_spec(spec, name="draws")
     assert len(study.runs) == 100
     pairs = list(zip(study.runs[::2], study.runs[1::2]))

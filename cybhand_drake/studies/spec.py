@@ -410,6 +410,9 @@ class Study:
                     data["seed"] = run_seed(seed, point)
                     label = ", ".join(f"{k}={v}" for k, v in values.items()) or "the base scenario"
                     config = _config(data, f"study {name}: run {len(runs)} ({label})")
+                    if not config.simulation.duration > config.simulation.settle_s:  # simulate would refuse it: say so before any runs
+                        raise ConfigError(f"study {name}: run {len(runs)} ({label}) lasts {config.simulation.duration:g} s, not longer than "
+                                          f"its settle_s ({config.simulation.settle_s:g} s): it could give no error figure")  # fmt: skip
                     scenario = config.to_dict()
                     runs.append(Run(index=len(runs), point=point, run_id=_digest(scenario),
                                     values={**values, "controller": controller, "seed": config.seed}, scenario=scenario))
