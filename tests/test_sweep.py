@@ -138,6 +138,14 @@ def test_a_spec_whose_runs_could_give_no_error_figure_is_refused_before_any_run(
     assert err.startswith("cybhand: error: study short") and err.count("\n") == 1 and not (tmp_path / "out").exists()
 
 
+def test_a_study_whose_every_run_is_refused_reports_them_all_failed(client, tmp_path):
+    """Both amplitudes are beyond the fingers' reach: no run completes, and the report says so instead of a KeyError."""
+    spec = {"scenario": "ideal", "set": {"simulation.settle_s": 0.1}, "grid": {"trajectory.amplitude[1]": [0.2, 0.3]}, "duration": 0.3}
+    run_study(Study.from_spec(spec, name="unreachable"), tmp_path, client=client, progress=False)
+    report = write_report(tmp_path).read_text()
+    assert "2 of 2 runs in the table: 0 ok, 0 object_dropped, 0 simulation_failed, 2 failed" in report
+
+
 def test_a_folder_of_another_spec_is_refused(tiny, client):
     _, out, _ = tiny
     with pytest.raises(ConfigError, match="holds results of another spec"):

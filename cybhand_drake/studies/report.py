@@ -346,6 +346,8 @@ def write_report(out_dir: str | Path) -> Path:
     if len(completed) and missing:
         columns = sorted(set(completed.dropna(axis=1, how="all").columns) - set(grid_keys + random_keys))
         raise ResultsError(f"metric {missing[0]!r} of the spec is not a column of the runs; they have {columns}")
+    for m in missing:  # no run completed (every one refused): its metrics are NaN, and the report says why each failed
+        table[m] = np.nan
     for key in grid_keys + random_keys:  # a vector value is one label, so that it groups and plots
         if key in table and table[key].map(lambda v: isinstance(v, (list, np.ndarray))).any():
             table[key] = table[key].map(lambda v: json.dumps([float(x) for x in v]))
