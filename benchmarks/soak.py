@@ -48,7 +48,8 @@ from cybhand_drake.diagram import build_closed_loop
 from cybhand_drake.errors import ConfigError
 from cybhand_drake.hands import load_hand, shipped_hands
 from cybhand_drake.scenarios import resolve_scenario
-from cybhand_drake.simulation import environment, rms, simulate
+from cybhand_drake.metrics import rms
+from cybhand_drake.simulation import environment, simulate
 
 from common import planned_description
 

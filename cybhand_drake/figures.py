@@ -27,7 +27,7 @@ from matplotlib.figure import Figure
 
 from cybhand_drake.atomic import replacing
 from cybhand_drake.errors import ResultsError
-from cybhand_drake.simulation import rms, settled_errors
+from cybhand_drake.metrics import rms, settled_errors
 
 __all__ = [
     "FIGURES",
@@ -331,7 +331,7 @@ def position_error_comparison_figure(runs: dict[str, pd.DataFrame], settle_s: fl
     Args:
         runs: run name (e.g. "analytic", "neural") → its logs.
         settle_s: start-up time [s] left out of the RMS error given in each legend
-            entry, as in the run metrics (:func:`cybhand_drake.simulation.compute_metrics`).
+            entry, as in the run metrics (:func:`cybhand_drake.metrics.compute_metrics`).
     """
     if not runs:
         raise ResultsError("no runs to compare: pass a dict of run name -> logs")
@@ -362,7 +362,7 @@ def object_estimate_figure(logs: pd.DataFrame, settle_s: float = 0.0) -> Figure 
     [g] (±σ) and centre of mass [mm] in O. The estimate is the one the controller
     read at its last update, against the true pose of that instant.
     """
-    from cybhand_drake.simulation import NEES_BAND
+    from cybhand_drake.metrics import NEES_BAND
 
     if "pose_estimate_nees [-]" not in logs:
         return None

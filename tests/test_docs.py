@@ -22,7 +22,7 @@ import pytest
 import cybhand_drake
 from cybhand_drake.cli import _parser
 from cybhand_drake.config import FaultConfig, ScenarioConfig, SimulationConfig
-from cybhand_drake.simulation import METRICS
+from cybhand_drake.metrics import METRICS
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "docs" / "scripts"))

@@ -15,7 +15,8 @@ from cybhand_drake.hands import load_hand
 from cybhand_drake.grasp_math import grasp_map, quaternion_product, right_pseudoinverse, small_rotation_quaternion
 from cybhand_drake.scenarios import scenario_path
 from cybhand_drake.figures import object_estimate_figure
-from cybhand_drake.simulation import NEES_BAND, simulate
+from cybhand_drake.metrics import NEES_BAND
+from cybhand_drake.simulation import simulate
 from cybhand_drake.systems.object_filter import filter_settings
 
 #: The realistic hand, its controller believing the object-state filter and identifying the load.

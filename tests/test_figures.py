@@ -12,7 +12,8 @@ from cybhand_drake.config import SimulationConfig
 from cybhand_drake.diagram import build_closed_loop
 from cybhand_drake.errors import ResultsError
 from cybhand_drake.scenarios import resolve_scenario
-from cybhand_drake.simulation import CONTACT_THRESHOLD, compute_metrics, simulate
+from cybhand_drake.metrics import CONTACT_THRESHOLD, compute_metrics
+from cybhand_drake.simulation import simulate
 
 DURATION = 0.6  # [s], long enough to pass a 0.2 s settle window
 SETTLE = 0.2  # [s]

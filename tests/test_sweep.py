@@ -259,7 +259,7 @@ def test_the_workspace_study_is_amplitude_by_period_on_the_ideal_scenario():
 def test_the_object_size_study_is_the_spheres_diameter_by_mapper_on_every_shipped_hand():
     from cybhand_drake.config import CONTROLLERS, ScenarioConfig
     from cybhand_drake.hands import load_hand, shipped_hands
-    from cybhand_drake.simulation import METRICS
+    from cybhand_drake.metrics import METRICS
 
     study = load_study("object_size")
     assert study.grid_keys == ["grasp.hand", "grasp.object"]

@@ -8,7 +8,8 @@ from pydrake.systems.framework import LeafSystem
 
 from cybhand_drake.config import ScenarioConfig, SimulationConfig
 from cybhand_drake.diagram import build_closed_loop
-from cybhand_drake.simulation import compute_metrics, first_nonfinite_signal, simulate, write_results
+from cybhand_drake.metrics import compute_metrics
+from cybhand_drake.simulation import first_nonfinite_signal, simulate, write_results
 
 #: When the injected fault starts [s].
 FAULT_TIME = 0.1

@@ -7,7 +7,7 @@ here repeats a name, a default or a description that the package declares:
 - the command line from the argparse parser of :mod:`cybhand_drake.cli`;
 - the scenario keys from the dataclasses of :mod:`cybhand_drake.config` (types,
   defaults, and the descriptions of their docstrings' ``Attributes:`` sections);
-- the metrics from :data:`cybhand_drake.simulation.METRICS`;
+- the metrics from :data:`cybhand_drake.metrics.METRICS`;
 - the log columns from :func:`cybhand_drake.simulation.logs_frame` on closed loops
   built (not simulated) from shipped scenarios.
 
@@ -397,7 +397,7 @@ def _collapsed(title: str, path: Path) -> str:
 
 # --------------------------------------------------------------------------------- metrics
 def metrics_table() -> str:
-    from cybhand_drake.simulation import METRICS
+    from cybhand_drake.metrics import METRICS
 
     return table(["key", "what [unit]"], [[code(key), cell(description)] for key, description in METRICS.items()])
 
@@ -406,7 +406,7 @@ def metrics_page() -> str:
     return "\n".join(
         [
             "# Metrics\n",
-            GENERATED.format(source="[`METRICS`][cybhand_drake.simulation.METRICS]"),
+            GENERATED.format(source="[`METRICS`][cybhand_drake.metrics.METRICS]"),
             "Every run writes `metrics.json` next to its logs ([`write_results`][cybhand_drake.simulation.write_results]),\n"
             "the same dict as [`SimulationResult.metrics`][cybhand_drake.simulation.SimulationResult]. It is strict\n"
             "JSON: a figure that cannot be had is `null`, and `null_reason` says why. The keys come in\n"
