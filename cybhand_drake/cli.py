@@ -141,6 +141,8 @@ def _scenario(args) -> ScenarioConfig:
     return ScenarioConfig.from_dict(base)
 
 
+#: Help of every ``--object`` option.
+OBJECT_HELP = "object: a name (sphere, box), an SDF path, or a value sphere:DIAMETER[:MASS] or box:X,Y,Z[:MASS] in m and kg"
 #: Help of every ``--hand`` option.
 HAND_HELP = "a shipped hand (cybhand hands) or a hand.yaml path (default: the scenario's, cybhand)"
 
@@ -406,7 +408,7 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--settle", type=float, dest="settle_s",
                      help="start-up time left out of the error figures [s] (default 0.5); shorter than --duration")
     sim.add_argument("--hand", help=HAND_HELP)
-    sim.add_argument("--object", help="object: a name (sphere, box), an SDF path, or a value sphere:DIAMETER[:MASS] or box:X,Y,Z[:MASS] in m and kg")
+    sim.add_argument("--object", help=OBJECT_HELP)
     sim.add_argument("--time-step", type=float, help="plant time step [s] (default 0.001)")
     sim.add_argument("--kp", type=_gains, help="Kp [1/s^2], one value or six comma-separated")
     sim.add_argument("--kd", type=_gains, help="Kd [1/s], one value or six comma-separated")
@@ -426,7 +428,7 @@ def _parser() -> argparse.ArgumentParser:
 
     gr = _command(commands, "grasp", "plan a grasp of a hand on an object: the object's place and each contact, with their figures")
     gr.add_argument("--hand", help=HAND_HELP)
-    gr.add_argument("--object", help="object: a name (sphere, box), an SDF path, or a value sphere:DIAMETER[:MASS] or box:X,Y,Z[:MASS] in m and kg")
+    gr.add_argument("--object", help=OBJECT_HELP)
     gr.add_argument("--scenario", help="a shipped scenario or a file: its squeeze and its trajectory's orientation range (default: the defaults)")
     gr.add_argument("--squeeze", type=float, help="internal force per finger [N] (default: the scenario's, 2)")
     gr.add_argument("--out", help="write the planned grasp as a hand description's grasp section (YAML)")
@@ -438,7 +440,7 @@ def _parser() -> argparse.ArgumentParser:
     lin.add_argument("--controller", choices=CONTROLLERS, help="inverse-Jacobian mapper (default analytic)")
     lin.add_argument("--checkpoint", help="network checkpoint of the neural controller (default: the shipped one)")
     lin.add_argument("--hand", help=HAND_HELP)
-    lin.add_argument("--object", help="object: a name (sphere, box), an SDF path, or a value sphere:DIAMETER[:MASS] or box:X,Y,Z[:MASS] in m and kg")
+    lin.add_argument("--object", help=OBJECT_HELP)
     lin.add_argument("--time-step", type=float, help="plant time step [s] (default 0.001)")
     lin.add_argument("--kp", type=_gains, help="Kp [1/s^2], one value or six comma-separated")
     lin.add_argument("--kd", type=_gains, help="Kd [1/s], one value or six comma-separated")

@@ -351,7 +351,8 @@ def build_closed_loop(
     controller = ComputedTorqueController(hand, config.gains, config.grasp.squeeze_force, config.control_period,
                                           finger_mask=any(fault.kind == "finger_limp" for fault in config.faults),
                                           load_input=config.sensing.identify_object,
-                                          held=held_contacts(hand, grasp, initial_q, offsets - encoder_zero(config, hand.n)))  # fmt: skip
+                                          held=held_contacts(hand, grasp, initial_q, offsets - encoder_zero(config, hand.n))
+                                          if config.gains.hold_stiffness > 0 else None)  # fmt: skip
     control = add_controller(builder, controller, config.control_period)
     sensor = builder.AddNamedSystem("fingertip_sensor", FingertipForceSensor(hand))
     # Joint torques are in velocity order; the plant's actuators are in declaration order.

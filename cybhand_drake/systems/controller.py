@@ -173,8 +173,8 @@ def ComputedTorqueController_(T):
             self._ki = np.asarray(gains.ki)
             self._zi = gains.force_integral_gain
             self._squeeze = squeeze_force
-            # The hold term's places and stiffness (none without places).
-            self._held = np.zeros((hand.F, 3)) if held is None else np.asarray(held, float).reshape(hand.F, 3)
+            #: (F, 3) the contact points in O the hold term keeps [m] (zeros without a hold term); its stiffness [N/m].
+            self.held = np.zeros((hand.F, 3)) if held is None else np.asarray(held, float).reshape(hand.F, 3)
             self._hold = 0.0 if held is None else float(gains.hold_stiffness)
             self._period = period
             #: where each term lies in ``control_terms`` (:func:`~cybhand_drake.kernels.term_layout` of the hand).
@@ -186,7 +186,7 @@ def ComputedTorqueController_(T):
             if T is float:  # the compiled kernel's arguments after the inputs
                 gains_vector = np.r_[self._kp, self._kd, self._ki, self._zi, squeeze_force, self._hold].astype(float)
                 damping = hand.padded(np.asarray(hand.joint_damping, float))
-                self._kernel_args = (*hand.parameters.geometric, *hand.parameters.inertial, gains_vector, damping, float(period), self._held)
+                self._kernel_args = (*hand.parameters.geometric, *hand.parameters.inertial, gains_vector, damping, float(period), self.held)
                 self._joint_terms = None if hand.even else _joint_terms(hand)
             nx = hand.nq + hand.nv
             self._state_port = self.DeclareVectorInputPort("plant_state", nx)
@@ -269,7 +269,7 @@ def ComputedTorqueController_(T):
                 P = P - np.diag(1.0 - grasping)
             quat, p = hand.object_pose(x)
             R = quaternion_to_rotation(quat)
-            hold = hold_force(contacts.r, contacts.n_W, R, self._held, self._hold) if self._hold > 0.0 else None
+            hold = hold_force(contacts.r, contacts.n_W, R, self.held, self._hold) if self._hold > 0.0 else None
             phi_cd = internal_force(contacts.n_W, self._squeeze, P, hold)
 
             # Pose and twist errors.
