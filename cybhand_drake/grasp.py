@@ -69,7 +69,7 @@ class Grasp:
 
 
 def contact_centres(hand: HandModel, R_WO: np.ndarray, directions_W: np.ndarray, squeeze: float) -> np.ndarray:
-    """(F, 3) fingertip sphere centres in O that touch the object along directions from its centre [m].
+    """(m, 3) fingertip sphere centres in O that touch the object along directions from its centre [m].
 
     Each centre sits on the outward normal at the point where the ray from O's origin
     along the direction leaves the object, pressed in by the penetration that carries
@@ -77,15 +77,11 @@ def contact_centres(hand: HandModel, R_WO: np.ndarray, directions_W: np.ndarray,
 
     Args:
         hand: a HandModel; R_WO: (3, 3) the object's orientation in W.
-        directions_W: (F, 3) unit directions in W; squeeze: S per finger [N].
+        directions_W: (m, 3) unit directions in W; squeeze: S per finger [N].
     """
     geometry = hand.geometry
-    penetration = squeeze / geometry.stiffness
-    p_OS = []
-    for d_W in directions_W:
-        p_OC, n_O = geometry.surface_point_towards(np.asarray(R_WO).T @ d_W)
-        p_OS.append(p_OC + (geometry.tip_radius - penetration) * n_O)
-    return np.array(p_OS)
+    p_OC, n_O = geometry.surface_point_towards(np.asarray(directions_W) @ np.asarray(R_WO))  # rows R_WOᵀ d_W
+    return p_OC + (geometry.tip_radius - squeeze / geometry.stiffness) * n_O
 
 
 def place_grasp(hand: HandModel, context: Context, layout: GraspLayout, squeeze: float, singular_sigma: float,

@@ -60,7 +60,7 @@ from scipy.spatial import cKDTree
 
 from cybhand_drake.config import PAPER_AMPLITUDE, GraspConfig
 from cybhand_drake.errors import GraspError
-from cybhand_drake.grasp import Grasp, GraspLayout, directions, min_singular_values, place_grasp, solve_fingers
+from cybhand_drake.grasp import Grasp, GraspLayout, contact_centres, directions, min_singular_values, place_grasp, solve_fingers
 from cybhand_drake.grasp_math import grasp_map, null_space_projector, right_pseudoinverse
 from cybhand_drake.hand import HandModel
 
@@ -160,8 +160,8 @@ def normal_internal_margin(r_W: np.ndarray, n_W: np.ndarray) -> float:
 
 def _contacts(hand: HandModel, R_WO: np.ndarray, directions_W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(lever arms r (F, 3), outward normals (F, 3)) in W of the contacts along directions from the object's centre."""
-    points = [hand.geometry.surface_point_towards(R_WO.T @ d) for d in directions_W]
-    return np.array([R_WO @ p for p, _ in points]), np.array([R_WO @ n for _, n in points])
+    p_OC, n_O = hand.geometry.surface_point_towards(directions_W @ R_WO)  # rows R_WOᵀ d_W
+    return p_OC @ R_WO.T, n_O @ R_WO.T
 
 
 def balance(hand: HandModel, azimuth: np.ndarray, squeeze: float, full: bool = True) -> tuple[np.ndarray, np.ndarray]:
@@ -261,21 +261,6 @@ def _posture_samples(hand: HandModel, context, count: int, seed: int) -> tuple[n
     return postures, tips
 
 
-def _centre_offsets(hand: HandModel, d: np.ndarray, squeeze: float) -> np.ndarray:
-    """(m, 3) fingertip sphere centres relative to the upright object's centre for contacts along directions d (m, 3) [m]."""
-    geometry = hand.geometry
-    h = geometry.object_half_size
-    if geometry.object_shape == "sphere":
-        point, normal = h[0] * d, d
-    else:
-        ratios = h[None, :] / np.maximum(np.abs(d), 1e-12)
-        face = np.argmin(ratios, axis=1)
-        point = ratios[np.arange(len(d)), face][:, None] * d
-        normal = np.zeros_like(d)
-        normal[np.arange(len(d)), face] = np.sign(d[np.arange(len(d)), face])
-    return point + (geometry.tip_radius - squeeze / geometry.stiffness) * normal
-
-
 def _finger_bases(hand: HandModel, context) -> np.ndarray:
     """(F, 3) each finger's first joint's child body origin in W, the hand at zero angles [m]."""
     positions = hand.plant.GetPositions(context).copy()
@@ -337,7 +322,7 @@ def plan_layout(hand: HandModel, context, squeeze: float, singular_sigma: float,
     gap = np.zeros(len(grid))
     for i, tree in enumerate(trees):
         d = directions(azimuths[:, i], np.full(len(grid), elevation0[i]))
-        gap = np.maximum(gap, tree.query(grid + _centre_offsets(hand, d, squeeze))[0])
+        gap = np.maximum(gap, tree.query(grid + contact_centres(hand, np.eye(3), d, squeeze))[0])
     valid = np.flatnonzero(gap < REACH_TOLERANCE)
     # Every place on the axis through the bases' centroid, then places drawn (seeded) from the rest.
     on_axis = np.hypot(*(grid[valid] - anchor)[:, :2].T) < 0.5 * GRID_STEP
@@ -410,7 +395,7 @@ def _try_place(hand: HandModel, context, p_WO, start, balanced: dict, trees, pos
         balanced[key] = balance(hand, start, squeeze, full)
     azimuth, elevation = balanced[key]
     # Each finger's seed: the sampled posture whose fingertip centre is nearest its target.
-    targets = p_WO + _centre_offsets(hand, directions(np.asarray(azimuth), np.asarray(elevation)), squeeze)
+    targets = p_WO + contact_centres(hand, np.eye(3), directions(np.asarray(azimuth), np.asarray(elevation)), squeeze)
     sampled = tuple(tuple(postures[int(tree.query(t)[1])][cols]) for tree, t, cols in zip(trees, targets, hand.finger_joints))
     error = ""
     for guess in (middle, sampled):  # the inverse kinematics from the middle of the ranges, else from the sampled seeds

@@ -143,20 +143,23 @@ class ContactGeometry:
         d = p_OS - p_OC
         return p_OC, d / np.sqrt((d * d).sum(axis=1))[:, None]
 
-    def surface_point_towards(self, direction):
-        """Where the ray from O along a direction leaves the object, and the normal there.
+    def surface_point_towards(self, directions):
+        """Where the rays from O along directions leave the object, and the outward normals there.
 
-        Used to place the grasp. Args: direction (3,) in O (float).
+        Used to place the grasp. Args: directions (m, 3) in O (float), not necessarily unit.
+
+        Returns:
+            (p_OC, n_O): (m, 3) surface points [m] and unit outward normals, in O.
         """
-        d = np.asarray(direction, float) / np.linalg.norm(direction)
+        d = np.asarray(directions, float)
+        d = d / np.linalg.norm(d, axis=1)[:, None]
         if self.object_shape == "sphere":
             return self.object_half_size[0] * d, d
-        h = self.object_half_size
-        scale = np.min(h / np.maximum(np.abs(d), 1e-12))
-        face = int(np.argmin(h / np.maximum(np.abs(d), 1e-12)))
-        n = np.zeros(3)
-        n[face] = np.sign(d[face])
-        return scale * d, n
+        ratios = self.object_half_size[None, :] / np.maximum(np.abs(d), 1e-12)
+        rows, face = np.arange(len(d)), np.argmin(ratios, axis=1)
+        n = np.zeros_like(d)
+        n[rows, face] = np.sign(d[rows, face])
+        return ratios[rows, face][:, None] * d, n
 
 
 def _clamp(x, lo, hi):
