@@ -192,31 +192,31 @@ def main(argv=None) -> int:
     parser.add_argument("--out", default="bench-results", help="folder of soak.json (default bench-results)")
     args = parser.parse_args(argv)
     jobs, skipped = [], {}
-    work = tempfile.TemporaryDirectory()
-    hands = {hand: hand for hand in args.hand or list(shipped_hands())}
-    if args.planned:  # a copy of each description that gives grasp values, without them
-        hands.update({f"{hand} (planned)": str(planned_description(hand, Path(work.name) / hand)) for hand in list(hands)
-                      if hand in shipped_hands() and load_hand(hand).object_position is not None})  # fmt: skip
-    for label, hand in hands.items():
-        for scenario in args.scenario or ["ideal", "realistic"]:
-            name = f"{scenario} on {label}" + ("" if args.hold is None else f", hold {args.hold:g} N/m")
-            try:
-                runs = cases(scenario, hand, args.duration, args.period, args.hold)
-            except ConfigError as err:
-                print(f"soak: skipping scenario {scenario!r}: {err}", file=sys.stderr)
-                skipped[scenario] = str(err)
-                continue
-            jobs += [(name, case, config, args.duration, period) for case, (config, period) in runs.items()]
-    results = {}
-    with ProcessPoolExecutor(max(1, args.workers), mp_context=multiprocessing.get_context("spawn"), max_tasks_per_child=1) as pool:
-        for name, case, outcome in pool.map(_run, *zip(*jobs)) if jobs else []:
-            results.setdefault(name, {})[case] = outcome
-            f = outcome["figures"]
-            print(f"soak: {name}, {case}: {f['status']}, {f['min_active_contacts']} of {f['fingers']} in contact; slip "
-                  f"{(f['contact_slip_m'] or 0) * 1e3:.3f} mm, friction ratio drift {f['friction_ratio_drift']}; resident memory "
-                  f"{f['rss_after_warm_up_MB']:.1f} → {f['rss_end_MB']:.1f} MB ({f['memory_growth'] * 100:+.2f} %); "
-                  f"{f['wall_time_s']:.0f} s wall; {'pass' if outcome['passed'] else 'FAIL: ' + str(outcome['checks'])}",
-                  file=sys.stderr, flush=True)  # fmt: skip
+    with tempfile.TemporaryDirectory() as work:  # the planned hands' copies, read by the runs
+        hands = {hand: hand for hand in args.hand or list(shipped_hands())}
+        if args.planned:  # a copy of each description that gives grasp values, without them
+            hands.update({f"{hand} (planned)": str(planned_description(hand, Path(work) / hand)) for hand in list(hands)
+                          if hand in shipped_hands() and load_hand(hand).object_position is not None})  # fmt: skip
+        for label, hand in hands.items():
+            for scenario in args.scenario or ["ideal", "realistic"]:
+                name = f"{scenario} on {label}" + ("" if args.hold is None else f", hold {args.hold:g} N/m")
+                try:
+                    runs = cases(scenario, hand, args.duration, args.period, args.hold)
+                except ConfigError as err:
+                    print(f"soak: skipping scenario {scenario!r}: {err}", file=sys.stderr)
+                    skipped[scenario] = str(err)
+                    continue
+                jobs += [(name, case, config, args.duration, period) for case, (config, period) in runs.items()]
+        results = {}
+        with ProcessPoolExecutor(max(1, args.workers), mp_context=multiprocessing.get_context("spawn"), max_tasks_per_child=1) as pool:
+            for name, case, outcome in pool.map(_run, *zip(*jobs)) if jobs else []:
+                results.setdefault(name, {})[case] = outcome
+                f = outcome["figures"]
+                print(f"soak: {name}, {case}: {f['status']}, {f['min_active_contacts']} of {f['fingers']} in contact; slip "
+                      f"{(f['contact_slip_m'] or 0) * 1e3:.3f} mm, friction ratio drift {f['friction_ratio_drift']}; resident memory "
+                      f"{f['rss_after_warm_up_MB']:.1f} → {f['rss_end_MB']:.1f} MB ({f['memory_growth'] * 100:+.2f} %); "
+                      f"{f['wall_time_s']:.0f} s wall; {'pass' if outcome['passed'] else 'FAIL: ' + str(outcome['checks'])}",
+                      file=sys.stderr, flush=True)  # fmt: skip
     bounds = {"error_growth": ERROR_GROWTH, "error_floor_m": ERROR_FLOOR, "memory_growth": MEMORY_GROWTH, "warm_up_s": WARM_UP_S,
               "max_slip_m": MAX_SLIP, "max_friction_ratio_drift": MAX_DRIFT, "negligible_friction_ratio": NEGLIGIBLE_RATIO}  # fmt: skip
     out = Path(args.out)
@@ -224,7 +224,6 @@ def main(argv=None) -> int:
     summary = {"bounds": bounds, "duration_s": args.duration, "period_s": args.period, "hold_stiffness": args.hold, "scenarios": results,
                "skipped": skipped, "environment": environment()}  # fmt: skip
     write_json(out / "soak.json", summary)
-    work.cleanup()
     passed = all(o["passed"] for runs in results.values() for o in runs.values())
     print(f"soak: {'all checks pass' if passed else 'a check FAILED'}; {out / 'soak.json'}", file=sys.stderr)
     return 0 if passed and results else 1
