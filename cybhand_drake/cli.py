@@ -536,17 +536,15 @@ def _scenarios(args) -> int:
 
 
 def _grasp(args) -> int:
-    from cybhand_drake.diagram import make_hand_model
     import yaml
 
     from cybhand_drake.atomic import write_text
+    from cybhand_drake.diagram import make_hand_model
     from cybhand_drake.grasp_planner import describe, evaluate_layout, grasp_layout, grasp_section, plan_layout, range_corners
 
-    base = ScenarioConfig() if args.scenario is None else resolve_scenario(args.scenario)
-    grasp = {"hand": args.hand or base.grasp.hand, "object": args.object or base.grasp.object}
-    if args.squeeze is not None:
-        grasp["squeeze_force"] = args.squeeze
-    config = ScenarioConfig.from_dict({**base.to_dict(), "grasp": {**base.to_dict()["grasp"], **grasp}})
+    base = resolve_scenario(args.scenario)
+    config = ScenarioConfig.from_dict({**base.to_dict(), "grasp": {**base.to_dict()["grasp"], "hand": args.hand or base.grasp.hand,
+                                       "object": args.object or base.grasp.object, "squeeze_force": base.grasp.squeeze_force if args.squeeze is None else args.squeeze}})  # fmt: skip
     hand = make_hand_model(config)
     context = hand.plant.CreateDefaultContext()
     squeeze, sigma = config.grasp.squeeze_force, config.grasp.singular_sigma
