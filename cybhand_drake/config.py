@@ -47,6 +47,8 @@ PAPER_AMPLITUDE = (0.0, 0.010, 0.005, 0.0, 0.0, 0.0)
 
 CONTACT_APPROXIMATIONS = ("sap", "lagged", "similar")
 CONTROLLERS = ("analytic", "dls", "neural")
+#: The squeeze laws of :attr:`GraspConfig.squeeze`.
+SQUEEZES = ("balanced", "fixed")
 POSE_SOURCES = ("true", "camera", "fingertips", "filter")
 #: Pose sources that take camera frames.
 CAMERA_SOURCES = ("camera", "filter")
@@ -176,7 +178,14 @@ class GraspConfig:
             mid-plane [rad]; negative puts the fingertips below the equator, so that the
             squeeze's normals help carry the weight. None: the hand description's (or planned).
         squeeze_force: commanded internal (grasp) force per finger along its contact
-            normal [N]; this is φ_cd of Eq. 11.
+            normal [N]; this is φ_cd of Eq. 11. Under ``squeeze: balanced``, the largest.
+        squeeze: ``balanced``: the squeeze at which the grasp's rest forces
+            G⁺F_g + P_η(−S n) lean least from the contact normals, at most ``squeeze_force``:
+            where the normals can carry the object's weight no contact then carries a
+            steady tangential load (which regularised friction turns into creep); it is
+            s_b m, and follows the identified mass. Where they cannot (a box's side
+            faces), ``squeeze_force`` (:func:`~cybhand_drake.grasp_planner.squeeze_balance`).
+            ``fixed``: ``squeeze_force`` always. One of :data:`SQUEEZES`.
         joint_guess: one finger's joint angles, palm to tip, that seed the grasp inverse
             kinematics of every finger (a finger of fewer joints takes the last of them)
             [rad]; None: the hand description's.
@@ -190,6 +199,7 @@ class GraspConfig:
     object_position: tuple[float, float, float] | None = None
     contact_elevation: float | None = None
     squeeze_force: float = 2.0
+    squeeze: str = "balanced"
     joint_guess: tuple[float, ...] | None = None
     singular_sigma: float = 2e-3
 
@@ -209,6 +219,7 @@ class GraspConfig:
             if abs(self.contact_elevation) >= math.pi / 2:
                 raise ConfigError("grasp.contact_elevation must lie strictly between -pi/2 and pi/2")
         _finite("grasp.squeeze_force", self.squeeze_force, positive=True)
+        _choice("grasp.squeeze", self.squeeze, SQUEEZES)
         _finite("grasp.singular_sigma", self.singular_sigma, positive=True)
 
 

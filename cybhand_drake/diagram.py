@@ -40,7 +40,7 @@ from cybhand_drake.config import ScenarioConfig
 from cybhand_drake.errors import ConfigError
 from cybhand_drake.estimation import LOGGED
 from cybhand_drake.grasp import Grasp, place_fingers
-from cybhand_drake.grasp_planner import initial_grasp
+from cybhand_drake.grasp_planner import initial_grasp, squeeze_balance
 from cybhand_drake.hand import ContactGeometry, HandModel
 from cybhand_drake.hands import load_hand
 from cybhand_drake.models import draw_link_length_errors, make_model_plant, make_plant
@@ -352,7 +352,8 @@ def build_closed_loop(
                                           finger_mask=any(fault.kind == "finger_limp" for fault in config.faults),
                                           load_input=config.sensing.identify_object,
                                           held=held_contacts(hand, grasp, initial_q, offsets - encoder_zero(config, hand.n))
-                                          if config.gains.hold_stiffness > 0 else None)  # fmt: skip
+                                          if config.gains.hold_stiffness > 0 else None,
+                                          balance=squeeze_balance(hand, grasp) if config.grasp.squeeze == "balanced" else None)  # fmt: skip
     control = add_controller(builder, controller, config.control_period)
     sensor = builder.AddNamedSystem("fingertip_sensor", FingertipForceSensor(hand))
     # Joint torques are in velocity order; the plant's actuators are in declaration order.

@@ -30,6 +30,7 @@ __all__ = [
     "right_pseudoinverse",
     "null_space_projector",
     "internal_force",
+    "balanced_squeeze",
     "finger_force_solve",
     "dls_damping",
     "friction_ratio",
@@ -190,6 +191,56 @@ def internal_force(normals: np.ndarray, magnitude: float, projector: np.ndarray,
     if hold is not None:
         pushed = pushed + hold
     return projector @ pushed.reshape(-1)
+
+
+#: The squeezes :func:`balanced_squeeze` tries, as multiples of the weight's share per contact.
+BALANCE_GRID = np.logspace(-3.0, 3.0, 601)
+
+
+def balanced_squeeze(normals: np.ndarray, projector: np.ndarray, rest: np.ndarray) -> float | None:
+    """The squeeze S at which the rest forces φ_g + P_η(−S n) lean least from the contact normals (float arrays).
+
+    The rest force of contact i, f_i(S) = φ_g,i + S P_η(−n)_i, leans from its normal by
+    |f_t,i| / f_n,i, its friction ratio times μ. S minimises the largest lean over the
+    contacts. Where the rest forces can lie along the normals, that is the least-squares
+    S* = −cᵀ φ_g / cᵀc of the squeeze's tangential parts c = T P_η(−n) (T takes out each
+    contact's normal component): for F symmetric contacts at elevation el below a
+    sphere's equator, S* = m g / (F sin(−el)), where no contact carries a steady
+    tangential load (which regularised friction turns into creep). Otherwise the lean
+    is minimised over :data:`BALANCE_GRID`. The lean is a function of S / m, so S is
+    linear in the weight.
+
+    Args:
+        normals: (n, 3) outward unit normals of the object at the contacts, in W.
+        projector: (3n, 3n) P_η, the null-space projector of G.
+        rest: (3n,) φ_g = G⁺ F_g, the least fingertip forces that carry the object's
+            weight wrench F_g [N].
+
+    Returns:
+        S [N], or None where the lean still falls at the grid's largest squeeze: a box's
+        side faces, whose normals cannot carry the weight, are held by friction, and the
+        harder the better.
+    """
+    F = normals.shape[0]
+    pushed = (projector @ (-normals).reshape(-1)).reshape(F, 3)
+    weight = rest.reshape(F, 3)
+
+    def lean(S):
+        f = weight + S[:, None, None] * pushed  # (k, F, 3)
+        f_n = -(f * normals).sum(axis=2)
+        f_t = np.linalg.norm(f + f_n[:, :, None] * normals, axis=2)
+        return np.where(f_n > 0, f_t / np.where(f_n > 0, f_n, 1.0), np.inf).max(axis=1)
+
+    grid = BALANCE_GRID * np.linalg.norm(weight, axis=1).max()
+    c = (pushed - (pushed * normals).sum(axis=1)[:, None] * normals).reshape(-1)
+    cc = float(c @ c)
+    exact = [-float(c @ rest) / cc] if cc > 0.0 and -float(c @ rest) / cc > 0.0 else []
+    candidates = np.r_[exact, grid]
+    leans = lean(candidates)
+    best = int(np.argmin(leans))
+    if not np.isfinite(leans[best]) or best == len(candidates) - 1:
+        return None
+    return float(candidates[best])
 
 
 def hold_force(r_W: np.ndarray, n_W: np.ndarray, R_WO: np.ndarray, held_O: np.ndarray, stiffness: float) -> np.ndarray:

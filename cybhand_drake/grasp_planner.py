@@ -61,11 +61,11 @@ from scipy.spatial import cKDTree
 from cybhand_drake.config import PAPER_AMPLITUDE, GraspConfig
 from cybhand_drake.errors import GraspError
 from cybhand_drake.grasp import Grasp, GraspLayout, contact_centres, directions, min_singular_values, place_grasp, solve_fingers
-from cybhand_drake.grasp_math import grasp_map, null_space_projector, right_pseudoinverse
+from cybhand_drake.grasp_math import balanced_squeeze, grasp_map, null_space_projector, right_pseudoinverse
 from cybhand_drake.hand import HandModel
 
 __all__ = ["GraspFigures", "GraspLayout", "MIN_TIP_GAP", "evaluate_layout", "grasp_layout", "grasp_section", "initial_grasp", "plan_layout",
-           "planned_layout", "range_corners", "rest_forces"]
+           "planned_layout", "range_corners", "rest_forces", "rest_squeeze", "squeeze_balance"]
 
 #: The smallest distance between two fingertip spheres' surfaces a planned grasp keeps [m].
 MIN_TIP_GAP = 2e-3
@@ -470,10 +470,43 @@ def grasp_layout(hand: HandModel, context, config: GraspConfig) -> GraspLayout:
 def initial_grasp(hand: HandModel, context, config: GraspConfig, rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> Grasp:
     """The grasp a scenario starts in (:func:`grasp_layout`, then :func:`~cybhand_drake.grasp.place_grasp`).
 
+    Each fingertip is pressed into the object by the penetration that carries its
+    squeeze: under ``squeeze: balanced`` the balanced one (:func:`squeeze_balance`),
+    so the loop starts where it will hold.
+
     Raises:
         GraspError: the layout cannot be reached, or no layout can be planned.
     """
-    return place_grasp(hand, context, grasp_layout(hand, context, config), config.squeeze_force, config.singular_sigma, rpy)
+    layout = grasp_layout(hand, context, config)
+    grasp = place_grasp(hand, context, layout, config.squeeze_force, config.singular_sigma, rpy)
+    squeeze = rest_squeeze(hand, grasp, config)
+    if squeeze < config.squeeze_force:  # pressed in as deep as its squeeze
+        grasp = place_grasp(hand, context, layout, squeeze, config.singular_sigma, rpy)
+    return grasp
+
+
+def rest_squeeze(hand: HandModel, grasp: Grasp, config: GraspConfig) -> float:
+    """The squeeze per finger the controller commands at rest on the model's object [N].
+
+    ``squeeze_force``, or under ``squeeze: balanced`` the smaller s_b m
+    (:func:`squeeze_balance`) where the grasp has a balanced squeeze.
+    """
+    balance = squeeze_balance(hand, grasp) if config.squeeze == "balanced" else None
+    return config.squeeze_force if balance is None else min(config.squeeze_force, balance * hand.object_mass)
+
+
+def squeeze_balance(hand: HandModel, grasp: Grasp) -> float | None:
+    """s_b, the grasp's balanced squeeze per kilogram of the object, at rest [N/kg], or None where it has none.
+
+    :func:`~cybhand_drake.grasp_math.balanced_squeeze` of the model's contacts at the
+    grasp, for the weight of 1 kg: the squeeze whose rest forces lean least from the
+    normals is s_b m. Taken at rest, not per step, so that a box tilted by the
+    trajectory keeps the squeeze of its grasp.
+    """
+    contacts = hand.kinematics(np.r_[grasp.q, np.zeros(hand.nv)]).contacts
+    G = grasp_map(contacts.r)
+    G_pinv = right_pseudoinverse(G)
+    return balanced_squeeze(contacts.n_W, null_space_projector(G, G_pinv), G_pinv @ np.r_[-hand.gravity, 0.0, 0.0, 0.0])
 
 
 def range_corners(amplitude: Sequence[float]) -> list[tuple[float, float, float]]:

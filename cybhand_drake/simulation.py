@@ -387,10 +387,13 @@ def _grasp_columns(loop: ClosedLoop, x: np.ndarray, forces: np.ndarray) -> tuple
 
     Returns:
         (n,) ‖P_η φ − φ_cd‖, the true fingertip forces' internal part against the
-        commanded squeeze with the hold term [N]; (n, F) the smallest singular value of each finger's
+        commanded squeeze with the hold term (the balanced squeeze of the model's object
+        under ``grasp.squeeze: balanced``) [N]; (n, F) the smallest singular value of each finger's
         contact-point Jacobian κ_i [m/rad].
     """
     hand, squeeze, stiffness = loop.hand, loop.config.grasp.squeeze_force, loop.config.gains.hold_stiffness
+    if loop.controller.balance is not None:  # the balanced squeeze of the model's object
+        squeeze = min(squeeze, loop.controller.balance * hand.object_mass)
     held = loop.controller.held if stiffness else None  # the places the controller's hold term keeps
     errors, kappa = np.empty(x.shape[1]), np.empty((x.shape[1], hand.F, 3, hand.J))
     for k in range(x.shape[1]):

@@ -25,21 +25,21 @@ from cybhand_drake.systems.trajectory import SinusoidReference
 #: A deliberate change of the model or the controller re-measures them (print the metrics).
 #: The paper case's are the regression anchor that tests/test_realism.py pins to 1e-6.
 TRACKED = {
-    "paper": (2.161288e-07, 9.321351e-07, 5.591173e-07),
-    "x15mm-2s": (1.292475e-06, 2.608315e-06, 6.972064e-06),
-    "y15mm-10s": (2.166767e-07, 6.259046e-07, 3.098223e-07),
-    "z15mm-3s": (7.929853e-07, 2.214159e-06, 0.0),  # a translation along the grasp's axis turns it not at all
-    "roll0.1-2s": (2.387313e-08, 4.735925e-08, 8.232476e-06),
-    "pitch0.1-5s": (1.506464e-08, 4.390260e-08, 2.809443e-06),
-    "yaw0.1-4s": (1.504748e-08, 4.363841e-08, 3.392213e-06),
-    "all-axes-3s": (6.426748e-07, 1.724203e-06, 4.104412e-06),
-    "still": (9.965358e-09, 4.281176e-08, 0.0),
-    "dls": (3.687561e-07, 9.321351e-07, 6.952670e-07),
+    "paper": (2.096497e-07, 9.040815e-07, 5.216499e-07),
+    "x15mm-2s": (1.302207e-06, 2.589179e-06, 6.898266e-06),
+    "y15mm-10s": (2.118045e-07, 6.189340e-07, 2.755627e-07),
+    "z15mm-3s": (7.764363e-07, 2.160999e-06, 0.0),  # a translation along the grasp's axis turns it not at all
+    "roll0.1-2s": (1.757998e-08, 2.396804e-08, 8.215646e-06),
+    "pitch0.1-5s": (2.166337e-09, 4.512182e-09, 2.821207e-06),
+    "yaw0.1-4s": (4.469065e-10, 1.013496e-09, 3.350477e-06),
+    "all-axes-3s": (6.512525e-07, 1.736771e-06, 4.072549e-06),
+    "still": (1.563437e-11, 1.304194e-10, 0.0),
+    "dls": (3.554715e-07, 9.040815e-07, 6.542398e-07),
     "box": (3.508722e-07, 8.923857e-07, 8.361439e-07),
-    "neural-paper": (2.156633e-07, 9.326383e-07, 5.629949e-07),
-    "neural-mixed-3.3s": (5.111375e-07, 1.408640e-06, 3.282478e-06),
-    "neural-z-pitch-7.1s": (2.349538e-07, 6.896105e-07, 1.182086e-06),
-    "neural-x-roll-yaw-2.4s": (4.834323e-07, 1.134996e-06, 4.632495e-06),
+    "neural-paper": (2.090836e-07, 9.045791e-07, 5.256279e-07),
+    "neural-mixed-3.3s": (5.019310e-07, 1.374215e-06, 3.249204e-06),
+    "neural-z-pitch-7.1s": (2.476480e-07, 7.290429e-07, 1.187107e-06),
+    "neural-x-roll-yaw-2.4s": (4.852342e-07, 1.124445e-06, 4.629014e-06),
 }
 REL = 0.03
 
@@ -96,9 +96,9 @@ def test_holding_still_does_not_drift():
     _assert_tracks(result.metrics, "still")
     start = result.logs[["p_WO_x [m]", "p_WO_y [m]", "p_WO_z [m]"]].iloc[0].to_numpy()
     drift = np.linalg.norm(result.logs[["p_WO_x [m]", "p_WO_y [m]", "p_WO_z [m]"]].to_numpy() - start, axis=1)
-    # The most it moves is in the start-up's first step: 0.3027 µm at 5 ms, measured (after
-    # start-up its drift is the position error above, 43 nm at most).
-    assert drift.max() == pytest.approx(3.026838e-07, rel=REL)
+    # The most it moves is in the start-up's first step: 0.1324 µm at 5 ms, measured (after
+    # start-up its drift is the position error above, 0.13 nm at most).
+    assert drift.max() == pytest.approx(1.324376e-07, rel=REL)
 
 
 def test_damped_least_squares_controller_tracks():
@@ -178,7 +178,7 @@ def test_too_weak_a_squeeze_drops_the_object():
 def test_neural_controller_tracks_the_paper_trajectory_as_well_as_the_analytic_one():
     neural = _run(5.0, controller="neural").metrics
     _assert_tracks(neural, "neural-paper")
-    # Within 1 % of the analytic loop's anchor (0.2157 against 0.2161 µm measured).
+    # Within 1 % of the analytic loop's anchor (0.2091 against 0.2096 µm measured).
     assert neural["rms_position_error_m"] == pytest.approx(TRACKED["paper"][0], rel=0.01)
 
 
@@ -216,7 +216,7 @@ def test_measured_fingertip_forces_match_the_contact_results(loop):
 
     The two differ only by where the force is taken to act: the plant applies it at the
     midpoint of the witness points, the controller's κ_i is at the modelled contact
-    point, half the penetration (≈ 1 µm at 2 N and 1e6 N/m) away, over levers of
+    point, half the penetration (≈ 1 µm at 0.4 N and 5e5 N/m in series) away, over levers of
     several centimetres: a relative error of order 1e-5.
     """
     from pydrake.systems.analysis import Simulator
@@ -234,7 +234,7 @@ def test_measured_fingertip_forces_match_the_contact_results(loop):
         update = loop.diagram.GetSubsystemByName("controller_integral_update")
         measured = contact_forces(kappa, update.GetInputPort("w_in").Eval(update.GetMyContextFromRoot(context)))
         true = loop.sensor.GetOutputPort("fingertip_forces").Eval(sensor_context)
-        assert np.abs(true).max() > 1.0
+        assert np.abs(true).max() > 0.3  # [N] the balanced squeeze presses 0.36 N a finger
         np.testing.assert_allclose(measured, true, atol=1e-4 * np.abs(true).max())
 
 

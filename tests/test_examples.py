@@ -50,11 +50,11 @@ def test_paper_case_prints_and_writes_the_anchor_figures(tmp_path):
     assert "status: ok" in stdout
     metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
     assert metrics["status"] == "ok" and metrics["sim_time_s"] == pytest.approx(1.0, abs=1e-9)
-    # The regression anchor of the 5 s run (tests/test_realism.py): max 0.9321351 µm.
-    assert metrics["max_position_error_m"] == pytest.approx(9.321351e-07, rel=REL)
-    # Over 0.5–1 s only, the RMS is larger than the 5 s run's 0.2161 µm: 0.5982870 µm, 1.0416 µrad measured.
-    assert metrics["rms_position_error_m"] == pytest.approx(5.982870e-07, rel=REL)
-    assert metrics["rms_orientation_error_rad"] == pytest.approx(1.0416e-06, rel=REL)
+    # The regression anchor of the 5 s run (tests/test_realism.py): max 0.9040815 µm.
+    assert metrics["max_position_error_m"] == pytest.approx(9.040815e-07, rel=REL)
+    # Over 0.5–1 s only, the RMS is larger than the 5 s run's 0.2096 µm: 0.5773652 µm, 0.9845 µrad measured.
+    assert metrics["rms_position_error_m"] == pytest.approx(5.773652e-07, rel=REL)
+    assert metrics["rms_orientation_error_rad"] == pytest.approx(9.845e-07, rel=REL)
     assert metrics["min_active_contacts"] == 4 and metrics["max_friction_ratio"] < 1.0
     # What it printed is what it wrote, to the printed digits.
     assert _number(stdout, "RMS position error", "µm") == pytest.approx(1e6 * metrics["rms_position_error_m"], abs=1e-7)
@@ -76,10 +76,10 @@ def test_own_trajectory_is_followed(tmp_path):
     actual, desired = float(travelled.group(1)), float(travelled.group(2))
     assert desired > 5.0  # [mm] by 1.5 s the path is past its second pose, 5 mm from the rest pose
     assert actual == pytest.approx(desired, abs=1e-3)  # [mm], within 1 µm
-    # 0.0414 µm RMS and 0.0608 µm at most after start-up, 0.7682 µrad, measured.
-    assert _number(stdout, "RMS position error", "µm") == pytest.approx(0.0414, rel=REL)
-    assert _number(stdout, "max position error", "µm") == pytest.approx(0.0608, rel=REL)
-    assert _number(stdout, "max orientation error", "µrad") == pytest.approx(0.7682, rel=REL)
+    # 0.0451 µm RMS and 0.0667 µm at most after start-up, 0.7542 µrad, measured.
+    assert _number(stdout, "RMS position error", "µm") == pytest.approx(0.0451, rel=REL)
+    assert _number(stdout, "max position error", "µm") == pytest.approx(0.0667, rel=REL)
+    assert _number(stdout, "max orientation error", "µrad") == pytest.approx(0.7542, rel=REL)
 
 
 @pytest.mark.slow
@@ -90,11 +90,11 @@ def test_a_push_moves_the_object_along_the_force_and_the_loop_pulls_it_back(tmp_
     without = re.search(line.format("without the push"), stdout, re.MULTILINE)
     pushed = re.search(line.format("with the push"), stdout, re.MULTILINE)
     assert without and pushed, stdout
-    assert float(without.group(1)) == pytest.approx(0.9321351, rel=REL)  # the anchor: the largest error comes before 1 s
+    assert float(without.group(1)) == pytest.approx(0.9040815, rel=REL)  # the anchor: the largest error comes before 1 s
     peak = _number(stdout, "largest displacement along the force", "µm")
     across = _number(stdout, "across the force, at that time", "µm")
     left = _number(stdout, "left at the end, t = 1.200 s", "µm")
-    # 270.0 µm at 0.660 s, 9.34 µm across, 46.7 µm left at 1.2 s, measured: the push's own
+    # 269.9 µm at 0.660 s, 9.34 µm across, 46.6 µm left at 1.2 s, measured: the push's own
     # direction dominates, and 0.4 s after it ends the integral has pulled most of it back.
     assert peak == pytest.approx(270.0, rel=REL)
     assert float(pushed.group(1)) == pytest.approx(peak, rel=0.05)  # the push is (almost all) the error

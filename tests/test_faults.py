@@ -164,8 +164,8 @@ def test_camera_dropout_freezes_every_camera_output_and_the_grasp_holds():
     _held_then_free(times, values, slice(None))
     result = _simulated(config)
     assert result.status == "ok"
-    # 16.56 µm measured (deterministic: bit-reproducible on one machine, 3 % for other platforms).
-    assert result.metrics["max_position_error_m"] == pytest.approx(1.656062e-05, rel=0.03)
+    # 2.378 µm measured (deterministic: bit-reproducible on one machine, 3 % for other platforms).
+    assert result.metrics["max_position_error_m"] == pytest.approx(2.377991e-06, rel=0.03)
 
 
 def test_encoder_dropout_freezes_the_measured_joint_angles_and_the_grasp_holds():
@@ -198,8 +198,9 @@ def test_a_stuck_force_sensor_is_held_through_and_a_zero_one_drops_the_object_wi
     stuck = _simulated(_config({"kind": "force_sensor_stuck", "start": START, "finger": 2}))
     assert stuck.status == "ok" and stuck.metrics["min_active_contacts"] == 4
     zero = _simulated(_config({"kind": "force_sensor_zero", "start": START, "finger": 2},
-                              simulation={**dataclasses.asdict(SHORT), "duration": 1.5}))  # fmt: skip
-    # Reading no force, the internal-force integral squeezes finger 2 ever harder until the object is pushed away.
+                              simulation={**dataclasses.asdict(SHORT), "duration": 1.5}, grasp={"squeeze": "fixed"}))  # fmt: skip
+    # Reading no force, the internal-force integral squeezes finger 2 ever harder until the object is pushed away:
+    # within 1.5 s at a fixed 2 N squeeze (at the balanced 0.36 N the integral winds up 5.5 times slower: 13.2 s).
     assert zero.status == "object_dropped" and "mm from its reference" in zero.message
     assert START < zero.logs["t [s]"].iloc[-1] < 1.5
 
@@ -211,8 +212,8 @@ def test_a_limp_finger_gives_no_torque_and_three_fingers_hold_the_object():
     torque = logs[[c for c in logs.columns if c.startswith("tau_finger_2_") and "commanded" not in c]].to_numpy()
     assert np.all(torque[t >= START] == 0) and np.abs(torque[t < START]).max() > 1e-3
     assert result.status == "ok" and result.metrics["min_active_contacts"] == 3
-    # 2.369 µm measured (deterministic: bit-reproducible on one machine, 3 % for other platforms).
-    assert result.metrics["max_position_error_m"] == pytest.approx(2.369016e-06, rel=0.03)
+    # 1.738 µm measured (deterministic: bit-reproducible on one machine, 3 % for other platforms).
+    assert result.metrics["max_position_error_m"] == pytest.approx(1.737791e-06, rel=0.03)
 
 
 def test_push_from_the_scenario_is_the_push_a_script_adds():
@@ -248,6 +249,8 @@ def test_mass_change_sets_the_simulated_mass_at_its_start_and_the_loop_leans_on_
 
 def test_a_dropped_fault_run_exits_3_and_keeps_its_logs(tmp_path, capsys):
     out = tmp_path / "zero"
-    assert main(["simulate", "--quiet", "--scenario", "fault_force_sensor_zero", "--out", str(out)]) == EXIT_FAILED_RUN
+    scenario = tmp_path / "zero.yaml"  # at a fixed 2 N squeeze the zero sensor drops the object within 1.5 s
+    scenario.write_text("base: fault_force_sensor_zero\ngrasp: {squeeze: fixed}\n")
+    assert main(["simulate", "--quiet", "--scenario", str(scenario), "--out", str(out)]) == EXIT_FAILED_RUN
     assert "object_dropped" in capsys.readouterr().err
     assert (out / "logs.csv").is_file() and (out / "metrics.json").is_file()

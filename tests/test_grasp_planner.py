@@ -21,7 +21,7 @@ from cybhand_drake.config import ScenarioConfig
 from cybhand_drake.diagram import build_closed_loop, make_hand, make_hand_model
 from cybhand_drake.errors import GraspError
 from cybhand_drake.grasp import GraspLayout
-from cybhand_drake.grasp_math import grasp_map
+from cybhand_drake.grasp_math import balanced_squeeze, grasp_map, null_space_projector, right_pseudoinverse
 from cybhand_drake.hands import hand_path
 from cybhand_drake.grasp_planner import (
     MIN_TIP_GAP,
@@ -67,6 +67,36 @@ def test_the_rest_forces_of_the_hand_written_grasp_are_the_closed_form(cybhand):
     np.testing.assert_allclose(figures.tangential_force_n, math.cos(a) * abs(SQUEEZE * math.sin(a) - w), rtol=1e-9)
     np.testing.assert_allclose(figures.normal_force_n, SQUEEZE * math.cos(a) ** 2 + w * math.sin(a), rtol=1e-9)
     assert figures.normal_internal_margin == -math.inf  # every inward normal points up: no internal force is purely normal
+
+
+def test_the_balanced_squeeze_of_the_hand_written_grasp_is_the_closed_form(cybhand):
+    """S* = m g / (F sin a) puts the rest forces on the normals; a box's faces and a grasp above the equator keep the squeeze."""
+    context = cybhand.plant.CreateDefaultContext()
+    layout = grasp_layout(cybhand, context, ScenarioConfig().grasp)
+    a, weight = -layout.contact_elevation[0], cybhand.object_mass * 9.81
+    n_W = layout.directions()  # on the sphere, each contact's normal is its direction from the centre
+    G = grasp_map(0.03 * n_W)
+    G_pinv = right_pseudoinverse(G)
+    rest = G_pinv @ np.r_[0.0, 0.0, weight, 0.0, 0.0, 0.0]
+    S = balanced_squeeze(n_W, null_space_projector(G, G_pinv), rest)
+    assert S == pytest.approx(weight / (4 * math.sin(a)), rel=1e-9)  # 0.358 N for 50 g at 20° below
+    _, figures = evaluate_layout(cybhand, context, layout, S, SIGMA)
+    np.testing.assert_allclose(figures.tangential_force_n, 0.0, atol=1e-9)
+    np.testing.assert_allclose(figures.normal_force_n, S * math.cos(a) ** 2 + weight / 4 * math.sin(a), rtol=1e-9)
+    # Linear in the weight: what the loop's squeeze_balance (per kilogram) relies on.
+    assert balanced_squeeze(n_W, null_space_projector(G, G_pinv), rest / 10) == pytest.approx(S / 10, rel=1e-9)
+    loop = build_closed_loop(ScenarioConfig())
+    assert loop.controller.balance * cybhand.object_mass == pytest.approx(S, rel=1e-6)
+    # Mirrored above the equator the normals point down and the squeeze pushes the object down: the harder, the
+    # nearer the normals the forces lean (towards tan 20°, the squeeze's own lean), so no squeeze is the balanced one.
+    assert balanced_squeeze(n_W * [1.0, 1.0, -1.0], null_space_projector(G, G_pinv), rest) is None
+    # A box's opposite faces: the squeeze has no tangential part to trade against the weight.
+    faces = np.array([[1.0, 0, 0], [0, 1.0, 0], [-1.0, 0, 0], [0, -1.0, 0]])
+    G = grasp_map(0.02 * faces)
+    G_pinv = right_pseudoinverse(G)
+    assert balanced_squeeze(faces, null_space_projector(G, G_pinv), G_pinv @ np.r_[0.0, 0.0, weight, 0.0, 0.0, 0.0]) is None
+    assert build_closed_loop(ScenarioConfig.from_dict({"grasp": {"object": "box"}})).controller.balance is None
+    assert build_closed_loop(ScenarioConfig.from_dict({"grasp": {"hand": "three_finger", "object": "box"}})).controller.balance is None
 
 
 def test_rest_forces_carry_the_weight_and_nothing_else():
@@ -117,20 +147,23 @@ def test_the_paper_trajectory_on_a_planned_grasp_keeps_every_finger_in_contact(h
     assert result.metrics["rms_position_error_m"] < 1e-5
 
 
-def test_a_planned_grasp_held_still_does_not_creep_where_the_hand_written_one_does(tmp_path):
-    """20 s holding still on the default hand: the paper's grasp slides 0.5-1.5 mm (its 0.53 N tangential loads), the planned one not a µm."""
+def test_a_balanced_or_planned_grasp_held_still_does_not_creep_where_a_fixed_squeeze_does(tmp_path):
+    """10 s holding still on the default hand: the paper's grasp at a fixed 2 N squeeze slides 0.3-1 mm (its 0.53 N
+    tangential loads); at its balanced squeeze (the default), and on the planned grasp, not a µm."""
     planned = tmp_path / "hand"
     shutil.copytree(hand_path("cybhand").parent, planned)
     description = yaml.safe_load((planned / "hand.yaml").read_text())
     del description["grasp"]
     (planned / "hand.yaml").write_text(yaml.safe_dump(description))
-    hold = {"trajectory": {"amplitude": [0.0] * 6}, "simulation": {"duration": 20.0}}
-    paper = simulate(build_closed_loop(ScenarioConfig.from_dict(hold))).metrics
+    hold = {"trajectory": {"amplitude": [0.0] * 6}, "simulation": {"duration": 10.0}}
+    fixed = simulate(build_closed_loop(ScenarioConfig.from_dict({**hold, "grasp": {"squeeze": "fixed"}}))).metrics
+    balanced = simulate(build_closed_loop(ScenarioConfig.from_dict(hold))).metrics
     ours = simulate(build_closed_loop(ScenarioConfig.from_dict({**hold, "grasp": {"hand": str(planned / "hand.yaml")}}))).metrics
-    assert paper["status"] == ours["status"] == "ok"
-    assert 0.5e-3 < paper["contact_slip_m"] < 1.5e-3 and paper["friction_ratio_drift"] > 1.03
-    assert ours["contact_slip_m"] < 1e-6 and ours["friction_ratio_drift"] < 1.1  # (a ratio of ratios near 0.001)
-    assert ours["max_friction_ratio"] < 0.01
+    assert fixed["status"] == balanced["status"] == ours["status"] == "ok"
+    assert 0.3e-3 < fixed["contact_slip_m"] < 1.0e-3 and fixed["max_friction_ratio"] > 0.25
+    for metrics in (balanced, ours):
+        assert metrics["contact_slip_m"] < 1e-6 and metrics["friction_ratio_drift"] < 1.1  # (a ratio of ratios near 0.01)
+        assert metrics["max_friction_ratio"] < 0.02
 
 
 def test_cybhand_grasp_writes_a_section_that_a_description_takes_as_its_grasp(tmp_path):

@@ -97,13 +97,17 @@ def test_joint_motion_matches_the_drake_path(hand_and_states, damping):
         np.testing.assert_allclose(stacked[72:], b, atol=1e-11, rtol=1e-10)
 
 
-@pytest.mark.parametrize("hold", [0.0, 3000.0])
-def test_eq11_kernel_equals_the_drake_path_term_by_term(hand_and_states, hold):
-    """With the hold term too, its held places 1-2 mm off the contacts (on the surface or not)."""
+@pytest.mark.parametrize("hold, balanced, load", [(0.0, False, None), (3000.0, False, None), (0.0, True, None),
+                                                   (0.0, True, (0.065, 1.3e-4, -2e-5, 4e-5))])  # fmt: skip
+def test_eq11_kernel_equals_the_drake_path_term_by_term(hand_and_states, hold, balanced, load):
+    """With the hold term too, its held places 1-2 mm off the contacts (on the surface or not); with the balanced
+    squeeze (at most 2 N), of the model's object and of an identified load."""
     hand, states = hand_and_states
     gains = dataclasses.replace(ScenarioConfig().gains, hold_stiffness=hold)
     held = hand.kinematics(states[0]).contacts.r + np.random.default_rng(5).normal(0.0, 1e-3, (4, 3))
-    controller = ComputedTorqueController(hand, gains, 0.5, 1e-3, held=held)
+    controller = ComputedTorqueController(hand, gains, 2.0 if balanced else 0.5, 1e-3, held=held, balance=7.0 if balanced else None,
+                                          load_input=load is not None)  # fmt: skip
+    load = None if load is None else np.asarray(load)
     rng = np.random.default_rng(11)
     for x in states:
         u_d = np.r_[x[16:19] + rng.normal(0.0, 1e-3, 3), rng.normal(0.0, 0.05, 3)]
@@ -111,8 +115,13 @@ def test_eq11_kernel_equals_the_drake_path_term_by_term(hand_and_states, hold):
         N, b = joint_motion(hand, hand.kinematics(x), x)
         integral = rng.normal(0.0, 1e-4, 18)
         desired = np.r_[u_d, u_dot_d, u_ddot_d]
-        compiled = ControlTerms.from_stacked(eq11(x, desired, np.r_[N.ravel(), b], integral, *controller._kernel_args), (4, 3))
-        reference = controller._eq11_terms(x, desired, N, b, integral)
+        compiled = ControlTerms.from_stacked(eq11(x, desired, np.r_[N.ravel(), b], integral, *controller._kernel_args, None, load),
+                                             (4, 3))  # fmt: skip
+        reference = controller._eq11_terms(x, desired, N, b, integral, None, load)
+        if balanced:  # s_b m (7 N/kg × 50 or 65 g) under the largest, 2 N
+            squeeze = 7.0 * (hand.object_mass if load is None else load[0])
+            expected = reference.null_projector @ (-squeeze * hand.kinematics(x).contacts.n_W).ravel()
+            np.testing.assert_allclose(reference.internal_force, expected, atol=1e-12)
         assert np.isfinite(compiled._stacked).all()
         for name, shape in terms(4, 3):
             value = getattr(compiled, name)

@@ -1,6 +1,7 @@
 """Hand kinematics, the analytic mapper and Eq. 11 against Drake's own computations."""
 
 import numpy as np
+import pytest
 from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.tree import JacobianWrtVariable, MultibodyForces
 
@@ -20,8 +21,10 @@ def test_initial_grasp_touches_the_object_with_the_commanded_penetration(loop):
     x = loop.initial_state()
     contacts = hand.contacts(_context(loop, x), x)
     depth = hand.geometry.tip_radius - np.linalg.norm(contacts.p_WS - contacts.p_WC, axis=1)
-    expected = loop.config.grasp.squeeze_force / hand.geometry.stiffness
-    np.testing.assert_allclose(depth, expected, rtol=1e-6)
+    # The balanced squeeze's, m g / (4 sin 20°) = 0.358 N a finger, at the pair's stiffness in series.
+    squeeze = loop.controller.balance * hand.object_mass
+    assert squeeze == pytest.approx(hand.object_mass * 9.81 / (4 * np.sin(0.35)), rel=1e-6)
+    np.testing.assert_allclose(depth, squeeze / hand.geometry.stiffness, rtol=1e-6)
     # Contact normals point from the object towards each fingertip centre.
     towards = (contacts.p_WS - contacts.p_WC) / np.linalg.norm(contacts.p_WS - contacts.p_WC, axis=1)[:, None]
     np.testing.assert_allclose(contacts.n_W, towards, atol=1e-9)
@@ -128,7 +131,7 @@ def test_computed_torque_matches_inverse_dynamics(moving_state, loop):
     v_dot[hand.hand_v] = terms.joint_acceleration
     tau_id = plant.CalcInverseDynamics(context, v_dot, forces)[hand.hand_v]
     np.testing.assert_allclose(terms.torque, tau_id, atol=1e-12, rtol=1e-9)
-    assert np.max(np.abs(tau_id)) > 0.05  # the check is not between two zero vectors
+    assert np.max(np.abs(tau_id)) > 0.01  # the check is not between two zero vectors (0.026 N m here)
 
 
 def test_commanded_wrench_is_applied_through_the_grasp_map(loop):

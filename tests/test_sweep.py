@@ -73,9 +73,9 @@ def test_a_tiny_sweep_writes_one_row_per_run_and_keeps_the_others_when_one_fails
     assert failed["error"].item().startswith("GraspError: trajectory unreachable")
     assert math.isnan(failed["rms_position_error_m"].item())
     # The kept runs are the paper's ideal loop: micrometre errors, growing with the amplitude, every
-    # fingertip in contact. 1.126, 1.411, 2.137 µm RMS measured (deterministic: bit-reproducible on
+    # fingertip in contact. 1.048, 1.349, 2.094 µm RMS measured (deterministic: bit-reproducible on
     # one machine, 3 % for other platforms).
-    np.testing.assert_allclose(ok.sort_values("index")["rms_position_error_m"], [1.126307e-06, 1.411027e-06, 2.137212e-06], rtol=0.03)
+    np.testing.assert_allclose(ok.sort_values("index")["rms_position_error_m"], [1.048413e-06, 1.348551e-06, 2.093924e-06], rtol=0.03)
     assert (ok["min_active_contacts"] == 4).all()
     assert (ok["sim_time_s"] - 0.3).abs().max() < 1e-9
     assert (ok["run_wall_time_s"] > ok["wall_time_s"]).all() and ok["worker"].notna().all()

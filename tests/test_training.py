@@ -67,7 +67,7 @@ def test_sampled_configurations_are_grasps_that_move_with_the_object(loop, small
     a = small_patterns.arrays
     hand = loop.hand
     context = hand.plant.CreateDefaultContext()
-    expected = loop.config.grasp.squeeze_force / hand.geometry.stiffness
+    expected = loop.controller.balance * hand.object_mass / hand.geometry.stiffness  # the grasp's, at its balanced squeeze
     for k in np.flatnonzero(a["group"] < 0)[:8]:
         before = _penetrations(hand, context, a["theta"][k], a["u"][k])
         np.testing.assert_allclose(before, expected, rtol=0, atol=2e-9)  # the IK tolerance

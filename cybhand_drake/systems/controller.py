@@ -22,7 +22,11 @@ P_η = I − G⁺G. The hold term h_i = −k_h R_WO d_i, d_i the tangential part
 displacement on the object from its place in the grasp, keeps the contacts where the
 grasp put them: under regularised friction a steady tangential load makes a contact
 creep, and h lowers that load until the creep stops
-(:func:`~cybhand_drake.grasp_math.hold_force`). φ is the force the fingertips apply to
+(:func:`~cybhand_drake.grasp_math.hold_force`). The squeeze S is the grasp's
+``squeeze_force``, or with ``grasp.squeeze: balanced`` at most that and the one at
+which the grasp's rest forces G⁺F_g + P_η(−S n) lean least from its normals, so that
+where the normals can carry the weight F_g no contact carries a steady tangential load:
+linear in the weight, it follows the identified mass (:func:`~cybhand_drake.grasp_math.balanced_squeeze`). φ is the force the fingertips apply to
 the object (the paper's φ_tip is its reaction, hence its opposite signs).
 
 The fingertip forces are measured as a hand with joint torque sensing measures them:
@@ -138,13 +142,17 @@ def ComputedTorqueController_(T):
         Args:
             hand: float HandModel on the controller's model plant.
             gains: the PID, internal-force and hold gains.
-            squeeze_force: commanded normal force per finger [N].
+            squeeze_force: commanded normal force per finger [N]; with ``balance``, the largest.
             period: update period of the integral states [s] (the control period).
             finger_mask: declare the ``active_fingers`` input; without it every finger grasps.
             load_input: declare the ``object_load`` input; without it F_b is the model's object's.
             held: (F, 3) the contact points in O that the hold term keeps [m] (the grasp's,
                 :func:`~cybhand_drake.grasp_math.hold_force`, stiffness ``gains.hold_stiffness``);
                 None: no hold term.
+            balance: s_b, the grasp's balanced squeeze per kilogram of the object [N/kg]
+                (:func:`~cybhand_drake.grasp_math.balanced_squeeze` at rest): the squeeze is
+                then min(``squeeze_force``, s_b m), m the model's object's mass or the
+                identified one with ``load_input``; None: ``squeeze_force``.
 
         For a hand of F fingers and n joints (J joint slots a finger, see :mod:`cybhand_drake.hand`):
 
@@ -163,9 +171,10 @@ def ComputedTorqueController_(T):
         """
 
         def _construct(self, hand: HandModel, gains: GainsConfig, squeeze_force: float, period: float,
-                       finger_mask: bool = False, load_input: bool = False, held: np.ndarray | None = None, converter=None):  # fmt: skip
+                       finger_mask: bool = False, load_input: bool = False, held: np.ndarray | None = None,
+                       balance: float | None = None, converter=None):  # fmt: skip
             LeafSystem_[T].__init__(self, converter)
-            self._args = (hand, gains, squeeze_force, period, finger_mask, load_input, held)
+            self._args = (hand, gains, squeeze_force, period, finger_mask, load_input, held, balance)
             self._hand = hand.converted(T)
             self._rpy = RollPitchYaw_[T]  # looked up once: the template lookup costs more than the conversion
             self._kp = np.asarray(gains.kp)
@@ -173,6 +182,8 @@ def ComputedTorqueController_(T):
             self._ki = np.asarray(gains.ki)
             self._zi = gains.force_integral_gain
             self._squeeze = squeeze_force
+            #: s_b, the balanced squeeze per kilogram of the object [N/kg], or None (a fixed squeeze).
+            self.balance = None if balance is None else float(balance)
             #: (F, 3) the contact points in O the hold term keeps [m] (zeros without a hold term); its stiffness [N/m].
             self.held = np.zeros((hand.F, 3)) if held is None else np.asarray(held, float).reshape(hand.F, 3)
             self._hold = 0.0 if held is None else float(gains.hold_stiffness)
@@ -184,7 +195,7 @@ def ComputedTorqueController_(T):
             self._vdot = as_scalar(np.zeros(hand.nv), T)
             self._no_forces = MultibodyForces_[T](self._hand.plant)
             if T is float:  # the compiled kernel's arguments after the inputs
-                gains_vector = np.r_[self._kp, self._kd, self._ki, self._zi, squeeze_force, self._hold].astype(float)
+                gains_vector = np.r_[self._kp, self._kd, self._ki, self._zi, squeeze_force, self._hold, self.balance or 0.0].astype(float)
                 damping = hand.padded(np.asarray(hand.joint_damping, float))
                 self._kernel_args = (*hand.parameters.geometric, *hand.parameters.inertial, gains_vector, damping, float(period), self.held)
                 self._joint_terms = None if hand.even else _joint_terms(hand)
@@ -270,7 +281,9 @@ def ComputedTorqueController_(T):
             quat, p = hand.object_pose(x)
             R = quaternion_to_rotation(quat)
             hold = hold_force(contacts.r, contacts.n_W, R, self.held, self._hold) if self._hold > 0.0 else None
-            phi_cd = internal_force(contacts.n_W, self._squeeze, P, hold)
+            mass = hand.object_mass if load is None else load[0]
+            squeeze = self._squeeze if self.balance is None else min(self._squeeze, self.balance * mass)
+            phi_cd = internal_force(contacts.n_W, squeeze, P, hold)
 
             # Pose and twist errors.
             q_d = self._rpy(u_d[3:]).ToQuaternion().wxyz()
@@ -282,7 +295,6 @@ def ComputedTorqueController_(T):
             q_ddot = N @ u_ddot + b
             I_W = R @ hand.I_O @ R.T
             omega = x[hand.nq :][hand.object_angular_v]
-            mass = hand.object_mass if load is None else load[0]
             moment = I_W @ u_ddot[3:] + cross(omega, I_W @ omega)
             if load is not None:
                 moment = moment + cross(R @ load[1:4], u_ddot[:3] - hand.gravity)

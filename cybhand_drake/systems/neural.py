@@ -37,8 +37,9 @@ class OutOfDistributionWarning(UserWarning):
 
 
 #: Grasp keys a checkpoint's grasp is not compared on: the reach check's threshold says
-#: which postures are refused, not where the fingers hold the object.
-UNCOMPARED_GRASP_KEYS = ("singular_sigma",)
+#: which postures are refused, and the squeeze law how hard the fingers press, not where
+#: they hold the object.
+UNCOMPARED_GRASP_KEYS = ("singular_sigma", "squeeze")
 
 
 def default_checkpoint(hand: str = DEFAULT_HAND) -> Path:

@@ -33,6 +33,7 @@ from cybhand_drake.estimation import (
     load_step,
     rolling_twist_map,
 )
+from cybhand_drake.grasp_planner import rest_squeeze
 from cybhand_drake.grasp_math import finger_force_solve, quaternion_error, quaternion_product, small_rotation_quaternion
 from cybhand_drake.kernels import finger_kinematics
 from cybhand_drake.systems._scalar import SCALARS, as_scalar, values_of
@@ -126,7 +127,8 @@ def filter_settings(config, hand, grasp) -> FilterSettings:
       in rad: a fingertip's error per unit of length it swings);
     - the offset's prior from the same errors at the grasp (:func:`_offset_covariance`);
       the pose and twist are known at the start (the planned grasp at rest);
-    - load: the model's mass, σ = half of it; its centre at O, σ = the object's largest half extent.
+    - load: the model's mass, σ = half of it; its centre at O, σ = the object's largest half extent;
+    - squeeze: what each fingertip presses with at rest (:func:`~cybhand_drake.grasp_planner.rest_squeeze`).
     """
     sensing, uncertainty = config.sensing, config.uncertainty
     length = uncertainty.link_length_error
@@ -141,6 +143,7 @@ def filter_settings(config, hand, grasp) -> FilterSettings:
     a = filter_pole(sensing.velocity_filter_hz, config.control_period)
     gain = (1.0 - a) / config.control_period
     rate_variance = 2.0 * gain**2 * encoder_variance / (1.0 + a) if sensing.velocity_filter_hz > 0 else 0.0
+    squeeze = rest_squeeze(hand, grasp, config.grasp)  # what each fingertip presses with at rest [N]
     noise = np.array([
         SHARED_READINGS * encoder_variance,
         sensing.camera_orientation_noise,
@@ -150,14 +153,14 @@ def filter_settings(config, hand, grasp) -> FilterSettings:
         LOAD_WINDOW if identify else 0.0,
         radius,
         rate_variance + 1e-12,
-        config.grasp.squeeze_force,
+        squeeze,
         hand.geometry.stiffness,
     ])  # fmt: skip
     pose = np.r_[grasp.q[hand.object_quaternion_q], grasp.q[hand.object_position_q]]
     mass = hand.object_mass
     load_cov = np.diag([(0.5 * mass) ** 2, *([(mass * radius) ** 2] * 3)])
     known = 1e-12 * np.eye(ERROR_SIZE)  # the pose and twist at the start: the planned grasp at rest
-    memory = initial_memory(hand.F, pose, known, np.r_[mass, 0.0, 0.0, 0.0], load_cov, config.grasp.squeeze_force)
+    memory = initial_memory(hand.F, pose, known, np.r_[mass, 0.0, 0.0, 0.0], load_cov, squeeze)
     known[12:, 12:] = _offset_covariance(hand, memory, grasp.q[hand.hand_q], noise, sigma_length, sigma_offset)
     memory[MEMORY["covariance"]] = known.ravel()
     dynamics = np.r_[np.asarray(hand.gravity, float), np.ravel(hand.I_O)]
