@@ -1,8 +1,9 @@
 """Creep of a held grasp: each contact's slip over the object against the plant's contact settings and the grasp.
 
 The default hand holds the sphere still for ``--duration`` seconds (ideal scenario, seed
-0) on its hand-written grasp (the paper's: 20° below the equator) and on its planned one
-(:mod:`cybhand_drake.grasp_planner`), under each of Drake's discrete contact
+0) on its hand-written grasp (the paper's: 20° below the equator) at a fixed 2 N squeeze
+(``grasp.squeeze: fixed``) and at its balanced squeeze (the default), and on its planned
+grasp (:mod:`cybhand_drake.grasp_planner`), under each of Drake's discrete contact
 approximations (``sap``, ``similar``, ``lagged``), stiction tolerances from 1e-4 to 1e-6
 m/s and time steps of 0.5, 1 and 2 ms, and with the controller's hold term
 (``gains.hold_stiffness``) at 2000 and 5000 N/m. Each run gives ``contact_slip_m`` (the largest
@@ -38,8 +39,10 @@ from common import planned_description, save_json, spread
 SETTINGS = [("sap", 1e-4, 1e-3, 0.0), ("sap", 1e-6, 1e-3, 0.0), ("similar", 1e-4, 1e-3, 0.0), ("similar", 1e-6, 1e-3, 0.0),
             ("lagged", 1e-4, 1e-3, 0.0), ("lagged", 1e-6, 1e-3, 0.0), ("sap", 1e-4, 5e-4, 0.0), ("sap", 1e-4, 2e-3, 0.0),
             ("sap", 1e-4, 1e-3, 2000.0), ("sap", 1e-4, 1e-3, 5000.0)]  # fmt: skip
+#: The grasps: the paper's at a fixed squeeze, the paper's at its balanced squeeze (the default), the planned one.
+GRASPS = ("fixed", "paper", "planned")
 #: (grasp, *setting) of every run.
-CASES = [(grasp, *setting) for grasp in ("paper", "planned") for setting in SETTINGS]
+CASES = [(grasp, *setting) for grasp in GRASPS for setting in SETTINGS]
 #: Slip against time is kept every this many seconds [s].
 CURVE_STEP = 1.0
 
@@ -47,7 +50,7 @@ CURVE_STEP = 1.0
 def scenario(case, duration: float, planned: Path) -> ScenarioConfig:
     grasp, approximation, tolerance, step, hold = case
     return ScenarioConfig.from_dict({
-        "grasp": {"hand": str(planned) if grasp == "planned" else "cybhand"},
+        "grasp": {"hand": str(planned) if grasp == "planned" else "cybhand", "squeeze": "fixed" if grasp == "fixed" else "balanced"},
         "plant": {"contact_approximation": approximation, "stiction_tolerance": tolerance, "time_step": step},
         "gains": {"hold_stiffness": hold},
         "trajectory": {"amplitude": [0.0] * 6},
@@ -97,18 +100,19 @@ def _label(run: dict) -> str:
 
 
 def table(summary: dict) -> str:
-    """Markdown of a ``creep.json``: a row per setting, the two grasps side by side."""
+    """Markdown of a ``creep.json``: a row per setting, the three grasps side by side."""
     runs = {(r["grasp"], r["contact_approximation"], r["stiction_tolerance"], r["time_step"], r["hold_stiffness"]): r for r in summary["runs"]}
     lines = [f"| contact approximation, stiction tolerance, time step, hold term | wall time per simulated second (× default) | "
-             f"slip in {summary['duration_s']:g} s: paper grasp | planned grasp | friction ratio drift: paper | planned | status: paper, planned |",
-             "|---|---|---|---|---|---|---|"]  # fmt: skip
+             f"slip in {summary['duration_s']:g} s: paper grasp, 2 N fixed | paper grasp, balanced | planned grasp | "
+             "friction ratio drift: 2 N fixed | balanced | planned | status |",
+             "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
     def per_second(cost):  # [ms of wall time per s simulated]
         return cost["us_per_step"]["median"] / cost["time_step"] * 1e-3
 
     default = per_second(summary["costs"][0])
     for cost in summary["costs"]:
         key = (cost["contact_approximation"], cost["stiction_tolerance"], cost["time_step"], cost["hold_stiffness"])
-        paper, ours = runs[("paper", *key)], runs[("planned", *key)]
+        fixed, paper, ours = (runs[(grasp, *key)] for grasp in GRASPS)
 
         def slip(r):
             return "–" if r["contact_slip_m"] is None else f"{r['contact_slip_m'] * 1e3:.4g} mm"
@@ -117,31 +121,34 @@ def table(summary: dict) -> str:
             return "–" if r["friction_ratio_drift"] is None else f"{r['friction_ratio_drift']:.3f}"
 
         lines.append(f"| {_label(paper)} | {per_second(cost):.0f} ms ({per_second(cost) / default:.2f}×) | "
-                     f"{slip(paper)} | {slip(ours)} | {drift(paper)} | {drift(ours)} | {paper['status']}, {ours['status']} |")  # fmt: skip
+                     f"{slip(fixed)} | {slip(paper)} | {slip(ours)} | {drift(fixed)} | {drift(paper)} | {drift(ours)} | "
+                     f"{', '.join(r['status'] for r in (fixed, paper, ours))} |")  # fmt: skip
     return "\n".join(lines)
 
 
 def figure(summary: dict, path: Path) -> Path:
-    """Slip against time of every run: the paper grasp's settings in colour, the planned grasp's in grey (log scale)."""
+    """Slip against time of every run: the paper grasp at a fixed squeeze in colour, balanced and planned in grey (log scale)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(9, 5), constrained_layout=True)
-    paper = [run for run in summary["runs"] if run["grasp"] == "paper"]
+    fixed = [run for run in summary["runs"] if run["grasp"] == "fixed"]
     colours = plt.get_cmap("tab10")
-    for k, run in enumerate(paper):
-        ax.plot(run["curve_t_s"], np.maximum(np.asarray(run["curve_slip_m"]), 1e-9) * 1e3, label=f"paper grasp: {_label(run)}",
+    for k, run in enumerate(fixed):
+        ax.plot(run["curve_t_s"], np.maximum(np.asarray(run["curve_slip_m"]), 1e-9) * 1e3, label=f"paper grasp, 2 N fixed: {_label(run)}",
                 color=colours(k if k < 7 else k + 1), linewidth=1.6)  # fmt: skip  (tab10's 8th colour is grey)
-    for k, run in enumerate(r for r in summary["runs"] if r["grasp"] == "planned"):
-        ax.plot(run["curve_t_s"], np.maximum(np.asarray(run["curve_slip_m"]), 1e-9) * 1e3, color="0.55", linewidth=1.0,
-                linestyle=":", label="planned grasp, every setting (below 1 nm drawn at 1 nm)" if k == 0 else None)  # fmt: skip
+    for grasp, style, label in (("paper", "--", "paper grasp, balanced squeeze"), ("planned", ":", "planned grasp")):
+        for k, run in enumerate(r for r in summary["runs"] if r["grasp"] == grasp):
+            ax.plot(run["curve_t_s"], np.maximum(np.asarray(run["curve_slip_m"]), 1e-9) * 1e3, color="0.45" if grasp == "paper" else "0.65",
+                    linewidth=1.0, linestyle=style, label=f"{label}, every setting (below 1 nm drawn at 1 nm)" if k == 0 else None)  # fmt: skip
     ax.axhline(1.0, color="k", linestyle="--", linewidth=1, label="1 mm")
     ax.set_yscale("log")
     ax.set_xlabel("time held still [s]")
     ax.set_ylabel("largest slip of a fingertip [mm]")
-    ax.set_title("The default hand held still: the paper's grasp (20° below the equator) creeps, the planned one does not", fontsize=10)
+    ax.set_title("The default hand held still: the paper's grasp (20° below the equator) creeps at a fixed 2 N squeeze, "
+                 "not at its balanced one, nor on the planned grasp", fontsize=9)  # fmt: skip
     ax.legend(fontsize=7, ncol=2, loc="center right")
     fig.savefig(path, dpi=130)
     plt.close(fig)

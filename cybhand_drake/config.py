@@ -178,10 +178,11 @@ class GraspConfig:
             mid-plane [rad]; negative puts the fingertips below the equator, so that the
             squeeze's normals help carry the weight. None: the hand description's (or planned).
         squeeze_force: commanded internal (grasp) force per finger along its contact
-            normal [N]; this is φ_cd of Eq. 11. Under ``squeeze: balanced``, the largest.
+            normal [N]; this is φ_cd of Eq. 11. Under ``squeeze: balanced``, the squeeze of a
+            grasp whose normals cannot carry the weight, and the one the planner balances
+            its grasps for.
         squeeze: ``balanced``: the squeeze at which the grasp's rest forces
-            G⁺F_g + P_η(−S n) lean least from the contact normals, at most ``squeeze_force``:
-            where the normals can carry the object's weight no contact then carries a
+            G⁺F_g + P_η(−S n) lean least from the contact normals: where the normals can carry the object's weight no contact then carries a
             steady tangential load (which regularised friction turns into creep); it is
             s_b m, and follows the identified mass. Where they cannot (a box's side
             faces), ``squeeze_force`` (:func:`~cybhand_drake.grasp_planner.squeeze_balance`).

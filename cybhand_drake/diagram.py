@@ -37,12 +37,12 @@ from pydrake.systems.primitives import LogVectorOutput, MatrixGain, Multiplexer,
 
 from cybhand_drake.calibration_file import encoder_zero, load_calibration, model_uncertainty
 from cybhand_drake.config import ScenarioConfig
-from cybhand_drake.errors import ConfigError
+from cybhand_drake.errors import ConfigError, ModelError
 from cybhand_drake.estimation import LOGGED
 from cybhand_drake.grasp import Grasp, place_fingers
 from cybhand_drake.grasp_planner import initial_grasp, squeeze_balance
-from cybhand_drake.hand import ContactGeometry, HandModel
-from cybhand_drake.hands import load_hand
+from cybhand_drake.hand import ContactGeometry, HandModel, object_body
+from cybhand_drake.hands import contact_geometry, load_hand
 from cybhand_drake.models import draw_link_length_errors, make_model_plant, make_plant
 from cybhand_drake.systems.actuation import add_actuation, add_joint_friction, delivered
 from cybhand_drake.systems.sensing import add_force_noise, add_sensing, draw_joint_offsets, select_rows
@@ -171,9 +171,15 @@ class ClosedLoop:
         return self.loggers[name]
 
     def build(self) -> "ClosedLoop":
-        """Finish the diagram (after any additions a script made to ``builder``)."""
+        """Finish the diagram (after any additions a script made to ``builder``).
+
+        Raises:
+            ModelError: at the initial grasp two collision geometries touch that are not
+                a fingertip and the object (:func:`refuse_stray_contacts`).
+        """
         self.diagram = self.builder.Build()
         self.builder = None
+        refuse_stray_contacts(self)
         return self
 
     def initial_state(self) -> np.ndarray:
@@ -256,6 +262,28 @@ def held_contacts(hand: HandModel, grasp: Grasp, initial_q: np.ndarray, reading_
     q[hand.hand_q] = np.asarray(initial_q)[hand.hand_q] + reading_offsets
     contacts = hand.kinematics(np.r_[q, np.zeros(hand.nv)]).contacts
     return contacts.r @ grasp.X_WO.rotation().matrix()
+
+
+def refuse_stray_contacts(loop: ClosedLoop) -> None:
+    """Refuse a grasp in which, at t = 0, anything but a fingertip touches the object (or anything else).
+
+    Raises:
+        ModelError: naming the first two collision geometries that touch otherwise.
+    """
+    plant, scene_graph, description = loop.plant, loop.scene_graph, loop.hand.description
+    inspector = scene_graph.model_inspector()
+    context = loop.diagram.CreateDefaultContext()
+    plant.SetPositions(plant.GetMyMutableContextFromRoot(context), loop.initial_state()[: plant.num_positions()])
+    query = scene_graph.get_query_output_port().Eval(scene_graph.GetMyContextFromRoot(context))
+    tips = {contact_geometry(plant, inspector, description, finger) for finger in description.fingers}
+    held = set(plant.GetCollisionGeometriesForBody(object_body(plant)))
+    for pair in query.ComputePointPairPenetration():
+        ends = {pair.id_A, pair.id_B}
+        if not (ends & tips and ends & held):
+            names = sorted(inspector.GetName(g) for g in ends)
+            raise ModelError(f"at the start {names[0]!r} and {names[1]!r} touch ({pair.depth * 1e3:.2f} mm deep): "
+                             "only the fingertips may touch, and only the object; filter the hand's other collision "
+                             "geometry (collisions: tips in its description) or move the grasp")  # fmt: skip
 
 
 def rest_position(config: ScenarioConfig) -> np.ndarray:

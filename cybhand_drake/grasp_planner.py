@@ -480,7 +480,7 @@ def initial_grasp(hand: HandModel, context, config: GraspConfig, rpy: tuple[floa
     layout = grasp_layout(hand, context, config)
     grasp = place_grasp(hand, context, layout, config.squeeze_force, config.singular_sigma, rpy)
     squeeze = rest_squeeze(hand, grasp, config)
-    if squeeze < config.squeeze_force:  # pressed in as deep as its squeeze
+    if squeeze != config.squeeze_force:  # pressed in as deep as its squeeze
         grasp = place_grasp(hand, context, layout, squeeze, config.singular_sigma, rpy)
     return grasp
 
@@ -488,11 +488,11 @@ def initial_grasp(hand: HandModel, context, config: GraspConfig, rpy: tuple[floa
 def rest_squeeze(hand: HandModel, grasp: Grasp, config: GraspConfig) -> float:
     """The squeeze per finger the controller commands at rest on the model's object [N].
 
-    ``squeeze_force``, or under ``squeeze: balanced`` the smaller s_b m
-    (:func:`squeeze_balance`) where the grasp has a balanced squeeze.
+    ``squeeze_force``, or under ``squeeze: balanced`` s_b m (:func:`squeeze_balance`)
+    where the grasp has a balanced squeeze.
     """
     balance = squeeze_balance(hand, grasp) if config.squeeze == "balanced" else None
-    return config.squeeze_force if balance is None else min(config.squeeze_force, balance * hand.object_mass)
+    return config.squeeze_force if balance is None else balance * hand.object_mass
 
 
 def squeeze_balance(hand: HandModel, grasp: Grasp) -> float | None:

@@ -34,7 +34,7 @@ from pydrake.systems.framework import Context
 
 from cybhand_drake.errors import ModelError
 from cybhand_drake.grasp_math import grasp_map, solve
-from cybhand_drake.hands import DEFAULT_HAND, HandDescription, finger_chains, link_body, load_hand
+from cybhand_drake.hands import DEFAULT_HAND, HandDescription, contact_geometry, finger_chains, link_body, load_hand
 from cybhand_drake.kernels import HandParameters
 from cybhand_drake.models import OBJECT_INSTANCE
 from cybhand_drake.systems._scalar import elements, sqrt
@@ -177,24 +177,23 @@ def tip_spheres(plant: MultibodyPlant, scene_graph, hand: HandDescription) -> li
     has its sphere's centre expressed in the distal link.
 
     Raises:
-        ModelError: a tip link has no single collision geometry, or it is not a sphere.
+        ModelError: a tip link's contact geometry cannot be found
+            (:func:`~cybhand_drake.hands.contact_geometry`), or it is not a sphere.
     """
     inspector = scene_graph.model_inspector()
     context = plant.CreateDefaultContext()
     tips = []
     for finger, chain in zip(hand.fingers, finger_chains(plant, hand)):
         body = link_body(plant, hand, finger.tip, f"tip link of finger {finger.name!r}")
-        ids = plant.GetCollisionGeometriesForBody(body)
-        if len(ids) != 1:
-            raise ModelError(f"the tip link {finger.tip!r} of finger {finger.name!r} must have exactly one collision geometry, found {len(ids)}")
-        shape = inspector.GetShape(ids[0])
+        gid = contact_geometry(plant, inspector, hand, finger)
+        shape = inspector.GetShape(gid)
         if not isinstance(shape, Sphere):
-            raise ModelError(f"the fingertip of finger {finger.name!r} must be a sphere, got {type(shape).__name__}")
-        p_TS = inspector.GetPoseInFrame(ids[0]).translation()
+            raise ModelError(f"the contact geometry of finger {finger.name!r} must be a sphere, got {type(shape).__name__}")
+        p_TS = inspector.GetPoseInFrame(gid).translation()
         distal = chain[-1].child_body()
         if body.index() != distal.index():  # a tip link welded below the distal link: S in the distal link
             p_TS = plant.CalcRelativeTransform(context, distal.body_frame(), body.body_frame()).multiply(p_TS)
-        tips.append((shape.radius(), p_TS, ids[0]))
+        tips.append((shape.radius(), p_TS, gid))
     return tips
 
 

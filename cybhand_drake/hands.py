@@ -11,6 +11,15 @@ A hand is a folder holding its model (SDF or URDF) and a ``hand.yaml`` beside it
       pose: {xyz: [0, 0, 0], rpy: [0, 0, 0]}   # X_WP, the palm link in the world [m, rad]
     fingers:                              # the order of every stacked vector
       - {name: finger_1, tip: finger_1::distal}   # tip: the link with the fingertip sphere
+      # contact (optional): the tip link's collision geometry that touches the object, by
+      # name (contact: link_3_tip_collision_1), or a sphere declared here in the tip
+      # link's frame (contact: {sphere: {radius: 0.012, centre: [0, 0, 0.0267]}} [m]);
+      # default: the tip link's only collision sphere
+    contact_properties:                   # optional: for contact geometry the model gives none
+      {stiffness: 1.0e5, dissipation: 20.0, friction: 1.0}   # [N/m], [s/m], [-]
+    collisions: tips                      # tips (default): the hand touches the object with its
+                                          # fingertips only, its other collision geometry filtered;
+                                          # all: every collision geometry of the model is kept
     grasp:                                # this hand's defaults of the scenario's grasp section (none: planned)
       object_position: [0.0, 0.0, 0.085]  # p_WO at rest [m]
       contact_elevation: -0.35            # [rad], one for every finger or a list per finger
@@ -19,8 +28,8 @@ A hand is a folder holding its model (SDF or URDF) and a ``hand.yaml`` beside it
 
 Every path is relative to the YAML, so a copy of the folder loads anywhere. A finger is
 the chain of revolute joints from the palm link to its tip link (welded links may sit
-between them); its tip link carries exactly one collision sphere. The world frame W has
-z up (gravity along −z); the palm's pose in it is the description's.
+between them); its contact with the object is one sphere on the tip link. The world
+frame W has z up (gravity along −z); the palm's pose in it is the description's.
 
 Shipped hands live in ``sdf/hands/NAME/hand.yaml`` (:func:`shipped_hands`).
 """
@@ -34,18 +43,27 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 import yaml
+from pydrake.geometry import (AddContactMaterial, CollisionFilterDeclaration, GeometrySet, ProximityProperties, RoleAssign,
+                              Sphere)
 from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.multibody.plant import CoulombFriction
+from pydrake.multibody.tree import ModelInstanceIndex
 
 from cybhand_drake.errors import ModelError, shown
 from cybhand_drake.shipped import models_dir
 
-__all__ = ["DEFAULT_HAND", "Finger", "HandDescription", "finger_chains", "hand_path", "load_hand", "link_body", "shipped_hands", "weld_palm"]
+__all__ = ["DEFAULT_HAND", "Finger", "HandDescription", "contact_geometry", "finger_chains", "hand_path", "load_hand", "link_body",
+           "prepare_contacts", "shipped_hands", "weld_palm"]
 
 #: The hand a scenario uses when it names none.
 DEFAULT_HAND = "cybhand"
 #: The file name of a hand's description inside its folder.
 DESCRIPTION = "hand.yaml"
-_KEYS = {"name", "model", "packages", "palm", "fingers", "grasp"}
+_KEYS = {"name", "model", "packages", "palm", "fingers", "grasp", "contact_properties", "collisions"}
+#: What ``collisions`` takes: the fingertips' contact geometry alone, or every collision geometry of the model.
+COLLISIONS = ("tips", "all")
+#: The keys of ``contact_properties`` and the Drake proximity properties they fill in.
+CONTACT_PROPERTIES = ("stiffness", "dissipation", "friction")
 _GRASP_KEYS = {"object_position", "contact_elevation", "joint_guess", "contact_azimuth"}
 #: The fewest fingers and the fewest revolute joints per finger the controller works with.
 #: The fewest fingers and joints a finger the controller takes: two point contacts cannot
@@ -61,10 +79,14 @@ class Finger:
         name: its name in messages and log columns (``f_NAME_x``, …).
         tip: the link that carries the fingertip sphere, scoped in the hand model
             (``finger_1::distal``, or ``link_3`` in a model without nested models).
+        contact: None (the tip link's only collision sphere), the name of the tip
+            link's collision geometry that touches the object, or a sphere declared in
+            the description: (radius [m], centre (3,) in the tip link's frame [m]).
     """
 
     name: str
     tip: str
+    contact: str | tuple[float, tuple[float, float, float]] | None = None
 
 
 @dataclass(frozen=True)
@@ -88,6 +110,11 @@ class HandDescription:
             (J_i of finger i) [rad], or None: zeros.
         contact_azimuth: (F,) directions of the contacts from the object's centre in the
             world's xy-plane [rad], or None: towards each finger's first joint.
+        contact_properties: (stiffness [N/m], Hunt–Crossley dissipation [s/m], Coulomb
+            friction [-]) for contact geometry the model gives no point-contact stiffness,
+            or None.
+        collisions: ``tips`` (the hand's other collision geometry filtered out) or ``all``
+            (:data:`COLLISIONS`).
     """
 
     name: str
@@ -103,6 +130,8 @@ class HandDescription:
     contact_elevation: tuple[float, ...] | None
     joint_guess: tuple[tuple[float, ...], ...] | None
     contact_azimuth: tuple[float, ...] | None
+    contact_properties: tuple[float, float, float] | None = None
+    collisions: str = "tips"
 
     @property
     def folder(self) -> Path:
@@ -225,9 +254,9 @@ def _load(path: Path, mtime_ns: int, size: int) -> HandDescription:
         fail("palm.pose must be {xyz: [x, y, z], rpy: [r, p, y]}")
     xyz, rpy = (_numbers(path, f"palm.pose.{k}", pose.get(k, [0, 0, 0]), 3) for k in ("xyz", "rpy"))
     fingers = data["fingers"]
-    if not isinstance(fingers, list) or not all(isinstance(f, dict) and set(f) == {"name", "tip"} for f in fingers):
-        fail("fingers must be a list of {name: NAME, tip: LINK}")
-    fingers = tuple(Finger(str(f["name"]), str(f["tip"])) for f in fingers)
+    if not isinstance(fingers, list) or not all(isinstance(f, dict) and {"name", "tip"} <= set(f) <= {"name", "tip", "contact"} for f in fingers):
+        fail("fingers must be a list of {name: NAME, tip: LINK} (and optionally contact: GEOMETRY or {sphere: {radius: R, centre: [x, y, z]}})")
+    fingers = tuple(Finger(str(f["name"]), str(f["tip"]), _contact(path, f["name"], f.get("contact"))) for f in fingers)
     if len(fingers) < MIN_FINGERS:
         fail(f"a hand needs at least {MIN_FINGERS} fingers (two point contacts cannot hold the object's rotation about the line through them), got {len(fingers)}")
     if len({f.name for f in fingers}) != len(fingers) or len({f.tip for f in fingers}) != len(fingers):
@@ -243,6 +272,16 @@ def _load(path: Path, mtime_ns: int, size: int) -> HandDescription:
     elif guess is not None:
         guess = (_numbers(path, "grasp.joint_guess", guess),) * len(fingers)
     azimuth = grasp.get("contact_azimuth")
+    properties = data.get("contact_properties")
+    if properties is not None:
+        if not isinstance(properties, dict) or set(properties) != set(CONTACT_PROPERTIES):
+            fail(f"contact_properties must give {', '.join(CONTACT_PROPERTIES)}, got {shown(properties)}")
+        properties = _numbers(path, "contact_properties", [properties[k] for k in CONTACT_PROPERTIES], 3)
+        if min(properties) <= 0:
+            fail(f"contact_properties must be positive, got {shown(data['contact_properties'])}")
+    collisions = data.get("collisions", "tips")
+    if collisions not in COLLISIONS:
+        fail(f"collisions must be one of {', '.join(COLLISIONS)}, got {shown(collisions)}")
     return HandDescription(
         name=name,
         summary=_summary(path),
@@ -257,7 +296,23 @@ def _load(path: Path, mtime_ns: int, size: int) -> HandDescription:
         contact_elevation=None if "contact_elevation" not in grasp else _elevation(path, grasp["contact_elevation"], len(fingers)),
         joint_guess=guess,
         contact_azimuth=None if azimuth is None else _numbers(path, "grasp.contact_azimuth", azimuth, len(fingers)),
+        contact_properties=properties,
+        collisions=collisions,
     )
+
+
+def _contact(path: Path, finger, value):
+    """A finger's ``contact``: None, a geometry name, or (radius [m], centre (3,) [m]) of a declared sphere."""
+    if value is None or (isinstance(value, str) and value):
+        return value
+    what = f"finger {finger!r}: contact"
+    sphere = value.get("sphere") if isinstance(value, dict) and set(value) == {"sphere"} else None
+    if not isinstance(sphere, dict) or set(sphere) != {"radius", "centre"}:
+        raise ModelError(f"{path}: {what} must be a geometry name or {{sphere: {{radius: R, centre: [x, y, z]}}}}, got {shown(value)}")
+    radius = sphere["radius"]
+    if not isinstance(radius, (int, float)) or isinstance(radius, bool) or not math.isfinite(radius) or radius <= 0:
+        raise ModelError(f"{path}: {what}.sphere.radius must be a positive number [m], got {shown(radius)}")
+    return float(radius), _numbers(path, f"{what}.sphere.centre", sphere["centre"], 3)
 
 
 def _numbers(path: Path, what: str, value, size: int | None = None) -> tuple[float, ...]:
@@ -313,6 +368,8 @@ def finger_chains(plant, description: HandDescription) -> list[list]:
         if len(joints) < MIN_JOINTS:
             raise ModelError(f"finger {finger.name!r} has {len(joints)} revolute joints; a finger needs at least {MIN_JOINTS}")
         chains.append(joints[::-1])
+    if not plant.is_finalized():  # (the state's order is known once it is)
+        return chains
     starts = [j.velocity_start() for chain in chains for j in chain]
     if starts != sorted(starts):
         order = sorted(description.fingers, key=lambda f: chains[description.fingers.index(f)][0].velocity_start())
@@ -342,3 +399,79 @@ def link_body(plant, description: HandDescription, scoped: str, what: str):
     if not plant.HasModelInstanceNamed(instance_name) or not plant.HasBodyNamed(link, plant.GetModelInstanceByName(instance_name)):
         raise ModelError(f"{description.path}: {what} {scoped!r} is not a link of the model {description.model.name}")
     return plant.GetBodyByName(link, plant.GetModelInstanceByName(instance_name))
+
+
+def contact_geometry(plant, inspector, description: HandDescription, finger: Finger):
+    """The collision geometry of a finger's tip link that touches the object: its GeometryId.
+
+    The one its ``contact`` names (a declared sphere is registered under
+    ``FINGER_contact``), or the tip link's only collision sphere.
+
+    Raises:
+        ModelError: the named geometry is not on the tip link, or the tip link has no
+            collision sphere or more than one, and none is named.
+    """
+    body = link_body(plant, description, finger.tip, f"tip link of finger {finger.name!r}")
+    ids = plant.GetCollisionGeometriesForBody(body)
+    named = {inspector.GetName(g).rpartition("::")[2]: g for g in ids}
+    wanted = _declared_name(finger) if isinstance(finger.contact, tuple) else finger.contact
+    if wanted is not None:
+        if wanted not in named:
+            raise ModelError(f"{description.path}: finger {finger.name!r}: contact geometry {wanted!r} is not on its tip link "
+                             f"{finger.tip!r}, whose collision geometries are {sorted(named)}")  # fmt: skip
+        return named[wanted]
+    spheres = [name for name, g in named.items() if isinstance(inspector.GetShape(g), Sphere)]
+    if len(spheres) != 1:
+        raise ModelError(f"{description.path}: the tip link {finger.tip!r} of finger {finger.name!r} has {len(spheres)} collision spheres "
+                         f"{sorted(spheres)}: name the one that touches the object (contact: NAME), or declare one "
+                         "(contact: {sphere: {radius: R, centre: [x, y, z]}})")  # fmt: skip
+    return named[spheres[0]]
+
+
+def _declared_name(finger: Finger) -> str:
+    return f"{finger.name}_contact"
+
+
+def prepare_contacts(plant, scene_graph, description: HandDescription, object_instance) -> None:
+    """Make the described hand's contact geometry what the description says, before the plant is finalised.
+
+    - each declared fingertip sphere is registered on its tip link;
+    - a fingertip's contact geometry without ``drake:point_contact_stiffness`` takes the
+      description's ``contact_properties`` (stiffness, Hunt–Crossley dissipation and
+      friction; the parser's default friction is not the maker's);
+    - under ``collisions: tips``, every other collision geometry of the hand is filtered
+      against everything: the hand touches the object with its fingertips only.
+
+    Raises:
+        ModelError: a contact geometry cannot be found (:func:`contact_geometry`), or it
+            has no contact properties and the description gives none.
+    """
+    inspector = scene_graph.model_inspector()
+    finger_chains(plant, description)  # the fingers first: their links are what the contacts hang on
+    tips = []
+    for finger in description.fingers:
+        if isinstance(finger.contact, tuple):
+            radius, centre = finger.contact
+            body = link_body(plant, description, finger.tip, f"tip link of finger {finger.name!r}")
+            plant.RegisterCollisionGeometry(body, RigidTransform(list(centre)), Sphere(radius), _declared_name(finger), ProximityProperties())
+        gid = contact_geometry(plant, inspector, description, finger)
+        if not inspector.GetProximityProperties(gid).HasProperty("material", "point_contact_stiffness"):
+            if description.contact_properties is None:
+                raise ModelError(f"{description.path}: the contact geometry {inspector.GetName(gid)!r} of finger {finger.name!r} has no "
+                                 "drake:point_contact_stiffness: give the description contact_properties: "
+                                 "{stiffness: N/m, dissipation: s/m, friction: μ}")  # fmt: skip
+            stiffness, dissipation, mu = description.contact_properties
+            properties = ProximityProperties()
+            AddContactMaterial(dissipation=dissipation, point_stiffness=stiffness, friction=CoulombFriction(mu, mu), properties=properties)
+            scene_graph.AssignRole(plant.get_source_id(), gid, properties, RoleAssign.kReplace)
+        tips.append(gid)
+    if description.collisions == "tips":
+        instances = [ModelInstanceIndex(i) for i in range(plant.num_model_instances())
+                     if plant.GetModelInstanceName(ModelInstanceIndex(i)).split("::")[0] == description.name]  # its nested models too
+        hand_geometries = [g for instance in instances for index in plant.GetBodyIndices(instance)
+                           for g in plant.GetCollisionGeometriesForBody(plant.get_body(index))]  # fmt: skip
+        others = [g for g in hand_geometries if g not in tips]
+        everything = hand_geometries + [g for index in plant.GetBodyIndices(object_instance)
+                                        for g in plant.GetCollisionGeometriesForBody(plant.get_body(index))]  # fmt: skip
+        if others:
+            scene_graph.collision_filter_manager().Apply(CollisionFilterDeclaration().ExcludeBetween(GeometrySet(others), GeometrySet(everything)))

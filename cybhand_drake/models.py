@@ -25,7 +25,7 @@ from pydrake.systems.framework import DiagramBuilder
 from cybhand_drake.config import PlantConfig, UncertaintyConfig
 from cybhand_drake.atomic import replacing
 from cybhand_drake.errors import ConfigError, ModelError
-from cybhand_drake.hands import DEFAULT_HAND, HandDescription, load_hand, weld_palm
+from cybhand_drake.hands import DEFAULT_HAND, HandDescription, load_hand, prepare_contacts, weld_palm
 from cybhand_drake.shipped import models_dir
 
 __all__ = [
@@ -143,13 +143,17 @@ def _description(hand: HandDescription | str) -> HandDescription:
     return hand if isinstance(hand, HandDescription) else load_hand(hand)
 
 
-def add_scene(plant: MultibodyPlant, object_name: str, hand: HandDescription | str = DEFAULT_HAND, object_file: str | None = None) -> None:
+def add_scene(plant: MultibodyPlant, object_name: str, hand: HandDescription | str = DEFAULT_HAND, object_file: str | None = None,
+              scene_graph=None) -> None:  # fmt: skip
     """Add the hand (palm welded to the world where its description says) and the free object to a plant.
 
     Args:
         hand: the hand's description or a shipped hand's name; a perturbed copy from
             :func:`perturbed_models` is a description too.
         object_file: the object's SDF (default: ``resolve_object(object_name)``).
+        scene_graph: the plant's SceneGraph, whose contact geometry is then made what the
+            description says (:func:`~cybhand_drake.hands.prepare_contacts`); None: a
+            plant without geometry.
 
     Raises:
         ModelError: the object or the hand is unknown, or a model file is missing or malformed.
@@ -176,6 +180,8 @@ directives:
         first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
         raise ModelError(f"cannot load the hand {hand.name!r} with object {object_name!r}: {first}") from None
     weld_palm(plant, hand)
+    if scene_graph is not None:
+        prepare_contacts(plant, scene_graph, hand, plant.GetModelInstanceByName(OBJECT_INSTANCE))
 
 
 def make_plant(
@@ -201,10 +207,10 @@ def make_plant(
     )
     plant, scene_graph = AddMultibodyPlant(plant_config, builder)
     if uncertainty is None or not uncertainty.plant_differs:
-        add_scene(plant, object_name, hand)
+        add_scene(plant, object_name, hand, scene_graph=scene_graph)
     else:
         with perturbed_models(uncertainty, object_name, seed, hand) as (changed, object_file):
-            add_scene(plant, object_name, changed, object_file)
+            add_scene(plant, object_name, changed, object_file, scene_graph)
     plant.Finalize()
     return plant, scene_graph
 

@@ -393,7 +393,7 @@ def _grasp_columns(loop: ClosedLoop, x: np.ndarray, forces: np.ndarray) -> tuple
     """
     hand, squeeze, stiffness = loop.hand, loop.config.grasp.squeeze_force, loop.config.gains.hold_stiffness
     if loop.controller.balance is not None:  # the balanced squeeze of the model's object
-        squeeze = min(squeeze, loop.controller.balance * hand.object_mass)
+        squeeze = loop.controller.balance * hand.object_mass
     held = loop.controller.held if stiffness else None  # the places the controller's hold term keeps
     errors, kappa = np.empty(x.shape[1]), np.empty((x.shape[1], hand.F, 3, hand.J))
     for k in range(x.shape[1]):

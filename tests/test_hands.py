@@ -290,7 +290,7 @@ def test_a_tip_without_contact_geometry_is_refused_in_one_line(tmp_path):
     text, removed = re.subn(r'<collision name="tip_collision">.*?</collision>', "", finger.read_text(), flags=re.DOTALL)
     assert removed == 1, "the finger model changed: update this test"
     finger.write_text(text)
-    with pytest.raises(ModelError, match="the tip link 'finger_1::distal' of finger 'finger_1' must have exactly one collision geometry, found 0"):
+    with pytest.raises(ModelError, match=r"the tip link 'finger_1::distal' of finger 'finger_1' has 0 collision spheres \[\]: name the one"):
         build_closed_loop(scenario(str(path)), build=False)
 
 

@@ -101,7 +101,7 @@ def test_joint_motion_matches_the_drake_path(hand_and_states, damping):
                                                    (0.0, True, (0.065, 1.3e-4, -2e-5, 4e-5))])  # fmt: skip
 def test_eq11_kernel_equals_the_drake_path_term_by_term(hand_and_states, hold, balanced, load):
     """With the hold term too, its held places 1-2 mm off the contacts (on the surface or not); with the balanced
-    squeeze (at most 2 N), of the model's object and of an identified load."""
+    squeeze (s_b m, not the 2 N given), of the model's object and of an identified load."""
     hand, states = hand_and_states
     gains = dataclasses.replace(ScenarioConfig().gains, hold_stiffness=hold)
     held = hand.kinematics(states[0]).contacts.r + np.random.default_rng(5).normal(0.0, 1e-3, (4, 3))
@@ -118,7 +118,7 @@ def test_eq11_kernel_equals_the_drake_path_term_by_term(hand_and_states, hold, b
         compiled = ControlTerms.from_stacked(eq11(x, desired, np.r_[N.ravel(), b], integral, *controller._kernel_args, None, load),
                                              (4, 3))  # fmt: skip
         reference = controller._eq11_terms(x, desired, N, b, integral, None, load)
-        if balanced:  # s_b m (7 N/kg × 50 or 65 g) under the largest, 2 N
+        if balanced:  # s_b m (7 N/kg × 50 or 65 g), not the 2 N given
             squeeze = 7.0 * (hand.object_mass if load is None else load[0])
             expected = reference.null_projector @ (-squeeze * hand.kinematics(x).contacts.n_W).ravel()
             np.testing.assert_allclose(reference.internal_force, expected, atol=1e-12)

@@ -151,8 +151,8 @@ def eq11(
         object_inertia: (10,) the object's mass [kg] and rotational inertia about O [kg m²].
         gains: (22,) K_p, K_d, K_i (6 each), Z_i, squeeze force per finger S [N], hold
             stiffness k_h [N/m], and the balanced squeeze per kilogram of the object s_b
-            [N/kg]: the squeeze is min(S, s_b m) with m the object's (or the identified)
-            mass where s_b > 0 (:func:`cybhand_drake.grasp_math.balanced_squeeze`), else S.
+            [N/kg]: the squeeze is s_b m with m the object's (or the identified) mass
+            where s_b > 0 (:func:`cybhand_drake.grasp_math.balanced_squeeze`), else S.
         joint_damping: (n,) [N m s/rad].
         period: the integral states' update period h [s].
         held: (F, 3) the contact points in O that the hold term keeps [m]
@@ -194,7 +194,7 @@ def eq11(
     R = np.empty((3, 3))
     quaternion_rotation(quat, R)
     if gains[21] > 0.0:
-        squeeze = min(squeeze, gains[21] * (object_inertia[0] if load is None else load[0]))
+        squeeze = gains[21] * (object_inertia[0] if load is None else load[0])
     pushed = -squeeze * n_W.ravel()
     if stiffness > 0.0:  # the hold term: each contact pushed back towards its place on the object
         for i in range(F):

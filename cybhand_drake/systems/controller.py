@@ -23,8 +23,8 @@ displacement on the object from its place in the grasp, keeps the contacts where
 grasp put them: under regularised friction a steady tangential load makes a contact
 creep, and h lowers that load until the creep stops
 (:func:`~cybhand_drake.grasp_math.hold_force`). The squeeze S is the grasp's
-``squeeze_force``, or with ``grasp.squeeze: balanced`` at most that and the one at
-which the grasp's rest forces G⁺F_g + P_η(−S n) lean least from its normals, so that
+``squeeze_force``, or with ``grasp.squeeze: balanced`` the one at which the grasp's
+rest forces G⁺F_g + P_η(−S n) lean least from its normals, so that
 where the normals can carry the weight F_g no contact carries a steady tangential load:
 linear in the weight, it follows the identified mass (:func:`~cybhand_drake.grasp_math.balanced_squeeze`). φ is the force the fingertips apply to
 the object (the paper's φ_tip is its reaction, hence its opposite signs).
@@ -142,7 +142,7 @@ def ComputedTorqueController_(T):
         Args:
             hand: float HandModel on the controller's model plant.
             gains: the PID, internal-force and hold gains.
-            squeeze_force: commanded normal force per finger [N]; with ``balance``, the largest.
+            squeeze_force: commanded normal force per finger [N] (without ``balance``).
             period: update period of the integral states [s] (the control period).
             finger_mask: declare the ``active_fingers`` input; without it every finger grasps.
             load_input: declare the ``object_load`` input; without it F_b is the model's object's.
@@ -151,8 +151,8 @@ def ComputedTorqueController_(T):
                 None: no hold term.
             balance: s_b, the grasp's balanced squeeze per kilogram of the object [N/kg]
                 (:func:`~cybhand_drake.grasp_math.balanced_squeeze` at rest): the squeeze is
-                then min(``squeeze_force``, s_b m), m the model's object's mass or the
-                identified one with ``load_input``; None: ``squeeze_force``.
+                then s_b m, m the model's object's mass or the identified one with
+                ``load_input``; None: ``squeeze_force``.
 
         For a hand of F fingers and n joints (J joint slots a finger, see :mod:`cybhand_drake.hand`):
 
@@ -282,7 +282,7 @@ def ComputedTorqueController_(T):
             R = quaternion_to_rotation(quat)
             hold = hold_force(contacts.r, contacts.n_W, R, self.held, self._hold) if self._hold > 0.0 else None
             mass = hand.object_mass if load is None else load[0]
-            squeeze = self._squeeze if self.balance is None else min(self._squeeze, self.balance * mass)
+            squeeze = self._squeeze if self.balance is None else self.balance * mass
             phi_cd = internal_force(contacts.n_W, squeeze, P, hold)
 
             # Pose and twist errors.
