@@ -16,7 +16,8 @@ A hand is a folder holding its model (SDF or URDF) and a ``hand.yaml`` beside it
       # link's frame (contact: {sphere: {radius: 0.012, centre: [0, 0, 0.0267]}} [m]);
       # default: the tip link's only collision sphere
     contact_properties:                   # optional: for contact geometry the model gives none
-      {stiffness: 1.0e5, dissipation: 20.0, friction: 1.0}   # [N/m], [s/m], [-]
+      {stiffness: 1.0e5, dissipation: 20.0, relaxation_time: 0.002, friction: 1.0}
+      # [N/m]; Hunt–Crossley [s/m] (similar, lagged); SAP's dissipation time scale [s]; μ
     collisions: tips                      # tips (default): the hand touches the object with its
                                           # fingertips only, its other collision geometry filtered;
                                           # all: every collision geometry of the model is kept
@@ -63,7 +64,7 @@ _KEYS = {"name", "model", "packages", "palm", "fingers", "grasp", "contact_prope
 #: What ``collisions`` takes: the fingertips' contact geometry alone, or every collision geometry of the model.
 COLLISIONS = ("tips", "all")
 #: The keys of ``contact_properties`` and the Drake proximity properties they fill in.
-CONTACT_PROPERTIES = ("stiffness", "dissipation", "friction")
+CONTACT_PROPERTIES = ("stiffness", "dissipation", "relaxation_time", "friction")
 _GRASP_KEYS = {"object_position", "contact_elevation", "joint_guess", "contact_azimuth"}
 #: The fewest fingers and the fewest revolute joints per finger the controller works with.
 #: The fewest fingers and joints a finger the controller takes: two point contacts cannot
@@ -110,9 +111,10 @@ class HandDescription:
             (J_i of finger i) [rad], or None: zeros.
         contact_azimuth: (F,) directions of the contacts from the object's centre in the
             world's xy-plane [rad], or None: towards each finger's first joint.
-        contact_properties: (stiffness [N/m], Hunt–Crossley dissipation [s/m], Coulomb
-            friction [-]) for contact geometry the model gives no point-contact stiffness,
-            or None.
+        contact_properties: (stiffness [N/m], Hunt–Crossley dissipation [s/m] (the
+            ``similar`` and ``lagged`` approximations'), relaxation time [s] (SAP's
+            dissipation), Coulomb friction [-]) for contact geometry the model gives no
+            point-contact stiffness, or None.
         collisions: ``tips`` (the hand's other collision geometry filtered out) or ``all``
             (:data:`COLLISIONS`).
     """
@@ -130,7 +132,7 @@ class HandDescription:
     contact_elevation: tuple[float, ...] | None
     joint_guess: tuple[tuple[float, ...], ...] | None
     contact_azimuth: tuple[float, ...] | None
-    contact_properties: tuple[float, float, float] | None = None
+    contact_properties: tuple[float, float, float, float] | None = None
     collisions: str = "tips"
 
     @property
@@ -276,7 +278,7 @@ def _load(path: Path, mtime_ns: int, size: int) -> HandDescription:
     if properties is not None:
         if not isinstance(properties, dict) or set(properties) != set(CONTACT_PROPERTIES):
             fail(f"contact_properties must give {', '.join(CONTACT_PROPERTIES)}, got {shown(properties)}")
-        properties = _numbers(path, "contact_properties", [properties[k] for k in CONTACT_PROPERTIES], 3)
+        properties = _numbers(path, "contact_properties", [properties[k] for k in CONTACT_PROPERTIES], len(CONTACT_PROPERTIES))
         if min(properties) <= 0:
             fail(f"contact_properties must be positive, got {shown(data['contact_properties'])}")
     collisions = data.get("collisions", "tips")
@@ -309,18 +311,30 @@ def _contact(path: Path, finger, value):
     sphere = value.get("sphere") if isinstance(value, dict) and set(value) == {"sphere"} else None
     if not isinstance(sphere, dict) or set(sphere) != {"radius", "centre"}:
         raise ModelError(f"{path}: {what} must be a geometry name or {{sphere: {{radius: R, centre: [x, y, z]}}}}, got {shown(value)}")
-    radius = sphere["radius"]
+    radius = _float(sphere["radius"])
     if not isinstance(radius, (int, float)) or isinstance(radius, bool) or not math.isfinite(radius) or radius <= 0:
         raise ModelError(f"{path}: {what}.sphere.radius must be a positive number [m], got {shown(radius)}")
     return float(radius), _numbers(path, f"{what}.sphere.centre", sphere["centre"], 3)
 
 
 def _numbers(path: Path, what: str, value, size: int | None = None) -> tuple[float, ...]:
+    if isinstance(value, list):  # YAML 1.1 reads 1.0e5 (no sign in the exponent) as a string
+        value = [_float(v) for v in value]
     ok = isinstance(value, list) and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
     if not ok or (size is not None and len(value) != size) or not all(math.isfinite(v) for v in value):
         count = f"{size} " if size is not None else ""
         raise ModelError(f"{path}: {what} must be a list of {count}finite numbers, got {shown(value)}")
     return tuple(float(v) for v in value)
+
+
+def _float(value):
+    """A string that reads as a number (``1.0e5``), as that number; anything else as it is."""
+    if isinstance(value, str):
+        try:
+            return float(value)
+        except ValueError:
+            return value
+    return value
 
 
 def _elevation(path: Path, value, fingers: int) -> tuple[float, ...]:
@@ -437,8 +451,8 @@ def prepare_contacts(plant, scene_graph, description: HandDescription, object_in
 
     - each declared fingertip sphere is registered on its tip link;
     - a fingertip's contact geometry without ``drake:point_contact_stiffness`` takes the
-      description's ``contact_properties`` (stiffness, Hunt–Crossley dissipation and
-      friction; the parser's default friction is not the maker's);
+      description's ``contact_properties`` (stiffness, Hunt–Crossley dissipation,
+      relaxation time and friction; the parser's default friction is not the maker's);
     - under ``collisions: tips``, every other collision geometry of the hand is filtered
       against everything: the hand touches the object with its fingertips only.
 
@@ -459,10 +473,11 @@ def prepare_contacts(plant, scene_graph, description: HandDescription, object_in
             if description.contact_properties is None:
                 raise ModelError(f"{description.path}: the contact geometry {inspector.GetName(gid)!r} of finger {finger.name!r} has no "
                                  "drake:point_contact_stiffness: give the description contact_properties: "
-                                 "{stiffness: N/m, dissipation: s/m, friction: μ}")  # fmt: skip
-            stiffness, dissipation, mu = description.contact_properties
+                                 "{stiffness: N/m, dissipation: s/m, relaxation_time: s, friction: μ}")  # fmt: skip
+            stiffness, dissipation, relaxation, mu = description.contact_properties
             properties = ProximityProperties()
             AddContactMaterial(dissipation=dissipation, point_stiffness=stiffness, friction=CoulombFriction(mu, mu), properties=properties)
+            properties.AddProperty("material", "relaxation_time", relaxation)
             scene_graph.AssignRole(plant.get_source_id(), gid, properties, RoleAssign.kReplace)
         tips.append(gid)
     if description.collisions == "tips":

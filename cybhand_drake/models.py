@@ -8,6 +8,7 @@ installed wheel: the hands in ``sdf/hands/NAME/`` (each described by its ``hand.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 from collections.abc import Iterator
 import hashlib
 import shutil
@@ -158,8 +159,11 @@ def add_scene(plant: MultibodyPlant, object_name: str, hand: HandDescription | s
     Raises:
         ModelError: the object or the hand is unknown, or a model file is missing or malformed.
     """
-    hand = _description(hand)
-    object_file = object_file or resolve_object(object_name)
+    with described_order(_description(hand)) as hand:
+        _add_scene(plant, object_name, hand, object_file or resolve_object(object_name), scene_graph)
+
+
+def _add_scene(plant: MultibodyPlant, object_name: str, hand: HandDescription, object_file: str, scene_graph) -> None:
     parser = Parser(plant)
     packages = parser.package_map()
     for name, folder in hand.packages:  # the description's folder wins over Drake's own entry of that name (drake_models: a download)
@@ -292,6 +296,60 @@ def _chain_segments(model: ET.Element, hand: HandDescription) -> list[list[str]]
     return segments
 
 
+@contextlib.contextmanager
+def described_order(hand: HandDescription) -> Iterator[HandDescription]:
+    """The hand with its model listing the fingers' joints in the description's order of fingers.
+
+    The plant numbers the joints in the order the model lists them, and every stacked
+    vector follows the description's order of fingers. Where a one-file model lists
+    them otherwise, the hand is a temporary copy of its folder whose model has each
+    finger's chain of joints moved, finger by finger, to the end of the model (the
+    model's own file is not changed); a model that is already in order, or whose
+    fingers are included models, is the hand itself.
+
+    Yields:
+        the description of the hand, or of the reordered copy.
+    """
+    root = _read_sdf(hand.model)
+    parent = root if hand.model.suffix == ".urdf" else root.find("model")
+    if parent is None or list(root.iter("include")):
+        yield hand
+        return
+    try:
+        chains = [[j for j in _chain_joints(parent, hand, finger) if j.get("type") != "fixed"] for finger in hand.fingers]
+    except ModelError:  # a chain that cannot be followed: the plant's own check says which (finger_chains)
+        yield hand
+        return
+    elements = list(parent)
+    firsts = [elements.index(chain[0]) if chain and chain[0] in elements else -1 for chain in chains]
+    if firsts == sorted(firsts) or min(firsts) < 0:
+        yield hand
+        return
+    for chain in chains:
+        for joint in chain:
+            parent.remove(joint)
+            parent.append(joint)
+    _anchor_files(root, hand.model.parent)
+    with tempfile.TemporaryDirectory(prefix="cybhand-order-") as tmp:
+        ordered = dataclasses.replace(hand, model=Path(tmp) / hand.model.name)  # its packages stay the hand's own folders
+        _write_sdf(root, ordered.model)
+        yield ordered
+
+
+def _anchor_files(root: ET.Element, folder: Path) -> None:
+    """Make a model's relative file references (SDF ``<uri>``, URDF ``filename``) absolute, as seen from ``folder``.
+
+    A copy of the model written elsewhere then still draws the meshes of the original,
+    which outlive the copy (the plant keeps their names, and a viewer opens them later).
+    """
+    for element in root.iter():
+        if element.tag == "uri" and element.text and "://" not in element.text and not Path(element.text.strip()).is_absolute():
+            element.text = (folder / element.text.strip()).resolve().as_uri()
+        name = element.get("filename")
+        if name and "://" not in name and not Path(name).is_absolute():
+            element.set("filename", str((folder / name).resolve()))
+
+
 def _joint_ends(joint: ET.Element) -> tuple[str | None, str | None]:
     """(parent, child) link names of an SDF joint (``<parent>NAME``) or a URDF one (``<parent link="NAME"/>``); None where it has none."""
     ends = [joint.find(tag) for tag in ("parent", "child")]
@@ -394,7 +452,8 @@ def perturbed_models(
       mass × ``object_inertia_scale``; centre of mass moved by ``object_com_offset`` in O
       (the inertia is given about it, so the body's inertia about O gains m d²);
     - friction: μ of the object's and the fingertips' surfaces × ``friction_scale``
-      (Drake combines two surfaces as 2μ₁μ₂/(μ₁+μ₂), so scaling both scales the pair);
+      (Drake combines two surfaces as 2μ₁μ₂/(μ₁+μ₂), so scaling both scales the pair),
+      the description's ``contact_properties`` friction too;
     - joint damping × ``joint_damping_scale``;
     - link lengths (:func:`link_lengths`) × (1 + e), e from :func:`draw_link_length_errors`:
       for fingers that are included models, finger i's proximal link (the distal
@@ -426,6 +485,12 @@ def perturbed_models(
         changed = hand.relocated(root / "hand")
         model = _read_sdf(hand.model)
         includes = list(model.iter("include"))
+        if not includes:  # nothing is written into its packages: they stay the hand's own folders, whose meshes outlive the copy
+            changed = dataclasses.replace(changed, packages=hand.packages)
+            _anchor_files(model, hand.model.parent)
+        if hand.contact_properties is not None:  # the description's friction, for contact geometry the model gives none
+            *material, mu = hand.contact_properties
+            changed = dataclasses.replace(changed, contact_properties=(*material, mu * uncertainty.friction_scale))
         if includes and len(includes) != len(hand.fingers):
             raise ModelError(f"link-length errors need one included model per finger; {hand.name!r} has {len(includes)} includes")
         urdf = hand.model.suffix == ".urdf"

@@ -32,7 +32,7 @@ from cybhand_drake.diagram import build_closed_loop, make_hand
 from cybhand_drake.errors import ConfigError
 from cybhand_drake.learning.from_logs import fit_forward_map
 from cybhand_drake.learning.network import load_checkpoint
-from cybhand_drake.hands import hand_path, link_body
+from cybhand_drake.hands import contact_geometry, hand_path, link_body
 from cybhand_drake.models import link_lengths, make_plant, model_digest
 from cybhand_drake.scenarios import resolve_scenario
 from cybhand_drake.systems.trajectory import ExplorationReference
@@ -72,7 +72,7 @@ def test_the_calibrations_fingertips_are_drakes_on_the_sdf_with_those_lengths(na
     if name == "allegro_joint_off_its_link":
         folder = tmp_path / "allegro"
         shutil.copytree(hand_path("allegro").parent, folder)
-        model = folder / "allegro.sdf"
+        model = folder / "allegro_hand_description" / "sdf" / "allegro_hand_description_right.sdf"
         text = model.read_text()
         head, tail = text.split('<joint name="joint_2" type="revolute">', 1)
         model.write_text(head + '<joint name="joint_2" type="revolute"><pose>0 0 0.005 0 0 0</pose>' + tail)
@@ -88,7 +88,7 @@ def test_the_calibrations_fingertips_are_drakes_on_the_sdf_with_those_lengths(na
     padded = np.array([hand.padded(theta) for theta in thetas])
     for i, (finger, (finger_errors, scaled)) in enumerate(zip(hand.description.fingers, _finger_errors(hand, errors))):
         tip = link_body(plant, hand.description, finger.tip, "tip")
-        (gid,) = plant.GetCollisionGeometriesForBody(tip)
+        gid = contact_geometry(plant, inspector, hand.description, finger)
         p_TipS = inspector.GetPoseInFrame(gid).translation().reshape(3, 1)
         drake = []
         for theta in thetas:

@@ -35,6 +35,9 @@ from cybhand_drake.systems.neural import default_checkpoint, load_mapper_network
 SHORT = SimulationConfig(duration=0.6, settle_s=0.2)
 
 
+#: The Allegro hand's model in its folder: the maker's SDF, unchanged.
+ALLEGRO_MODEL = "allegro_hand_description/sdf/allegro_hand_description_right.sdf"
+
 def scenario(hand: str, **grasp) -> ScenarioConfig:
     return ScenarioConfig.from_dict({"grasp": {"hand": hand, **grasp}, "simulation": SHORT.__dict__})
 
@@ -70,7 +73,7 @@ def test_a_copy_of_a_shipped_folder_loaded_by_path_holds_the_45_mm_sphere(tmp_pa
     """The description's paths are relative: the copy loads its own files and holds the sphere as the shipped hand does."""
     path = copied(tmp_path, hand)
     described = load_hand(path)
-    assert described.model.parent == path.parent
+    assert described.model.is_relative_to(path.parent)
     assert all(folder.is_relative_to(path.parent) for _, folder in described.packages)
     copy, shipped = (simulate(build_closed_loop(scenario(h, object="sphere:0.045"))) for h in (str(path), hand))
     assert copy.status == "ok", copy.message
@@ -172,11 +175,11 @@ def uneven_allegro(folder: Path, bend: float = 1.0) -> Path:
     the model frame turned by ``bend`` about the joint's axis). Returns its hand.yaml.
     """
     shutil.copytree(hand_path("allegro").parent, folder)
-    model = folder / "allegro.sdf"
+    model = folder / ALLEGRO_MODEL
     text = model.read_text()
     joint = re.search(r'<joint name="joint_3" type="revolute">.*?</joint>', text, flags=re.DOTALL).group(0)
     axis = np.array(re.search(r"<xyz[^>]*>([^<]*)</xyz>", joint).group(1).split(), float)
-    pose = re.search(r'<link name="link_3">\s*<!-- index -->\s*<pose>([^<]*)</pose>', text).group(1)
+    pose = re.search(r'<link name="link_3">\s*<pose>([^<]*)</pose>', text).group(1)
     values = np.array(pose.split(), float)
     R = RotationMatrix(AngleAxis(bend, axis / np.linalg.norm(axis))) @ RotationMatrix(RollPitchYaw(values[3:]))
     turned = " ".join(f"{v:.9g}" for v in np.r_[values[:3], RollPitchYaw(R).vector()])
@@ -216,9 +219,9 @@ def test_a_urdf_hand_is_the_sdf_hand_it_was_written_from(tmp_path):
 def test_a_joint_on_no_finger_is_refused_in_one_line(tmp_path):
     """The Allegro thumb ending at its third joint (its tip sphere moved to link_14): joint_15 then moves a link no finger holds."""
     path = copied(tmp_path, "allegro")
-    model = path.parent / "allegro.sdf"
+    model = path.parent / ALLEGRO_MODEL
     text = model.read_text()
-    sphere = re.findall(r'<collision name="tip_collision">.*?</collision>', text, flags=re.DOTALL)[-1]
+    sphere = re.search(r'<collision name="link_15_tip_collision_1">.*?</collision>', text, flags=re.DOTALL).group(0)
     text = text.replace(sphere, "")
     text = text.replace('<link name="link_14">', '<link name="link_14">' + sphere, 1)
     model.write_text(text)
