@@ -1,6 +1,7 @@
 """Hand descriptions: what the library needs to know of a hand beyond its model file.
 
-A hand is a folder holding its model (SDF or URDF) and a ``hand.yaml`` beside it::
+A hand is a folder holding its model (SDF, URDF, or MJCF as Drake's parser reads it) and a
+``hand.yaml`` beside it::
 
     # one line: what the hand is (shown by ``cybhand hands``)
     name: cybhand
@@ -61,6 +62,8 @@ DEFAULT_HAND = "cybhand"
 #: The file name of a hand's description inside its folder.
 DESCRIPTION = "hand.yaml"
 _KEYS = {"name", "model", "packages", "palm", "fingers", "grasp", "contact_properties", "collisions"}
+#: The model formats a description takes: SDF, URDF, and MuJoCo's MJCF (as Drake's parser reads it).
+MODEL_SUFFIXES = (".sdf", ".urdf", ".xml")
 #: What ``collisions`` takes: the fingertips' contact geometry alone, or every collision geometry of the model.
 COLLISIONS = ("tips", "all")
 #: The keys of ``contact_properties`` and the Drake proximity properties they fill in.
@@ -242,8 +245,8 @@ def _load(path: Path, mtime_ns: int, size: int) -> HandDescription:
         return target
 
     model = file(data["model"], "model")
-    if model.suffix not in (".sdf", ".urdf"):
-        fail(f"model must be an .sdf or .urdf file, got {model.name}")
+    if model.suffix not in MODEL_SUFFIXES:
+        fail(f"model must be an SDF, URDF or MJCF file ({', '.join(MODEL_SUFFIXES)}), got {model.name}")
     packages = data.get("packages") or {}
     if not isinstance(packages, dict):
         fail("packages must map package names to folders")
@@ -394,11 +397,21 @@ def finger_chains(plant, description: HandDescription) -> list[list]:
 def weld_palm(plant, description: HandDescription) -> None:
     """Weld the hand's palm link to the world at the description's pose (before the plant is finalised).
 
+    A model that welds the palm to the world itself (an MJCF body without a joint, as
+    Drake's parser reads it) keeps its own weld, and its description gives no pose.
+
     Raises:
-        ModelError: the model has no such link.
+        ModelError: the model has no such link, or welds it itself and the description
+            gives a pose too.
     """
     palm = link_body(plant, description, description.palm_link, "palm link")
     X_WP = RigidTransform(RollPitchYaw(description.palm_rpy), list(description.palm_xyz))
+    welded = [plant.get_joint(i) for i in plant.GetJointIndices() if plant.get_joint(i).child_body().index() == palm.index()]
+    if welded and welded[0].parent_body().index() == plant.world_body().index():  # an MJCF body without a joint
+        if not X_WP.IsExactlyIdentity():
+            raise ModelError(f"{description.path}: the model welds the palm {description.palm_link!r} to the world itself "
+                             "(an MJCF body without a joint): pose it there, and leave palm.pose out")  # fmt: skip
+        return
     plant.WeldFrames(plant.world_frame(), palm.body_frame(), X_WP)
 
 

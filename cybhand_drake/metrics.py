@@ -211,9 +211,11 @@ def saturated_fraction(loop: ClosedLoop, logs: pd.DataFrame) -> float | None:
     if len(commanded) == 0:
         return None
     plant = loop.plant
-    effort = np.array([plant.get_joint_actuator(a).effort_limit() for a in plant.GetJointActuatorIndices()])
-    B = plant.MakeActuationMatrix()[loop.hand.hand_v, :]
-    limit = B @ effort  # per joint, in the hand's order
+    effort = np.full(plant.num_velocities(), np.inf)  # per joint (an unlimited actuator's is inf)
+    for index in plant.GetJointActuatorIndices():
+        actuator = plant.get_joint_actuator(index)
+        effort[actuator.joint().velocity_start()] = actuator.effort_limit()
+    limit = effort[loop.hand.hand_v]  # in the hand's order
     if loop.config.actuation.torque_limit is not None:
         limit = np.minimum(limit, loop.config.actuation.torque_limit)
     return float(np.mean(np.any(commanded >= limit * (1 - 1e-9), axis=1)))

@@ -478,6 +478,9 @@ def perturbed_models(
         ConfigError: explicit link-length errors of another count than the hand's.
     """
     hand = _description(hand)
+    if hand.model.suffix == ".xml":
+        raise ModelError(f"{hand.path}: plant errors (uncertainty) are written into SDF and URDF models; the MJCF hand "
+                         f"{hand.name!r} runs as its model is (a scenario without uncertainty, such as ideal)")  # fmt: skip
     errors = draw_link_length_errors(uncertainty, seed, hand)
     with tempfile.TemporaryDirectory(prefix="cybhand-plant-") as tmp:
         root = Path(tmp)
