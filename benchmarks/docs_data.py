@@ -2,7 +2,8 @@
 
 Runs each command whose results the pages show, into ``--work`` (default
 ``bench-results/docs``), and copies the JSON (and the studies' summaries and figures) it wrote into
-``docs/results/data/``, where the docs build reads them (``docs/scripts/results.py``).
+``docs/results/data/``, where the docs build reads them (``docs/scripts/results.py``), and
+rewrites the tables that pages hold themselves (``<!-- table: NAME -->``).
 Each step is one of :data:`STEPS`; ``--only`` picks some, ``--reuse`` keeps a step's
 work folder when it is already there. On 2 cores the whole refresh takes about an
 hour, most of it the robustness study (``--robustness-samples`` draws × 3 mappers).
@@ -126,7 +127,11 @@ def main() -> None:
         parser.error(f"unknown steps {unknown}; known: {', '.join(STEPS)}")
     for name in names:
         STEPS[name](args.work / name, args.reuse, args.robustness_samples)
-    print(f"docs_data: {', '.join(names)} in {DATA}", file=sys.stderr)
+    sys.path.insert(0, str(ROOT / "docs" / "scripts"))
+    from results import refresh_static
+
+    rewritten = [p for p in sorted((ROOT / "docs").rglob("*.md")) if refresh_static(p)]
+    print(f"docs_data: {', '.join(names)} in {DATA}; tables rewritten in {[str(p.relative_to(ROOT)) for p in rewritten]}", file=sys.stderr)
 
 
 if __name__ == "__main__":

@@ -170,8 +170,10 @@ def test_unstable_gains_drop_the_object_and_keep_the_logs():
 
 
 def test_too_weak_a_squeeze_drops_the_object():
-    result = _run(0.5, grasp=GraspConfig(squeeze_force=0.02), simulation=SimulationConfig(settle_s=0.2))
+    """A fixed 0.02 N a finger cannot hold the 50 g sphere; the balanced squeeze (the default) takes no squeeze_force there."""
+    result = _run(0.5, grasp=GraspConfig(squeeze_force=0.02, squeeze="fixed"), simulation=SimulationConfig(settle_s=0.2))
     assert result.status == "object_dropped"
+    assert _run(0.5, grasp=GraspConfig(squeeze_force=0.02), simulation=SimulationConfig(settle_s=0.2)).status == "ok"
 
 
 @pytest.mark.slow

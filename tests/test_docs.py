@@ -132,3 +132,13 @@ def test_the_metrics_page_lists_every_key_a_run_writes(site):
     for column in columns:
         signal, _ = reference._signal(column.rsplit(" [", 1)[0], list(loop.hand.joint_names))
         assert signal in logs, column
+
+
+def test_every_table_a_page_holds_itself_is_the_one_its_data_give():
+    """A page that reads on GitHub holds its tables (``<!-- table: NAME -->``): each is what docs/results/data gives now."""
+    import results
+
+    held = [(path, name, body) for path in sorted((ROOT / "docs").rglob("*.md")) for name, body in results.static_tables(path.read_text())]
+    assert any(name == "hands" for _, name, _ in held)
+    for path, name, body in held:
+        assert body == results.table(name).strip(), f"{path.relative_to(ROOT)}: table {name} is stale (python benchmarks/docs_data.py rewrites it)"

@@ -6,12 +6,18 @@ command runs (the reproduce report, the benchmarks' ``table``/``markdown``, the 
 ``grid_table``) from the files in ``docs/results/data/``, which
 ``python benchmarks/docs_data.py`` refreshes. An unknown name or a missing file fails
 the build: a table cannot go stale or vanish silently.
+
+A page that must read as it is (on GitHub, not only in the built site) holds the table
+itself, between ``<!-- table: NAME -->`` and ``<!-- /table -->``: ``docs_data.py``
+rewrites it there (:func:`refresh_static`), and a test checks that it is the table the
+data give (:func:`static_tables`).
 """
 
 from __future__ import annotations
 
 import functools
 import json
+import re
 import sys
 from pathlib import Path
 
@@ -133,3 +139,21 @@ def table(name: str) -> str:
         return TABLES[name]()
     except FileNotFoundError as err:
         raise KeyError(f"results table {name!r} needs {err.filename}: run python benchmarks/docs_data.py") from None
+
+
+#: A table written into a page: ``<!-- table: NAME -->``, the table, ``<!-- /table -->``.
+STATIC = re.compile(r"^<!-- table: (?P<name>[a-z_.]+) -->\n(?P<body>.*?)^<!-- /table -->$", re.MULTILINE | re.DOTALL)
+
+
+def static_tables(text: str) -> list[tuple[str, str]]:
+    """(name, the table as the page holds it) of every table written into a page's text."""
+    return [(m.group("name"), m.group("body").strip()) for m in STATIC.finditer(text)]
+
+
+def refresh_static(path: Path) -> bool:
+    """Rewrite the tables written into a page from the data; whether the page changed."""
+    text = path.read_text()
+    fresh = STATIC.sub(lambda m: f"<!-- table: {m.group('name')} -->\n{table(m.group('name')).strip()}\n<!-- /table -->", text)
+    if fresh != text:
+        path.write_text(fresh)
+    return fresh != text
