@@ -111,6 +111,7 @@ def soak(config, duration: float, period: float | None) -> dict:
         "fingers": loop.hand.F,
         "max_friction_ratio": result.metrics["max_friction_ratio"],
         "contact_slip_m": result.metrics["contact_slip_m"],
+        "contact_walk_m": result.metrics["contact_walk_m"],
         "friction_ratio_drift": result.metrics["friction_ratio_drift"],
         "friction_ratio_last_tenth": _last_tenth_ratio(result.logs, settle),
         "error_window_s": window,
@@ -159,7 +160,7 @@ def cases(name: str, hand: str, duration: float, period: float | None, hold: flo
 
 def table(summary: dict) -> str:
     """Markdown of a ``soak.json``: one row per hand, scenario and run."""
-    lines = [f"| {summary['duration_s']:g} s | status, contacts | slip after settling | friction ratio drift | RMS position error, first window → last | "
+    lines = [f"| {summary['duration_s']:g} s | status, contacts | slip after settling (net walk) | friction ratio drift | RMS position error, first window → last | "
              f"resident memory after warm-up → end (peak) | growth (bound {summary['bounds']['memory_growth']:.0%}) | wall | checks |",
              "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
     for name, runs in summary["scenarios"].items():
@@ -167,6 +168,8 @@ def table(summary: dict) -> str:
             f = outcome["figures"]
             failed = [k for k, ok in outcome["checks"].items() if not ok]
             slip = "–" if f["contact_slip_m"] is None else f"{f['contact_slip_m'] * 1e3:.3g} mm"
+            if f.get("contact_walk_m") is not None:
+                slip += f" ({f['contact_walk_m'] * 1e3:.3g} mm)"
             drift = "–" if f["friction_ratio_drift"] is None else f"{f['friction_ratio_drift']:.3f} (last tenth {f['friction_ratio_last_tenth']:.2g})"
             lines.append(f"| `{name}`, {case} | {f['status']}, {f['min_active_contacts']} of {f['fingers']} | {slip} | {drift} | "
                          f"{f['rms_position_error_first_window_m'] * 1e6:.3g} µm → {f['rms_position_error_last_window_m'] * 1e6:.3g} µm | "
@@ -213,7 +216,7 @@ def main(argv=None) -> int:
                 results.setdefault(name, {})[case] = outcome
                 f = outcome["figures"]
                 print(f"soak: {name}, {case}: {f['status']}, {f['min_active_contacts']} of {f['fingers']} in contact; slip "
-                      f"{(f['contact_slip_m'] or 0) * 1e3:.3f} mm, friction ratio drift {f['friction_ratio_drift']}; resident memory "
+                      f"{(f['contact_slip_m'] or 0) * 1e3:.3f} mm (walk {(f['contact_walk_m'] or 0) * 1e3:.3f} mm), friction ratio drift {f['friction_ratio_drift']}; resident memory "
                       f"{f['rss_after_warm_up_MB']:.1f} → {f['rss_end_MB']:.1f} MB ({f['memory_growth'] * 100:+.2f} %); "
                       f"{f['wall_time_s']:.0f} s wall; {'pass' if outcome['passed'] else 'FAIL: ' + str(outcome['checks'])}",
                       file=sys.stderr, flush=True)  # fmt: skip

@@ -12,6 +12,8 @@ import pandas as pd
 from scipy import stats
 
 from cybhand_drake.diagram import ClosedLoop
+from cybhand_drake.hand import quaternion_to_rotation, tip_spheres
+from cybhand_drake.hands import finger_chains
 
 __all__ = ["CONTACT_THRESHOLD", "METRICS", "NEES_BAND", "compute_metrics", "declared", "estimate_metrics", "friction_ratio_drift",
            "rms", "saturated_fraction", "settled_errors"]
@@ -37,6 +39,7 @@ METRICS = {
     "rms_internal_force_error_n": "RMS of ‖P_η φ − φ_cd‖, the fingertip forces' internal part against the commanded squeeze, from settle_s on [N]",
     "max_slip_m": "largest distance a fingertip's contact point slid over the object (∫ slip speed dt, per finger) [m]",
     "contact_slip_m": "largest distance a fingertip's contact point slid over the object from settle_s on: ∫ slip speed dt, per finger, the slip speed being the contact's tangential relative velocity (rolling is not sliding) [m]",
+    "contact_walk_m": "largest distance between where a fingertip touched the object (in the object's frame) at settle_s and at the end: the grasp's net walk, where contact_slip_m also counts sliding back and forth [m]",
     "friction_ratio_drift": "mean friction ratio of the pressing fingertips over the last 10 % of the time from settle_s on, over that of the first 10 %: above 1 while the grasp creeps towards its friction cones [-]",
     "min_finger_sigma_m_per_rad": "smallest singular value of a finger's contact-point Jacobian κ_i (the blocks of κ_h the mappers invert) at a log sample, over the whole run: how near a finger came to a singular posture [m/rad]",
     "settle_s": "start-up time left out of the error figures (simulation.settle_s) [s]",
@@ -116,6 +119,7 @@ def compute_metrics(logs: pd.DataFrame, loop: ClosedLoop, wall_time: float, stat
         "rms_internal_force_error_n": stat(rms, logs["internal_force_error [N]"].to_numpy()[t >= settle]),
         "max_slip_m": _largest_slip(logs),
         "contact_slip_m": _largest_slip(logs[logs["t [s]"] >= settle]),
+        "contact_walk_m": contact_walk(loop, logs, settle),
         "friction_ratio_drift": friction_ratio_drift(t, ratio, settle),
         "min_finger_sigma_m_per_rad": stat(np.min, logs[[c for c in logs.columns if c.startswith("sigma_min_")]].to_numpy().ravel()),
         "settle_s": settle,
@@ -198,6 +202,35 @@ def _largest_slip(logs: pd.DataFrame) -> float | None:
         return None
     speed = logs[[c for c in logs.columns if c.startswith("slip_speed_")]].to_numpy()
     return float(np.max(np.sum(0.5 * (speed[1:] + speed[:-1]) * np.diff(t)[:, None], axis=0)))
+
+
+def contact_walk(loop: ClosedLoop, logs: pd.DataFrame, settle: float) -> float | None:
+    """The largest distance between a fingertip's contact point on the object at ``settle`` and at the end, in O [m].
+
+    Each contact point is the object surface's point nearest the fingertip sphere's
+    centre, placed by the simulated plant's own kinematics (its link lengths, not the
+    controller's) at the logged true state. None: the run ended before ``settle``.
+    """
+    t = logs["t [s]"].to_numpy()
+    after = np.flatnonzero(t >= settle)
+    if len(after) < 2:
+        return None
+    plant, hand = loop.plant, loop.hand
+    context = plant.CreateDefaultContext()
+    distal = [chain[-1].child_body() for chain in finger_chains(plant, hand.description)]
+    centres = [centre for _, centre, _ in tip_spheres(plant, loop.scene_graph, hand.description)]
+    quaternion = [f"quat_WO_{a} [-]" for a in "wxyz"]
+    position = [f"p_WO_{a} [m]" for a in "xyz"]
+    places = []
+    for row in (after[0], after[-1]):
+        sample = logs.iloc[row]
+        q = np.r_[[sample[f"q_{name} [rad]"] for name in hand.joint_names], sample[quaternion].to_numpy(float), sample[position].to_numpy(float)]
+        plant.SetPositions(context, q)
+        R_WO = quaternion_to_rotation(q[hand.n : hand.n + 4])
+        p_WS = np.array([plant.CalcPointsPositions(context, body.body_frame(), centre.reshape(3, 1), plant.world_frame())[:, 0]
+                         for body, centre in zip(distal, centres)])  # fmt: skip
+        places.append(hand.geometry.surface_point((p_WS - q[hand.n + 4 :]) @ R_WO)[0])
+    return float(np.max(np.linalg.norm(places[1] - places[0], axis=1)))
 
 
 def saturated_fraction(loop: ClosedLoop, logs: pd.DataFrame) -> float | None:

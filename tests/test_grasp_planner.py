@@ -161,8 +161,13 @@ def test_a_balanced_or_planned_grasp_held_still_does_not_creep_where_a_fixed_squ
     ours = simulate(build_closed_loop(ScenarioConfig.from_dict({**hold, "grasp": {"hand": str(planned / "hand.yaml")}}))).metrics
     assert fixed["status"] == balanced["status"] == ours["status"] == "ok"
     assert 0.3e-3 < fixed["contact_slip_m"] < 1.0e-3 and fixed["max_friction_ratio"] > 0.25
+    # Sliding one way, the contacts walk over the object (the plant's kinematics, against its contact results' slip): less
+    # than the fingertip slides, its sphere carrying the contact too (a sphere's centre moving u over a sphere moves the
+    # contact point R u / (R + r) on it, R = 30 mm, r = 10 mm: 0.75), and the distal link turning back as it goes (0.60 here).
+    assert 0.4 * fixed["contact_slip_m"] < fixed["contact_walk_m"] < 0.8 * fixed["contact_slip_m"]
     for metrics in (balanced, ours):
         assert metrics["contact_slip_m"] < 1e-6 and metrics["friction_ratio_drift"] < 1.1  # (a ratio of ratios near 0.01)
+        assert metrics["contact_walk_m"] < 1e-6
         assert metrics["max_friction_ratio"] < 0.02
 
 
