@@ -142,3 +142,13 @@ def test_every_table_a_page_holds_itself_is_the_one_its_data_give():
     assert any(name == "hands" for _, name, _ in held)
     for path, name, body in held:
         assert body == results.table(name).strip(), f"{path.relative_to(ROOT)}: table {name} is stale (python benchmarks/docs_data.py rewrites it)"
+
+
+def test_getting_started_links_only_to_pages_in_the_checkout():
+    """A reader on GitHub follows every link of Getting started to a file that is there (the generated reference is not)."""
+    page = ROOT / "docs" / "getting-started.md"
+    links = re.findall(r"\]\(([^)#]+)(?:#[^)]*)?\)", page.read_text())
+    local = [link for link in links if "://" not in link]
+    assert local, "no links found"
+    missing = [link for link in local if not (page.parent / link).is_file()]
+    assert not missing, missing
