@@ -53,7 +53,7 @@ from cybhand_drake.config import ScenarioConfig
 from cybhand_drake.diagram import build_closed_loop, make_mapper
 from cybhand_drake.grasp_math import skew
 from cybhand_drake.kernels import mapper_motion
-from cybhand_drake.learning.network import Network
+from cybhand_drake.network import Network
 from cybhand_drake.learning.training import TorchNetwork
 from cybhand_drake.systems.mapper import analytic_joint_motion
 

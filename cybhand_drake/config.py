@@ -567,7 +567,7 @@ class ScenarioConfig(_Serialisable):
     Attributes:
         controller: which inverse-Jacobian mapper drives Eq. 11 ("analytic": exact
             κ_h⁻¹; "dls": singularity-robust damped least squares; "neural": a
-            trained network, see :mod:`cybhand_drake.learning.network`).
+            trained network, see :mod:`cybhand_drake.network`).
         checkpoint: the network checkpoint of the "neural" controller; None for the
             one the package ships.
         calibration: a kinematic calibration of the hand (``cybhand calibrate``'s YAML,

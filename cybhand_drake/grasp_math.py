@@ -18,7 +18,7 @@ import functools
 
 import numpy as np
 
-from cybhand_drake.systems._scalar import elements, values_of
+from cybhand_drake.scalar import elements, values_of
 
 __all__ = [
     "quaternion_product",

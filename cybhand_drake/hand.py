@@ -37,7 +37,7 @@ from cybhand_drake.grasp_math import grasp_map, solve
 from cybhand_drake.hands import DEFAULT_HAND, HandDescription, contact_geometry, finger_chains, link_body, load_hand
 from cybhand_drake.kernels import HandParameters
 from cybhand_drake.models import OBJECT_INSTANCE
-from cybhand_drake.systems._scalar import elements, sqrt
+from cybhand_drake.scalar import elements, sqrt
 
 __all__ = ["ContactGeometry", "Contacts", "GraspKinematics", "HandModel", "quaternion_to_rotation", "tip_spheres"]
 

@@ -120,7 +120,7 @@ def reproduce(out_dir, *, seed: int = 0, quick: bool = False, workers: int = 2, 
     from cybhand_drake.replay import attach_replay
     from cybhand_drake.learning.training import held_out_config, run_training
     from cybhand_drake.learning.figures import save_training_figures
-    from cybhand_drake.learning.network import load_checkpoint
+    from cybhand_drake.network import load_checkpoint
 
     start = time.perf_counter()
     out = Path(out_dir)

@@ -31,7 +31,7 @@ from cybhand_drake.config import PatternConfig, ScenarioConfig, UncertaintyConfi
 from cybhand_drake.diagram import build_closed_loop, make_hand
 from cybhand_drake.errors import ConfigError
 from cybhand_drake.learning.from_logs import fit_forward_map
-from cybhand_drake.learning.network import load_checkpoint
+from cybhand_drake.network import load_checkpoint
 from cybhand_drake.hands import contact_geometry, hand_path, link_body
 from cybhand_drake.models import link_lengths, make_plant, model_digest
 from cybhand_drake.scenarios import resolve_scenario

@@ -12,7 +12,7 @@ import pytest
 from cybhand_drake import __version__
 from cybhand_drake.cli import EXIT_FAILED_RUN, EXIT_USAGE, _parser, main
 from cybhand_drake.config import load_scenario
-from cybhand_drake.learning.network import load_checkpoint
+from cybhand_drake.network import load_checkpoint
 
 
 def _fails(capsys, argv, *needles):

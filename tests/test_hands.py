@@ -239,7 +239,7 @@ def test_a_folder_named_as_a_shipped_hand_in_the_working_directory_does_not_hide
 
 
 def test_mappers_refuse_what_they_cannot_serve_in_one_line():
-    from cybhand_drake.learning.network import load_checkpoint
+    from cybhand_drake.network import load_checkpoint
     from cybhand_drake.systems.mapper import AnalyticMapper
     from cybhand_drake.systems.neural import NeuralMapper
 
@@ -468,7 +468,7 @@ def test_a_hand_of_uneven_fingers_tracks_the_paper_trajectory(tmp_path, controll
 
 
 def test_a_networks_feature_names_follow_its_hands_fingers():
-    from cybhand_drake.learning.network import load_checkpoint
+    from cybhand_drake.network import load_checkpoint
 
     network = load_checkpoint(default_checkpoint("allegro"))
     assert network.joints == 16 and network.joints_per_finger == (4, 4, 4, 4)  # as its patterns record them

@@ -34,7 +34,7 @@ from hypothesis import strategies as st
 from cybhand_drake.cli import EXIT_USAGE, main
 from cybhand_drake.config import ScenarioConfig, load_scenario
 from cybhand_drake.errors import ConfigError
-from cybhand_drake.learning.network import load_checkpoint
+from cybhand_drake.network import load_checkpoint
 from cybhand_drake.learning.patterns import ARRAYS, PatternSet, load_patterns
 from cybhand_drake.studies import load_study
 from cybhand_drake.systems.neural import default_checkpoint, load_mapper_network

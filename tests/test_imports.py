@@ -69,3 +69,23 @@ def test_no_module_of_the_package_imports_itself_round_a_cycle():
     assert "cybhand_drake.diagram" in graph["cybhand_drake.simulation"]  # the scan sees imports
     assert "cybhand_drake.diagram" in graph["cybhand_drake.calibration"]  # lazy ones too
     assert cycles(graph) == []
+
+
+def test_the_layers_contract_holds_and_places_every_module():
+    """lint-imports (import-linter) checks pyproject.toml's layers: no module imports a layer above its own.
+
+    Every top-level module and subpackage of the package sits in a layer, so a new one must be placed.
+    """
+    import subprocess
+    import sys
+    import tomllib
+
+    root = PACKAGE.parent
+    (contract,) = tomllib.loads((root / "pyproject.toml").read_text())["tool"]["importlinter"]["contracts"]
+    top = {f"cybhand_drake.{p.stem if p.is_file() else p.name}" for p in PACKAGE.iterdir()
+           if (p.suffix == ".py" and p.stem != "__init__") or (p.is_dir() and (p / "__init__.py").is_file())}  # fmt: skip
+    assert set(contract["layers"]) == top
+    lint = Path(sys.executable).with_name("lint-imports")
+    proc = subprocess.run([str(lint), "--no-cache"], cwd=root, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "Contracts: 1 kept, 0 broken." in proc.stdout

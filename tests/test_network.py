@@ -10,7 +10,7 @@ from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoD
 from pydrake.systems.analysis import Simulator
 
 from cybhand_drake.errors import ConfigError
-from cybhand_drake.learning.network import Network, feature_names, load_checkpoint
+from cybhand_drake.network import Network, feature_names, load_checkpoint
 from cybhand_drake.learning.training import TorchNetwork
 
 

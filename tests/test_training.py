@@ -9,7 +9,7 @@ from cybhand_drake.config import PatternConfig, TrainingConfig
 from cybhand_drake.errors import ConfigError, GraspError
 from cybhand_drake.grasp import full_positions, solve_fingers
 from cybhand_drake.models import model_digest
-from cybhand_drake.learning.network import load_checkpoint, state_features
+from cybhand_drake.network import load_checkpoint, state_features
 from cybhand_drake.learning.patterns import PatternSet, generate_patterns, load_patterns, rotation_vector
 from cybhand_drake.systems.mapper import analytic_joint_motion
 from cybhand_drake.systems.neural import default_checkpoint

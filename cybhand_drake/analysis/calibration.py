@@ -43,7 +43,7 @@ from cybhand_drake.calibration import calibrate, collect, comparison_table, load
 from cybhand_drake.config import TrajectoryConfig
 from cybhand_drake.diagram import build_closed_loop
 from cybhand_drake.hands import DEFAULT_HAND
-from cybhand_drake.learning.network import load_checkpoint
+from cybhand_drake.network import load_checkpoint
 from cybhand_drake.scenarios import resolve_scenario
 from cybhand_drake.simulation import environment, simulate
 from cybhand_drake.systems.neural import OutOfDistributionWarning

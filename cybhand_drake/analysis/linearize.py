@@ -69,7 +69,7 @@ from cybhand_drake.config import CAMERA_SOURCES, ScenarioConfig
 from cybhand_drake.diagram import ClosedLoop, build_closed_loop
 from cybhand_drake.errors import ConfigError
 from cybhand_drake.grasp_math import quaternion_product, small_rotation_quaternion
-from cybhand_drake.systems._scalar import values_of
+from cybhand_drake.scalar import values_of
 from cybhand_drake.systems.mapper import analytic_joint_motion
 
 __all__ = [

@@ -18,7 +18,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from cybhand_drake.atomic import replacing
-from cybhand_drake.learning.network import Network, joint_names, state_features
+from cybhand_drake.network import Network, joint_names, state_features
 from cybhand_drake.learning.patterns import PatternSet
 
 __all__ = ["patterns_figure", "error_histogram_figure", "prediction_figure", "learning_curve_figure", "save_training_figures"]

@@ -26,7 +26,7 @@ import torch
 from cybhand_drake.atomic import replacing, write_text
 from cybhand_drake.config import PatternConfig, ScenarioConfig, TrainingConfig
 from cybhand_drake.errors import ConfigError, shown
-from cybhand_drake.learning.network import Network, state_features
+from cybhand_drake.network import Network, state_features
 from cybhand_drake.learning.patterns import PatternSet
 from cybhand_drake.progress import progress_bar
 
@@ -34,7 +34,7 @@ __all__ = ["train", "evaluate", "run_training", "held_out_config", "relative_err
 
 
 class TorchNetwork(torch.nn.Module):
-    """The torch twin of :class:`cybhand_drake.learning.network.Network` (normalised units)."""
+    """The torch twin of :class:`cybhand_drake.network.Network` (normalised units)."""
 
     def __init__(self, architecture: str, num_state: int, hidden, joints: int):
         super().__init__()

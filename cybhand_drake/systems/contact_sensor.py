@@ -22,7 +22,7 @@ from pydrake.systems.framework import BasicVector_, LeafSystem_, ValueProducer
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from cybhand_drake.hand import HandModel
-from cybhand_drake.systems._scalar import SCALARS, as_scalar, elements, sqrt, values_of
+from cybhand_drake.scalar import SCALARS, as_scalar, elements, sqrt, values_of
 
 __all__ = ["ContactLog", "ContactLog_", "ContactReadings", "FingertipForceSensor", "FingertipForceSensor_", "reading_size"]
 

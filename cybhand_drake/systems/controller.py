@@ -77,7 +77,7 @@ from cybhand_drake.grasp_math import (
 )
 from cybhand_drake.hand import HandModel, quaternion_to_rotation
 from cybhand_drake.kernels import eq11, rpy_to_angular, term_layout, terms
-from cybhand_drake.systems._scalar import SCALARS, as_scalar, values_of
+from cybhand_drake.scalar import SCALARS, as_scalar, values_of
 from cybhand_drake.systems.mapper import joint_motion_size, joint_motion_slots, split_joint_motion
 
 __all__ = ["ComputedTorqueController", "ComputedTorqueController_", "ControlTerms", "ControllerPorts", "add_controller", "integral_size"]

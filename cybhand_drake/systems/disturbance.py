@@ -10,7 +10,7 @@ from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from cybhand_drake.errors import ConfigError
-from cybhand_drake.systems._scalar import SCALARS, as_scalar, values_of
+from cybhand_drake.scalar import SCALARS, as_scalar, values_of
 
 __all__ = ["ObjectPush", "ObjectPush_"]
 

@@ -28,7 +28,7 @@ from cybhand_drake.errors import ConfigError
 from cybhand_drake.grasp_math import dls_damping, skew, solve
 from cybhand_drake.hand import GraspKinematics, HandModel
 from cybhand_drake.kernels import mapper_motion
-from cybhand_drake.systems._scalar import SCALARS, as_scalar, values_of
+from cybhand_drake.scalar import SCALARS, as_scalar, values_of
 
 __all__ = [
     "AnalyticMapper",

@@ -6,7 +6,7 @@ weights, compiled by numba in float and by numpy on AutoDiffXd (the same text), 
 the system converts to AutoDiffXd and the closed loop linearises through it.
 
 It needs no contact geometry and no Drake kinematics: the state features come
-straight from the state (:mod:`cybhand_drake.learning.network`).
+straight from the state (:mod:`cybhand_drake.network`).
 """
 
 from __future__ import annotations
@@ -25,8 +25,8 @@ from cybhand_drake.hand import HandModel
 from cybhand_drake.hands import DEFAULT_HAND
 from cybhand_drake.kernels import network_features
 from cybhand_drake.models import model_digest
-from cybhand_drake.learning.network import Network, load_checkpoint
-from cybhand_drake.systems._scalar import SCALARS, values_of
+from cybhand_drake.network import Network, load_checkpoint
+from cybhand_drake.scalar import SCALARS, values_of
 from cybhand_drake.systems.mapper import declare_mapper_ports
 
 __all__ = ["NeuralMapper", "NeuralMapper_", "OutOfDistributionWarning", "default_checkpoint", "load_mapper_network"]

@@ -36,7 +36,7 @@ from cybhand_drake.estimation import (
 from cybhand_drake.grasp_planner import rest_squeeze
 from cybhand_drake.grasp_math import finger_force_solve, quaternion_error, quaternion_product, small_rotation_quaternion
 from cybhand_drake.kernels import finger_kinematics
-from cybhand_drake.systems._scalar import SCALARS, as_scalar, values_of
+from cybhand_drake.scalar import SCALARS, as_scalar, values_of
 from cybhand_drake.systems.lowpass import filter_pole
 
 __all__ = [

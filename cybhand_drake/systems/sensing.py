@@ -49,7 +49,7 @@ from cybhand_drake.calibration_file import encoder_zero
 from cybhand_drake.config import CAMERA_SOURCES
 from cybhand_drake.grasp_math import quaternion_error, quaternion_product, small_rotation_quaternion
 from cybhand_drake.kernels import estimator_motion, estimator_update
-from cybhand_drake.systems._scalar import SCALARS, as_scalar, values_of
+from cybhand_drake.scalar import SCALARS, as_scalar, values_of
 from cybhand_drake.systems.lowpass import filter_pole
 from cybhand_drake.systems.object_filter import ObjectStateFilter, filter_settings
 

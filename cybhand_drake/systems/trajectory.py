@@ -29,7 +29,7 @@ from pydrake.trajectories import Trajectory
 from cybhand_drake.config import TrajectoryConfig
 from cybhand_drake.errors import ConfigError
 from cybhand_drake.kernels import rpy_to_angular
-from cybhand_drake.systems._scalar import SCALARS, as_scalar, values_of
+from cybhand_drake.scalar import SCALARS, as_scalar, values_of
 
 __all__ = [
     "PORTS",
