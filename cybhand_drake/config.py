@@ -45,15 +45,21 @@ __all__ = [
 #: The paper's case (section 6.1): 10 mm along y and 5 mm along z [m, m, m, rad, rad, rad].
 PAPER_AMPLITUDE = (0.0, 0.010, 0.005, 0.0, 0.0, 0.0)
 
+#: Drake's discrete contact approximations that :attr:`PlantConfig.contact_approximation` takes.
 CONTACT_APPROXIMATIONS = ("sap", "lagged", "similar")
+#: The inverse-Jacobian mappers a scenario's ``controller`` takes: the exact κ_h⁻¹, damped least squares, the network.
 CONTROLLERS = ("analytic", "dls", "neural")
 #: The squeeze laws of :attr:`GraspConfig.squeeze`.
 SQUEEZES = ("balanced", "fixed")
+#: Where the controller's object pose comes from (:attr:`SensingConfig.object_pose_source`).
 POSE_SOURCES = ("true", "camera", "fingertips", "filter")
 #: Pose sources that take camera frames.
 CAMERA_SOURCES = ("camera", "filter")
+#: The network's state features (:attr:`TrainingConfig.features`; :mod:`cybhand_drake.network`).
 FEATURE_SETS = ("joint", "eq14")
+#: The network's architectures (:attr:`TrainingConfig.architecture`).
 ARCHITECTURES = ("bilinear", "mlp")
+#: The training's optimisers (:attr:`TrainingConfig.optimiser`).
 OPTIMISERS = ("adam", "sgd")
 #: Fault kind → the settings it needs besides ``start`` (``duration`` is optional for every kind).
 FAULT_SETTINGS = {
@@ -65,6 +71,7 @@ FAULT_SETTINGS = {
     "push": ("force",),
     "mass_change": ("scale",),
 }
+#: The fault kinds a scenario's ``faults`` entries take (:class:`FaultConfig`).
 FAULT_KINDS = tuple(FAULT_SETTINGS)
 _SETTING_TEXT = {"finger": "finger (1 to the hand's fingers)", "force": "force [fx, fy, fz] in N", "scale": "scale (mass after / before)"}
 

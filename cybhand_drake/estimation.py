@@ -98,6 +98,11 @@ __all__ = [
 
 #: Size of the error state (δθ, δp, δω, δv, δb_θ, δb_p).
 ERROR_SIZE = 18
+_SIZES = (
+    ("pose", 7), ("twist", 6), ("offset", 6), ("load", 4), ("acceleration", 6), ("frame_time", 1), ("time", 1),
+    ("window", 10), ("covariance", ERROR_SIZE * ERROR_SIZE), ("load_covariance", 16),
+)  # fmt: skip
+_STARTS = np.cumsum([0] + [n for _, n in _SIZES])
 #: Layout of the filter's memory, the ObjectStateFilter's discrete state and output:
 #: name → slice. pose (7: w x y z, p_WO [m]), twist (6: ω_WO, v_WO), offset (6: b_θ
 #: [rad], b_p [m]), load (4: m [kg], m c_O [kg m]), the object's acceleration the
@@ -108,11 +113,6 @@ ERROR_SIZE = 18
 #: [s]), the error covariance (18 × 18, row-major), the load covariance (4 × 4), and
 #: last, each fingertip's pressing force at the last update [N]: F of them, the
 #: memory's only part whose size depends on the hand (:func:`memory_size`).
-_SIZES = (
-    ("pose", 7), ("twist", 6), ("offset", 6), ("load", 4), ("acceleration", 6), ("frame_time", 1), ("time", 1),
-    ("window", 10), ("covariance", ERROR_SIZE * ERROR_SIZE), ("load_covariance", 16),
-)  # fmt: skip
-_STARTS = np.cumsum([0] + [n for _, n in _SIZES])
 MEMORY = {name: slice(int(a), int(b)) for (name, _), a, b in zip(_SIZES, _STARTS[:-1], _STARTS[1:])}
 MEMORY["normal_forces"] = slice(int(_STARTS[-1]), None)  # (to the memory's end: the filter's output has the innovations after it)
 _POSE, _TWIST, _OFFSET, _LOAD = (MEMORY[name].start for name in ("pose", "twist", "offset", "load"))
@@ -125,10 +125,10 @@ def memory_size(fingers: int) -> int:
     return _NORMAL + fingers
 
 
+_UPPER = np.triu_indices(6)
 #: What of the memory a run logs (a selection of it, in this order): name → its indices
 #: in the memory. The pose, the offset's position part, the load, the pose's 6 × 6
 #: covariance block (its upper triangle, row by row) and the mass's variance.
-_UPPER = np.triu_indices(6)
 LOGGED = {
     "pose": np.arange(MEMORY["pose"].start, MEMORY["pose"].stop),
     "offset_position": np.arange(MEMORY["offset"].start + 3, MEMORY["offset"].stop),

@@ -44,6 +44,7 @@ from cybhand_drake.npz import read_npz, write_npz
 
 __all__ = ["Network", "load_checkpoint", "state_features", "feature_names", "joint_names", "FEATURE_SETS", "FORMAT"]
 
+#: The checkpoint format this module writes and reads (a checkpoint records it; another is refused).
 FORMAT = "cybhand-network/1"
 #: The feature sets a network reads its state from.
 FEATURE_SETS = ("joint", "eq14")

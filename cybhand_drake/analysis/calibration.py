@@ -56,6 +56,7 @@ TRAJECTORIES = {
     "x and roll, 3 s": TrajectoryConfig(amplitude=(0.008, 0.0, 0.0, 0.05, 0.0, 0.0), period=3.0),
     "z and yaw, 4 s": TrajectoryConfig(amplitude=(0.0, 0.0, 0.012, 0.0, 0.0, 0.06), period=4.0),
 }
+#: The study's evaluation scenarios: label → shipped scenario.
 SCENARIOS = {"camera": "miscalibrated", "camera lost at 1 s": "miscalibrated_occluded"}
 #: Simulated time of every comparison run [s].
 DURATION = 10.0
@@ -63,6 +64,7 @@ DURATION = 10.0
 #: equator) creeps 3 mm a minute and drops the object after about 225 s, so the hand grasps again
 #: every minute (``collect``'s ``episode``).
 COLLECT_EPISODE_S = 60.0
+#: The figures the study's tables show: metric → (its column's label, the scale from the metric's unit).
 METRICS = {
     "rms_position_error_m": ("RMS position [mm]", 1e3),
     "max_position_error_m": ("max position [mm]", 1e3),
