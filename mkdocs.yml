@@ -12,6 +12,10 @@ site_name: cybhand-drake
 site_description: A Drake systems model of the CYBHAND neural multi-finger hand controller
 docs_dir: docs
 strict: true
+# The site works where it is opened, site/index.html over file:// included: every link names
+# its page's file (not a folder a browser would list), the offline plugin inlines the search
+# index, and no page loads a script or a style sheet from the network.
+use_directory_urls: false
 
 # Not in the site: the generator scripts. Other files under docs/ that are not pages
 # (figures, results/data/*.json) are copied as they are, so pages can show or link to them.
@@ -52,6 +56,7 @@ theme:
 
 plugins:
   - search
+  - offline
   - gen-files:
       scripts:
         - docs/scripts/gen_reference.py
@@ -101,8 +106,6 @@ markdown_extensions:
   - tables
   - toc:
       permalink: true
-  - pymdownx.arithmatex:
-      generic: true
   - pymdownx.details
   - pymdownx.highlight:
       anchor_linenums: true
@@ -113,12 +116,6 @@ markdown_extensions:
   - pymdownx.superfences
   - pymdownx.tabbed:
       alternate_style: true
-
-# MathJax renders the pymdownx.arithmatex output in the browser (from its CDN, at view
-# time only; the build needs no network). docs/javascripts/mathjax.js configures it.
-extra_javascript:
-  - javascripts/mathjax.js
-  - https://cdn.jsdelivr.net/npm/mathjax@3/es5/tex-mml-chtml.js
 
 nav:
   - Home: index.md

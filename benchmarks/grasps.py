@@ -25,7 +25,7 @@ import numpy as np
 from cybhand_drake.config import PAPER_AMPLITUDE, ScenarioConfig
 from cybhand_drake.diagram import build_closed_loop, make_hand, make_hand_model
 from cybhand_drake.errors import GraspError
-from cybhand_drake.grasp_planner import evaluate_layout, grasp_layout, planned_layout, range_corners
+from cybhand_drake.grasp_planner import evaluate_layout, grasp_layout, layout_squeeze, planned_layout, range_corners
 from cybhand_drake.hands import load_hand, shipped_hands
 from cybhand_drake.simulation import environment, simulate
 
@@ -53,7 +53,9 @@ def figures(hand_name: str, planned_hand: str) -> dict:
         context = shipped.plant.CreateDefaultContext()
         given = grasp_layout(shipped, context, ScenarioConfig().grasp)
         offsets = range_corners(PAPER_AMPLITUDE[:3])  # as the planner scores its own (planned_layout)
-        row["given"] = {"layout": given.__dict__, "figures": evaluate_layout(shipped, context, given, squeeze, sigma, (), offsets)[1].as_dict()}
+        held = layout_squeeze(shipped, given, ScenarioConfig().grasp)  # held with its balanced squeeze, the default
+        row["given"] = {"layout": given.__dict__, "squeeze_n": held,
+                        "figures": evaluate_layout(shipped, context, given, held, sigma, (), offsets)[1].as_dict()}  # fmt: skip
     return row
 
 
@@ -117,17 +119,18 @@ def _elevations(hand, grasp) -> np.ndarray:
 
 def table(summary: dict) -> str:
     """Markdown: each hand's planned grasp against its hand-written one."""
-    lines = ["| hand | grasp | object at [mm] | elevations [°] | largest friction ratio at rest | tangential force [N] | "
+    lines = ["| hand | grasp | object at [mm] | elevations [°] | squeeze [N] | largest friction ratio at rest | tangential force [N] | "
              "joint-limit margin over the paper trajectory | smallest σ_min [mm/rad] | fingertips apart [mm] | normals' spread |",
-             "|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+             "|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
     for row in summary["hands"]:
         for kind in ("given", "planned"):
             if kind not in row:
                 continue
             layout, f = row[kind]["layout"], row[kind]["figures"]
             elevations = ", ".join(f"{math.degrees(e):.1f}" for e in layout["contact_elevation"])
+            squeeze = row[kind]["squeeze_n"] if kind == "given" else summary["squeeze_n"]  # the planner's, which it balances for
             lines.append(f"| {row['hand']} | {'hand-written' if kind == 'given' else 'planned'} | {np.round(np.asarray(layout['object_position']) * 1e3, 1).tolist()} | "
-                         f"{elevations} | {max(f['friction_ratio']):.4f} | {max(f['tangential_force_n']):.3f} | {f['joint_margin']:.2f} | "
+                         f"{elevations} | {squeeze:.3g} | {max(f['friction_ratio']):.4f} | {max(f['tangential_force_n']):.3f} | {f['joint_margin']:.2f} | "
                          f"{min(f['sigma_min_m_per_rad']) * 1e3:.1f} | {f['tip_gap_m'] * 1e3:.1f} | {f['normal_spread']:.4f} |")  # fmt: skip
     return "\n".join(lines)
 
@@ -169,7 +172,7 @@ def main(argv=None) -> int:
             print(f"grasps: {name}: " + ", ".join(f"{r['object']} {r.get('status', 'not planned')}" for r in spans[name]), file=sys.stderr)
         draw(hands, out / "grasps.png")
     planned_copies = [name for name, planned in hands.items() if planned != name]
-    summary = {"hands": rows, "range": spans, "sizes_mm": sizes, "planned_copies": planned_copies, "environment": environment()}
+    summary = {"hands": rows, "squeeze_n": ScenarioConfig().grasp.squeeze_force, "range": spans, "sizes_mm": sizes, "planned_copies": planned_copies, "environment": environment()}
     save_json(out / "grasps.json", summary)
     print(table(summary))
     print()

@@ -540,7 +540,7 @@ def _grasp(args) -> int:
 
     from cybhand_drake.atomic import write_text
     from cybhand_drake.diagram import make_hand_model
-    from cybhand_drake.grasp_planner import describe, evaluate_layout, grasp_layout, grasp_section, plan_layout, range_corners
+    from cybhand_drake.grasp_planner import describe, evaluate_layout, grasp_layout, grasp_section, layout_squeeze, plan_layout, range_corners
 
     base = resolve_scenario(args.scenario)
     config = ScenarioConfig.from_dict({**base.to_dict(), "grasp": {**base.to_dict()["grasp"], "hand": args.hand or base.grasp.hand,
@@ -553,9 +553,10 @@ def _grasp(args) -> int:
     print(describe(hand, layout, figures, f"planned grasp of {hand.description.name} on the {config.grasp.object}, squeeze {squeeze:g} N"))
     if hand.description.object_position is not None:  # the description's own values, beside the plan
         given = grasp_layout(hand, context, config.grasp)
+        held = layout_squeeze(hand, given, config.grasp)  # its balanced squeeze, the default
         try:
-            _, given_figures = evaluate_layout(hand, context, given, squeeze, sigma, corners, offsets)
-            print(describe(hand, given, given_figures, f"the grasp of {hand.description.path}"))
+            _, given_figures = evaluate_layout(hand, context, given, held, sigma, corners, offsets)
+            print(describe(hand, given, given_figures, f"the grasp of {hand.description.path}, squeeze {held:.3g} N ({config.grasp.squeeze})"))
         except GraspError as err:
             print(f"the grasp of {hand.description.path} does not hold this object: {err}")
     if args.out:

@@ -65,7 +65,7 @@ from cybhand_drake.grasp_math import balanced_squeeze, grasp_map, null_space_pro
 from cybhand_drake.hand import HandModel
 
 __all__ = ["GraspFigures", "GraspLayout", "MIN_TIP_GAP", "evaluate_layout", "grasp_layout", "grasp_section", "initial_grasp", "plan_layout",
-           "planned_layout", "range_corners", "rest_forces", "rest_squeeze", "squeeze_balance"]
+           "layout_squeeze", "planned_layout", "range_corners", "rest_forces", "rest_squeeze", "squeeze_balance"]
 
 #: The smallest distance between two fingertip spheres' surfaces a planned grasp keeps [m].
 MIN_TIP_GAP = 2e-3
@@ -504,9 +504,26 @@ def squeeze_balance(hand: HandModel, grasp: Grasp) -> float | None:
     trajectory keeps the squeeze of its grasp.
     """
     contacts = hand.kinematics(np.r_[grasp.q, np.zeros(hand.nv)]).contacts
-    G = grasp_map(contacts.r)
+    return _balance_per_kg(hand, contacts.r, contacts.n_W)
+
+
+def layout_squeeze(hand: HandModel, layout: GraspLayout, config: GraspConfig) -> float:
+    """The squeeze per finger a layout is held with at rest, as :func:`rest_squeeze` of its grasp [N].
+
+    From the layout's contacts on the object (no inverse kinematics): the figures of a
+    given grasp (:func:`evaluate_layout`) are those of the squeeze it will be held with.
+    """
+    if config.squeeze != "balanced":
+        return config.squeeze_force
+    balance = _balance_per_kg(hand, *_contacts(hand, np.eye(3), layout.directions()))
+    return config.squeeze_force if balance is None else balance * hand.object_mass
+
+
+def _balance_per_kg(hand: HandModel, r: np.ndarray, n: np.ndarray) -> float | None:
+    """:func:`~cybhand_drake.grasp_math.balanced_squeeze` of contacts (lever arms r, normals n in W) for 1 kg [N/kg]."""
+    G = grasp_map(r)
     G_pinv = right_pseudoinverse(G)
-    return balanced_squeeze(contacts.n_W, null_space_projector(G, G_pinv), G_pinv @ np.r_[-hand.gravity, 0.0, 0.0, 0.0])
+    return balanced_squeeze(n, null_space_projector(G, G_pinv), G_pinv @ np.r_[-hand.gravity, 0.0, 0.0, 0.0])
 
 
 def range_corners(amplitude: Sequence[float]) -> list[tuple[float, float, float]]:

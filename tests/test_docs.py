@@ -47,7 +47,7 @@ def site(tmp_path_factory):
 
 def _text(site_dir: Path, page: str) -> str:
     """A built page's text, tags removed and entities decoded."""
-    path = site_dir / page / "index.html"
+    path = site_dir / f"{page}.html"
     assert path.is_file(), f"no page {page}"
     return html.unescape(re.sub(r"<[^>]+>", "", path.read_text(encoding="utf-8")))
 
@@ -56,6 +56,14 @@ def test_the_site_builds_strict_with_no_warning(site):
     status, output, _ = site
     assert status == 0, output[-4000:]
     assert "WARNING" not in output, "\n".join(line for line in output.splitlines() if "WARNING" in line)
+
+
+def _api_page(site_dir: Path, module: str) -> Path:
+    """The built API page of a module: a package's is its section's index.html, a module's its own .html."""
+    parts = module.split(".")[1:]
+    if (ROOT / "cybhand_drake" / Path(*parts) / "__init__.py").is_file():
+        return site_dir / "reference" / "api" / Path(*parts) / "index.html"
+    return site_dir / "reference" / "api" / Path(*parts[:-1]) / f"{parts[-1]}.html"
 
 
 def test_every_public_module_has_an_api_page(site):
@@ -67,7 +75,7 @@ def test_every_public_module_has_an_api_page(site):
     assert len(modules) > 40
     missing = []
     for name in modules:
-        page = out / "reference" / "api" / Path(*name.split(".")[1:]) / "index.html"
+        page = _api_page(out, name)
         if not page.is_file() or f'id="{name}"' not in page.read_text(encoding="utf-8"):
             missing.append(name)
     assert not missing, f"modules without an API page: {missing}"
@@ -152,3 +160,29 @@ def test_getting_started_links_only_to_pages_in_the_checkout():
     assert local, "no links found"
     missing = [link for link in local if not (page.parent / link).is_file()]
     assert not missing, missing
+
+
+def test_the_site_works_from_file_urls_with_nothing_from_the_network(site):
+    """Opened as files: every internal link names a file (a folder would open a directory listing), no page loads a
+    script or a style sheet over http(s), and the search index is a script of the site itself (the offline plugin)."""
+    *_, out = site
+    pages = sorted(out.rglob("*.html"))
+    assert len(pages) > 60
+    broken, remote = [], []
+    for page in pages:
+        text = page.read_text(encoding="utf-8")
+        for kind, url in re.findall(r'<(?:a|link|script|img)\b[^>]*?\b(href|src)="([^"]*)"', text):
+            if url.startswith(("http://", "https://")):
+                if re.search(rf'<(?:script|link)\b[^>]*\b{kind}="{re.escape(url)}"', text):
+                    remote.append((page.relative_to(out).as_posix(), url))
+                continue
+            if not url or url.startswith(("#", "mailto:", "data:", "javascript:")):
+                continue
+            target = (page.parent / url.split("#")[0].split("?")[0]).resolve()
+            if url.split("#")[0] and not target.is_file():
+                broken.append((page.relative_to(out).as_posix(), url))
+    assert not remote, remote[:10]
+    assert not broken, broken[:10]
+    home = (out / "index.html").read_text(encoding="utf-8")
+    search = re.findall(r'<script src="([^"]*search[^"]*\.js)"', home)
+    assert search and all((out / s).is_file() for s in search), search
