@@ -1,6 +1,6 @@
 name: gains
 runs: 25
-plan: 8842adbc2b25d312
+plan: aea7258e36de721c
 spec:
   scenario: realistic
   grid:

@@ -1,6 +1,6 @@
 name: object_size
 runs: 126
-plan: 13a426c7faed03b4
+plan: b05b30bc6d9c479a
 spec:
   scenario: ideal
   set:

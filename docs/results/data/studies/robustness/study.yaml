@@ -1,6 +1,6 @@
 name: robustness
 runs: 180
-plan: 3aed934435406bcb
+plan: 9664f42fb3e843c6
 spec:
   scenario: realistic
   random:

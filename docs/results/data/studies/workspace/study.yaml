@@ -1,6 +1,6 @@
 name: workspace
 runs: 40
-plan: 704041862c4a652a
+plan: 52bd49c1841a61bb
 spec:
   scenario: ideal
   set:
