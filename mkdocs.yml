@@ -13,8 +13,9 @@ site_description: A Drake systems model of the CYBHAND neural multi-finger hand 
 docs_dir: docs
 strict: true
 # The site works where it is opened, site/index.html over file:// included: every link names
-# its page's file (not a folder a browser would list), the offline plugin inlines the search
-# index, and no page loads a script or a style sheet from the network.
+# its page's file (not a folder a browser would list), and no page loads a script or a style
+# sheet from the network. (Material's offline plugin, which would make search work over
+# file://, loads its iframe-worker shim from a CDN: search needs the site served over HTTP.)
 use_directory_urls: false
 
 # Not in the site: the generator scripts. Other files under docs/ that are not pages
@@ -56,7 +57,6 @@ theme:
 
 plugins:
   - search
-  - offline
   - gen-files:
       scripts:
         - docs/scripts/gen_reference.py

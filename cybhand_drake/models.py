@@ -145,7 +145,7 @@ def _description(hand: HandDescription | str) -> HandDescription:
 
 
 def add_scene(plant: MultibodyPlant, object_name: str, hand: HandDescription | str = DEFAULT_HAND, object_file: str | None = None,
-              scene_graph=None) -> None:  # fmt: skip
+              scene_graph: SceneGraph | None = None) -> None:  # fmt: skip
     """Add the hand (palm welded to the world where its description says) and the free object to a plant.
 
     Args:

@@ -163,10 +163,10 @@ def test_getting_started_links_only_to_pages_in_the_checkout():
 
 
 def test_the_site_works_from_file_urls_with_nothing_from_the_network(site):
-    """Opened as files: every internal link names a file (a folder would open a directory listing), no page loads a
-    script or a style sheet over http(s), and the search index is a script of the site itself (the offline plugin)."""
+    """Opened as files: every internal link names a file (a folder would open a directory listing), and no page loads
+    a script or a style sheet over http(s)."""
     *_, out = site
-    pages = sorted(out.rglob("*.html"))
+    pages = [p for p in sorted(out.rglob("*.html")) if p.name != "404.html"]  # (404.html is a server's, absolute by design)
     assert len(pages) > 60
     broken, remote = [], []
     for page in pages:
@@ -183,6 +183,3 @@ def test_the_site_works_from_file_urls_with_nothing_from_the_network(site):
                 broken.append((page.relative_to(out).as_posix(), url))
     assert not remote, remote[:10]
     assert not broken, broken[:10]
-    home = (out / "index.html").read_text(encoding="utf-8")
-    search = re.findall(r'<script src="([^"]*search[^"]*\.js)"', home)
-    assert search and all((out / s).is_file() for s in search), search
