@@ -545,15 +545,14 @@ def _grasp(args) -> int:
     base = resolve_scenario(args.scenario)
     config = ScenarioConfig.from_dict({**base.to_dict(), "grasp": {**base.to_dict()["grasp"], "hand": args.hand or base.grasp.hand,
                                        "object": args.object or base.grasp.object, "squeeze_force": base.grasp.squeeze_force if args.squeeze is None else args.squeeze}})  # fmt: skip
-    hand = make_hand_model(config)
+    hand, squeeze, sigma = make_hand_model(config), config.grasp.squeeze_force, config.grasp.singular_sigma
     context = hand.plant.CreateDefaultContext()
-    squeeze, sigma = config.grasp.squeeze_force, config.grasp.singular_sigma
     corners, offsets = range_corners(config.trajectory.amplitude[3:]), range_corners(config.trajectory.amplitude[:3])
     layout, figures = plan_layout(hand, context, squeeze, sigma, corners, offsets)
     print(describe(hand, layout, figures, f"planned grasp of {hand.description.name} on the {config.grasp.object}, squeeze {squeeze:g} N"))
     if hand.description.object_position is not None:  # the description's own values, beside the plan
         given = grasp_layout(hand, context, config.grasp)
-        held = layout_squeeze(hand, given, config.grasp)  # its balanced squeeze, the default
+        held = layout_squeeze(hand, given, config.grasp)  # the squeeze it is held with (its balanced one, by default)
         try:
             _, given_figures = evaluate_layout(hand, context, given, held, sigma, corners, offsets)
             print(describe(hand, given, given_figures, f"the grasp of {hand.description.path}, squeeze {held:.3g} N ({config.grasp.squeeze})"))

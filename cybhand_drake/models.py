@@ -27,6 +27,7 @@ from cybhand_drake.config import PlantConfig, UncertaintyConfig
 from cybhand_drake.atomic import replacing
 from cybhand_drake.errors import ConfigError, ModelError
 from cybhand_drake.hands import DEFAULT_HAND, HandDescription, load_hand, prepare_contacts, weld_palm
+from cybhand_drake.model_files import anchor_files, chain_joints, described_order, joint_ends, read_model, write_model
 from cybhand_drake.shipped import models_dir
 
 __all__ = [
@@ -82,7 +83,7 @@ def _object_value(value: str) -> Path:
         raise ModelError(f"object {value!r}: sizes must be positive and at most 1 m")
     if mass is not None and not (np.isfinite(mass) and 0 < mass <= 100.0):
         raise ModelError(f"object {value!r}: the mass must be positive and at most 100 kg")
-    sdf = _read_sdf(models_dir() / "objects" / f"{shape}.sdf")
+    sdf = read_model(models_dir() / "objects" / f"{shape}.sdf")
     geometries = sdf.findall(f".//geometry/{shape}")
     if shape == "sphere":
         radius = 0.5 * sizes[0]
@@ -109,7 +110,7 @@ def _object_value(value: str) -> Path:
     if not path.is_file():
         path.parent.mkdir(parents=True, exist_ok=True)
         with replacing(path) as tmp:
-            _write_sdf(sdf, tmp)
+            write_model(sdf, tmp)
     return path
 
 
@@ -239,14 +240,14 @@ def link_lengths(hand: HandDescription | str = DEFAULT_HAND) -> int:
     hand = _description(hand)
     if fingers_included(hand):
         return 2 * len(hand.fingers)
-    model = _read_sdf(hand.model)
+    model = read_model(hand.model)
     segments = _urdf_segments(model, hand) if hand.model.suffix == ".urdf" else _chain_segments(model, hand)
     return sum(len(moved) + 1 for moved in segments)
 
 
 def fingers_included(hand: HandDescription | str = DEFAULT_HAND) -> bool:
     """Whether the hand's fingers are included models (whose link lengths are two a finger, :func:`link_lengths`)."""
-    return bool(list(_read_sdf(_description(hand).model).iter("include")))
+    return bool(list(read_model(_description(hand).model).iter("include")))
 
 
 def draw_link_length_errors(uncertainty: UncertaintyConfig, seed: int, hand: HandDescription | str = DEFAULT_HAND) -> np.ndarray:
@@ -280,7 +281,7 @@ def _chain_segments(model: ET.Element, hand: HandDescription) -> list[list[str]]
             that cannot be followed from the tip link to the palm by the model's joints.
     """
     links = {link.get("name"): link for link in model.iter("link")}
-    joints = {_joint_ends(joint)[1]: joint for joint in model.iter("joint")}
+    joints = {joint_ends(joint)[1]: joint for joint in model.iter("joint")}
     segments = []
     for finger in hand.fingers:
         chain = _chain_names(model, hand, finger)
@@ -296,81 +297,9 @@ def _chain_segments(model: ET.Element, hand: HandDescription) -> list[list[str]]
     return segments
 
 
-@contextlib.contextmanager
-def described_order(hand: HandDescription) -> Iterator[HandDescription]:
-    """The hand with its model listing the fingers' joints in the description's order of fingers.
-
-    The plant numbers the joints in the order the model lists them, and every stacked
-    vector follows the description's order of fingers. Where a one-file model lists
-    them otherwise, the hand is a temporary copy of its folder whose model has each
-    finger's chain of joints moved, finger by finger, to the end of the model (the
-    model's own file is not changed); a model that is already in order, or whose
-    fingers are included models, is the hand itself.
-
-    Yields:
-        the description of the hand, or of the reordered copy.
-    """
-    root = _read_sdf(hand.model)
-    parent = root if hand.model.suffix == ".urdf" else root.find("model")
-    if parent is None or list(root.iter("include")):
-        yield hand
-        return
-    try:
-        chains = [[j for j in _chain_joints(parent, hand, finger) if j.get("type") != "fixed"] for finger in hand.fingers]
-    except ModelError:  # a chain that cannot be followed: the plant's own check says which (finger_chains)
-        yield hand
-        return
-    elements = list(parent)
-    firsts = [elements.index(chain[0]) if chain and chain[0] in elements else -1 for chain in chains]
-    if firsts == sorted(firsts) or min(firsts) < 0:
-        yield hand
-        return
-    for chain in chains:
-        for joint in chain:
-            parent.remove(joint)
-            parent.append(joint)
-    _anchor_files(root, hand.model.parent)
-    with tempfile.TemporaryDirectory(prefix="cybhand-order-") as tmp:
-        ordered = dataclasses.replace(hand, model=Path(tmp) / hand.model.name)  # its packages stay the hand's own folders
-        _write_sdf(root, ordered.model)
-        yield ordered
-
-
-def _anchor_files(root: ET.Element, folder: Path) -> None:
-    """Make a model's relative file references (SDF ``<uri>``, URDF ``filename``) absolute, as seen from ``folder``.
-
-    A copy of the model written elsewhere then still draws the meshes of the original,
-    which outlive the copy (the plant keeps their names, and a viewer opens them later).
-    """
-    for element in root.iter():
-        if element.tag == "uri" and element.text and "://" not in element.text and not Path(element.text.strip()).is_absolute():
-            element.text = (folder / element.text.strip()).resolve().as_uri()
-        name = element.get("filename")
-        if name and "://" not in name and not Path(name).is_absolute():
-            element.set("filename", str((folder / name).resolve()))
-
-
-def _joint_ends(joint: ET.Element) -> tuple[str | None, str | None]:
-    """(parent, child) link names of an SDF joint (``<parent>NAME``) or a URDF one (``<parent link="NAME"/>``); None where it has none."""
-    ends = [joint.find(tag) for tag in ("parent", "child")]
-    return tuple(None if e is None else (e.get("link") or (e.text or "").strip()) for e in ends)
-
-
-def _chain_joints(model: ET.Element, hand: HandDescription, finger) -> list[ET.Element]:
-    """The joints of a finger's chain in a one-file SDF or a URDF, palm to tip (fixed ones included)."""
-    joints = {child: j for j in model.iter("joint") for child in [_joint_ends(j)[1]] if child is not None}
-    chain, name = [], finger.tip
-    while name != hand.palm_link:
-        if name not in joints or len(chain) > len(joints):
-            raise ModelError(f"{hand.path}: link-length errors cannot follow finger {finger.name!r} from {finger.tip!r} to the palm in {hand.model.name}")
-        chain.append(joints[name])
-        name = _joint_ends(joints[name])[0]
-    return chain[::-1]
-
-
 def _chain_names(model: ET.Element, hand: HandDescription, finger) -> list[str]:
     """The links of a finger's chain in a one-file model, the first joint's child to the tip link."""
-    return [_joint_ends(joint)[1] for joint in _chain_joints(model, hand, finger)]
+    return [joint_ends(joint)[1] for joint in chain_joints(model, hand, finger)]
 
 
 def _urdf_origin(joint: ET.Element) -> np.ndarray:
@@ -380,7 +309,7 @@ def _urdf_origin(joint: ET.Element) -> np.ndarray:
 
 def _urdf_segments(model: ET.Element, hand: HandDescription) -> list[list[ET.Element]]:
     """Per finger of a URDF, the joints after its first whose origin (the child link's offset in its parent) is not zero."""
-    return [[j for j in _chain_joints(model, hand, finger)[1:] if np.linalg.norm(_urdf_origin(j)) > 1e-9] for finger in hand.fingers]
+    return [[j for j in chain_joints(model, hand, finger)[1:] if np.linalg.norm(_urdf_origin(j)) > 1e-9] for finger in hand.fingers]
 
 
 def _perturb_urdf_chain(model: ET.Element, hand: HandDescription, errors: np.ndarray) -> None:
@@ -486,11 +415,11 @@ def perturbed_models(
         root = Path(tmp)
         shutil.copytree(hand.folder, root / "hand")
         changed = hand.relocated(root / "hand")
-        model = _read_sdf(hand.model)
+        model = read_model(hand.model)
         includes = list(model.iter("include"))
         if not includes:  # nothing is written into its packages: they stay the hand's own folders, whose meshes outlive the copy
             changed = dataclasses.replace(changed, packages=hand.packages)
-            _anchor_files(model, hand.model.parent)
+            anchor_files(model, hand.model.parent)
         if hand.contact_properties is not None:  # the description's friction, for contact geometry the model gives none
             *material, mu = hand.contact_properties
             changed = dataclasses.replace(changed, contact_properties=(*material, mu * uncertainty.friction_scale))
@@ -507,10 +436,10 @@ def perturbed_models(
             package, _, relative = uri.text.removeprefix("package://").partition("/")
             if package not in packages:
                 raise ModelError(f"{hand.path}: include {uri.text!r} names no package of the description")
-            finger = _read_sdf(packages[package] / relative)
+            finger = read_model(packages[package] / relative)
             _perturb_finger(finger, uncertainty, errors[2 * k], errors[2 * k + 1], hand.fingers[k].tip.rpartition("::")[2])
             name = f"{Path(relative).stem}_{k + 1}.sdf"
-            _write_sdf(finger, packages[package] / Path(relative).with_name(name))
+            write_model(finger, packages[package] / Path(relative).with_name(name))
             uri.text = f"package://{package}/{Path(relative).with_name(name).as_posix()}"
         if urdf:
             _scale_urdf_values(model, "dynamics", "damping", uncertainty.joint_damping_scale)
@@ -519,27 +448,12 @@ def perturbed_models(
         else:
             _scale_friction(model, uncertainty.friction_scale)
             _scale_damping(model, uncertainty.joint_damping_scale)
-        _write_sdf(model, changed.model)
-        obj = _read_sdf(Path(resolve_object(object_name)))
+        write_model(model, changed.model)
+        obj = read_model(Path(resolve_object(object_name)))
         _perturb_object(obj, uncertainty)
         object_file = root / "perturbed_object.sdf"
-        _write_sdf(obj, object_file)
+        write_model(obj, object_file)
         yield changed, str(object_file)
-
-
-# Element trees of SDF text: the drake: tags carry no namespace declaration, so they are
-# renamed on reading and back on writing.
-def _read_sdf(path: Path) -> ET.Element:
-    text = path.read_text().replace("<drake:", "<drake__").replace("</drake:", "</drake__")
-    try:
-        return ET.fromstring(text)
-    except ET.ParseError as err:
-        raise ModelError(f"cannot read model {path}: {err}") from None
-
-
-def _write_sdf(element: ET.Element, path: Path) -> None:
-    text = ET.tostring(element, encoding="unicode").replace("<drake__", "<drake:").replace("</drake__", "</drake:")
-    path.write_text('<?xml version="1.0"?>\n' + text)
 
 
 def _numbers(element: ET.Element) -> np.ndarray:
