@@ -60,9 +60,10 @@ TRAJECTORIES = {
 SCENARIOS = {"camera": "miscalibrated", "camera lost at 1 s": "miscalibrated_occluded"}
 #: Simulated time of every comparison run [s].
 DURATION = 10.0
-#: The longest run of the study's collect [s]: the default hand's grasp (the paper's, 20° below the
-#: equator) creeps 3 mm a minute and drops the object after about 225 s, so the hand grasps again
-#: every minute (``collect``'s ``episode``).
+#: The longest run of the study's collect [s] (``collect``'s ``episode``): the hand grasps again every
+#: minute. At a fixed 2 N squeeze the default hand's grasp crept 3 mm a minute and dropped the
+#: object after about 225 s; at its balanced squeeze one 600 s episode holds, and the episodes
+#: are kept so that the study's figures stay comparable.
 COLLECT_EPISODE_S = 60.0
 #: The figures the study's tables show: metric → (its column's label, the scale from the metric's unit).
 METRICS = {
