@@ -234,7 +234,8 @@ def balanced_squeeze(normals: np.ndarray, projector: np.ndarray, rest: np.ndarra
     grid = BALANCE_GRID * np.linalg.norm(weight, axis=1).max()
     c = (pushed - (pushed * normals).sum(axis=1)[:, None] * normals).reshape(-1)
     cc = float(c @ c)
-    exact = [-float(c @ rest) / cc] if cc > 0.0 and -float(c @ rest) / cc > 0.0 else []
+    least = -float(c @ rest) / cc if cc > 0.0 else 0.0  # the least-squares S* of the tangential parts
+    exact = [least] if least > 0.0 else []
     candidates = np.r_[exact, grid]
     leans = lean(candidates)
     best = int(np.argmin(leans))

@@ -491,8 +491,7 @@ def rest_squeeze(hand: HandModel, grasp: Grasp, config: GraspConfig) -> float:
     ``squeeze_force``, or under ``squeeze: balanced`` s_b m (:func:`squeeze_balance`)
     where the grasp has a balanced squeeze.
     """
-    balance = squeeze_balance(hand, grasp) if config.squeeze == "balanced" else None
-    return config.squeeze_force if balance is None else balance * hand.object_mass
+    return _held(hand, config, squeeze_balance(hand, grasp) if config.squeeze == "balanced" else None)
 
 
 def squeeze_balance(hand: HandModel, grasp: Grasp) -> float | None:
@@ -513,9 +512,12 @@ def layout_squeeze(hand: HandModel, layout: GraspLayout, config: GraspConfig) ->
     From the layout's contacts on the object (no inverse kinematics): the figures of a
     given grasp (:func:`evaluate_layout`) are those of the squeeze it will be held with.
     """
-    if config.squeeze != "balanced":
-        return config.squeeze_force
-    balance = _balance_per_kg(hand, *_contacts(hand, np.eye(3), layout.directions()))
+    balanced = config.squeeze == "balanced"
+    return _held(hand, config, _balance_per_kg(hand, *_contacts(hand, np.eye(3), layout.directions())) if balanced else None)
+
+
+def _held(hand: HandModel, config: GraspConfig, balance: float | None) -> float:
+    """The squeeze held with a balance s_b [N/kg] (None: none, or a fixed squeeze): s_b m, else ``squeeze_force`` [N]."""
     return config.squeeze_force if balance is None else balance * hand.object_mass
 
 
