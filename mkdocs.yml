@@ -2,7 +2,9 @@
 #
 # MkDocs + Material + mkdocstrings: the docstrings are Google style, so the API
 # reference comes from them with no extra markup, and mkdocs-jupyter renders the
-# notebooks as they are committed (without outputs, not executed).
+# notebooks with their outputs: executed at build time in the quick mode (CYBHAND_QUICK=1,
+# set by docs/scripts/hooks.py), and cached by the notebook's text in .cache/mkdocs-jupyter/,
+# so a build with no notebook changed runs none.
 #
 # Nothing is downloaded at build time. The reference pages (CLI, scenario keys,
 # metrics, log columns, API) are generated from the code by docs/scripts/gen_reference.py
@@ -14,12 +16,20 @@ docs_dir: docs
 strict: true
 # The site works where it is opened, site/index.html over file:// included: every link names
 # its page's file (not a folder a browser would list), and no page loads a script or a style
-# sheet from the network. (Material's offline plugin, which would make search work over
-# file://, loads its iframe-worker shim from a CDN: search needs the site served over HTTP.)
+# sheet from the network. Search works there too: Material's offline plugin inlines the
+# index into search/search_index.js, and its worker runs in an iframe through the
+# iframe-worker shim, kept in docs/assets/javascripts/ (the plugin would link it from a CDN).
 use_directory_urls: false
+
+extra:
+  polyfills:
+    - assets/javascripts/iframe-worker-shim.js
 
 # Not in the site: the generator scripts. Other files under docs/ that are not pages
 # (figures, results/data/*.json) are copied as they are, so pages can show or link to them.
+hooks:
+  - docs/scripts/hooks.py
+
 exclude_docs: |
   /scripts/
 
@@ -57,6 +67,7 @@ theme:
 
 plugins:
   - search
+  - offline
   - gen-files:
       scripts:
         - docs/scripts/gen_reference.py
@@ -65,9 +76,10 @@ plugins:
   - section-index
   - mkdocs-jupyter:
       include: ["*.ipynb"]
-      execute: false
+      execute: true
+      allow_errors: false  # a cell that raises fails the build
       include_source: true
-      cache: false
+      cache: true
   - autorefs
   - mkdocstrings:
       default_handler: python

@@ -1,26 +1,18 @@
-"""Every notebook runs, shortened by CYBHAND_QUICK=1, and is committed without outputs."""
+"""Every notebook is committed without outputs, and CYBHAND_QUICK=1 shortens what it runs.
+
+The notebooks are run by the docs build (quick mode, a cell that raises fails the build), and
+``tests/test_docs.py`` checks their pages' outputs.
+"""
 
 from pathlib import Path
 
 import nbformat
 import pytest
-from nbclient import NotebookClient
 
 from cybhand_drake.config import PatternConfig
 from cybhand_drake.reproduce import QUICK, experiment, quick_requested
 
 NOTEBOOKS = sorted((Path(__file__).resolve().parent.parent / "notebooks").glob("*.ipynb"))
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
-def test_notebook_runs(path, monkeypatch, tmp_path):
-    monkeypatch.setenv("CYBHAND_QUICK", "1")
-    notebook = nbformat.read(path, as_version=4)
-    NotebookClient(notebook, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}}).execute()
-    outputs = [o for cell in notebook.cells if cell.cell_type == "code" for o in cell.get("outputs", [])]
-    assert not [o for o in outputs if o.get("output_type") == "error"]
-    assert any("image/png" in o.get("data", {}) for o in outputs if o.get("output_type") == "display_data"), "the notebook drew no figure"
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
