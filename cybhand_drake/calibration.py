@@ -78,8 +78,14 @@ __all__ = [
     "comparison_table",
 ]
 
-#: What the hand's sensors gave, and the simulator's truth (evaluation only), in a collect folder.
-SENSORS, TRUTH, TRUTH_META, COLLECT_META = "sensors.parquet", "truth.parquet", "truth.json", "collect.json"
+#: What the hand's sensors gave, in a collect folder (one row per control step).
+SENSORS = "sensors.parquet"
+#: The simulator's truth beside it (evaluation only: no fit reads it).
+TRUTH = "truth.parquet"
+#: The truth's drawn values (the hand's true link lengths and encoder offsets; evaluation only).
+TRUTH_META = "truth.json"
+#: The collect's own record: its scenario, seed, episodes and versions.
+COLLECT_META = "collect.json"
 #: σ of the prior on each link-length error [-] and encoder offset [rad]: a maker's
 #: tolerance (lengths within 5 %, encoder zeros within 50 mrad), which holds the
 #: directions the data leave open near the SDF's values. Measured on `miscalibrated`

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import html
+import importlib
 import json
 import os
 import pkgutil
@@ -84,6 +85,25 @@ def test_every_public_module_has_an_api_page(site):
         if not page.is_file() or f'id="{name}"' not in page.read_text(encoding="utf-8"):
             missing.append(name)
     assert not missing, f"modules without an API page: {missing}"
+
+
+def test_every_public_name_is_on_its_module_api_page(site):
+    """Each name in a module's ``__all__`` has its section on the module's page: mkdocstrings leaves out, silently,
+    a member with no docstring (a constant's is its ``#:`` comment), so a name missing here is an undocumented one."""
+    *_, out = site
+    modules = ["cybhand_drake"] + [
+        name for _, name, _ in pkgutil.walk_packages(cybhand_drake.__path__, "cybhand_drake.")
+        if not any(part.startswith("_") for part in name.split("."))
+    ]  # fmt: skip
+    missing, names = [], 0
+    for module in modules:
+        text = _api_page(out, module).read_text(encoding="utf-8")
+        for name in getattr(importlib.import_module(module), "__all__", ()):
+            names += 1
+            if f'id="{module}.{name}"' not in text:
+                missing.append(f"{module}.{name}")
+    assert names > 300
+    assert not missing, f"public names without a docstring (not on their API page): {missing}"
 
 
 def test_the_cli_page_has_every_subcommand_and_option(site):

@@ -75,8 +75,10 @@ __all__ = ["ForwardMapFit", "base_network", "fit_forward_map", "logs_patterns", 
 
 #: Share of the exploration's time (its end) held out of the fit.
 HELD_OUT_SHARE = 0.2
-#: Length of the windows the displacements are taken over [s], and the stride between their starts [s].
-WINDOW_S, STRIDE_S = 1.5, 0.05
+#: Length of the windows the displacements are taken over [s].
+WINDOW_S = 1.5
+#: The stride between the windows' starts [s].
+STRIDE_S = 0.05
 #: Hidden widths of the forward map's MLP (tanh), and the full-batch Adam steps and rate that fit it.
 FORWARD_HIDDEN = (32, 32)
 FORWARD_STEPS, FORWARD_RATE, CHECK_EVERY = 1500, 3e-3, 25

@@ -107,7 +107,8 @@ class TemplateSystems(griffe.Extension):
     A system defined with ``TemplateSystem.define`` is a function ``Name_(T)`` whose
     inner class carries the docstring, and ``Name = Name_[None]`` is its float system,
     the name users take. A static reading sees neither docstring; this gives ``Name``
-    the docstring of the class it is at run time, so the reference renders it.
+    the docstring of the class it is at run time, so the reference renders it, and
+    ``Name_`` one line that says what it is.
     """
 
     def on_package(self, *, pkg, loader, **kwargs) -> None:
@@ -118,7 +119,15 @@ class TemplateSystems(griffe.Extension):
             if not obj.is_module:
                 continue
             for member in list(obj.members.values()):
-                if member.is_alias or not member.is_attribute or member.docstring is not None:
+                if member.is_alias or member.docstring is not None:
+                    continue
+                if member.is_function and any("TemplateSystem.define" in str(d.value) for d in member.decorators):
+                    name = member.name.removesuffix("_")
+                    text = (f"The scalar-type template of [`{name}`][{obj.path}.{name}]: `{member.name}[T]` for T in float "
+                            f"and AutoDiffXd (`{name}` is `{member.name}[None]`, the float one).")
+                    member.docstring = griffe.Docstring(text, parent=member, lineno=member.lineno)
+                    continue
+                if not member.is_attribute:
                     continue
                 if not TEMPLATE.match(str(member.value or "")):
                     continue
