@@ -37,6 +37,13 @@ noise and the controller's rotation error).
   rolling; its noise σ_i² = (σ_θ² + s²/12) ‖J_Sᵢᵀ n_i‖² from the encoders' noise σ_θ
   and step s through the centre's Jacobian J_S. For a sphere the fingertips fix the
   position only; its attitude comes from the camera.
+- **Or the joints' pose through a learned map** (``sensing.filter_kinematics: network``),
+  in place of the fingertips: the pose of the kinematic frame that a forward map
+  N(Θ)⁺ integrates from the readings' increments since the start
+  (:class:`~cybhand_drake.systems.odometry.JointOdometry`), a 6-D measurement with H =
+  [I₆ 0 I₆] and noise N⁺ (σ_θ² + s²/12) N⁺ᵀ: the increments telescope, so each reading's
+  noise enters once, and the encoders' zero offsets cancel. Its drift from the truth, the
+  map's error times the motion, is what the offset's random walk takes up.
 - **Rolling**, at every control step: the object's twist that the joint rates imply
   when the contacts do not slip (the least-squares (ω, v) of κ_i Θ̇_i = v_WO + ω_WO ×
   r_i), a measurement of the twist with the measured rates' variance through that map.
@@ -490,9 +497,27 @@ def load_step(
 
 
 @njit(cache=True, error_model="numpy")
+def _joint_pose_update(m, P, joint_pose, noise):
+    """Fuse the pose the joints give through a learned forward map: joint_pose (43,) its pose, then Σ (6 × 6 row-major).
+
+    The pose is that of the kinematic frame (exp(b_θ) R̂_WO, p̂_WO + b_p), as the contact
+    distances' is: H = [I₆ 0 I₆]. Σ is the map's gain on the readings (N⁺ N⁺ᵀ), times
+    the readings' variance.
+    """
+    b = m[_OFFSET : _OFFSET + 6]
+    q = _quaternion_product(_small_rotation(b[0:3]), m[_POSE : _POSE + 4])
+    nu = pose_error(joint_pose[0:4], joint_pose[4:7], q, m[_POSE + 4 : _POSE + 7] + b[3:6])
+    PH = P[:, 0:6] + P[:, 12:18]  # P Hᵀ
+    S = PH[0:6, :] + PH[12:18, :] + noise[0] * joint_pose[7:43].reshape(6, 6) + 1e-18 * np.eye(6)
+    K = _solve(S, PH.T.copy()).T.copy()  # Kᵀ = S⁻¹ H P
+    _apply(m, K @ nu)
+    P -= K @ PH.T.copy()
+
+
+@njit(cache=True, error_model="numpy")
 def filter_step(
-    memory: np.ndarray, t: float, angles: np.ndarray, rates: np.ndarray, frame: np.ndarray, noise: np.ndarray,
-    dynamics: np.ndarray,
+    memory: np.ndarray, t: float, angles: np.ndarray, rates: np.ndarray, frame: np.ndarray, joint_pose: np.ndarray,
+    noise: np.ndarray, dynamics: np.ndarray,
     X_PF: np.ndarray, axis: np.ndarray, X_MB: np.ndarray, p_TipS: np.ndarray, box: bool, half_size: np.ndarray,
     tip_radius: float,
 ) -> np.ndarray:  # fmt: skip
@@ -506,6 +531,10 @@ def filter_step(
         rates: (F J,) measured joint rates [rad/s], likewise.
         frame: (15,) the camera's latest delivered frame (pose, the estimate recorded
             with it, its time [s]), or time −∞ for none.
+        joint_pose: (0,) for the fingertips' contact distances through the kinematics
+            below; or (43,) the pose a learned forward map integrates from the readings
+            (w x y z, p [m]) and its gain N⁺N⁺ᵀ (6 × 6 row-major, [m²/rad², …]), fused
+            in their place (:class:`~cybhand_drake.systems.odometry.JointOdometry`).
         noise: (10,) the values of :data:`NOISE`.
         dynamics: (12,) gravity g (3,) [m/s²], the object's rotational inertia about O
             in O (3 × 3 row-major) [kg m²].
@@ -520,7 +549,7 @@ def filter_step(
 
     Returns:
         (memory_size(F) + F,) the posterior at t (its time t), then the F fingertips'
-        normalised innovations squared.
+        normalised innovations squared (zero with a ``joint_pose``).
     """
     if angles.shape[0] != X_PF.shape[0] * X_PF.shape[1]:
         raise ValueError("the joint readings must be given in the hand's joint slots (HandModel.padded)")
@@ -537,7 +566,10 @@ def filter_step(
     if frame[14] > memory[_FRAME_TIME]:
         _camera_update(m, P, frame, noise)
         m[_FRAME_TIME] = frame[14]
-    out[size:] = _fingertip_update(m, P, angles, noise, X_PF, axis, X_MB, p_TipS, box, half_size, tip_radius)
+    if joint_pose.shape[0] > 0:
+        _joint_pose_update(m, P, joint_pose, noise)
+    else:
+        out[size:] = _fingertip_update(m, P, angles, noise, X_PF, axis, X_MB, p_TipS, box, half_size, tip_radius)
     _rolling_update(m, P, angles, rates, noise, X_PF, axis, X_MB, p_TipS, box, half_size)
     P = 0.5 * (P + P.T)
     m[_COV:_LOAD_COV] = P.ravel()

@@ -8,7 +8,8 @@
    the curve, and ``cybhand train --from-logs`` of the same where T is long enough
    (both timed).
 3. Every model (the SDF's, each calibration, the shipped network taught by the model,
-   each network taught by the hand) on ``miscalibrated`` (camera) and
+   each network taught by the hand, in the mapper and in the filter's kinematics:
+   :data:`NETWORK_MODEL`) on ``miscalibrated`` (camera) and
    ``miscalibrated_occluded`` (camera lost from 1 s on), on the paper's trajectory and
    two not in the exploration: RMS and max position error, RMS orientation error,
    internal-force error, pose-estimate error.
@@ -48,7 +49,7 @@ from cybhand_drake.scenarios import resolve_scenario
 from cybhand_drake.simulation import environment, simulate
 from cybhand_drake.systems.neural import OutOfDistributionWarning
 
-__all__ = ["DURATION", "METRICS", "SCENARIOS", "TRAJECTORIES", "curve_table", "figure", "map_errors", "maps_table", "markdown", "run", "side_by_side"]
+__all__ = ["DURATION", "METRICS", "NETWORK_MODEL", "SCENARIOS", "TRAJECTORIES", "curve_table", "figure", "map_errors", "maps_table", "markdown", "run", "side_by_side"]
 
 #: The trajectories: the paper's, and two the exploration did not draw (amplitudes [m, rad], period [s]).
 TRAJECTORIES = {
@@ -65,6 +66,10 @@ HANDS = ("miscalibrated", "unmodelled")
 #: calibration of the same seconds). Fine-tuned from the network taught by the model (the default), from the network taught
 #: by the calibrated model (the hybrid), and from nothing.
 LEARNERS = {"fine-tuned network": (), "hybrid": ("--calibration", "{calibration}"), "network from nothing": ("--scratch",)}
+#: What a network model changes in the scenario: the mapper, and the object-state filter's kinematics (the pose the
+#: network's forward map integrates from the joints, in place of the SDF's contact distances: a learned model serves the
+#: whole loop, as a calibration does).
+NETWORK_MODEL = {"controller": "neural", "sensing": {"filter_kinematics": "network"}}
 #: Simulated time of every comparison run [s].
 DURATION = 10.0
 #: The longest run of the study's collect [s] (``collect``'s ``episode``): the hand grasps again every
@@ -96,7 +101,9 @@ POSE_COLUMNS = ["p_WO_x [m]", "p_WO_y [m]", "p_WO_z [m]", "roll [rad]", "pitch [
 def _run(task) -> dict:
     scenario, trajectory, model, changes, duration, hand, family = task
     config = _scenario(SCENARIOS[scenario].format(family), hand)
-    config = dataclasses.replace(config, trajectory=TRAJECTORIES[trajectory], **changes,
+    changes = dict(changes)
+    sensing = dataclasses.replace(config.sensing, **changes.pop("sensing", {}))
+    config = dataclasses.replace(config, trajectory=TRAJECTORIES[trajectory], sensing=sensing, **changes,
                                  simulation=dataclasses.replace(config.simulation, duration=duration))  # fmt: skip
     loop = build_closed_loop(config)
     with warnings.catch_warnings():
@@ -179,7 +186,7 @@ def run(out: Path, curve: list[float], workers: int, reuse: bool = False, durati
     else:
         collected = {"status": collect(_scenario(family, hand), max(curve), seed, folder / "collect", episode=COLLECT_EPISODE_S).status}
     collect_wall = time.perf_counter() - start
-    models = {"SDF (nominal)": {}, "network from the model": {"controller": "neural"}}
+    models = {"SDF (nominal)": {}, "network from the model": NETWORK_MODEL}
     curve_rows, calibrations = [], {}
     for seconds in curve:
         start = time.perf_counter()
@@ -200,7 +207,7 @@ def run(out: Path, curve: list[float], workers: int, reuse: bool = False, durati
                 learned["train_error"] = str(err).split("error: ")[-1]
             else:
                 learned["forward_map"] = load_checkpoint(net / "network.npz").metadata["patterns"]["forward_map"]
-                models[f"{learner}, {seconds:g} s"] = {"controller": "neural", "checkpoint": str(net / "network.npz")}
+                models[f"{learner}, {seconds:g} s"] = {**NETWORK_MODEL, "checkpoint": str(net / "network.npz")}
             learned["train_wall_s"] = time.perf_counter() - start
         curve_rows.append(row)
     last = calibrations[max(curve)]  # (all of what was collected, unless a longer collect is reused)

@@ -28,8 +28,8 @@ from cybhand_drake.config.checks import SEED_LIMIT, _Serialisable, _choice, _cou
 from cybhand_drake.config.learning import ARCHITECTURES, FEATURE_SETS, OPTIMISERS, PatternConfig, TrainingConfig
 from cybhand_drake.config.loop import (CONTACT_APPROXIMATIONS, PAPER_AMPLITUDE, SQUEEZES, GainsConfig, GraspConfig, PlantConfig,
                                        SimulationConfig, TrajectoryConfig)
-from cybhand_drake.config.realism import (CAMERA_SOURCES, FAULT_KINDS, FAULT_SETTINGS, POSE_SOURCES, ActuationConfig, FaultConfig,
-                                          SensingConfig, UncertaintyConfig, _faults)
+from cybhand_drake.config.realism import (CAMERA_SOURCES, FAULT_KINDS, FAULT_SETTINGS, FILTER_KINEMATICS, POSE_SOURCES, ActuationConfig,
+                                          FaultConfig, SensingConfig, UncertaintyConfig, _faults)
 from cybhand_drake.errors import ConfigError, shown
 from cybhand_drake.shipped import scenario_path
 
@@ -54,6 +54,7 @@ __all__ = [
     "SQUEEZES",
     "POSE_SOURCES",
     "CAMERA_SOURCES",
+    "FILTER_KINEMATICS",
     "FEATURE_SETS",
     "ARCHITECTURES",
     "OPTIMISERS",

@@ -15,6 +15,8 @@ from cybhand_drake.errors import ConfigError, shown
 POSE_SOURCES = ("true", "camera", "fingertips", "filter")
 #: Pose sources that take camera frames.
 CAMERA_SOURCES = ("camera", "filter")
+#: What tells the object-state filter where the joints put the object (:attr:`SensingConfig.filter_kinematics`).
+FILTER_KINEMATICS = ("model", "network")
 #: Fault kind → the settings it needs besides ``start`` (``duration`` is optional for every kind).
 FAULT_SETTINGS = {
     "camera_dropout": (),
@@ -141,6 +143,12 @@ class SensingConfig:
             :class:`~cybhand_drake.systems.sensing.FingertipPoseEstimator`).
         identify_object: identify the object's mass and centre of mass in the grasp from
             the measured fingertip forces, and use them in Eq. 11 (needs the "filter" source).
+        filter_kinematics: with the "filter" source, where the joint readings put the
+            object: "model", the fingertips' contact distances through the controller
+            model's kinematics; "network", the pose that the network's forward map
+            N(Θ)⁺ integrates from the readings' increments (the scenario's
+            ``checkpoint``, or the hand's shipped network: a learned model corrects the
+            estimate with the camera lost; :class:`~cybhand_drake.systems.odometry.JointOdometry`).
     """
 
     joint_angle_noise: float = 0.0
@@ -154,9 +162,16 @@ class SensingConfig:
     force_noise: float = 0.0
     camera_fusion_hz: float = 2.0
     identify_object: bool = False
+    filter_kinematics: str = "model"
 
     def __post_init__(self):
         _finite("sensing.camera_fusion_hz", self.camera_fusion_hz, positive=True)
+        _choice("sensing.filter_kinematics", self.filter_kinematics, FILTER_KINEMATICS)
+        if self.filter_kinematics != "model" and self.object_pose_source != "filter":
+            raise ConfigError(
+                f"sensing.filter_kinematics {self.filter_kinematics!r} needs sensing.object_pose_source: filter "
+                f"(the pose source is {self.object_pose_source!r})"
+            )
         if not isinstance(self.identify_object, (bool, np.bool_)):
             raise ConfigError(f"sensing.identify_object must be true or false, got {shown(self.identify_object)}")
         if self.identify_object and self.object_pose_source != "filter":

@@ -33,11 +33,13 @@ from cybhand_drake.estimation import (
     load_step,
     rolling_twist_map,
 )
+from cybhand_drake.errors import ConfigError
 from cybhand_drake.grasp_planner import rest_squeeze
 from cybhand_drake.grasp_math import finger_force_solve, quaternion_error, quaternion_product, small_rotation_quaternion
 from cybhand_drake.kernels import finger_kinematics
 from cybhand_drake.scalar import SCALARS, as_scalar, values_of
 from cybhand_drake.systems.lowpass import filter_pole
+from cybhand_drake.systems.odometry import JOINT_POSE_SIZE
 
 __all__ = [
     "FilterSettings",
@@ -62,6 +64,8 @@ SHARED_READINGS = 2.0
 #: The identification's window [s]: long enough that the velocity change it reads
 #: (the acceleration's integral) is far above the filter's velocity noise.
 LOAD_WINDOW = 0.03
+#: filter_step's ``joint_pose`` when the fingertips' contact distances are fused.
+_NO_JOINT_POSE = np.zeros(0)
 
 
 @dataclass(frozen=True)
@@ -75,6 +79,9 @@ class FilterSettings:
         memory: (memory_size(F),) the memory at the start: the planned pose at rest, no
             offset, the model's mass with its centre at O, and their covariances.
         camera: whether camera frames are fused; identify: whether the load is identified.
+        joint_pose: whether the joints' pose comes through a learned forward map
+            (``sensing.filter_kinematics: network``: an input ``joint_pose``), in place
+            of the fingertips' contact distances.
     """
 
     noise: np.ndarray
@@ -82,6 +89,7 @@ class FilterSettings:
     memory: np.ndarray
     camera: bool
     identify: bool
+    joint_pose: bool = False
 
 
 def _offset_covariance(hand, memory, angles, noise, sigma_length, sigma_offset) -> np.ndarray:
@@ -164,7 +172,8 @@ def filter_settings(config, hand, grasp) -> FilterSettings:
     known[12:, 12:] = _offset_covariance(hand, memory, grasp.q[hand.hand_q], noise, sigma_length, sigma_offset)
     memory[MEMORY["covariance"]] = known.ravel()
     dynamics = np.r_[np.asarray(hand.gravity, float), np.ravel(hand.I_O)]
-    return FilterSettings(noise=noise, dynamics=dynamics, memory=memory, camera=camera, identify=identify)
+    return FilterSettings(noise=noise, dynamics=dynamics, memory=memory, camera=camera, identify=identify,
+                          joint_pose=sensing.filter_kinematics == "network")  # fmt: skip
 
 
 def steady_state_gains(hand, settings: FilterSettings, angles, period: float, frame_period: float) -> tuple:
@@ -188,7 +197,7 @@ def steady_state_gains(hand, settings: FilterSettings, angles, period: float, fr
         taken = np.floor(t / frame_period) * frame_period if settings.camera else -1e9
         new = settings.camera and taken > frame[14]
         frame[14] = taken
-        memory = filter_step(memory, t, angles, still, frame, settings.noise, settings.dynamics, *geometric, tip)[: memory.size]
+        memory = filter_step(memory, t, angles, still, frame, _NO_JOINT_POSE, settings.noise, settings.dynamics, *geometric, tip)[: memory.size]
         P = memory[MEMORY["covariance"]].reshape(ERROR_SIZE, ERROR_SIZE)
         if new:
             camera_gain = P[:, :6] / np.r_[[settings.noise[1] ** 2] * 3, [settings.noise[2] ** 2] * 3]
@@ -227,7 +236,10 @@ def ObjectStateFilter_(T):
         plant step, so that it holds what acted over the plant's last step; from a system
         without direct feedthrough); with a
         camera, ``camera_frame`` (15,
-        :class:`~cybhand_drake.systems.sensing.ObjectPoseCamera`'s ``frame``).
+        :class:`~cybhand_drake.systems.sensing.ObjectPoseCamera`'s ``frame``); with
+        ``settings.joint_pose``, ``joint_pose`` (43,
+        :class:`~cybhand_drake.systems.odometry.JointOdometry`'s, fused in place of the
+        fingertips' contact distances).
 
         Output port ``estimate``: the posterior, laid out as
         :data:`cybhand_drake.estimation.MEMORY` (when steady, :func:`steady_memory`'s
@@ -259,13 +271,17 @@ def ObjectStateFilter_(T):
             self._angles = self.DeclareVectorInputPort("joint_angles", hand.n)
             self._rates = self.DeclareVectorInputPort("joint_rates", hand.n)
             self._camera = self.DeclareVectorInputPort("camera_frame", 15) if settings.camera else None
+            if settings.joint_pose and steady:
+                raise ConfigError("sensing.filter_kinematics network is not linearised: the steady-gain filter "
+                                  "holds the model's kinematics")  # fmt: skip
+            self._joint_pose = self.DeclareVectorInputPort("joint_pose", JOINT_POSE_SIZE) if settings.joint_pose else None
             self._contact = self.DeclareVectorInputPort("contact_torques", hand.n)
             self._acceleration = self.DeclareVectorInputPort("object_acceleration", 6)
             self._memory = self.DeclareDiscreteState(self._size)
             #: The time stamps in the state (see ObjectPoseCamera): the last frame's and the posterior's.
             self.clock_states = np.array([MEMORY["frame_time"].start, MEMORY["time"].start])
             self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
-            inputs = [self._angles, self._rates, self._acceleration] + ([self._camera] if self._camera is not None else [])
+            inputs = [self._angles, self._rates, self._acceleration] + [p for p in (self._camera, self._joint_pose) if p is not None]
             self._estimate = self.DeclareVectorOutputPort(
                 "estimate", self._size + hand.F, self._calc, {self.xd_ticket(), self.time_ticket(), *(p.ticket() for p in inputs)}
             )
@@ -284,8 +300,9 @@ def ObjectStateFilter_(T):
                 return
             settings = self._settings
             slots = self._padded
+            joint_pose = self._joint_pose.Eval(context) if self._joint_pose is not None else _NO_JOINT_POSE
             output.SetFromVector(filter_step(memory, context.get_time(), slots(self._angles.Eval(context)), slots(self._rates.Eval(context)),
-                                             self._frame(context), settings.noise, settings.dynamics, *self._geometric,
+                                             self._frame(context), joint_pose, settings.noise, settings.dynamics, *self._geometric,
                                              self._tip))  # fmt: skip
 
         def _update(self, context, discrete_state):

@@ -14,8 +14,9 @@ from these parts (:func:`add_sensing`):
   motion, with :class:`ObjectPoseCamera`'s late, noisy frames correcting it when the
   scenario has a camera (pose source "camera" or "fingertips");
 - or, for the pose source "filter", :class:`~cybhand_drake.systems.object_filter.ObjectStateFilter`:
-  a Kalman filter of the object's state (and load) from the fingertips, the rolling
-  rates and the camera's frames;
+  a Kalman filter of the object's state (and load) from the fingertips (or, with
+  ``filter_kinematics: network``, :class:`~cybhand_drake.systems.odometry.JointOdometry`'s
+  pose from a network), the rolling rates and the camera's frames;
 - the true object pose and twist, or the true joint angles or rates, where no sensor is
   configured, selected from the plant's state by C++ gains.
 
@@ -36,13 +37,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 from pydrake.systems.framework import BasicVector_, DiagramBuilder, LeafSystem_, OutputPort
-from pydrake.systems.primitives import (
-    Adder,
-    Demultiplexer,
-    LinearSystem,
-    MatrixGain,
-    Multiplexer,
-)
+from pydrake.systems.primitives import Adder, Demultiplexer, LinearSystem, MatrixGain, Multiplexer
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from cybhand_drake.calibration_file import encoder_zero
@@ -52,6 +47,7 @@ from cybhand_drake.kernels import estimator_motion, estimator_update
 from cybhand_drake.scalar import SCALARS, as_scalar, values_of
 from cybhand_drake.systems.lowpass import filter_pole
 from cybhand_drake.systems.object_filter import ObjectStateFilter, filter_settings
+from cybhand_drake.systems.odometry import add_joint_odometry
 
 if TYPE_CHECKING:  # for the annotations only
     from pydrake.multibody.plant import MultibodyPlant
@@ -437,6 +433,8 @@ def add_sensing(
             hand, filter_settings(config, hand, grasp), x0, period, frame, steady=not noise))  # fmt: skip
         builder.Connect(angles, estimator.GetInputPort("joint_angles"))
         builder.Connect(rates, estimator.GetInputPort("joint_rates"))
+        if sensing.filter_kinematics == "network":
+            add_joint_odometry(builder, config, hand, angles, offsets - zero, estimator)
         estimate = estimator.GetOutputPort("estimate")
         parts = builder.AddNamedSystem("estimated_object", Demultiplexer([7, 6, 6, 4, estimate.size() - 23]))
         builder.Connect(estimate, parts.get_input_port())

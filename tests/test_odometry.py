@@ -1,0 +1,76 @@
+"""The object's pose from the joints through a network's forward map (``sensing.filter_kinematics: network``).
+
+The oracle is the nonlinear simulation: the pose :class:`JointOdometry` integrates from the
+encoders' readings against the plant's own object pose, on the ideal hand whose model the
+shipped network was taught by (its held-out error 0.24 %), with and without the encoders'
+noise of ``realistic``.
+"""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+
+from cybhand_drake.analysis.linearize import build_linearization_loop
+from cybhand_drake.config import ScenarioConfig, SensingConfig
+from cybhand_drake.diagram import build_closed_loop, make_hand
+from cybhand_drake.errors import ConfigError
+from cybhand_drake.grasp_math import quaternion_error
+from cybhand_drake.network import load_checkpoint
+from cybhand_drake.systems.neural import default_checkpoint
+from cybhand_drake.systems.odometry import JointOdometry
+
+pytestmark = pytest.mark.slow
+
+#: The filter on the camera and the network's joint pose; everything else ideal.
+NETWORK_FILTER = {"object_pose_source": "filter", "filter_kinematics": "network", "camera_position_noise": 5e-4,
+                  "camera_orientation_noise": 0.01}  # fmt: skip
+
+
+def _config(**sensing) -> ScenarioConfig:
+    return ScenarioConfig(sensing=SensingConfig(**NETWORK_FILTER, **sensing))
+
+
+@pytest.mark.parametrize("noise", [0.0, 0.002], ids=["exact readings", "2 mrad of encoder noise"])
+def test_the_joint_pose_follows_the_object_the_plant_moves(noise):
+    """Along 2 s of the paper's trajectory (the object moved 7 mm) the integrated pose stays within 2 % of the motion.
+
+    With the readings' noise (σ 2 mrad, white per control step) the increments' mean must
+    not drift: N⁺ taken at the new reading alone correlates with its noise and walks the
+    pose off by 0.15 mm/s; the trapezoid rule's error stays that of the map.
+    """
+    loop = build_closed_loop(_config(joint_angle_noise=noise))
+    odometry = loop.diagram.GetSubsystemByName("joint_odometry")
+    context = loop.diagram.CreateDefaultContext()
+    loop.set_initial_conditions(context)
+    simulator = Simulator(loop.diagram, context)
+    hand, plant = loop.hand, loop.plant
+    start = plant.GetPositions(plant.GetMyContextFromRoot(context))[hand.object_position_q].copy()
+    for t in (0.5, 1.0, 1.5, 2.0):
+        simulator.AdvanceTo(t)
+        q = plant.GetPositions(plant.GetMyContextFromRoot(context))
+        pose = odometry.get_output_port().Eval(odometry.GetMyContextFromRoot(context))
+        moved = np.linalg.norm(q[hand.object_position_q] - start)
+        position_error = np.linalg.norm(pose[4:7] - q[hand.object_position_q])
+        rotation_error = np.linalg.norm(quaternion_error(q[hand.object_quaternion_q], pose[0:4]))
+        assert position_error < 0.02 * max(moved, 5e-3) + 3 * noise * 0.01, (t, position_error, moved)
+        assert rotation_error < 2e-3 + 3 * noise, (t, rotation_error)
+    assert moved > 5e-3  # the check saw the object move
+
+
+def test_the_joint_pose_refuses_what_it_cannot_use(tmp_path):
+    with pytest.raises(ConfigError, match="needs sensing.object_pose_source: filter"):
+        SensingConfig(filter_kinematics="network", object_pose_source="camera")
+    with pytest.raises(ConfigError, match="sensing.filter_kinematics"):
+        SensingConfig(filter_kinematics="learned", object_pose_source="filter")
+    with pytest.raises(ConfigError, match="not linearised"):
+        build_linearization_loop(_config())
+    config = _config()
+    hand, _ = make_hand(config)
+    network = load_checkpoint(default_checkpoint())
+    with pytest.raises(ConfigError, match="'joint' features"):
+        JointOdometry(hand, dataclasses.replace(network, features="eq14"), 1e-3, np.zeros(hand.n))
+    other = load_checkpoint(default_checkpoint("three_finger"))
+    with pytest.raises(ConfigError, match="maps to 9 joints"):
+        JointOdometry(hand, other, 1e-3, np.zeros(hand.n))
