@@ -257,21 +257,34 @@ def test_collect_then_calibrate_without_the_truth_fits_the_hand_to_the_cameras_n
 
 
 @pytest.mark.slow
-def test_sixteen_seconds_of_logs_are_refused_from_nothing_and_leave_the_fine_tuned_network_its_base(collected, tmp_path, capsys):
+def test_sixteen_seconds_of_logs_are_refused_from_nothing_and_move_the_fine_tuned_network_towards_the_hand(collected, tmp_path, capsys):
     """From nothing, 16 s do not move the object in six directions the fit can tell from the camera's noise. Fine-tuned
-    (the default), the held-back windows confirm no change of the base's forward map: the network is its base, to 0.1 %."""
-    folder, _ = _without_truth(collected, tmp_path)
+    (the default), what the held-back windows confirm moves the network towards the hand, never away: its map against
+    the simulated hand's own (the collect's truth, which the training never saw) is no farther than its base's
+    (measured: 5.44 % → 4.54 %)."""
+    from cybhand_drake.analysis.calibration import map_errors
+    from cybhand_drake.config import PatternConfig
+    from cybhand_drake.learning.patterns import _Kinematics
+
+    folder, truth = _without_truth(collected, tmp_path)
     assert main(["train", "--from-logs", str(folder), "--scratch", "--quiet", "--out", str(tmp_path / "net")]) == 2
     assert "collect a longer exploration" in capsys.readouterr().err
     assert main(["train", "--from-logs", str(folder), "--data", "x.npz", "--quiet", "--out", str(tmp_path / "net")]) == 2
     assert main(["train", "--from-logs", str(folder), "--epochs", "20", "--quiet", "--out", str(tmp_path / "tuned")]) == 0
     tuned, base = load_checkpoint(tmp_path / "tuned" / "network.npz"), load_checkpoint(default_checkpoint())
-    assert tuned.metadata["patterns"]["forward_map"]["mlp_steps"] == 0 and tuned.metadata["best_epoch"] == 0
-    table = __import__("pandas").read_parquet(folder / SENSORS)
-    theta = table[[c for c in table.columns if c.startswith("q_") and c.endswith("_reading [rad]")]].to_numpy()[::200]
-    N, N0 = tuned.joint_maps(theta), base.joint_maps(theta)
-    assert np.max(np.linalg.norm(N - N0, axis=(1, 2)) / np.linalg.norm(N0, axis=(1, 2))) < 1e-3
+    assert tuned.metadata["patterns"]["forward_map"]["mlp_steps"] == 0  # a prior's residual is a constant: no MLP
     assert tuned.metadata["fine_tuned_from"] == str(default_checkpoint().resolve())
+    offset = np.array(truth["joint_offset_rad"])
+    hand = dataclasses.replace(_calibration(), link_length_error=tuple(truth["link_length_error"]), joint_offset=tuple(offset))
+    true_kin = _Kinematics(dataclasses.replace(resolve_scenario("miscalibrated"), calibration=str(hand.save(tmp_path / "hand.yaml"))))
+    states = __import__("pandas").read_parquet(collected / TRUTH)
+    joints = [c for c in states.columns if c.startswith("q_") and c.endswith(" [rad]") and "_measured" not in c]
+    theta = states[joints].to_numpy()[::100]
+    pose = states[["p_WO_x [m]", "p_WO_y [m]", "p_WO_z [m]", "roll [rad]", "pitch [rad]", "yaw [rad]"]].to_numpy()[::100]
+    maps = {name: (lambda th, u, net=net: net.joint_maps(th + offset)) for name, net in (("base", base), ("tuned", tuned))}
+    errors = map_errors(true_kin.joint_map, maps, theta, pose, PatternConfig().range_scale)
+    assert 0.04 < errors["base"]["error"] < 0.07  # the base is the model's network, some 5 % off this hand
+    assert errors["tuned"]["error"] <= errors["base"]["error"] + 1e-3, errors
 
 
 @pytest.mark.slow
@@ -334,7 +347,7 @@ def test_a_network_from_a_known_hands_logs_maps_as_that_hand_and_names_its_logs(
     network = load_checkpoint(out / "network.npz")
     provenance = network.metadata["patterns"]
     assert provenance["logs"] == str(folder.resolve())
-    floor = np.sqrt(2) * np.array([5e-4, 1e-2])
+    floor = np.sqrt(2 / 11) * np.array([5e-4, 1e-2])  # a window's two ends, each the mean of 11 frames (0.1 s at 100 Hz)
     np.testing.assert_allclose(provenance["forward_map"]["held_out_residual_m_rad"], floor, rtol=0.15)
     assert provenance["forward_map"]["mlp_steps"] == 0  # this hand's F is one matrix: no posture dependence is fitted to the noise
     theta = __import__("pandas").read_parquet(folder / SENSORS).filter(like="_reading").to_numpy()[::1500]

@@ -63,6 +63,7 @@ from pathlib import Path
 import numpy as np
 import torch
 from pydrake.math import RollPitchYaw, RotationMatrix
+from scipy.spatial.transform import Rotation
 
 from cybhand_drake.config import PatternConfig
 from cybhand_drake.errors import ConfigError
@@ -79,6 +80,8 @@ HELD_OUT_SHARE = 0.2
 WINDOW_S = 1.5
 #: The stride between the windows' starts [s].
 STRIDE_S = 0.05
+#: The span a window's end is averaged over [s] (:func:`_windows`).
+SMOOTHING_S = 0.1
 #: Hidden widths of the forward map's MLP (tanh), and the full-batch Adam steps and rate that fit it.
 FORWARD_HIDDEN = (32, 32)
 FORWARD_STEPS, FORWARD_RATE, CHECK_EVERY = 1500, 3e-3, 25
@@ -170,10 +173,33 @@ class ForwardMapFit:
         return U @ np.linalg.inv(FU)
 
 
+def _smoothed(values: np.ndarray, episode: np.ndarray, half: int) -> np.ndarray:
+    """Each row the mean of the rows within ``half`` of it (K, …) in its own episode (fewer at an episode's ends)."""
+    flat = values.reshape(len(values), -1)
+    total = np.vstack([np.zeros(flat.shape[1]), np.cumsum(flat, axis=0)])
+    k = np.arange(len(values))
+    starts = np.r_[0, np.flatnonzero(np.diff(episode)) + 1]
+    first = starts[np.searchsorted(starts, k, side="right") - 1]
+    last = np.r_[starts[1:], len(values)][np.searchsorted(starts, k, side="right") - 1] - 1
+    lo, hi = np.maximum(k - half, first), np.minimum(k + half, last)
+    return ((total[hi + 1] - total[lo]) / (hi - lo + 1)[:, None]).reshape(values.shape)
+
+
 def _windows(t: np.ndarray, theta: np.ndarray, R_WO: np.ndarray, p_WO: np.ndarray, episode: np.ndarray):
-    """(Θ at the middle (M, n), ΔΘ (M, n), Δu (M, 6), the frames they start at (M,)) of overlapping windows, each in one episode."""
+    """(Θ at the middle (M, n), ΔΘ (M, n), Δu (M, 6), the frames they start at (M,)) of overlapping windows, each in one episode.
+
+    A window's ends are the frames' means over :data:`SMOOTHING_S` about them (readings,
+    positions, and orientations as their mean quaternion): the camera's noise at an end
+    falls by the square root of the frames averaged, and the motion, slow against the
+    span, hardly changes (the error is the acceleration times the span squared).
+    """
     period = np.median(np.diff(t))
     n, stride = max(2, int(round(WINDOW_S / period))), max(1, int(round(STRIDE_S / period)))
+    half = int(round(SMOOTHING_S / period / 2))
+    quaternions = Rotation.from_matrix(R_WO).as_quat()
+    quaternions *= np.sign(quaternions @ quaternions[0])[:, None]  # one hemisphere (the object turns a few degrees)
+    R_WO = Rotation.from_quat(_smoothed(quaternions, episode, half)).as_matrix()
+    theta, p_WO = _smoothed(theta, episode, half), _smoothed(p_WO, episode, half)
     a = np.arange(0, len(t) - n, stride)
     a = a[episode[a] == episode[a + n]]
     b = a + n
@@ -213,8 +239,8 @@ def fit_forward_map(
         theta: (K, n) encoder readings at them [rad].
         R_WO: (K, 3, 3) the camera's orientations.
         p_WO: (K, 3) the camera's positions [m].
-        sigma: (6,) the camera's σ per row of Δu (√2 × a frame's: a window's ends are
-            two frames) [m, rad].
+        sigma: (6,) the camera's σ per row of Δu (a window's two ends, each the mean of
+            the frames over :data:`SMOOTHING_S`: √(2 / frames averaged) × a frame's) [m, rad].
         seed: the seed of the fit's random draws.
         baseline: optional callable (Θ (n,), index of the window's start frame) ↦ the SDF's
             model's F (6, n), for its held-out residual.
@@ -346,7 +372,8 @@ def patterns_from_logs(folder, seed: int = 0, seconds: float | None = None,
         raise ConfigError(f"{Path(folder)} holds {t[-1] - t[0]:.1f} s of camera frames; a network needs at least "
                           f"{MINIMUM_S:g} s of exploration")  # fmt: skip
     sensing = config.sensing
-    sigma = np.sqrt(2) * np.r_[np.full(3, sensing.camera_position_noise), np.full(3, sensing.camera_orientation_noise)]
+    averaged = 2 * int(round(SMOOTHING_S / np.median(np.diff(t)) / 2)) + 1  # the frames a window's end is the mean of
+    sigma = np.sqrt(2 / averaged) * np.r_[np.full(3, sensing.camera_position_noise), np.full(3, sensing.camera_orientation_noise)]
     sigma = np.where(sigma > 0, sigma, 1e-4)
 
     poses = np.array([np.r_[p, RollPitchYaw(RotationMatrix(R)).vector()] for R, p in zip(R_WO, p_WO)])
