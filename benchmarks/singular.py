@@ -6,15 +6,23 @@ near a straight finger is simulated rather than refused):
 
 1. **The static curve.** The object's rest pose is translated along the direction from
    the palm to the object, in steps of ``--step``, and the fingers solved for their
-   contacts at each from the last (:func:`~cybhand_drake.grasp.solve_fingers`): the smallest finger
-   singular value σ_min against the push, up to the first push no finger can follow
-   (its reach, found to 1 µm by halving the last step).
-2. **The runs.** For each target σ of ``TARGETS``, the push at which the static curve
-   reaches it, as the amplitude of the paper's 5 s sinusoid along that direction, run for
-   half its period (out to the push and back): with the exact inverse (``analytic``),
-   damped least squares (``dls``) and the hand's network (``neural``). Each run's
-   status, smallest σ_min along it, RMS position error, and its largest joint torque
-   over the 0.5 s about the push's peak (t = 1.25 s).
+   contacts at each from the last (:func:`~cybhand_drake.grasp.solve_fingers`, the
+   grasp's contact points fixed on the object): the smallest finger singular value
+   σ_min against the push, up to the first push no finger can follow (its reach, found
+   to 1 µm by halving the last step).
+2. **The rolling curve.** In the loop the fingertips roll over the object, so a finger
+   straightens later than with its contact fixed, and the fixed-contact check that
+   :func:`~cybhand_drake.simulation.simulate` makes refuses every push past the static
+   reach. The loop itself is the check that rolls: the exact inverse's run (the paper's
+   5 s sinusoid along the push, out and back over 2.5 s) at pushes of ``ROLLING_REACH``
+   times the static reach, its reference given to the loop so that the fixed-contact
+   check is not made, each run's smallest σ_min, up to the first push the loop does not
+   hold.
+3. **The runs.** At the pushes where the rolling curve reaches each σ of ``TARGETS``
+   (interpolated), the same trajectory with the exact inverse (``analytic``), damped
+   least squares (``dls``) and the hand's network (``neural``). Each run's status,
+   smallest σ_min along it, RMS position error, and its largest joint torque over the
+   0.5 s about the push's peak (t = 1.25 s).
 
 Writes ``singular.json`` and ``singular.png`` into ``--out`` and prints the table.
 
@@ -30,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
-from pydrake.math import RigidTransform
+from pydrake.math import RigidTransform, RollPitchYaw
 
 from cybhand_drake.config import ScenarioConfig
 from cybhand_drake.diagram import build_closed_loop, make_hand
@@ -39,6 +47,7 @@ from cybhand_drake.grasp import min_singular_values, solve_fingers
 from cybhand_drake.hands import shipped_hands
 from cybhand_drake.simulation import environment, simulate
 from cybhand_drake.systems.neural import OutOfDistributionWarning
+from cybhand_drake.systems.trajectory import SinusoidReference
 
 from common import save_json
 
@@ -46,6 +55,8 @@ from common import save_json
 TARGETS = (8e-3, 4e-3, 2e-3, 1e-3)
 #: The mappers compared.
 MAPPERS = ("analytic", "dls", "neural")
+#: The pushes of the rolling curve, in units of the static reach.
+ROLLING_REACH = (1.0, 1.1, 1.2, 1.3, 1.4, 1.5, 1.6, 1.8, 2.0, 2.25, 2.5)
 #: The trajectory's period [s]; each run lasts half of it, out to the push and back.
 PERIOD = 5.0
 #: Half-width of the window about the push's peak in which the largest joint torque is taken [s].
@@ -58,13 +69,24 @@ def _config(hand: str, sigma: float, push=(0.0, 0.0, 0.0), controller: str = "an
                                      "simulation": {"duration": PERIOD / 2}})  # fmt: skip
 
 
-def static_curve(hand: str, sigma: float, step: float) -> dict:
-    """σ_min [m/rad] against the push along the palm-to-object direction [m], up to the hand's reach."""
+def push_direction(model, context, grasp, towards: str) -> np.ndarray:
+    """The unit direction [W] the object is pushed along: from the palm to the object, or from the first finger's first joint to its fingertip."""
+    if towards == "palm":
+        start = model.plant.EvalBodyPoseInWorld(context, model.plant.GetBodyByName(model.description.palm_link)).translation()
+        end = grasp.X_WO.translation()
+    else:
+        model.plant.SetPositions(context, grasp.q)
+        start = model.joints[model.finger_joints[0].start].frame_on_parent().CalcPoseInWorld(context).translation()
+        end = model.kinematics(np.r_[grasp.q, np.zeros(model.nv)]).contacts.p_WS[0]
+    return (end - start) / np.linalg.norm(end - start)
+
+
+def static_curve(hand: str, sigma: float, step: float, towards: str) -> dict:
+    """σ_min [m/rad] against the push along :func:`push_direction` [m], up to the hand's reach."""
     model, grasp = make_hand(_config(hand, sigma))
     context = model.plant.CreateDefaultContext()
-    palm = model.plant.EvalBodyPoseInWorld(context, model.plant.GetBodyByName(model.description.palm_link)).translation()
     rest = grasp.X_WO.translation()
-    direction = (rest - palm) / np.linalg.norm(rest - palm)
+    direction = push_direction(model, context, grasp, towards)
     pushes, sigmas, q = [], [], grasp.q_hand
 
     def reach(push: float, start: np.ndarray) -> np.ndarray | None:
@@ -93,8 +115,19 @@ def static_curve(hand: str, sigma: float, step: float) -> dict:
     return {"direction": direction.tolist(), "push_m": pushes, "sigma_min_m_per_rad": sigmas, "reach_m": pushes[-1] if pushes else 0.0}
 
 
+def rolling_curve(hand: str, sigma: float, static: dict, workers: int) -> dict:
+    """The exact inverse's runs at :data:`ROLLING_REACH` times the static reach: each one's smallest σ_min, to the first drop."""
+    direction = np.array(static["direction"])
+    tasks = [(hand, sigma, tuple(k * static["reach_m"] * direction), "analytic") for k in ROLLING_REACH]
+    with ProcessPoolExecutor(workers) as pool:
+        runs = list(pool.map(_run, tasks))
+    held = runs[: next((i for i, r in enumerate(runs) if r["status"] != "ok"), len(runs))]
+    return {"push_m": [r["push_m"] for r in held], "sigma_min_m_per_rad": [r["min_finger_sigma_m_per_rad"] for r in held],
+            "runs": runs, "held_to_m": held[-1]["push_m"] if held else 0.0}  # fmt: skip
+
+
 def _push_for(curve: dict, target: float) -> float | None:
-    """The push [m] at which the static σ_min first falls to ``target``, interpolated; None where it never does."""
+    """The push [m] at which a curve's σ_min first falls to ``target``, interpolated; None where it never does."""
     push, sigma = np.array(curve["push_m"]), np.array(curve["sigma_min_m_per_rad"])
     below = np.flatnonzero(sigma <= target)
     if not len(below):
@@ -111,9 +144,13 @@ def _run(task) -> dict:
     config = _config(hand, sigma, push, controller)
     row = {"hand": hand, "controller": controller, "push_m": float(np.linalg.norm(push))}
     try:
+        _, grasp = make_hand(config)
+        rest = np.r_[grasp.X_WO.translation(), RollPitchYaw(grasp.X_WO.rotation()).vector()]
+        # The reference given: the loop is run past the fixed-contact reach (the rolling check is the run itself).
+        reference = SinusoidReference.from_config(config.trajectory, rest)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", OutOfDistributionWarning)
-            result = simulate(build_closed_loop(config))
+            result = simulate(build_closed_loop(config, reference=reference))
     except CybhandError as err:
         return row | {"status": "refused", "message": str(err)}
     logs, m = result.logs, result.metrics
@@ -126,12 +163,16 @@ def _run(task) -> dict:
 
 
 def figure(result: dict) -> Figure:
-    """σ_min against the push for each hand (the static curve), and each run's smallest σ_min and status on it."""
+    """σ_min against the push for each hand (the static curve, and the loop's rolling one), and each run's smallest σ_min and status."""
     fig = Figure(figsize=(7.5, 4.2), dpi=120, layout="constrained")
     axis = fig.add_subplot()
     markers = {"analytic": "o", "dls": "s", "neural": "^"}
     for color, (hand, curve) in zip(("tab:blue", "tab:orange", "tab:green"), result["curves"].items()):
         axis.plot(1e3 * np.array(curve["push_m"]), 1e3 * np.array(curve["sigma_min_m_per_rad"]), color=color, label=f"{hand}: static")
+        rolled = result.get("rolling", {}).get(hand)
+        if rolled and rolled["push_m"]:
+            axis.plot(1e3 * np.array(rolled["push_m"]), 1e3 * np.array(rolled["sigma_min_m_per_rad"]), ":", color=color,
+                      label=f"{hand}: rolling (the loop's)")  # fmt: skip
         for row in result["runs"]:
             if row["hand"] == hand and row.get("min_finger_sigma_m_per_rad") is not None:
                 kept = row["status"] == "ok"
@@ -164,20 +205,23 @@ def main() -> None:
     parser.add_argument("--hand", action="append", help="a shipped hand (repeatable; default every one)")
     parser.add_argument("--sigma", type=float, default=1e-5, help="grasp.singular_sigma of every run [m/rad] (default 1e-5)")
     parser.add_argument("--step", type=float, default=0.25e-3, help="the static curve's step [m] (default 0.25 mm)")
+    parser.add_argument("--towards", choices=("finger", "palm"), default="finger",
+                        help="push away from the first finger's base (straightening it; default) or from the palm")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--out", default="bench-results", type=Path)
     args = parser.parse_args()
     hands = args.hand or list(shipped_hands())
-    curves = {hand: static_curve(hand, args.sigma, args.step) for hand in hands}
+    curves = {hand: static_curve(hand, args.sigma, args.step, args.towards) for hand in hands}
+    rolling = {hand: rolling_curve(hand, args.sigma, curve, args.workers) for hand, curve in curves.items()}
     tasks = []
     for hand, curve in curves.items():
         direction = np.array(curve["direction"])
-        pushes = sorted({p for p in (_push_for(curve, target) for target in TARGETS) if p is not None})
+        pushes = sorted({p for p in (_push_for(rolling[hand], target) for target in TARGETS) if p is not None})
         tasks += [(hand, args.sigma, tuple(push * direction), controller) for push in pushes for controller in MAPPERS]
     with ProcessPoolExecutor(args.workers) as pool:
         runs = list(pool.map(_run, tasks))
-    result = {"sigma_threshold_m_per_rad": args.sigma, "targets_m_per_rad": list(TARGETS), "curves": curves, "runs": runs,
-              "environment": environment()}  # fmt: skip
+    result = {"sigma_threshold_m_per_rad": args.sigma, "towards": args.towards, "targets_m_per_rad": list(TARGETS), "curves": curves, "rolling": rolling,
+              "runs": runs, "environment": environment()}  # fmt: skip
     save_json(args.out / "singular.json", result)
     fig = figure(result)
     fig.savefig(args.out / "singular.png")
