@@ -641,8 +641,9 @@ def expand_includes(text: str, page: str) -> str:
 SYSTEM_LOOPS = {
     "ideal": {},
     "realistic": {"base": "realistic"},
-    "fingertip estimate": {"base": "realistic", "sensing": {"object_pose_source": "fingertips"}},
+    "fingertip estimate": {"base": "realistic", "sensing": {"object_pose_source": "fingertips", "identify_object": False}},
     "neural, pushed": {"controller": "neural", "faults": [{"kind": "push", "start": 1.0, "duration": 0.1, "force": [0.5, 0.0, 0.0]}]},
+    "realistic, network in the filter": {"base": "realistic", "sensing": {"filter_kinematics": "network"}},
 }
 
 
@@ -666,7 +667,7 @@ def _systems() -> dict[str, tuple[object, str]]:
         base = changes.pop("base", None)
         data = (resolve_scenario(base) if base else ScenarioConfig()).to_dict()
         for key, value in changes.items():
-            data[key] = value | data[key] if isinstance(value, dict) and isinstance(data.get(key), dict) else value
+            data[key] = data[key] | value if isinstance(value, dict) and isinstance(data.get(key), dict) else value
         loop = build_closed_loop(ScenarioConfig.from_dict(data))
         for system in loop.diagram.GetSystems():
             cls = type(system)
@@ -679,7 +680,8 @@ def systems_page() -> str:
     """Every Drake system of the package as a class: what it is, its constructor's arguments, and its ports as built."""
     lines = ["# Drake systems\n", GENERATED.format(source="the systems themselves, as the default loops build them"),
              "Each system of the package is a Drake `LeafSystem` template (`Name_[T]` for T in float, AutoDiffXd;\n"
-             "`Name` is `Name_[None]`, the float one). Its ports are listed as the loop named beside it builds\n"
+             "`Name` is `Name_[None]`, the float one), but `JointOdometry`, which is float only (a loop with it is\n"
+             "not linearised). Its ports are listed as the loop named beside it builds\n"
              "them for the default hand: their sizes follow the hand (F fingers, n joints). The unit is the\n"
              "docstring's.\n"]  # fmt: skip
     from pydrake.systems.framework import PortDataType
@@ -697,7 +699,7 @@ def systems_page() -> str:
         args = rest.split("Args:", 1)[1].strip("\n") if "Args:" in rest else ""
         items = []  # "name: text" at the section's indentation starts an argument; deeper lines continue it
         for line in inspect.cleandoc(args.split("\n\n", 1)[0]).splitlines() if args else []:
-            if line[:1].strip() and ":" in line:
+            if re.match(r"\w+:\s", line):  # "name: text" (an identifier, then its colon)
                 items.append(line.strip())
             elif items:
                 items[-1] += " " + line.strip()
