@@ -19,7 +19,8 @@ near a straight finger is simulated rather than refused):
    check is not made, each run's smallest σ_min, up to the first push the loop does not
    hold.
 3. **The runs.** At the pushes where the rolling curve reaches each σ of ``TARGETS``
-   (interpolated), the same trajectory with the exact inverse (``analytic``), damped
+   (interpolated), and at the first push the exact inverse does not hold (where its finger
+   comes nearest to straight), the same trajectory with the exact inverse (``analytic``), damped
    least squares (``dls``) and the hand's network (``neural``). Each run's status,
    smallest σ_min along it, RMS position error, and its largest joint torque over the
    0.5 s about the push's peak (t = 1.25 s).
@@ -216,7 +217,9 @@ def main() -> None:
     tasks = []
     for hand, curve in curves.items():
         direction = np.array(curve["direction"])
-        pushes = sorted({p for p in (_push_for(rolling[hand], target) for target in TARGETS) if p is not None})
+        pushes = {p for p in (_push_for(rolling[hand], target) for target in TARGETS) if p is not None}
+        dropped = [r["push_m"] for r in rolling[hand]["runs"] if r["status"] != "ok"]
+        pushes = sorted(pushes | set(dropped[:1]))  # and the first push the exact inverse does not hold: does another mapper?
         tasks += [(hand, args.sigma, tuple(push * direction), controller) for push in pushes for controller in MAPPERS]
     with ProcessPoolExecutor(args.workers) as pool:
         runs = list(pool.map(_run, tasks))
