@@ -181,7 +181,8 @@ def figure(result: dict) -> Figure:
                           mfc=color if kept else "none", ms=7)  # fmt: skip
     for controller, marker in markers.items():
         axis.plot([], [], marker, color="0.3", ls="none", label=f"{controller} run (hollow: dropped)")
-    axis.set(xlabel="push away from the palm [mm]", ylabel="smallest finger singular value σ_min [mm/rad]", yscale="log")
+    away = "the first finger's base" if result.get("towards", "palm") == "finger" else "the palm"
+    axis.set(xlabel=f"push away from {away} [mm]", ylabel="smallest finger singular value σ_min [mm/rad]", yscale="log")
     axis.grid(alpha=0.3, which="both")
     axis.legend(fontsize=7)
     return fig
