@@ -67,15 +67,17 @@ def test_the_camera_bound_on_the_kinematic_offset_is_its_integral():
     assert bound > 5e-5
 
 
-def test_a_finger_pushed_to_its_reach_straightens_towards_a_singular_posture():
-    """The singular study's static curve on the three-finger hand: σ_min falls as the object is pushed from the palm, to
-    under a tenth of its value at the grasp at the reach (found to 1 µm by halving the last step), every step lower."""
+@pytest.mark.parametrize("towards", ["finger", "palm"])
+def test_a_finger_pushed_to_its_reach_straightens_towards_a_singular_posture(towards):
+    """The singular study's static curve on the three-finger hand: σ_min falls as the object is pushed away from the
+    first finger's base (or the palm), to under a tenth of its value at the grasp at the reach (found to 1 µm by halving
+    the last step), every step lower."""
     sys.path.insert(0, str(BENCHMARKS))
     try:
         import singular
     finally:
         sys.path.remove(str(BENCHMARKS))
-    curve = singular.static_curve("three_finger", 1e-5, 1e-3)
+    curve = singular.static_curve("three_finger", 1e-5, 1e-3, towards)
     sigma = curve["sigma_min_m_per_rad"]
     assert curve["reach_m"] == curve["push_m"][-1] and 5e-3 < curve["reach_m"] < 0.05
     assert all(b < a for a, b in zip(sigma, sigma[1:]))  # straightening all the way
