@@ -57,22 +57,9 @@ if TYPE_CHECKING:  # for the annotations only
     from cybhand_drake.hand import HandModel
 
 __all__ = [
-    "Encoders",
-    "Encoders_",
-    "NoiseStream",
-    "SampledNoise",
-    "SampledNoise_",
-    "NOISE_STREAMS",
-    "rate_filter",
-    "ObjectPoseCamera",
-    "ObjectPoseCamera_",
-    "FingertipPoseEstimator",
-    "FingertipPoseEstimator_",
-    "add_force_noise",
-    "add_sensing",
-    "draw_encoder_harmonics",
-    "draw_joint_offsets",
-    "select_rows",
+    "Encoders", "Encoders_", "NoiseStream", "SampledNoise", "SampledNoise_", "NOISE_STREAMS",
+    "rate_filter", "ObjectPoseCamera", "ObjectPoseCamera_", "FingertipPoseEstimator", "FingertipPoseEstimator_", "add_force_noise",
+    "add_sensing", "draw_encoder_harmonics", "draw_joint_offsets", "select_rows",
 ]
 
 
@@ -124,11 +111,15 @@ def Encoders_(T):
         rounding's describing gain is 1).
 
         Args:
-            nx: size of the plant state; angles: (n,) indices of Θ_h in it.
-            offsets: (n,) zero offsets [rad]; sigma: noise σ [rad] (0: none);
-            step: resolution [rad] (0: none); period: the noise's sample period [s];
-            seed: the scenario seed; zero: (n,) what the controller takes off each
-            reading, a calibration's identified offsets (:func:`~cybhand_drake.calibration_file.encoder_zero`) [rad].
+            nx: size of the plant state.
+            angles: (n,) indices of Θ_h in it.
+            offsets: (n,) zero offsets [rad].
+            sigma: noise σ [rad] (0: none).
+            step: resolution [rad] (0: none).
+            period: the noise's sample period [s].
+            seed: the scenario seed.
+            zero: (n,) what the controller takes off each reading, a calibration's identified offsets
+                (:func:`~cybhand_drake.calibration_file.encoder_zero`) [rad].
             harmonics: (n, 4) each encoder's a₁ [rad], φ₁ [rad], a₂ [rad], φ₂ [rad]; None: none.
             stiffness: the joints' stiffness k [N m/rad]; 0: rigid, and no torque input.
 
