@@ -5,7 +5,8 @@ Runs each command whose results the pages show, into ``--work`` (default
 ``docs/results/data/``, where the docs build reads them (``docs/scripts/results.py``), and
 rewrites the tables that pages hold themselves (``<!-- table: NAME -->``).
 Each step is one of :data:`STEPS`; ``--only`` picks some, ``--reuse`` keeps a step's
-work folder when it is already there. On 2 cores the whole refresh takes about an
+work folder when it is already there (and the learning steps' collect, when only it is:
+delete a step's JSON to run it again on the same exploration). On 2 cores the whole refresh takes about an
 hour, most of it the robustness study (``--robustness-samples`` draws × 3 mappers).
 
     python benchmarks/docs_data.py [--only reproduce,faults] [--reuse] [--robustness-samples 60]
@@ -61,13 +62,18 @@ def reproduce(work: Path, reuse: bool, samples: int) -> None:
 
 
 def _benchmark(script: str, json_name: str, *, out_flag: str = "--out", findings: bool = False, figures: tuple = (),
-               options: tuple[str, ...] = (), saved_as: str | None = None):  # fmt: skip
-    """A step that runs ``benchmarks/SCRIPT [OPTIONS]`` and copies its JSON (as ``saved_as``) and ``figures`` (``findings``: see :func:`_run`)."""
+               options: tuple[str, ...] = (), saved_as: str | None = None, reusable: str | None = None):  # fmt: skip
+    """A step that runs ``benchmarks/SCRIPT [OPTIONS]`` and copies its JSON (as ``saved_as``) and ``figures`` (``findings``: see :func:`_run`).
+
+    ``reusable``: a folder of the step's work (relative to it) that the script takes again with its own ``--reuse``
+    when the step is reused and the folder is there, though the JSON is not (the calibration study's collect).
+    """
 
     def step(work: Path, reuse: bool, samples: int) -> None:
         if not (reuse and (work / json_name).exists()):
             target = work if out_flag == "--out" else work / json_name
-            _run([sys.executable, HERE / script, *options, out_flag, target], findings)
+            again = ("--reuse",) if reuse and reusable and (work / reusable).is_dir() else ()
+            _run([sys.executable, HERE / script, *options, *again, out_flag, target], findings)
         _copy(work / json_name, DATA / (saved_as or json_name))
         for name in figures:  # a name, or (its name, the name it is saved as)
             source, saved = (name, name) if isinstance(name, str) else name
@@ -110,9 +116,11 @@ STEPS = {
     "bench": _benchmark("bench.py", "bench.json"),
     "singular": _benchmark("singular.py", "singular.json", figures=("singular.png",)),
     "learning_miscalibrated": _benchmark("calibration.py", "calibration.json", options=("--scenario", "miscalibrated"),
-                                         figures=(("calibration.png", "learning_miscalibrated.png"),), saved_as="learning_miscalibrated.json"),
+                                         figures=(("calibration.png", "learning_miscalibrated.png"),), saved_as="learning_miscalibrated.json",
+                                         reusable="calibration/collect"),  # fmt: skip
     "learning_unmodelled": _benchmark("calibration.py", "calibration.json", options=("--scenario", "unmodelled"),
-                                      figures=(("calibration.png", "learning_unmodelled.png"),), saved_as="learning_unmodelled.json"),
+                                      figures=(("calibration.png", "learning_unmodelled.png"),), saved_as="learning_unmodelled.json",
+                                      reusable="calibration/collect"),  # fmt: skip
     "workspace": _study("workspace"),
     "gains": _study("gains"),
     "robustness": _study("robustness"),
