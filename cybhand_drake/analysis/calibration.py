@@ -48,6 +48,7 @@ from cybhand_drake.network import load_checkpoint
 from cybhand_drake.scenarios import resolve_scenario
 from cybhand_drake.simulation import environment, simulate
 from cybhand_drake.systems.neural import OutOfDistributionWarning
+from cybhand_drake.systems.sensing import draw_encoder_harmonics
 
 __all__ = ["DURATION", "METRICS", "NETWORK_MODEL", "SCENARIOS", "TRAJECTORIES", "curve_table", "figure", "map_errors", "maps_table", "markdown", "run", "side_by_side"]
 
@@ -239,8 +240,11 @@ def _maps_against_the_hand(config, models: dict, calibration, truth: dict, truth
     """:func:`map_errors` of every model with a static map, per trajectory, at the postures of its SDF's-model run.
 
     The simulated hand's own map is the SDF's with its true link lengths (a calibration of
-    the true values, written to ``truth_file``, evaluation only), at its true joint angles;
-    each model reads the encoders as they read: true angles plus the true offsets.
+    the true values, written to ``truth_file``, evaluation only), at its true joint angles,
+    onto what its encoders read: with periodic encoder errors e(θ) (the ``unmodelled``
+    hand) a joint motion dθ reads as (1 + e'(θ)) dθ. Each model reads the encoders as they
+    read: true angles plus the true offsets and e(θ). (A compliant joint's lag, τ/k, moves
+    the readings with the torques, not with the posture: the runs see it, the maps do not.)
     """
     from cybhand_drake.config import PatternConfig
     from cybhand_drake.learning.patterns import _Kinematics
@@ -251,10 +255,18 @@ def _maps_against_the_hand(config, models: dict, calibration, truth: dict, truth
     hand_truth = dataclasses.replace(calibration, link_length_error=tuple(true_lengths), joint_offset=tuple(true_offset),
                                      source="the simulated hand (truth)")  # fmt: skip
     true_kin = _Kinematics(dataclasses.replace(config, calibration=str(hand_truth.save(truth_file))))
+    harmonics = draw_encoder_harmonics(config.uncertainty, config.seed, len(true_offset))
+    a1, p1, a2, p2 = np.zeros((4, len(true_offset))) if harmonics is None else harmonics.T
+
+    def reading(theta):  # what the encoders read at the true angles θ [rad] (K, n): offset and periodic error
+        return theta + true_offset + a1 * np.sin(theta + p1) + a2 * np.sin(2 * theta + p2)
+
+    def true_map(theta, pose):  # the hand's N_h onto the readings, dr/dθ = 1 + e'(θ)
+        return (1 + a1 * np.cos(theta + p1) + 2 * a2 * np.cos(2 * theta + p2))[:, None] * true_kin.joint_map(theta, pose)
 
     def kinematic(file, offset):
         kin = _Kinematics(dataclasses.replace(config, calibration=file))
-        return lambda theta, pose: np.array([kin.joint_map(th + true_offset - offset, u) for th, u in zip(theta, pose)])
+        return lambda theta, pose: np.array([kin.joint_map(r - offset, u) for r, u in zip(reading(theta), pose)])
 
     maps = {}
     for name, changes in models.items():
@@ -266,11 +278,11 @@ def _maps_against_the_hand(config, models: dict, calibration, truth: dict, truth
                 warnings.simplefilter("ignore", OutOfDistributionWarning)
                 network = load_mapper_network(changes.get("checkpoint"), config.grasp)
             if network.features == "joint":
-                maps[name] = lambda theta, pose, network=network: network.joint_maps(theta + true_offset)
+                maps[name] = lambda theta, pose, network=network: network.joint_maps(reading(theta))
         else:
             maps[name] = kinematic(None, 0.0)
     scale = PatternConfig().range_scale
-    return {trajectory: map_errors(true_kin.joint_map, maps, np.array(p["theta"]), np.array(p["pose"]), scale)
+    return {trajectory: map_errors(true_map, maps, np.array(p["theta"]), np.array(p["pose"]), scale)
             for trajectory, p in postures.items()}  # fmt: skip
 
 
