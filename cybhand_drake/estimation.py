@@ -88,19 +88,8 @@ from cybhand_drake.kernels.kinematics import _grasp_map, finger_kinematics, gras
 from cybhand_drake.kernels.linalg import _cross, _mv, _mtv, _quaternion_error, _quaternion_product, _small_rotation, _solve, quaternion_rotation
 
 __all__ = [
-    "ERROR_SIZE",
-    "LOGGED",
-    "LOGGED_SLICES",
-    "MEMORY",
-    "NOISE",
-    "filter_step",
-    "fingertip_measurements",
-    "initial_memory",
-    "pose_covariance",
-    "load_step",
-    "memory_size",
-    "rolling_twist_map",
-    "pose_error",
+    "ERROR_SIZE", "LOGGED", "LOGGED_SLICES", "MEMORY", "NOISE", "filter_step", "fingertip_measurements",
+    "initial_memory", "pose_covariance", "load_step", "memory_size", "rolling_twist_map", "pose_error",
 ]
 
 #: Size of the error state (δθ, δp, δω, δv, δb_θ, δb_p).
