@@ -48,7 +48,7 @@ from cybhand_drake.network import load_checkpoint
 from cybhand_drake.scenarios import resolve_scenario
 from cybhand_drake.simulation import environment, simulate
 from cybhand_drake.systems.neural import OutOfDistributionWarning
-from cybhand_drake.systems.sensing import draw_encoder_harmonics
+from cybhand_drake.systems.sensing import draw_encoder_harmonics, periodic_error
 
 __all__ = ["DURATION", "METRICS", "NETWORK_MODEL", "SCENARIOS", "TRAJECTORIES", "curve_table", "figure", "map_errors", "maps_table", "markdown", "run", "side_by_side"]
 
@@ -256,13 +256,13 @@ def _maps_against_the_hand(config, models: dict, calibration, truth: dict, truth
                                      source="the simulated hand (truth)")  # fmt: skip
     true_kin = _Kinematics(dataclasses.replace(config, calibration=str(hand_truth.save(truth_file))))
     harmonics = draw_encoder_harmonics(config.uncertainty, config.seed, len(true_offset))
-    a1, p1, a2, p2 = np.zeros((4, len(true_offset))) if harmonics is None else harmonics.T
+    harmonics = np.zeros((len(true_offset), 4)) if harmonics is None else harmonics
 
     def reading(theta):  # what the encoders read at the true angles θ [rad] (K, n): offset and periodic error
-        return theta + true_offset + a1 * np.sin(theta + p1) + a2 * np.sin(2 * theta + p2)
+        return theta + true_offset + periodic_error(harmonics, theta)
 
     def true_map(theta, pose):  # the hand's N_h onto the readings, dr/dθ = 1 + e'(θ)
-        return (1 + a1 * np.cos(theta + p1) + 2 * a2 * np.cos(2 * theta + p2))[:, None] * true_kin.joint_map(theta, pose)
+        return (1 + periodic_error(harmonics, theta, slope=True))[:, None] * true_kin.joint_map(theta, pose)
 
     def kinematic(file, offset):
         kin = _Kinematics(dataclasses.replace(config, calibration=file))

@@ -59,7 +59,7 @@ if TYPE_CHECKING:  # for the annotations only
 __all__ = [
     "Encoders", "Encoders_", "NoiseStream", "SampledNoise", "SampledNoise_", "NOISE_STREAMS",
     "rate_filter", "ObjectPoseCamera", "ObjectPoseCamera_", "FingertipPoseEstimator", "FingertipPoseEstimator_", "add_force_noise",
-    "add_sensing", "draw_encoder_harmonics", "draw_joint_offsets", "select_rows",
+    "add_sensing", "draw_encoder_harmonics", "draw_joint_offsets", "periodic_error", "select_rows",
 ]
 
 
@@ -152,8 +152,7 @@ def Encoders_(T):
             theta = self._input.Eval(context)[self._angles]
             reading = theta + self._offsets
             if self._harmonics is not None:
-                a1, p1, a2, p2 = self._harmonics.T
-                reading = reading + a1 * np.sin(theta + p1) + a2 * np.sin(2.0 * theta + p2)
+                reading = reading + periodic_error(self._harmonics, theta)
             if self._torque is not None:
                 reading = reading + self._torque.Eval(context) / stiffness
             if T is float:
@@ -287,6 +286,15 @@ JOINT_OFFSET_STREAM = 2
 
 #: Stream of the scenario seed that the encoders' periodic errors are drawn from (see draw_encoder_harmonics).
 ENCODER_HARMONIC_STREAM = 8
+
+
+def periodic_error(harmonics: np.ndarray, theta, slope: bool = False):
+    """Each encoder's periodic error e(θ) = a₁ sin(θ + φ₁) + a₂ sin(2θ + φ₂) [rad] at joint angles θ (any scalar type),
+    or with ``slope`` its derivative e'(θ) [rad/rad]; ``harmonics`` (n, 4) as :func:`draw_encoder_harmonics` draws them."""
+    a1, p1, a2, p2 = np.asarray(harmonics, float).T
+    if slope:
+        return a1 * np.cos(theta + p1) + 2.0 * a2 * np.cos(2.0 * theta + p2)
+    return a1 * np.sin(theta + p1) + a2 * np.sin(2.0 * theta + p2)
 
 
 def draw_encoder_harmonics(uncertainty, seed: int, joints: int) -> np.ndarray | None:
