@@ -72,7 +72,7 @@ from cybhand_drake.models import model_digest
 from cybhand_drake.network import Network
 from cybhand_drake.systems.trajectory import random_direction
 
-__all__ = ["ForwardMapFit", "base_network", "fit_forward_map", "logs_patterns", "patterns_from_logs", "HELD_OUT_SHARE", "WINDOW_S", "FORWARD_HIDDEN", "MINIMUM_S"]
+__all__ = ["ForwardMapFit", "base_network", "fit_forward_map", "smoothing_half", "logs_patterns", "patterns_from_logs", "HELD_OUT_SHARE", "WINDOW_S", "FORWARD_HIDDEN", "MINIMUM_S"]
 
 #: Share of the exploration's time (its end) held out of the fit.
 HELD_OUT_SHARE = 0.2
@@ -173,14 +173,19 @@ class ForwardMapFit:
         return U @ np.linalg.inv(FU)
 
 
+def smoothing_half(t: np.ndarray) -> int:
+    """The frames on each side that a window's end is averaged over (:data:`SMOOTHING_S`), at the frames' times t [s]."""
+    return int(round(SMOOTHING_S / np.median(np.diff(t)) / 2))
+
+
 def _smoothed(values: np.ndarray, episode: np.ndarray, half: int) -> np.ndarray:
     """Each row the mean of the rows within ``half`` of it (K, …) in its own episode (fewer at an episode's ends)."""
     flat = values.reshape(len(values), -1)
     total = np.vstack([np.zeros(flat.shape[1]), np.cumsum(flat, axis=0)])
     k = np.arange(len(values))
     starts = np.r_[0, np.flatnonzero(np.diff(episode)) + 1]
-    first = starts[np.searchsorted(starts, k, side="right") - 1]
-    last = np.r_[starts[1:], len(values)][np.searchsorted(starts, k, side="right") - 1] - 1
+    own = np.searchsorted(starts, k, side="right") - 1  # each row's episode, by its first row
+    first, last = starts[own], np.r_[starts[1:], len(values)][own] - 1
     lo, hi = np.maximum(k - half, first), np.minimum(k + half, last)
     return ((total[hi + 1] - total[lo]) / (hi - lo + 1)[:, None]).reshape(values.shape)
 
@@ -195,7 +200,7 @@ def _windows(t: np.ndarray, theta: np.ndarray, R_WO: np.ndarray, p_WO: np.ndarra
     """
     period = np.median(np.diff(t))
     n, stride = max(2, int(round(WINDOW_S / period))), max(1, int(round(STRIDE_S / period)))
-    half = int(round(SMOOTHING_S / period / 2))
+    half = smoothing_half(t)
     quaternions = Rotation.from_matrix(R_WO).as_quat()
     quaternions *= np.sign(quaternions @ quaternions[0])[:, None]  # one hemisphere (the object turns a few degrees)
     R_WO = Rotation.from_quat(_smoothed(quaternions, episode, half)).as_matrix()
@@ -372,7 +377,7 @@ def patterns_from_logs(folder, seed: int = 0, seconds: float | None = None,
         raise ConfigError(f"{Path(folder)} holds {t[-1] - t[0]:.1f} s of camera frames; a network needs at least "
                           f"{MINIMUM_S:g} s of exploration")  # fmt: skip
     sensing = config.sensing
-    averaged = 2 * int(round(SMOOTHING_S / np.median(np.diff(t)) / 2)) + 1  # the frames a window's end is the mean of
+    averaged = 2 * smoothing_half(t) + 1  # the frames a window's end is the mean of
     sigma = np.sqrt(2 / averaged) * np.r_[np.full(3, sensing.camera_position_noise), np.full(3, sensing.camera_orientation_noise)]
     sigma = np.where(sigma > 0, sigma, 1e-4)
 

@@ -85,8 +85,8 @@ class JointOdometry(LeafSystem):
         sigma = np.linalg.inv(N.T @ N)
         return sigma @ N.T, sigma
 
-    def _pose_now(self, context) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(pose (7,), Σ (6, 6), readings (n,)) at the readings now.
+    def _pose_now(self, context) -> tuple[np.ndarray, np.ndarray]:
+        """(pose (7,), Σ (6, 6)) at the readings now.
 
         The increment takes the mean of N⁺ at the two readings (the trapezoid rule): N⁺ at
         the new reading alone correlates with that reading's noise, and the product's
@@ -98,15 +98,16 @@ class JointOdometry(LeafSystem):
         inverse, sigma = self._inverse(theta)
         step = 0.5 * (inverse + self._inverse(last)[0]) @ (theta - last)  # (Δp, Δr)
         q = quaternion_product(small_rotation_quaternion(step[3:]), state[0:4])
-        return np.r_[q / np.linalg.norm(q), state[4:7] + step[:3]], sigma, theta
+        return np.r_[q / np.linalg.norm(q), state[4:7] + step[:3]], sigma
 
     def _calc(self, context, output: BasicVector) -> None:
-        pose, sigma, _ = self._pose_now(context)
+        pose, sigma = self._pose_now(context)
         output.SetFromVector(np.r_[pose, sigma[np.ix_(_ROTATION_FIRST, _ROTATION_FIRST)].ravel()])
 
     def _update(self, context, discrete_state) -> None:
-        pose, _, theta = self._pose_now(context)
-        discrete_state.set_value(self._state, np.r_[pose, theta])
+        # The output now (cached: the filter read it at this step) is the pose the next increment starts from.
+        pose = self.get_output_port().Eval(context)[:7]
+        discrete_state.set_value(self._state, np.r_[pose, self._angles.Eval(context)])
 
     def set_initial_state(self, context, x) -> None:
         """At the pose of plant state x, its joint angles read with the encoders' offsets."""
