@@ -30,6 +30,7 @@ from cybhand_drake.metrics import METRICS
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "docs" / "scripts"))
 import reference  # noqa: E402  (the generator's own functions, beside gen_reference.py)
+import screenshots  # noqa: E402  (headless Chromium's flags, as the screenshots take them)
 
 pytestmark = pytest.mark.slow
 
@@ -236,20 +237,13 @@ def test_search_works_from_file_urls(site):
     assert "IFrameWorker" in (out / "assets" / "javascripts" / "iframe-worker-shim.js").read_text(encoding="utf-8")
 
 
-#: Headless Chromium's flags on a machine with no network: no background services, no sandbox (CI runs as root).
-CHROMIUM_FLAGS = (
-    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-    "--disable-background-networking", "--disable-component-update", "--disable-sync",
-)  # fmt: skip
-
-
 @pytest.mark.skipif(shutil.which("chromium") is None, reason="no chromium on this machine (.ci/run installs Debian's)")
 def test_a_browser_opening_the_site_from_file_urls_finds_pages_by_search(site, tmp_path):
     """Headless Chromium opens index.html?q=... from the disk: Material runs the query in its worker (through the
     iframe shim) on the inlined index and lists the matching pages, as a reader typing in the search box would see."""
     *_, out = site
     proc = subprocess.run(
-        ["chromium", *CHROMIUM_FLAGS, f"--user-data-dir={tmp_path}", "--virtual-time-budget=10000", "--dump-dom",
+        ["chromium", *screenshots.FLAGS, f"--user-data-dir={tmp_path}", "--virtual-time-budget=10000", "--dump-dom",
          (out / "index.html").as_uri() + "?q=linearise"],
         capture_output=True, text=True, timeout=120,
     )  # fmt: skip

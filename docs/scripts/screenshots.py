@@ -19,7 +19,7 @@ from pathlib import Path
 
 from PIL import Image
 
-#: Headless Chromium on a machine with no network (as the docs test runs it).
+#: Headless Chromium on a machine with no network (the docs test runs it with these too).
 FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
          "--disable-background-networking", "--disable-component-update", "--disable-sync")  # fmt: skip
 #: name → (page and query, window height [px], the rows kept (top, bottom) [px]).
