@@ -16,8 +16,10 @@ from cybhand_drake.analysis.linearize import build_linearization_loop
 from cybhand_drake.config import ScenarioConfig, SensingConfig
 from cybhand_drake.diagram import build_closed_loop, make_hand
 from cybhand_drake.errors import ConfigError
+from cybhand_drake.estimation import ERROR_SIZE, MEMORY
 from cybhand_drake.grasp_math import quaternion_error
 from cybhand_drake.network import load_checkpoint
+from cybhand_drake.scenarios import resolve_scenario
 from cybhand_drake.systems.neural import default_checkpoint
 from cybhand_drake.systems.odometry import JointOdometry
 
@@ -74,3 +76,27 @@ def test_the_joint_pose_refuses_what_it_cannot_use(tmp_path):
     other = load_checkpoint(default_checkpoint("three_finger"))
     with pytest.raises(ConfigError, match="maps to 9 joints"):
         JointOdometry(hand, other, 1e-3, np.zeros(hand.n))
+
+
+def test_the_filter_starts_at_the_joint_pose_with_no_offset():
+    """The odometry starts at the planned grasp's pose, the filter's own start: the offset between them is zero and known.
+
+    On the miscalibrated hand (its encoders' offsets 0.02 rad, its links 3 % off) the
+    model's contact distances would start off by the kinematic error; the joints' pose
+    does not, so a prior that spread would let the camera's first frames pull the offset
+    by their noise, and keep it when the camera goes.
+    """
+    config = resolve_scenario("miscalibrated")
+    config = dataclasses.replace(config, controller="neural", sensing=dataclasses.replace(config.sensing, filter_kinematics="network",
+                                                                                          joint_angle_noise=0.0))  # fmt: skip
+    loop = build_closed_loop(config)
+    context = loop.diagram.CreateDefaultContext()
+    loop.set_initial_conditions(context)
+    odometry, estimator = (loop.diagram.GetSubsystemByName(name) for name in ("joint_odometry", "object_filter"))
+    joint_pose = odometry.get_output_port().Eval(odometry.GetMyContextFromRoot(context))[:7]
+    memory = estimator.GetMyContextFromRoot(context).get_discrete_state(0).get_value()
+    # (the first reading differs from the grasp's by the encoders' rounding alone: 8.9e-5 rad at most through N⁺)
+    np.testing.assert_allclose(joint_pose[4:7], memory[MEMORY["pose"]][4:7], atol=2e-6)
+    assert np.linalg.norm(quaternion_error(memory[MEMORY["pose"]][0:4], joint_pose[0:4])) < 2e-4
+    offset_sd = np.sqrt(np.diag(memory[MEMORY["covariance"]].reshape(ERROR_SIZE, ERROR_SIZE))[12:18])
+    assert np.all(offset_sd <= 1e-6), offset_sd
