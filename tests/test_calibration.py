@@ -463,3 +463,19 @@ def test_a_collect_longer_than_an_episode_grasps_again_with_fresh_noise_and_its_
     starts = _windows(frames, np.zeros((300, 12)), np.broadcast_to(np.eye(3), (300, 3, 3)), np.zeros((300, 3)), episode)[3]
     assert len(starts) and np.all(episode[starts] == episode[starts + int(round(1.5 / 0.01))])
     assert len(starts) < len(_windows(frames, np.zeros((300, 12)), np.broadcast_to(np.eye(3), (300, 3, 3)), np.zeros((300, 3)), 0 * episode)[3])
+
+
+def test_the_studys_noise_seeds_are_other_draws_of_the_same_hand_and_their_means_are_the_row():
+    """A comparison at the scenario's own seed is the run without one; another seed is other noise; the row is their mean."""
+    from cybhand_drake.analysis.calibration import _run, over_seeds
+
+    task = ("camera lost at 1 s", "paper", "SDF (nominal)", {}, 0.8, "cybhand", "miscalibrated")
+    own = resolve_scenario("miscalibrated").seed
+    first, second, unseeded = _run((*task, own)), _run((*task, own + 1)), _run((*task, None))
+    assert first["rms_position_error_m"] == unseeded["rms_position_error_m"]
+    assert first["rms_position_error_m"] != second["rms_position_error_m"]
+    row = over_seeds([first, second])
+    assert row["rms_position_error_m"] == pytest.approx(0.5 * (first["rms_position_error_m"] + second["rms_position_error_m"]), rel=1e-12)
+    assert row["status"] == "ok" and [s["noise_seed"] for s in row["seeds"]] == [own, own + 1]
+    dropped = over_seeds([first, second | {"status": "object_dropped"}])
+    assert dropped["status"] == "object_dropped (1 of 2)"

@@ -50,7 +50,7 @@ from cybhand_drake.simulation import environment, simulate
 from cybhand_drake.systems.neural import OutOfDistributionWarning
 from cybhand_drake.systems.sensing import draw_encoder_harmonics, periodic_error
 
-__all__ = ["DURATION", "METRICS", "NETWORK_MODEL", "SCENARIOS", "TRAJECTORIES", "curve_table", "figure", "map_errors", "maps_table", "markdown", "run", "side_by_side"]
+__all__ = ["DURATION", "METRICS", "NETWORK_MODEL", "SCENARIOS", "TRAJECTORIES", "curve_table", "figure", "map_errors", "maps_table", "markdown", "over_seeds", "run", "side_by_side"]
 
 #: The trajectories: the paper's, and two the exploration did not draw (amplitudes [m, rad], period [s]).
 TRAJECTORIES = {
@@ -100,24 +100,39 @@ POSE_COLUMNS = ["p_WO_x [m]", "p_WO_y [m]", "p_WO_z [m]", "roll [rad]", "pitch [
 
 
 def _run(task) -> dict:
-    scenario, trajectory, model, changes, duration, hand, family = task
+    scenario, trajectory, model, changes, duration, hand, family, noise_seed = task
     config = _scenario(SCENARIOS[scenario].format(family), hand)
     changes = dict(changes)
     sensing = dataclasses.replace(config.sensing, **changes.pop("sensing", {}))
-    config = dataclasses.replace(config, trajectory=TRAJECTORIES[trajectory], sensing=sensing, **changes,
+    config = dataclasses.replace(config, trajectory=TRAJECTORIES[trajectory], sensing=sensing, **changes, noise_seed=noise_seed,
                                  simulation=dataclasses.replace(config.simulation, duration=duration))  # fmt: skip
     loop = build_closed_loop(config)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", OutOfDistributionWarning)
         result = simulate(loop)
-    row = {"scenario": scenario, "trajectory": trajectory, "model": model, "status": result.status,
+    row = {"scenario": scenario, "trajectory": trajectory, "model": model, "noise_seed": config.sensor_seed, "status": result.status,
            **{k: result.metrics.get(k) for k in METRICS}}  # fmt: skip
-    if (scenario, model) == POSTURE_RUNS:  # the true joint angles [rad] and object poses [m, rad] it passed through
+    if (scenario, model) == POSTURE_RUNS and noise_seed == config.seed:  # the true joint angles [rad] and object poses [m, rad] it passed through
         logs = result.logs[result.logs["t [s]"] >= config.simulation.settle_s]
         logs = logs.iloc[:: max(1, int(round(POSTURE_EVERY_S / np.median(np.diff(logs["t [s]"])))))]
         row["postures"] = {"theta": logs[[f"q_{n} [rad]" for n in loop.hand.joint_names]].to_numpy().tolist(),
                            "pose": logs[POSE_COLUMNS].to_numpy().tolist()}  # fmt: skip
     return row
+
+
+def over_seeds(rows: list[dict]) -> dict:
+    """One comparison's runs at several noise seeds as one row: each metric's mean, and the runs themselves (``seeds``).
+
+    The status is ``ok`` if every run held the object, else the first other one with how
+    many of the runs it ended (a dropped run's figures are those up to the drop).
+    """
+    failed = [r["status"] for r in rows if r["status"] != "ok"]
+    status = "ok" if not failed else f"{failed[0]} ({len(failed)} of {len(rows)})"
+    means = {k: float(np.mean([r[k] for r in rows])) if all(r[k] is not None for r in rows) else None for k in METRICS}
+    seeds = [{k: r[k] for k in ("noise_seed", "status", *METRICS)} for r in rows]
+    spread = [r["rms_position_error_m"] for r in rows if r["rms_position_error_m"] is not None]
+    sd = float(np.std(spread, ddof=1)) if len(spread) > 1 else None
+    return {k: rows[0][k] for k in ("scenario", "trajectory", "model")} | {"status": status, **means, "rms_position_error_m_sd": sd, "seeds": seeds}
 
 
 def map_errors(true_map: Callable[[np.ndarray, np.ndarray], np.ndarray], maps: dict[str, Callable], theta: np.ndarray,
@@ -161,7 +176,7 @@ def run_child_cli(args: list[str]) -> None:
 
 def run(out: Path, curve: list[float], workers: int, reuse: bool = False, duration: float = DURATION,
         trajectories: tuple[str, ...] = tuple(TRAJECTORIES), seed: int = 0, hand: str = DEFAULT_HAND, family: str = HANDS[0],
-        learners: tuple[str, ...] = tuple(LEARNERS)) -> dict:  # fmt: skip
+        learners: tuple[str, ...] = tuple(LEARNERS), noise_seeds: int = 1) -> dict:  # fmt: skip
     """Collect (or, with ``reuse``, take the collect folder a former run left), calibrate and train along the curve, compare.
 
     Args:
@@ -176,6 +191,11 @@ def run(out: Path, curve: list[float], workers: int, reuse: bool = False, durati
         hand: the shipped hand the scenarios are run on.
         family: which of :data:`HANDS` is collected on and compared on.
         learners: which of :data:`LEARNERS` learn from the logs along the curve.
+        noise_seeds: how many draws of the sensors' noise each comparison is run at (the
+            scenario's seed and those after it; the hand stays the scenario's): its figures
+            are their means (:func:`over_seeds`). With the camera lost at 1 s, a run's
+            error is set by what the first second's noise left in the estimate: over 8
+            seeds the calibrated model's RMS position error on the paper run spread 0.07-0.20 mm.
     """
     from cybhand_drake.learning.from_logs import MINIMUM_S  # (torch: not for the tables alone)
 
@@ -219,14 +239,18 @@ def run(out: Path, curve: list[float], workers: int, reuse: bool = False, durati
         "identified": list(last.link_length_error + last.joint_offset),
         "sd": list(last.link_length_sd + last.joint_offset_sd),
     }  # fmt: skip
-    tasks = [(s, t, name, changes, duration, hand, family) for s in SCENARIOS for t in trajectories for name, changes in models.items()]
+    seeds = [_scenario(family, hand).seed + k for k in range(noise_seeds)]
+    tasks = [(s, t, name, changes, duration, hand, family, n) for s in SCENARIOS for t in trajectories for name, changes in models.items()
+             for n in seeds]  # fmt: skip
     with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-        rows = list(pool.map(_run, tasks))
-    postures = {r["trajectory"]: r.pop("postures") for r in rows if "postures" in r}
+        runs = list(pool.map(_run, tasks))
+    postures = {r["trajectory"]: r.pop("postures") for r in runs if "postures" in r}
+    rows = [over_seeds(runs[k : k + len(seeds)]) for k in range(0, len(runs), len(seeds))]
     maps = _maps_against_the_hand(_scenario(family, hand), models, last, truth, folder / "hand_truth.yaml", postures)
     result = {
         "collect": {"seconds": max(curve), "wall_s": collect_wall, "status": collected["status"], "reused": bool(reuse and "environment" in collected)},
         "hand": family, "learners": list(learners), "curve": curve_rows, "runs": rows, "maps": maps, "postures": postures, "duration_s": duration, "trajectories": list(trajectories),
+        "noise_seeds": seeds,
         "identified_vs_true": comparison_table(last, folder / "collect"), "parameters": parameters,
         "environment": environment(),
     }  # fmt: skip
@@ -382,7 +406,7 @@ def markdown(result: dict) -> str:
                 lines.append(f"| {row['seconds']:g} | {learner} | {learned['train_wall_s']:.0f} | " + " | ".join(cells) + " |")
     for scenario in SCENARIOS:
         for trajectory in result["trajectories"]:
-            lines += ["", f"{scenario}, {trajectory} trajectory, {result['duration_s']:g} s:", "",
+            lines += ["", f"{scenario}, {trajectory} trajectory, {result['duration_s']:g} s{_over(result)}:", "",
                       "| model | " + " | ".join(label for label, _ in METRICS.values()) + " |",
                       "|---|" + "---|" * len(METRICS)]  # fmt: skip
             for row in result["runs"]:
@@ -395,6 +419,12 @@ def markdown(result: dict) -> str:
     lines += ["", f"Identified against true (the first {max(r['seconds'] for r in result['curve']):g} s of the exploration):", "",
               result["identified_vs_true"] or ""]  # fmt: skip
     return "\n".join(lines) + "\n"
+
+
+def _over(result: dict) -> str:
+    """What a table's figures are over: ", means over N noise seeds" (nothing for one)."""
+    n = len(result.get("noise_seeds", [0]))
+    return f", means over {n} noise seeds" if n > 1 else ""
 
 
 def side_by_side(result: dict, scenario: str) -> str:
@@ -428,7 +458,7 @@ def maps_table(result: dict) -> str:
 
 
 def curve_table(result: dict, scenario: str = "camera lost at 1 s", trajectory: str = "paper") -> str:
-    """Markdown: the learning curve, RMS position [mm] / orientation [mrad] of the calibration and of each learner against
+    """Markdown: the learning curve, RMS position [mm] (± its sd over the noise seeds) / orientation [mrad] of the calibration and of each learner against
     the seconds of exploration they learned from, beside the SDF's model, on one run. At 0 s the calibration is the SDF's
     model, and a network fine-tuned (or the hybrid's, whose calibration is then the SDF's) the network from the model;
     the network from nothing has none."""
@@ -439,10 +469,11 @@ def curve_table(result: dict, scenario: str = "camera lost at 1 s", trajectory: 
             return "–"
         if r["status"] != "ok":
             return r["status"]
-        return f"{r['rms_position_error_m'] * 1e3:.3f} / {r['rms_orientation_error_rad'] * 1e3:.1f}"
+        sd = "" if r.get("rms_position_error_m_sd") is None else f" ± {r['rms_position_error_m_sd'] * 1e3:.3f}"
+        return f"{r['rms_position_error_m'] * 1e3:.3f}{sd} / {r['rms_orientation_error_rad'] * 1e3:.1f}"
 
     models = ("calibrated", *result.get("learners", ()))
-    lines = ["| seconds of exploration | " + " | ".join(models) + f" | SDF's model ({scenario}, {trajectory}) |",
+    lines = ["| seconds of exploration | " + " | ".join(models) + f" | SDF's model ({scenario}, {trajectory}{_over(result)}) |",
              "|---|" + "---|" * (len(models) + 1)]  # fmt: skip
     at_zero = {"calibrated": "SDF (nominal)", "fine-tuned network": "network from the model", "hybrid": "network from the model"}
     lines.append("| 0 s | " + " | ".join(cell(runs.get(at_zero.get(m, ""))) for m in models) + f" | {cell(runs.get('SDF (nominal)'))} |")
