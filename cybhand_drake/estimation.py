@@ -159,6 +159,7 @@ NOISE = (
     "rate_variance",  # of each measured joint rate [rad²/s²]
     "squeeze",  # the per-finger squeeze force [N]
     "stiffness",  # the contacts' point stiffness [N/m]: a sphere presses in by its force over it
+    "offset_walk",  # the relative error [-] whose steps the offset's random walk takes (ρ, or a learned map's own)
 )
 
 
@@ -232,7 +233,7 @@ def _predict(m, P, dt, noise, dynamics):
         P[j, j] += dt * dt * s2
     # The offset turns with the links: a step of ρ times the distance moved.
     moved = dt * (np.sqrt(v @ v) + radius * np.sqrt(w @ w))
-    step2 = (noise[3] * moved) ** 2
+    step2 = (noise[10] * moved) ** 2
     for k in range(3):
         P[12 + k, 12 + k] += step2 / (radius * radius)
         P[15 + k, 15 + k] += step2
@@ -412,7 +413,7 @@ def load_step(
         angles: (F J,) measured joint angles [rad], in the hand's joint slots
             (:meth:`~cybhand_drake.hand.HandModel.padded`; for a hand of even fingers, its n angles).
         contact_torque: (F J,) measured τ_c [N m], likewise.
-        noise: (10,) the values of :data:`NOISE`.
+        noise: (11,) the values of :data:`NOISE`.
         gravity: (3,) [m/s²].
         X_PF: (F, J, 4, 4) joint parent frames; with the five below,
             :attr:`cybhand_drake.kernels.HandParameters.geometric`.
@@ -524,7 +525,7 @@ def filter_step(
             below; or (43,) the pose a learned forward map integrates from the readings
             (w x y z, p [m]) and its gain N⁺N⁺ᵀ (6 × 6 row-major, [m²/rad², …]), fused
             in their place (:class:`~cybhand_drake.systems.odometry.JointOdometry`).
-        noise: (10,) the values of :data:`NOISE`.
+        noise: (11,) the values of :data:`NOISE`.
         dynamics: (12,) gravity g (3,) [m/s²], the object's rotational inertia about O
             in O (3 × 3 row-major) [kg m²].
         X_PF: (F, J, 4, 4) joint parent frames; with the five below,

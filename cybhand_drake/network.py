@@ -229,6 +229,22 @@ class Network:
         g = self._forward(zs).reshape(-1, self.joints, 6)
         return self.output_scale * np.einsum("pij,pj->pi", g, zm)
 
+    @property
+    def map_relative_error(self) -> float | None:
+        """How far its forward map is from the hand's, per unit of motion, as its fit on held-out windows of logs measured it [-].
+
+        The part of the windows' position residual the camera's noise does not explain,
+        √(r² − σ²), over their RMS motion (:mod:`cybhand_drake.learning.from_logs`'s
+        ``forward_map`` record). None for a network not learned from logs: its error
+        against a hand is not measured. (On `miscalibrated`, 240 s: 1.5 % for the
+        fine-tuned network, 3.1 % for the SDF's model, whose links are 3 % off.)
+        """
+        record = (self.metadata.get("patterns") or {}).get("forward_map") if isinstance(self.metadata.get("patterns"), dict) else None
+        if not isinstance(record, dict) or "held_out_motion_m_rad" not in record:
+            return None
+        residual, floor, motion = (float(record[k][0]) for k in ("held_out_residual_m_rad", "camera_sigma_m_rad", "held_out_motion_m_rad"))
+        return float(np.sqrt(max(0.0, residual**2 - floor**2)) / motion) if motion > 0 else None
+
     def joint_maps(self, s: np.ndarray) -> np.ndarray:
         """N (P, n, 6) at state features s (P, ·), batched, float."""
         if self.architecture == "bilinear":

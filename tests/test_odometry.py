@@ -16,11 +16,12 @@ from cybhand_drake.analysis.linearize import build_linearization_loop
 from cybhand_drake.config import ScenarioConfig, SensingConfig
 from cybhand_drake.diagram import build_closed_loop, make_hand
 from cybhand_drake.errors import ConfigError
-from cybhand_drake.estimation import ERROR_SIZE, MEMORY
+from cybhand_drake.estimation import ERROR_SIZE, MEMORY, NOISE
 from cybhand_drake.grasp_math import quaternion_error
 from cybhand_drake.network import load_checkpoint
 from cybhand_drake.scenarios import resolve_scenario
 from cybhand_drake.systems.neural import default_checkpoint
+from cybhand_drake.systems.object_filter import filter_settings
 from cybhand_drake.systems.odometry import JointOdometry
 
 pytestmark = pytest.mark.slow
@@ -100,3 +101,25 @@ def test_the_filter_starts_at_the_joint_pose_with_no_offset():
     assert np.linalg.norm(quaternion_error(memory[MEMORY["pose"]][0:4], joint_pose[0:4])) < 2e-4
     offset_sd = np.sqrt(np.diag(memory[MEMORY["covariance"]].reshape(ERROR_SIZE, ERROR_SIZE))[12:18])
     assert np.all(offset_sd <= 1e-6), offset_sd
+
+
+def test_the_offset_walks_by_the_networks_own_measured_map_error(tmp_path):
+    """The walk is ρ for the model's kinematics and for a network with no measurement; a network learned from logs brings its own.
+
+    Its own: the held-out windows' position residual less the camera's noise, in
+    quadrature, over their motion: √(0.25² − 0.2²) / 3 = 5 % for these numbers.
+    """
+    config = resolve_scenario("miscalibrated")
+    hand, grasp = make_hand(config)
+    rho = config.uncertainty.link_length_error + config.uncertainty.joint_offset_error
+    network = load_checkpoint(default_checkpoint())
+    assert network.map_relative_error is None
+    record = {"held_out_residual_m_rad": [2.5e-4, 5e-3], "camera_sigma_m_rad": [2e-4, 4e-3], "held_out_motion_m_rad": [3e-3, 2e-2]}
+    learned = dataclasses.replace(network, metadata={**network.metadata, "patterns": {**network.metadata["patterns"], "forward_map": record}})
+    assert learned.map_relative_error == pytest.approx(0.05, rel=1e-12)
+    path = learned.save(tmp_path / "learned.npz")
+    walk = NOISE.index("offset_walk")
+    for kinematics, checkpoint, expected in (("model", None, rho), ("network", None, rho), ("network", str(path), 0.05)):
+        scenario = dataclasses.replace(config, checkpoint=checkpoint, controller="neural",
+                                       sensing=dataclasses.replace(config.sensing, filter_kinematics=kinematics))  # fmt: skip
+        assert filter_settings(scenario, hand, grasp).noise[walk] == pytest.approx(expected, rel=1e-12), kinematics

@@ -113,7 +113,8 @@ class ForwardMapFit:
             the fitted time's :data:`SUBSPACE_WINDOW_S` motions and their ΔΘ (M, n) [rad],
             which span the grasp's subspace.
         held_out_residual: RMS of the camera's Δu less F ΔΘ on the held-out windows,
-            (position [m], rotation [rad]); model_held_out_residual: the same for the SDF's model.
+            (position [m], rotation [rad]); model_held_out_residual: the same for the SDF's
+            model; held_out_motion: the RMS of their Δu itself, likewise.
         windows: (fitted, held out).
         mlp_steps: the MLP's Adam steps kept; 0 when no step improved the held-back
             windows, so that F is the constant F₀ (the logs fix no change of F with the posture).
@@ -128,6 +129,7 @@ class ForwardMapFit:
     motions: np.ndarray
     held_out_residual: tuple = (0.0, 0.0)
     model_held_out_residual: tuple = (0.0, 0.0)
+    held_out_motion: tuple = (0.0, 0.0)
     windows: tuple = (0, 0)
     mlp_steps: int = 0
 
@@ -333,6 +335,7 @@ def fit_forward_map(
         return float(np.sqrt(np.mean(r[:, :3] ** 2))), float(np.sqrt(np.mean(r[:, 3:] ** 2)))
 
     fit.held_out_residual = residual(fit.forward(middle[held], None if prior is None else base[held] * sigma[:, None]))
+    fit.held_out_motion = tuple(float(np.sqrt(np.mean(du[held][:, part] ** 2))) for part in (slice(0, 3), slice(3, 6)))
     if baseline is not None:
         fit.model_held_out_residual = residual(np.array([baseline(middle[k], first[k]) for k in np.flatnonzero(held)]))
     return fit
@@ -413,6 +416,7 @@ def patterns_from_logs(folder, seed: int = 0, seconds: float | None = None,
         "logs": str(Path(folder).resolve()), "exploration_seed": record.get("exploration_seed"),
         "forward_map": {"held_out_residual_m_rad": list(fit.held_out_residual),
                         "model_held_out_residual_m_rad": list(fit.model_held_out_residual),
+                        "held_out_motion_m_rad": list(fit.held_out_motion),
                         "camera_sigma_m_rad": [float(sigma[0]), float(sigma[3])], "windows": list(fit.windows),
                         "window_s": WINDOW_S, "hidden": list(FORWARD_HIDDEN), "mlp_steps": fit.mlp_steps,
                         "prior": None if prior is None else prior.metadata.get("prior_of", "the hand's network from its model"),

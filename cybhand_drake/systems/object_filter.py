@@ -39,6 +39,7 @@ from cybhand_drake.grasp_math import finger_force_solve, quaternion_error, quate
 from cybhand_drake.kernels import finger_kinematics
 from cybhand_drake.scalar import SCALARS, as_scalar, values_of
 from cybhand_drake.systems.lowpass import filter_pole
+from cybhand_drake.systems.neural import load_mapper_network
 from cybhand_drake.systems.odometry import JOINT_POSE_SIZE
 
 __all__ = [
@@ -73,7 +74,7 @@ class FilterSettings:
     """What the filter assumes, all from the scenario (see :func:`filter_settings`).
 
     Attributes:
-        noise: (10,) the values of :data:`cybhand_drake.estimation.NOISE`.
+        noise: (11,) the values of :data:`cybhand_drake.estimation.NOISE`.
         dynamics: (12,) gravity (3,) [m/s²] and the model object's rotational inertia
             about O in O, row-major [kg m²].
         memory: (memory_size(F),) the memory at the start: the planned pose at rest, no
@@ -123,6 +124,14 @@ def _offset_covariance(hand, memory, angles, noise, sigma_length, sigma_offset) 
     return cov + 1e-18 * np.eye(6)
 
 
+def _offset_walk(config, rho: float) -> float:
+    """The relative error whose steps the offset walks by: ρ, or with the joints' pose the network's own map error where it was measured."""
+    if config.sensing.filter_kinematics != "network":
+        return rho
+    measured = load_mapper_network(config.checkpoint, config.grasp).map_relative_error
+    return rho if measured is None else measured
+
+
 def filter_settings(config, hand, grasp) -> FilterSettings:
     """The filter's noise, its start and its prior, from the scenario's ``sensing`` and ``uncertainty``.
 
@@ -132,7 +141,12 @@ def filter_settings(config, hand, grasp) -> FilterSettings:
     - camera: σ_r, σ_p as configured;
     - force sensors: σ_f as configured (the process noise follows from it and the load's uncertainty);
     - kinematic error ρ = σ_L + σ_θ (relative link-length error, encoder zero offsets
-      in rad: a fingertip's error per unit of length it swings);
+      in rad: a fingertip's error per unit of length it swings); the offset walks by
+      steps of ρ times the distance moved, or with ``filter_kinematics: network`` of the
+      network's own error where its fit on logs measured it
+      (:attr:`~cybhand_drake.network.Network.map_relative_error`: its odometry is as far
+      off as its map). Measured on ``miscalibrated_occluded`` over 4 noise seeds, the
+      fine-tuned network at 240 s: 0.122 mm RMS with ρ, 0.09 mm with its own 1.5 %;
     - the offset's prior from the same errors at the grasp (:func:`_offset_covariance`),
       or none with ``filter_kinematics: network``: the joints' pose starts at the planned
       grasp's, as the filter does (measured on the study's ``*_occluded`` runs over 8 noise
@@ -166,6 +180,7 @@ def filter_settings(config, hand, grasp) -> FilterSettings:
         rate_variance + 1e-12,
         squeeze,
         hand.geometry.stiffness,
+        _offset_walk(config, sigma_length + sigma_offset),
     ])  # fmt: skip
     pose = np.r_[grasp.q[hand.object_quaternion_q], grasp.q[hand.object_position_q]]
     mass = hand.object_mass
