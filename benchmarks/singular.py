@@ -24,6 +24,13 @@ near a straight finger is simulated rather than refused):
    least squares (``dls``) and the hand's network (``neural``). Each run's status,
    smallest σ_min along it, RMS position error, and its largest joint torque over the
    0.5 s about the push's peak (t = 1.25 s).
+4. **The fingertip grasp.** The hand's own grasp touches the object with the side of each
+   fingertip, so a finger straightened to its last joint's lower limit keeps its contact
+   off the line of its links, and σ_min stops there (3-4 mm/rad on the default and the
+   three-finger hands). In the fingertip grasp (:func:`fingertip_grasp`) the first finger
+   is nearly straight with its contact on its fingertip's pole: pushed away from the palm
+   by ``TIP_PUSHES``, it reaches its limit with the contact on the line of its links,
+   where κ_i loses a direction. Every mapper at each push, as in 3.
 
 Writes ``singular.json`` and ``singular.png`` into ``--out`` and prints the table.
 
@@ -62,12 +69,67 @@ ROLLING_REACH = (1.0, 1.1, 1.2, 1.3, 1.4, 1.5, 1.6, 1.8, 2.0, 2.25, 2.5)
 PERIOD = 5.0
 #: Half-width of the window about the push's peak in which the largest joint torque is taken [s].
 PEAK_WINDOW = 0.25
+#: The fingertip grasp's pushes away from the palm, from its rest [m].
+TIP_PUSHES = (0.25e-3, 0.5e-3, 1e-3, 2e-3)
+#: How far short of its pole posture the fingertip grasp rests [m]; the contact elevation's step towards the
+#: equator [rad] while the planner refuses it (fingertips that overlap), at most ``ELEVATION_TRIES`` times.
+TIP_BACKOFF, ELEVATION_STEP, ELEVATION_TRIES = 0.5e-3, 0.05, 4
 
 
-def _config(hand: str, sigma: float, push=(0.0, 0.0, 0.0), controller: str = "analytic") -> ScenarioConfig:
-    return ScenarioConfig.from_dict({"controller": controller, "grasp": {"hand": hand, "singular_sigma": sigma},
+def _config(hand: str, sigma: float, push=(0.0, 0.0, 0.0), controller: str = "analytic", grasp: dict | None = None) -> ScenarioConfig:
+    return ScenarioConfig.from_dict({"controller": controller, "grasp": {"hand": hand, "singular_sigma": sigma, **(grasp or {})},
                                      "trajectory": {"amplitude": [*push, 0.0, 0.0, 0.0], "period": PERIOD},
                                      "simulation": {"duration": PERIOD / 2}})  # fmt: skip
+
+
+def fingertip_grasp(hand: str, sigma: float) -> dict:
+    """The grasp on the fingertips' poles: ``object_position`` [m] and ``contact_elevation`` [rad], or why there is none.
+
+    The first finger's abduction at zero and its joints after the second at their lower
+    limits (as straight as they go); its second joint is solved (Brent) so that the
+    object's centre, a fingertip radius plus the object's radius along the distal link
+    beyond the sphere centre, lies above the rest object position (the pole posture:
+    the contact on the line of the links). The grasp rests ``TIP_BACKOFF`` below that
+    centre, with every contact at the elevation of the distal link's axis, or nearer the
+    equator by ``ELEVATION_STEP`` while the planner refuses.
+    """
+    from scipy.optimize import brentq
+
+    model, grasp = make_hand(_config(hand, sigma))
+    context = model.plant.CreateDefaultContext()
+    rest, reach = grasp.X_WO.translation(), model.geometry.tip_radius + float(np.max(model.geometry.object_half_size))
+    finger = model.finger_joints[0]
+    towards = model.kinematics(np.r_[grasp.q, np.zeros(model.nv)]).contacts.p_WS[0][:2] - rest[:2]  # (horizontal, to the finger)
+    towards /= np.linalg.norm(towards)
+    q, slots = grasp.q.copy(), model.hand_q[finger]
+    q[slots[0]], q[slots[2:]] = 0.0, model.joint_lower[finger][2:]
+
+    def centre(angle: float) -> np.ndarray:
+        q[slots[1]] = angle
+        model.plant.SetPositions(context, q)
+        X = model.plant.EvalBodyPoseInWorld(context, model.tip_bodies[0])
+        return X @ model.geometry.p_TipS[0] + reach * X.rotation().matrix()[:, 2], X.rotation().matrix()[:, 2]
+
+    def off_axis(angle: float) -> float:  # the centre's horizontal distance from above the rest position, towards the finger
+        return float((centre(angle)[0][:2] - rest[:2]) @ towards)
+
+    angles = np.linspace(model.joint_lower[finger][1], model.joint_upper[finger][1], 201)
+    values = [off_axis(a) for a in angles]
+    change = next((k for k in range(len(angles) - 1) if values[k] * values[k + 1] <= 0), None)
+    if change is None:
+        return {"refused": "no posture of its second joint puts the object on the first finger's axis"}
+    pole, axis = centre(brentq(off_axis, angles[change], angles[change + 1], xtol=1e-9))
+    position = [float(rest[0]), float(rest[1]), float(pole[2] - TIP_BACKOFF)]
+    elevation = float(np.arcsin(np.clip(-axis[2], -1.0, 1.0)))
+    for _ in range(ELEVATION_TRIES + 1):
+        settings = {"object_position": position, "contact_elevation": elevation}
+        try:
+            make_hand(_config(hand, sigma, grasp=settings))
+            return settings | {"pole_height_m": float(pole[2])}
+        except GraspError as err:
+            refusal = str(err)
+        elevation += float(ELEVATION_STEP * np.sign(-elevation))
+    return {"refused": refusal}
 
 
 def push_direction(model, context, grasp, towards: str) -> np.ndarray:
@@ -141,8 +203,8 @@ def _push_for(curve: dict, target: float) -> float | None:
 
 
 def _run(task) -> dict:
-    hand, sigma, push, controller = task
-    config = _config(hand, sigma, push, controller)
+    hand, sigma, push, controller, *grasp = task
+    config = _config(hand, sigma, push, controller, *grasp)
     row = {"hand": hand, "controller": controller, "push_m": float(np.linalg.norm(push))}
     try:
         _, grasp = make_hand(config)
@@ -163,10 +225,23 @@ def _run(task) -> dict:
                   "max_torque_nm": float(torque.max())}  # fmt: skip
 
 
+def tip_runs(hand: str, sigma: float) -> dict:
+    """The fingertip grasp of a hand (:func:`fingertip_grasp`) and every mapper's run at each of ``TIP_PUSHES`` from the palm."""
+    grasp = fingertip_grasp(hand, sigma)
+    if "refused" in grasp:
+        return grasp | {"runs": []}
+    settings = {k: grasp[k] for k in ("object_position", "contact_elevation")}
+    model, planned = make_hand(_config(hand, sigma, grasp=settings))
+    direction = push_direction(model, model.plant.CreateDefaultContext(), planned, "palm")
+    return grasp | {"direction": direction.tolist(),
+                    "tasks": [(hand, sigma, tuple(push * direction), controller, settings) for push in TIP_PUSHES for controller in MAPPERS]}  # fmt: skip
+
+
 def figure(result: dict) -> Figure:
-    """σ_min against the push for each hand (the static curve, and the loop's rolling one), and each run's smallest σ_min and status."""
-    fig = Figure(figsize=(7.5, 4.2), dpi=120, layout="constrained")
-    axis = fig.add_subplot()
+    """σ_min against the push for each hand (the static curve, and the loop's rolling one), and each run's smallest σ_min and
+    status; beside it, the fingertip grasp's runs."""
+    fig = Figure(figsize=(11.5, 4.2), dpi=120, layout="constrained")
+    axis, tips = fig.subplots(1, 2, width_ratios=[1.6, 1])
     markers = {"analytic": "o", "dls": "s", "neural": "^"}
     for color, (hand, curve) in zip(("tab:blue", "tab:orange", "tab:green"), result["curves"].items()):
         axis.plot(1e3 * np.array(curve["push_m"]), 1e3 * np.array(curve["sigma_min_m_per_rad"]), color=color, label=f"{hand}: static")
@@ -185,6 +260,23 @@ def figure(result: dict) -> Figure:
     axis.set(xlabel=f"push away from {away} [mm]", ylabel="smallest finger singular value σ_min [mm/rad]", yscale="log")
     axis.grid(alpha=0.3, which="both")
     axis.legend(fontsize=7)
+    offsets = {"analytic": -0.08, "dls": 0.0, "neural": 0.08}  # (side by side at each push)
+    for color, hand in zip(("tab:blue", "tab:orange", "tab:green"), result["curves"]):
+        tip = result.get("fingertip", {}).get(hand, {})
+        for row in tip.get("runs", []):
+            if row.get("min_finger_sigma_m_per_rad") is not None:
+                kept = row["status"] == "ok"
+                tips.plot(1e3 * row["push_m"] + offsets[row["controller"]], 1e3 * row["min_finger_sigma_m_per_rad"],
+                          markers[row["controller"]], color=color, mfc=color if kept else "none", ms=7)  # fmt: skip
+        if tip.get("runs"):
+            tips.plot([], [], "o", color=color, label=f"{hand}: object at {1e3 * tip['object_position'][2]:.1f} mm, "
+                                                      f"contacts {np.degrees(tip['contact_elevation']):.0f}°")  # fmt: skip
+    tips.axhline(2.0, color="0.5", ls="--", lw=1)
+    tips.annotate("2 mm/rad", (1.0, 2.0), xycoords=("axes fraction", "data"), ha="right", va="bottom", fontsize=7, color="0.4")
+    tips.set(xlabel="fingertip grasp: push away from the palm [mm]", ylabel="σ_min [mm/rad]", yscale="log")
+    tips.grid(alpha=0.3, which="both")
+    tips.legend(fontsize=7)
+    tips.set_title("on the fingertips' poles (hollow: dropped)", loc="left", fontsize=9)
     return fig
 
 
@@ -195,10 +287,12 @@ def table(result: dict) -> str:
     def figure_of(value, scale: float, digits: int) -> str:
         return "–" if value is None else f"{scale * value:.{digits}f}"
 
-    for row in result["runs"]:
+    tips = [row | {"hand": f"{row['hand']} (fingertip grasp)"} for tip in result.get("fingertip", {}).values() for row in tip.get("runs", [])]
+    for row in result["runs"] + tips:
         lines.append(f"| {row['hand']} | {1e3 * row['push_m']:.2f} | {row['controller']} | {row['status']} | "
                      f"{figure_of(row.get('min_finger_sigma_m_per_rad'), 1e3, 2)} | {figure_of(row.get('rms_position_error_m'), 1e6, 2)} | "
                      f"{figure_of(row.get('max_torque_at_peak_nm'), 1.0, 3)} |")  # fmt: skip
+    lines += [f"| {hand} (fingertip grasp) | – | – | {tip['refused']} | | | |" for hand, tip in result.get("fingertip", {}).items() if "refused" in tip]
     return "\n".join(lines)
 
 
@@ -222,10 +316,15 @@ def main() -> None:
         dropped = [r["push_m"] for r in rolling[hand]["runs"] if r["status"] != "ok"]
         pushes = sorted(pushes | set(dropped[:1]))  # and the first push the exact inverse does not hold: does another mapper?
         tasks += [(hand, args.sigma, tuple(push * direction), controller) for push in pushes for controller in MAPPERS]
+    fingertip = {hand: tip_runs(hand, args.sigma) for hand in hands}
+    tip_tasks = {hand: tip.pop("tasks", []) for hand, tip in fingertip.items()}
     with ProcessPoolExecutor(args.workers) as pool:
-        runs = list(pool.map(_run, tasks))
+        runs = list(pool.map(_run, tasks + [task for hand_tasks in tip_tasks.values() for task in hand_tasks]))
+    runs, tip_rows = runs[: len(tasks)], iter(runs[len(tasks) :])
+    for hand, hand_tasks in tip_tasks.items():
+        fingertip[hand]["runs"] = [next(tip_rows) for _ in hand_tasks]
     result = {"sigma_threshold_m_per_rad": args.sigma, "towards": args.towards, "targets_m_per_rad": list(TARGETS), "curves": curves, "rolling": rolling,
-              "runs": runs, "environment": environment()}  # fmt: skip
+              "runs": runs, "fingertip": fingertip, "environment": environment()}  # fmt: skip
     save_json(args.out / "singular.json", result)
     fig = figure(result)
     fig.savefig(args.out / "singular.png")

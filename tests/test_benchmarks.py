@@ -6,6 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 BENCHMARKS = Path(__file__).resolve().parent.parent / "benchmarks"
@@ -84,3 +85,34 @@ def test_a_finger_pushed_to_its_reach_straightens_towards_a_singular_posture(tow
     assert sigma[-1] < 0.1 * sigma[0]
     assert singular._push_for(curve, 0.5 * sigma[0]) < curve["reach_m"]
     assert singular._push_for(curve, 0.0) is None
+
+
+def test_the_fingertip_grasp_rests_short_of_a_straight_finger_pressing_with_its_pole():
+    """Planned 0.1 mm short of its pole height, the first finger's last joint lies next to its lower limit and its
+    contact's Jacobian is near singular (σ_min under 4 mm/rad); at the study's rest, half a millimetre short, σ_min is
+    larger still, and the finger further from straight. (The runs that push it to the limit reach 1.1 mm/rad.)"""
+    sys.path.insert(0, str(BENCHMARKS))
+    try:
+        import singular
+        from cybhand_drake.diagram import make_hand
+    finally:
+        sys.path.remove(str(BENCHMARKS))
+    tip = singular.fingertip_grasp("cybhand", 1e-5)
+    sigmas = []
+    near = tip["pole_height_m"] - 1e-4
+    for height in (near, tip["object_position"][2]):
+        settings = {"object_position": [*tip["object_position"][:2], height], "contact_elevation": tip["contact_elevation"]}
+        model, grasp = make_hand(singular._config("cybhand", 1e-5, grasp=settings))
+        context = model.plant.CreateDefaultContext()
+        model.plant.SetPositions(context, grasp.q)
+        centre = grasp.X_WO.translation()
+        points = []
+        for i, body in enumerate(model.tip_bodies):  # each contact: from the sphere centre towards the object's centre
+            X = model.plant.EvalBodyPoseInWorld(context, body)
+            S = X @ model.geometry.p_TipS[i]
+            points.append(X.inverse() @ (S + model.geometry.tip_radius * (centre - S) / np.linalg.norm(centre - S)))
+        sigmas.append(np.linalg.svd(model.finger_jacobians(context, np.array(points))[0], compute_uv=False)[-1])
+        if height == near:
+            finger = model.finger_joints[0]
+            assert grasp.q_hand[finger][-1] - model.joint_lower[finger][-1] < 0.06, grasp.q_hand[finger]  # (0.1 mm from straight: √ of it)
+    assert sigmas[0] < 4e-3 and sigmas[0] < 0.6 * sigmas[1], sigmas
