@@ -329,7 +329,8 @@ def figure(result: dict) -> Figure:
                 if lost:  # a run that dropped the object: its figures up to the drop, crossed
                     axis.plot(*zip(*lost), "x", color=color, ms=9, mew=2)
             axis.axhline(rows["SDF (nominal)"][key] * scale, color=color, ls="--", lw=1, label=f"{trajectory}: SDF's model")
-        axis.set(xscale="log", xlabel="seconds of the hand's logs it learned from", ylabel=label, ylim=(0, None))
+        axis.set(xscale="log", xlabel="seconds of the hand's logs it learned from", ylabel=label)
+        _clip(axis, 1.5 * max(r[key] * scale for r in result["runs"] if r["model"] == "SDF (nominal)" and r[key] is not None))
         axis.set_xticks(seconds, [f"{s:g}" for s in seconds])
         axis.minorticks_off()
         axis.grid(alpha=0.3)
@@ -340,8 +341,8 @@ def figure(result: dict) -> Figure:
             maps.plot(known, [100 * errors[f"{model}, {s:g} s"]["error"] for s in known], style, color=color)
         if "SDF (nominal)" in errors:
             maps.axhline(100 * errors["SDF (nominal)"]["error"], color=color, ls="--", lw=1)
-    maps.set(xscale="log", xlabel="seconds of the hand's logs it learned from", ylabel="map N against the hand's, error [%]",
-             ylim=(0, None))  # fmt: skip
+    maps.set(xscale="log", xlabel="seconds of the hand's logs it learned from", ylabel="map N against the hand's, error [%]")
+    _clip(maps, 3.0 * max((100 * m["SDF (nominal)"]["error"] for m in result["maps"].values() if "SDF (nominal)" in m), default=10.0))
     maps.set_xticks(seconds, [f"{s:g}" for s in seconds])
     maps.minorticks_off()
     maps.grid(alpha=0.3)
@@ -367,6 +368,17 @@ def figure(result: dict) -> Figure:
     lengths.set_title(f"the model's errors, {max(seconds):g} s of exploration", loc="left")
     lengths.legend(fontsize=7, loc="lower left")
     return fig
+
+
+def _clip(axis, top: float) -> None:
+    """Show 0 to ``top``, and each point above it as an arrow at the top, in its line's colour (a dropped network's error
+    would otherwise squash every other curve)."""
+    for line in list(axis.get_lines()):
+        x, y = (np.asarray(v, float) for v in line.get_data())
+        above = y > top
+        if above.any():
+            axis.plot(x[above], np.full(above.sum(), 0.97 * top), marker=r"$\uparrow$", ls="none", color=line.get_color(), ms=10)
+    axis.set_ylim(0, top)
 
 
 #: The figure's line style of the calibration and of each learner (:data:`LEARNERS`).
