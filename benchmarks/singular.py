@@ -61,8 +61,10 @@ from common import save_json
 
 #: The smallest finger singular values the runs are taken to [m/rad].
 TARGETS = (8e-3, 4e-3, 2e-3, 1e-3)
-#: The mappers compared.
+#: The mappers compared, and each one's marker in the figure; each hand's colour there.
 MAPPERS = ("analytic", "dls", "neural")
+MARKERS = {"analytic": "o", "dls": "s", "neural": "^"}
+COLORS = ("tab:blue", "tab:orange", "tab:green")
 #: The pushes of the rolling curve, in units of the static reach.
 ROLLING_REACH = (1.0, 1.1, 1.2, 1.3, 1.4, 1.5, 1.6, 1.8, 2.0, 2.25, 2.5)
 #: The trajectory's period [s]; each run lasts half of it, out to the push and back.
@@ -83,7 +85,8 @@ def _config(hand: str, sigma: float, push=(0.0, 0.0, 0.0), controller: str = "an
 
 
 def fingertip_grasp(hand: str, sigma: float) -> dict:
-    """The grasp on the fingertips' poles: ``object_position`` [m] and ``contact_elevation`` [rad], or why there is none.
+    """The grasp on the fingertips' poles: ``object_position`` [m], ``contact_elevation`` [rad] and the push's ``direction``
+    (away from the palm, in W), or why there is none.
 
     The first finger's abduction at zero and its joints after the second at their lower
     limits (as straight as they go); its second joint is solved (Brent) so that the
@@ -124,11 +127,13 @@ def fingertip_grasp(hand: str, sigma: float) -> dict:
     for _ in range(ELEVATION_TRIES + 1):
         settings = {"object_position": position, "contact_elevation": elevation}
         try:
-            make_hand(_config(hand, sigma, grasp=settings))
-            return settings | {"pole_height_m": float(pole[2])}
+            model, planned = make_hand(_config(hand, sigma, grasp=settings))
         except GraspError as err:
             refusal = str(err)
-        elevation += float(ELEVATION_STEP * np.sign(-elevation))
+            elevation += float(ELEVATION_STEP * np.sign(-elevation))
+            continue
+        direction = push_direction(model, model.plant.CreateDefaultContext(), planned, "palm")
+        return settings | {"pole_height_m": float(pole[2]), "direction": direction.tolist()}
     return {"refused": refusal}
 
 
@@ -225,16 +230,21 @@ def _run(task) -> dict:
                   "max_torque_nm": float(torque.max())}  # fmt: skip
 
 
-def tip_runs(hand: str, sigma: float) -> dict:
-    """The fingertip grasp of a hand (:func:`fingertip_grasp`) and every mapper's run at each of ``TIP_PUSHES`` from the palm."""
+def tip_tasks(hand: str, sigma: float) -> tuple[dict, list]:
+    """The fingertip grasp of a hand (:func:`fingertip_grasp`), and the tasks of every mapper's run at each of ``TIP_PUSHES``."""
     grasp = fingertip_grasp(hand, sigma)
     if "refused" in grasp:
-        return grasp | {"runs": []}
+        return grasp, []
     settings = {k: grasp[k] for k in ("object_position", "contact_elevation")}
-    model, planned = make_hand(_config(hand, sigma, grasp=settings))
-    direction = push_direction(model, model.plant.CreateDefaultContext(), planned, "palm")
-    return grasp | {"direction": direction.tolist(),
-                    "tasks": [(hand, sigma, tuple(push * direction), controller, settings) for push in TIP_PUSHES for controller in MAPPERS]}  # fmt: skip
+    direction = np.array(grasp["direction"])
+    return grasp, [(hand, sigma, tuple(push * direction), controller, settings) for push in TIP_PUSHES for controller in MAPPERS]
+
+
+def _mark(axis, row: dict, x: float, color: str) -> None:
+    """A run's smallest σ_min [mm/rad] at x, in its mapper's marker, hollow where it dropped the object."""
+    if row.get("min_finger_sigma_m_per_rad") is not None:
+        axis.plot(x, 1e3 * row["min_finger_sigma_m_per_rad"], MARKERS[row["controller"]], color=color,
+                  mfc=color if row["status"] == "ok" else "none", ms=7)  # fmt: skip
 
 
 def figure(result: dict) -> Figure:
@@ -242,32 +252,26 @@ def figure(result: dict) -> Figure:
     status; beside it, the fingertip grasp's runs."""
     fig = Figure(figsize=(11.5, 4.2), dpi=120, layout="constrained")
     axis, tips = fig.subplots(1, 2, width_ratios=[1.6, 1])
-    markers = {"analytic": "o", "dls": "s", "neural": "^"}
-    for color, (hand, curve) in zip(("tab:blue", "tab:orange", "tab:green"), result["curves"].items()):
+    for color, (hand, curve) in zip(COLORS, result["curves"].items()):
         axis.plot(1e3 * np.array(curve["push_m"]), 1e3 * np.array(curve["sigma_min_m_per_rad"]), color=color, label=f"{hand}: static")
         rolled = result.get("rolling", {}).get(hand)
         if rolled and rolled["push_m"]:
             axis.plot(1e3 * np.array(rolled["push_m"]), 1e3 * np.array(rolled["sigma_min_m_per_rad"]), ":", color=color,
                       label=f"{hand}: rolling (the loop's)")  # fmt: skip
         for row in result["runs"]:
-            if row["hand"] == hand and row.get("min_finger_sigma_m_per_rad") is not None:
-                kept = row["status"] == "ok"
-                axis.plot(1e3 * row["push_m"], 1e3 * row["min_finger_sigma_m_per_rad"], markers[row["controller"]], color=color,
-                          mfc=color if kept else "none", ms=7)  # fmt: skip
-    for controller, marker in markers.items():
+            if row["hand"] == hand:
+                _mark(axis, row, 1e3 * row["push_m"], color)
+    for controller, marker in MARKERS.items():
         axis.plot([], [], marker, color="0.3", ls="none", label=f"{controller} run (hollow: dropped)")
     away = "the first finger's base" if result.get("towards", "palm") == "finger" else "the palm"
     axis.set(xlabel=f"push away from {away} [mm]", ylabel="smallest finger singular value σ_min [mm/rad]", yscale="log")
     axis.grid(alpha=0.3, which="both")
     axis.legend(fontsize=7)
     offsets = {"analytic": -0.08, "dls": 0.0, "neural": 0.08}  # (side by side at each push)
-    for color, hand in zip(("tab:blue", "tab:orange", "tab:green"), result["curves"]):
+    for color, hand in zip(COLORS, result["curves"]):
         tip = result.get("fingertip", {}).get(hand, {})
         for row in tip.get("runs", []):
-            if row.get("min_finger_sigma_m_per_rad") is not None:
-                kept = row["status"] == "ok"
-                tips.plot(1e3 * row["push_m"] + offsets[row["controller"]], 1e3 * row["min_finger_sigma_m_per_rad"],
-                          markers[row["controller"]], color=color, mfc=color if kept else "none", ms=7)  # fmt: skip
+            _mark(tips, row, 1e3 * row["push_m"] + offsets[row["controller"]], color)
         if tip.get("runs"):
             tips.plot([], [], "o", color=color, label=f"{hand}: object at {1e3 * tip['object_position'][2]:.1f} mm, "
                                                       f"contacts {np.degrees(tip['contact_elevation']):.0f}°")  # fmt: skip
@@ -316,12 +320,13 @@ def main() -> None:
         dropped = [r["push_m"] for r in rolling[hand]["runs"] if r["status"] != "ok"]
         pushes = sorted(pushes | set(dropped[:1]))  # and the first push the exact inverse does not hold: does another mapper?
         tasks += [(hand, args.sigma, tuple(push * direction), controller) for push in pushes for controller in MAPPERS]
-    fingertip = {hand: tip_runs(hand, args.sigma) for hand in hands}
-    tip_tasks = {hand: tip.pop("tasks", []) for hand, tip in fingertip.items()}
+    fingertip, per_hand = {}, {}
+    for hand in hands:
+        fingertip[hand], per_hand[hand] = tip_tasks(hand, args.sigma)
     with ProcessPoolExecutor(args.workers) as pool:
-        runs = list(pool.map(_run, tasks + [task for hand_tasks in tip_tasks.values() for task in hand_tasks]))
+        runs = list(pool.map(_run, tasks + [task for hand_tasks in per_hand.values() for task in hand_tasks]))
     runs, tip_rows = runs[: len(tasks)], iter(runs[len(tasks) :])
-    for hand, hand_tasks in tip_tasks.items():
+    for hand, hand_tasks in per_hand.items():
         fingertip[hand]["runs"] = [next(tip_rows) for _ in hand_tasks]
     result = {"sigma_threshold_m_per_rad": args.sigma, "towards": args.towards, "targets_m_per_rad": list(TARGETS), "curves": curves, "rolling": rolling,
               "runs": runs, "fingertip": fingertip, "environment": environment()}  # fmt: skip
