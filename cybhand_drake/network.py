@@ -236,7 +236,7 @@ class Network:
         The part of the windows' position residual the camera's noise does not explain,
         √(r² − σ²), over their RMS motion (:mod:`cybhand_drake.learning.from_logs`'s
         ``forward_map`` record). None for a network not learned from logs: its error
-        against a hand is not measured. (On `miscalibrated`, 240 s: 1.5 % for the
+        against a hand is not measured. (On `miscalibrated`, 240 s: 1.4 % for the
         fine-tuned network, 3.1 % for the SDF's model, whose links are 3 % off.)
         """
         record = (self.metadata.get("patterns") or {}).get("forward_map") if isinstance(self.metadata.get("patterns"), dict) else None
