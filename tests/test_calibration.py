@@ -393,15 +393,45 @@ def test_a_forward_map_with_a_prior_keeps_a_right_one_and_corrects_a_wrong_one(e
     change = rng.normal(size=F_true.shape)
     prior = F_true + error * np.linalg.norm(F_true) / np.linalg.norm(change) * change
     N_prior = B @ np.linalg.inv(prior @ B)
-    fit = fit_forward_map(t, theta, R, p, np.r_[np.full(3, 1e-4), np.full(3, 1e-3)], prior=lambda th, k: prior)
+    def prior_map(th):
+        return np.broadcast_to(N_prior, (len(th), 12, 6))
+
+    fit = fit_forward_map(t, theta, R, p, np.r_[np.full(3, 1e-4), np.full(3, 1e-3)], prior=prior_map)
     at = theta[::500]
-    N = fit.inverse(at, np.broadcast_to(N_prior, (len(at), 12, 6)))
+    N = fit.inverse(at, prior_map)
     N_true = B @ np.linalg.inv(F_true @ B)
     assert np.linalg.norm(N_prior - N_true) / np.linalg.norm(N_true) >= 0.8 * error
     errors = np.linalg.norm(N - N_true, axis=(1, 2)) / np.linalg.norm(N_true)
     assert errors.max() < bound, errors
     if error == 0.0:
         assert fit.mlp_steps == 0
+
+
+def test_the_prior_subspace_shift_finds_the_readings_shift_and_keeps_a_right_prior():
+    """A hand whose grasp subspace turns with the posture, span M(Θ) with M affine in Θ, explored by motions in it (and
+    encoders' noise of 0.1 mrad): a prior taken at readings shifted by δ is found shifted back by −δ (within 5 %), and
+    the right prior is kept as it is (no shift the held-back motions confirm)."""
+    from cybhand_drake.learning.from_logs import subspace_shift
+
+    rng = np.random.default_rng(4)
+    M0, slopes = rng.normal(size=(12, 6)), 0.5 * rng.normal(size=(12, 12, 6))
+
+    def prior_at(delta):
+        return lambda th: M0 + np.einsum("kj,jab->kab", th + delta, slopes)
+
+    theta = [np.zeros(12)]
+    for k in range(4000):  # 6 sinusoids of the grasp's coordinates, their increments moved along the subspace
+        rate = np.array([0.2 * np.cos(2 * np.pi * 0.01 * k / (1.3 + 0.7 * j) + j) for j in range(6)])
+        theta.append(theta[-1] + np.linalg.qr(prior_at(0.0)(theta[-1][None])[0])[0] @ rate * 0.01)
+    theta = np.array(theta) + 1e-4 * rng.normal(size=(len(theta), 12))
+    span = 50
+    middles, motions = (theta[span:] + theta[:-span]) / 2, theta[span:] - theta[:-span]
+    rows = np.arange(0, len(motions), 5)
+    learn, check = rows[rows < 0.8 * len(motions) - span], rows[rows >= 0.8 * len(motions)]
+    delta = 0.05 * rng.normal(size=12)
+    found = subspace_shift(prior_at(delta), middles, motions, learn, check, independent=len(check) * 5 / span)
+    np.testing.assert_allclose(found, -delta, atol=0.05 * np.abs(delta).max())
+    assert not np.any(subspace_shift(prior_at(0.0), middles, motions, learn, check, independent=len(check) * 5 / span))
 
 
 def test_a_maps_error_and_squeeze_against_the_hands_are_their_closed_forms():

@@ -38,11 +38,12 @@ So the map is learned forward, with the precise quantity as its input:
 
 **With a prior** (:func:`patterns_from_logs`' ``prior``, the default of ``cybhand train
 --from-logs``): the hand's network taught by its model, N_m(Θ). F is then N_m⁺ plus a
-constant residual that the held-back windows must confirm, and U spans N_m's columns, so
-that logs that tell nothing the model does not give the network's own patterns, and the
-network fine-tuned from it (:func:`~cybhand_drake.learning.training.train`'s ``base``)
-stays itself: zero data give the model, and data can only move it where the held-back
-windows confirm.
+constant residual that the held-back windows must confirm, and U spans N_m's columns at
+the readings shifted by δ, fitted so that the observed joint motions lie in it and kept
+where the held-back motions confirm it (:func:`subspace_shift`). Logs that tell nothing the
+model does not give the network's own patterns, and the network fine-tuned from it
+(:func:`~cybhand_drake.learning.training.train`'s ``base``) stays itself: zero data give
+the model, and data can only move it where the held-back windows confirm.
 
 No window or motion spans two episodes of a collect (the hand grasped again between
 them). The last :data:`HELD_OUT_SHARE` of the exploration's time is held out of the fit; F's
@@ -72,7 +73,7 @@ from cybhand_drake.models import model_digest
 from cybhand_drake.network import Network
 from cybhand_drake.systems.trajectory import random_direction
 
-__all__ = ["ForwardMapFit", "base_network", "fit_forward_map", "smoothing_half", "logs_patterns", "patterns_from_logs", "HELD_OUT_SHARE", "WINDOW_S", "FORWARD_HIDDEN", "MINIMUM_S"]
+__all__ = ["ForwardMapFit", "base_network", "fit_forward_map", "smoothing_half", "logs_patterns", "patterns_from_logs", "subspace_shift", "HELD_OUT_SHARE", "WINDOW_S", "FORWARD_HIDDEN", "MINIMUM_S"]
 
 #: Share of the exploration's time (its end) held out of the fit.
 HELD_OUT_SHARE = 0.2
@@ -99,6 +100,8 @@ SUBSPACE_WINDOW_S = 0.5
 SUBSPACE_BANDWIDTH = 2.0
 #: Displacements drawn per camera frame for the mapper's patterns.
 DISPLACEMENTS_PER_FRAME = 2
+#: The prior subspace's shift: Gauss-Newton steps, and the finite-difference step of their Jacobian [rad].
+SHIFT_STEPS, SHIFT_DELTA = 4, 1e-4
 
 
 @dataclass
@@ -118,6 +121,9 @@ class ForwardMapFit:
         windows: (fitted, held out).
         mlp_steps: the MLP's Adam steps kept; 0 when no step improved the held-back
             windows, so that F is the constant F₀ (the logs fix no change of F with the posture).
+        subspace_shift: (n,) with a prior, the readings' shift δ [rad] at which the prior's
+            columns span the grasp's subspace, U = span N_m(Θ + δ) (:func:`subspace_shift`);
+            zero without a prior or where the held-back motions do not confirm it.
     """
 
     model: torch.nn.Module
@@ -132,6 +138,7 @@ class ForwardMapFit:
     held_out_motion: tuple = (0.0, 0.0)
     windows: tuple = (0, 0)
     mlp_steps: int = 0
+    subspace_shift: np.ndarray | None = None
 
     def forward(self, theta: np.ndarray, prior: np.ndarray | None = None) -> np.ndarray:
         """F (N, 6, n) at joint angles Θ (N, n) [m/rad, rad/rad]; with a prior, the prior's F there (N, 6, n) plus the fitted residual."""
@@ -151,12 +158,13 @@ class ForwardMapFit:
             out[n] = np.linalg.eigh(moments)[1][:, :-7:-1]  # the six largest
         return out
 
-    def inverse(self, theta: np.ndarray, prior: np.ndarray | None = None) -> np.ndarray:
+    def inverse(self, theta: np.ndarray, prior: Callable[[np.ndarray], np.ndarray] | None = None) -> np.ndarray:
         """N (N, n, 6) at Θ (N, n): F's inverse whose joint motions are the grasp's, U (F U)⁻¹.
 
         Without a prior, U spans the observed joint motions (:meth:`subspace`). With one,
-        ``prior`` is the prior model's own N_m (N, n, 6) at Θ: U spans its columns and F is
-        N_m⁺ plus the fitted residual, so that a residual of zero gives N_m back.
+        ``prior`` maps Θ (N, n) to the prior model's own N_m (N, n, 6): U spans its columns
+        at Θ + :attr:`subspace_shift` and F is N_m(Θ)⁺ plus the fitted residual, so that a
+        residual and a shift of zero give N_m back.
 
         Raises:
             ConfigError: at some Θ, F U does not have six directions the data separate
@@ -166,8 +174,8 @@ class ForwardMapFit:
             U = self.subspace(theta)
             FU = self.forward(theta) @ U
         else:
-            U = np.linalg.qr(prior)[0]
-            FU = self.forward(theta, np.linalg.pinv(prior)) @ U
+            U = np.linalg.qr(prior(theta + self.subspace_shift))[0]
+            FU = self.forward(theta, np.linalg.pinv(prior(theta))) @ U
         sigma = np.linalg.svd(FU / self.sigma[:, None], compute_uv=False)  # rows in units of the camera's noise
         if np.any(sigma[:, -1] * MAX_CONDITION < sigma[:, 0]):
             raise ConfigError("the logs do not move the object in six directions the fit can tell from the camera's "
@@ -221,6 +229,45 @@ def _mlp(widths) -> torch.nn.Module:
     return torch.nn.Sequential(*layers[:-1])
 
 
+def _confirmed(before: np.ndarray, after: np.ndarray, independent: float) -> bool:
+    """The held-back losses fell by SIGNIFICANCE standard errors of their paired differences, of ``independent`` samples."""
+    gain = before - after
+    return bool(gain.mean() > SIGNIFICANCE * gain.std() / np.sqrt(independent))
+
+
+def subspace_shift(prior: Callable[[np.ndarray], np.ndarray], middles: np.ndarray, motions: np.ndarray, learn: np.ndarray,
+                   check: np.ndarray, independent: float) -> np.ndarray:  # fmt: skip
+    """δ (n,) [rad]: the readings' shift at which the prior's columns span the joint motions the grasp made.
+
+    A model taught with the encoders' zeros or the links wrong puts the grasp's subspace of
+    joint motions at the wrong angles, an error that turns with the posture and that no
+    constant ΔF on its F can follow. δ minimises the observed motions' squared part outside
+    span N_m(Θ + δ), by Gauss-Newton (:data:`SHIFT_STEPS`) on the ``learn`` motions, and is
+    kept where the ``check`` motions' parts fall by :data:`SIGNIFICANCE` standard errors;
+    otherwise zero.
+
+    Args:
+        prior: Θ (M, n) ↦ the prior's N_m (M, n, 6).
+        middles, motions: Θ at the motions' middles and their ΔΘ (M, n) [rad].
+        learn, check: indices of the motions fitted and of those held back.
+        independent: how many independent samples the held-back motions are.
+    """
+
+    def outside(shift, rows):  # (len(rows), n) each motion's part outside the prior's subspace at Θ + δ [rad]
+        Q = np.linalg.qr(prior(middles[rows] + shift))[0]
+        v = motions[rows]
+        return v - np.einsum("kij,kj->ki", Q, np.einsum("kji,kj->ki", Q, v))
+
+    n = middles.shape[1]
+    shift = np.zeros(n)
+    for _ in range(SHIFT_STEPS):
+        now = outside(shift, learn)
+        jacobian = np.stack([(now - outside(shift + SHIFT_DELTA * e, learn)).ravel() / SHIFT_DELTA for e in np.eye(n)], axis=1)
+        shift = shift + np.linalg.lstsq(jacobian, now.ravel(), rcond=None)[0]
+    before, after = (np.sum(outside(s, check) ** 2, axis=1) for s in (np.zeros(n), shift))
+    return shift if _confirmed(before, after, independent) else np.zeros(n)
+
+
 def held_out_start(t: np.ndarray) -> float:
     """The time [s] from which frames (of times t [s]) are held out: the last HELD_OUT_SHARE of them."""
     return t[0] + (t[-1] - t[0]) * (1 - HELD_OUT_SHARE)
@@ -239,7 +286,9 @@ def fit_forward_map(
     map plus a constant ΔF, the least-squares fit of what the prior leaves, kept only where
     the held-back windows confirm it: with no data, or data that say nothing the model does
     not, F is the model's. (A residual MLP of Θ on the prior extrapolated past the fitted
-    postures: its inverse was up to 9× off the hand's on a linear hand of 12 joints.)
+    postures: its inverse was up to 9× off the hand's on a linear hand of 12 joints.) The
+    prior's subspace is shifted where the held-back joint motions confirm it
+    (:func:`subspace_shift`, on the fitted time's motions at the windows' stride).
 
     Args:
         t: (K,) the frames' times [s].
@@ -253,8 +302,8 @@ def fit_forward_map(
             model's F (6, n), for its held-out residual.
         episode: (K,) the collect episode of each frame (no motion is taken across two);
             default: one episode.
-        prior: optional callable like ``baseline``: the prior model's F (6, n), which the
-            fit corrects instead of fitting F₀ and the MLP.
+        prior: optional callable Θ (M, n) ↦ the prior model's N_m (M, n, 6), whose F = N_m⁺
+            the fit corrects instead of fitting F₀ and the MLP.
     """
     episode = np.zeros(len(t), int) if episode is None else np.asarray(episode)
     middle, dtheta, du, first = _windows(t, theta, R_WO, p_WO, episode)
@@ -267,11 +316,12 @@ def fit_forward_map(
         base = np.broadcast_to(linear, (len(middle), *linear.shape))
     else:  # the residual on the prior's F of each window (rows in units of the camera's σ)
         linear = np.zeros((6, dtheta.shape[1]))
-        base = np.array([prior(middle[k], first[k]) for k in range(len(middle))]) / sigma[:, None]
+        base = np.linalg.pinv(prior(middle)) / sigma[:, None]
     span = max(1, int(round(SUBSPACE_WINDOW_S / np.median(np.diff(t)))))
     fitted = (t[span:] <= cut) & (episode[span:] == episode[:-span])
     fit = ForwardMapFit(None, linear, mean, scale, sigma, ((theta[span:] + theta[:-span]) / 2)[fitted],
-                        (theta[span:] - theta[:-span])[fitted], windows=(int(train.sum()), int(held.sum())))  # fmt: skip
+                        (theta[span:] - theta[:-span])[fitted], windows=(int(train.sum()), int(held.sum())),
+                        subspace_shift=np.zeros(theta.shape[1]))  # fmt: skip
     # Held back: the windows of the fitted time's last fifth, and fitted: those ending before it (windows
     # 0.05 s apart overlap their neighbours by 97 %, so a random fifth would hold back nothing).
     rows = np.flatnonzero(train)
@@ -283,9 +333,7 @@ def fit_forward_map(
     target = du / sigma  # rows in units of the camera's σ
 
     def confirmed(before: np.ndarray, after: np.ndarray) -> bool:
-        """The held-back windows' losses fell by SIGNIFICANCE standard errors of their paired differences."""
-        gain = before - after
-        return bool(gain.mean() > SIGNIFICANCE * gain.std() / np.sqrt(independent))
+        return _confirmed(before, after, independent)
 
     n = dtheta.shape[1]
     model = _mlp((n, *FORWARD_HIDDEN, 6 * n))
@@ -299,6 +347,12 @@ def fit_forward_map(
         after = np.mean((left[check] - dtheta[check] @ change.T) ** 2, axis=1)
         if confirmed(before, after):
             fit.linear = change
+        stride = max(1, int(round(STRIDE_S / np.median(np.diff(t)))))
+        motion_start = t[:-span][fitted][::stride]
+        motions = np.arange(len(fit.middles))[::stride]
+        fit.subspace_shift = subspace_shift(prior, fit.middles, fit.motions, motions[motion_start + SUBSPACE_WINDOW_S <= check_from],
+                                            motions[motion_start >= check_from],
+                                            max(1.0, (motion_start.max() - check_from) / SUBSPACE_WINDOW_S + 1.0))  # fmt: skip
     else:
         threads = torch.get_num_threads()
         torch.set_num_threads(1)
@@ -389,15 +443,12 @@ def patterns_from_logs(folder, seed: int = 0, seconds: float | None = None,
     def baseline(theta_mid, k):  # the SDF's model: the inverse of its κ_h⁻¹Gᵀ at the window's start pose
         return np.linalg.pinv(kin.joint_map(theta_mid, poses[k]))
 
-    def prior_forward(theta_mid, k):  # the prior network's F = N(Θ)⁺ (6, n) at the window's middle
-        return np.linalg.pinv(prior.joint_maps(theta_mid[None])[0])
-
     fit = fit_forward_map(t, theta, R_WO, p_WO, sigma, seed, baseline=baseline, episode=episode,
-                          prior=None if prior is None else prior_forward)  # fmt: skip
+                          prior=None if prior is None else prior.joint_maps)  # fmt: skip
     patterns = PatternConfig(trajectories=0, configurations=len(theta) * DISPLACEMENTS_PER_FRAME)
     scale = patterns.range_scale
     rng = np.random.default_rng([seed, 11])
-    N = fit.inverse(theta, None if prior is None else prior.joint_maps(theta))
+    N = fit.inverse(theta, None if prior is None else prior.joint_maps)
     rows = {k: [] for k in ARRAYS}
     for k in range(len(theta)):
         for _ in range(DISPLACEMENTS_PER_FRAME):
@@ -419,6 +470,7 @@ def patterns_from_logs(folder, seed: int = 0, seconds: float | None = None,
                         "held_out_motion_m_rad": list(fit.held_out_motion),
                         "camera_sigma_m_rad": [float(sigma[0]), float(sigma[3])], "windows": list(fit.windows),
                         "window_s": WINDOW_S, "hidden": list(FORWARD_HIDDEN), "mlp_steps": fit.mlp_steps,
+                        "subspace_shift_rad": fit.subspace_shift.tolist(),
                         "prior": None if prior is None else prior.metadata.get("prior_of", "the hand's network from its model"),
                         "seconds": time.perf_counter() - start},
         "environment": environment(),
@@ -500,8 +552,8 @@ def logs_patterns(folder, out, seed: int = 0, seconds: float | None = None, scra
         (p, r), (p0, r0) = fit.held_out_residual, fit.model_held_out_residual
         print(f"forward map from {fit.windows[0]} windows of the logs; on {fit.windows[1]} held out it leaves "
               f"{1e3 * p:.3f} mm, {1e3 * r:.2f} mrad RMS (the SDF's model {1e3 * p0:.3f} mm, {1e3 * r0:.2f} mrad)", file=sys.stderr)  # fmt: skip
-        if base is not None and not np.any(fit.linear):
-            print("the held-back windows confirm no change of the base network's forward map: the patterns are its own",
+        if base is not None and not np.any(fit.linear) and not np.any(fit.subspace_shift):
+            print("the held-back windows and motions confirm no change of the base network's map: the patterns are its own",
                   file=sys.stderr)  # fmt: skip
         elif base is None and fit.mlp_steps == 0:
             print("the logs fix no change of the forward map with the posture: it is one constant matrix, and the "
