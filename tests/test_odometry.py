@@ -73,10 +73,10 @@ def test_the_joint_pose_refuses_what_it_cannot_use(tmp_path):
     hand, _ = make_hand(config)
     network = load_checkpoint(default_checkpoint())
     with pytest.raises(ConfigError, match="'joint' features"):
-        JointOdometry(hand, dataclasses.replace(network, features="eq14"), 1e-3, np.zeros(hand.n))
+        JointOdometry(hand, dataclasses.replace(network, features="eq14"), 1e-3)
     other = load_checkpoint(default_checkpoint("three_finger"))
     with pytest.raises(ConfigError, match="maps to 9 joints"):
-        JointOdometry(hand, other, 1e-3, np.zeros(hand.n))
+        JointOdometry(hand, other, 1e-3)
 
 
 def test_the_filter_starts_at_the_joint_pose_with_no_offset():
@@ -101,6 +101,28 @@ def test_the_filter_starts_at_the_joint_pose_with_no_offset():
     assert np.linalg.norm(quaternion_error(memory[MEMORY["pose"]][0:4], joint_pose[0:4])) < 2e-4
     offset_sd = np.sqrt(np.diag(memory[MEMORY["covariance"]].reshape(ERROR_SIZE, ERROR_SIZE))[12:18])
     assert np.all(offset_sd <= 1e-6), offset_sd
+
+
+def test_the_joint_pose_latches_the_first_reading_so_what_it_reads_at_rest_is_no_motion():
+    """On the unmodelled hand at rest, an encoder reads beyond its zero its periodic error (3 mrad per harmonic) and its
+    joint's lag τ/k under the grasp's torque: not motion. At the start and two control steps on, the joints' pose is
+    within 6 µm of the plant's object (measured 3.7 µm, as the grasp settles); started from the plant's angles and the
+    zero offsets instead, it was 108 µm off from the start."""
+    config = resolve_scenario("unmodelled")
+    config = dataclasses.replace(config, controller="neural", sensing=dataclasses.replace(config.sensing, filter_kinematics="network",
+                                                                                          joint_angle_noise=0.0))  # fmt: skip
+    loop = build_closed_loop(config)
+    context = loop.diagram.CreateDefaultContext()
+    loop.set_initial_conditions(context)
+    odometry = loop.diagram.GetSubsystemByName("joint_odometry")
+    hand, plant = loop.hand, loop.plant
+    simulator = Simulator(loop.diagram, context)
+    simulator.Initialize()
+    for step in (0, 1, 2):
+        simulator.AdvanceTo(step * config.control_period)
+        x = plant.GetPositions(plant.GetMyContextFromRoot(context))
+        joint_pose = odometry.get_output_port().Eval(odometry.GetMyContextFromRoot(context))[4:7]
+        np.testing.assert_allclose(joint_pose, x[hand.object_position_q], atol=6e-6)
 
 
 def test_the_offset_walks_by_the_networks_own_measured_map_error(tmp_path):

@@ -8,6 +8,8 @@ forward map carries the object to from the joint readings,
 
     u_k = u_{k−1} ⊕ ½ (N(Θ_k)⁺ + N(Θ_{k−1})⁺) (Θ_k − Θ_{k−1}),    u_0 the planned grasp's pose,
 
+Θ_0 the encoders' first reading (at the start, as a hand would latch it),
+
 with N(Θ) (n × 6) the network's inverse Jacobian κ_h⁻¹Gᵀ, N⁺ its least-squares inverse
 (the object's displacement (Δp [m], Δr [rad], Δr a rotation vector in W) that a joint
 displacement implies when no contact slips), and ⊕ p + Δp, exp([Δr]×) R. The
@@ -43,9 +45,6 @@ class JointOdometry(LeafSystem):
         network: a network of the "joint" features (N a function of the joint angles
             alone) mapping to the hand's n joints.
         period: the control period h [s]: the readings' and the pose's update.
-        reading_offset: (n,) what the encoders read at rest beyond the joint angle, at
-            the start [rad] (their zero offsets less the calibration's zero): the first
-            increment starts from the reading of the planned grasp.
 
     Input port ``joint_angles`` (n) [rad]: the encoders' readings.
 
@@ -55,13 +54,18 @@ class JointOdometry(LeafSystem):
     the filter's error order: rows (r, p) [1, m/rad; m/rad, m²/rad²]): the gain of the
     readings' noise on the pose.
 
-    Discrete state: the pose at the last update (7), then the readings it was taken at (n).
+    Discrete state: the pose at the last update (7), the readings it was taken at (n),
+    and 1 once they are readings (0 at the start, before the first update latches the
+    first: the pose then stays the planned grasp's). Latched, not taken from the plant:
+    what an encoder reads at the start beyond its zero offset (its periodic error, a
+    compliant joint's lag) is no motion. Taken from the plant, it entered the first
+    increment as one, 0.2 mm on `unmodelled`.
 
     Raises:
         ConfigError: a network of other features, or for another number of joints.
     """
 
-    def __init__(self, hand: HandModel, network: Network, period: float, reading_offset: np.ndarray):
+    def __init__(self, hand: HandModel, network: Network, period: float):
         super().__init__()
         if network.features != "joint":
             raise ConfigError(f"sensing.filter_kinematics network needs a network of the 'joint' features (N of Θ alone), "
@@ -72,9 +76,8 @@ class JointOdometry(LeafSystem):
         self._motion = network.compiled_mapper_motion()
         self._x = np.zeros(hand.nq + hand.nv)
         self._x[hand.object_quaternion_q[0]] = 1.0
-        self._offset = np.asarray(reading_offset, float)
         self._angles = self.DeclareVectorInputPort("joint_angles", hand.n)
-        self._state = self.DeclareDiscreteState(7 + hand.n)
+        self._state = self.DeclareDiscreteState(7 + hand.n + 1)
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
         self.DeclareVectorOutputPort("joint_pose", JOINT_POSE_SIZE, self._calc, {self.xd_ticket(), self._angles.ticket()})
 
@@ -94,7 +97,8 @@ class JointOdometry(LeafSystem):
         step (0.15 mm/s along z at 2 mrad of encoder noise, with the true hand's map).
         """
         state = context.get_discrete_state(self._state).CopyToVector()
-        theta, last = self._angles.Eval(context), state[7:]
+        theta = self._angles.Eval(context)
+        last = state[7:-1] if state[-1] else theta  # (no reading latched yet: no increment)
         inverse, sigma = self._inverse(theta)
         step = 0.5 * (inverse + self._inverse(last)[0]) @ (theta - last)  # (Δp, Δr)
         q = quaternion_product(small_rotation_quaternion(step[3:]), state[0:4])
@@ -107,30 +111,29 @@ class JointOdometry(LeafSystem):
     def _update(self, context, discrete_state) -> None:
         # The output now (cached: the filter read it at this step) is the pose the next increment starts from.
         pose = self.get_output_port().Eval(context)[:7]
-        discrete_state.set_value(self._state, np.r_[pose, self._angles.Eval(context)])
+        discrete_state.set_value(self._state, np.r_[pose, self._angles.Eval(context), 1.0])
 
     def set_initial_state(self, context, x) -> None:
-        """At the pose of plant state x, its joint angles read with the encoders' offsets."""
+        """At the object's pose in plant state x, no reading latched."""
         hand, x = self._hand, np.asarray(x, float)
         pose = np.r_[x[hand.object_quaternion_q], x[hand.object_position_q]]
-        context.SetDiscreteState(self._state, np.r_[pose, x[hand.hand_q] + self._offset])
+        context.SetDiscreteState(self._state, np.r_[pose, np.zeros(hand.n + 1)])
 
 
-def add_joint_odometry(builder: DiagramBuilder, config: ScenarioConfig, hand: HandModel, angles: OutputPort, reading_offset: np.ndarray,
+def add_joint_odometry(builder: DiagramBuilder, config: ScenarioConfig, hand: HandModel, angles: OutputPort,
                        estimator: LeafSystem) -> JointOdometry:  # fmt: skip
     """Add the JointOdometry of the scenario's network (its ``checkpoint``, or the hand's shipped one) before the filter.
 
     Args:
         builder: the loop's DiagramBuilder; config: the scenario; hand: the controller's HandModel.
         angles: the output port of the encoders' readings (n) [rad].
-        reading_offset: (n,) what they read at rest beyond the joint angle [rad].
         estimator: the ObjectStateFilter, built with ``joint_pose``.
 
     Raises:
         ConfigError: an unreadable checkpoint, or one of another hand or features.
     """
     network = load_mapper_network(config.checkpoint, config.grasp)
-    odometry = builder.AddNamedSystem("joint_odometry", JointOdometry(hand, network, config.control_period, reading_offset))
+    odometry = builder.AddNamedSystem("joint_odometry", JointOdometry(hand, network, config.control_period))
     builder.Connect(angles, odometry.get_input_port())
     builder.Connect(odometry.get_output_port(), estimator.GetInputPort("joint_pose"))
     return odometry

@@ -433,7 +433,7 @@ def add_sensing(
         builder.Connect(angles, estimator.GetInputPort("joint_angles"))
         builder.Connect(rates, estimator.GetInputPort("joint_rates"))
         if sensing.filter_kinematics == "network":
-            add_joint_odometry(builder, config, hand, angles, offsets - zero, estimator)
+            add_joint_odometry(builder, config, hand, angles, estimator)
         estimate = estimator.GetOutputPort("estimate")
         parts = builder.AddNamedSystem("estimated_object", Demultiplexer([7, 6, 6, 4, estimate.size() - 23]))
         builder.Connect(estimate, parts.get_input_port())
