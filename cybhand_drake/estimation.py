@@ -42,7 +42,8 @@ noise and the controller's rotation error).
   N(Θ)⁺ integrates from the readings' increments since the start
   (:class:`~cybhand_drake.systems.odometry.JointOdometry`), a 6-D measurement with H =
   [I₆ 0 I₆] and noise N⁺ (σ_θ² + s²/12) N⁺ᵀ: the increments telescope, so each reading's
-  noise enters once, and the encoders' zero offsets cancel. Its drift from the truth, the
+  noise enters once (the first reading's, which it latches, as a constant offset), and
+  the encoders' zero offsets cancel. Its drift from the truth, the
   map's error times the motion, is what the offset's random walk takes up.
 - **Rolling**, at every control step: the object's twist that the joint rates imply
   when the contacts do not slip (the least-squares (ω, v) of κ_i Θ̇_i = v_WO + ω_WO ×

@@ -41,7 +41,9 @@ def test_the_joint_pose_follows_the_object_the_plant_moves(noise):
 
     With the readings' noise (σ 2 mrad, white per control step) the increments' mean must
     not drift: N⁺ taken at the new reading alone correlates with its noise and walks the
-    pose off by 0.15 mm/s; the trapezoid rule's error stays that of the map.
+    pose off by 0.15 mm/s; the trapezoid rule's error stays that of the map, plus the
+    noise of the reading now and of the first one, which the pose latches (bound 3σ
+    through a 10 mm lever, for the two together).
     """
     loop = build_closed_loop(_config(joint_angle_noise=noise))
     odometry = loop.diagram.GetSubsystemByName("joint_odometry")
@@ -96,9 +98,9 @@ def test_the_filter_starts_at_the_joint_pose_with_no_offset():
     odometry, estimator = (loop.diagram.GetSubsystemByName(name) for name in ("joint_odometry", "object_filter"))
     joint_pose = odometry.get_output_port().Eval(odometry.GetMyContextFromRoot(context))[:7]
     memory = estimator.GetMyContextFromRoot(context).get_discrete_state(0).get_value()
-    # (the first reading differs from the grasp's by the encoders' rounding alone: 8.9e-5 rad at most through N⁺)
-    np.testing.assert_allclose(joint_pose[4:7], memory[MEMORY["pose"]][4:7], atol=2e-6)
-    assert np.linalg.norm(quaternion_error(memory[MEMORY["pose"]][0:4], joint_pose[0:4])) < 2e-4
+    # (before the first update latches a reading the joints' pose is the start's itself)
+    np.testing.assert_allclose(joint_pose[4:7], memory[MEMORY["pose"]][4:7], atol=1e-12)
+    assert np.linalg.norm(quaternion_error(memory[MEMORY["pose"]][0:4], joint_pose[0:4])) < 1e-12
     offset_sd = np.sqrt(np.diag(memory[MEMORY["covariance"]].reshape(ERROR_SIZE, ERROR_SIZE))[12:18])
     assert np.all(offset_sd <= 1e-6), offset_sd
 

@@ -43,7 +43,7 @@ the readings shifted by δ, fitted so that the observed joint motions lie in it 
 where the held-back motions confirm it (:func:`subspace_shift`). Logs that tell nothing the
 model does not give the network's own patterns, and the network fine-tuned from it
 (:func:`~cybhand_drake.learning.training.train`'s ``base``) stays itself: zero data give
-the model, and data can only move it where the held-back windows confirm.
+the model, and data can only move it where the held-back windows and motions confirm.
 
 No window or motion spans two episodes of a collect (the hand grasped again between
 them). The last :data:`HELD_OUT_SHARE` of the exploration's time is held out of the fit; F's
@@ -174,7 +174,7 @@ class ForwardMapFit:
             U = self.subspace(theta)
             FU = self.forward(theta) @ U
         else:
-            U = np.linalg.qr(prior(theta + self.subspace_shift))[0]
+            U = np.linalg.qr(prior(theta + (0.0 if self.subspace_shift is None else self.subspace_shift)))[0]
             FU = self.forward(theta, np.linalg.pinv(prior(theta))) @ U
         sigma = np.linalg.svd(FU / self.sigma[:, None], compute_uv=False)  # rows in units of the camera's noise
         if np.any(sigma[:, -1] * MAX_CONDITION < sigma[:, 0]):
@@ -276,7 +276,7 @@ def held_out_start(t: np.ndarray) -> float:
 def fit_forward_map(
     t: np.ndarray, theta: np.ndarray, R_WO: np.ndarray, p_WO: np.ndarray, sigma: np.ndarray, seed: int = 0,
     baseline: Callable[[np.ndarray, int], np.ndarray] | None = None, episode: np.ndarray | None = None,
-    prior: Callable[[np.ndarray, int], np.ndarray] | None = None,
+    prior: Callable[[np.ndarray], np.ndarray] | None = None,
 ) -> ForwardMapFit:  # fmt: skip
     """Fit F on the windows starting in the first 1 − HELD_OUT_SHARE of the time, and measure it on the rest.
 
@@ -348,11 +348,13 @@ def fit_forward_map(
         if confirmed(before, after):
             fit.linear = change
         stride = max(1, int(round(STRIDE_S / np.median(np.diff(t)))))
-        motion_start = t[:-span][fitted][::stride]
-        motions = np.arange(len(fit.middles))[::stride]
-        fit.subspace_shift = subspace_shift(prior, fit.middles, fit.motions, motions[motion_start + SUBSPACE_WINDOW_S <= check_from],
-                                            motions[motion_start >= check_from],
-                                            max(1.0, (motion_start.max() - check_from) / SUBSPACE_WINDOW_S + 1.0))  # fmt: skip
+        motion_rows = np.arange(len(fit.middles))[::stride]  # the motions at the windows' stride, and their start and end [s]
+        motion_start, motion_end = t[:-span][fitted][::stride], t[span:][fitted][::stride]
+        held_motions = motion_rows[motion_start >= check_from]
+        if len(held_motions):
+            spread = motion_start[motion_start >= check_from]
+            fit.subspace_shift = subspace_shift(prior, fit.middles, fit.motions, motion_rows[motion_end <= check_from], held_motions,
+                                                max(1.0, (spread.max() - spread.min()) / SUBSPACE_WINDOW_S + 1.0))  # fmt: skip
     else:
         threads = torch.get_num_threads()
         torch.set_num_threads(1)
@@ -404,8 +406,9 @@ def patterns_from_logs(folder, seed: int = 0, seconds: float | None = None,
         prior: learn the hand as a residual on this network's map (the hand's network taught
             by its model, or by a calibrated model): F is the inverse of its N(Θ) plus what
             the held-back windows confirm (:func:`fit_forward_map`'s ``prior``), and its
-            inverse keeps the network's subspace of joint motions
-            (:meth:`ForwardMapFit.inverse`), so that logs that say nothing new give the
+            inverse keeps the network's subspace of joint motions, at readings shifted by a
+            δ the held-back motions confirm (:func:`subspace_shift`,
+            :meth:`ForwardMapFit.inverse`), so that logs that say nothing new give the
             network's own patterns. Without, F and the subspace are the data's alone.
 
     Raises:

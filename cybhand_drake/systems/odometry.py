@@ -14,7 +14,12 @@ with N(Θ) (n × 6) the network's inverse Jacobian κ_h⁻¹Gᵀ, N⁺ its least
 (the object's displacement (Δp [m], Δr [rad], Δr a rotation vector in W) that a joint
 displacement implies when no contact slips), and ⊕ p + Δp, exp([Δr]×) R. The
 increments telescope: a reading's noise enters the pose once, as N⁺ times that reading's
-noise, and a constant encoder zero offset cancels.
+noise, and the first reading's stays in every pose after it, as a constant offset; a
+constant encoder zero offset cancels. (The filter takes the joints' pose as starting
+with no offset: given the first reading's noise as the offset's prior, σ² N⁺N⁺ᵀ, the
+camera's first second pulled the offset by the map's error over that second's motion,
+and with the camera lost on `miscalibrated_occluded` the fine-tuned network's RMS
+position error rose from 0.10 to 0.18 mm.)
 """
 
 from __future__ import annotations
@@ -59,7 +64,7 @@ class JointOdometry(LeafSystem):
     first: the pose then stays the planned grasp's). Latched, not taken from the plant:
     what an encoder reads at the start beyond its zero offset (its periodic error, a
     compliant joint's lag) is no motion. Taken from the plant, it entered the first
-    increment as one, 0.2 mm on `unmodelled`.
+    increment as one, 108 µm on `unmodelled`.
 
     Raises:
         ConfigError: a network of other features, or for another number of joints.
