@@ -146,7 +146,9 @@ def filter_settings(config, hand, grasp) -> FilterSettings:
       network's own error where its fit on logs measured it
       (:attr:`~cybhand_drake.network.Network.map_relative_error`: its odometry is as far
       off as its map). Measured on ``miscalibrated_occluded`` over 4 noise seeds, the
-      fine-tuned network at 240 s: 0.122 mm RMS with ρ, 0.09 mm with its own 1.4 %;
+      fine-tuned network at 240 s: 0.122 mm RMS with ρ, 0.09 mm with its own 1.4 %
+      (the joints' pose then starting from the plant's angles; 0.103 mm from its latched
+      first reading);
     - the offset's prior from the same errors at the grasp (:func:`_offset_covariance`),
       or none with ``filter_kinematics: network``: the joints' pose starts at the planned
       grasp's, as the filter does (measured on the study's ``*_occluded`` runs over 8 noise
