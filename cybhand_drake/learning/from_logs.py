@@ -248,8 +248,10 @@ def subspace_shift(prior: Callable[[np.ndarray], np.ndarray], middles: np.ndarra
 
     Args:
         prior: Θ (M, n) ↦ the prior's N_m (M, n, 6).
-        middles, motions: Θ at the motions' middles and their ΔΘ (M, n) [rad].
-        learn, check: indices of the motions fitted and of those held back.
+        middles: Θ at the motions' middles (M, n) [rad].
+        motions: their ΔΘ (M, n) [rad].
+        learn: indices of the motions fitted.
+        check: indices of the motions held back.
         independent: how many independent samples the held-back motions are.
     """
 
