@@ -407,31 +407,73 @@ def test_a_forward_map_with_a_prior_keeps_a_right_one_and_corrects_a_wrong_one(e
         assert fit.mlp_steps == 0
 
 
+def _turning_hand(rng, samples=4000, noise=1e-4):
+    """A hand whose grasp subspace turns with the posture, span M(Θ) with M affine in Θ, explored by motions in it.
+
+    Returns (Θ (samples + 1, 12) with the encoders' noise [rad], δ ↦ the map Θ ↦ an
+    orthonormal basis of span M(Θ + δ) (K, 12, 6)): the prior taken at shifted readings.
+    """
+    M0, slopes = rng.normal(size=(12, 6)), 0.5 * rng.normal(size=(12, 12, 6))
+
+    def basis_at(delta):
+        return lambda th: np.linalg.qr(M0 + np.einsum("kj,jab->kab", th + delta, slopes))[0]
+
+    theta = [np.zeros(12)]
+    for k in range(samples):  # 6 sinusoids of the grasp's coordinates, their increments moved along the subspace
+        rate = np.array([0.2 * np.cos(2 * np.pi * 0.01 * k / (1.3 + 0.7 * j) + j) for j in range(6)])
+        theta.append(theta[-1] + basis_at(0.0)(theta[-1][None])[0] @ rate * 0.01)
+    return np.array(theta) + noise * rng.normal(size=(samples + 1, 12)), basis_at
+
+
 def test_the_prior_subspace_shift_finds_the_readings_shift_and_keeps_a_right_prior():
-    """A hand whose grasp subspace turns with the posture, span M(Θ) with M affine in Θ, explored by motions in it (and
-    encoders' noise of 0.1 mrad): a prior taken at readings shifted by δ is found shifted back by −δ (within 5 %), and
-    the right prior is kept as it is (no shift the held-back motions confirm)."""
+    """On a hand whose grasp subspace turns with the posture (encoders' noise 0.1 mrad), a prior taken at readings
+    shifted by δ is found shifted back by −δ (within 5 %), and the right prior is kept as it is (no shift the
+    held-back motions confirm)."""
     from cybhand_drake.learning.from_logs import subspace_shift
 
     rng = np.random.default_rng(4)
-    M0, slopes = rng.normal(size=(12, 6)), 0.5 * rng.normal(size=(12, 12, 6))
-
-    def prior_at(delta):
-        return lambda th: M0 + np.einsum("kj,jab->kab", th + delta, slopes)
-
-    theta = [np.zeros(12)]
-    for k in range(4000):  # 6 sinusoids of the grasp's coordinates, their increments moved along the subspace
-        rate = np.array([0.2 * np.cos(2 * np.pi * 0.01 * k / (1.3 + 0.7 * j) + j) for j in range(6)])
-        theta.append(theta[-1] + np.linalg.qr(prior_at(0.0)(theta[-1][None])[0])[0] @ rate * 0.01)
-    theta = np.array(theta) + 1e-4 * rng.normal(size=(len(theta), 12))
+    theta, basis_at = _turning_hand(rng)
     span = 50
     middles, motions = (theta[span:] + theta[:-span]) / 2, theta[span:] - theta[:-span]
     rows = np.arange(0, len(motions), 5)
     learn, check = rows[rows < 0.8 * len(motions) - span], rows[rows >= 0.8 * len(motions)]
     delta = 0.05 * rng.normal(size=12)
-    found = subspace_shift(prior_at(delta), middles, motions, learn, check, independent=len(check) * 5 / span)
+    found = subspace_shift(basis_at(delta), middles, motions, learn, check, independent=len(check) * 5 / span)
     np.testing.assert_allclose(found, -delta, atol=0.05 * np.abs(delta).max())
-    assert not np.any(subspace_shift(prior_at(0.0), middles, motions, learn, check, independent=len(check) * 5 / span))
+    assert not np.any(subspace_shift(basis_at(0.0), middles, motions, learn, check, independent=len(check) * 5 / span))
+
+
+@pytest.mark.slow
+def test_a_prior_at_shifted_readings_is_corrected_by_the_forward_map_fit():
+    """The turning hand seen by a camera (u = ∫ F dΘ, F constant; 0.1 mm and 1 mrad of noise) and a prior N_m that is
+    the hand's own map at readings shifted by δ (N_m = Q (F Q)⁻¹, Q the subspace at Θ + δ): the fit finds the shift
+    (within 10 %), and its inverse's joint motions lie in the hand's subspace to a tenth of the prior's angle from it
+    (measured: 0.19° at most, against the prior's median 6.7°)."""
+    rng = np.random.default_rng(6)
+    theta, basis_at = _turning_hand(rng, samples=4000)
+    F = rng.normal(size=(6, 12)) * np.r_[np.full(3, 0.02), np.full(3, 0.1)][:, None]
+    u = np.vstack([np.zeros(6), np.cumsum(np.diff(theta, axis=0) @ F.T, axis=0)])
+    u = u + rng.normal(size=u.shape) * np.r_[np.full(3, 1e-4), np.full(3, 1e-3)]
+    t = np.arange(len(theta)) * 0.01
+    delta = 0.05 * rng.normal(size=12)
+
+    def map_at(delta):
+        def N(th):
+            Q = basis_at(delta)(th)
+            return Q @ np.linalg.inv(F @ Q)
+        return N
+
+    fit = fit_forward_map(t, theta, Rotation.from_rotvec(u[:, 3:]).as_matrix(), u[:, :3], np.r_[np.full(3, 1e-4), np.full(3, 1e-3)],
+                          prior=map_at(delta))  # fmt: skip
+    np.testing.assert_allclose(fit.subspace_shift, -delta, atol=0.1 * np.abs(delta).max())
+    at = theta[::200]
+
+    def largest_angle(N):  # [rad] between the joint motions N commands and the hand's subspace, at each posture
+        cosines = np.linalg.svd(np.swapaxes(basis_at(0.0)(at), 1, 2) @ np.linalg.qr(N)[0], compute_uv=False)
+        return np.arccos(np.clip(cosines[:, -1], 0.0, 1.0))
+
+    prior_angle, angle = largest_angle(map_at(delta)(at)), largest_angle(fit.inverse(at, map_at(delta)))
+    assert np.median(prior_angle) > np.radians(5) and angle.max() < 0.1 * np.median(prior_angle)
 
 
 def test_a_maps_error_and_squeeze_against_the_hands_are_their_closed_forms():
