@@ -81,6 +81,17 @@ def test_the_joint_pose_refuses_what_it_cannot_use(tmp_path):
         JointOdometry(hand, other, 1e-3)
 
 
+def _network_loop_at_rest(scenario: str):
+    """(config, loop, context at its initial conditions): the scenario's hand with the network's joint pose in the filter, exact readings."""
+    config = resolve_scenario(scenario)
+    config = dataclasses.replace(config, controller="neural", sensing=dataclasses.replace(config.sensing, filter_kinematics="network",
+                                                                                          joint_angle_noise=0.0))  # fmt: skip
+    loop = build_closed_loop(config)
+    context = loop.diagram.CreateDefaultContext()
+    loop.set_initial_conditions(context)
+    return config, loop, context
+
+
 def test_the_filter_starts_at_the_joint_pose_with_no_offset():
     """The odometry starts at the planned grasp's pose, the filter's own start: the offset between them is zero and known.
 
@@ -89,12 +100,7 @@ def test_the_filter_starts_at_the_joint_pose_with_no_offset():
     does not, so a prior that spread would let the camera's first frames pull the offset
     by their noise, and keep it when the camera goes.
     """
-    config = resolve_scenario("miscalibrated")
-    config = dataclasses.replace(config, controller="neural", sensing=dataclasses.replace(config.sensing, filter_kinematics="network",
-                                                                                          joint_angle_noise=0.0))  # fmt: skip
-    loop = build_closed_loop(config)
-    context = loop.diagram.CreateDefaultContext()
-    loop.set_initial_conditions(context)
+    _, loop, context = _network_loop_at_rest("miscalibrated")
     odometry, estimator = (loop.diagram.GetSubsystemByName(name) for name in ("joint_odometry", "object_filter"))
     joint_pose = odometry.get_output_port().Eval(odometry.GetMyContextFromRoot(context))[:7]
     memory = estimator.GetMyContextFromRoot(context).get_discrete_state(0).get_value()
@@ -110,12 +116,7 @@ def test_the_joint_pose_latches_the_first_reading_so_what_it_reads_at_rest_is_no
     joint's lag τ/k under the grasp's torque: not motion. At the start and two control steps on, the joints' pose is
     within 6 µm of the plant's object (measured 3.7 µm, as the grasp settles); started from the plant's angles and the
     zero offsets instead, it was 108 µm off from the start."""
-    config = resolve_scenario("unmodelled")
-    config = dataclasses.replace(config, controller="neural", sensing=dataclasses.replace(config.sensing, filter_kinematics="network",
-                                                                                          joint_angle_noise=0.0))  # fmt: skip
-    loop = build_closed_loop(config)
-    context = loop.diagram.CreateDefaultContext()
-    loop.set_initial_conditions(context)
+    config, loop, context = _network_loop_at_rest("unmodelled")
     odometry = loop.diagram.GetSubsystemByName("joint_odometry")
     hand, plant = loop.hand, loop.plant
     simulator = Simulator(loop.diagram, context)
