@@ -334,9 +334,6 @@ def fit_forward_map(
     independent = max(1.0, (t[first[check]].max() - t[first[check]].min()) / WINDOW_S + 1.0)
     target = du / sigma  # rows in units of the camera's σ
 
-    def confirmed(before: np.ndarray, after: np.ndarray) -> bool:
-        return _confirmed(before, after, independent)
-
     n = dtheta.shape[1]
     model = _mlp((n, *FORWARD_HIDDEN, 6 * n))
     with torch.no_grad():  # start at F₀, or at the prior
@@ -347,16 +344,16 @@ def fit_forward_map(
         change = np.linalg.lstsq(dtheta[learn], left[learn], rcond=RCOND)[0].T
         before = np.mean(left[check] ** 2, axis=1)
         after = np.mean((left[check] - dtheta[check] @ change.T) ** 2, axis=1)
-        if confirmed(before, after):
+        if _confirmed(before, after, independent):
             fit.linear = change
         stride = max(1, int(round(STRIDE_S / np.median(np.diff(t)))))
         motion_rows = np.arange(len(fit.middles))[::stride]  # the motions at the windows' stride, and their start and end [s]
         motion_start, motion_end = t[:-span][fitted][::stride], t[span:][fitted][::stride]
-        held_motions = motion_rows[motion_start >= check_from]
-        if len(held_motions):
-            spread = motion_start[motion_start >= check_from]
-            fit.subspace_shift = subspace_shift(prior, fit.middles, fit.motions, motion_rows[motion_end <= check_from], held_motions,
-                                                max(1.0, (spread.max() - spread.min()) / SUBSPACE_WINDOW_S + 1.0))  # fmt: skip
+        held_back = motion_start >= check_from
+        if held_back.any():
+            spread = motion_start[held_back].max() - motion_start[held_back].min()
+            fit.subspace_shift = subspace_shift(prior, fit.middles, fit.motions, motion_rows[motion_end <= check_from], motion_rows[held_back],
+                                                max(1.0, spread / SUBSPACE_WINDOW_S + 1.0))  # fmt: skip
     else:
         threads = torch.get_num_threads()
         torch.set_num_threads(1)
@@ -380,7 +377,7 @@ def fit_forward_map(
                 if step % CHECK_EVERY == 0:
                     with torch.no_grad():
                         now = losses(check).numpy()
-                    if now.mean() < best[0] and confirmed(start_losses, now):
+                    if now.mean() < best[0] and _confirmed(start_losses, now, independent):
                         best = (float(now.mean()), copy.deepcopy(model.state_dict()), step)
             model.load_state_dict(best[1])
             fit.mlp_steps = best[2]
