@@ -82,6 +82,13 @@ def _benchmark(script: str, json_name: str, *, out_flag: str = "--out", findings
     return step
 
 
+def odometry_budget(work: Path, reuse: bool, samples: int) -> None:
+    """``benchmarks/odometry_budget.py`` on the models the ``learning_unmodelled`` step left (run it first)."""
+    if not (reuse and (work / "odometry_budget.json").exists()):
+        _run([sys.executable, HERE / "odometry_budget.py", "--study", work.parent / "learning_unmodelled", "--json", work / "odometry_budget.json"])
+    _copy(work / "odometry_budget.json", DATA / "odometry_budget.json")
+
+
 def _study(name: str):
     """A step that runs the shipped study NAME (the robustness study with ``samples`` draws) and copies its summary."""
 
@@ -121,6 +128,7 @@ STEPS = {
     "learning_unmodelled": _benchmark("calibration.py", "calibration.json", options=("--scenario", "unmodelled"),
                                       figures=(("calibration.png", "learning_unmodelled.png"),), saved_as="learning_unmodelled.json",
                                       reusable="calibration/collect"),  # fmt: skip
+    "odometry_budget": odometry_budget,
     "workspace": _study("workspace"),
     "gains": _study("gains"),
     "robustness": _study("robustness"),

@@ -116,3 +116,38 @@ def test_the_fingertip_grasp_rests_short_of_a_straight_finger_pressing_with_its_
             finger = model.finger_joints[0]
             assert grasp.q_hand[finger][-1] - model.joint_lower[finger][-1] < 0.06, grasp.q_hand[finger]  # (0.1 mm from straight: √ of it)
     assert sigmas[0] < 4e-3 and sigmas[0] < 0.6 * sigmas[1], sigmas
+
+
+def test_the_odometry_budgets_readings_less_their_noise_are_the_noise_free_encoders():
+    """odometry_budget's device against the encoders with no noise: the same readings within an encoder step (each rounds to it), at t = 0 only or at every time."""
+    sys.path.insert(0, str(BENCHMARKS))
+    try:
+        import odometry_budget
+        from pydrake.systems.framework import DiagramBuilder
+        from pydrake.systems.primitives import ConstantVectorSource
+
+        from cybhand_drake.systems.sensing import Encoders
+    finally:
+        sys.path.remove(str(BENCHMARKS))
+    n, nx, period, sigma, step, seed = 3, 5, 0.003, 0.002, 8.9e-5, 7
+    angles, offsets, harmonics = np.array([1, 2, 4]), np.array([0.01, -0.02, 0.005]), np.array([[0.003, 0.4, 0.002, -1.0]] * n)
+    builder = DiagramBuilder()
+    state = builder.AddSystem(ConstantVectorSource(np.array([0.0, 0.3, -0.7, 0.2, 1.1])))
+    noisy, clean = (builder.AddSystem(Encoders(nx, angles, offsets, s, step, period, seed, np.zeros(n), harmonics)) for s in (sigma, 0.0))
+    less = {first: builder.AddSystem(odometry_budget._LessNoise(n, sigma, seed, period, first)) for first in (True, False)}
+    for encoders in (noisy, clean):
+        builder.Connect(state.get_output_port(), encoders.get_input_port())
+    for system in less.values():
+        builder.Connect(noisy.get_output_port(), system.get_input_port())
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    for k in range(4):
+        context.SetTime(k * period)
+        read = {name: system.get_output_port().Eval(system.GetMyContextFromRoot(context)) for name, system in
+                (("noisy", noisy), ("clean", clean), ("first", less[True]), ("every", less[False]))}  # fmt: skip
+        assert np.max(np.abs(read["every"] - read["clean"])) <= step + 1e-12
+        assert np.max(np.abs(read["noisy"] - read["clean"])) > 10 * step  # (the noise is there to take away)
+        if k == 0:
+            assert np.max(np.abs(read["first"] - read["clean"])) <= step + 1e-12
+        else:
+            np.testing.assert_array_equal(read["first"], read["noisy"])

@@ -132,6 +132,7 @@ TABLES = {
     **{f"learning.{hand}.{kind}": (lambda hand=hand, kind=kind: _learning(hand, kind))
        for hand in ("miscalibrated", "unmodelled") for kind in ("curve", "curve.camera", "maps", "occluded", "all")},
     "singular": lambda: _benchmark("singular").table(_json("singular.json")),
+    "odometry_budget": lambda: _benchmark("odometry_budget").table(_json("odometry_budget.json")),
     "study.workspace": lambda: _study("workspace", "trajectory.amplitude[1]", "trajectory.period", "analytic", 1e6),
     "study.gains": lambda: _study("gains", "gains.kd", "gains.kp", "analytic", 1e3),
     "study.robustness": lambda: _study_controllers("robustness"),
