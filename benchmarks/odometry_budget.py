@@ -180,6 +180,8 @@ def main() -> None:
     parser.add_argument("--json", default="bench-results/odometry_budget.json")
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args()
+    if not (args.study / "calibration.json").is_file():
+        parser.error(f"{args.study} holds no calibration.json: give the folder benchmarks/calibration.py --scenario unmodelled wrote")
     study = json.loads((args.study / "calibration.json").read_text())
     if study["hand"] != "unmodelled":
         parser.error(f"{args.study} is a study of the {study['hand']!r} hand, not the unmodelled one")
