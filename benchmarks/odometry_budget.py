@@ -16,12 +16,13 @@ each of them as it is:
   every later reading as the hand gives it;
 - (networks only) every reading of the odometry less its noise sample;
 - (networks only) the true joint angles: the odometry reads the plant's joint angles plus
-  the encoders' zero offsets (no noise, periodic error or lag).
+  the encoders' zero offsets (no noise, periodic error, lag or rounding).
 
 In every row the controller and the filter's other inputs read the encoders as the
 scenario has them. The noise is taken from what the odometry reads, not from the
 scenario: the filter takes the joints' pose's covariance from the scenario's σ, and with
-σ = 0 it trusted the joints' pose alone (every model 2–7× worse). The last three rows are
+σ = 0 it trusted the joints' pose alone (in a run of this benchmark with such a row, not
+kept: every model 2–7× worse). The last three rows are
 measurement devices, not options of the loop: they replace, in this run only,
 :func:`cybhand_drake.systems.sensing.add_joint_odometry` by one wired so.
 
@@ -33,6 +34,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import multiprocessing
 import warnings
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -43,6 +45,7 @@ from pydrake.systems.framework import LeafSystem
 from pydrake.systems.primitives import Adder, ConstantVectorSource
 
 from cybhand_drake.analysis.calibration import NETWORK_MODEL, TRAJECTORIES, _scenario
+from cybhand_drake.calibration_file import encoder_zero
 from cybhand_drake.diagram import build_closed_loop
 from cybhand_drake.simulation import environment, simulate
 from cybhand_drake.systems import sensing
@@ -63,13 +66,21 @@ CASES = (
     ("the odometry's readings without their noise", {}, "readings without noise"),
     ("the odometry on the true joint angles", {}, "true angles"),
 )
-#: The study's models compared: label → (the file in the study's folder, what it is).
+#: The study's models compared: label → its file in the study's ``calibration/`` folder.
 MODELS = {"calibrated": f"calibration_{SECONDS}s.yaml", "hybrid": f"hybrid_{SECONDS}s/network.npz",
           "fine-tuned network": f"fine-tuned_network_{SECONDS}s/network.npz"}  # fmt: skip
 
 
 class _LessNoise(LeafSystem):
-    """The encoders' readings (n) [rad] less the noise samples they carry: ``first`` only at t = 0, else at every time."""
+    """The encoders' readings (n) [rad] less the noise samples they carry: ``first`` only at t = 0, else at every time.
+
+    Args:
+        n: the joints.
+        sigma: the encoders' noise σ [rad].
+        seed: the scenario's sensor seed (the encoders' noise stream is drawn from it).
+        period: the noise's sample period, the control period [s].
+        first: take the noise off the first reading only.
+    """
 
     def __init__(self, n: int, sigma: float, seed: int, period: float, first: bool):
         super().__init__()
@@ -92,17 +103,18 @@ def _odometry_reading(reads: str):
         if reads == "true angles":
             plant = next(s for s in builder.GetSystems() if isinstance(s, MultibodyPlant))
             true = sensing.select_rows(builder, "true_joint_angles_for_odometry", plant.get_state_output_port(), hand.hand_q)
-            zero = builder.AddSystem(ConstantVectorSource(sensing.draw_joint_offsets(config.uncertainty, config.seed, hand.n)))
+            offsets = sensing.draw_joint_offsets(config.uncertainty, config.seed, hand.n) - encoder_zero(config, hand.n)  # as the encoders read
+            zero = builder.AddSystem(ConstantVectorSource(offsets))
             angles_plus = builder.AddSystem(Adder(2, hand.n))
             builder.Connect(true, angles_plus.get_input_port(0))
             builder.Connect(zero.get_output_port(), angles_plus.get_input_port(1))
-            system, angles = JointOdometry(hand, network, config.control_period), angles_plus.get_output_port()
+            angles = angles_plus.get_output_port()
         else:
             less = builder.AddSystem(_LessNoise(hand.n, config.sensing.joint_angle_noise, config.sensor_seed, config.control_period,
                                                 first=reads == "first reading without noise"))  # fmt: skip
             builder.Connect(angles, less.get_input_port())
-            system, angles = JointOdometry(hand, network, config.control_period), less.get_output_port()
-        builder.AddNamedSystem("joint_odometry", system)
+            angles = less.get_output_port()
+        system = builder.AddNamedSystem("joint_odometry", JointOdometry(hand, network, config.control_period))
         builder.Connect(angles, system.get_input_port())
         builder.Connect(system.get_output_port(), estimator.GetInputPort("joint_pose"))
         return system
@@ -111,8 +123,8 @@ def _odometry_reading(reads: str):
 
 
 def run(task) -> dict:
-    """One run: (case index, model label, its file, trajectory, noise seed) → its row."""
-    index, model, path, trajectory, noise_seed = task
+    """One run: (case index, model label, its file, trajectory, noise seed, duration [s]) → its row."""
+    index, model, path, trajectory, noise_seed, duration = task
     label, changes, reads = CASES[index]
     config = _scenario("unmodelled_occluded", "cybhand")
     for section, values in changes.items():
@@ -123,7 +135,7 @@ def run(task) -> dict:
         model_changes = {"controller": NETWORK_MODEL["controller"], "checkpoint": path,
                          "sensing": dataclasses.replace(config.sensing, **NETWORK_MODEL["sensing"])}  # fmt: skip
     config = dataclasses.replace(config, trajectory=TRAJECTORIES[trajectory], noise_seed=noise_seed, **model_changes,
-                                 simulation=dataclasses.replace(config.simulation, duration=10.0))  # fmt: skip
+                                 simulation=dataclasses.replace(config.simulation, duration=duration))  # fmt: skip
     own = sensing.add_joint_odometry
     if reads != "encoders":
         sensing.add_joint_odometry = _odometry_reading(reads)
@@ -138,14 +150,14 @@ def run(task) -> dict:
 
 
 def rows_over_seeds(runs: list[dict]) -> list[dict]:
-    """One row per (case, model, trajectory): the mean RMS position error over the noise seeds and how many runs held the object."""
+    """One row per (case, model, trajectory): the mean RMS position error over the noise seeds (None if a run has none) and how many runs held the object."""
     out = {}
     for r in runs:
         row = out.setdefault((r["case"], r["model"], r["trajectory"]), {k: r[k] for k in ("case", "model", "trajectory")} | {"errors": [], "held": 0})
         row["errors"].append(r["rms_position_error_m"])
         row["held"] += r["status"] == "ok"
     for row in out.values():
-        row["rms_position_error_m"] = float(np.mean(row["errors"]))
+        row["rms_position_error_m"] = None if None in row["errors"] else float(np.mean(row["errors"]))
     return list(out.values())
 
 
@@ -167,8 +179,10 @@ def table(result: dict) -> str:
             cells = []
             for t in trajectories:
                 r = cell[(model, label, t)]
-                held = "" if r["held"] == len(r["errors"]) else f", held {r['held']} of {len(r['errors'])}"
-                cells.append(f"{mm(r['rms_position_error_m'])} ({r['rms_position_error_m'] / reference[t]:.2f}×{held})")
+                held = "" if r["held"] == len(r["errors"]) else f"held {r['held']} of {len(r['errors'])}"
+                error, ref = r["rms_position_error_m"], reference[t]
+                ratio = [] if error is None or ref is None else [f"{error / ref:.2f}×"]
+                cells.append(f"{mm(error)} ({', '.join(ratio + ([held] if held else []))})" if ratio or held else mm(error))
             lines.append(f"| {model} | {label} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -177,8 +191,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--study", type=Path, default=Path("bench-results/docs/learning_unmodelled"),
                         help="the folder benchmarks/calibration.py --scenario unmodelled wrote")  # fmt: skip
-    parser.add_argument("--json", default="bench-results/odometry_budget.json")
-    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--json", default="bench-results/odometry_budget.json", help="where the results are written")
+    parser.add_argument("--workers", type=int, default=2, help="processes for the runs (default 2)")
     args = parser.parse_args()
     if not (args.study / "calibration.json").is_file():
         parser.error(f"{args.study} holds no calibration.json: give the folder benchmarks/calibration.py --scenario unmodelled wrote")
@@ -190,11 +204,11 @@ def main() -> None:
         parser.error(f"the study has no model of {SECONDS} s of logs: {missing[0]} is missing")
     tasks = [(k, model, str((args.study / "calibration" / f).resolve()), trajectory, seed)
              for k, (_, _, reads) in enumerate(CASES) for model, f in MODELS.items() if reads == "encoders" or f.endswith(".npz")
-             for trajectory in study["trajectories"] for seed in study["noise_seeds"]]  # fmt: skip
-    with ProcessPoolExecutor(args.workers) as pool:
+             for trajectory in study["trajectories"] for seed in study["noise_seeds"] for duration in [study["duration_s"]]]  # fmt: skip
+    with ProcessPoolExecutor(args.workers, mp_context=multiprocessing.get_context("spawn")) as pool:
         runs = list(pool.map(run, tasks))
     rows = rows_over_seeds(runs)
-    result = {"study": str(args.study.resolve()), "seconds": SECONDS, "noise_seeds": study["noise_seeds"], "rows": rows, "runs": runs,
+    result = {"study": args.study.resolve().name, "seconds": SECONDS, "noise_seeds": study["noise_seeds"], "rows": rows, "runs": runs,
               "environment": environment()}  # fmt: skip
     save_json(args.json, result)
     print(table(result))
