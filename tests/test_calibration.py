@@ -383,6 +383,28 @@ def test_the_forward_map_and_its_inverse_recover_a_known_linear_hand():
     assert np.abs(outside).max() < 0.02 * np.abs(N).max()
 
 
+def test_the_forward_map_fit_starts_from_its_own_seed_whatever_torch_drew_before_and_leaves_its_draws_alone():
+    """Two fits of the same logs after other torch draws start their MLP from the same weights and end at the same ones
+    (where it is fitted, its map follows them), and the caller's next torch draw is the one it would have been without
+    the fit."""
+    import torch
+
+    t, theta, R, p, _, _ = _linear_hand(np.random.default_rng(3), samples=2000)
+    sigma = np.r_[np.full(3, 1e-4), np.full(3, 1e-3)]
+    weights = []
+    for seed in (1, 2):
+        torch.manual_seed(seed)
+        weights.append([w.detach().numpy().copy() for w in fit_forward_map(t, theta, R, p, sigma, seed=5).model.parameters()])
+        after = torch.rand(3)
+        torch.manual_seed(seed)
+        np.testing.assert_array_equal(after.numpy(), torch.rand(3).numpy())
+    for a, b in zip(*weights):
+        np.testing.assert_array_equal(a, b)
+    torch.manual_seed(1)
+    other = [w.detach().numpy() for w in fit_forward_map(t, theta, R, p, sigma, seed=6).model.parameters()]
+    assert not np.array_equal(other[0], weights[0][0])  # (the seed is what sets them)
+
+
 @pytest.mark.parametrize("error, bound", [(0.0, 1e-3), (0.05, 0.03), (0.15, 0.03)])
 def test_a_forward_map_with_a_prior_keeps_a_right_one_and_corrects_a_wrong_one(error, bound):
     """The prior's F off by ``error`` (a random change of that relative size, which puts its N 84 % and 180 % off the

@@ -335,7 +335,9 @@ def fit_forward_map(
     target = du / sigma  # rows in units of the camera's σ
 
     n = dtheta.shape[1]
-    model = _mlp((n, *FORWARD_HIDDEN, 6 * n))
+    with torch.random.fork_rng():  # its initial weights from the fit's seed, the caller's torch draws left as they were
+        torch.manual_seed(seed)
+        model = _mlp((n, *FORWARD_HIDDEN, 6 * n))
     with torch.no_grad():  # start at F₀, or at the prior
         model[-1].weight.zero_()
         model[-1].bias.zero_()
@@ -358,7 +360,6 @@ def fit_forward_map(
         threads = torch.get_num_threads()
         torch.set_num_threads(1)
         try:
-            torch.manual_seed(seed)
             F0 = torch.as_tensor(np.ascontiguousarray(base))
 
             def losses(part):  # each window's squared residual, in units of the camera's σ
