@@ -384,9 +384,9 @@ def test_the_forward_map_and_its_inverse_recover_a_known_linear_hand():
 
 
 def test_the_forward_map_fit_starts_from_its_own_seed_whatever_torch_drew_before_and_leaves_its_draws_alone():
-    """Two fits of the same logs after other torch draws start their MLP from the same weights and end at the same ones
-    (where it is fitted, its map follows them), and the caller's next torch draw is the one it would have been without
-    the fit."""
+    """Two fits of the same logs after other torch draws start their MLP from the same weights and end at the same ones,
+    another seed gives other weights, and the caller's next torch draw is the one it would have been without the fit.
+    (On this hand F is one matrix and the MLP is not kept; where it is, its steps start from these weights.)"""
     import torch
 
     t, theta, R, p, _, _ = _linear_hand(np.random.default_rng(3), samples=2000)

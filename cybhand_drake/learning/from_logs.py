@@ -335,8 +335,8 @@ def fit_forward_map(
     target = du / sigma  # rows in units of the camera's σ
 
     n = dtheta.shape[1]
-    with torch.random.fork_rng():  # its initial weights from the fit's seed, the caller's torch draws left as they were
-        torch.manual_seed(seed)
+    with torch.random.fork_rng(devices=[]):  # its initial weights from the fit's seed, the caller's draws left as they were
+        torch.default_generator.manual_seed(seed)  # (the CPU's generator alone: no device is touched)
         model = _mlp((n, *FORWARD_HIDDEN, 6 * n))
     with torch.no_grad():  # start at F₀, or at the prior
         model[-1].weight.zero_()
