@@ -32,10 +32,8 @@ measurement devices, not options of the loop: they replace, in this run only,
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import multiprocessing
-import warnings
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
@@ -44,16 +42,18 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import LeafSystem
 from pydrake.systems.primitives import Adder, ConstantVectorSource
 
-from cybhand_drake.analysis.calibration import NETWORK_MODEL, TRAJECTORIES, _scenario
+from cybhand_drake.analysis.calibration import NETWORK_MODEL, _run
 from cybhand_drake.calibration_file import encoder_zero
-from cybhand_drake.diagram import build_closed_loop
-from cybhand_drake.simulation import environment, simulate
+from cybhand_drake.hands import DEFAULT_HAND
+from cybhand_drake.simulation import environment
 from cybhand_drake.systems import sensing
-from cybhand_drake.systems.neural import OutOfDistributionWarning, load_mapper_network
+from cybhand_drake.systems.neural import load_mapper_network
 from cybhand_drake.systems.odometry import JointOdometry
 
 from common import mm, save_json
 
+#: The study's scenario compared on (of :data:`~cybhand_drake.analysis.calibration.SCENARIOS`): the camera lost from 1 s on.
+OCCLUDED = "camera lost at 1 s"
 #: Seconds of logs of the study's models compared (its longest point).
 SECONDS = 600
 #: (row label, {section: changes} of the scenario, what the networks' odometry reads: "encoders", "first reading without noise",
@@ -126,27 +126,15 @@ def run(task) -> dict:
     """One run: (case index, model label, its file, trajectory, noise seed, duration [s]) → its row."""
     index, model, path, trajectory, noise_seed, duration = task
     label, changes, reads = CASES[index]
-    config = _scenario("unmodelled_occluded", "cybhand")
-    for section, values in changes.items():
-        config = dataclasses.replace(config, **{section: dataclasses.replace(getattr(config, section), **values)})
-    if path.endswith(".yaml"):
-        model_changes = {"calibration": path}
-    else:
-        model_changes = {"controller": NETWORK_MODEL["controller"], "checkpoint": path,
-                         "sensing": dataclasses.replace(config.sensing, **NETWORK_MODEL["sensing"])}  # fmt: skip
-    config = dataclasses.replace(config, trajectory=TRAJECTORIES[trajectory], noise_seed=noise_seed, **model_changes,
-                                 simulation=dataclasses.replace(config.simulation, duration=duration))  # fmt: skip
+    changes = {**({"calibration": path} if path.endswith(".yaml") else {**NETWORK_MODEL, "checkpoint": path}), **changes}
     own = sensing.add_joint_odometry
     if reads != "encoders":
         sensing.add_joint_odometry = _odometry_reading(reads)
     try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", OutOfDistributionWarning)
-            result = simulate(build_closed_loop(config))
+        row = _run((OCCLUDED, trajectory, model, changes, duration, DEFAULT_HAND, "unmodelled", noise_seed))
     finally:
         sensing.add_joint_odometry = own
-    return {"case": label, "model": model, "trajectory": trajectory, "noise_seed": noise_seed, "status": result.status,
-            "rms_position_error_m": result.metrics.get("rms_position_error_m")}  # fmt: skip
+    return {"case": label, **{k: row[k] for k in ("model", "trajectory", "noise_seed", "status", "rms_position_error_m")}}
 
 
 def rows_over_seeds(runs: list[dict]) -> list[dict]:

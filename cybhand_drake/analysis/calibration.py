@@ -100,11 +100,14 @@ POSE_COLUMNS = ["p_WO_x [m]", "p_WO_y [m]", "p_WO_z [m]", "roll [rad]", "pitch [
 
 
 def _run(task) -> dict:
+    """One comparison run: (scenario label, trajectory, model, its changes, duration [s], hand, family, noise seed) → its row.
+
+    A change whose value is a dict changes fields of that section (``{"sensing": {...}}``); any other sets the field.
+    """
     scenario, trajectory, model, changes, duration, hand, family, noise_seed = task
     config = _scenario(SCENARIOS[scenario].format(family), hand)
-    changes = dict(changes)
-    sensing = dataclasses.replace(config.sensing, **changes.pop("sensing", {}))
-    config = dataclasses.replace(config, trajectory=TRAJECTORIES[trajectory], sensing=sensing, **changes, noise_seed=noise_seed,
+    changes = {k: dataclasses.replace(getattr(config, k), **v) if isinstance(v, dict) else v for k, v in changes.items()}
+    config = dataclasses.replace(config, trajectory=TRAJECTORIES[trajectory], **changes, noise_seed=noise_seed,
                                  simulation=dataclasses.replace(config.simulation, duration=duration))  # fmt: skip
     loop = build_closed_loop(config)
     with warnings.catch_warnings():
